@@ -1,0 +1,88 @@
+# Configuration of the reproduction pipeline. Validated against workflow/schemas/config.schema.yaml
+# when the workflow starts. A *variant* is `defaults` deep-merged with `variant_overrides[<name>]`
+# (mappings merge key by key, lists and scalars replace). Results go to results/<variant>/...
+
+# --- what `snakemake` builds (override on the command line, e.g. --config variants=[paper] domains=[taxi])
+variants: [paper, exact]
+domains: [four_rooms, taxi, doorkey, sysadmin]
+sysadmin_n: [2, 3, 4, 5, 6, 7]
+
+# --- the `paper` variant: the choices that produced the published numbers (reproduction spec, sec. 9)
+defaults:
+  gamma: 0.95
+  seed: 0
+  domains:
+    four_rooms:
+      mdp: {slip: 0.1}
+      # spec 3.2 / 3.6: bottleneck bijective matching, joint d->rho iteration, published W defect
+      metric: {ground_cost: matching, wasserstein: four_rooms_published, iteration: joint, tol: 1.0e-4, max_iter: 200}
+      rd:
+        fixed_betas: [0, 5, 10, 15, 20]
+        adaptive_betas: {min: 0, max: 20, step: 5}
+        max_outer: 500
+        max_inner: 50
+      plan: {budget: 150}
+    taxi:
+      mdp: {}
+      metric: {ground_cost: same_action, wasserstein: deterministic, iteration: rho, tol: 1.0e-8, max_iter: 2000}
+      rd:
+        fixed_betas: [0.02, 0.04, 0.06, 0.08, 0.10]
+        adaptive_betas: [0.02, 0.04, 0.06, 0.08, 0.10]
+        max_outer: 10
+        max_inner: 100
+      plan: {budget: 100}
+    doorkey:
+      mdp: {reachable_only: false}
+      metric: {ground_cost: same_action, wasserstein: deterministic, iteration: rho, tol: 1.0e-4, max_iter: 200}
+      rd:
+        fixed_betas: [6, 7, 7.5, 8, 10]
+        adaptive_betas: {min: 6, max: 10, step: 1}
+        max_outer: 200
+        max_inner: 50
+      plan: {budget: 100}
+    sysadmin:          # applies to every N in sysadmin_n
+      mdp: {p_base: 0.95, rho: 0.15, p_recover: 0.05, p_reboot: 0.95, c_reboot: 0.2}
+      # spec 3.5: the 40th Picard iterate from rho = 0 (never reaches the tolerance)
+      metric: {ground_cost: same_action, wasserstein: exact_ot, iteration: rho, tol: 1.0e-6, max_iter: 40}
+      rd:
+        fixed_betas: {min: 0, max: 10, step: 1}
+        adaptive_betas: {min: 0, max: 10, step: 0.1}
+        max_outer: 200
+        max_inner: 50
+      plan: {budget: 100}
+  rd:
+    tol: 1.0e-6
+    prune_threshold: 1.0e-4
+    q_floor: 1.0e-15
+    tie_rtol: 1.0e-9
+    warm_start: false          # spec 4.6: independent cold fits match the published DoorKey row
+    outer_stop: decoder        # decoder | objective (Algorithm 2's "objective changes by at most eps")
+    objective_eps: 1.0e-6
+    merge_duplicates: false    # spec 9 row 9
+  plan:
+    residual: grounded         # grounded | abstract (spec 9 row 7)
+    switch_error: mu_average   # mu_average | worst_case (spec 9 row 6)
+    value_iteration_tol: 1.0e-12
+    value_iteration_max_iter: 20000
+  selection:
+    table1_rule: first_optimal # first_optimal | nearest_final_beta (spec 6.4)
+    table1_tol: 1.0e-9
+    table1_nearest_fixed: false
+    sysadmin_fraction: 0.99
+    sysadmin_star: nearest_fixed   # nearest_fixed | in_use (spec 9 row 12)
+  figures:
+    compute_axis: updates      # updates | equivalent_sweeps (spec 9 row 10)
+    frontier_rate: raw         # raw | projected (spec 9 row 11)
+    max_sweep: 30
+
+# --- variants: small overrides of `defaults`
+variant_overrides:
+  paper: {}
+  exact:   # the principled choices the paper's mathematics asks for
+    domains:
+      four_rooms: {metric: {ground_cost: hausdorff, wasserstein: four_rooms_exact, iteration: rho, tol: 1.0e-9, max_iter: 100000}}
+      taxi: {metric: {ground_cost: hausdorff, tol: 1.0e-9, max_iter: 100000}}
+      doorkey: {metric: {ground_cost: hausdorff, tol: 1.0e-9, max_iter: 100000}}
+      sysadmin: {metric: {ground_cost: hausdorff, tol: 1.0e-9, max_iter: 100000}}
+    selection: {sysadmin_star: in_use}
+    figures: {frontier_rate: projected, compute_axis: equivalent_sweeps}

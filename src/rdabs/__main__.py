@@ -1,0 +1,129 @@
+"""Command line: ``python -m rdabs show PATH`` and ``python -m rdabs verify PATH``.
+
+* ``show`` prints an artifact's provenance (stage, variant, domain, parameters, code and input
+  hashes) and a summary of its contents.
+* ``verify`` recomputes an artifact from its recorded provenance (same stage runner, same
+  parameters, the recorded inputs - whose hashes are checked first) in a temporary folder and
+  reports whether the bytes match. Exit status 0 when they match, 1 otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from rdabs.store import ArtifactError, file_sha256, find_results_root, read_artifact
+
+
+def _summary(arr: np.ndarray) -> str:
+    if arr.dtype.kind == "S":
+        items = [b.decode() for b in arr.ravel()[:3]]
+        return f"strings, first {items}"
+    if arr.size == 0:
+        return "empty"
+    if np.issubdtype(arr.dtype, np.number):
+        finite = arr[np.isfinite(arr)] if np.issubdtype(arr.dtype, np.floating) else arr
+        if finite.size == 0:
+            return "all non-finite"
+        return f"min {finite.min():.6g}  max {finite.max():.6g}  mean {finite.mean():.6g}"
+    return ""
+
+
+def show(path) -> int:
+    art = read_artifact(path)
+    a = art.attrs
+    print(f"artifact   {path}")
+    print(f"id         {a['artifact_id']}")
+    print(f"stage      {a['stage']}   variant {a['variant']}   domain {a['domain']}")
+    print(f"package    rdabs {a['package_version']}   source hash {a['source_hash']}")
+    print(f"params     hash {a['params_hash']}")
+    for line in json.dumps(art.params, indent=2, sort_keys=True).splitlines():
+        print(f"    {line}")
+    print("inputs")
+    for role, rec in art.inputs.items():
+        for r in rec if isinstance(rec, list) else [rec]:
+            print(f"    {role:10s} {r['artifact']}  sha256 {r['sha256'][:16]}")
+    print("attributes")
+    skip = {"params_json", "inputs_json", "meta_json"}
+    for k in sorted(a):
+        if k not in skip and k not in ("artifact_id", "stage", "variant", "domain", "package_version",
+                                       "source_hash", "params_hash"):
+            print(f"    {k:24s} {a[k]}")
+    print("datasets")
+    for name in sorted(art.datasets):
+        arr = art.datasets[name]
+        print(f"    {name:24s} {str(arr.shape):14s} {str(arr.dtype):8s} {_summary(arr)}")
+    return 0
+
+
+def verify(path, results_root=None, keep: bool = False) -> int:
+    from rdabs.provenance import source_hash
+    from rdabs.stages import get_stage
+    from rdabs.stages.common import StageLog
+
+    path = Path(path)
+    art = read_artifact(path)
+    a = art.attrs
+    root = Path(results_root) if results_root else find_results_root(path, a["variant"])
+    ok = True
+    inputs = {}
+    for role, rec in art.inputs.items():
+        recs = rec if isinstance(rec, list) else [rec]
+        paths = []
+        for r in recs:
+            p = root / r["artifact"]
+            if not p.exists():
+                print(f"input {role}: {p} is missing")
+                return 1
+            if file_sha256(p) != r["sha256"]:
+                print(f"input {role}: {p} changed since {a['artifact_id']} was made (sha256 differs)")
+                ok = False
+            paths.append(str(p))
+        inputs[role] = paths if isinstance(rec, list) else paths[0]
+    current = source_hash(a["stage"])
+    if current != a["source_hash"]:
+        print(f"note: the package source for stage {a['stage']!r} changed since the artifact was made "
+              f"({a['source_hash']} -> {current}); recomputing with the current code")
+    mod = get_stage(a["stage"])
+    with tempfile.TemporaryDirectory(prefix="rdabs-verify-") as tmp:
+        out = Path(tmp) / Path(a["artifact_id"]).name
+        log_path = Path(tmp) / "verify.log"
+        with StageLog(log_path, stage=a["stage"]) as log:
+            mod.run(inputs, {"h5": str(out)}, art.params, variant=a["variant"], domain=a["domain"], log=log,
+                    results_root=str(root), artifact_id=a["artifact_id"])
+        same = file_sha256(out) == file_sha256(path)
+        if keep:
+            dest = path.with_name(path.name + ".verify")
+            dest.write_bytes(out.read_bytes())
+            print(f"recomputed copy kept at {dest}")
+    print(f"{'MATCH' if same and ok else 'DIFFER'}: {path} recomputed from provenance "
+          f"({'byte-identical' if same else 'bytes differ'})")
+    return 0 if (same and ok) else 1
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m rdabs", description=__doc__.split("\n")[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    s = sub.add_parser("show", help="print an artifact's provenance and a summary of its contents")
+    s.add_argument("path")
+    v = sub.add_parser("verify", help="recompute an artifact from its provenance and compare bytes")
+    v.add_argument("path")
+    v.add_argument("--results-root", default=None, help="folder that artifact ids are relative to")
+    v.add_argument("--keep", action="store_true", help="keep the recomputed file next to the original")
+    args = ap.parse_args(argv)
+    try:
+        if args.cmd == "show":
+            return show(args.path)
+        return verify(args.path, args.results_root, args.keep)
+    except ArtifactError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,62 @@
+"""SysAdmin ring (spec 2.4; paper App. H, Guestrin et al. 2003).
+
+State ``s = sum_i x_i 2^i`` (bit i is machine i, 1 = up), ``|S| = 2^N``. Action 0 is noop and
+action ``1 + i`` reboots machine ``i``. Machines transition independently given ``(s, a)``:
+rebooted -> up with ``p_reboot``; up and not rebooted -> up with
+``clip(p_base - rho * k_i, 0, 1)`` (``k_i`` = raw count of down ring neighbours); down and not
+rebooted -> up with ``p_recover``. Reward ``(1/N) sum_i x_i - c_reboot * [a != noop]``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def neighbours(i: int, n: int) -> tuple[int, ...]:
+    """Ring neighbours of machine ``i`` (``N = 2``: the single other machine)."""
+    if n == 2:
+        return (1 - i,)
+    return ((i - 1) % n, (i + 1) % n)
+
+
+def machine_up_probabilities(n: int, p_base=0.95, rho=0.15, p_recover=0.05, p_reboot=0.95) -> np.ndarray:
+    """``(S, A, N)`` array of ``P(x'_i = 1 | s, a)``."""
+    S, A = 2**n, n + 1
+    bits = (np.arange(S)[:, None] >> np.arange(n)[None, :]) & 1  # (S, N)
+    down_nb = np.zeros((S, n))
+    for i in range(n):
+        for j in neighbours(i, n):
+            down_nb[:, i] += 1 - bits[:, j]
+    base = np.where(bits == 1, np.clip(p_base - rho * down_nb, 0.0, 1.0), p_recover)  # (S, N)
+    up = np.repeat(base[:, None, :], A, axis=1)
+    for i in range(n):
+        up[:, 1 + i, i] = p_reboot
+    return up
+
+
+def build(n: int = 3, gamma: float = 0.95, p_base: float = 0.95, rho: float = 0.15, p_recover: float = 0.05,
+          p_reboot: float = 0.95, c_reboot: float = 0.2):
+    from rdabs.domains import MDP
+
+    if int(n) != n or n < 2:
+        raise ValueError(f"sysadmin: n must be an integer >= 2, got {n!r}")
+    n = int(n)
+    for name, v in (("p_base", p_base), ("p_recover", p_recover), ("p_reboot", p_reboot)):
+        if not 0.0 <= v <= 1.0:
+            raise ValueError(f"sysadmin: {name} must be in [0, 1], got {v!r}")
+    S, A = 2**n, n + 1
+    up = machine_up_probabilities(n, p_base, rho, p_recover, p_reboot)  # (S, A, N)
+    nxt_bits = (np.arange(S)[:, None] >> np.arange(n)[None, :]) & 1  # (S', N)
+    # P[s, a, s'] = prod_i up^{x'_i} (1 - up)^{1 - x'_i}
+    P = np.ones((S, A, S))
+    for i in range(n):
+        pi = up[:, :, i][:, :, None]
+        P *= np.where(nxt_bits[None, None, :, i] == 1, pi, 1.0 - pi)
+    P /= P.sum(axis=2, keepdims=True)  # exact up to rounding; keeps rows stochastic to 1e-15
+    bits = nxt_bits
+    R = np.repeat((bits.sum(axis=1) / n)[:, None], A, axis=1)
+    R[:, 1:] -= c_reboot
+    labels = tuple("".join(str(b) for b in bits[s]) for s in range(S))  # x_0 x_1 ... x_{N-1}
+    actions = ("noop",) + tuple(f"reboot{i}" for i in range(n))
+    meta = {"n": n, "p_base": p_base, "rho": rho, "p_recover": p_recover, "p_reboot": p_reboot, "c_reboot": c_reboot}
+    return MDP(f"sysadmin_n{n}", P, R, gamma, labels, actions, meta)

@@ -1,0 +1,50 @@
+"""Source hashes of the package, so that Snakemake reruns exactly the stages whose code changed.
+
+Snakemake does not track modules imported by a rule's script. Each rule passes
+``source_hash(stage)`` as a ``params`` entry; the hash covers only the package files that stage
+uses (:data:`STAGE_SOURCES`), so editing, say, :mod:`rdabs.rd` reruns the ``rd`` jobs and those
+downstream of them, and nothing else.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from functools import lru_cache
+from pathlib import Path
+
+import rdabs
+
+PACKAGE_DIR = Path(rdabs.__file__).resolve().parent
+
+# Files and subpackages (relative to src/rdabs) whose content each stage depends on.
+_COMMON = ("__init__.py", "conventions.py", "store.py", "provenance.py", "stages/__init__.py", "stages/common.py")
+STAGE_SOURCES: dict[str, tuple[str, ...]] = {
+    "mdp": _COMMON + ("domains", "stages/mdp.py"),
+    "metric": _COMMON + ("metric", "stages/metric.py"),
+    "rd": _COMMON + ("rd", "stages/rd.py"),
+    "plan": _COMMON + ("plan", "metric", "rd", "stages/plan.py"),
+    "baselines": _COMMON + ("baselines.py", "stages/baselines.py"),
+    "tables": _COMMON + ("selection.py", "tables.py", "probes.py", "rd", "stages/tables.py"),
+    "figures": _COMMON + ("figures", "selection.py", "tables.py", "stages/figures.py"),
+    "comparison": _COMMON + ("comparison.py", "tables.py", "stages/comparison.py"),
+}
+
+
+def _files(rel: str) -> list[Path]:
+    p = PACKAGE_DIR / rel
+    if p.is_dir():
+        return sorted(q for q in p.rglob("*.py") if "__pycache__" not in q.parts)
+    return [p] if p.exists() else []
+
+
+@lru_cache(maxsize=None)
+def source_hash(stage: str) -> str:
+    """sha256 over the source files that ``stage`` depends on (names and bytes), 16 hex digits."""
+    if stage not in STAGE_SOURCES:
+        raise KeyError(f"no source list for stage {stage!r}; known: {sorted(STAGE_SOURCES)}")
+    h = hashlib.sha256()
+    for rel in STAGE_SOURCES[stage]:
+        for f in _files(rel):
+            h.update(f.relative_to(PACKAGE_DIR).as_posix().encode() + b"\0")
+            h.update(f.read_bytes() + b"\0")
+    return h.hexdigest()[:16]

@@ -1,0 +1,61 @@
+"""Helpers shared by the stage runners: job logs with elapsed time, Snakemake I/O unpacking."""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+
+
+class StageLog:
+    """A callable logger: ``log("iteration 3 change 1e-3")`` writes ``[   1.2s] iteration 3 ...``.
+
+    Lines go to the job's log file (and stderr when no file is given), flushed at once so that a
+    long job shows its progress while it runs.
+    """
+
+    def __init__(self, path=None, stage: str = ""):
+        self.path = Path(path) if path else None
+        self.stage = stage
+        self._fh = None
+        self.t0 = time.perf_counter()
+
+    def __enter__(self):
+        if self.path is not None:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._fh = open(self.path, "w")
+        self(f"stage {self.stage} started (pid {os.getpid()})")
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc is None:
+            self(f"stage {self.stage} finished")
+        else:
+            self(f"stage {self.stage} FAILED: {exc_type.__name__}: {exc}")
+        if self._fh:
+            self._fh.close()
+        return False
+
+    @property
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.t0
+
+    def __call__(self, msg: str):
+        line = f"[{self.elapsed:8.1f}s] {msg}"
+        out = self._fh or sys.stderr
+        print(line, file=out, flush=True)
+
+
+def snakemake_io(smk):
+    """``(inputs, outputs, params)`` dicts from a Snakemake script object (named entries only)."""
+    inputs = {k: (list(v) if not isinstance(v, str) else v) for k, v in smk.input.items()}
+    outputs = {k: v for k, v in smk.output.items()}
+    params = dict(smk.params.get("p", {}))
+    return inputs, outputs, params
+
+
+def single_output(outputs: dict, key: str = "h5") -> str:
+    if key not in outputs:
+        raise KeyError(f"stage expects an output named {key!r}, got {sorted(outputs)}")
+    return outputs[key]

@@ -1,0 +1,343 @@
+"""The HDF5 artifact store: one function to write, one to read, used by every stage.
+
+Every artifact is one HDF5 file whose root attributes carry its provenance:
+
+``stage``, ``variant``, ``domain``, ``artifact_id`` (the path relative to the results root),
+``schema_version``, ``params_json`` / ``params_hash`` (the parameters that made it),
+``package_version``, ``source_hash`` (hash of the package source that computed it),
+``inputs_json`` (role -> artifact id and sha256 of each input file) and ``content_sha256`` (a hash
+of every dataset and attribute, checked on read so corruption is detected).
+
+Nothing that varies between identical runs is stored (no timestamps, hostnames or absolute paths),
+so the same inputs give byte-identical files. Writes are atomic: a temporary file in the same
+folder is written, flushed and fsynced, then renamed over the final path.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import h5py
+import numpy as np
+
+import rdabs
+
+SCHEMA_VERSION = 1
+
+# Per stage: required datasets (name -> ndim; "a/b" is dataset b in group a) and required attrs.
+STAGE_SCHEMAS: dict[str, dict[str, Any]] = {
+    "mdp": {
+        "datasets": {"P": 3, "R": 2, "state_labels": 1, "action_names": 1},
+        "attrs": ["gamma", "n_states", "n_actions"],
+    },
+    "metric": {
+        "datasets": {"d": 2, "rho": 2, "state_hausdorff": 2, "changes": 1},
+        "attrs": ["ground_cost", "iterations", "final_change", "converged", "max_d"],
+    },
+    "rd": {
+        "datasets": {"encoder": 2, "decoder": 1, "marginal": 1, "decoder_full": 1},
+        "attrs": ["beta", "distortion", "rate_bits", "state_bits_joint", "action_bits_joint",
+                  "state_bits_projected", "action_bits_projected", "n_active", "outer_iterations",
+                  "inner_iterations", "converged"],
+    },
+    "plan": {
+        "datasets": {f"trace/{c}": 1 for c in (
+            "sweep", "beta", "stage", "active_codes", "cost", "residual", "abstraction_error",
+            "policy_return", "q_error", "value_error", "switch", "learning_term", "abstraction_term",
+            "bound", "true_error", "hypothesis_holds")},
+        "attrs": ["optimal_return", "gamma", "kind"],
+    },
+    "baselines": {
+        "datasets": {"state_partition": 1, "pair_components": 1},
+        "attrs": ["state_blocks", "state_bisimulation_rate", "homomorphism_components", "homomorphism_rate"],
+    },
+}
+
+PROVENANCE_ATTRS = ("stage", "variant", "domain", "artifact_id", "schema_version", "params_json",
+                    "params_hash", "package_version", "source_hash", "inputs_json", "content_sha256")
+
+
+class ArtifactError(RuntimeError):
+    """An artifact is missing, unreadable, corrupt, or not what the caller expected."""
+
+
+def canonical_json(obj: Any) -> str:
+    """Deterministic JSON (sorted keys, no whitespace) used for params and their hash."""
+    return json.dumps(_jsonable(obj), sort_keys=True, separators=(",", ":"), allow_nan=True)
+
+
+def _jsonable(obj):
+    if isinstance(obj, Mapping):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    return obj
+
+
+def params_hash(params: Mapping) -> str:
+    return hashlib.sha256(canonical_json(params).encode()).hexdigest()
+
+
+def file_sha256(path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 22), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _flatten(datasets: Mapping, prefix: str = "") -> dict[str, np.ndarray]:
+    out = {}
+    for k, v in datasets.items():
+        name = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            out.update(_flatten(v, name + "/"))
+        else:
+            out[name] = _as_storable(name, v)
+    return out
+
+
+def _as_storable(name, v) -> np.ndarray:
+    arr = np.asarray(v)
+    if arr.dtype.kind in "US" or (arr.dtype == object and arr.size and isinstance(arr.flat[0], str)):
+        arr = np.array([str(s).encode("utf-8") for s in arr.ravel()], dtype="S").reshape(arr.shape) if arr.size else np.zeros(arr.shape, dtype="S1")
+    elif arr.dtype == bool:
+        arr = arr.astype(np.uint8)
+    elif arr.dtype == object:
+        raise ArtifactError(f"dataset {name!r}: cannot store object array")
+    return np.ascontiguousarray(arr)
+
+
+def _attr_value(v):
+    if isinstance(v, (bool, np.bool_)):
+        return np.uint8(bool(v))
+    if isinstance(v, (dict, list, tuple)):
+        return canonical_json(v)
+    if v is None:
+        return "null"
+    return v
+
+
+def _content_hash(datasets: Mapping[str, np.ndarray], attrs: Mapping[str, Any]) -> str:
+    h = hashlib.sha256()
+    for name in sorted(datasets):
+        arr = datasets[name]
+        h.update(f"D:{name}:{arr.dtype.str}:{arr.shape};".encode())
+        h.update(arr.tobytes())
+    for key in sorted(attrs):
+        if key == "content_sha256":
+            continue
+        h.update(f"A:{key}={_attr_repr(attrs[key])};".encode())
+    return h.hexdigest()
+
+
+def _attr_repr(v) -> str:
+    if isinstance(v, bytes):
+        v = v.decode()
+    if isinstance(v, np.ndarray):
+        return repr(v.tolist())
+    if isinstance(v, np.generic):
+        v = v.item()
+    if isinstance(v, float):
+        return float.hex(v)
+    return repr(v)
+
+
+def _artifact_id(path, results_root) -> str:
+    """Path of ``path`` relative to the results root, with forward slashes (an id, not a location)."""
+    return Path(os.path.relpath(Path(path).resolve(), Path(results_root).resolve())).as_posix()
+
+
+def input_record(inputs: Mapping[str, Any], results_root) -> dict:
+    """Provenance of input artifacts: role -> {artifact id, sha256 of the file}."""
+    rec = {}
+    for role, p in sorted(inputs.items()):
+        paths = [p] if isinstance(p, (str, os.PathLike)) else list(p)
+        entries = [{"artifact": _artifact_id(q, results_root), "sha256": file_sha256(q)} for q in paths]
+        rec[role] = entries[0] if isinstance(p, (str, os.PathLike)) else entries
+    return rec
+
+
+def write_artifact(path, *, stage: str, variant: str, domain: str, params: Mapping, datasets: Mapping,
+                   attrs: Mapping | None = None, inputs: Mapping | None = None, source_hash: str,
+                   results_root=None, artifact_id: str | None = None) -> Path:
+    """Write one artifact atomically and return its path.
+
+    ``datasets`` maps names to arrays (a nested mapping becomes an HDF5 group). ``attrs`` are the
+    stage's scalar attributes (strings, numbers, bools; lists and dicts are stored as JSON).
+    ``inputs`` maps input roles to input artifact paths (recorded by id and sha256).
+    ``results_root`` defaults to the folder three levels above ``results/<variant>/...``: it is
+    the folder that artifact ids are relative to. ``artifact_id`` overrides the id derived from
+    the path (``python -m rdabs verify`` writes a recomputation elsewhere under the original id).
+    """
+    path = Path(path)
+    if stage not in STAGE_SCHEMAS and not stage.startswith("table"):
+        raise ArtifactError(f"write_artifact: unknown stage {stage!r}; known: {sorted(STAGE_SCHEMAS)}")
+    results_root = Path(results_root) if results_root is not None else find_results_root(path, variant)
+    flat = _flatten(datasets)
+    schema = STAGE_SCHEMAS.get(stage, {"datasets": {}, "attrs": []})
+    _check_schema(path, stage, flat, dict(attrs or {}), schema, writing=True)
+    all_attrs: dict[str, Any] = {k: _attr_value(v) for k, v in (attrs or {}).items()}
+    all_attrs.update({
+        "stage": stage,
+        "variant": variant,
+        "domain": domain,
+        "artifact_id": artifact_id if artifact_id is not None else _artifact_id(path, results_root),
+        "schema_version": np.int64(SCHEMA_VERSION),
+        "params_json": canonical_json(params),
+        "params_hash": params_hash(params),
+        "package_version": rdabs.__version__,
+        "source_hash": source_hash,
+        "inputs_json": canonical_json(input_record(inputs or {}, results_root)),
+    })
+    all_attrs["content_sha256"] = _content_hash(flat, all_attrs)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        with h5py.File(tmp, "w", track_order=False) as f:
+            for name in sorted(flat):
+                f.create_dataset(name, data=flat[name], track_times=False)
+            for key in sorted(all_attrs):
+                f.attrs[key] = all_attrs[key]
+            f.flush()
+        with open(tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            tmp.unlink()
+        except FileNotFoundError:
+            pass
+        raise
+    return path
+
+
+def find_results_root(path, variant: str) -> Path:
+    """The folder above ``<variant>/`` in ``path`` (``results/`` for ``results/paper/taxi/mdp.h5``)."""
+    path = Path(path).resolve()
+    for parent in path.parents:
+        if parent.name == variant:
+            return parent.parent
+    return path.parent
+
+
+@dataclass
+class Artifact:
+    """An artifact read from disk: datasets (flat names, ``group/name``), attrs, provenance."""
+
+    path: Path
+    datasets: dict[str, np.ndarray]
+    attrs: dict[str, Any]
+
+    @property
+    def stage(self) -> str:
+        return self.attrs["stage"]
+
+    @property
+    def params(self) -> dict:
+        return json.loads(self.attrs["params_json"])
+
+    @property
+    def inputs(self) -> dict:
+        return json.loads(self.attrs["inputs_json"])
+
+    def __getitem__(self, name):
+        return self.datasets[name]
+
+    def group(self, prefix: str) -> dict[str, np.ndarray]:
+        p = prefix.rstrip("/") + "/"
+        return {k[len(p):]: v for k, v in self.datasets.items() if k.startswith(p)}
+
+    def strings(self, name) -> list[str]:
+        return [b.decode("utf-8") for b in self.datasets[name].tolist()]
+
+
+def _decode_attr(v):
+    if isinstance(v, bytes):
+        return v.decode()
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def read_artifact(path, stage: str | None = None, *, check_content: bool = True) -> Artifact:
+    """Read an artifact, checking that it is complete, uncorrupted and (optionally) of ``stage``.
+
+    Raises :class:`ArtifactError` naming the file and what is wrong (missing, not HDF5 / truncated,
+    no provenance, wrong stage, wrong schema version, missing dataset or attribute, wrong ndim,
+    content hash mismatch).
+    """
+    path = Path(path)
+    if not path.exists():
+        raise ArtifactError(f"artifact {path}: file does not exist")
+    try:
+        f = h5py.File(path, "r")
+    except OSError as e:
+        raise ArtifactError(f"artifact {path}: not a readable HDF5 file (truncated or corrupt): {e}") from None
+    try:
+        with f:
+            attrs = {k: _decode_attr(f.attrs[k]) for k in f.attrs.keys()}
+            missing = [k for k in PROVENANCE_ATTRS if k not in attrs]
+            if missing:
+                raise ArtifactError(f"artifact {path}: missing provenance attributes {missing}: not an rdabs artifact")
+            if stage is not None and attrs["stage"] != stage:
+                raise ArtifactError(f"artifact {path}: is a {attrs['stage']!r} artifact, expected {stage!r}")
+            if int(attrs["schema_version"]) != SCHEMA_VERSION:
+                raise ArtifactError(f"artifact {path}: schema version {attrs['schema_version']} != supported {SCHEMA_VERSION}; rebuild it")
+            datasets: dict[str, np.ndarray] = {}
+
+            def visit(name, obj):
+                if isinstance(obj, h5py.Dataset):
+                    datasets[name] = obj[()]
+
+            f.visititems(visit)
+    except ArtifactError:
+        raise
+    except (OSError, RuntimeError, KeyError, ValueError) as e:
+        raise ArtifactError(f"artifact {path}: unreadable content (truncated or corrupt): {e}") from None
+    datasets = {k: (np.asarray(v) if not isinstance(v, np.ndarray) else v) for k, v in datasets.items()}
+    if check_content:
+        raw_attrs = {k: (np.uint8(v) if isinstance(v, bool) else v) for k, v in attrs.items()}
+        if _content_hash(datasets, raw_attrs) != attrs["content_sha256"]:
+            raise ArtifactError(f"artifact {path}: content hash mismatch (the file is corrupt or was modified)")
+    schema = STAGE_SCHEMAS.get(attrs["stage"])
+    if schema is not None:
+        _check_schema(path, attrs["stage"], datasets, attrs, schema, writing=False)
+    return Artifact(path, datasets, attrs)
+
+
+def _check_schema(path, stage, datasets, attrs, schema, *, writing: bool):
+    verb = "cannot write" if writing else "malformed"
+    for name, ndim in schema["datasets"].items():
+        if name not in datasets:
+            raise ArtifactError(f"artifact {path}: {verb} {stage!r} artifact: missing dataset {name!r}")
+        if np.asarray(datasets[name]).ndim != ndim:
+            raise ArtifactError(f"artifact {path}: {verb} {stage!r} artifact: dataset {name!r} has ndim "
+                                f"{np.asarray(datasets[name]).ndim}, expected {ndim}")
+    for key in schema["attrs"]:
+        if key not in attrs:
+            raise ArtifactError(f"artifact {path}: {verb} {stage!r} artifact: missing attribute {key!r}")
+
+
+def load_mdp(path):
+    """Read an ``mdp`` artifact and return a validated :class:`rdabs.domains.MDP`."""
+    from rdabs.conventions import MDPValidationError, validate_mdp
+    from rdabs.domains import MDP
+
+    art = read_artifact(path, "mdp")
+    try:
+        validate_mdp(art["P"], art["R"], art.attrs["gamma"], where=f"artifact {path}")
+    except MDPValidationError as e:
+        raise ArtifactError(str(e)) from None
+    meta = json.loads(art.attrs.get("meta_json", "{}"))
+    return MDP(art.attrs["domain"], art["P"], art["R"], float(art.attrs["gamma"]),
+               tuple(art.strings("state_labels")), tuple(art.strings("action_names")), meta)

@@ -1,0 +1,30 @@
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def run_snakemake(workdir, *args, check=True, timeout=900):
+    """Run the repo's Snakefile in ``workdir`` (which holds its own config.yaml copy)."""
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+    cmd = ["snakemake", "-s", str(ROOT / "Snakefile"), "-d", str(workdir), "--cores", "2", *args]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
+    if check and proc.returncode != 0:
+        raise AssertionError(f"snakemake failed ({proc.returncode}):\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}")
+    return proc
+
+
+@pytest.fixture
+def snakemake_run():
+    return run_snakemake
+
+
+@pytest.fixture
+def workdir(tmp_path):
+    shutil.copy(ROOT / "config.yaml", tmp_path / "config.yaml")
+    shutil.copy(ROOT / "config.quick.yaml", tmp_path / "config.quick.yaml")
+    return tmp_path

@@ -1,0 +1,24 @@
+"""A malformed config stops the workflow before any job starts, naming the key."""
+
+import yaml
+
+
+
+def test_wrong_key_stops_before_any_job(workdir, snakemake_run):
+    cfg = yaml.safe_load(open(workdir / "config.yaml"))
+    cfg["defaults"]["domains"]["taxi"]["metric"]["tolerance"] = 1e-3
+    yaml.safe_dump(cfg, open(workdir / "config.yaml", "w"))
+    proc = snakemake_run(workdir, "--config", "domains=[taxi]", check=False)
+    assert proc.returncode != 0
+    assert "defaults.domains.taxi.metric: unknown key 'tolerance'" in proc.stderr + proc.stdout
+    assert not (workdir / "results").exists()
+
+
+def test_wrong_value_stops_before_any_job(workdir, snakemake_run):
+    proc = snakemake_run(workdir, "--config", "variants=[paper,bogus]", check=False)
+    assert proc.returncode != 0
+    assert "unknown variant 'bogus'" in proc.stderr + proc.stdout
+    proc = snakemake_run(workdir, "--config", "sysadmin_n=[1]", check=False)
+    assert proc.returncode != 0
+    assert "sysadmin_n[0]: 1 is less than the minimum of 2" in proc.stderr + proc.stdout
+    assert not (workdir / "results").exists()
