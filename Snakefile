@@ -4,8 +4,18 @@
 configfile: "config.yaml"
 
 
+report: "workflow/report/workflow.rst"
+
+
 include: "workflow/rules/common.smk"
 include: "workflow/rules/mdp.smk"
+include: "workflow/rules/metric.smk"
+include: "workflow/rules/rd.smk"
+include: "workflow/rules/plan.smk"
+include: "workflow/rules/baselines.smk"
+include: "workflow/rules/tables.smk"
+include: "workflow/rules/figures.smk"
+include: "workflow/rules/comparison.smk"
 
 
 rule all:

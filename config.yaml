@@ -64,6 +64,9 @@ defaults:
     switch_error: mu_average   # mu_average | worst_case (spec 9 row 6)
     value_iteration_tol: 1.0e-12
     value_iteration_max_iter: 20000
+  baselines:
+    bisimulation_decimals: 9       # spec 6.1: rewards and block masses compared after rounding
+    homomorphism_rel_tol: 1.0e-8   # spec 6.2: edge where d <= tol * max(1, max d)
   selection:
     table1_rule: first_optimal # first_optimal | nearest_final_beta (spec 6.4)
     table1_tol: 1.0e-9

@@ -24,9 +24,9 @@ STAGE_SOURCES: dict[str, tuple[str, ...]] = {
     "rd": _COMMON + ("rd", "stages/rd.py"),
     "plan": _COMMON + ("plan", "metric", "rd", "stages/plan.py"),
     "baselines": _COMMON + ("baselines.py", "stages/baselines.py"),
-    "tables": _COMMON + ("selection.py", "tables.py", "probes.py", "rd", "stages/tables.py"),
-    "figures": _COMMON + ("figures", "selection.py", "tables.py", "stages/figures.py"),
-    "comparison": _COMMON + ("comparison.py", "tables.py", "stages/comparison.py"),
+    "tables": _COMMON + ("config.py", "selection.py", "tables.py", "probes.py", "rd", "plan", "stages/tables.py"),
+    "figures": _COMMON + ("config.py", "figures", "domains", "plan", "stages/figures.py", "stages/tables.py"),
+    "comparison": _COMMON + ("comparison.py", "tables.py", "stages/comparison.py", "stages/tables.py"),
 }
 
 

@@ -55,3 +55,61 @@ def all_targets():
 
 def mdp_path(variant, domain):
     return f"{RESULTS}/{variant}/{domain}/mdp.h5"
+
+
+def metric_path(variant, domain):
+    return f"{RESULTS}/{variant}/{domain}/metric.h5"
+
+
+def rd_path(variant, domain, family, beta):
+    return f"{RESULTS}/{variant}/{domain}/rd/{family}/beta={format_beta(beta)}.h5"
+
+
+def ladder(variant, domain, family):
+    return ladders(RESOLVED[variant], domain)[family]
+
+
+def adaptive_reuses_fixed(variant, domain):
+    """Spec 4.7 reuse rule: equal ladders (as sets) -> the fixed fits are the adaptive stages."""
+    lad = ladders(RESOLVED[variant], domain)
+    return set(lad["fixed"]) == set(lad["adaptive"])
+
+
+def stage_fit_path(variant, domain, family, beta):
+    """The artifact holding the fit of rung `beta` of `family`.
+
+    Adaptive rungs reuse the fixed fit when the ladders coincide (spec 4.7), and in cold mode
+    whenever the fixed ladder has the same beta (independent cold fits are deterministic, so the
+    refit would be identical); otherwise the adaptive ladder has its own jobs (and warm chain).
+    """
+    if family == "adaptive":
+        cold = not RESOLVED[variant]["rd"]["warm_start"]
+        if adaptive_reuses_fixed(variant, domain) or (cold and float(beta) in ladder(variant, domain, "fixed")):
+            family = "fixed"
+    return rd_path(variant, domain, family, beta)
+
+
+def family_fit_paths(variant, domain, family):
+    return [stage_fit_path(variant, domain, family, b) for b in ladder(variant, domain, family)]
+
+
+def plan_path(variant, domain, kind, beta=None):
+    if kind == "fixed":
+        return f"{RESULTS}/{variant}/{domain}/plan/fixed/beta={format_beta(beta)}.h5"
+    return f"{RESULTS}/{variant}/{domain}/plan/{kind}.h5"
+
+
+def toy_domains():
+    return [d for d in DOMAINS if not d.startswith("sysadmin")]
+
+
+def sysadmin_domains():
+    return [d for d in DOMAINS if d.startswith("sysadmin")]
+
+
+def log_path(*parts):
+    return "logs/" + "/".join(parts) + ".log"
+
+
+def bench_path(*parts):
+    return "benchmarks/" + "/".join(parts) + ".tsv"

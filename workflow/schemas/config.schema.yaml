@@ -71,7 +71,7 @@ $defs:
   variant:
     type: object
     additionalProperties: false
-    required: [gamma, seed, domains, rd, plan, selection, figures]
+    required: [gamma, seed, domains, rd, plan, baselines, selection, figures]
     properties:
       gamma: {type: number, minimum: 0, exclusiveMaximum: 1}
       seed: {type: integer, minimum: 0}
@@ -137,6 +137,13 @@ $defs:
           switch_error: {enum: [mu_average, worst_case]}
           value_iteration_tol: {type: number, exclusiveMinimum: 0}
           value_iteration_max_iter: {type: integer, minimum: 1}
+      baselines:
+        type: object
+        additionalProperties: false
+        required: [bisimulation_decimals, homomorphism_rel_tol]
+        properties:
+          bisimulation_decimals: {type: integer, minimum: 0, maximum: 15}
+          homomorphism_rel_tol: {type: number, minimum: 0}
       selection:
         type: object
         additionalProperties: false

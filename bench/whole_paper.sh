@@ -1,0 +1,6 @@
+#!/usr/bin/env bash
+# Whole-paper benchmark (issue 9): see bench/whole_paper.py.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export OPENBLAS_NUM_THREADS=1
+exec python bench/whole_paper.py "$@"

@@ -1,0 +1,420 @@
+"""Exact baselines of Table 1: state bisimulation and the MDP homomorphism (paper Sec. 5.1, App. H
+"Exact bisimulation baselines"; reproduction spec 6.1-6.2).
+
+* :func:`state_bisimulation` - the coarsest state bisimulation of ``(P, R)`` by signature-based
+  partition refinement. Two states are bisimilar iff ``r(s, .) = r(t, .)`` and, for every action ``a``
+  and every block ``B`` of the partition, ``sum_{s2 in B} P(s2|s,a) = sum_{s2 in B} P(s2|t,a)``.
+  It keeps the actions, so its normalised state-action rate is ``#blocks / |S|``.
+* :func:`homomorphism_components` - connected components of the zero-distance relation of a pair
+  metric ``d`` (``d(x, y) <= rel_tol * max(1, max d)``); normalised rate ``#components / n``.
+
+Numerical equality (spec 6.1). Two modes:
+
+* ``decimals=9`` (default, the spec's rule): rewards and block masses are compared after rounding to
+  ``decimals`` decimal places. Rounding is a quantisation, not a tolerance ball: two values that differ
+  by 1e-16 but straddle a rounding boundary ``(k + 1/2) 10^-decimals`` are split. Masses that are
+  finite decimals with a 5 in the tenth place (e.g. 2^-10 = 0.0009765625) sit exactly on a boundary.
+  For the project's domains both modes give the same (discrete) partition (checked by the tests).
+* ``atol=<float>``: values are grouped by gaps: all values (rewards, or the nonzero block masses of a
+  round) are sorted and a new class starts wherever two consecutive values differ by more than
+  ``atol``; masses <= ``atol`` count as 0. No straddle problem; exact whenever distinct values differ
+  by more than ``atol`` and equal values by less (chains of values spaced < ``atol`` would merge).
+
+For models whose probabilities are rationals with small denominators distinct values differ by far
+more than 1e-9 and floating-point sums of equal rationals differ by ~1e-16, so both modes give the
+exact partition (barring the boundary case above in rounding mode). :func:`is_bisimulation` checks a partition with an absolute tolerance afterwards.
+
+Array conventions: :mod:`rdabs.conventions` (``P`` is ``(S, A, S)``, ``R`` is ``(S, A)``, pairs are
+state-major ``x = s * A + a``).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable, Optional
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
+
+__all__ = [
+    "canonical_labels",
+    "refine_once",
+    "state_bisimulation",
+    "is_bisimulation",
+    "BisimulationResult",
+    "state_bisimulation_result",
+    "homomorphism_components",
+    "homomorphism_threshold",
+    "component_counts_over_tolerances",
+    "n_blocks",
+    "state_bisimulation_rate",
+    "homomorphism_rate",
+    "normalised_rates",
+]
+
+
+# ----------------------------------------------------------------------------------------------
+# helpers
+# ----------------------------------------------------------------------------------------------
+
+
+def canonical_labels(labels) -> np.ndarray:
+    """Relabel a partition so that block ids are ``0, 1, ...`` in order of first occurrence.
+
+    ``labels`` is any 1-D integer array (length m); returns int64 (m,). Two partitions are equal iff
+    their canonical labels are equal.
+    """
+    labels = np.asarray(labels)
+    if labels.ndim != 1:
+        raise ValueError(f"labels must be 1-D, got shape {labels.shape}")
+    if labels.size == 0:
+        return labels.astype(np.int64)
+    _, first, inv = np.unique(labels, return_index=True, return_inverse=True)
+    order = np.argsort(first, kind="stable")  # unique values sorted by first occurrence
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size)
+    return rank[inv.reshape(-1)].astype(np.int64)
+
+
+def _rows_to_labels(keys: np.ndarray) -> np.ndarray:
+    """Canonical labels of the distinct rows of a 2-D array (exact comparison).
+
+    Lexicographic sort of the rows (``np.lexsort``, one stable pass per column) and a comparison of
+    neighbours: O(m * width * log m), no pairwise row comparisons.
+    """
+    m = keys.shape[0]
+    if m == 0:
+        return np.zeros(0, dtype=np.int64)
+    if keys.ndim == 1:
+        keys = keys[:, None]
+    if keys.shape[1] == 0:
+        return np.zeros(m, dtype=np.int64)
+    order = np.lexsort(keys.T[::-1])  # primary key = column 0
+    sk = keys[order]
+    start = np.empty(m, dtype=bool)
+    start[0] = True
+    start[1:] = np.any(sk[1:] != sk[:-1], axis=1)
+    lab = np.empty(m, dtype=np.int64)
+    lab[order] = np.cumsum(start) - 1
+    return canonical_labels(lab)
+
+
+def n_blocks(labels) -> int:
+    """Number of distinct blocks of a partition given as labels."""
+    return int(np.unique(np.asarray(labels)).size)
+
+
+def _check_PR(P, R):
+    P = np.asarray(P, dtype=np.float64)
+    R = np.asarray(R, dtype=np.float64)
+    if P.ndim != 3 or P.shape[0] != P.shape[2]:
+        raise ValueError(f"P must have shape (S, A, S), got {P.shape}")
+    S, A, _ = P.shape
+    if R.shape != (S, A):
+        raise ValueError(f"R must have shape (S, A) = {(S, A)} to match P, got {R.shape}")
+    if not np.all(np.isfinite(P)):
+        raise ValueError("P contains non-finite entries")
+    if not np.all(np.isfinite(R)):
+        raise ValueError("R contains non-finite entries")
+    return P, R
+
+
+def _check_decimals(decimals) -> int:
+    if isinstance(decimals, bool) or not isinstance(decimals, (int, np.integer)) or not (0 <= decimals <= 15):
+        raise ValueError(f"decimals must be an integer in [0, 15], got {decimals!r}")
+    return int(decimals)
+
+
+def _check_atol(atol):
+    if atol is None:
+        return None
+    try:
+        atol = float(atol)
+    except (TypeError, ValueError):
+        raise ValueError(f"atol must be a positive number or None, got {atol!r}") from None
+    if not (atol > 0 and np.isfinite(atol)):
+        raise ValueError(f"atol must be a positive number or None, got {atol!r}")
+    return atol
+
+
+def _gap_classes(values: np.ndarray, atol: float) -> np.ndarray:
+    """Integer class ids of 1-D ``values``: sorted, new class where the gap to the previous exceeds atol."""
+    if values.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    order = np.argsort(values, kind="stable")
+    sv = values[order]
+    cls = np.empty(values.size, dtype=np.int64)
+    cls[order] = np.concatenate([[0], np.cumsum(np.diff(sv) > atol)])
+    return cls
+
+
+def _reward_partition(R: np.ndarray, decimals: int, atol=None) -> np.ndarray:
+    """Initial partition of spec 6.1 step 1: identical (rounded / atol-grouped) reward vectors r(s, .)."""
+    if atol is None:
+        Rr = np.round(R, decimals) + 0.0  # + 0.0 maps -0.0 to 0.0
+    else:
+        Rr = _gap_classes(R.reshape(-1), atol).reshape(R.shape)
+    return _rows_to_labels(Rr)
+
+
+def _transition_matrix(P: np.ndarray) -> sp.csr_matrix:
+    S, A, _ = P.shape
+    T = sp.csr_matrix(P.reshape(S * A, S))
+    T.eliminate_zeros()
+    T.sort_indices()
+    return T
+
+
+def _refine(T: sp.csr_matrix, S: int, A: int, labels: np.ndarray, decimals: int, atol=None) -> np.ndarray:
+    """One signature-refinement round (spec 6.1 step 2) on the sparse transition matrix T (S*A, S).
+
+    Signature of s: (current block, sorted list of (a, B, quantised sum_{s2 in B} P(s2|s,a))) over the
+    nonzero quantised masses. The per-(a, B) masses are one sparse product T @ E with the block
+    indicator E (S, #blocks): O(nnz(P)) work, then lexicographic sorts of the (a, B, mass) triples and
+    of the S signatures.
+    """
+    nb = int(labels.max()) + 1
+    E = sp.csr_matrix((np.ones(S), (np.arange(S), labels)), shape=(S, nb))
+    C = (T @ E).tocsr()
+    C.sort_indices()
+    rows = np.repeat(np.arange(C.shape[0], dtype=np.int64), np.diff(C.indptr))
+    cols = C.indices.astype(np.int64)
+    if atol is None:
+        q = np.rint(C.data * 10.0**decimals).astype(np.int64)  # masses in [0, 1 + eps]: no overflow
+        keep = q != 0
+    else:
+        keep = C.data > atol
+        q = np.zeros(C.data.size, dtype=np.int64)
+        q[keep] = _gap_classes(C.data[keep], atol) + 1
+    q, rows, cols = q[keep], rows[keep], cols[keep]
+    s_of = rows // A
+    a_of = rows % A
+    # one integer id per distinct (a, B, q) triple
+    ab = a_of * nb + cols
+    tid = _rows_to_labels(np.stack([ab, q], axis=1)) if q.size else np.zeros(0, dtype=np.int64)
+    # entries are sorted by (s, a, B) already (CSR row order s*A + a, sorted column indices)
+    deg = np.bincount(s_of, minlength=S)
+    width = int(deg.max()) if deg.size and deg.max() > 0 else 0
+    keys = np.full((S, width + 2), -1, dtype=np.int64)
+    keys[:, 0] = labels
+    keys[:, 1] = deg
+    if width:
+        start = np.zeros(S, dtype=np.int64)
+        start[1:] = np.cumsum(deg)[:-1]
+        pos = np.arange(s_of.size, dtype=np.int64) - start[s_of]
+        keys[s_of, 2 + pos] = tid
+    return _rows_to_labels(keys)
+
+
+def refine_once(P, labels, *, decimals: int = 9, atol: Optional[float] = None) -> np.ndarray:
+    """Apply one refinement round to the state partition ``labels`` (S,) and return canonical labels.
+
+    A partition is stable (a bisimulation, if it also respects rewards) iff ``refine_once`` leaves it
+    unchanged. Used by the tests and for checking stored partitions.
+    """
+    P = np.asarray(P, dtype=np.float64)
+    if P.ndim != 3 or P.shape[0] != P.shape[2]:
+        raise ValueError(f"P must have shape (S, A, S), got {P.shape}")
+    S, A, _ = P.shape
+    labels = canonical_labels(labels)
+    if labels.shape != (S,):
+        raise ValueError(f"labels must have shape (S,) = ({S},), got {labels.shape}")
+    decimals = _check_decimals(decimals)
+    return _refine(_transition_matrix(P), S, A, labels, decimals, _check_atol(atol))
+
+
+def state_bisimulation(P, R, *, decimals: int = 9, atol: Optional[float] = None,
+                       log: Optional[Callable[[str], None]] = None) -> np.ndarray:
+    """Coarsest state bisimulation of the MDP ``(P, R)`` by partition refinement (spec 6.1).
+
+    1. Initial partition: states with identical reward vectors ``r(s, .)`` after rounding to
+       ``decimals`` decimal places.
+    2. Refinement: split blocks by the signature ``(block(s), (sum_{s2 in B} P(s2|s,a))_{a,B})``, masses
+       rounded to ``decimals`` places, with hashing/sorting of signatures (no pairwise comparisons).
+    3. Repeat until no block splits (at most |S| rounds).
+
+    Starting from the reward partition and only ever splitting, the fixed point is the coarsest
+    partition that is reward-respecting and stable, i.e. the coarsest bisimulation (Paige-Tarjan
+    argument: every bisimulation refines every iterate).
+
+    Parameters
+    ----------
+    P : (S, A, S) float64, ``P[s, a, s2] = P(s2 | s, a)``.
+    R : (S, A) float64 expected rewards.
+    decimals : rounding used for equality of rewards and masses (spec: 9); ignored if ``atol`` is set.
+    atol : if given, group values by gaps > ``atol`` instead of rounding (see the module docstring).
+    log : optional callable receiving progress lines (round, #blocks, elapsed seconds).
+
+    Returns
+    -------
+    labels : (S,) int64, canonical (block ids 0.. by first occurrence).
+    """
+    return state_bisimulation_result(P, R, decimals=decimals, atol=atol, log=log).labels
+
+
+@dataclass(frozen=True)
+class BisimulationResult:
+    """Outcome of :func:`state_bisimulation_result`.
+
+    labels: (S,) canonical block labels; n_blocks: #blocks; n_states: |S|; rounds: refinement rounds
+    performed (including the final round that changed nothing); rate: n_blocks / |S|; decimals and
+    atol used (atol None = rounding mode).
+    """
+
+    labels: np.ndarray
+    n_blocks: int
+    n_states: int
+    rounds: int
+    rate: float
+    decimals: int
+    atol: Optional[float] = None
+
+
+def state_bisimulation_result(
+    P, R, *, decimals: int = 9, atol: Optional[float] = None, log: Optional[Callable[[str], None]] = None
+) -> BisimulationResult:
+    """:func:`state_bisimulation` with its block count, round count and normalised rate."""
+    P, R = _check_PR(P, R)
+    decimals = _check_decimals(decimals)
+    atol = _check_atol(atol)
+    S, A, _ = P.shape
+    t0 = time.perf_counter()
+    T = _transition_matrix(P)
+    labels = _reward_partition(R, decimals, atol)
+    nb = int(labels.max()) + 1
+    if log is not None:
+        log(f"bisimulation: reward partition {nb} blocks of {S} states ({time.perf_counter() - t0:.3f}s)")
+    rounds = 0
+    while True:
+        rounds += 1
+        new = _refine(T, S, A, labels, decimals, atol)
+        nb_new = int(new.max()) + 1
+        if log is not None:
+            log(f"bisimulation: round {rounds}: {nb_new} blocks ({time.perf_counter() - t0:.3f}s)")
+        if nb_new == nb:  # refinement only splits: same count <=> same partition
+            break
+        labels, nb = new, nb_new
+        if rounds > S + 1:  # cannot happen (each productive round adds a block)
+            raise RuntimeError("partition refinement did not terminate within |S| rounds")
+    return BisimulationResult(labels=labels, n_blocks=nb, n_states=S, rounds=rounds, rate=nb / S, decimals=decimals,
+                              atol=atol)
+
+
+def is_bisimulation(P, R, labels, *, atol: float = 1e-9) -> bool:
+    """Check that the state partition ``labels`` (S,) is a bisimulation of ``(P, R)`` within ``atol``.
+
+    Every state is compared with the first state of its block: ``|r(s,a) - r(t,a)| <= atol`` and
+    ``|P(B|s,a) - P(B|t,a)| <= atol`` for all actions and blocks. (Checks that it is *a* bisimulation,
+    not that it is the coarsest one.)
+    """
+    P, R = _check_PR(P, R)
+    S, A, _ = P.shape
+    labels = canonical_labels(labels)
+    if labels.shape != (S,):
+        raise ValueError(f"labels must have shape (S,) = ({S},), got {labels.shape}")
+    _, first = np.unique(labels, return_index=True)
+    rep = first[labels]
+    if np.max(np.abs(R - R[rep])) > atol:
+        return False
+    nb = int(labels.max()) + 1
+    E = sp.csr_matrix((np.ones(S), (np.arange(S), labels)), shape=(S, nb))
+    C = (_transition_matrix(P) @ E).tocsr()  # (S*A, nb)
+    rep_rows = (rep[:, None] * A + np.arange(A)[None, :]).reshape(-1)
+    diff = C - C[rep_rows]
+    return bool(diff.nnz == 0 or np.max(np.abs(diff.data)) <= atol)
+
+
+# ----------------------------------------------------------------------------------------------
+# MDP homomorphism (zero-distance components of the pair metric)
+# ----------------------------------------------------------------------------------------------
+
+
+def _check_D(D) -> np.ndarray:
+    D = np.asarray(D, dtype=np.float64)
+    if D.ndim != 2 or D.shape[0] != D.shape[1]:
+        raise ValueError(f"D must be a square (n, n) pair metric, got shape {D.shape}")
+    if not np.all(np.isfinite(D)):
+        bad = tuple(int(i) for i in np.argwhere(~np.isfinite(D))[0])
+        raise ValueError(f"D{list(bad)} is not finite: {D[bad]!r}")
+    return D
+
+
+def homomorphism_threshold(D, rel_tol: float = 1e-8) -> float:
+    """The zero-distance threshold ``rel_tol * max(1, max D)`` of spec 6.2."""
+    D = _check_D(D)
+    if not (rel_tol >= 0 and np.isfinite(rel_tol)):
+        raise ValueError(f"rel_tol must be a finite number >= 0, got {rel_tol!r}")
+    dmax = float(D.max()) if D.size else 0.0
+    return float(rel_tol) * max(1.0, dmax)
+
+
+def homomorphism_components(D, rel_tol: float = 1e-8) -> tuple[np.ndarray, int]:
+    """Connected components of the zero-distance relation of the pair metric (spec 6.2).
+
+    Undirected graph on the n pairs with an edge {x, y} wherever ``D[x, y] <= rel_tol * max(1, max D)``
+    (either orientation, so a slightly asymmetric D is handled). Transitive closure is taken, so chains
+    of near-zero distances merge.
+
+    Parameters
+    ----------
+    D : (n, n) float64 pair metric ``d(x, y)``, pairs state-major ``x = s * A + a``.
+    rel_tol : relative tolerance (paper: 1e-8).
+
+    Returns
+    -------
+    labels : (n,) int64 canonical component ids (first occurrence order).
+    count : number of components; normalised rate = count / n (:func:`homomorphism_rate`).
+    """
+    D = _check_D(D)
+    thr = homomorphism_threshold(D, rel_tol)
+    n = D.shape[0]
+    if n == 0:
+        return np.zeros(0, dtype=np.int64), 0
+    G = sp.csr_matrix(D <= thr)
+    count, labels = connected_components(G, directed=False)
+    return canonical_labels(labels), int(count)
+
+
+def component_counts_over_tolerances(D, rel_tols) -> np.ndarray:
+    """Component counts of :func:`homomorphism_components` for each relative tolerance (sensitivity
+    diagnostic, spec 6.2: the Four Rooms count is unchanged from 3e-8 to 1e-3)."""
+    D = _check_D(D)
+    return np.array([homomorphism_components(D, float(t))[1] for t in np.atleast_1d(rel_tols)], dtype=np.int64)
+
+
+# ----------------------------------------------------------------------------------------------
+# normalised rates
+# ----------------------------------------------------------------------------------------------
+
+
+def state_bisimulation_rate(labels_or_count, n_states: int) -> float:
+    """#blocks / |S| (the actions are kept, so this is also the state-action rate)."""
+    k = labels_or_count if np.isscalar(labels_or_count) else n_blocks(labels_or_count)
+    if n_states <= 0:
+        raise ValueError(f"n_states must be positive, got {n_states}")
+    return float(k) / float(n_states)
+
+
+def homomorphism_rate(labels_or_count, n_pairs: int) -> float:
+    """#components / n."""
+    k = labels_or_count if np.isscalar(labels_or_count) else n_blocks(labels_or_count)
+    if n_pairs <= 0:
+        raise ValueError(f"n_pairs must be positive, got {n_pairs}")
+    return float(k) / float(n_pairs)
+
+
+def normalised_rates(*, bisim_labels=None, n_states=None, hom_count=None, n_pairs=None) -> dict:
+    """Both Table 1 baseline rates at once; keys ``state_bisimulation_rate`` and ``homomorphism_rate``
+    (each present only if its inputs are given)."""
+    out = {}
+    if bisim_labels is not None:
+        if n_states is None:
+            n_states = len(bisim_labels)
+        out["state_bisimulation_rate"] = state_bisimulation_rate(bisim_labels, n_states)
+    if hom_count is not None:
+        if n_pairs is None:
+            raise ValueError("n_pairs is required with hom_count")
+        out["homomorphism_rate"] = homomorphism_rate(hom_count, n_pairs)
+    return out

@@ -1,0 +1,169 @@
+"""Checkpoint selection rules behind Table 1's "Adaptive" column and the SysAdmin stars
+(paper Sec. 5 and App. H "Exact bisimulation baselines", "Scaling sweep"; reproduction spec 6.4, 7.2, 9
+options 12-13).
+
+Traces are pandas DataFrames with one row per checkpoint and (at least) the columns
+``sweep, beta, stage, cost, policy_return``; the adaptive trace has an extra first row ``sweep = -1``
+(Q = 0, cost 0) that sorts before the sweep-0 row. RD fits are DataFrames with a ``beta`` column.
+
+Ordering (spec 6.4 step 2, 7.2): rows are sorted by ``(cost, sweep)`` ascending with a stable sort, so
+equal (cost, sweep) keep their input order. A row with a NaN return never qualifies.
+
+"No qualifying row" is a normal outcome, not an error: the selectors return ``None`` and the table
+builders (:mod:`rdabs.tables`) write NaN with a note.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Optional
+
+import numpy as np
+import pandas as pd
+
+__all__ = [
+    "ordered_checkpoints",
+    "first_reaching",
+    "first_optimal_checkpoint",
+    "near_optimal_checkpoint",
+    "final_checkpoint",
+    "reference_return",
+    "nearest_fixed_beta",
+    "rd_row_for_beta",
+    "final_beta_rule",
+    "BETA_ATOL",
+]
+
+#: Two betas closer than this are "the same beta" (ladders are built on a 0.1 grid by accumulation,
+#: so 8.5 may be 8.500000000000002); used for tie detection and for matching RD rows.
+BETA_ATOL = 1e-9
+
+
+def _require(df: pd.DataFrame, cols, what: str) -> None:
+    if not isinstance(df, pd.DataFrame):
+        raise ValueError(f"{what} must be a pandas DataFrame, got {type(df).__name__}")
+    missing = [c for c in cols if c not in df.columns]
+    if missing:
+        raise ValueError(f"{what} is missing column(s) {missing}; has {list(df.columns)}")
+
+
+def ordered_checkpoints(trace_df: pd.DataFrame) -> pd.DataFrame:
+    """The trace sorted by (cost, sweep), stable (spec 6.4 step 2). The original index is kept."""
+    _require(trace_df, ["cost", "sweep"], "trace_df")
+    order = np.lexsort((trace_df["sweep"].to_numpy(), trace_df["cost"].to_numpy()))
+    return trace_df.iloc[order]
+
+
+def first_reaching(trace_df: pd.DataFrame, threshold: float, *, column: str = "policy_return") -> Optional[pd.Series]:
+    """First row in (cost, sweep) order with ``trace_df[column] >= threshold``; ``None`` if there is none.
+
+    The returned Series keeps the trace's index label as ``.name``.
+    """
+    _require(trace_df, ["cost", "sweep", column], "trace_df")
+    if not np.isfinite(threshold):
+        raise ValueError(f"threshold must be finite, got {threshold!r}")
+    ordered = ordered_checkpoints(trace_df)
+    vals = ordered[column].to_numpy(dtype=np.float64)
+    ok = np.flatnonzero(np.isfinite(vals) & (vals >= threshold))
+    if ok.size == 0:
+        return None
+    return ordered.iloc[int(ok[0])]
+
+
+def first_optimal_checkpoint(trace_df: pd.DataFrame, optimal_return: float, tol: float = 1e-9) -> Optional[pd.Series]:
+    """Table 1's adaptive point (spec 6.4): the first adaptive checkpoint, in (cost, sweep) order, whose
+    exact grounded return reaches the optimal return, ``policy_return >= optimal_return - tol``.
+
+    ``optimal_return`` is ``(1/|S|) sum_s V*(s)``. Returns the row (a Series whose ``.name`` is the
+    trace index label) or ``None`` when no checkpoint reaches the optimum.
+    """
+    if not np.isfinite(optimal_return):
+        raise ValueError(f"optimal_return must be finite, got {optimal_return!r}")
+    if not (tol >= 0):
+        raise ValueError(f"tol must be >= 0, got {tol!r}")
+    return first_reaching(trace_df, float(optimal_return) - float(tol))
+
+
+def near_optimal_checkpoint(trace_df: pd.DataFrame, reference_return: float, fraction: float = 0.99) -> Optional[pd.Series]:
+    """The SysAdmin star's checkpoint (spec 7.2): first adaptive checkpoint in (cost, sweep) order with
+    ``policy_return >= fraction * reference_return``.
+
+    ``reference_return`` is the base trace's final exact return (:func:`reference_return`). The rule is
+    applied literally; it is meaningful for positive references (SysAdmin returns are positive). For a
+    negative reference ``fraction * reference`` would be *above* the reference. Returns ``None`` when
+    no checkpoint qualifies.
+    """
+    if not np.isfinite(reference_return):
+        raise ValueError(f"reference_return must be finite, got {reference_return!r}")
+    if not (0 < fraction <= 1):
+        raise ValueError(f"fraction must be in (0, 1], got {fraction!r}")
+    return first_reaching(trace_df, float(fraction) * float(reference_return))
+
+
+def final_checkpoint(trace_df: pd.DataFrame) -> pd.Series:
+    """A method's final row (spec 5.5): the row with the largest cumulative cost, ties to the later row
+    (largest sweep; then the later row in input order)."""
+    _require(trace_df, ["cost", "sweep"], "trace_df")
+    if len(trace_df) == 0:
+        raise ValueError("trace_df is empty")
+    return ordered_checkpoints(trace_df).iloc[-1]
+
+
+def reference_return(base_trace_df: pd.DataFrame) -> float:
+    """SysAdmin reference (spec 7.2): exact return of the base greedy policy at the final base
+    checkpoint (after the full budget)."""
+    _require(base_trace_df, ["cost", "sweep", "policy_return"], "base_trace_df")
+    return float(final_checkpoint(base_trace_df)["policy_return"])
+
+
+def nearest_fixed_beta(beta: float, fixed_ladder, *, atol: float = BETA_ATOL) -> float:
+    """The beta of ``fixed_ladder`` nearest to ``beta``; ties (distances within ``atol``) go to the
+    lower beta (spec 6.4 step 3, 7.2). Returns the ladder's own value (not ``beta``)."""
+    ladder = np.asarray(fixed_ladder, dtype=np.float64).reshape(-1)
+    if ladder.size == 0:
+        raise ValueError("fixed_ladder is empty")
+    if not np.all(np.isfinite(ladder)):
+        raise ValueError(f"fixed_ladder contains non-finite values: {ladder}")
+    if not np.isfinite(beta):
+        raise ValueError(f"beta must be finite, got {beta!r}")
+    dist = np.abs(ladder - float(beta))
+    cand = ladder[dist <= dist.min() + atol]
+    return float(cand.min())
+
+
+def rd_row_for_beta(rd_df: pd.DataFrame, beta: float, *, atol: float = BETA_ATOL, what: str = "rd_df") -> pd.Series:
+    """The unique row of an RD-fit table whose ``beta`` equals ``beta`` within ``atol``.
+
+    Raises ValueError (naming the beta and the available betas) if there is none or more than one.
+    """
+    _require(rd_df, ["beta"], what)
+    b = rd_df["beta"].to_numpy(dtype=np.float64)
+    hit = np.flatnonzero(np.abs(b - float(beta)) <= atol)
+    if hit.size != 1:
+        raise ValueError(
+            f"{what}: expected exactly one row with beta={beta!r} (atol {atol:g}), found {hit.size}; "
+            f"available betas {sorted(set(np.round(b, 12).tolist()))}"
+        )
+    return rd_df.iloc[int(hit[0])]
+
+
+def final_beta_rule(
+    adaptive_trace_df: pd.DataFrame,
+    fixed_rd_df: pd.DataFrame,
+    *,
+    log: Optional[Callable[[str], None]] = None,
+) -> dict:
+    """Non-default alternative of spec 6.4 / option 13: the **fixed-family** row whose beta is nearest
+    the adaptive run's *final* beta (beta of :func:`final_checkpoint`, ties to the lower fixed beta).
+
+    Returns a dict with ``final_beta``, ``final_sweep``, ``fixed_beta`` and ``rd_row`` (the fixed RD
+    row, a Series). The spec takes this rule's total from the raw I(X;Z) (``rd_row['rate_bits']``);
+    :func:`rdabs.tables.table1_row` does that when called with ``rule='final_beta'``.
+    """
+    _require(adaptive_trace_df, ["cost", "sweep", "beta"], "adaptive_trace_df")
+    _require(fixed_rd_df, ["beta"], "fixed_rd_df")
+    last = final_checkpoint(adaptive_trace_df)
+    fb = nearest_fixed_beta(float(last["beta"]), fixed_rd_df["beta"].to_numpy())
+    row = rd_row_for_beta(fixed_rd_df, fb, what="fixed_rd_df")
+    if log is not None:
+        log(f"final-beta rule: final beta {float(last['beta']):g} at sweep {int(last['sweep'])} -> fixed beta {fb:g}")
+    return {"final_beta": float(last["beta"]), "final_sweep": int(last["sweep"]), "fixed_beta": fb, "rd_row": row}

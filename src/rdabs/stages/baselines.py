@@ -1,0 +1,23 @@
+"""The ``baselines`` stage: exact state bisimulation and MDP-homomorphism components (spec 6.1-6.2)."""
+
+from __future__ import annotations
+
+from rdabs.baselines import homomorphism_components, state_bisimulation
+from rdabs.provenance import source_hash
+from rdabs.store import load_mdp, read_artifact, write_artifact
+
+
+def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None):
+    mdp = load_mdp(inputs["mdp"])
+    D = read_artifact(inputs["metric"], "metric")["d"]
+    labels = state_bisimulation(mdp.P, mdp.R, decimals=params["bisimulation_decimals"], log=log)
+    blocks = int(labels.max()) + 1
+    comp, count = homomorphism_components(D, rel_tol=params["homomorphism_rel_tol"])
+    log(f"state bisimulation: {blocks}/{mdp.n_states} blocks; homomorphism: {count}/{mdp.n_pairs} components")
+    return write_artifact(
+        outputs["h5"], stage="baselines", variant=variant, domain=domain, params=params,
+        datasets={"state_partition": labels, "pair_components": comp},
+        attrs={"state_blocks": blocks, "state_bisimulation_rate": blocks / mdp.n_states,
+               "homomorphism_components": int(count), "homomorphism_rate": count / mdp.n_pairs,
+               "n_states": mdp.n_states, "n_pairs": mdp.n_pairs},
+        inputs=inputs, source_hash=source_hash("baselines"), results_root=results_root, artifact_id=artifact_id)

@@ -1,0 +1,216 @@
+"""Table runners: Table 1, the SysAdmin scaling table and RD frontier, Table 2 (factor probes) and
+the Theorem 1 certificate summary. Each reads artifacts (grouped by their recorded domain and
+kind), calls the pure builders of :mod:`rdabs.tables`, :mod:`rdabs.selection` and
+:mod:`rdabs.probes`, and writes CSV + Markdown atomically."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from rdabs import probes, selection
+from rdabs import tables as tb
+from rdabs.config import domain_kind
+from rdabs.plan import trace_to_dataframe
+from rdabs.rd import projected_joint
+from rdabs.store import read_artifact
+
+RD_COLUMNS = ("beta", "distortion", "rate_bits", "state_bits_projected", "action_bits_projected", "n_active",
+              "state_bits_joint", "action_bits_joint", "n_distinct_representatives")
+
+
+def write_text(path, text: str) -> None:
+    """Atomic text write (temporary file in the same folder, then rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def write_csv(df: pd.DataFrame, path) -> None:
+    write_text(path, df.to_csv(index=False, float_format="%.10g"))
+
+
+def _as_list(v):
+    return [v] if isinstance(v, str) else list(v)
+
+
+def rd_rows(paths) -> pd.DataFrame:
+    """One row per ``rd`` artifact: domain, family, path and the diagnostics of :data:`RD_COLUMNS`."""
+    rows = []
+    for p in _as_list(paths):
+        a = read_artifact(p, "rd").attrs
+        rows.append({"domain": a["domain"], "family": a["family"], "path": str(p),
+                     **{c: a[c] for c in RD_COLUMNS}})
+    return pd.DataFrame(rows)
+
+
+def _by_domain(paths, stage):
+    out = {}
+    for p in _as_list(paths):
+        art = read_artifact(p, stage)
+        out.setdefault(art.attrs["domain"], []).append(art)
+    return out
+
+
+def _stage_fits(plan_art, root) -> list[str]:
+    """The rd artifacts an adaptive plan used, in ladder order (from its recorded provenance)."""
+    return [str(Path(root) / r["artifact"]) for r in plan_art.inputs["fits"]]
+
+
+def _family_frame(rd_df, paths):
+    want = [str(p) for p in paths]
+    idx = {p: i for i, p in enumerate(rd_df["path"])}
+    return rd_df.iloc[[idx[p] for p in want]].reset_index(drop=True)
+
+
+def _fixed_frame(rd_df, domain):
+    f = rd_df[(rd_df["domain"] == domain) & (rd_df["family"] == "fixed")]
+    return f.sort_values("beta").reset_index(drop=True)
+
+
+def table1(inputs, outputs, params, *, variant, domain, log, results_root):
+    """Table 1 (spec 6.4): baselines and the first adaptive checkpoint reaching the optimum."""
+    rd_df = rd_rows(inputs["fits"])
+    mdps = _by_domain(inputs["mdp"], "mdp")
+    base = _by_domain(inputs["baselines"], "baselines")
+    adapt = _by_domain(inputs["adaptive"], "plan")
+    rows = []
+    for dom in [d for d in ("four_rooms", "taxi", "doorkey") if d in mdps]:
+        m, b, a = mdps[dom][0], base[dom][0], adapt[dom][0]
+        trace = trace_to_dataframe(a.group("trace"))
+        adaptive_rd = _family_frame(rd_df, _stage_fits(a, results_root))
+        rule = "final_beta" if params["table1_rule"] == "nearest_final_beta" else "first_optimal"
+        rows.append(tb.table1_row(
+            dom, n_states=int(m.attrs["n_states"]), n_actions=int(m.attrs["n_actions"]),
+            bisimulation=int(b.attrs["state_blocks"]), homomorphism=int(b.attrs["homomorphism_components"]),
+            adaptive_trace=trace, optimal_return=float(a.attrs["optimal_return"]), adaptive_rd=adaptive_rd,
+            fixed_rd=_fixed_frame(rd_df, dom), rule=rule,
+            stage_source="nearest_fixed" if params["table1_nearest_fixed"] else "adaptive_family",
+            tol=params["table1_tol"], log=log))
+    df = tb.table1(rows)
+    write_csv(df, outputs["csv"])
+    md = [f"# Table 1 ({variant} variant)", "", tb.to_markdown(df[list(tb.TABLE1_COLUMNS)]), "",
+          "Paper layout:", "", tb.to_markdown(tb.table1_paper_layout(df)), "",
+          "Against the published Table 1:", "", tb.to_markdown(tb.compare_table1_with_paper(df)), ""]
+    write_text(outputs["md"], "\n".join(md))
+
+
+def _sysadmin_inputs(inputs):
+    mdps = _by_domain(inputs["mdp"], "mdp")
+    metric = {d: read_artifact(p, "metric", check_content=True).attrs for d, p in
+              ((read_artifact(p, "metric").attrs["domain"], p) for p in _as_list(inputs["metric"]))}
+    base = _by_domain(inputs["base"], "plan")
+    adapt = _by_domain(inputs["adaptive"], "plan")
+    doms = sorted(mdps, key=lambda d: domain_kind(d)[1]["n"])
+    return doms, mdps, metric, base, adapt
+
+
+def sysadmin_scaling(inputs, outputs, params, *, variant, domain, log, results_root):
+    """SysAdmin scaling table (spec 7.2-7.3) and the full fixed-family RD frontier of every N."""
+    rd_df = rd_rows(inputs["fits"])
+    doms, mdps, metric, base, adapt = _sysadmin_inputs(inputs)
+    rows, frontier = [], []
+    for dom in doms:
+        N = domain_kind(dom)[1]["n"]
+        a = adapt[dom][0]
+        fixed_rd = _fixed_frame(rd_df, dom)
+        row = tb.sysadmin_scaling_row(
+            N, adaptive_trace=trace_to_dataframe(a.group("trace")), fixed_rd=fixed_rd,
+            adaptive_rd=_family_frame(rd_df, _stage_fits(a, results_root)), max_d=float(metric[dom]["max_d"]),
+            base_trace=trace_to_dataframe(base[dom][0].group("trace")), fraction=params["sysadmin_fraction"], log=log)
+        row["star"] = params["sysadmin_star"]
+        rows.append(row)
+        fr = tb.rd_frontier_rows(N, fixed_rd, float(metric[dom]["max_d"]), selected_fixed_beta=row["fixed_beta"])
+        fr["max_d"] = float(metric[dom]["max_d"])
+        frontier.append(fr)
+    df = tb.sysadmin_scaling_table(rows)
+    write_csv(df, outputs["csv"])
+    write_csv(pd.concat(frontier, ignore_index=True), outputs["frontier"])
+    show = list(tb.SCALING_COLUMNS) + list(tb.IN_USE_COLUMNS)
+    md = [f"# SysAdmin scaling ({variant} variant)", "",
+          f"Star / selected numbers: `{params['sysadmin_star']}` (nearest fixed integer-beta row = published "
+          f"choice; in_use = the adaptive rung in use). Both are listed; `in_use_*` columns are the rung in use.", "",
+          tb.to_markdown(df[show]), ""]
+    write_text(outputs["md"], "\n".join(md))
+
+
+def table2(inputs, outputs, params, *, variant, domain, log, results_root):
+    """Table 2 (spec 7.4): factor probes of the adaptive abstraction in use at the near-optimal
+    checkpoint, averaged over N."""
+    doms, mdps, metric, base, adapt = _sysadmin_inputs(inputs)
+    per_N = []
+    for dom in doms:
+        N = domain_kind(dom)[1]["n"]
+        a = adapt[dom][0]
+        trace = trace_to_dataframe(a.group("trace"))
+        ref = selection.reference_return(trace_to_dataframe(base[dom][0].group("trace")))
+        pick = selection.near_optimal_checkpoint(trace, ref, params["sysadmin_fraction"])
+        if pick is None:
+            log(f"N={N}: no adaptive checkpoint reaches {params['sysadmin_fraction']} x reference; skipped")
+            continue
+        fits = _stage_fits(a, results_root)
+        fit = read_artifact(fits[int(pick["stage"])], "rd")
+        if abs(float(fit.attrs["beta"]) - float(pick["beta"])) > 1e-9:
+            raise ValueError(f"{dom}: stage {int(pick['stage'])} fit has beta {fit.attrs['beta']}, trace says {pick['beta']}")
+        S, A = int(mdps[dom][0].attrs["n_states"]), int(mdps[dom][0].attrs["n_actions"])
+        joint = projected_joint(fit["encoder"], fit["decoder"], S, A)
+        res = probes.probe_abstraction(joint, N)
+        res["beta"] = float(pick["beta"])
+        per_N.append(res)
+        log(f"N={N}: probes at sweep {int(pick['sweep'])}, beta {float(pick['beta']):g}")
+    allN = pd.concat(per_N, ignore_index=True)
+    ft = probes.factor_table(allN)
+    summary = probes.table2_summary(ft)
+    write_csv(ft, outputs["csv"])
+    write_csv(summary, outputs["summary"])
+    md = [f"# Table 2: SysAdmin factor probes ({variant} variant)", "", tb.table2_markdown(summary), "",
+          "Against the published Table 2:", "", tb.to_markdown(tb.compare_table2_with_paper(summary)), "",
+          "All probes (mean over N of raw MI in bits and of per-N relevance):", "", tb.to_markdown(ft), "",
+          "Per N:", "", tb.to_markdown(allN), ""]
+    write_text(outputs["md"], "\n".join(md))
+
+
+def certificate_rows(plan_arts) -> pd.DataFrame:
+    """Per trace and per domain: checkpoints, largest true-error / bound ratio, bound violations and
+    the share of checkpoints where Theorem 1's hypothesis held (fixed and adaptive traces)."""
+    rows = []
+    for a in plan_arts:
+        t = a.group("trace")
+        kind = a.attrs["kind"]
+        bound, err = np.asarray(t["bound"], float), np.asarray(t["true_error"], float)
+        hyp = np.asarray(t["hypothesis_holds"], float)
+        ok = np.isfinite(bound) & np.isfinite(err)
+        ratio = np.where(bound[ok] > 0, err[ok] / np.where(bound[ok] > 0, bound[ok], 1), np.where(err[ok] > 0, np.inf, 0))
+        rows.append({"domain": a.attrs["domain"], "kind": kind,
+                     "beta": float(a.params.get("beta", np.nan)), "checkpoints": int(ok.sum()),
+                     "max_ratio": float(ratio.max()) if ratio.size else np.nan,
+                     "violations": int(np.sum(err[ok] > bound[ok] * (1 + 1e-9) + 1e-12)),
+                     "hypothesis_share": float(np.nanmean(hyp[ok])) if ok.any() else np.nan,
+                     "hypothesis_count": int(np.nansum(hyp[ok])),
+                     "max_learning_term": float(np.nanmax(t["learning_term"])) if ok.any() else np.nan,
+                     "max_abstraction_term": float(np.nanmax(t["abstraction_term"])) if ok.any() else np.nan})
+    df = pd.DataFrame(rows)
+    agg = []
+    for dom, g in df[df["kind"] != "base"].groupby("domain", sort=False):
+        n = g["checkpoints"].sum()
+        agg.append({"domain": dom, "kind": "all_abstract", "beta": np.nan, "checkpoints": int(n),
+                    "max_ratio": float(g["max_ratio"].max()), "violations": int(g["violations"].sum()),
+                    "hypothesis_share": float(g["hypothesis_count"].sum() / n) if n else np.nan,
+                    "hypothesis_count": int(g["hypothesis_count"].sum()),
+                    "max_learning_term": float(g["max_learning_term"].max()),
+                    "max_abstraction_term": float(g["max_abstraction_term"].max())})
+    return pd.concat([pd.DataFrame(agg), df], ignore_index=True)
+
+
+def certificate_summary(inputs, outputs, params, *, variant, domain, log, results_root):
+    arts = [read_artifact(p, "plan") for p in _as_list(inputs["plans"])]
+    df = certificate_rows(arts)
+    for _, r in df[df["kind"] == "all_abstract"].iterrows():
+        log(f"{r['domain']}: {r['checkpoints']} checkpoints, max true/bound {r['max_ratio']:.4g}, "
+            f"violations {r['violations']}, hypothesis share {r['hypothesis_share']:.3f}")
+    write_csv(df, outputs["csv"])

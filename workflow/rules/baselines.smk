@@ -1,0 +1,27 @@
+# Stage `baselines`: exact state bisimulation (partition refinement on P, R) and the MDP
+# homomorphism from the zero-distance components of the pair metric.
+
+
+rule baselines:
+    input:
+        mdp=lambda w: mdp_path(w.variant, w.domain),
+        metric=lambda w: metric_path(w.variant, w.domain),
+    output:
+        h5=f"{RESULTS}/{{variant}}/{{domain}}/baselines.h5",
+    log:
+        "logs/{variant}/{domain}/baselines.log",
+    benchmark:
+        "benchmarks/{variant}/{domain}/baselines.tsv"
+    params:
+        p=lambda w: dict(resolved(w.variant)["baselines"]),
+        root=RESULTS,
+        code=source_hash("baselines"),
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=5,
+    script:
+        "../scripts/baselines.py"
+
+
+register_targets(lambda v: [f"{RESULTS}/{v}/{d}/baselines.h5" for d in DOMAINS])

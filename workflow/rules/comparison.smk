@@ -1,0 +1,73 @@
+# The Theorem 1 certificate summary per variant, and results/comparison.{md,csv}: every published
+# number under the `paper` and the `exact` variant, side by side.
+
+
+def certificate_inputs(w):
+    return [p for d in DOMAINS for p in plan_targets_for(w.variant, d)]
+
+
+def plan_targets_for(v, d):
+    return [plan_path(v, d, "base"), plan_path(v, d, "adaptive")] + [plan_path(v, d, "fixed", b) for b in ladder(v, d, "fixed")]
+
+
+rule certificate_summary:
+    input:
+        plans=certificate_inputs,
+    output:
+        csv=report(f"{RESULTS}/{{variant}}/tables/certificate_summary.csv", caption="../report/certificates.rst",
+                   category="Tables", subcategory="{variant}"),
+    log:
+        "logs/{variant}/tables/certificate_summary.log",
+    benchmark:
+        "benchmarks/{variant}/tables/certificate_summary.tsv"
+    params:
+        p={},
+        root=RESULTS,
+        code=source_hash("tables"),
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    script:
+        "../scripts/certificate_summary.py"
+
+
+COMPARED = ("paper", "exact")
+
+
+def comparison_inputs(w):
+    out = {}
+    for v in COMPARED:
+        out[f"certificates_{v}"] = f"{RESULTS}/{v}/tables/certificate_summary.csv"
+        if toy_domains():
+            out[f"table1_{v}"] = f"{RESULTS}/{v}/tables/table1.csv"
+        if sysadmin_domains():
+            out[f"scaling_{v}"] = f"{RESULTS}/{v}/tables/sysadmin_scaling.csv"
+            out[f"table2_{v}"] = f"{RESULTS}/{v}/tables/table2_summary.csv"
+    return out
+
+
+rule comparison:
+    input:
+        unpack(comparison_inputs),
+    output:
+        md=report(f"{RESULTS}/comparison.md", caption="../report/comparison.rst", category="Comparison"),
+        csv=f"{RESULTS}/comparison.csv",
+    log:
+        "logs/comparison.log",
+    benchmark:
+        "benchmarks/comparison.tsv"
+    params:
+        p=lambda w: {"variants": list(COMPARED), "resolved": {v: resolved(v) for v in COMPARED}},
+        root=RESULTS,
+        code=source_hash("comparison"),
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    script:
+        "../scripts/comparison.py"
+
+
+register_targets(lambda v: [f"{RESULTS}/{v}/tables/certificate_summary.csv"])
+register_targets(lambda v: [f"{RESULTS}/comparison.md"] if all(c in VARIANTS for c in COMPARED) else [])

@@ -1,0 +1,25 @@
+# Stage `metric`: fixed-point state-action bisimulation metric d (n x n) and state metric rho.
+
+
+rule metric:
+    input:
+        mdp=lambda w: mdp_path(w.variant, w.domain),
+    output:
+        h5=f"{RESULTS}/{{variant}}/{{domain}}/metric.h5",
+    log:
+        "logs/{variant}/{domain}/metric.log",
+    benchmark:
+        "benchmarks/{variant}/{domain}/metric.tsv"
+    params:
+        p=lambda w: dict(dblock(w.variant, w.domain)["metric"]),
+        root=RESULTS,
+        code=source_hash("metric"),
+    threads: 1
+    resources:
+        mem_mb=lambda w: 4000 if w.domain in ("sysadmin_n7", "taxi", "four_rooms") else 1500,
+        runtime=lambda w: 30 if w.domain == "sysadmin_n7" else 10,
+    script:
+        "../scripts/metric.py"
+
+
+register_targets(lambda v: [metric_path(v, d) for d in DOMAINS])
