@@ -1,0 +1,282 @@
+"""Figure 1: adaptive abstractions on the tabular benchmarks (paper Sec. 5.1, Fig. "toy";
+reproduction spec section 8 and section 9 rows 10, 11).
+
+One column per domain. Rows:
+
+1. schematic of the domain, drawn from ``mdp.meta`` (:mod:`rdabs.figures.schematics`);
+2. the fixed-family compression-distortion frontier: x = mu-average distortion
+   eps = sum_x mu(x) sum_z nu(z|x) D[x, g(z)] in raw metric units, y = effective pairs / n, with
+   y = 2^{I(X;Z)} / n (``frontier_rate="raw"``, published-numbers choice, spec 9 row 11) or
+   y = 2^{I(S,A;Sbar) + I(S,A;Abar|Sbar)} / n (``"projected"``); one point per fixed beta, labelled;
+3. the adaptive controller's beta (step plot of the current stage's beta);
+4. exact returns (1/|S|) sum_s v^pi(s) of the greedy policies: base (grey), one colour per fixed beta,
+   adaptive (bold black), dashed optimal line (1/|S|) sum_s V*(s).
+
+Rows 3-4 share the x axis: ``compute_axis="updates"`` uses the number of Bellman updates applied in
+that trace, max(sweep, 0) (published-numbers choice, spec 9 row 10; the adaptive ``sweep = -1`` row
+has Q = 0 like the sweep-0 row); ``"equivalent_sweeps"`` uses cumulative cost / n. On either axis the
+y values of rows that share an x are averaged (spec 8). Only x <= ``max_sweep`` is shown.
+Fixed-beta colours are the same in rows 2 and 4.
+"""
+
+from __future__ import annotations
+
+from typing import Mapping, Optional, Sequence
+
+import numpy as np
+import pandas as pd
+from matplotlib.lines import Line2D
+
+from ._common import (C_ADAPTIVE, C_BASE, C_OPTIMAL, FS_LABEL, FS_LEGEND, FS_TITLE, beta_colours,
+                      colour_for, fmt_beta, new_figure, no_data, place_point_labels, style_axes)
+from .schematics import draw_domain
+
+__all__ = ["figure1", "frontier_xy", "trace_xy", "DOMAIN_ORDER", "DISPLAY_NAMES"]
+
+DOMAIN_ORDER = ("four_rooms", "taxi", "doorkey")
+DISPLAY_NAMES = {"four_rooms": "Four Rooms", "taxi": "Taxi", "doorkey": "DoorKey"}
+COMPUTE_AXES = ("updates", "equivalent_sweeps")
+FRONTIER_RATES = ("raw", "projected")
+_FRONTIER_COLS = {"raw": "rate_bits", "projected": "projected_bits"}
+_TRACE_COLS = ("sweep", "beta", "cost", "policy_return")
+
+
+def _is_empty(df) -> bool:
+    return df is None or (isinstance(df, pd.DataFrame) and len(df) == 0)
+
+
+def _check_df(df, cols, what):
+    if not isinstance(df, pd.DataFrame):
+        raise ValueError(f"{what} must be a pandas DataFrame or None, got {type(df).__name__}")
+    missing = [c for c in cols if c not in df.columns]
+    if missing:
+        raise ValueError(f"{what} is missing column(s) {missing}; has {list(df.columns)}")
+
+
+def frontier_xy(frontier: pd.DataFrame, frontier_rate: str = "raw"):
+    """Frontier points sorted by beta: ``(beta, x, y)`` arrays with x = distortion (raw units) and
+    y = 2^{bits} / n_pairs, bits = ``rate_bits`` ("raw") or ``projected_bits`` ("projected")."""
+    if frontier_rate not in FRONTIER_RATES:
+        raise ValueError(f"frontier_rate must be one of {FRONTIER_RATES}, got {frontier_rate!r}")
+    col = _FRONTIER_COLS[frontier_rate]
+    _check_df(frontier, ["beta", "distortion", col, "n_pairs"], "frontier")
+    f = frontier.sort_values("beta", kind="mergesort")
+    beta = f["beta"].to_numpy(float)
+    x = f["distortion"].to_numpy(float)
+    y = np.exp2(f[col].to_numpy(float)) / f["n_pairs"].to_numpy(float)
+    return beta, x, y
+
+
+def trace_xy(trace: pd.DataFrame, compute_axis: str, n_pairs: Optional[float], column: str = "policy_return",
+             *, reduce: str = "mean"):
+    """x and y of a trace on the chosen compute axis, rows sharing an x reduced (mean, or ``"last"``).
+
+    x = max(sweep, 0) for ``"updates"``, cost / n_pairs for ``"equivalent_sweeps"``. Sorted by x.
+    """
+    if compute_axis not in COMPUTE_AXES:
+        raise ValueError(f"compute_axis must be one of {COMPUTE_AXES}, got {compute_axis!r}")
+    if compute_axis == "updates":
+        x = np.maximum(trace["sweep"].to_numpy(float), 0.0)
+    else:
+        if n_pairs is None or not np.isfinite(n_pairs) or n_pairs <= 0:
+            raise ValueError(f"compute_axis='equivalent_sweeps' needs a positive n_pairs, got {n_pairs!r}")
+        x = trace["cost"].to_numpy(float) / float(n_pairs)
+    df = pd.DataFrame({"x": x, "y": trace[column].to_numpy(float), "order": np.arange(len(x))})
+    df = df.sort_values(["x", "order"], kind="mergesort")
+    g = df.groupby("x", sort=True)["y"]
+    out = g.mean() if reduce == "mean" else g.last()
+    return out.index.to_numpy(float), out.to_numpy(float)
+
+
+def _n_pairs(panel) -> Optional[float]:
+    mdp = panel.get("mdp")
+    if mdp is not None:
+        return float(mdp.n_pairs)
+    if panel.get("n_pairs") is not None:
+        return float(panel["n_pairs"])
+    fr = panel.get("frontier")
+    if not _is_empty(fr) and "n_pairs" in fr.columns:
+        return float(fr["n_pairs"].iloc[0])
+    return None
+
+
+def _validate_panel(i, panel):
+    if not isinstance(panel, Mapping):
+        raise ValueError(f"panels[{i}] must be a dict, got {type(panel).__name__}")
+    name = panel.get("name")
+    if name not in DOMAIN_ORDER:
+        raise ValueError(f"panels[{i}]['name'] must be one of {DOMAIN_ORDER}, got {name!r}")
+    traces = panel.get("traces") or {}
+    if not isinstance(traces, Mapping):
+        raise ValueError(f"panels[{i}]['traces'] must be a dict, got {type(traces).__name__}")
+    for key in ("base", "adaptive"):
+        if not _is_empty(traces.get(key)):
+            _check_df(traces[key], _TRACE_COLS, f"panels[{i}]['traces'][{key!r}]")
+    fixed = traces.get("fixed") or {}
+    if not isinstance(fixed, Mapping):
+        raise ValueError(f"panels[{i}]['traces']['fixed'] must be a dict beta -> DataFrame, "
+                         f"got {type(fixed).__name__}")
+    for b, df in fixed.items():
+        if not _is_empty(df):
+            _check_df(df, _TRACE_COLS, f"panels[{i}]['traces']['fixed'][{b!r}]")
+    if not _is_empty(panel.get("frontier")):
+        _check_df(panel["frontier"], ["beta", "distortion", "n_pairs"], f"panels[{i}]['frontier']")
+
+
+def _clip(x, y, max_sweep):
+    keep = x <= max_sweep + 1e-12
+    return x[keep], y[keep]
+
+
+def figure1(panels: Sequence[Mapping], *, compute_axis: str = "updates", frontier_rate: str = "raw",
+            max_sweep: float = 30, width: float = 7.0):
+    """Build Figure 1 (see the module docstring) and return the :class:`matplotlib.figure.Figure`.
+
+    ``panels``: one dict per domain column, plotted in the given order, with keys ``name``
+    (four_rooms | taxi | doorkey), ``title`` (optional display name), ``mdp`` (an
+    :class:`rdabs.domains.MDP`; its ``meta`` gives the schematic and ``n_pairs`` the compute axis),
+    ``frontier`` (DataFrame: beta, distortion, rate_bits, projected_bits, n_pairs), ``traces``
+    (``{"base": df, "fixed": {beta: df}, "adaptive": df}``, columns sweep, beta, cost, policy_return),
+    ``optimal_return`` (float), optional ``return_ylim`` ((lo, hi) for the return axis, e.g. to zoom
+    on the approach to the optimum). Missing or empty items are drawn as "no data" / skipped.
+
+    Axes carry labels ``schematic:<name>``, ``frontier:<name>``, ``beta:<name>``, ``returns:<name>`` and
+    the data artists gids (``frontier_points``, ``base``, ``fixed:<beta>``, ``adaptive``, ``optimal``,
+    ``beta_schedule``) so callers and tests can find them.
+    """
+    if compute_axis not in COMPUTE_AXES:
+        raise ValueError(f"compute_axis must be one of {COMPUTE_AXES}, got {compute_axis!r}")
+    if frontier_rate not in FRONTIER_RATES:
+        raise ValueError(f"frontier_rate must be one of {FRONTIER_RATES}, got {frontier_rate!r}")
+    if not np.isfinite(max_sweep) or max_sweep <= 0:
+        raise ValueError(f"max_sweep must be a positive number, got {max_sweep!r}")
+    panels = list(panels)
+    if not panels:
+        raise ValueError("panels is empty: give at least one domain")
+    for i, p in enumerate(panels):
+        _validate_panel(i, p)
+
+    ncol = len(panels)
+    col_w = width / 3.0
+    fig = new_figure(max(col_w * ncol, 2.6), 7.0)
+    gs = fig.add_gridspec(4, ncol, height_ratios=[1.12, 1.0, 0.36, 1.0])
+    frontier_axes = []
+    for j, panel in enumerate(panels):
+        name = panel["name"]
+        title = panel.get("title") or DISPLAY_NAMES[name]
+        mdp = panel.get("mdp")
+        n = _n_pairs(panel)
+        traces = panel.get("traces") or {}
+        fixed = {float(b): df for b, df in (traces.get("fixed") or {}).items()}
+        frontier = panel.get("frontier")
+        betas = list(fixed)
+        if not _is_empty(frontier):
+            betas += list(frontier["beta"].to_numpy(float))
+        colours = beta_colours(betas) if betas else {}
+
+        # ---- row 1: schematic
+        ax0 = fig.add_subplot(gs[0, j], label=f"schematic:{name}")
+        if mdp is not None:
+            draw_domain(ax0, name, mdp)
+            sub = f"|S|={mdp.n_states}, |A|={mdp.n_actions}, n={mdp.n_pairs}"
+        else:
+            ax0.set_xticks([]), ax0.set_yticks([])
+            no_data(ax0, "no MDP")
+            sub = ""
+        ax0.set_title(title, fontsize=FS_TITLE, fontweight="bold", pad=9 if sub else 3)
+        if sub:
+            ax0.text(0.5, 1.01, sub, transform=ax0.transAxes, ha="center", va="bottom", fontsize=FS_LEGEND,
+                     color="0.25")
+
+        # ---- row 2: frontier
+        ax1 = fig.add_subplot(gs[1, j], label=f"frontier:{name}")
+        style_axes(ax1)
+        ax1.set_xlabel("abstraction error $\\varepsilon$ (raw metric units)", fontsize=FS_LABEL, labelpad=1.5)
+        if j == 0:
+            ylab = "effective pairs / n\n" + ("$2^{I(X;Z)}/n$" if frontier_rate == "raw"
+                                              else "$2^{I(S,A;\\bar S)+I(S,A;\\bar A|\\bar S)}/n$")
+            ax1.set_ylabel(ylab, fontsize=FS_LABEL, labelpad=2)
+        if _is_empty(frontier):
+            no_data(ax1, "no frontier")
+        else:
+            fb, fx, fy = frontier_xy(frontier, frontier_rate)
+            ok = np.isfinite(fx) & np.isfinite(fy)
+            ax1.plot(fx[ok], fy[ok], color="0.7", linewidth=0.8, zorder=1, gid="frontier_line")
+            ax1.scatter(fx[ok], fy[ok], s=18, c=[colour_for(b, colours) for b in fb[ok]], edgecolors="black",
+                        linewidths=0.4, zorder=3, gid="frontier_points")
+            if ok.any():
+                xr = max(fx[ok].max() - fx[ok].min(), 1e-12)
+                ax1.set_xlim(fx[ok].min() - 0.08 * xr, fx[ok].max() + 0.14 * xr)
+                ax1.set_ylim(0, min(1.05, max(fy[ok].max() * 1.18, 0.05)))
+            frontier_axes.append((ax1, fx[ok], fy[ok], [f"$\\beta$={fmt_beta(b)}" if k == 0 else fmt_beta(b)
+                                                       for k, b in enumerate(fb[ok])]))
+
+        # ---- rows 3-4: beta schedule and returns
+        axb = fig.add_subplot(gs[2, j], label=f"beta:{name}")
+        axr = fig.add_subplot(gs[3, j], sharex=axb, label=f"returns:{name}")
+        style_axes(axb)
+        style_axes(axr)
+        axb.tick_params(labelbottom=False)
+        if j == 0:
+            axb.set_ylabel("adaptive $\\beta$", fontsize=FS_LABEL, labelpad=2)
+            axr.set_ylabel("mean return $\\frac{1}{|S|}\\sum_s v^\\pi(s)$", fontsize=FS_LABEL, labelpad=2)
+        axr.set_xlabel("Bellman updates (sweeps)" if compute_axis == "updates"
+                       else "equivalent full sweeps (cost / n)", fontsize=FS_LABEL, labelpad=1.5)
+        handles = []
+        base = traces.get("base")
+        plotted = False
+        if not _is_empty(base):
+            x, y = _clip(*trace_xy(base, compute_axis, n), max_sweep)
+            axr.plot(x, y, color=C_BASE, linewidth=1.2, zorder=2, gid="base")
+            handles.append(Line2D([], [], color=C_BASE, linewidth=1.2, label="base (no abstraction)"))
+            plotted = plotted or len(x) > 0
+        for b in sorted(fixed):
+            df = fixed[b]
+            if _is_empty(df):
+                continue
+            c = colour_for(b, colours)
+            x, y = _clip(*trace_xy(df, compute_axis, n), max_sweep)
+            axr.plot(x, y, color=c, linewidth=0.9, zorder=3, gid=f"fixed:{fmt_beta(b)}")
+            handles.append(Line2D([], [], color=c, linewidth=0.9, label=f"fixed $\\beta$={fmt_beta(b)}"))
+            plotted = plotted or len(x) > 0
+        ada = traces.get("adaptive")
+        if not _is_empty(ada):
+            x, y = _clip(*trace_xy(ada, compute_axis, n), max_sweep)
+            axr.plot(x, y, color=C_ADAPTIVE, linewidth=2.0, zorder=5, gid="adaptive")
+            handles.append(Line2D([], [], color=C_ADAPTIVE, linewidth=2.0, label="adaptive"))
+            bx_all, by_all = trace_xy(ada, compute_axis, n, "beta", reduce="last")
+            bx, by = _clip(bx_all, by_all, max_sweep)
+            if len(bx):
+                if len(bx_all) > len(bx):  # the trace goes on: hold the last stage up to the right edge
+                    bx, by = np.append(bx, max_sweep), np.append(by, by[-1])
+                axb.plot(bx, by, drawstyle="steps-post", color=C_ADAPTIVE, linewidth=1.4, zorder=3,
+                         gid="beta_schedule")
+                for fbeta, fc in colours.items():  # the fixed ladder, dotted, in the fixed-trace colours
+                    axb.axhline(fbeta, color=fc, linewidth=0.6, linestyle=":", zorder=1)
+                all_b = np.array(list(colours) + list(by[np.isfinite(by)]), float)
+                if len(all_b):
+                    pad = max(0.08 * (all_b.max() - all_b.min()), 1e-3 + 0.05 * abs(all_b.max()))
+                    axb.set_ylim(all_b.min() - pad, all_b.max() + pad)
+            plotted = plotted or len(x) > 0
+        else:
+            no_data(axb, "no adaptive trace")
+        opt = panel.get("optimal_return")
+        if opt is not None and np.isfinite(opt):
+            axr.axhline(float(opt), color=C_OPTIMAL, linestyle="--", linewidth=0.9, zorder=4, gid="optimal")
+            handles.append(Line2D([], [], color=C_OPTIMAL, linestyle="--", linewidth=0.9, label="optimal"))
+        if not plotted:
+            no_data(axr, "no traces")
+        axr.set_xlim(0, max_sweep)
+        if panel.get("return_ylim") is not None:
+            axr.set_ylim(*panel["return_ylim"])
+        axb.locator_params(axis="y", nbins=3)
+        if handles:
+            axr.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.24), ncol=2,
+                       fontsize=FS_LEGEND, frameon=False, handlelength=1.6, columnspacing=0.8,
+                       handletextpad=0.4, labelspacing=0.25, borderaxespad=0.0)
+
+    if frontier_axes:
+        fig.draw_without_rendering()  # one layout pass, then place the beta labels in final pixel coordinates
+    for ax, xs, ys, labels in frontier_axes:
+        place_point_labels(fig, ax, xs, ys, labels, layout=False)
+    return fig
