@@ -1,0 +1,40 @@
+"""Planning stage science (paper Secs. 3-5, App. A, App. H; reproduction spec 5): operators, exact
+evaluation, base / fixed-beta / adaptive traces and the Theorem 1 certificate. Pure functions on
+arrays; the Snakemake stage and the HDF5 store live elsewhere.
+
+Public API::
+
+    value_iteration(P, R, gamma, tol=1e-12, max_iter=20000) -> (V_star (S,), Q_star (S, A))
+    greedy_policy(Q, n_actions=None) -> (S,) int, ties to the lowest action
+    PolicyEvaluator(P, R, gamma).mean_return(pi) / .value(pi)   (dense solve, cached per policy)
+    Stage(beta, encoder (n, K), decoder (K,), error, worst_case=None)
+    base_trace(P, R, gamma, budget, *, V_star, Q_star, certificate_inputs=None, log=None) -> Trace
+    fixed_trace(P, R, gamma, stage, budget, *, V_star, Q_star, certificate_inputs=None, log=None) -> Trace
+    adaptive_trace(P, R, gamma, stages, budget, *, V_star, Q_star, residual="grounded",
+                   switch_error="mu_average", certificate_inputs=None, log=None) -> Trace
+    TRACE_COLUMNS, EXTRA_COLUMNS, trace_to_dataframe(trace)
+    CertificateInputs(D_H (S, S), rho (S, S), tol=1e-9); certificate(...)
+    soft_abstract_mdp(P, R, gamma, *, nu_S, nu_A, eta_S, eta_A) -> SoftAbstractMDP (Definition 1)
+    concrete_update, abstract_update, ground, lift, lift_value, ground_value, deformed_operator,
+    bellman_optimality, backup, flat_state_projection, abstract_value_iteration
+"""
+
+from rdabs.plan.adaptive import adaptive_trace, max_adaptive_sweeps
+from rdabs.plan.certificate import (CERTIFICATE_COLUMNS, CertificateInputs, certificate, hausdorff_abstraction_error,
+                                    lipschitz_excess)
+from rdabs.plan.evaluation import PolicyEvaluator
+from rdabs.plan.operators import (abstract_update, backup, bellman_optimality, concrete_update, deformed_operator,
+                                  greedy_policy, ground, ground_value, lift, lift_value, value_iteration)
+from rdabs.plan.soft_mdp import (SoftAbstractMDP, abstract_bellman_optimality, deterministic_abstraction,
+                                 flat_state_projection, soft_abstract_mdp)
+from rdabs.plan.traces import (EXTRA_COLUMNS, TRACE_COLUMNS, Stage, Trace, abstract_value_iteration, base_trace,
+                               fixed_sweeps, fixed_trace, trace_to_dataframe)
+
+__all__ = [
+    "value_iteration", "greedy_policy", "PolicyEvaluator", "Stage", "Trace", "base_trace", "fixed_trace",
+    "adaptive_trace", "max_adaptive_sweeps", "fixed_sweeps", "trace_to_dataframe", "TRACE_COLUMNS", "EXTRA_COLUMNS",
+    "CERTIFICATE_COLUMNS", "CertificateInputs", "certificate", "hausdorff_abstraction_error", "lipschitz_excess",
+    "soft_abstract_mdp", "SoftAbstractMDP", "abstract_bellman_optimality", "deterministic_abstraction",
+    "flat_state_projection", "lift", "ground", "lift_value", "ground_value", "deformed_operator",
+    "concrete_update", "abstract_update", "bellman_optimality", "backup", "abstract_value_iteration",
+]

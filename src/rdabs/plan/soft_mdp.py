@@ -1,0 +1,173 @@
+"""Soft state-action abstraction (paper Definition 1) and the flat-code state projection (spec 9, row 6).
+
+Definition 1: given a state encoder ``nu_S(sbar|s)``, an action encoder ``nu_A(abar|s,a)``, a state
+decoder ``eta_S(s|sbar)`` and an action decoder ``eta_A(a|sbar,abar)``, with joint
+``nu(sbar,abar|s,a) = nu_S(sbar|s) nu_A(abar|s,a)`` and ``eta(s,a|sbar,abar) = eta_S(s|sbar) eta_A(a|sbar,abar)``,
+
+* ``rbar(sbar, abar) = sum_{s,a} r(s,a) eta(s,a|sbar,abar)``                         (eq. 2)
+* ``Pbar(sbar'|sbar, abar) = sum_{s,a,s'} nu_S(sbar'|s') P(s'|s,a) eta(s,a|sbar,abar)``  (eq. 3)
+* ``Abar(sbar) = {abar : exists s, a with nu(sbar, abar|s, a) > 0}``                 (admissible actions)
+
+For deterministic encoders/decoders (``f = (f_S, f_A)``, ``g = (g_S, g_A)``) this is the MDP
+homomorphism quotient ``rbar = r(g(sbar,abar))``, ``Pbar(sbar'|.) = sum_{f_S(s')=sbar'} P(s'|g(sbar,abar))``.
+
+The planner of the experiments uses one *flat joint code* ``z`` with a pair encoder ``nu(z|x)`` and
+pair decoder ``g(z)``. For the Theorem 1 certificate it is projected to states (spec 9 row 6,
+[reconstruction]): the abstract states are the distinct representative states
+``U = {u(z) = g(z) // A}``, with
+
+* ``nu_S(u|s) = sum_a mu(a|s) sum_{z : u(z) = u} nu(z|s,a)`` (``mu(a|s) = 1/A``, uniform ``mu``),
+* ``eta_S(s|u) = 1{s = u}`` (decoder read-out of the representative state),
+
+so that the round-trip kernel ``kappa_S(u|s) = sum_ubar eta_S(u|ubar) nu_S(ubar|s)`` equals ``nu_S``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rdabs.plan.operators import check_mdp_arrays
+
+__all__ = ["SoftAbstractMDP", "soft_abstract_mdp", "abstract_bellman_optimality", "deterministic_abstraction",
+           "flat_state_projection"]
+
+_ROW_ATOL = 1e-9
+
+
+def _check_stochastic(M, name, axis=-1):
+    M = np.asarray(M, dtype=np.float64)
+    if not np.isfinite(M).all():
+        raise ValueError(f"{name} contains non-finite entries")
+    if (M < 0).any():
+        idx = tuple(int(i) for i in np.argwhere(M < 0)[0])
+        raise ValueError(f"{name}{list(idx)} is negative: {M[idx]!r}")
+    sums = M.sum(axis=axis)
+    bad = np.abs(sums - 1.0) > _ROW_ATOL
+    if bad.any():
+        idx = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise ValueError(f"{name} is not a conditional distribution: sum over the last axis at {list(idx)} "
+                         f"is {sums[idx]!r}")
+    return M
+
+
+@dataclass(frozen=True)
+class SoftAbstractMDP:
+    """The soft abstract MDP of Definition 1: ``rbar`` ``(Sbar, Abar)``, ``Pbar`` ``(Sbar, Abar, Sbar)``,
+    ``admissible`` bool ``(Sbar, Abar)``; ``gamma`` as in the concrete MDP."""
+
+    rbar: np.ndarray
+    Pbar: np.ndarray
+    admissible: np.ndarray
+    gamma: float
+
+
+def soft_abstract_mdp(P, R, gamma, *, nu_S, nu_A, eta_S, eta_A) -> SoftAbstractMDP:
+    """Build the soft abstract MDP of paper Definition 1.
+
+    Shapes: ``nu_S`` ``(S, Sbar)``, ``nu_A`` ``(S, A, Abar)``, ``eta_S`` ``(Sbar, S)``,
+    ``eta_A`` ``(Sbar, Abar, A)``; each a conditional distribution over its last axis.
+    Returns :class:`SoftAbstractMDP` with ``rbar`` (eq. 2), ``Pbar`` (eq. 3) and the admissible
+    action mask ``Abar(sbar)``.
+    """
+    P, R, gamma = check_mdp_arrays(P, R, gamma)
+    S, A, _ = P.shape
+    nu_S = _check_stochastic(nu_S, "nu_S")
+    nu_A = _check_stochastic(nu_A, "nu_A")
+    eta_S = _check_stochastic(eta_S, "eta_S")
+    eta_A = _check_stochastic(eta_A, "eta_A")
+    if nu_S.ndim != 2 or nu_S.shape[0] != S:
+        raise ValueError(f"nu_S must have shape (S, Sbar) with S = {S}, got {nu_S.shape}")
+    Sb = nu_S.shape[1]
+    if nu_A.ndim != 3 or nu_A.shape[:2] != (S, A):
+        raise ValueError(f"nu_A must have shape (S, A, Abar) = ({S}, {A}, Abar), got {nu_A.shape}")
+    Ab = nu_A.shape[2]
+    if eta_S.shape != (Sb, S):
+        raise ValueError(f"eta_S must have shape (Sbar, S) = {(Sb, S)}, got {eta_S.shape}")
+    if eta_A.shape != (Sb, Ab, A):
+        raise ValueError(f"eta_A must have shape (Sbar, Abar, A) = {(Sb, Ab, A)}, got {eta_A.shape}")
+    # eta(s, a | sbar, abar) = eta_S(s|sbar) eta_A(a|sbar,abar): (Sb, Ab, S, A)
+    eta = eta_S[:, None, :, None] * eta_A[:, :, None, :]
+    rbar = np.einsum("uvsa,sa->uv", eta, R)
+    P_enc = np.einsum("sat,tw->saw", P, nu_S)  # sum_s' P(s'|s,a) nu_S(w|s')
+    Pbar = np.einsum("uvsa,saw->uvw", eta, P_enc)
+    # nu(sbar, abar | s, a) > 0 for some (s, a)
+    joint = nu_S[:, None, :, None] * nu_A[:, :, None, :]  # (S, A, Sb, Ab)
+    admissible = (joint > 0).any(axis=(0, 1))
+    return SoftAbstractMDP(rbar=rbar, Pbar=Pbar, admissible=admissible, gamma=gamma)
+
+
+def abstract_bellman_optimality(mdp: SoftAbstractMDP, Vbar):
+    """Closed abstract Bellman operator (paper eq. 4): ``max_{abar in Abar(sbar)} rbar + gamma Pbar Vbar``.
+
+    Abstract states with no admissible action get ``-inf``.
+    """
+    Vbar = np.asarray(Vbar, dtype=np.float64)
+    Qb = mdp.rbar + mdp.gamma * (mdp.Pbar @ Vbar)
+    Qb = np.where(mdp.admissible, Qb, -np.inf)
+    return Qb.max(axis=1)
+
+
+def deterministic_abstraction(f_S, f_A, g_S, g_A, n_states, n_actions, n_abstract_states, n_abstract_actions):
+    """One-hot ``(nu_S, nu_A, eta_S, eta_A)`` of a deterministic abstraction (paper Sec. 3).
+
+    ``f_S`` ``(S,)`` -> Sbar, ``f_A`` ``(S, A)`` -> Abar, ``g_S`` ``(Sbar,)`` -> S, ``g_A``
+    ``(Sbar, Abar)`` -> A (integer maps).
+    """
+    S, A, Sb, Ab = int(n_states), int(n_actions), int(n_abstract_states), int(n_abstract_actions)
+    f_S, f_A, g_S, g_A = (np.asarray(v, dtype=np.int64) for v in (f_S, f_A, g_S, g_A))
+    for name, v, shape, hi in (("f_S", f_S, (S,), Sb), ("f_A", f_A, (S, A), Ab), ("g_S", g_S, (Sb,), S),
+                               ("g_A", g_A, (Sb, Ab), A)):
+        if v.shape != shape:
+            raise ValueError(f"{name} must have shape {shape}, got {v.shape}")
+        if v.size and (v.min() < 0 or v.max() >= hi):
+            raise ValueError(f"{name} values must lie in [0, {hi}), got range [{v.min()}, {v.max()}]")
+    nu_S = np.zeros((S, Sb))
+    nu_S[np.arange(S), f_S] = 1.0
+    nu_A = np.zeros((S, A, Ab))
+    nu_A[np.arange(S)[:, None], np.arange(A)[None, :], f_A] = 1.0
+    eta_S = np.zeros((Sb, S))
+    eta_S[np.arange(Sb), g_S] = 1.0
+    eta_A = np.zeros((Sb, Ab, A))
+    eta_A[np.arange(Sb)[:, None], np.arange(Ab)[None, :], g_A] = 1.0
+    return nu_S, nu_A, eta_S, eta_A
+
+
+def flat_state_projection(encoder, decoder, n_actions):
+    """Project a flat joint code to representative states (spec 9 row 6).
+
+    ``encoder`` ``(n, K)`` soft pair encoder ``nu(z|x)``, ``decoder`` ``(K,)`` pair indices.
+    Returns ``(rep_states (m,), nu_S (S, m))`` where ``rep_states`` are the distinct representative
+    states ``u(z) = g(z) // A`` (sorted) and
+    ``nu_S[s, j] = (1/A) sum_a sum_{z: u(z) = rep_states[j]} nu(z|s,a)``, the state round-trip kernel
+    ``kappa_S(rep_states[j] | s)`` with ``mu(a|s) = 1/A``. The matching state decoder is the one-hot
+    ``eta_S(s|j) = 1{s = rep_states[j]}``.
+    """
+    enc = np.asarray(encoder, dtype=np.float64)
+    dec = np.asarray(decoder)
+    A = int(n_actions)
+    if enc.ndim != 2 or enc.shape[0] % A:
+        raise ValueError(f"encoder must be (n, K) with n a multiple of n_actions={A}, got {enc.shape}")
+    if dec.shape != (enc.shape[1],) or not np.issubdtype(dec.dtype, np.integer):
+        raise ValueError(f"decoder must be an integer array of shape ({enc.shape[1]},), got {dec.dtype} {dec.shape}")
+    if dec.size and (dec.min() < 0 or dec.max() >= enc.shape[0]):
+        raise ValueError(f"decoder indices must lie in [0, {enc.shape[0]}), got [{dec.min()}, {dec.max()}]")
+    S = enc.shape[0] // A
+    rep_states, cls = np.unique(dec // A, return_inverse=True)
+    per_state = enc.reshape(S, A, -1).sum(axis=1)  # (S, K): sum_a nu(z|s,a)
+    nu_S = _group_columns(per_state, cls, rep_states.size) / A
+    return rep_states.astype(np.int64), nu_S
+
+
+def _group_columns(M, cls, n_groups):
+    """``out[:, c] = sum_{z: cls[z] = c} M[:, z]`` (left-to-right in z order), dense ``(rows, n_groups)``."""
+    cls = np.asarray(cls).ravel()
+    order = np.argsort(cls, kind="stable")
+    sorted_cls = cls[order]
+    if order.size == n_groups and np.array_equal(order, np.arange(order.size)):
+        return np.ascontiguousarray(M, dtype=np.float64)
+    starts = np.flatnonzero(np.r_[True, sorted_cls[1:] != sorted_cls[:-1]])
+    if starts.size == order.size:  # no duplicates: a column permutation
+        return np.ascontiguousarray(M[:, order], dtype=np.float64)
+    return np.add.reduceat(M[:, order], starts, axis=1)
