@@ -1,0 +1,525 @@
+"""Flat pairwise Blahut-Arimoto solver (paper App. G, Algorithm 2; reproduction spec section 4).
+
+For one temperature ``beta`` the solver minimises
+
+    I_mu(X; Z) + beta * sum_x mu(x) sum_z nu(z|x) D[x, g(z)],        X = (S, A) (pair index x),
+
+over a joint soft encoder ``nu`` (n, K) and a deterministic decoder ``g`` (K,) of concrete pair
+indices, with ``mu`` uniform (1/n) and ``K = n`` codes (spec 4.1). The information is in nats
+inside the algorithm (the BA update uses the natural exp(-beta d)); diagnostics in bits are in
+:mod:`rdabs.rd.info`.
+
+The loop is the one the published runs used (spec 4.3):
+
+* outer iteration: freeze the decoder, ``C[x, z] = D[x, g(z)]``, ``q = mu nu`` floored at 1e-15;
+* inner BA loop: ``nu(z|x) ∝ q(z) exp(-beta C[x, z])``, ``q = mu nu`` floored, adopted, stopping
+  when both ``max|Δnu| < tol`` and ``max|Δq| < tol``;
+* medoid step: ``g(z) <- argmin_y sum_x w_z(x) D[x, y]`` over all n pairs with
+  ``w_z(x) = mu(x) nu(z|x) / q(z)``, for every code with ``sum_x w_z(x) > 1e-14``; ties go to the
+  lowest index among the candidates within a relative ``tie_rtol`` of the minimum (spec 6.3a);
+* outer stop: the decoder is unchanged (``outer_stop="decoder"``, published) or the objective
+  changed by at most ``objective_eps`` (``outer_stop="objective"``, the paper's Algorithm 2);
+* pruning: keep codes with ``q(z) > prune_threshold``, renormalise the rows (spec 4.4).
+
+Implementation (none of it changes the trajectory beyond floating-point rounding):
+
+* The kernel ``exp(-beta C)`` is formed once per decoder. If ``beta * max D <= 600`` it is a column
+  gather of ``E = exp(-beta D)`` (computed once per fit; every entry is a normal double >= e^-600,
+  and the per-row log-sum-exp shift cancels in the normalisation). Otherwise the kernel is formed
+  per decoder with the per-row shift ``min_z C[x, z]`` (the log-sum-exp stabilisation), so any
+  ``beta`` is safe from overflow and NaN.
+* The encoder is never formed inside the inner loop: it is ``q(z) Kmat[x, z] b(x)``, and one step is
+  two matrix-vector products on the kernel (:mod:`rdabs.rd._kernels`).
+* ``max|Δnu|`` is decided exactly: it is only needed when ``max|Δq| < tol``; then a cheap upper
+  bound (``|Δnu| = nu_old |ratio - 1| <= |ratio - 1|``) or a cheap lower bound (entries at the
+  representatives' rows) usually decides it, and otherwise an exact pass over the kernel is made
+  (stopping at the first row that reaches ``tol``).
+* The medoid step is one matrix product for all codes: codes that share a representative share a
+  kernel column, so their posteriors ``w_z`` are proportional and only one cost row per distinct
+  representative is computed (``cost = W^T D``, then a column-wise tolerant argmin).
+* The objective is recorded after every outer iteration from quantities already computed (O(n)
+  per iteration): it is a diagnostic and never used unless ``outer_stop="objective"``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from rdabs.rd import _kernels as _k
+
+#: ``beta * max D`` up to which the kernel is gathered from one exp(-beta D) per fit.
+GATHER_EXPONENT_LIMIT = 600.0
+#: Codes whose posterior mass ``sum_x w_z(x)`` is at most this are not re-decoded (spec 4.3 step 3).
+POSTERIOR_MASS_MIN = 1e-14
+
+
+@dataclass(frozen=True)
+class FlatFit:
+    """Result of :func:`fit_flat` for one ``beta``.
+
+    Attributes
+    ----------
+    encoder : (n, K_active) float64
+        Pruned encoder nu(z|x), rows sum to 1 (spec 4.4).
+    decoder : (K_active,) int64
+        Pruned decoder g(z), concrete pair indices x = s * |A| + a.
+    marginal : (K_active,) float64
+        Code marginal q(z) = sum_x mu(x) nu(z|x) of the pruned encoder (sums to 1).
+    encoder_full, decoder_full : (n, K), (K,)
+        The unpruned solution (the warm start of the next beta, spec 4.6).
+    outer_iterations, inner_iterations : int
+        Outer iterations run; inner BA steps in total.
+    converged : bool
+        The outer stop rule fired before ``max_outer`` was exhausted (or at the last iteration).
+    objective : (outer_iterations,) float64
+        I(X;Z) [nats] + beta * Delta of the unpruned (nu, g) after each outer iteration (after its
+        medoid step). Diagnostic only.
+    beta : float
+    objective_initial : float
+        The objective of the initial (nu, g).
+    inner_per_outer : (outer_iterations,) int64
+        Inner BA steps in each outer iteration.
+    kept : (K_active,) int64
+        Indices of the kept codes in the unpruned alphabet.
+    """
+
+    encoder: np.ndarray
+    decoder: np.ndarray
+    marginal: np.ndarray
+    encoder_full: np.ndarray
+    decoder_full: np.ndarray
+    outer_iterations: int
+    inner_iterations: int
+    converged: bool
+    objective: np.ndarray
+    beta: float
+    objective_initial: float = float("nan")
+    inner_per_outer: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    kept: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+
+    @property
+    def n_active(self) -> int:
+        return int(self.decoder.shape[0])
+
+
+# --------------------------------------------------------------------------------------------
+# validation helpers
+
+
+def _check_distortion(D) -> np.ndarray:
+    D = np.asarray(D)
+    if D.ndim != 2 or D.shape[0] != D.shape[1] or D.shape[0] < 1:
+        raise ValueError(f"D must be a square (n, n) distortion matrix, got shape {D.shape}")
+    if not np.issubdtype(D.dtype, np.floating) and not np.issubdtype(D.dtype, np.integer):
+        raise ValueError(f"D must be numeric, got dtype {D.dtype}")
+    D = np.ascontiguousarray(D, dtype=np.float64)
+    if not np.isfinite(D).all():
+        idx = tuple(int(i) for i in np.argwhere(~np.isfinite(D))[0])
+        raise ValueError(f"D{list(idx)} is not finite: {D[idx]!r}")
+    if (D < 0).any():
+        idx = tuple(int(i) for i in np.argwhere(D < 0)[0])
+        raise ValueError(f"D must be non-negative, D{list(idx)} = {D[idx]!r}")
+    return D
+
+
+def _check_beta(beta) -> float:
+    try:
+        b = float(beta)
+    except (TypeError, ValueError):
+        raise ValueError(f"beta must be a number, got {beta!r}") from None
+    if not np.isfinite(b) or b < 0:
+        raise ValueError(f"beta must be finite and >= 0, got {beta!r}")
+    return b
+
+
+def _check_pos_int(name, v) -> int:
+    if isinstance(v, bool) or int(v) != v or int(v) < 1:
+        raise ValueError(f"{name} must be a positive integer, got {v!r}")
+    return int(v)
+
+
+def cold_start_decoder(n: int, K: int) -> np.ndarray:
+    """Cold decoder (spec 4.2): ``g(z) = floor(z (n-1)/(K-1))`` (the identity for ``K = n``)."""
+    if K == 1:
+        return np.zeros(1, dtype=np.int64)
+    return (np.arange(K, dtype=np.int64) * (n - 1)) // (K - 1)
+
+
+def cold_start(n: int, n_codes: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Cold initialisation (spec 4.2): ``g(z) = floor(z (n-1)/(K-1))`` and ``nu(z|x) = 1/K``.
+
+    For ``K = n`` the decoder is the identity. Returns ``(nu (n, K), g (K,))``.
+    """
+    K = n if n_codes is None else _check_pos_int("n_codes", n_codes)
+    return np.full((n, K), 1.0 / K), cold_start_decoder(n, K)
+
+
+def warm_start_init(nu_full, g_full, D, eps: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
+    """Warm start from the previous beta's *unpruned* fit, diversified (spec 4.2).
+
+    1. Decoder: scan codes z = 0..K-1; a code whose representative already appeared at an earlier
+       code is a duplicate. ``cover(x) = min_r D[x, r]`` over the distinct representatives r. Each
+       duplicate in code order gets ``argmax_x cover(x)`` (ties to the lowest index), then
+       ``cover <- min(cover, D[:, new])`` (greedy farthest-point placement; once cover is 0
+       everywhere every remaining duplicate becomes pair 0).
+    2. Encoder: ``nu <- (1 - eps) nu + eps / K``, rows renormalised.
+
+    Parameters: ``nu_full`` (n, K), ``g_full`` (K,) int, ``D`` (n, n). Returns new ``(nu, g)``.
+    """
+    D = _check_distortion(D)
+    n = D.shape[0]
+    nu = np.array(nu_full, dtype=np.float64)
+    g = np.array(g_full).astype(np.int64)
+    if nu.ndim != 2 or nu.shape[0] != n:
+        raise ValueError(f"nu_full must have shape (n={n}, K), got {nu.shape}")
+    K = nu.shape[1]
+    if g.shape != (K,):
+        raise ValueError(f"g_full must have shape (K={K},), got {g.shape}")
+    if (g < 0).any() or (g >= n).any():
+        raise ValueError(f"g_full must hold pair indices in [0, {n}), got range [{g.min()}, {g.max()}]")
+    if not (0.0 <= eps <= 1.0):
+        raise ValueError(f"eps must be in [0, 1], got {eps!r}")
+    _, first = np.unique(g, return_index=True)
+    is_first = np.zeros(K, dtype=bool)
+    is_first[first] = True
+    cover = D[:, np.unique(g)].min(axis=1)
+    dups = np.flatnonzero(~is_first)
+    for i, z in enumerate(dups):
+        if cover.max() <= 0.0:
+            g[dups[i:]] = 0
+            break
+        r = int(np.argmax(cover))
+        g[z] = r
+        np.minimum(cover, D[:, r], out=cover)
+    nu = (1.0 - eps) * nu + eps / K
+    nu /= nu.sum(axis=1, keepdims=True)
+    return nu, g
+
+
+# --------------------------------------------------------------------------------------------
+# the solver
+
+
+def _medoid_costs(Kmat, b, mu, D, g, update):
+    """Cost rows ``cost[r, y] = sum_x w(x) D[x, y]`` per distinct representative of the updated codes.
+
+    Returns ``(classes, inverse, cost_normalised)`` where ``classes`` are the distinct
+    representatives, ``inverse[i]`` the class of the i-th updated code, and the rows of the cost
+    are normalised so that the posterior weights sum to one.
+    """
+    codes = np.flatnonzero(update)
+    reps = g[codes]
+    classes, first, inverse = np.unique(reps, return_index=True, return_inverse=True)
+    cols = codes[first]
+    W = Kmat[:, cols] * (mu * b)[:, None]  # (n, m): w_z(x) up to a positive factor per column
+    W /= W.sum(axis=0, keepdims=True)
+    cost = W.T @ D  # (m, n)
+    return classes, inverse, cost
+
+
+def _tolerant_argmin(cost, rtol):
+    """Row-wise lowest index among the entries within a relative ``rtol`` of the row minimum."""
+    mn = cost.min(axis=1)
+    thr = mn + rtol * np.abs(mn)
+    return np.argmax(cost <= thr[:, None], axis=1).astype(np.int64)
+
+
+def _explicit_objective(nu, g, D, mu, beta):
+    """I(X;Z) [nats] + beta * Delta for an explicit encoder (used once, for the initial point)."""
+    q = mu @ nu
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(nu > 0, nu / q[None, :], 1.0)
+        info = float(np.sum(mu[:, None] * nu * np.log(ratio)))
+    dist = float(np.sum(mu[:, None] * nu * D[:, g]))
+    return info + beta * dist
+
+
+def fit_flat(
+    D,
+    beta,
+    *,
+    max_outer: int,
+    max_inner: int,
+    tol: float = 1e-6,
+    init=None,
+    outer_stop: str = "decoder",
+    objective_eps: float = 1e-6,
+    prune_threshold: float = 1e-4,
+    q_floor: float = 1e-15,
+    tie_rtol: float = 1e-9,
+    n_codes: int | None = None,
+    log: Callable[[str], None] | None = None,
+) -> FlatFit:
+    """Fit the flat pairwise rate-distortion abstraction at one ``beta`` (Algorithm 2, spec 4.3).
+
+    Parameters
+    ----------
+    D : (n, n) array
+        Pair distortion d(x, y), finite and non-negative, x = s * |A| + a.
+    beta : float >= 0
+        Inverse temperature, in raw distortion units (no normalisation of D).
+    max_outer, max_inner : int
+        Limits on outer (medoid) and inner (BA) iterations (e.g. 10/100 Taxi, 500/50 Four Rooms).
+    tol : float
+        Inner stop: both max|Δnu| < tol and max|Δq| < tol.
+    init : None or (nu (n, K), g (K,))
+        None is the cold start (identity decoder, uniform encoder); otherwise e.g. the output of
+        :func:`warm_start_init`.
+    outer_stop : "decoder" | "objective"
+        Stop when the decoder is unchanged (published runs), or when the objective changes by at
+        most ``objective_eps`` (the paper's Algorithm 2).
+    prune_threshold : float
+        Keep codes with q(z) > prune_threshold (strict; if none, the argmax code).
+    q_floor : float
+        Entrywise floor of the code marginal inside the loop.
+    tie_rtol : float
+        Medoid ties: lowest index among candidates within relative ``tie_rtol`` of the minimum.
+    n_codes : int, optional
+        Alphabet size K for the cold start (default n). Ignored when ``init`` is given.
+    log : callable, optional
+        Receives one progress line per outer iteration.
+
+    Returns
+    -------
+    FlatFit
+    """
+    t0 = time.perf_counter()
+    D = _check_distortion(D)
+    beta = _check_beta(beta)
+    max_outer = _check_pos_int("max_outer", max_outer)
+    max_inner = _check_pos_int("max_inner", max_inner)
+    if not (np.isfinite(tol) and tol > 0):
+        raise ValueError(f"tol must be > 0, got {tol!r}")
+    if outer_stop not in ("decoder", "objective"):
+        raise ValueError(f"outer_stop must be 'decoder' or 'objective', got {outer_stop!r}")
+    if not (q_floor > 0):
+        raise ValueError(f"q_floor must be > 0, got {q_floor!r}")
+    if not (prune_threshold >= 0):
+        raise ValueError(f"prune_threshold must be >= 0, got {prune_threshold!r}")
+    if not (tie_rtol >= 0):
+        raise ValueError(f"tie_rtol must be >= 0, got {tie_rtol!r}")
+    n = D.shape[0]
+    mu = np.full(n, 1.0 / n)
+
+    if init is None:
+        K0 = n if n_codes is None else _check_pos_int("n_codes", n_codes)
+        g = cold_start_decoder(n, K0)
+        # the uniform encoder as a zero-copy view (only read, never written)
+        nu0 = np.broadcast_to(np.float64(1.0 / K0), (n, K0))
+    else:
+        try:
+            nu0, g = init
+        except (TypeError, ValueError):
+            raise ValueError("init must be None or a pair (nu (n, K), g (K,))") from None
+        nu0 = np.ascontiguousarray(nu0, dtype=np.float64)
+        g = np.array(g).astype(np.int64)
+        if nu0.ndim != 2 or nu0.shape[0] != n:
+            raise ValueError(f"init encoder must have shape (n={n}, K), got {nu0.shape}")
+        if g.shape != (nu0.shape[1],):
+            raise ValueError(f"init decoder must have shape (K={nu0.shape[1]},), got {g.shape}")
+        if (g < 0).any() or (g >= n).any():
+            raise ValueError(f"init decoder must hold pair indices in [0, {n})")
+        if not np.isfinite(nu0).all() or (nu0 < 0).any():
+            raise ValueError("init encoder must be finite and non-negative")
+        rs = nu0.sum(axis=1)
+        if np.abs(rs - 1.0).max() > 1e-9:
+            raise ValueError(f"init encoder rows must sum to 1 (max deviation {np.abs(rs - 1).max():.3g})")
+    K = g.shape[0]
+    ar = np.arange(K)
+
+    if init is None:  # uniform encoder: I = 0, Delta = mean_x mean_z D[x, g(z)]
+        col_means = D.mean(axis=0)
+        objective_initial = beta * float(np.mean(col_means[g]))
+        q0 = np.full(K, 1.0 / K)
+    else:
+        objective_initial = _explicit_objective(nu0, g, D, mu, beta)
+        q0 = mu @ nu0
+
+    # kernel source
+    use_gather = beta * float(D.max()) <= GATHER_EXPONENT_LIMIT
+    E = np.exp(-beta * D) if use_gather else None
+    Kmat = np.empty((n, K))
+    Kold = np.empty((n, K))
+    shift = np.zeros(n)
+    shift_old = np.zeros(n)
+
+    def make_kernel(gg, out, sh):
+        if use_gather:
+            _k.gather_columns(E, gg, out)
+            sh[:] = 0.0
+        else:
+            _k.shifted_kernel(D, gg, beta, out, sh)
+
+    # previous encoder, as (Kprev, a_prev, b_prev): nu_prev = a_prev[z] Kprev[x, z] b_prev[x]
+    Kprev = nu0
+    a_prev = np.ones(K)
+    b_prev = np.ones(n)
+    g_prev_rows = g.copy()  # rows at which the previous encoder is cheaply bounded from below
+    q = np.maximum(q0, q_floor)
+
+    objective = []
+    inner_counts = []
+    total_inner = 0
+    converged = False
+    obj_last = objective_initial
+    qraw = q0
+
+    for outer in range(1, max_outer + 1):
+        make_kernel(g, Kmat, shift)
+        same_kernel = False  # first step compares with the previous decoder's (or init) encoder
+        n_inner = 0
+        for inner in range(1, max_inner + 1):
+            b, acc = _k.ba_matvec(Kmat, q, mu)
+            qraw = q * acc
+            q_new = np.maximum(qraw, q_floor)
+            dq = float(np.abs(q_new - q).max())
+            stop = False
+            if dq < tol:
+                stop = _nu_change_below(
+                    tol, Kmat, q, b, Kprev, a_prev, b_prev, same_kernel, g, g_prev_rows, ar
+                )
+            n_inner = inner
+            # adopt: nu = q * Kmat * b, q = q_new
+            a_prev = q
+            b_prev = b
+            Kprev = Kmat
+            g_prev_rows = g
+            q = q_new
+            same_kernel = True
+            if stop:
+                break
+        total_inner += n_inner
+        inner_counts.append(n_inner)
+
+        # objective of (nu, g) before the medoid step, O(n) (see module docstring)
+        pos = qraw > 0
+        obj_pre = float(np.sum(mu * (np.log(b_prev) + beta * shift))) + float(
+            np.sum(qraw[pos] * (np.log(a_prev[pos]) - np.log(qraw[pos])))
+        )
+
+        # medoid step
+        update = qraw > POSTERIOR_MASS_MIN * q
+        g_new = g.copy()
+        delta_change = 0.0
+        if update.any():
+            _, inverse, cost = _medoid_costs(Kmat, b_prev, mu, D, g, update)
+            best = _tolerant_argmin(cost, tie_rtol)
+            codes = np.flatnonzero(update)
+            g_new[codes] = best[inverse]
+            changed_codes = codes[g_new[codes] != g[codes]]
+            if changed_codes.size:
+                cls = inverse[np.searchsorted(codes, changed_codes)]
+                delta_change = float(
+                    np.sum(qraw[changed_codes] * (cost[cls, g_new[changed_codes]] - cost[cls, g[changed_codes]]))
+                )
+        obj = obj_pre + beta * delta_change
+        objective.append(obj)
+        n_changed = int(np.count_nonzero(g_new != g))
+        if log is not None:
+            log(
+                f"rd.flat beta={beta:g} outer={outer} inner={n_inner} dq={dq:.3g} "
+                f"changed={n_changed} distinct={np.unique(g_new).size} objective={obj:.6f} "
+                f"elapsed={time.perf_counter() - t0:.2f}s"
+            )
+        # keep the kernel of the decoder the current encoder was computed with
+        Kmat, Kold = Kold, Kmat
+        Kprev = Kold
+        shift, shift_old = shift_old, shift
+        g_old = g
+        g = g_new
+        if outer_stop == "decoder":
+            if n_changed == 0:
+                converged = True
+                break
+        else:
+            if abs(obj - obj_last) <= objective_eps:
+                converged = True
+                break
+        obj_last = obj
+        g_prev_rows = g_old
+
+    # explicit unpruned encoder nu = a_prev * Kprev * b_prev (the kernel of the last inner loop)
+    nu_full = np.empty((n, K))
+    _k.form_encoder(Kprev, a_prev, b_prev, nu_full)
+    if not np.isfinite(nu_full).all():  # cannot happen for validated input; guard anyway
+        raise FloatingPointError("fit_flat produced a non-finite encoder")
+    encoder, decoder, marginal, kept = prune(nu_full, g, prune_threshold, D=D)
+    if log is not None:
+        log(
+            f"rd.flat beta={beta:g} done: outer={len(objective)} inner={total_inner} converged={converged} "
+            f"active={kept.size} elapsed={time.perf_counter() - t0:.2f}s"
+        )
+    return FlatFit(
+        encoder=encoder,
+        decoder=decoder,
+        marginal=marginal,
+        encoder_full=nu_full,
+        decoder_full=g.copy(),
+        outer_iterations=len(objective),
+        inner_iterations=total_inner,
+        converged=converged,
+        objective=np.asarray(objective, dtype=np.float64),
+        beta=beta,
+        objective_initial=objective_initial,
+        inner_per_outer=np.asarray(inner_counts, dtype=np.int64),
+        kept=kept,
+    )
+
+
+def _nu_change_below(tol, Kmat, q, b, Kprev, a_prev, b_prev, same_kernel, g, g_prev_rows, ar):
+    """Exact decision of ``max_{x,z} |nu_new - nu_old| < tol``.
+
+    nu_new = q[z] Kmat[x,z] b[x]; nu_old = a_prev[z] Kprev[x,z] b_prev[x].
+    """
+    if same_kernel:
+        # nu_new = nu_old * rho_z * tau_x with nu_old <= 1: |Δ| <= max |rho tau - 1|.
+        rho = q / a_prev
+        tau = b / b_prev
+        ub = max(rho.max() * tau.max() - 1.0, 1.0 - rho.min() * tau.min(), 0.0)
+        if ub < tol:
+            return True
+    # lower bound from the entries at the representatives' rows
+    for rows in (g, g_prev_rows):
+        lb = np.abs(Kmat[rows, ar] * q * b[rows] - Kprev[rows, ar] * a_prev * b_prev[rows]).max()
+        if lb >= tol:
+            return False
+    return _k.max_abs_change(Kmat, q, b, Kprev, a_prev, b_prev, tol) < tol
+
+
+def prune(nu_full, g_full, threshold: float = 1e-4, D=None):
+    """Prune codes with marginal ``q(z) <= threshold`` and renormalise the rows (spec 4.4).
+
+    Keeps codes with ``q(z) > threshold`` (strict); if none survives, keeps ``argmax q``. Rows whose
+    kept mass is zero (only possible for extreme beta) are sent to their nearest kept
+    representative under ``D`` (or the first kept code if ``D`` is None).
+
+    Returns ``(encoder (n, K_active), decoder (K_active,), marginal (K_active,), kept (K_active,))``.
+    """
+    nu_full = np.asarray(nu_full, dtype=np.float64)
+    g_full = np.asarray(g_full).astype(np.int64)
+    n = nu_full.shape[0]
+    q = nu_full.sum(axis=0) / n
+    kept = np.flatnonzero(q > threshold)
+    if kept.size == 0:
+        kept = np.array([int(np.argmax(q))], dtype=np.int64)
+    enc = nu_full[:, kept]
+    rs = enc.sum(axis=1)
+    bad = ~(rs > 0)
+    if bad.any():
+        dec = g_full[kept]
+        rows = np.flatnonzero(bad)
+        if D is not None:
+            j = np.argmin(np.asarray(D)[np.ix_(rows, dec)], axis=1)
+        else:
+            j = np.zeros(rows.size, dtype=np.int64)
+        enc[rows] = 0.0
+        enc[rows, j] = 1.0
+        rs = enc.sum(axis=1)
+    enc = enc / rs[:, None]
+    decoder = g_full[kept].copy()
+    marginal = enc.sum(axis=0) / n
+    return enc, decoder, marginal, kept.astype(np.int64)

@@ -1,0 +1,218 @@
+"""Information and compression diagnostics of a flat abstraction (paper App. H; spec 6.3).
+
+All quantities are in **bits**, with the reference measure ``mu`` uniform on the n = |S||A| pairs
+(x = s * |A| + a). The inputs are a (pruned) encoder ``nu`` (n, K) and decoder ``g`` (K,).
+
+* Raw code rate I(X;Z) = sum_{x,z} mu(x) nu(z|x) log2(nu(z|x) / q(z)), with nu and q floored at 1e-15
+  inside the logarithm and the result floored at 0.
+* Joint-code split I(S;Z) + I(A;Z|S) (exact chain rule of I(X;Z); no paper number uses it).
+* Decoder-projected split (Table 1, Figure 2, Table 2): each code is labelled by its representative
+  g(z) = (ubar, abar), ubar = g(z) // |A|, abar = g(z) % |A|, and with
+  p(x, ubar, abar) = mu(x) sum_{z: g(z) = (ubar, abar)} nu(z|x):
+      I(S,A; Sbar)        = sum p(x,ubar) log2[p(x,ubar) / (mu(x) p(ubar))]
+      I(S,A; Abar | Sbar) = sum p(x,ubar,abar) log2[p(x,ubar,abar) p(ubar) / (p(x,ubar) p(ubar,abar))]
+  (zero-mass terms skipped, each floored at 0). Their sum is I(X; (Sbar, Abar)) <= I(X; Z).
+* Effective sizes 2^I and fractions: state 2^I(S,A;Sbar)/|S|, action 2^I(S,A;Abar|Sbar)/|A|,
+  total 2^(sum)/n = state * action, raw 2^I(X;Z)/n.
+* Distortion epsilon = sum_x mu(x) sum_z nu(z|x) D[x, g(z)] (the mu-average decoder distortion).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+LOG_FLOOR = 1e-15
+
+
+def _check(encoder, decoder, n_states=None, n_actions=None):
+    nu = np.asarray(encoder, dtype=np.float64)
+    g = np.asarray(decoder)
+    if nu.ndim != 2:
+        raise ValueError(f"encoder must be (n, K), got shape {nu.shape}")
+    n, K = nu.shape
+    if g.shape != (K,):
+        raise ValueError(f"decoder must have shape (K={K},) to match the encoder, got {g.shape}")
+    if not np.issubdtype(g.dtype, np.integer):
+        raise ValueError(f"decoder must hold integer pair indices, got dtype {g.dtype}")
+    g = g.astype(np.int64)
+    if n_states is not None:
+        if int(n_states) * int(n_actions) != n:
+            raise ValueError(f"n_states * n_actions = {n_states} * {n_actions} != n = {n} encoder rows")
+    if K and ((g < 0).any() or (g >= n).any()):
+        raise ValueError(f"decoder entries must be pair indices in [0, {n}), got [{g.min()}, {g.max()}]")
+    return nu, g
+
+
+def merge_duplicate_codes(encoder, decoder):
+    """Merge codes that share a representative (spec 9, option 9).
+
+    The columns of codes with the same g(z) are added; the merged codes are ordered by the first
+    occurrence of their representative. Returns ``(encoder (n, K'), decoder (K',))``.
+    """
+    nu, g = _check(encoder, decoder)
+    reps, first, inverse = np.unique(g, return_index=True, return_inverse=True)
+    if reps.size == g.size:
+        return nu.copy(), g.copy()
+    order = np.argsort(first, kind="stable")  # classes in order of first occurrence
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size)
+    lab = rank[inverse]
+    perm = np.argsort(lab, kind="stable")
+    starts = np.searchsorted(lab[perm], np.arange(order.size))
+    merged = np.add.reduceat(nu[:, perm], starts, axis=1)
+    return merged, reps[order].astype(np.int64)
+
+
+def raw_rate_bits(encoder) -> float:
+    """I(X;Z) in bits with mu uniform, nu and q floored at 1e-15 in the log, result floored at 0."""
+    nu = np.asarray(encoder, dtype=np.float64)
+    n = nu.shape[0]
+    q = nu.sum(axis=0) / n
+    lr = np.log2(np.maximum(nu, LOG_FLOOR)) - np.log2(np.maximum(q, LOG_FLOOR))[None, :]
+    return max(0.0, float(np.sum(nu * lr)) / n)
+
+
+def _xlog2x(p) -> float:
+    """sum p log2 p over the positive entries (0 log 0 = 0)."""
+    p = np.asarray(p, dtype=np.float64)
+    return float(np.sum(p * np.log2(np.where(p > 0, p, 1.0))))
+
+
+def joint_split_bits(encoder, n_states: int, n_actions: int) -> tuple[float, float]:
+    """Joint-code split (I(S;Z), I(A;Z|S)) in bits (exact chain rule of I(X;Z), mu uniform).
+
+    I(S;Z) = sum p(s,z) log2[p(s,z) / (p(s) q(z))] and I(A;Z|S) = sum p(x,z) log2[p(x,z) p(s) /
+    (p(s,z) mu(x))], evaluated as sums of p log p terms; each floored at 0.
+    """
+    nu = np.asarray(encoder, dtype=np.float64)
+    if nu.ndim != 2 or nu.shape[0] != int(n_states) * int(n_actions):
+        raise ValueError(f"encoder must be (n_states * n_actions, K), got shape {nu.shape}")
+    n, K = nu.shape
+    S, A = int(n_states), int(n_actions)
+    p_xz = nu / n
+    p_sz = p_xz.reshape(S, A, K).sum(axis=1)
+    q = p_xz.sum(axis=0)
+    h_s = np.log2(S)  # p(s) = 1/S
+    h_x = np.log2(n)  # mu(x) = 1/n
+    i_s = _xlog2x(p_sz) - _xlog2x(q) + h_s
+    i_a = _xlog2x(p_xz) - _xlog2x(p_sz) + h_x - h_s
+    return max(0.0, i_s), max(0.0, i_a)
+
+
+def projected_joint(encoder, decoder, n_states: int, n_actions: int) -> np.ndarray:
+    """Decoder-projected joint law p(x, ubar, abar) = mu(x) sum_{z: g(z)=(ubar,abar)} nu(z|x).
+
+    Returns a dense (n, |S|, |A|) array (x = s * |A| + a; ubar, abar are concrete labels of the
+    representatives, spec 6.3). It sums to 1.
+    """
+    nu, g = _check(encoder, decoder, n_states, n_actions)
+    n = nu.shape[0]
+    S, A = int(n_states), int(n_actions)
+    merged, reps = merge_duplicate_codes(nu, g)
+    out = np.zeros((n, S * A))
+    out[:, reps] = merged / n
+    return out.reshape(n, S, A)
+
+
+def projected_split_bits(encoder, decoder, n_states: int, n_actions: int) -> tuple[float, float]:
+    """Decoder-projected split (I(S,A;Sbar), I(S,A;Abar|Sbar)) in bits (spec 6.3).
+
+    With r = (ubar, abar) the distinct representatives and p(x, r) the merged code law:
+    I(S,A;Sbar) = sum p(x,u) log2 p(x,u) - sum p(u) log2 p(u) + log2 n and
+    I(S,A;Abar|Sbar) = sum p(x,r) log2 p(x,r) - sum p(x,u) log2 p(x,u) + sum p(u) log2 p(u)
+    - sum p(r) log2 p(r) (the spec's sums with zero-mass terms skipped); each floored at 0.
+    """
+    nu, g = _check(encoder, decoder, n_states, n_actions)
+    n = nu.shape[0]
+    A = int(n_actions)
+    merged, reps = merge_duplicate_codes(nu, g)
+    p = merged / n  # p(x, r) over distinct representatives r = (ubar, abar)
+    ubar = reps // A
+    order = np.argsort(ubar, kind="stable")
+    us = ubar[order]
+    starts = np.flatnonzero(np.r_[True, us[1:] != us[:-1]])
+    p_xu = np.add.reduceat(p[:, order], starts, axis=1)  # p(x, ubar)
+    p_u = p_xu.sum(axis=0)
+    p_r = p.sum(axis=0)
+    h_xr, h_xu, h_u, h_r = _xlog2x(p), _xlog2x(p_xu), _xlog2x(p_u), _xlog2x(p_r)
+    i_state = h_xu - h_u + np.log2(n)
+    i_action = h_xr - h_xu + h_u - h_r
+    return max(0.0, i_state), max(0.0, i_action)
+
+
+def mean_distortion(encoder, decoder, D) -> float:
+    """epsilon(nu, g) = sum_x mu(x) sum_z nu(z|x) D[x, g(z)] with mu uniform."""
+    nu, g = _check(encoder, decoder)
+    D = np.asarray(D, dtype=np.float64)
+    if D.shape != (nu.shape[0], nu.shape[0]):
+        raise ValueError(f"D must be (n, n) = {(nu.shape[0],) * 2}, got {D.shape}")
+    return float(np.sum(nu * D[:, g]) / nu.shape[0])
+
+
+def information_diagnostics(encoder, decoder, D, n_states: int, n_actions: int) -> dict:
+    """Every information/compression diagnostic of one (pruned) abstraction, in bits (spec 6.3).
+
+    Keys: ``rate_bits`` (raw I(X;Z)), ``state_bits_joint``, ``action_bits_joint`` (I(S;Z),
+    I(A;Z|S)), ``state_bits_projected``, ``action_bits_projected`` (I(S,A;Sbar),
+    I(S,A;Abar|Sbar)), ``projected_bits`` (their sum), ``effective_size_raw`` /
+    ``effective_size_projected`` / ``effective_states`` / ``effective_actions`` (2^bits),
+    ``state_fraction`` (2^state/|S|), ``action_fraction`` (2^action/|A|), ``total_fraction``
+    (2^projected/n), ``raw_fraction`` (2^raw/n), ``distortion`` (mu-average), ``n_active`` (K),
+    ``n_distinct_representatives``.
+    """
+    nu, g = _check(encoder, decoder, n_states, n_actions)
+    n = nu.shape[0]
+    S, A = int(n_states), int(n_actions)
+    rate = raw_rate_bits(nu)
+    s_joint, a_joint = joint_split_bits(nu, S, A)
+    s_proj, a_proj = projected_split_bits(nu, g, S, A)
+    proj = s_proj + a_proj
+    return {
+        "rate_bits": rate,
+        "state_bits_joint": s_joint,
+        "action_bits_joint": a_joint,
+        "state_bits_projected": s_proj,
+        "action_bits_projected": a_proj,
+        "projected_bits": proj,
+        "effective_size_raw": 2.0**rate,
+        "effective_size_projected": 2.0**proj,
+        "effective_states": 2.0**s_proj,
+        "effective_actions": 2.0**a_proj,
+        "state_fraction": 2.0**s_proj / S,
+        "action_fraction": 2.0**a_proj / A,
+        "total_fraction": 2.0**proj / n,
+        "raw_fraction": 2.0**rate / n,
+        "distortion": mean_distortion(nu, g, D),
+        "n_active": int(nu.shape[1]),
+        "n_distinct_representatives": int(np.unique(g).size),
+    }
+
+
+def medoid_tie_range(encoder, D, rtol: float = 1e-9) -> dict:
+    """Tied medoid candidates of every code and the two extreme tie-breaks (spec 6.3a).
+
+    For each code z the candidates are the pairs y with sum_x w_z(x) D[x, y] within relative
+    ``rtol`` of the minimum, w_z(x) ∝ nu(z|x) (mu uniform). Exactly tied candidates have identical
+    columns of D, so the fit, the distortion and the total projected information do not depend on
+    which one is the representative, but the state/action split does. Pass the *unpruned* columns of
+    the kept codes (``fit.encoder_full[:, fit.kept]``) to reproduce the solver's medoid step exactly.
+
+    Returns ``{"lowest": (K,), "highest": (K,), "n_candidates": (K,)}`` (int64 arrays).
+    """
+    nu = np.asarray(encoder, dtype=np.float64)
+    D = np.asarray(D, dtype=np.float64)
+    if nu.ndim != 2 or D.shape != (nu.shape[0], nu.shape[0]):
+        raise ValueError(f"encoder (n, K) and D (n, n) do not match: {nu.shape} and {D.shape}")
+    mass = nu.sum(axis=0)
+    W = nu / np.where(mass > 0, mass, 1.0)[None, :]
+    cost = W.T @ D  # (K, n)
+    mn = cost.min(axis=1, keepdims=True)
+    cand = cost <= mn + rtol * np.abs(mn)
+    n = D.shape[0]
+    lowest = np.argmax(cand, axis=1)
+    highest = n - 1 - np.argmax(cand[:, ::-1], axis=1)
+    return {
+        "lowest": lowest.astype(np.int64),
+        "highest": highest.astype(np.int64),
+        "n_candidates": cand.sum(axis=1).astype(np.int64),
+    }
