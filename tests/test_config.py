@@ -6,7 +6,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from rdabs.config import (ConfigError, dense_ladder, domain_ids, expand_ladder, format_beta, ladders,
+from rdabs.rd.ladder import dense_ladder
+from rdabs.config import (ConfigError, domain_ids, expand_ladder, format_beta, ladders,
                           load_schema, resolve_variant, validate_config)
 
 ROOT = Path(__file__).resolve().parents[1]

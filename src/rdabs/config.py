@@ -15,6 +15,8 @@ from typing import Any
 import jsonschema
 import yaml
 
+from rdabs.rd.ladder import dense_ladder
+
 TOY_DOMAINS = ("four_rooms", "taxi", "doorkey")
 REPO_ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_SCHEMA = REPO_ROOT / "workflow" / "schemas" / "config.schema.yaml"
@@ -191,23 +193,11 @@ def domain_block(resolved: dict, domain_id: str) -> dict:
 def expand_ladder(spec) -> list[float]:
     """A beta ladder from a list or a ``{min, max, step}`` dense-ladder rule (spec 4.7)."""
     if isinstance(spec, dict):
-        return dense_ladder(float(spec["min"]), float(spec["max"]), float(spec["step"]))
+        try:
+            return dense_ladder(float(spec["min"]), float(spec["max"]), float(spec["step"]))
+        except ValueError as e:
+            raise ConfigError(f"bad ladder {spec}: {e}") from None
     return sorted({float(b) for b in spec})
-
-
-def dense_ladder(beta_min: float, beta_max: float, step: float) -> list[float]:
-    """Spec 4.7: from ``b = beta_min`` while ``b < beta_max - 1e-9`` include ``round(b, 12)`` and add
-    ``step``; then append ``beta_max``, sort and de-duplicate. ``(0, 10, 0.1)`` gives 101 rungs."""
-    if step <= 0:
-        raise ConfigError(f"ladder step must be > 0, got {step!r}")
-    if beta_max < beta_min:
-        raise ConfigError(f"ladder max {beta_max!r} < min {beta_min!r}")
-    out, b = [], float(beta_min)
-    while b < beta_max - 1e-9:
-        out.append(round(b, 12))
-        b += step
-    out.append(float(beta_max))
-    return sorted(set(out))
 
 
 def format_beta(beta: float) -> str:
