@@ -1,0 +1,43 @@
+"""Metric stage (issue 3): fixed-point state-action bisimulation metrics and one-step distortions.
+
+``d((s,a),(u,b)) = |r(s,a) - r(u,b)| + gamma * W_rho(P(.|s,a), P(.|u,b))`` with a state ground metric
+``rho`` obtained as the fixed point of an action-matching rule (spec 3; paper App. E, App. G).
+
+Public API::
+
+    compute_metric(P, R, gamma, *, ground_cost, tol, max_iter, iteration, wasserstein, symmetry, solver, log)
+        -> MetricResult
+    hausdorff_state_distance(d, n_states, n_actions) -> (S, S)      # D_H of Definition 4
+    state_update(d, n_states, n_actions, ground_cost) -> (S, S)
+    one_step_metric(P, R, gamma, kind="tv"|"lipschitz", C=1.0, half=False, rho=None) -> (n, n)
+"""
+
+from rdabs.metric.fixed_point import ITERATIONS, SOLVERS, WASSERSTEIN_MODES, MetricResult, compute_metric
+from rdabs.metric.ground import (
+    GROUND_COSTS,
+    bottleneck_assignment,
+    hausdorff_state_distance,
+    pair_metric_from_table,
+    state_update,
+    state_update_table,
+)
+from rdabs.metric.one_step import one_step_metric
+from rdabs.metric.wasserstein import dedupe_distributions, is_pseudometric, w1
+
+__all__ = [
+    "GROUND_COSTS",
+    "ITERATIONS",
+    "SOLVERS",
+    "WASSERSTEIN_MODES",
+    "MetricResult",
+    "bottleneck_assignment",
+    "compute_metric",
+    "dedupe_distributions",
+    "hausdorff_state_distance",
+    "is_pseudometric",
+    "one_step_metric",
+    "pair_metric_from_table",
+    "state_update",
+    "state_update_table",
+    "w1",
+]

@@ -1,0 +1,172 @@
+"""Deterministic MDPs (Taxi, DoorKey; spec 3.3): ``W_rho(delta_i, delta_j) = rho(i, j)``.
+
+If every row of ``P`` is a point mass, ``P(. | s, a) = delta_{succ(s, a)}``, the pair metric is
+``d((s,a),(u,b)) = |r(s,a) - r(u,b)| + gamma * rho(succ(s,a), succ(u,b))`` and the state update
+reads the current ``rho`` directly through the successor table; each iteration is one compiled
+``O(|S|^2 |A|^2)`` pass (``O(|S|^2 |A|)`` for ``same_action``), and the ``(n, n)`` pair matrix is
+formed only once at the end (:func:`rdabs.metric.ground.pair_metric_from_table` with ``T = rho``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+DET_ATOL = 1e-12
+
+
+def deterministic_successors(P, atol: float = DET_ATOL):
+    """``succ`` (S, A) int64 if every row of ``P`` (S, A, S) is a point mass (up to ``atol``), else ``None``."""
+    P = np.asarray(P)
+    mx = P.max(axis=2)
+    if np.any(mx < 1.0 - atol):
+        return None
+    return np.ascontiguousarray(P.argmax(axis=2).astype(np.int64))
+
+
+# ----------------------------------------------------------------------------------------------
+# exactness certificate (deterministic MDPs)
+# ----------------------------------------------------------------------------------------------
+#
+# At any rho the state update picks, for every state pair (s, u), one block entry
+# B[a*, b*] = |r(s,a*) - r(u,b*)| + gamma rho(succ(s,a*), succ(u,b*)) as its value (same_action: a* = b*;
+# matching: the bottleneck entry; hausdorff: the entry realising max-min). With the selections fixed,
+# rho = c + gamma rho o next is a linear system on a functional graph over state pairs; it is solved
+# exactly by following each path to a known value or to a cycle (cycle value sum gamma^t c / (1 - gamma^L)).
+# If one more exact update leaves that solution unchanged (to floating point), it is the fixed point.
+
+
+@njit(cache=True)
+def _selections(rho, succ, R, gamma, code):
+    """Selected entry per state pair for ``same_action`` (code 0) and ``hausdorff`` (code 2)."""
+    S, A = R.shape
+    nxt = np.full(S * S, -1, np.int64)
+    cost = np.zeros(S * S)
+    B = np.empty((A, A))
+    for s in range(S):
+        for u in range(s + 1, S):
+            for a in range(A):
+                for b in range(A):
+                    B[a, b] = abs(R[s, a] - R[u, b]) + gamma * rho[succ[s, a], succ[u, b]]
+            best_a, best_b = 0, 0
+            v = -1.0
+            if code == 0:
+                for a in range(A):
+                    if B[a, a] > v:
+                        v = B[a, a]
+                        best_a, best_b = a, a
+            else:
+                for a in range(A):
+                    m, mb = B[a, 0], 0
+                    for b in range(1, A):
+                        if B[a, b] < m:
+                            m, mb = B[a, b], b
+                    if m > v:
+                        v, best_a, best_b = m, a, mb
+                for b in range(A):
+                    m, ma = B[0, b], 0
+                    for a in range(1, A):
+                        if B[a, b] < m:
+                            m, ma = B[a, b], a
+                    if m > v:
+                        v, best_a, best_b = m, ma, b
+            i = succ[s, best_a]
+            j = succ[u, best_b]
+            cost[s * S + u] = abs(R[s, best_a] - R[u, best_b])
+            if i != j:
+                nxt[s * S + u] = min(i, j) * S + max(i, j)
+    return nxt, cost
+
+
+@njit(cache=True)
+def _selections_matching(rho, succ, R, gamma, target):
+    """Selections for the bottleneck matching: an entry equal to the bottleneck value ``target``."""
+    S, A = R.shape
+    nxt = np.full(S * S, -1, np.int64)
+    cost = np.zeros(S * S)
+    for s in range(S):
+        for u in range(s + 1, S):
+            t = target[s, u]
+            best_a, best_b, best_gap = 0, 0, np.inf
+            for a in range(A):
+                for b in range(A):
+                    x = abs(R[s, a] - R[u, b]) + gamma * rho[succ[s, a], succ[u, b]]
+                    g = abs(x - t)
+                    if g < best_gap:
+                        best_gap, best_a, best_b = g, a, b
+            i = succ[s, best_a]
+            j = succ[u, best_b]
+            cost[s * S + u] = abs(R[s, best_a] - R[u, best_b])
+            if i != j:
+                nxt[s * S + u] = min(i, j) * S + max(i, j)
+    return nxt, cost
+
+
+@njit(cache=True)
+def _evaluate_functional_graph(nxt, cost, gamma, S):
+    """Exact solution of v = cost + gamma v[nxt] (v = 0 where nxt = -1 is reached) on upper-pair nodes."""
+    N = S * S
+    val = np.zeros(N)
+    state = np.zeros(N, np.int8)  # 0 new, 1 on the current path, 2 done
+    pos = np.full(N, -1, np.int64)
+    path = np.empty(N, np.int64)
+    for s in range(S):
+        for u in range(s + 1, S):
+            v0 = s * S + u
+            if state[v0] == 2:
+                continue
+            L = 0
+            v = v0
+            while v != -1 and state[v] == 0:
+                state[v] = 1
+                pos[v] = L
+                path[L] = v
+                L += 1
+                v = nxt[v]
+            if v != -1 and state[v] == 1:  # a cycle path[j:L]
+                j = pos[v]
+                acc = 0.0
+                g = 1.0
+                for t in range(j, L):
+                    acc += g * cost[path[t]]
+                    g *= gamma
+                val[path[j]] = acc / (1.0 - g)
+                state[path[j]] = 2
+                for t in range(L - 1, j, -1):
+                    w = path[t]
+                    nx = nxt[w]
+                    val[w] = cost[w] + gamma * val[nx]
+                    state[w] = 2
+                L = j
+            for t in range(L - 1, -1, -1):
+                w = path[t]
+                nx = nxt[w]
+                val[w] = cost[w] + (gamma * val[nx] if nx != -1 else 0.0)
+                state[w] = 2
+    out = np.zeros((S, S))
+    for s in range(S):
+        for u in range(s + 1, S):
+            out[s, u] = val[s * S + u]
+            out[u, s] = out[s, u]
+    return out
+
+
+def certify_deterministic(rho, succ, R, gamma, code, update, attempts: int = 4):
+    """Exact fixed point from the selections at ``rho`` (see above), verified by one more update.
+
+    ``update(T)`` is the state update in the table convention (``T = rho``). Returns
+    ``(rho_exact, residual, certified)``; ``certified`` iff ``||update(rho_exact) - rho_exact||`` is at
+    floating-point level (``1e-12 * max(1, max rho)``); otherwise the input ``rho`` is returned.
+    """
+    cur = rho
+    for _ in range(attempts):
+        if code == 1:
+            nxt, cost = _selections_matching(cur, succ, R, gamma, update(cur))
+        else:
+            nxt, cost = _selections(cur, succ, R, gamma, code)
+        ex = _evaluate_functional_graph(nxt, cost, gamma, R.shape[0])
+        res = float(np.max(np.abs(update(ex) - ex), initial=0.0))
+        if res <= 1e-12 * max(1.0, float(ex.max(initial=0.0))):
+            return ex, res, True
+        cur = ex
+    return rho, None, False

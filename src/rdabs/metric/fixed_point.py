@@ -1,0 +1,452 @@
+"""Fixed-point state-action bisimulation metrics (paper App. E / App. G "Distortion"; spec 3).
+
+The pair metric is ``d_rho(x, y) = |r(x) - r(y)| + gamma * W_rho(P_x, P_y)`` (``x = (s, a)``,
+``y = (u, b)``, all pairs, across actions) for a state metric ``rho`` that is itself the fixed point
+of ``rho = G(d_rho)`` with ``G`` one of the ground costs of :mod:`rdabs.metric.ground`
+(``same_action``, ``matching``, ``hausdorff``). ``rho -> G(d_rho)`` is monotone and a
+``gamma``-contraction in the sup norm, so the fixed point is unique.
+
+Two iteration schemes (spec 3.2):
+
+* ``iteration="rho"`` (Taxi, DoorKey, SysAdmin): ``rho_{k+1} = G(d_{rho_k})`` from ``rho_0 = 0``;
+  stop at the first ``||rho_{k+1} - rho_k||_inf < tol`` (strict) or after ``max_iter`` updates;
+  return the last iterate and form ``d = d_rho`` once, for all pairs, with zero diagonal.
+* ``iteration="joint"`` (Four Rooms): Gauss-Seidel ``d_new = d_{rho_old}``, ``rho_new = G(d_new)``
+  from ``d = 0, rho = 0``; change ``max(||d_new - d_old||, ||rho_new - rho_old||)``; the last ``d``
+  and ``rho`` are returned.
+
+Solvers for ``iteration="rho"``:
+
+* ``"picard"``: the plain iteration above (the paper's SysAdmin 40-iterate metric needs it).
+* ``"policy_iteration"`` (stochastic exact-OT path only): policy iteration over couplings. With
+  one optimal transport plan ``zeta_xy`` fixed per distribution pair, ``T_zeta(rho) =
+  G(|r(x)-r(y)| + gamma <zeta_xy, rho>)`` is a monotone ``gamma``-contraction and
+  ``T = min_zeta T_zeta``. Evaluate the fixed point of ``T_zeta`` (compiled sweeps, no LP), re-solve
+  all transports at the new ``rho``, replace only plans that strictly improve, repeat; when no plan
+  improves, ``rho = T_zeta(rho) = T(rho)`` is the fixed point of ``T`` (an exactness certificate up
+  to floating point). ``final_change`` is then the measured residual ``||T(rho) - rho||_inf``,
+  evaluated with freshly solved exact transports.
+* ``"auto"``: policy iteration when the exact-OT path is used and the cap cannot bind (``max_iter``
+  is at least the number of Picard updates the contraction bound needs to reach ``tol``); otherwise
+  Picard (truncation semantics, e.g. SysAdmin's 40 iterates).
+
+Wasserstein evaluation (``wasserstein=``): ``"deterministic"`` (successor lookup), ``"four_rooms_exact"``
+(exact uniform-reset + sparse structure), ``"four_rooms_published"`` (the published defect, spec 3.6),
+``"exact_ot"`` (network simplex on every distinct distribution pair, one per symmetry orbit) and
+``"auto"`` (deterministic rows -> successor lookup; every row uniform + <= 2 atoms -> exact structured
+formula; otherwise exact OT).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+from rdabs.conventions import validate_mdp
+from rdabs.metric.deterministic import certify_deterministic, deterministic_successors
+from rdabs.metric.four_rooms import StructuredW, uniform_sparse_structure
+from rdabs.metric.ground import (
+    _update_from_table,
+    _update_hausdorff_compact,
+    compact_actions,
+    ground_cost_code,
+    pair_metric_from_table,
+)
+from rdabs.metric.symmetry import distribution_maps, find_symmetries, orbit_codes
+from rdabs.metric.wasserstein import PairSolver, dedupe_distributions, plan_values, plans_to_csr
+
+WASSERSTEIN_MODES = ("auto", "deterministic", "four_rooms_exact", "four_rooms_published", "exact_ot")
+ITERATIONS = ("rho", "joint")
+SOLVERS = ("auto", "picard", "policy_iteration")
+
+
+@dataclass
+class MetricResult:
+    """Result of :func:`compute_metric`.
+
+    ``d`` (n, n) pair metric (pair index ``s*A + a``); ``rho`` (S, S) state metric; ``iterations``
+    (updates, or policy-iteration rounds); ``final_change`` (last sup-norm change, or for policy
+    iteration the residual ``||T(rho) - rho||``); ``converged`` (``final_change < tol``);
+    ``max_d``; ``changes`` (per-iteration changes); ``info`` (solver details).
+    """
+
+    d: np.ndarray
+    rho: np.ndarray
+    iterations: int
+    final_change: float
+    converged: bool
+    max_d: float
+    changes: np.ndarray
+    info: dict = field(default_factory=dict)
+
+
+@njit(cache=True)
+def _max_abs_diff_sub(T1, T2, used):
+    m = 0.0
+    for a in range(len(used)):
+        i = used[a]
+        for b in range(a + 1, len(used)):
+            j = used[b]
+            v = abs(T1[i, j] - T2[i, j])
+            if v > m:
+                m = v
+    return m
+
+
+@njit(cache=True)
+def _fill_table(vals, inv, D):
+    """(D, D) symmetric table from orbit values; ``inv`` enumerates the pairs i < j row by row."""
+    T = np.empty((D, D))
+    k = 0
+    for i in range(D):
+        T[i, i] = 0.0
+        for j in range(i + 1, D):
+            T[i, j] = vals[inv[k]]
+            k += 1
+    for i in range(D):
+        for j in range(i + 1, D):
+            T[j, i] = T[i, j]
+    return T
+
+
+# ----------------------------------------------------------------------------------------------
+# Wasserstein back ends: each provides idx (S, A) into a (D, D) table T with
+# d((s,a),(u,b)) = |R[s,a] - R[u,b]| + gamma * T[idx[s,a], idx[u,b]]
+# ----------------------------------------------------------------------------------------------
+
+
+class _DeterministicBackend:
+    kind = "deterministic"
+
+    def __init__(self, succ):
+        self.idx = succ
+        self.used = np.unique(succ)
+        self.info = {"w_path": "deterministic"}
+
+    def table(self, rho, which="all"):
+        return rho
+
+
+class _StructuredBackend:
+    def __init__(self, rows, idx, structure, S, defect):
+        self.kind = "four_rooms_published" if defect else "four_rooms_exact"
+        self.sw = StructuredW(structure, S, defect=defect)
+        self.idx = np.ascontiguousarray(self.sw.remap[idx])
+        self.used = np.arange(len(rows))
+        self.info = {"w_path": self.kind, "distinct_distributions": int(len(rows)),
+                     "reset_weights": sorted({round(float(x), 12) for x in structure[0]})}
+
+    def table(self, rho, which="all"):
+        return self.sw.table(rho)
+
+
+class _OTBackend:
+    kind = "exact_ot"
+
+    def __init__(self, P, R, rows, idx, ground_cost, symmetry, log=None, reduce=True, state_metric=None):
+        S, A, _ = P.shape
+        D = len(rows)
+        self.D = D
+        self.idx = idx
+        self.used = np.arange(D)
+        group = find_symmetries(P, R, symmetry)
+        if state_metric is not None:  # a fixed ground metric must itself be invariant (one-step use)
+            group = [g for g in group
+                     if np.max(np.abs(state_metric[np.ix_(g[0], g[0])] - state_metric), initial=0.0) <= 1e-12]
+        maps = distribution_maps(group, idx, D) if len(group) > 1 else None
+        if maps is None and len(group) > 1:
+            group = group[:1]  # distribution ids not consistent under the group: do not reduce
+        self.group_size = len(group)
+        I, J = np.triu_indices(D, 1)
+        codes = orbit_codes(I, J, maps, D)
+        reps, inv = np.unique(codes, return_inverse=True)
+        self.I, self.J, self.inv = I, J, inv
+        self.n_reps = len(reps)
+        self.solver = PairSolver(rows, reps // D, reps % D, reduce=reduce)
+        if ground_cost == "same_action":
+            s, u = np.triu_indices(S, 1)
+            ia = idx[s, :].ravel()
+            ib = idx[u, :].ravel()
+            keep = ia != ib
+            sc = np.unique(orbit_codes(ia[keep], ib[keep], maps, D))
+            self.iter_subset = np.searchsorted(reps, sc)
+        else:
+            self.iter_subset = np.arange(self.n_reps)
+        self.vals = np.full(self.n_reps, np.nan)
+        self.vals_rho = None  # the rho at which self.vals were solved (identity check)
+        self.info = {"w_path": "exact_ot", "distinct_distributions": int(D), "symmetry_group_size": self.group_size,
+                     "distribution_pairs": int(len(I)), "orbit_pairs": int(self.n_reps),
+                     "orbit_pairs_iteration": int(len(self.iter_subset))}
+        if log is not None:
+            log(f"metric: exact OT, {D} distinct distributions, symmetry group of order {self.group_size}, "
+                f"{self.n_reps} orbit pairs ({len(self.iter_subset)} per iteration)")
+
+    def fill(self, vals_all):
+        return _fill_table(vals_all, self.inv, self.D)
+
+    def table(self, rho, which="iter"):
+        full = which == "all" or len(self.iter_subset) == self.n_reps
+        if full and self.vals_rho is rho:
+            return self.fill(self.vals)  # already solved at this very rho
+        sub = np.arange(self.n_reps) if full else self.iter_subset
+        self.vals[sub] = self.solver.solve(rho, subset=sub)
+        self.vals_rho = rho if full else None
+        return self.fill(self.vals)
+
+
+# ----------------------------------------------------------------------------------------------
+
+
+def _select_backend(P, R, wasserstein, ground_cost, symmetry, log):
+    S = P.shape[0]
+    if wasserstein not in WASSERSTEIN_MODES:
+        raise ValueError(f"wasserstein must be one of {list(WASSERSTEIN_MODES)}, got {wasserstein!r}")
+    if wasserstein in ("auto", "deterministic"):
+        succ = deterministic_successors(P)
+        if succ is not None:
+            return _DeterministicBackend(succ)
+        if wasserstein == "deterministic":
+            raise ValueError("wasserstein='deterministic' needs point-mass transitions, but some row of P "
+                             "is not a point mass")
+    rows, idx = dedupe_distributions(P)
+    if wasserstein in ("auto", "four_rooms_exact", "four_rooms_published"):
+        st = uniform_sparse_structure(rows)
+        if st is not None:
+            return _StructuredBackend(rows, idx, st, S, defect=(wasserstein == "four_rooms_published"))
+        if wasserstein != "auto":
+            raise ValueError(f"wasserstein={wasserstein!r} needs every next-state law to be a uniform reset "
+                             "plus at most two atoms, which P does not have")
+    return _OTBackend(P, R, rows, idx, ground_cost, symmetry, log=log)
+
+
+def _picard_bound_iterations(R, gamma, tol):
+    """Updates after which the contraction bound guarantees ``||rho_{k+1} - rho_k|| < tol``."""
+    span = float(np.max(R) - np.min(R))
+    if span <= 0.0 or gamma <= 0.0:
+        return 2
+    return int(math.ceil(math.log(tol / span) / math.log(gamma))) + 2
+
+
+def _make_update(idx, R, gamma, code):
+    """``T -> G(d_T)`` for the table convention (hausdorff merges duplicate per-state options)."""
+    if code == 2:
+        cnt, oidx, orew = compact_actions(idx, R)
+        if int(cnt.max(initial=0)) < R.shape[1]:
+            return lambda T: _update_hausdorff_compact(T, cnt, oidx, orew, gamma)
+    return lambda T: _update_from_table(T, idx, R, gamma, code)
+
+
+class _Logger:
+    def __init__(self, log, every_s=10.0):
+        self.log = log
+        self.t0 = time.perf_counter()
+        self.last = -1e9
+        self.every_s = every_s
+
+    def elapsed(self):
+        return time.perf_counter() - self.t0
+
+    def __call__(self, msg, force=False):
+        if self.log is None:
+            return
+        now = self.elapsed()
+        if force or now - self.last >= self.every_s:
+            self.last = now
+            self.log(f"{msg} elapsed {now:.1f}s")
+
+
+def compute_metric(P, R, gamma, *, ground_cost: str = "hausdorff", tol: float = 1e-9, max_iter: int = 100_000,
+                   iteration: str = "rho", wasserstein: str = "auto", symmetry="auto", solver: str = "auto",
+                   certify: bool = False, log=None) -> MetricResult:
+    """Fixed-point state-action bisimulation metric ``d`` and its ground state metric ``rho``.
+
+    Parameters follow spec 3.2: ``P`` (S, A, S), ``R`` (S, A), ``gamma``; ``ground_cost`` in
+    {``same_action``, ``matching``, ``hausdorff``}; stop at a sup-norm change ``< tol`` or after
+    ``max_iter`` updates; ``iteration`` in {``rho``, ``joint``}; ``wasserstein`` in
+    {``auto``, ``deterministic``, ``four_rooms_exact``, ``four_rooms_published``, ``exact_ot``};
+    ``symmetry`` ``auto`` / ``none`` / list of ``(sigma, tau)`` (exact-OT path only, verified);
+    ``solver`` in {``auto``, ``picard``, ``policy_iteration``}; ``certify`` (deterministic path,
+    ``iteration="rho"``): after Picard has converged, replace the last iterate by the exact fixed point
+    of the selections and verify it with one more update (``info["certified"]``; ``final_change`` is
+    then that verification residual) - off by default because the paper profile returns the last
+    iterate; ``log`` an optional callable for progress lines. Returns a :class:`MetricResult`
+    (``d`` is (n, n) with ``n = S*A``).
+    """
+    validate_mdp(P, R, gamma, where="compute_metric")
+    P = np.ascontiguousarray(P, dtype=np.float64)
+    R = np.ascontiguousarray(R, dtype=np.float64)
+    gamma = float(gamma)
+    code = ground_cost_code(ground_cost)
+    if iteration not in ITERATIONS:
+        raise ValueError(f"iteration must be one of {list(ITERATIONS)}, got {iteration!r}")
+    if solver not in SOLVERS:
+        raise ValueError(f"solver must be one of {list(SOLVERS)}, got {solver!r}")
+    try:
+        tol = float(tol)
+    except (TypeError, ValueError):
+        raise ValueError(f"tol must be a positive number, got {tol!r}") from None
+    if not (tol > 0.0) or not np.isfinite(tol):
+        raise ValueError(f"tol must be a positive number, got {tol!r}")
+    if isinstance(max_iter, bool) or int(max_iter) != max_iter or max_iter < 1:
+        raise ValueError(f"max_iter must be an integer >= 1, got {max_iter!r}")
+    max_iter = int(max_iter)
+    if not (isinstance(symmetry, str) and symmetry in ("auto", "none")) and isinstance(symmetry, str):
+        raise ValueError(f"symmetry must be 'auto', 'none' or a list of (sigma, tau), got {symmetry!r}")
+
+    lg = _Logger(log)
+    t0 = time.perf_counter()
+    backend = _select_backend(P, R, wasserstein, ground_cost, symmetry, log)
+    use_pi = False
+    if solver == "policy_iteration":
+        if backend.kind != "exact_ot" or iteration != "rho":
+            raise ValueError("solver='policy_iteration' needs iteration='rho' and the exact-OT Wasserstein path "
+                             f"(got iteration={iteration!r}, Wasserstein path {backend.kind!r})")
+        use_pi = True
+    elif solver == "auto":
+        use_pi = (backend.kind == "exact_ot" and iteration == "rho"
+                  and max_iter >= _picard_bound_iterations(R, gamma, tol))
+
+    info = dict(backend.info)
+    info.update({"ground_cost": ground_cost, "iteration": iteration, "tol": tol, "max_iter": max_iter,
+                 "solver": "policy_iteration" if use_pi else "picard"})
+    if use_pi:
+        rho, d, its, final, changes, extra = _policy_iteration(backend, R, gamma, code, tol, max_iter, lg)
+    elif iteration == "rho":
+        rho, d, its, final, changes, extra = _picard_rho(backend, R, gamma, code, tol, max_iter, lg,
+                                                         certify=bool(certify))
+    else:
+        rho, d, its, final, changes, extra = _picard_joint(backend, R, gamma, code, tol, max_iter, lg)
+    info.update(extra)
+    if backend.kind == "exact_ot":
+        info["lp_solves"] = int(backend.solver.n_lp)
+    info["seconds"] = time.perf_counter() - t0
+    converged = bool(final < tol)
+    # distance to the true fixed point (contraction): a Picard change c = ||rho_k - rho_{k-1}|| gives
+    # ||rho_k - rho*|| <= gamma c / (1 - gamma); a residual r = ||T(rho) - rho|| gives <= r / (1 - gamma)
+    residual_based = use_pi or bool(info.get("certified"))
+    info["fixed_point_error_bound"] = float((1.0 if residual_based else gamma) * final / (1.0 - gamma))
+    max_d = float(d.max()) if d.size else 0.0
+    lg(f"metric: done ({info['solver']}, {ground_cost}, W={backend.kind}) iterations {its} final change "
+       f"{final:.3e} converged {converged} max_d {max_d:.6g}", force=True)
+    return MetricResult(d=d, rho=rho, iterations=int(its), final_change=float(final), converged=converged,
+                        max_d=max_d, changes=np.asarray(changes, dtype=np.float64), info=info)
+
+
+def _picard_rho(backend, R, gamma, code, tol, max_iter, lg, certify=False):
+    S = R.shape[0]
+    rho = np.zeros((S, S))
+    changes = []
+    update = _make_update(backend.idx, R, gamma, code)
+    for k in range(max_iter):
+        T = backend.table(rho, "iter")
+        rho_new = update(T)
+        ch = float(np.max(np.abs(rho_new - rho))) if S > 1 else 0.0
+        rho = rho_new
+        changes.append(ch)
+        lg(f"metric: iteration {k} change {ch:.3e}", force=(k == 0))
+        if ch < tol:
+            break
+    final = changes[-1]
+    extra = {"stop_iteration": len(changes) - 1}
+    if certify:
+        extra["certified"] = False
+        if backend.kind == "deterministic" and final < tol:
+            ex, res, ok = certify_deterministic(rho, backend.idx, R, gamma, code, update)
+            if ok:
+                extra.update({"certified": True, "picard_final_change": final,
+                              "certificate_shift": float(np.max(np.abs(ex - rho), initial=0.0))})
+                rho, final = ex, res
+            lg(f"metric: exactness certificate {'verified' if ok else 'not obtained'}", force=True)
+    T = backend.table(rho, "all")
+    d = pair_metric_from_table(T, backend.idx, R, gamma)
+    return rho, d, len(changes), final, changes, extra
+
+
+def _picard_joint(backend, R, gamma, code, tol, max_iter, lg):
+    S = R.shape[0]
+    rho = np.zeros((S, S))
+    T_old = None
+    changes = []
+    r = R.ravel()
+    dr = float(r.max() - r.min()) if r.size else 0.0
+    T = None
+    update = _make_update(backend.idx, R, gamma, code)
+    for k in range(max_iter):
+        T = backend.table(rho, "all")
+        if T_old is None:
+            # d_old = 0: ||d_new|| = max_{x<y} |r(x)-r(y)| + gamma T  (T = W_0 = 0 at rho = 0)
+            dch = dr + gamma * float(np.max(T)) if T.size else dr
+        else:
+            dch = gamma * float(_max_abs_diff_sub(T, T_old, backend.used))
+        rho_new = update(T)
+        ch = max(dch, float(np.max(np.abs(rho_new - rho))) if S > 1 else 0.0)
+        rho = rho_new
+        T_old = T  # never mutated in place
+        changes.append(ch)
+        lg(f"metric: iteration {k} change {ch:.3e}", force=(k == 0))
+        if ch < tol:
+            break
+    d = pair_metric_from_table(T, backend.idx, R, gamma)
+    return rho, d, len(changes), changes[-1], changes, {"stop_iteration": len(changes) - 1}
+
+
+def _policy_iteration(backend, R, gamma, code, tol, max_rounds, lg, max_sweeps=100_000):
+    S = R.shape[0]
+    sub = backend.iter_subset
+    solver = backend.solver
+    # rho_1 = G(|r(x) - r(y)|): the first Picard iterate (W_0 = 0 needs no transport)
+    update = _make_update(backend.idx, R, gamma, code)
+    rho = update(np.zeros((backend.D, backend.D)))
+    plans = None
+    changes, sweeps_per_round, improved_per_round = [], [], []
+    eval_tol = max(1e-15, min(tol, 1e-6) * (1.0 - gamma) * 1e-3)
+    vals_all = np.full(backend.n_reps, np.nan)
+    residual = float("inf")
+    rounds = 0
+    for rnd in range(max_rounds):
+        rounds = rnd + 1
+        vals_opt, new_plans = solver.solve(rho, want_plans=True, subset=sub)
+        vals_all[sub] = vals_opt
+        rho_T = update(backend.fill(vals_all))
+        residual = float(np.max(np.abs(rho_T - rho))) if S > 1 else 0.0
+        if plans is None:
+            plans = new_plans
+            n_imp = len(plans)
+        else:
+            old = plan_values(*plans_to_csr(plans), rho)
+            thr = 1e-12 * max(1.0, float(np.max(np.abs(old), initial=0.0)))
+            imp = np.flatnonzero(vals_opt < old - thr)
+            for k in imp:
+                plans[k] = new_plans[k]
+            n_imp = int(len(imp))
+        changes.append(residual)
+        improved_per_round.append(n_imp)
+        lg(f"metric: policy-iteration round {rnd} residual {residual:.3e} improved plans {n_imp}", force=True)
+        if (rnd > 0 and n_imp == 0) or residual == 0.0:
+            break
+        # evaluate the fixed plans: rho <- fixed point of T_zeta (monotone gamma-contraction)
+        csr = plans_to_csr(plans)
+        for sw in range(max_sweeps):
+            vals_all[sub] = plan_values(*csr, rho)
+            rho_new = update(backend.fill(vals_all))
+            ch = float(np.max(np.abs(rho_new - rho))) if S > 1 else 0.0
+            rho = rho_new
+            # stop at eval_tol, or at the floating-point floor of the current scale
+            if ch <= max(eval_tol, 1e-14 * max(1.0, float(rho.max(initial=0.0)))):
+                break
+        sweeps_per_round.append(sw + 1)
+        lg(f"metric: evaluation {sw + 1} sweeps, last change {ch:.3e}")
+    # pair metric at the final rho (exact transports at rho: vals_all[sub] hold them)
+    if len(sub) == backend.n_reps:
+        vals_fin = vals_all
+    else:
+        vals_fin = solver.solve(rho)
+    d = pair_metric_from_table(backend.fill(vals_fin), backend.idx, R, gamma)
+    certified = bool(rounds > 1 and improved_per_round[-1] == 0) or residual == 0.0
+    extra = {"rounds": rounds, "evaluation_sweeps": sweeps_per_round, "improved_plans": improved_per_round,
+             "certified": certified, "evaluation_tol": eval_tol}
+    return rho, d, rounds, residual, changes, extra

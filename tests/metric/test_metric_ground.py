@@ -1,0 +1,94 @@
+"""Ground costs from a given pair metric: definitions, exact bottleneck matching, ordering."""
+
+import itertools
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from metric_reference import ground_ref
+from rdabs.metric import bottleneck_assignment, hausdorff_state_distance, state_update
+from rdabs.metric.ground import _update_hausdorff_compact, compact_actions, state_update_table
+
+
+def _random_pair_metric(S, A, seed, ties=False):
+    rng = np.random.default_rng(seed)
+    X = rng.random((S * A, 2))
+    if ties:
+        X = np.round(X * 3) / 3
+    return np.abs(X[:, None, :] - X[None, :, :]).sum(-1)
+
+
+@settings(max_examples=200, deadline=None)
+@given(arrays(np.float64, st.tuples(st.integers(1, 6), st.just(0)).map(lambda t: (t[0], t[0])),
+              elements=st.sampled_from([0.0, 0.5, 1.0, 1.5, 2.0, 3.0]) | st.floats(0, 10)))
+def test_bottleneck_equals_permutation_enumeration(B):
+    A = B.shape[0]
+    ref = min(max(B[a, ph[a]] for a in range(A)) for ph in itertools.permutations(range(A)))
+    assert bottleneck_assignment(B) == ref
+
+
+def test_bottleneck_eight_actions():
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        B = rng.integers(0, 20, size=(8, 8)).astype(float)
+        ref = min(max(B[a, ph[a]] for a in range(8)) for ph in itertools.permutations(range(8)))
+        assert bottleneck_assignment(B) == ref
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("S,A", [(4, 1), (5, 3), (3, 4)])
+def test_state_updates_match_definitions(S, A, seed):
+    d = _random_pair_metric(S, A, seed, ties=seed % 2 == 1)
+    for gc in ("same_action", "matching", "hausdorff"):
+        np.testing.assert_allclose(state_update(d, S, A, gc), ground_ref(d, S, A, gc), atol=0, rtol=0)
+    d4 = d.reshape(S, A, S, A)
+    DH = np.maximum(d4.min(axis=3).max(axis=1), d4.min(axis=1).max(axis=2))
+    np.fill_diagonal(DH, 0.0)
+    np.testing.assert_array_equal(hausdorff_state_distance(d, S, A), DH)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(2, 6), st.integers(1, 5), st.integers(0, 2**31 - 1))
+def test_ordering_hausdorff_matching_same_action(S, A, seed):
+    d = _random_pair_metric(S, A, seed)
+    h = state_update(d, S, A, "hausdorff")
+    m = state_update(d, S, A, "matching")
+    f = state_update(d, S, A, "same_action")
+    assert np.all(h <= m) and np.all(m <= f)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_table_update_and_compact_hausdorff(seed):
+    rng = np.random.default_rng(seed)
+    S, A, D = 6, 4, 5
+    X = rng.random((D, 2))
+    T = np.abs(X[:, None] - X[None]).sum(-1)
+    idx = rng.integers(0, D, size=(S, A))
+    R = rng.integers(0, 2, size=(S, A)).astype(float)
+    idx[:, 1] = idx[:, 0]  # duplicated options
+    R[:, 1] = R[:, 0]
+    n = S * A
+    d = np.abs(R.ravel()[:, None] - R.ravel()[None]) + 0.9 * T[idx.ravel()][:, idx.ravel()]
+    np.fill_diagonal(d, 0)
+    for gc in ("same_action", "matching", "hausdorff"):
+        np.testing.assert_allclose(state_update_table(T, idx, R, 0.9, gc), state_update(d, S, A, gc), atol=1e-15)
+    cnt, oidx, orew = compact_actions(idx, R)
+    assert cnt.max() < A
+    np.testing.assert_allclose(_update_hausdorff_compact(T, cnt, oidx, orew, 0.9), state_update(d, S, A, "hausdorff"),
+                               atol=1e-15)
+    assert n == d.shape[0]
+
+
+def test_ground_errors():
+    d = np.zeros((6, 6))
+    with pytest.raises(ValueError, match="ground_cost must be one of"):
+        state_update(d, 3, 2, "manhattan")
+    with pytest.raises(ValueError, match=r"d must have shape \(n, n\) = \(8, 8\)"):
+        state_update(d, 4, 2, "hausdorff")
+    bad = d.copy()
+    bad[0, 1] = np.nan
+    with pytest.raises(ValueError, match="non-finite"):
+        hausdorff_state_distance(bad, 3, 2)

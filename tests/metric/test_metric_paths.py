@@ -1,0 +1,172 @@
+"""Symmetry reduction, policy iteration and every fast path give the plain method's metric."""
+
+import numpy as np
+import pytest
+
+from metric_reference import random_deterministic, random_uniform_sparse, sysadmin, w1_linprog
+from rdabs.metric import compute_metric
+from rdabs.metric.fixed_point import _select_backend
+from rdabs.metric.symmetry import find_symmetries, is_automorphism, ring_dihedral_candidates
+
+GROUND = ["same_action", "matching", "hausdorff"]
+
+
+@pytest.mark.parametrize("N", [3, 4])
+@pytest.mark.parametrize("ground_cost", GROUND)
+def test_sysadmin_symmetry_and_policy_iteration_equal_plain(N, ground_cost):
+    P, R, g = sysadmin(N)
+    tol = 1e-10
+    plain = compute_metric(P, R, g, ground_cost=ground_cost, tol=tol, max_iter=100_000, wasserstein="exact_ot",
+                           symmetry="none", solver="picard")
+    assert plain.info["symmetry_group_size"] == 1
+    bound = 2 * g / (1 - g) * tol  # both within gamma/(1-gamma)*tol of the fixed point
+    for sym, solver in (("auto", "picard"), ("none", "policy_iteration"), ("auto", "policy_iteration")):
+        res = compute_metric(P, R, g, ground_cost=ground_cost, tol=tol, max_iter=100_000, wasserstein="exact_ot",
+                             symmetry=sym, solver=solver)
+        if sym == "auto":
+            assert res.info["symmetry_group_size"] == 2 * N
+            assert res.info["orbit_pairs"] < res.info["distribution_pairs"]
+        if solver == "policy_iteration":
+            assert res.info["certified"] and res.final_change < 1e-12
+        np.testing.assert_allclose(res.rho, plain.rho, atol=bound, rtol=0)
+        np.testing.assert_allclose(res.d, plain.d, atol=bound, rtol=0)
+
+
+@pytest.mark.parametrize("N", [3, 4])
+def test_sysadmin_truncated_iterates_equal_with_and_without_symmetry(N):
+    P, R, g = sysadmin(N)
+    a = compute_metric(P, R, g, ground_cost="same_action", tol=1e-6, max_iter=40, symmetry="auto")
+    b = compute_metric(P, R, g, ground_cost="same_action", tol=1e-6, max_iter=40, symmetry="none")
+    assert a.info["solver"] == "picard" and a.iterations == 40
+    np.testing.assert_allclose(a.d, b.d, atol=1e-12, rtol=0)
+    np.testing.assert_allclose(a.changes, b.changes, atol=1e-12, rtol=0)
+
+
+def test_symmetry_is_verified_not_assumed():
+    P, R, g = sysadmin(4)
+    assert len(find_symmetries(P, R, "auto")) == 8
+    # break the ring symmetry: machine 0 recovers a little faster
+    P2 = P.copy()
+    P2[0, 0] = 0.5 * P2[0, 0] + 0.5 * P2[1, 0]
+    group = find_symmetries(P2, R, "auto")
+    assert 1 <= len(group) < 8
+    for sigma, tau in group:
+        assert is_automorphism(P2, R, sigma, tau)
+    res = compute_metric(P2, R, g, ground_cost="hausdorff", tol=1e-10, max_iter=100_000, symmetry="auto")
+    ref = compute_metric(P2, R, g, ground_cost="hausdorff", tol=1e-10, max_iter=100_000, symmetry="none")
+    np.testing.assert_allclose(res.d, ref.d, atol=1e-9, rtol=0)
+    # a reward that breaks the symmetry is also detected
+    R2 = R.copy()
+    R2[3, 0] += 0.01
+    assert len(find_symmetries(P, R2, "auto")) < 8
+    # an explicit non-automorphism is rejected
+    cands = ring_dihedral_candidates(*R.shape)
+    bad = [g_ for g_ in cands if not is_automorphism(P2, R, *g_)]
+    with pytest.raises(ValueError, match="not an automorphism"):
+        find_symmetries(P2, R, bad[:1])
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("ground_cost", GROUND)
+def test_deterministic_fast_path_equals_exact_ot(seed, ground_cost):
+    P, R = random_deterministic(7, 3, seed)
+    fast = compute_metric(P, R, 0.9, ground_cost=ground_cost, tol=1e-10, max_iter=100_000, wasserstein="deterministic")
+    assert fast.info["w_path"] == "deterministic"
+    for iteration in ("rho", "joint"):
+        gen = compute_metric(P, R, 0.9, ground_cost=ground_cost, tol=1e-10, max_iter=100_000, wasserstein="exact_ot",
+                             iteration=iteration, solver="picard")
+        np.testing.assert_allclose(fast.d, gen.d, atol=1e-8, rtol=0)
+        np.testing.assert_allclose(fast.rho, gen.rho, atol=1e-8, rtol=0)
+    # identical Picard trajectories
+    gen = compute_metric(P, R, 0.9, ground_cost=ground_cost, tol=1e-10, max_iter=100_000, wasserstein="exact_ot",
+                         solver="picard")
+    assert gen.iterations == fast.iterations
+    np.testing.assert_allclose(gen.changes, fast.changes, atol=1e-10, rtol=0)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("ground_cost", GROUND)
+def test_structured_fast_path_equals_exact_ot(seed, ground_cost):
+    P, R = random_uniform_sparse(6, 2, seed, weights=(0.0, 0.2, 0.5, 0.9))
+    fast = compute_metric(P, R, 0.9, ground_cost=ground_cost, tol=1e-10, max_iter=100_000,
+                          wasserstein="four_rooms_exact", iteration="joint")
+    assert fast.info["w_path"] == "four_rooms_exact"
+    gen = compute_metric(P, R, 0.9, ground_cost=ground_cost, tol=1e-10, max_iter=100_000, wasserstein="exact_ot",
+                         iteration="joint")
+    assert gen.iterations == fast.iterations
+    np.testing.assert_allclose(fast.d, gen.d, atol=1e-9, rtol=0)
+    np.testing.assert_allclose(fast.rho, gen.rho, atol=1e-9, rtol=0)
+    auto = compute_metric(P, R, 0.9, ground_cost=ground_cost, tol=1e-10, max_iter=100_000)
+    assert auto.info["w_path"] == "four_rooms_exact"
+
+
+def test_joint_and_rho_iterations_share_the_fixed_point():
+    P, R, g = sysadmin(3)
+    a = compute_metric(P, R, g, ground_cost="matching", tol=1e-10, max_iter=100_000, iteration="joint")
+    b = compute_metric(P, R, g, ground_cost="matching", tol=1e-10, max_iter=100_000, iteration="rho")
+    np.testing.assert_allclose(a.d, b.d, atol=1e-8, rtol=0)
+
+
+def _four_rooms():
+    domains = pytest.importorskip("rdabs.domains")
+    return domains.build("four_rooms")
+
+
+def test_four_rooms_structured_table_equals_network_simplex_and_linprog():
+    """The exact structured W on the real Four Rooms MDP, at a random metric rho, equals exact OT."""
+    m = _four_rooms()
+    S = m.P.shape[0]
+    be = _select_backend(m.P, m.R, "four_rooms_exact", "hausdorff", "none", None)
+    rng = np.random.default_rng(5)
+    X = rng.random((S, 3))
+    rho = np.abs(X[:, None, :] - X[None, :, :]).sum(-1)  # an L1 metric
+    T = be.table(rho)
+    Pf = m.P.reshape(-1, S)
+    idx = be.idx.ravel()
+    r = m.R.ravel()
+    # cover every (reset weight, support size) combination
+    groups = {}
+    for x in range(len(r)):
+        key = (round(r[x], 3), int((Pf[x] - Pf[x].min() > 1e-14).sum()))
+        groups.setdefault(key, []).append(x)
+    keys = sorted(groups)
+    from rdabs.metric.wasserstein import w1
+    n_lp = 0
+    for ka in keys:
+        for kb in keys:
+            for _ in range(3):
+                x = groups[ka][rng.integers(len(groups[ka]))]
+                y = groups[kb][rng.integers(len(groups[kb]))]
+                ref = w1(Pf[x], Pf[y], rho, reduce=True)
+                assert T[idx[x], idx[y]] == pytest.approx(ref, abs=1e-12)
+                if n_lp < 6:
+                    assert ref == pytest.approx(w1_linprog(Pf[x], Pf[y], rho), abs=1e-7)
+                    n_lp += 1
+    # published defect: equal-reset-weight cases are exact; the mixed ones differ
+    pub = _select_backend(m.P, m.R, "four_rooms_published", "hausdorff", "none", None).table(rho)
+    w = np.round(r, 3)
+    n_diff = 0
+    for x, y in rng.integers(0, len(r), size=(2000, 2)):
+        a, b = T[idx[x], idx[y]], pub[idx[x], idx[y]]
+        if w[x] == w[y]:
+            assert a == pytest.approx(b, abs=1e-13)
+        else:
+            n_diff += abs(a - b) > 1e-6
+    assert n_diff > 0
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("ground_cost", GROUND)
+def test_deterministic_exactness_certificate(seed, ground_cost):
+    """From a loose Picard tolerance, the certified fixed point equals a 1e-14 Picard run to 1e-12."""
+    P, R = random_deterministic(8, 3, seed + 10)
+    ref = compute_metric(P, R, 0.95, ground_cost=ground_cost, tol=1e-14, max_iter=100_000)
+    res = compute_metric(P, R, 0.95, ground_cost=ground_cost, tol=1e-5, max_iter=100_000, certify=True)
+    assert res.info["certified"] and res.final_change <= 1e-12 and res.converged
+    assert res.iterations < ref.iterations
+    np.testing.assert_allclose(res.rho, ref.rho, atol=1e-12, rtol=0)
+    np.testing.assert_allclose(res.d, ref.d, atol=1e-12, rtol=0)
+    # without certify the last iterate is returned (paper semantics)
+    plain = compute_metric(P, R, 0.95, ground_cost=ground_cost, tol=1e-5, max_iter=100_000)
+    assert "certified" not in plain.info and plain.final_change == plain.changes[-1]
+    assert np.max(np.abs(plain.rho - ref.rho)) > 1e-9
