@@ -36,7 +36,7 @@ STAGE_SCHEMAS: dict[str, dict[str, Any]] = {
         "attrs": ["gamma", "n_states", "n_actions"],
     },
     "metric": {
-        "datasets": {"d": 2, "rho": 2, "state_hausdorff": 2, "changes": 1},
+        "datasets": {"d": 2, "rho": 2, "rho_ground": 2, "state_hausdorff": 2, "changes": 1},
         "attrs": ["ground_cost", "iterations", "final_change", "converged", "max_d"],
     },
     "rd": {

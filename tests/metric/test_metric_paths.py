@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from metric_reference import random_deterministic, random_uniform_sparse, sysadmin, w1_linprog
+from metric_reference import (pair_metric_ref, random_deterministic, random_stochastic, random_uniform_sparse, sysadmin,
+                              w1_linprog)
 from rdabs.metric import compute_metric
 from rdabs.metric.fixed_point import _select_backend
 from rdabs.metric.symmetry import find_symmetries, is_automorphism, ring_dihedral_candidates
@@ -170,3 +171,18 @@ def test_deterministic_exactness_certificate(seed, ground_cost):
     plain = compute_metric(P, R, 0.95, ground_cost=ground_cost, tol=1e-5, max_iter=100_000)
     assert "certified" not in plain.info and plain.final_change == plain.changes[-1]
     assert np.max(np.abs(plain.rho - ref.rho)) > 1e-9
+
+
+@pytest.mark.parametrize("iteration", ["rho", "joint"])
+def test_rho_ground_is_the_metric_inside_d(iteration):
+    """d = |dr| + gamma W_{rho_ground} exactly (the joint iteration builds d before its last rho update),
+    so rho_ground, not rho, defines the value class for which d is Bellman-compatible."""
+
+    P, R = random_stochastic(5, 2, 3)
+    res = compute_metric(P, R, 0.9, ground_cost="matching", tol=1e-3, max_iter=8, wasserstein="exact_ot",
+                         iteration=iteration, solver="picard")
+    np.testing.assert_allclose(res.d, pair_metric_ref(P, R, 0.9, res.rho_ground), atol=1e-9, rtol=0)
+    if iteration == "rho":
+        assert res.rho_ground is res.rho
+    else:
+        assert np.max(np.abs(res.rho_ground - res.rho)) > 1e-6  # truncated: the last update still moved rho

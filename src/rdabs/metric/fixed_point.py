@@ -71,7 +71,10 @@ class MetricResult:
     ``d`` (n, n) pair metric (pair index ``s*A + a``); ``rho`` (S, S) state metric; ``iterations``
     (updates, or policy-iteration rounds); ``final_change`` (last sup-norm change, or for policy
     iteration the residual ``||T(rho) - rho||``); ``converged`` (``final_change < tol``);
-    ``max_d``; ``changes`` (per-iteration changes); ``info`` (solver details).
+    ``max_d``; ``changes`` (per-iteration changes); ``info`` (solver details); ``rho_ground`` the
+    state metric inside ``d``'s Wasserstein term, ``d = |dr| + gamma W_{rho_ground}`` (equal to ``rho``
+    except for the joint iteration, whose ``d`` is built from the iterate before the last update). It
+    defines the value class (1-Lipschitz w.r.t. ``rho_ground``) for which ``d`` is Bellman-compatible.
     """
 
     d: np.ndarray
@@ -82,6 +85,11 @@ class MetricResult:
     max_d: float
     changes: np.ndarray
     info: dict = field(default_factory=dict)
+    rho_ground: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.rho_ground is None:
+            self.rho_ground = self.rho
 
 
 @njit(cache=True)
@@ -320,6 +328,7 @@ def compute_metric(P, R, gamma, *, ground_cost: str = "hausdorff", tol: float = 
                                                          certify=bool(certify))
     else:
         rho, d, its, final, changes, extra = _picard_joint(backend, R, gamma, code, tol, max_iter, lg)
+    rho_ground = extra.pop("rho_ground", None)
     info.update(extra)
     if backend.kind == "exact_ot":
         info["lp_solves"] = int(backend.solver.n_lp)
@@ -333,7 +342,8 @@ def compute_metric(P, R, gamma, *, ground_cost: str = "hausdorff", tol: float = 
     lg(f"metric: done ({info['solver']}, {ground_cost}, W={backend.kind}) iterations {its} final change "
        f"{final:.3e} converged {converged} max_d {max_d:.6g}", force=True)
     return MetricResult(d=d, rho=rho, iterations=int(its), final_change=float(final), converged=converged,
-                        max_d=max_d, changes=np.asarray(changes, dtype=np.float64), info=info)
+                        max_d=max_d, changes=np.asarray(changes, dtype=np.float64), info=info,
+                        rho_ground=rho_ground)
 
 
 def _picard_rho(backend, R, gamma, code, tol, max_iter, lg, certify=False):
@@ -376,6 +386,7 @@ def _picard_joint(backend, R, gamma, code, tol, max_iter, lg):
     T = None
     update = _make_update(backend.idx, R, gamma, code)
     for k in range(max_iter):
+        rho_ground = rho
         T = backend.table(rho, "all")
         if T_old is None:
             # d_old = 0: ||d_new|| = max_{x<y} |r(x)-r(y)| + gamma T  (T = W_0 = 0 at rho = 0)
@@ -391,7 +402,7 @@ def _picard_joint(backend, R, gamma, code, tol, max_iter, lg):
         if ch < tol:
             break
     d = pair_metric_from_table(T, backend.idx, R, gamma)
-    return rho, d, len(changes), changes[-1], changes, {"stop_iteration": len(changes) - 1}
+    return rho, d, len(changes), changes[-1], changes, {"stop_iteration": len(changes) - 1, "rho_ground": rho_ground}
 
 
 def _policy_iteration(backend, R, gamma, code, tol, max_rounds, lg, max_sweeps=100_000):

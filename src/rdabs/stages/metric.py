@@ -21,7 +21,8 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
     D_H = hausdorff_state_distance(res.d, mdp.n_states, mdp.n_actions)
     return write_artifact(
         outputs["h5"], stage="metric", variant=variant, domain=domain, params=params,
-        datasets={"d": res.d, "rho": res.rho, "state_hausdorff": D_H, "changes": np.asarray(res.changes, float)},
+        datasets={"d": res.d, "rho": res.rho, "rho_ground": res.rho_ground, "state_hausdorff": D_H,
+                  "changes": np.asarray(res.changes, float)},
         attrs={"ground_cost": params["ground_cost"], "wasserstein": params["wasserstein"],
                "iterations": int(res.iterations), "final_change": float(res.final_change),
                "converged": bool(res.converged), "max_d": float(res.max_d), "info_json": res.info or {}},

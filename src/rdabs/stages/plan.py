@@ -28,7 +28,8 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
     V_star, Q_star = value_iteration(P, R, gamma, tol=params["value_iteration_tol"],
                                      max_iter=params["value_iteration_max_iter"])
     log(f"{domain}: optimal mean return {V_star.mean():.6f}")
-    cert = CertificateInputs(D_H=met["state_hausdorff"], rho=met["rho"])
+    # the value class of Theorem 1: 1-Lipschitz w.r.t. the state metric inside d's Wasserstein term
+    cert = CertificateInputs(D_H=met["state_hausdorff"], rho=met["rho_ground"])
     kind, budget = params["kind"], params["budget"]
     common = dict(V_star=V_star, Q_star=Q_star, certificate_inputs=cert, log=log)
     if kind == "base":
