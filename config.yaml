@@ -15,7 +15,7 @@ defaults:
     four_rooms:
       mdp: {slip: 0.1}
       # spec 3.2 / 3.6: bottleneck bijective matching, joint d->rho iteration, published W defect
-      metric: {ground_cost: matching, wasserstein: four_rooms_published, iteration: joint, tol: 1.0e-4, max_iter: 200}
+      metric: {ground_cost: matching, wasserstein: four_rooms_published, iteration: joint, tol: 1.0e-4, max_iter: 200, certify: false}
       rd:
         fixed_betas: [0, 5, 10, 15, 20]
         adaptive_betas: {min: 0, max: 20, step: 5}
@@ -24,7 +24,7 @@ defaults:
       plan: {budget: 150}
     taxi:
       mdp: {}
-      metric: {ground_cost: same_action, wasserstein: deterministic, iteration: rho, tol: 1.0e-8, max_iter: 2000}
+      metric: {ground_cost: same_action, wasserstein: deterministic, iteration: rho, tol: 1.0e-8, max_iter: 2000, certify: false}
       rd:
         fixed_betas: [0.02, 0.04, 0.06, 0.08, 0.10]
         adaptive_betas: [0.02, 0.04, 0.06, 0.08, 0.10]
@@ -33,7 +33,7 @@ defaults:
       plan: {budget: 100}
     doorkey:
       mdp: {reachable_only: false}
-      metric: {ground_cost: same_action, wasserstein: deterministic, iteration: rho, tol: 1.0e-4, max_iter: 200}
+      metric: {ground_cost: same_action, wasserstein: deterministic, iteration: rho, tol: 1.0e-4, max_iter: 200, certify: false}
       rd:
         fixed_betas: [6, 7, 7.5, 8, 10]
         adaptive_betas: {min: 6, max: 10, step: 1}
@@ -43,7 +43,7 @@ defaults:
     sysadmin:          # applies to every N in sysadmin_n
       mdp: {p_base: 0.95, rho: 0.15, p_recover: 0.05, p_reboot: 0.95, c_reboot: 0.2}
       # spec 3.5: the 40th Picard iterate from rho = 0 (never reaches the tolerance)
-      metric: {ground_cost: same_action, wasserstein: exact_ot, iteration: rho, tol: 1.0e-6, max_iter: 40}
+      metric: {ground_cost: same_action, wasserstein: exact_ot, iteration: rho, tol: 1.0e-6, max_iter: 40, certify: false}
       rd:
         fixed_betas: {min: 0, max: 10, step: 1}
         adaptive_betas: {min: 0, max: 10, step: 0.1}
@@ -84,8 +84,10 @@ variant_overrides:
   exact:   # the principled choices the paper's mathematics asks for
     domains:
       four_rooms: {metric: {ground_cost: hausdorff, wasserstein: four_rooms_exact, iteration: rho, tol: 1.0e-9, max_iter: 100000}}
-      taxi: {metric: {ground_cost: hausdorff, tol: 1.0e-9, max_iter: 100000}}
-      doorkey: {metric: {ground_cost: hausdorff, tol: 1.0e-9, max_iter: 100000}}
+      # deterministic domains: Picard to 1e-9, then the fixed point solved exactly and checked (certify)
+      taxi: {metric: {ground_cost: hausdorff, tol: 1.0e-9, max_iter: 100000, certify: true}}
+      doorkey: {metric: {ground_cost: hausdorff, tol: 1.0e-9, max_iter: 100000, certify: true}}
+      # policy iteration over optimal couplings, stopped when no plan improves (residual ~1e-14)
       sysadmin: {metric: {ground_cost: hausdorff, tol: 1.0e-9, max_iter: 100000}}
     selection: {sysadmin_star: in_use}
     figures: {frontier_rate: projected, compute_axis: equivalent_sweeps}

@@ -46,9 +46,11 @@ def run(variants, cores, keep=None):
         work.mkdir(parents=True, exist_ok=True)
         for name in ("Snakefile", "config.yaml"):
             shutil.copy(ROOT / name, work / name)
-        for name in ("workflow", "profiles"):
-            shutil.copytree(ROOT / name, work / name, dirs_exist_ok=True)
-        env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+        for name in ("workflow", "profiles", "src"):
+            shutil.copytree(ROOT / name, work / name, dirs_exist_ok=True,
+                            ignore=shutil.ignore_patterns("*.egg-info"))
+        # the run imports this snapshot of the package, so editing src/ meanwhile cannot affect it
+        env = dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONPATH=str(work / "src"))
         cmd = ["snakemake", "--cores", str(cores), "--config", f"variants=[{','.join(variants)}]"]
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, cwd=work, env=env, capture_output=True, text=True)

@@ -37,8 +37,9 @@ $defs:
   metric:
     type: object
     additionalProperties: false
-    required: [ground_cost, wasserstein, iteration, tol, max_iter]
+    required: [ground_cost, wasserstein, iteration, tol, max_iter, certify]
     properties:
+      certify: {type: boolean, description: "deterministic domains: solve the fixed point exactly after Picard and check it"}
       ground_cost: {enum: [same_action, matching, hausdorff]}
       wasserstein: {enum: [auto, deterministic, exact_ot, four_rooms_exact, four_rooms_published]}
       iteration: {enum: [rho, joint]}

@@ -15,7 +15,7 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
     log(f"{domain}: |S|={mdp.n_states} |A|={mdp.n_actions} n={mdp.n_pairs}; metric {params}")
     res = compute_metric(mdp.P, mdp.R, mdp.gamma, ground_cost=params["ground_cost"],
                          wasserstein=params["wasserstein"], iteration=params["iteration"],
-                         tol=params["tol"], max_iter=params["max_iter"], log=log)
+                         tol=params["tol"], max_iter=params["max_iter"], certify=params["certify"], log=log)
     log(f"iterations {res.iterations}, final change {res.final_change:.3e}, converged {res.converged}, "
         f"max d {res.max_d:.6g}")
     D_H = hausdorff_state_distance(res.d, mdp.n_states, mdp.n_actions)
