@@ -18,8 +18,8 @@ rule baselines:
         code=source_hash("baselines"),
     threads: 1
     resources:
-        mem_mb=2000,
-        runtime=5,
+        mem_mb=mem_mb("baselines"),
+        runtime=runtime("baselines"),
     script:
         "../scripts/baselines.py"
 

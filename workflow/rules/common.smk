@@ -113,3 +113,35 @@ def log_path(*parts):
 
 def bench_path(*parts):
     return "benchmarks/" + "/".join(parts) + ".tsv"
+
+
+# Per-job resources for cluster schedulers, sized from the measured default run (benchmarks/*.tsv,
+# 2026-12-13, 2-core x86_64): mem_mb ~ 2.5x the largest max_rss seen for that rule and domain,
+# runtime (minutes) >= 5x the longest wall time. SysAdmin beyond N = 7 is scaled up generously.
+_MEASURED = {  # rule: (default mem_mb, default runtime, {domain: (mem_mb, runtime)})
+    "mdp": (500, 2, {}),
+    "metric": (1000, 3, {"four_rooms": (1000, 5), "taxi": (1000, 5), "sysadmin_n6": (1000, 5),
+                          "sysadmin_n7": (2000, 10)}),
+    "rd": (500, 3, {"taxi": (1500, 5), "four_rooms": (1000, 5)}),
+    "plan_base": (1000, 3, {}),
+    "plan_fixed": (1000, 3, {"taxi": (1000, 5)}),
+    "plan_adaptive": (1000, 3, {"sysadmin_n7": (2500, 5), "taxi": (1500, 5)}),
+    "baselines": (1000, 2, {}),
+    "tables": (1000, 3, {}),
+    "figures": (1000, 3, {}),
+    "comparison": (500, 2, {}),
+}
+
+
+def _big_sysadmin(domain):
+    return domain.startswith("sysadmin_n") and int(domain[len("sysadmin_n"):]) >= 8
+
+
+def mem_mb(rule_name):
+    base, _, per = _MEASURED[rule_name]
+    return lambda w: 16000 if _big_sysadmin(getattr(w, "domain", "")) else per.get(getattr(w, "domain", ""), (base, 0))[0]
+
+
+def runtime(rule_name):
+    _, base, per = _MEASURED[rule_name]
+    return lambda w: 240 if _big_sysadmin(getattr(w, "domain", "")) else per.get(getattr(w, "domain", ""), (0, base))[1]

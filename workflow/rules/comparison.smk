@@ -26,8 +26,8 @@ rule certificate_summary:
         code=source_hash("tables"),
     threads: 1
     resources:
-        mem_mb=1000,
-        runtime=5,
+        mem_mb=mem_mb("tables"),
+        runtime=runtime("tables"),
     script:
         "../scripts/certificate_summary.py"
 
@@ -63,8 +63,8 @@ rule comparison:
         code=source_hash("comparison"),
     threads: 1
     resources:
-        mem_mb=1000,
-        runtime=5,
+        mem_mb=mem_mb("comparison"),
+        runtime=runtime("comparison"),
     script:
         "../scripts/comparison.py"
 

@@ -28,8 +28,8 @@ rule figure1:
         code=source_hash("figures"),
     threads: 1
     resources:
-        mem_mb=2000,
-        runtime=5,
+        mem_mb=mem_mb("figures"),
+        runtime=runtime("figures"),
     script:
         "../scripts/figure1.py"
 
@@ -52,8 +52,8 @@ rule figure2:
         code=source_hash("figures"),
     threads: 1
     resources:
-        mem_mb=1000,
-        runtime=5,
+        mem_mb=mem_mb("figures"),
+        runtime=runtime("figures"),
     script:
         "../scripts/figure2.py"
 

@@ -19,8 +19,8 @@ rule mdp:
         code=source_hash("mdp"),
     threads: 1
     resources:
-        mem_mb=1000,
-        runtime=5,
+        mem_mb=mem_mb("mdp"),
+        runtime=runtime("mdp"),
     script:
         "../scripts/mdp.py"
 

@@ -16,8 +16,8 @@ rule metric:
         code=source_hash("metric"),
     threads: 1
     resources:
-        mem_mb=lambda w: 4000 if w.domain in ("sysadmin_n7", "taxi", "four_rooms") else 1500,
-        runtime=lambda w: 30 if w.domain == "sysadmin_n7" else 10,
+        mem_mb=mem_mb("metric"),
+        runtime=runtime("metric"),
     script:
         "../scripts/metric.py"
 

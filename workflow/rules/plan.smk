@@ -36,8 +36,8 @@ rule plan_base:
         code=source_hash("plan"),
     threads: 1
     resources:
-        mem_mb=2000,
-        runtime=10,
+        mem_mb=mem_mb("plan_base"),
+        runtime=runtime("plan_base"),
     script:
         "../scripts/plan.py"
 
@@ -58,8 +58,8 @@ rule plan_fixed:
         code=source_hash("plan"),
     threads: 1
     resources:
-        mem_mb=2000,
-        runtime=10,
+        mem_mb=mem_mb("plan_fixed"),
+        runtime=runtime("plan_fixed"),
     script:
         "../scripts/plan.py"
 
@@ -80,8 +80,8 @@ rule plan_adaptive:
         code=source_hash("plan"),
     threads: 1
     resources:
-        mem_mb=4000,
-        runtime=15,
+        mem_mb=mem_mb("plan_adaptive"),
+        runtime=runtime("plan_adaptive"),
     script:
         "../scripts/plan.py"
 

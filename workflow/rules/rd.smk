@@ -46,8 +46,8 @@ rule rd:
         code=source_hash("rd"),
     threads: 1
     resources:
-        mem_mb=lambda w: 3000 if w.domain in ("taxi", "four_rooms") else 1500,
-        runtime=10,
+        mem_mb=mem_mb("rd"),
+        runtime=runtime("rd"),
     script:
         "../scripts/rd.py"
 

@@ -44,8 +44,8 @@ rule table1:
         code=source_hash("tables"),
     threads: 1
     resources:
-        mem_mb=2000,
-        runtime=5,
+        mem_mb=mem_mb("tables"),
+        runtime=runtime("tables"),
     script:
         "../scripts/table1.py"
 
@@ -68,8 +68,8 @@ rule sysadmin_scaling:
         code=source_hash("tables"),
     threads: 1
     resources:
-        mem_mb=2000,
-        runtime=5,
+        mem_mb=mem_mb("tables"),
+        runtime=runtime("tables"),
     script:
         "../scripts/sysadmin_scaling.py"
 
@@ -92,8 +92,8 @@ rule table2:
         code=source_hash("tables"),
     threads: 1
     resources:
-        mem_mb=3000,
-        runtime=5,
+        mem_mb=mem_mb("tables"),
+        runtime=runtime("tables"),
     script:
         "../scripts/table2.py"
 
