@@ -160,3 +160,15 @@ def test_changing_package_source_reruns_only_stages_using_it(quick):
     assert rules == {"baselines", "table1", "comparison"}, rules
     assert {o for r, o in jobs if r == "baselines"} == {f"results/{v}/{d}/baselines.h5" for v in ("paper", "exact")
                                                        for d in ("doorkey", "sysadmin_n2", "sysadmin_n3")}
+
+
+def test_report_is_one_self_contained_page(quick):
+    p = subprocess.run(["snakemake", "--report", "report.html", "--configfile", "config.yaml", "config.quick.yaml"],
+                       cwd=quick, env=env_for(quick), capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert "ERROR/" not in p.stderr, p.stderr[-3000:]  # caption markup problems
+    html = (quick / "report.html").read_text()
+    for name in ("figure1.png", "figure2.png", "table1.md", "table2.md", "sysadmin_scaling.md", "comparison.md",
+                 "certificate_summary.csv"):
+        assert name in html, name
+    assert "Table 1" in html and "Theorem 1 certificate" in html
