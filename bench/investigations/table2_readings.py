@@ -1,0 +1,342 @@
+"""Table 2 (SysAdmin factor probes): which [reconstruction] reading of spec 7.4 reproduces the paper?
+
+Ours (paper variant): state bits ~5% and action bits/relevance ~20-40% below the published values,
+with the same ranking. This script recomputes Table 2 from the stored artifacts under each reading,
+one dimension at a time (plus a source x denominator grid), and reports how close each comes:
+
+* source abstraction per N: the adaptive rung in use at the near-optimal checkpoint (ours, spec 7.4);
+  the nearest fixed integer-beta row (the Figure 2 star, spec 7.2); the final adaptive stage; the fixed
+  row nearest the final beta; (context only) the `exact` variant's rung in use;
+* action-relevance denominator: H(F) under uniform mu on pairs (ours); H(F | Sbar) under the projected
+  joint; H(F | S) under uniform mu;
+* action information: I(F; Abar | Sbar) (ours); I(F; (Sbar, Abar)) (the whole abstract pair);
+* averaging: mean over N = 2..7 of bits and of per-N relevance (ours); N = 3..7 (N = 2 is a degenerate
+  ring, i-1 = i+1); N = 2..6; relevance as a ratio of means (mean bits / mean H);
+* medoid tie rule (spec 6.3a): lowest index (ours); highest index; uniform random among the
+  identical-column class per distinct representative / per code (mean of 5 seeds).
+
+Nothing is tuned: each reading is a fixed, documented rule, evaluated once. The factors, groups and
+ranking are rdabs.probes' (FACTOR_SPECS, factor_table, table2_summary).
+
+Run: ``python bench/investigations/table2_readings.py`` (about 30 s).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import common  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+import scipy.sparse as sp  # noqa: E402
+
+from rdabs import probes, selection  # noqa: E402
+from rdabs.rd import dense_ladder, fit_flat, projected_joint, warm_start_init  # noqa: E402
+from rdabs.store import read_artifact  # noqa: E402
+from rdabs.tables import PAPER_TABLE2  # noqa: E402
+
+NS = range(2, 8)
+PAPER = {(side, name): (b, r) for side, name, _label, b, r in PAPER_TABLE2}
+LABEL = {name: label for _side, name, label, _b, _r in PAPER_TABLE2}
+PAPER_ORDER = [(s, n) for s, n, *_ in PAPER_TABLE2]
+TIE_SEEDS = range(5)
+OFFSETS = (-2, -1, 1, 2, 3)
+_GROUP_OF = {spec[0]: spec[3] for spec in probes.FACTOR_SPECS}
+PAPER_GROUP = {k: _GROUP_OF[k[1]] for k in PAPER_ORDER}
+
+
+# ------------------------------------------------------------------------------------------------
+# information quantities (bits) for one projected joint p(x, ubar, abar), shape (n, S, A)
+
+
+def _H(p):
+    return probes.entropy_bits(p)
+
+
+def _group(codes, M):
+    k = int(codes.max()) + 1
+    G = sp.csr_matrix((np.ones(codes.size), (codes, np.arange(codes.size))), shape=(k, codes.size))
+    return np.asarray(G @ M)
+
+
+def factor_quantities(J, N, factors):
+    """Per factor: bits (ours), alternative informations and entropies. J is (n, S, A)."""
+    n, S, A = J.shape
+    pxu = J.sum(axis=2)  # (n, S)
+    H_u = _H(pxu.sum(axis=0))
+    rows = []
+    for f in factors:
+        c = f.codes
+        if f.side == "state":
+            cx = np.repeat(c, A)
+            p_fu = _group(cx, pxu)
+            bits = probes.mutual_information_bits(p_fu)
+            H = _H(np.bincount(c) / S)
+            rows.append({"N": N, "side": "state", "factor": f.name, "group": f.group, "label": f.label,
+                         "bits": bits, "bits_full": bits, "H": H, "H_given_Sbar": _H(p_fu) - H_u,
+                         "H_given_S": 0.0})
+        else:
+            p_fua = _group(c, J.reshape(n, S * A)).reshape(-1, S, A)
+            bits = probes.conditional_mutual_information_bits(p_fua)
+            full = probes.mutual_information_bits(p_fua.reshape(p_fua.shape[0], S * A))
+            H = _H(np.bincount(c) / n)
+            H_fu = _H(p_fua.sum(axis=2))
+            # H(F | S) under uniform mu: joint of (F, s) with p = 1/n per pair
+            fs = np.zeros((int(c.max()) + 1, S))
+            np.add.at(fs, (c, np.arange(n) // A), 1.0 / n)
+            rows.append({"N": N, "side": "action", "factor": f.name, "group": f.group, "label": f.label,
+                         "bits": bits, "bits_full": full, "H": H, "H_given_Sbar": H_fu - H_u,
+                         "H_given_S": _H(fs) - np.log2(S)})
+    return pd.DataFrame(rows)
+
+
+# ------------------------------------------------------------------------------------------------
+# sources
+
+
+def _fit_paths(variant, dom):
+    plan = read_artifact(common.RESULTS / variant / dom / "plan" / "adaptive.h5", "plan")
+    return [common.RESULTS / r["artifact"] for r in plan.inputs["fits"]]
+
+
+def source_fits(variant="paper"):
+    """N -> {source name: rd artifact} plus the selection facts."""
+    out, facts = {}, []
+    for N in NS:
+        dom = f"sysadmin_n{N}"
+        trace, plan = common.load_trace(variant, dom)
+        base, _ = common.load_trace(variant, dom, "base")
+        ref = selection.reference_return(base)
+        pick = selection.near_optimal_checkpoint(trace, ref, 0.99)
+        last = selection.final_checkpoint(trace)
+        fits = _fit_paths(variant, dom)
+        fixed = list(range(11))
+        fb = selection.nearest_fixed_beta(float(pick["beta"]), fixed)
+        ffb = selection.nearest_fixed_beta(float(last["beta"]), fixed)
+        nxt = trace[(trace["cost"] > pick["cost"]) | ((trace["cost"] == pick["cost"]) & (trace["sweep"] > pick["sweep"]))]
+        nxt = selection.ordered_checkpoints(nxt).iloc[0]
+        d = {
+            "in_use": read_artifact(fits[int(pick["stage"])], "rd"),
+            "next_row_stage": read_artifact(fits[int(nxt["stage"])], "rd"),
+            "nearest_fixed": common.load_rd(variant, dom, fb, "fixed"),
+            "final_stage": read_artifact(fits[int(last["stage"])], "rd"),
+            "fixed_nearest_final": common.load_rd(variant, dom, ffb, "fixed"),
+        }
+        for k, a in d.items():
+            facts.append({"variant": variant, "N": N, "source": k, "beta": float(a.attrs["beta"]),
+                          "stage": int(pick["stage"]) if k == "in_use" else -1,
+                          "n_active": int(a.attrs["n_active"]), "sweep": int(pick["sweep"]) if k == "in_use" else
+                          (int(last["sweep"]) if k == "final_stage" else np.nan)})
+        out[N] = d
+    return out, pd.DataFrame(facts)
+
+
+def relabel(g, cls, members, how, rng):
+    g = np.asarray(g)
+    if how == "lowest":
+        return np.array([members[cls[y]].min() for y in g])
+    if how == "highest":
+        return np.array([members[cls[y]].max() for y in g])
+    if how == "random_code":
+        return np.array([rng.choice(members[cls[y]]) for y in g])
+    if how == "random_rep":
+        pick = {y: rng.choice(members[cls[y]]) for y in np.unique(g)}
+        return np.array([pick[y] for y in g])
+    raise ValueError(how)
+
+
+# ------------------------------------------------------------------------------------------------
+# aggregation
+
+
+def aggregate(q: pd.DataFrame, *, denominator="H", information="bits", Ns=tuple(NS), relevance="mean_of_ratios"):
+    """Table-2 numbers of one reading from the per-N quantities ``q``.
+
+    ``denominator`` and ``information`` apply to action factors only (state factors always use
+    I(F;Sbar)/H(F) as in the spec). Returns (summary of the 8 paper factors, top-4 ranking per side).
+    """
+    d = q[q["N"].isin(Ns)].copy()
+    act = d["side"] == "action"
+    d["I"] = np.where(act, d[information], d["bits"])
+    d["Hd"] = np.where(act, d[denominator], d["H"])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d["rel"] = np.where(d["Hd"] > 0, d["I"] / d["Hd"], np.nan)
+    per = d.assign(bits=d["I"], relevance=d["rel"])[["N", "side", "factor", "group", "label", "bits", "relevance"]]
+    ft = probes.factor_table(per)
+    if relevance == "ratio_of_means":
+        g = d.groupby(["side", "factor"])[["I", "Hd"]].mean()
+        ft["relevance"] = [g.loc[(s, f), "I"] / g.loc[(s, f), "Hd"] for s, f in zip(ft["side"], ft["factor"])]
+    top = probes.table2_summary(ft)
+    vals = {(r.side, r.factor): (r.bits, r.relevance) for r in ft.itertuples()}
+    # compare the ranked *groups* (failed and alive count carry identical information, so which of the
+    # two represents 'global_load' is decided by rounding noise)
+    ranking_ok = (top["state_group"].tolist() == [PAPER_GROUP[k] for k in PAPER_ORDER if k[0] == "state"]
+                  and top["action_group"].tolist() == [PAPER_GROUP[k] for k in PAPER_ORDER if k[0] == "action"])
+    return vals, ranking_ok, top
+
+
+def score(vals):
+    """Relative differences from the paper, by block."""
+    out = {}
+    for side in ("state", "action"):
+        keys = [k for k in PAPER_ORDER if k[0] == side]
+        rb = np.array([vals[k][0] / PAPER[k][0] - 1 for k in keys])
+        rr = np.array([vals[k][1] / PAPER[k][1] - 1 for k in keys])
+        out[f"{side}_bits_rel"] = rb.mean()
+        out[f"{side}_rel_rel"] = rr.mean()
+        out[f"{side}_max_abs_rel"] = max(np.abs(rb).max(), np.abs(rr).max())
+    return out
+
+
+def main():
+    rep = common.Report("table2_readings")
+    rep.add("# Table 2 under the [reconstruction] readings of spec 7.4")
+    rep.add("")
+    fits, facts = source_fits("paper")
+    fits_exact, facts_exact = source_fits("exact")
+    rep.add("Source abstractions per N (paper variant; in_use = spec 7.4 default):")
+    rep.add("")
+    piv = facts.pivot_table(index="N", columns="source", values="beta")
+    rep.table(piv.reset_index(), digits=1)
+
+    # per-N quantities for every source and tie rule
+    Q = {}
+    tie_rules = ["lowest", "highest", "random_rep", "random_code"]
+    for N in NS:
+        dom = f"sysadmin_n{N}"
+        S, A = 2**N, N + 1
+        factors = probes.sysadmin_factors(N)
+        D = common.load_metric("paper", dom)["d"]
+        cls = common.identical_column_classes(D)
+        members = [np.flatnonzero(cls == c) for c in range(cls.max() + 1)]
+        for src, art in fits[N].items():
+            nu, g = art["encoder"], art["decoder"]
+            Q.setdefault((src, "stored"), []).append(factor_quantities(projected_joint(nu, g, S, A), N, factors))
+            if src != "in_use":
+                continue
+            for how in tie_rules:
+                seeds = [0] if how in ("lowest", "highest") else TIE_SEEDS
+                for s in seeds:
+                    g2 = relabel(g, cls, members, how, np.random.default_rng(s))
+                    key = (src, how if how in ("lowest", "highest") else f"{how}:{s}")
+                    Q.setdefault(key, []).append(factor_quantities(projected_joint(nu, g2, S, A), N, factors))
+        art = fits_exact[N]["in_use"]
+        Q.setdefault(("exact_in_use", "stored"), []).append(
+            factor_quantities(projected_joint(art["encoder"], art["decoder"], S, A), N, factors))
+        # sensitivity: the dense rung k steps (0.1 in beta) above/below the rung in use
+        paths = _fit_paths("paper", dom)
+        st = int(facts[(facts["N"] == N) & (facts["source"] == "in_use")]["stage"].iloc[0])
+        for k in OFFSETS:
+            a = read_artifact(paths[min(max(st + k, 0), len(paths) - 1)], "rd")
+            Q.setdefault((f"offset{k:+d}", "stored"), []).append(
+                factor_quantities(projected_joint(a["encoder"], a["decoder"], S, A), N, factors))
+        # fit mode: sequential warm fits up the dense ladder to the rung in use (spec 4.6, option 1)
+        b_use = float(fits[N]["in_use"].attrs["beta"])
+        prev = None
+        for b in dense_ladder(0.0, 10.0, 0.1):
+            init = None if prev is None else warm_start_init(prev.encoder_full, prev.decoder_full, D)
+            prev = fit_flat(D, float(b), max_outer=200, max_inner=50, init=init)
+            if abs(b - b_use) < 1e-9:
+                break
+        Q.setdefault(("warm_in_use", "stored"), []).append(
+            factor_quantities(projected_joint(prev.encoder, prev.decoder, S, A), N, factors))
+    Q = {k: pd.concat(v, ignore_index=True) for k, v in Q.items()}
+
+    # sanity: ours equals the pipeline's table2_factor_probes.csv
+    ours_vals, ours_rank, _ = aggregate(Q[("in_use", "stored")])
+    csv = pd.read_csv(common.RESULTS / "paper" / "tables" / "table2_factor_probes.csv")
+    dev = max(abs(ours_vals[(r.side, r.factor)][0] - r.bits) + abs(ours_vals[(r.side, r.factor)][1] - r.relevance)
+              for r in csv.itertuples())
+    rep.add(f"Check: the 'ours' reading reproduces results/paper/tables/table2_factor_probes.csv (max |diff| = {dev:.2e}).")
+    rep.add("")
+
+    readings = []  # (label, dimension, quantities key(s), aggregate kwargs)
+    readings.append(("ours: in_use, H(F), I(F;Abar|Sbar), N=2..7 mean, lowest tie", "baseline", [("in_use", "stored")], {}))
+    for src, lab in (("nearest_fixed", "nearest fixed integer-beta row (Fig. 2 star)"),
+                     ("next_row_stage", "stage of the checkpoint after the selected one"),
+                     ("final_stage", "final adaptive stage"),
+                     ("fixed_nearest_final", "fixed row nearest the final beta"),
+                     ("warm_in_use", "sequential warm fit of the rung in use (fit mode option 1)"),
+                     ("exact_in_use", "exact variant, rung in use (context)")):
+        readings.append((f"source = {lab}", "source", [(src, "stored")], {}))
+    readings.append(("denominator = H(F | Sbar)", "denominator", [("in_use", "stored")], {"denominator": "H_given_Sbar"}))
+    readings.append(("denominator = H(F | S)", "denominator", [("in_use", "stored")], {"denominator": "H_given_S"}))
+    readings.append(("information = I(F; Sbar, Abar)", "information", [("in_use", "stored")], {"information": "bits_full"}))
+    readings.append(("average over N = 3..7", "averaging", [("in_use", "stored")], {"Ns": (3, 4, 5, 6, 7)}))
+    readings.append(("average over N = 2..6", "averaging", [("in_use", "stored")], {"Ns": (2, 3, 4, 5, 6)}))
+    readings.append(("relevance = mean bits / mean H", "averaging", [("in_use", "stored")], {"relevance": "ratio_of_means"}))
+    readings.append(("tie = highest index", "tie rule", [("in_use", "highest")], {}))
+    readings.append(("tie = random per rep (5 seeds, mean)", "tie rule", [("in_use", f"random_rep:{s}") for s in TIE_SEEDS], {}))
+    readings.append(("tie = random per code (5 seeds, mean)", "tie rule", [("in_use", f"random_code:{s}") for s in TIE_SEEDS], {}))
+    # grid: source x denominator
+    for src in ("next_row_stage", "nearest_fixed", "final_stage"):
+        for den, dl in (("H_given_Sbar", "H(F|Sbar)"), ("H_given_S", "H(F|S)")):
+            readings.append((f"source = {src} + denominator = {dl}", "combination", [(src, "stored")], {"denominator": den}))
+
+    for k in OFFSETS:
+        for den, dl in (("H", "H(F)"), ("H_given_Sbar", "H(F|Sbar)"), ("H_given_S", "H(F|S)")):
+            readings.append((f"sensitivity: rung in use {k:+d} (beta {k * 0.1:+.1f}), denominator {dl}",
+                             "sensitivity", [(f"offset{k:+d}", "stored")], {"denominator": den}))
+    rows, tops = [], []
+    for label, dim, keys, kw in readings:
+        vs = [aggregate(Q[k], **kw) for k in keys]
+        vals = {k: tuple(np.mean([v[0][k][i] for v in vs]) for i in (0, 1)) for k in vs[0][0]}
+        rank_ok = all(v[1] for v in vs)
+        row = {"reading": label, "dimension": dim, "groups ranked as paper": rank_ok}
+        for k in PAPER_ORDER:
+            row[f"{LABEL[k[1]]}"] = f"{vals[k][0]:.3f}/{vals[k][1]:.3f}"
+        row.update(score(vals))
+        rows.append(row)
+        if not rank_ok:
+            t = vs[0][2]
+            tops.append({"reading": label, "state top-4": ", ".join(t["state_factor"]),
+                         "action top-4": ", ".join(t["action_factor"])})
+    paper_row = {"reading": "PAPER", "dimension": "", "groups ranked as paper": True}
+    for k in PAPER_ORDER:
+        paper_row[LABEL[k[1]]] = f"{PAPER[k][0]:.3f}/{PAPER[k][1]:.3f}"
+    df = pd.DataFrame([paper_row] + rows)
+    rep.add("## The eight published entries (bits/relevance) under each reading")
+    rep.add("")
+    rep.add("`*_bits_rel` / `*_rel_rel`: mean relative difference from the paper over the four factors of that side "
+            "(0 = match); `*_max_abs_rel`: the largest |relative difference| of that side.")
+    rep.add("")
+    show = ["reading", "groups ranked as paper"] + [LABEL[k[1]] for k in PAPER_ORDER]
+    rep.table(df[show], digits=3)
+    sc = ["reading", "state_bits_rel", "state_rel_rel", "state_max_abs_rel", "action_bits_rel", "action_rel_rel",
+          "action_max_abs_rel"]
+    rep.table(df[sc].iloc[1:], digits=3)
+    if tops:
+        rep.add("Readings whose top-4 differs from the paper's:")
+        rep.add("")
+        rep.table(pd.DataFrame(tops))
+
+    # per-N view of the action entries: where do the ~25% come from?
+    per = Q[("in_use", "stored")]
+    pivot_rows = []
+    for N in NS:
+        r = {"N": N}
+        for src in ("in_use", "next_row_stage", "nearest_fixed"):
+            qq = Q[(src, "stored")]
+            sel = qq[(qq["N"] == N) & (qq["factor"] == "target_5bit")]
+            r[f"T5 bits {src}"] = float(sel["bits"].iloc[0])
+        sel = per[(per["N"] == N) & (per["factor"] == "target_5bit")].iloc[0]
+        r["T5 H(F)"] = sel["H"]
+        r["T5 H(F|Sbar)"] = sel["H_given_Sbar"]
+        r["T5 H(F|S)"] = sel["H_given_S"]
+        sel = per[(per["N"] == N) & (per["factor"] == "triplet_hist")].iloc[0]
+        r["Trip bits in_use"] = sel["bits"]
+        qn = Q[("next_row_stage", "stored")]
+        r["Trip bits next_row_stage"] = float(qn[(qn["N"] == N) & (qn["factor"] == "triplet_hist")]["bits"].iloc[0])
+        r["Trip H(F)"] = sel["H"]
+        pivot_rows.append(r)
+    rep.add("## Per N: Target 5-bit information by source, its entropies, and the triplet histogram")
+    rep.add("")
+    rep.table(pd.DataFrame(pivot_rows), digits=3)
+    rep.save()
+
+
+if __name__ == "__main__":
+    main()
