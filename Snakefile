@@ -18,6 +18,20 @@ include: "workflow/rules/figures.smk"
 include: "workflow/rules/comparison.smk"
 
 
+# Light jobs (well under a second of work) run on the submitting host under a cluster executor.
+localrules:
+    all,
+    mdp,
+    baselines,
+    table1,
+    sysadmin_scaling,
+    table2,
+    certificate_summary,
+    figure1,
+    figure2,
+    comparison,
+
+
 rule all:
     input:
         all_targets(),

@@ -81,16 +81,27 @@ def test_noop_run_does_nothing(quick):
     assert "Nothing to be done" in p.stdout + p.stderr
 
 
-def test_show_and_verify_an_artifact(quick):
-    target = "results/paper/sysadmin_n2/rd/fixed/beta=2.h5"
+VERIFY_TARGETS = [
+    "results/paper/sysadmin_n2/mdp.h5", "results/exact/sysadmin_n3/metric.h5", "results/paper/doorkey/metric.h5",
+    "results/paper/sysadmin_n2/rd/fixed/beta=2.h5", "results/paper/doorkey/rd/adaptive/beta=7.h5",
+    "results/paper/doorkey/plan/base.h5", "results/exact/sysadmin_n3/plan/fixed/beta=4.h5",
+    "results/paper/sysadmin_n3/plan/adaptive.h5", "results/exact/doorkey/baselines.h5",
+]
+
+
+def test_show_and_verify_artifacts_of_every_stage(quick):
+    """Recomputing from provenance gives the same bytes: no timing or other run-dependent value
+    may enter an artifact."""
     env = env_for(quick)
+    target = VERIFY_TARGETS[3]
     show = subprocess.run([sys.executable, "-m", "rdabs", "show", target], cwd=quick, env=env,
                           capture_output=True, text=True)
     assert show.returncode == 0 and "stage      rd" in show.stdout and "inputs" in show.stdout
-    ver = subprocess.run([sys.executable, "-m", "rdabs", "verify", target], cwd=quick, env=env,
-                         capture_output=True, text=True)
-    assert ver.returncode == 0, ver.stdout + ver.stderr
-    assert "MATCH" in ver.stdout
+    for target in VERIFY_TARGETS:
+        ver = subprocess.run([sys.executable, "-m", "rdabs", "verify", target], cwd=quick, env=env,
+                             capture_output=True, text=True)
+        assert ver.returncode == 0, target + "\n" + ver.stdout + ver.stderr
+        assert "MATCH" in ver.stdout
 
 
 def test_asking_for_one_artifact_builds_it_and_its_inputs_only(quick, tmp_path):

@@ -55,6 +55,19 @@ def snakemake_io(smk):
     return inputs, outputs, params
 
 
+def deterministic(values: dict, log=None) -> dict:
+    """``values`` without wall-clock timings (keys ``seconds`` or ``*_seconds``), which differ between
+    identical runs and must not enter artifact bytes; they are written to the job log instead."""
+    out = {}
+    for k, v in values.items():
+        if k == "seconds" or k.endswith("_seconds"):
+            if log is not None:
+                log(f"{k}: {v:.3f}" if isinstance(v, float) else f"{k}: {v}")
+            continue
+        out[k] = v
+    return out
+
+
 def single_output(outputs: dict, key: str = "h5") -> str:
     if key not in outputs:
         raise KeyError(f"stage expects an output named {key!r}, got {sorted(outputs)}")

@@ -1,20 +1,35 @@
-"""The ``comparison`` runner: results/comparison.{md,csv} from both variants' tables."""
+"""The ``comparison`` runner: results/comparison.{md,csv} from the tables of `paper`, `exact` and
+any ablation variants in the run (the measured attribution of each difference, rdabs.comparison)."""
 
 from __future__ import annotations
 
 import pandas as pd
 
-from rdabs.comparison import compare, comparison_markdown
+from rdabs.comparison import comparison_report
 from rdabs.stages.tables import write_csv, write_text
+
+TABLE_KEYS = ("table1", "scaling", "table2", "certificates")
+
+
+def split_key(key: str) -> tuple[str, str]:
+    """Input key ``<table>_<variant>`` -> (table, variant); variant names may contain underscores."""
+    name, _, variant = key.partition("_")
+    if name not in TABLE_KEYS or not variant:
+        raise ValueError(f"comparison input key must be <table>_<variant> with table in {list(TABLE_KEYS)}, got {key!r}")
+    return name, variant
 
 
 def run(inputs, outputs, params, *, variant, domain, log, results_root):
-    variants = tuple(params["variants"])
+    variants = list(params["variants"])
     tables = {v: {} for v in variants}
     for key, path in inputs.items():
-        name, v = key.rsplit("_", 1)
-        tables[v][{"table1": "table1", "scaling": "scaling", "table2": "table2", "certificates": "certificates"}[name]] = pd.read_csv(path)
-    df = compare(tables, params["resolved"], variants)
+        name, v = split_key(key)
+        if v not in tables:
+            raise ValueError(f"comparison input {key!r}: variant {v!r} is not among params variants {variants}")
+        tables[v][name] = pd.read_csv(path)
+    df, md = comparison_report(tables, params["resolved"], variants,
+                               defined_ablations=params.get("defined_ablations", ()))
     write_csv(df, outputs["csv"])
-    write_text(outputs["md"], comparison_markdown(df, variants))
-    log(f"{len(df)} compared numbers")
+    write_text(outputs["md"], md)
+    n_attr = int((df["cause_variant"].isin(variants[2:])).sum()) if len(variants) > 2 else 0
+    log(f"{len(df)} compared numbers over {variants}; {n_attr} attributed to a single switch")

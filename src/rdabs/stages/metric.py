@@ -7,6 +7,7 @@ import numpy as np
 
 from rdabs.metric import compute_metric, hausdorff_state_distance
 from rdabs.provenance import source_hash
+from rdabs.stages.common import deterministic
 from rdabs.store import load_mdp, write_artifact
 
 
@@ -25,5 +26,5 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
                   "changes": np.asarray(res.changes, float)},
         attrs={"ground_cost": params["ground_cost"], "wasserstein": params["wasserstein"],
                "iterations": int(res.iterations), "final_change": float(res.final_change),
-               "converged": bool(res.converged), "max_d": float(res.max_d), "info_json": res.info or {}},
+               "converged": bool(res.converged), "max_d": float(res.max_d), "info_json": deterministic(res.info or {}, log)},
         inputs=inputs, source_hash=source_hash("metric"), results_root=results_root, artifact_id=artifact_id)

@@ -8,6 +8,7 @@ import numpy as np
 from rdabs.plan import (CertificateInputs, Stage, TRACE_COLUMNS, adaptive_trace, base_trace, fixed_trace,
                         value_iteration)
 from rdabs.provenance import source_hash
+from rdabs.stages.common import deterministic
 from rdabs.rd import merge_duplicate_codes
 from rdabs.store import load_mdp, read_artifact, write_artifact
 
@@ -52,7 +53,8 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
     missing = [c for c in TRACE_COLUMNS if c not in cols]
     if missing:
         raise ValueError(f"plan: trace lacks columns {missing}")
-    attrs = {k: v for k, v in trace.attrs.items() if isinstance(v, (int, float, str, bool, np.generic))}
+    attrs = {k: v for k, v in deterministic(trace.attrs, log).items()
+             if isinstance(v, (int, float, str, bool, np.generic))}
     attrs.update({"optimal_return": float(V_star.mean()), "gamma": float(gamma), "kind": kind,
                   "events_json": list(trace.events)})
     log(f"{len(cols['sweep'])} checkpoints; final return {cols['policy_return'][-1]:.6f}; "
