@@ -91,3 +91,34 @@ variant_overrides:
       sysadmin: {metric: {ground_cost: hausdorff, tol: 1.0e-9, max_iter: 100000}}
     selection: {sysadmin_star: in_use}
     figures: {frontier_rate: projected, compute_axis: equivalent_sweeps}
+  # --- single-choice ablations: `paper` with exactly ONE group of choices switched to its `exact`
+  # value. Not in the default `variants`; results/comparison.md attributes every paper-vs-exact
+  # difference to them when they are in the run:
+  #   snakemake --config variants=[paper,exact,ablate_ground_cost,ablate_convergence,ablate_four_rooms_w,ablate_selection,ablate_warm]
+  # (the comparison derives what each one switches from the resolved configs, not from its name).
+  ablate_ground_cost:   # spec 9 row 4: Hausdorff ground cost in every domain; everything else paper
+    # (Four Rooms keeps the published W, joint iteration and 1e-4/200; SysAdmin keeps its 40 iterates)
+    domains:
+      four_rooms: {metric: {ground_cost: hausdorff}}
+      taxi: {metric: {ground_cost: hausdorff}}
+      doorkey: {metric: {ground_cost: hausdorff}}
+      sysadmin: {metric: {ground_cost: hausdorff}}
+  ablate_convergence:   # spec 9 rows 3 and 5: converged metrics (tol 1e-9, a cap that never binds),
+    # paper ground costs. SysAdmin: no 40-iterate truncation (policy iteration, as in `exact`); Taxi
+    # and DoorKey: the certified exact fixed point, as in `exact`; Four Rooms keeps the published W
+    # and the joint d->rho iteration (joint and rho iterations share the fixed point; only the stop
+    # test differs, so that switch is not ablated on its own).
+    domains:
+      four_rooms: {metric: {tol: 1.0e-9, max_iter: 100000}}
+      taxi: {metric: {tol: 1.0e-9, max_iter: 100000, certify: true}}
+      doorkey: {metric: {tol: 1.0e-9, max_iter: 100000, certify: true}}
+      sysadmin: {metric: {tol: 1.0e-9, max_iter: 100000}}
+  ablate_four_rooms_w:  # spec 9 row 2 / 3.6: the exact structured W in Four Rooms only (bottleneck
+    # matching, joint iteration and 1e-4/200 kept); the other domains are the paper variant
+    domains:
+      four_rooms: {metric: {wasserstein: four_rooms_exact}}
+  ablate_selection:     # spec 9 row 12: SysAdmin star/selected numbers from the adaptive rung in use
+    selection: {sysadmin_star: in_use}
+  ablate_warm:          # spec 9 row 1 / 4.6: the text's sequential warm-started fits. `exact` is cold
+    # too, so this is a sensitivity run: the comparison shows it but never names it as a cause
+    rd: {warm_start: true}

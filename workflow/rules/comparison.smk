@@ -1,5 +1,7 @@
 # The Theorem 1 certificate summary per variant, and results/comparison.{md,csv}: every published
-# number under the `paper` and the `exact` variant, side by side.
+# number under the `paper` and the `exact` variant, side by side, with the measured cause of each
+# difference when single-choice ablation variants are in the run, e.g.
+#   snakemake --config variants=[paper,exact,ablate_ground_cost,ablate_convergence,ablate_four_rooms_w,ablate_selection,ablate_warm]
 
 
 def certificate_inputs(w):
@@ -33,11 +35,18 @@ rule certificate_summary:
 
 
 COMPARED = ("paper", "exact")
+ABLATION_PREFIX = "ablate_"
+
+
+def compared_variants():
+    """paper, exact, then every other variant of the run (config `variants`): the ablations whose
+    single switches attribute each paper-vs-exact difference (rdabs.comparison)."""
+    return list(COMPARED) + [v for v in VARIANTS if v not in COMPARED]
 
 
 def comparison_inputs(w):
     out = {}
-    for v in COMPARED:
+    for v in compared_variants():
         out[f"certificates_{v}"] = f"{RESULTS}/{v}/tables/certificate_summary.csv"
         if toy_domains():
             out[f"table1_{v}"] = f"{RESULTS}/{v}/tables/table1.csv"
@@ -45,6 +54,14 @@ def comparison_inputs(w):
             out[f"scaling_{v}"] = f"{RESULTS}/{v}/tables/sysadmin_scaling.csv"
             out[f"table2_{v}"] = f"{RESULTS}/{v}/tables/table2_summary.csv"
     return out
+
+
+def comparison_params(w):
+    vs = compared_variants()
+    return {"variants": vs, "resolved": {v: resolved(v) for v in vs},
+            # only for the "not attributed: run with ..." hint when no ablation is in the run
+            "defined_ablations": [] if len(vs) > 2 else
+            sorted(v for v in config["variant_overrides"] if v.startswith(ABLATION_PREFIX))}
 
 
 rule comparison:
@@ -58,7 +75,7 @@ rule comparison:
     benchmark:
         "benchmarks/comparison.tsv"
     params:
-        p=lambda w: {"variants": list(COMPARED), "resolved": {v: resolved(v) for v in COMPARED}},
+        p=comparison_params,
         root=RESULTS,
         code=source_hash("comparison"),
     threads: 1
