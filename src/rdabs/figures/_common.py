@@ -148,3 +148,19 @@ def place_point_labels(fig, ax, xs, ys, labels, *, colours=None, fontsize=FS_ANN
         ann.set_in_layout(False)
         out.append(ann)
     return out
+
+
+def is_empty(df) -> bool:
+    """No data: ``None`` or a DataFrame without rows."""
+    return df is None or len(df) == 0
+
+
+def check_df(df, cols, what):
+    """``df`` must be a DataFrame with columns ``cols`` (ValueError naming ``what`` otherwise)."""
+    import pandas as pd
+
+    if not isinstance(df, pd.DataFrame):
+        raise ValueError(f"{what} must be a pandas DataFrame or None, got {type(df).__name__}")
+    missing = [c for c in cols if c not in df.columns]
+    if missing:
+        raise ValueError(f"{what} is missing column(s) {missing}; has {list(df.columns)}")

@@ -27,7 +27,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.lines import Line2D
 
-from ._common import (C_ADAPTIVE, C_BASE, C_OPTIMAL, FS_LABEL, FS_LEGEND, FS_TITLE, beta_colours,
+from ._common import (C_ADAPTIVE, C_BASE, C_OPTIMAL, FS_LABEL, FS_LEGEND, FS_TITLE, beta_colours, check_df, is_empty,
                       colour_for, fmt_beta, new_figure, no_data, place_point_labels, style_axes)
 from .schematics import draw_domain
 
@@ -41,16 +41,8 @@ _FRONTIER_COLS = {"raw": "rate_bits", "projected": "projected_bits"}
 _TRACE_COLS = ("sweep", "beta", "cost", "policy_return")
 
 
-def _is_empty(df) -> bool:
-    return df is None or (isinstance(df, pd.DataFrame) and len(df) == 0)
 
 
-def _check_df(df, cols, what):
-    if not isinstance(df, pd.DataFrame):
-        raise ValueError(f"{what} must be a pandas DataFrame or None, got {type(df).__name__}")
-    missing = [c for c in cols if c not in df.columns]
-    if missing:
-        raise ValueError(f"{what} is missing column(s) {missing}; has {list(df.columns)}")
 
 
 def frontier_xy(frontier: pd.DataFrame, frontier_rate: str = "raw"):
@@ -59,7 +51,7 @@ def frontier_xy(frontier: pd.DataFrame, frontier_rate: str = "raw"):
     if frontier_rate not in FRONTIER_RATES:
         raise ValueError(f"frontier_rate must be one of {FRONTIER_RATES}, got {frontier_rate!r}")
     col = _FRONTIER_COLS[frontier_rate]
-    _check_df(frontier, ["beta", "distortion", col, "n_pairs"], "frontier")
+    check_df(frontier, ["beta", "distortion", col, "n_pairs"], "frontier")
     f = frontier.sort_values("beta", kind="mergesort")
     beta = f["beta"].to_numpy(float)
     x = f["distortion"].to_numpy(float)
@@ -95,7 +87,7 @@ def _n_pairs(panel) -> Optional[float]:
     if panel.get("n_pairs") is not None:
         return float(panel["n_pairs"])
     fr = panel.get("frontier")
-    if not _is_empty(fr) and "n_pairs" in fr.columns:
+    if not is_empty(fr) and "n_pairs" in fr.columns:
         return float(fr["n_pairs"].iloc[0])
     return None
 
@@ -110,17 +102,17 @@ def _validate_panel(i, panel):
     if not isinstance(traces, Mapping):
         raise ValueError(f"panels[{i}]['traces'] must be a dict, got {type(traces).__name__}")
     for key in ("base", "adaptive"):
-        if not _is_empty(traces.get(key)):
-            _check_df(traces[key], _TRACE_COLS, f"panels[{i}]['traces'][{key!r}]")
+        if not is_empty(traces.get(key)):
+            check_df(traces[key], _TRACE_COLS, f"panels[{i}]['traces'][{key!r}]")
     fixed = traces.get("fixed") or {}
     if not isinstance(fixed, Mapping):
         raise ValueError(f"panels[{i}]['traces']['fixed'] must be a dict beta -> DataFrame, "
                          f"got {type(fixed).__name__}")
     for b, df in fixed.items():
-        if not _is_empty(df):
-            _check_df(df, _TRACE_COLS, f"panels[{i}]['traces']['fixed'][{b!r}]")
-    if not _is_empty(panel.get("frontier")):
-        _check_df(panel["frontier"], ["beta", "distortion", "n_pairs"], f"panels[{i}]['frontier']")
+        if not is_empty(df):
+            check_df(df, _TRACE_COLS, f"panels[{i}]['traces']['fixed'][{b!r}]")
+    if not is_empty(panel.get("frontier")):
+        check_df(panel["frontier"], ["beta", "distortion", "n_pairs"], f"panels[{i}]['frontier']")
 
 
 def _clip(x, y, max_sweep):
@@ -170,7 +162,7 @@ def figure1(panels: Sequence[Mapping], *, compute_axis: str = "updates", frontie
         fixed = {float(b): df for b, df in (traces.get("fixed") or {}).items()}
         frontier = panel.get("frontier")
         betas = list(fixed)
-        if not _is_empty(frontier):
+        if not is_empty(frontier):
             betas += list(frontier["beta"].to_numpy(float))
         colours = beta_colours(betas) if betas else {}
 
@@ -196,7 +188,7 @@ def figure1(panels: Sequence[Mapping], *, compute_axis: str = "updates", frontie
             ylab = "effective pairs / n\n" + ("$2^{I(X;Z)}/n$" if frontier_rate == "raw"
                                               else "$2^{I(S,A;\\bar S)+I(S,A;\\bar A|\\bar S)}/n$")
             ax1.set_ylabel(ylab, fontsize=FS_LABEL, labelpad=2)
-        if _is_empty(frontier):
+        if is_empty(frontier):
             no_data(ax1, "no frontier")
         else:
             fb, fx, fy = frontier_xy(frontier, frontier_rate)
@@ -225,14 +217,14 @@ def figure1(panels: Sequence[Mapping], *, compute_axis: str = "updates", frontie
         handles = []
         base = traces.get("base")
         plotted = False
-        if not _is_empty(base):
+        if not is_empty(base):
             x, y = _clip(*trace_xy(base, compute_axis, n), max_sweep)
             axr.plot(x, y, color=C_BASE, linewidth=1.2, zorder=2, gid="base")
             handles.append(Line2D([], [], color=C_BASE, linewidth=1.2, label="base (no abstraction)"))
             plotted = plotted or len(x) > 0
         for b in sorted(fixed):
             df = fixed[b]
-            if _is_empty(df):
+            if is_empty(df):
                 continue
             c = colour_for(b, colours)
             x, y = _clip(*trace_xy(df, compute_axis, n), max_sweep)
@@ -240,7 +232,7 @@ def figure1(panels: Sequence[Mapping], *, compute_axis: str = "updates", frontie
             handles.append(Line2D([], [], color=c, linewidth=0.9, label=f"fixed $\\beta$={fmt_beta(b)}"))
             plotted = plotted or len(x) > 0
         ada = traces.get("adaptive")
-        if not _is_empty(ada):
+        if not is_empty(ada):
             x, y = _clip(*trace_xy(ada, compute_axis, n), max_sweep)
             axr.plot(x, y, color=C_ADAPTIVE, linewidth=2.0, zorder=5, gid="adaptive")
             handles.append(Line2D([], [], color=C_ADAPTIVE, linewidth=2.0, label="adaptive"))

@@ -17,7 +17,7 @@ from matplotlib import colormaps
 from matplotlib.colors import to_hex
 from matplotlib.lines import Line2D
 
-from ._common import FS_LABEL, FS_LEGEND, FS_TITLE, new_figure, no_data, style_axes
+from ._common import FS_LABEL, FS_LEGEND, FS_TITLE, check_df, is_empty, new_figure, no_data, style_axes
 from .schematics import draw_sysadmin_ring
 
 __all__ = ["figure2", "sysadmin_frontier_xy", "n_colours"]
@@ -27,16 +27,8 @@ _SELECTED_COLS = ["N", "x", "y"]
 _SCALING_COLS = ["N", "total_rate", "state_rate", "action_rate", "normalised_distortion"]
 
 
-def _check_df(df, cols, what):
-    if not isinstance(df, pd.DataFrame):
-        raise ValueError(f"{what} must be a pandas DataFrame or None, got {type(df).__name__}")
-    missing = [c for c in cols if c not in df.columns]
-    if missing:
-        raise ValueError(f"{what} is missing column(s) {missing}; has {list(df.columns)}")
 
 
-def _empty(df) -> bool:
-    return df is None or len(df) == 0
 
 
 def n_colours(ns) -> dict:
@@ -51,7 +43,7 @@ def n_colours(ns) -> dict:
 def sysadmin_frontier_xy(frontier: pd.DataFrame, N: int):
     """Points of one N: ``(beta, x, y)`` with x = distortion / max_d, y = 2^{projected_bits} / n_pairs,
     ordered by effective size y (ties by beta)."""
-    _check_df(frontier, _FRONTIER_COLS, "frontier")
+    check_df(frontier, _FRONTIER_COLS, "frontier")
     f = frontier[frontier["N"].astype(int) == int(N)]
     x = f["distortion"].to_numpy(float) / f["max_d"].to_numpy(float)
     y = np.exp2(f["projected_bits"].to_numpy(float)) / f["n_pairs"].to_numpy(float)
@@ -72,12 +64,12 @@ def figure2(frontier: pd.DataFrame, selected: pd.DataFrame, scaling: pd.DataFram
     Axes labels ``ring``, ``frontiers``, ``scaling``; line gids ``frontier:N=<N>``, ``star:N=<N>``,
     ``total_rate``, ``state_rate``, ``action_rate``, ``normalised_distortion``.
     """
-    if not _empty(frontier):
-        _check_df(frontier, _FRONTIER_COLS, "frontier")
-    if not _empty(selected):
-        _check_df(selected, _SELECTED_COLS, "selected")
-    if not _empty(scaling):
-        _check_df(scaling, _SCALING_COLS, "scaling")
+    if not is_empty(frontier):
+        check_df(frontier, _FRONTIER_COLS, "frontier")
+    if not is_empty(selected):
+        check_df(selected, _SELECTED_COLS, "selected")
+    if not is_empty(scaling):
+        check_df(scaling, _SCALING_COLS, "scaling")
 
     fig = new_figure(width, 3.0)
     gs = fig.add_gridspec(1, 3, width_ratios=[0.9, 1.05, 1.05])
@@ -92,15 +84,15 @@ def figure2(frontier: pd.DataFrame, selected: pd.DataFrame, scaling: pd.DataFram
     axB.set_xlabel("normalised distortion $\\varepsilon / \\max D$", fontsize=FS_LABEL, labelpad=1.5)
     axB.set_ylabel("effective size / n  ($2^{\\mathrm{rate}}/n$)", fontsize=FS_LABEL, labelpad=2)
     ns = []
-    if not _empty(frontier):
+    if not is_empty(frontier):
         ns += list(frontier["N"].astype(int))
-    if not _empty(selected):
+    if not is_empty(selected):
         ns += list(selected["N"].astype(int))
-    if not _empty(scaling):
+    if not is_empty(scaling):
         ns += list(scaling["N"].astype(int))
     colours = n_colours(ns) if ns else {}
     handles = []
-    if _empty(frontier):
+    if is_empty(frontier):
         no_data(axB, "no frontier")
     else:
         for N in sorted(set(frontier["N"].astype(int))):
@@ -110,7 +102,7 @@ def figure2(frontier: pd.DataFrame, selected: pd.DataFrame, scaling: pd.DataFram
                      markeredgewidth=0, zorder=2, gid=f"frontier:N={N}")
             handles.append(Line2D([], [], color=colours[N], marker="o", markersize=2.6, linewidth=1.0,
                                   markeredgewidth=0, label=f"N = {N}"))
-    if not _empty(selected):
+    if not is_empty(selected):
         for _, row in selected.iterrows():
             N = int(row["N"])
             if np.isfinite(row["x"]) and np.isfinite(row["y"]):
@@ -132,7 +124,7 @@ def figure2(frontier: pd.DataFrame, selected: pd.DataFrame, scaling: pd.DataFram
     axC.set_title("(C) near-optimal rates vs N", fontsize=FS_TITLE, pad=3)
     axC.set_xlabel("number of machines N", fontsize=FS_LABEL, labelpad=1.5)
     axC.set_ylabel("normalised size, distortion", fontsize=FS_LABEL, labelpad=2)
-    if _empty(scaling):
+    if is_empty(scaling):
         no_data(axC, "no scaling rows")
     else:
         s = scaling.sort_values("N")
