@@ -102,8 +102,7 @@ def table1(inputs, outputs, params, *, variant, domain, log, results_root):
 
 def _sysadmin_inputs(inputs):
     mdps = _by_domain(inputs["mdp"], "mdp")
-    metric = {d: read_artifact(p, "metric", check_content=True).attrs for d, p in
-              ((read_artifact(p, "metric").attrs["domain"], p) for p in _as_list(inputs["metric"]))}
+    metric = {d: arts[0].attrs for d, arts in _by_domain(inputs["metric"], "metric").items()}
     base = _by_domain(inputs["base"], "plan")
     adapt = _by_domain(inputs["adaptive"], "plan")
     doms = sorted(mdps, key=lambda d: domain_kind(d)[1]["n"])
