@@ -273,3 +273,13 @@ def test_star_numbers_follow_each_variants_selection_rule(resolved):
     r = _row(df, "N=2", "total_rate")
     assert r["ablate_selection"] == 0.23 and "SysAdmin selection" not in r["choices"]
     assert "SysAdmin selection" in _row(df, "N=2", "star_total_rate")["choices"]
+
+
+def test_an_ablation_missing_a_table_gives_nan_values_not_a_missing_section(resolved):
+    tables = {"paper": _tables({"taxi": {"adaptive_rate": 0.159}}, scaling={}),
+              "exact": _tables({"taxi": {"adaptive_rate": 0.118}}, scaling={"max_d": 5.7}),
+              "ablate_ground_cost": _tables({"taxi": {"adaptive_rate": 0.118}})}  # no SysAdmin tables
+    df = compare(tables, resolved, ["paper", "exact", "ablate_ground_cost"])
+    r = _row(df, "N=2", "max_d")
+    assert pd.isna(r["ablate_ground_cost"]) and r["cause_variant"] == "n/a"
+    assert _row(df, "taxi", "adaptive_rate")["cause_variant"] == "ablate_ground_cost"

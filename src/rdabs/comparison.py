@@ -268,28 +268,28 @@ def _numbers(tables: dict, variants, resolved: dict | None = None):
     resolved = resolved or {}
     va = variants[0]
     t1 = tables[va].get("table1")
-    if t1 is not None and all(tables[v].get("table1") is not None for v in variants):
+    if t1 is not None and tables[variants[1]].get("table1") is not None:
         for dom in t1["domain"]:
             pub = PAPER_TABLE1.get(dom, {})
             for q in ("state_bisimulation_rate", "homomorphism_rate", "adaptive_rate", "adaptive_state_rate",
                       "adaptive_action_rate", "adaptive_beta", "adaptive_sweep"):
                 yield ("Table 1", dom, q, dom, "table1", pub.get(q, float("nan")),
-                       {v: _lookup(tables[v]["table1"], "domain", dom, q) for v in variants})
+                       {v: _lookup(tables[v].get("table1"), "domain", dom, q) for v in variants})
     sc = tables[va].get("scaling")
-    if sc is not None and all(tables[v].get("scaling") is not None for v in variants):
+    if sc is not None and tables[variants[1]].get("scaling") is not None:
         for N in sc["N"]:
             for q in ("max_d", "reference_return", "selected_beta", "selected_sweep", "fixed_beta", "total_rate",
                       "state_rate", "action_rate", "normalised_distortion", "in_use_total_rate", "in_use_state_rate",
                       "in_use_action_rate", "in_use_normalised_distortion"):
                 pub = {2: 6.885, 3: 7.988, 4: 8.203}.get(int(N), float("nan")) if q == "max_d" else float("nan")
                 yield ("SysAdmin scaling", f"N={int(N)}", q, "sysadmin", "scaling", pub,
-                       {v: _lookup(tables[v]["scaling"], "N", N, q) for v in variants})
+                       {v: _lookup(tables[v].get("scaling"), "N", N, q) for v in variants})
             for q in STAR_QUANTITIES:
                 yield ("SysAdmin scaling", f"N={int(N)}", f"star_{q}", "sysadmin", "scaling", float("nan"),
-                       {v: _lookup(tables[v]["scaling"], "N", N,
+                       {v: _lookup(tables[v].get("scaling"), "N", N,
                                    f"in_use_{q}" if _star(resolved.get(v)) == "in_use" else q) for v in variants})
     t2 = tables[va].get("table2")
-    if t2 is not None and all(tables[v].get("table2") is not None for v in variants):
+    if t2 is not None and tables[variants[1]].get("table2") is not None:
         pub = {}
         for side in ("state", "action"):
             pub.update({(side, i): p for i, p in enumerate([p for p in PAPER_TABLE2 if p[0] == side], 1)})
@@ -299,20 +299,20 @@ def _numbers(tables: dict, variants, resolved: dict | None = None):
                 p = pub.get((side, rank))
                 label = f"{side} #{rank}"
                 for q, pi in (("factor", 2), ("bits", 3), ("relevance", 4)):
-                    vals = {v: _lookup(tables[v]["table2"], "rank", rank, f"{side}_{q}") for v in variants}
+                    vals = {v: _lookup(tables[v].get("table2"), "rank", rank, f"{side}_{q}") for v in variants}
                     if q == "factor":
                         vals = {v: ("" if _missing(x) else x) for v, x in vals.items()}
                     yield ("Table 2", label, q, "sysadmin", "table2",
                            (p[pi] if p else ("" if q == "factor" else float("nan"))), vals)
     ca = tables[va].get("certificates")
-    if ca is not None and all(tables[v].get("certificates") is not None for v in variants):
+    if ca is not None and tables[variants[1]].get("certificates") is not None:
         for dom in ca[ca["kind"] == "all_abstract"]["domain"]:
             kind = "sysadmin" if str(dom).startswith("sysadmin") else dom
             for q in ("max_ratio", "violations", "hypothesis_share"):
                 vals = {}
                 for v in variants:
-                    c = tables[v]["certificates"]
-                    vals[v] = _lookup(c[c["kind"] == "all_abstract"], "domain", dom, q)
+                    c = tables[v].get("certificates")
+                    vals[v] = _lookup(None if c is None else c[c["kind"] == "all_abstract"], "domain", dom, q)
                 yield ("Theorem 1 certificate", dom, q, kind, "certificate", float("nan"), vals)
 
 
