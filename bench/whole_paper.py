@@ -16,6 +16,7 @@ import csv
 import json
 import os
 import platform
+import resource
 import shutil
 import subprocess
 import tempfile
@@ -40,54 +41,78 @@ def stage_of(rel: Path) -> str:
     return stage
 
 
-def run(variants, cores, keep=None):
+def copy_workflow(work: Path) -> dict:
+    """Copy the workflow and a snapshot of the package into ``work``; the environment to run it with.
+
+    The run imports this snapshot of the package (``PYTHONPATH``), so editing ``src/`` meanwhile
+    cannot affect it, and the repository's own ``results/`` are untouched.
+    """
+    work.mkdir(parents=True, exist_ok=True)
+    for name in ("Snakefile", "config.yaml", "config.quick.yaml", "config.n8.yaml"):
+        shutil.copy(ROOT / name, work / name)
+    for name in ("workflow", "profiles", "src"):
+        shutil.copytree(ROOT / name, work / name, dirs_exist_ok=True,
+                        ignore=shutil.ignore_patterns("*.egg-info"))
+    return dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONPATH=str(work / "src"))
+
+
+def benchmark_rows(work: Path):
+    """``(path relative to benchmarks/, first row)`` of every Snakemake benchmark file of a run."""
+    for f in sorted((work / "benchmarks").rglob("*.tsv")):
+        rows = list(csv.DictReader(open(f), delimiter="\t"))
+        if rows:
+            yield f.relative_to(work / "benchmarks"), rows[0]
+
+
+def summarise(work: Path) -> dict:
+    """Per-stage job seconds, job counts and peak RSS (MB) from the benchmark files of a run."""
+    stages, counts, peak = defaultdict(float), defaultdict(int), 0.0
+    for rel, row in benchmark_rows(work):
+        st = stage_of(rel)
+        stages[st] += float(row["s"])
+        counts[st] += 1
+        try:
+            peak = max(peak, float(row["max_rss"]))
+        except (KeyError, ValueError):
+            pass
+    return {"stages": {k: round(v, 1) for k, v in sorted(stages.items(), key=lambda kv: -kv[1])},
+            "jobs": dict(sorted(counts.items())), "n_jobs": sum(counts.values()),
+            "job_seconds_total": round(sum(stages.values()), 1), "peak_rss_mb": round(peak, 1)}
+
+
+def run(variants, cores, keep=None, scheduler_patch=True):
     with tempfile.TemporaryDirectory(prefix="rdabs-bench-") as tmp:
         work = Path(keep) if keep else Path(tmp)
-        work.mkdir(parents=True, exist_ok=True)
-        for name in ("Snakefile", "config.yaml"):
-            shutil.copy(ROOT / name, work / name)
-        for name in ("workflow", "profiles", "src"):
-            shutil.copytree(ROOT / name, work / name, dirs_exist_ok=True,
-                            ignore=shutil.ignore_patterns("*.egg-info"))
-        # the run imports this snapshot of the package, so editing src/ meanwhile cannot affect it
-        env = dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONPATH=str(work / "src"))
+        env = copy_workflow(work)
+        env["RDABS_SCHEDULER_PATCH"] = "1" if scheduler_patch else "0"  # workflow/scheduler_patch.py
         cmd = ["snakemake", "--cores", str(cores), "--config", f"variants=[{','.join(variants)}]"]
-        t0 = time.perf_counter()
+        t0, ru0 = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
         proc = subprocess.run(cmd, cwd=work, env=env, capture_output=True, text=True)
         wall = time.perf_counter() - t0
+        ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)  # snakemake and every job it waited for
+        cpu = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)
         if proc.returncode != 0:
             raise SystemExit(f"snakemake failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}")
-        stages, counts, peak = defaultdict(float), defaultdict(int), 0.0
-        for f in sorted((work / "benchmarks").rglob("*.tsv")):
-            rows = list(csv.DictReader(open(f), delimiter="\t"))
-            if not rows:
-                continue
-            st = stage_of(f.relative_to(work / "benchmarks"))
-            stages[st] += float(rows[0]["s"])
-            counts[st] += 1
-            try:
-                peak = max(peak, float(rows[0]["max_rss"]))
-            except (KeyError, ValueError):
-                pass
-        return {"total_wall_s": round(wall, 1), "variant": "+".join(variants), "cores": cores,
-                "stages": {k: round(v, 1) for k, v in sorted(stages.items(), key=lambda kv: -kv[1])},
-                "jobs": dict(sorted(counts.items())), "n_jobs": sum(counts.values()),
-                "job_seconds_total": round(sum(stages.values()), 1), "peak_rss_mb": round(peak, 1)}
+        return {"total_wall_s": round(wall, 1), "cpu_s": round(cpu, 1), "variant": "+".join(variants),
+                "cores": cores, "scheduler_patch": scheduler_patch,
+                **summarise(work)}
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--only", choices=["paper", "both"], default=None)
     ap.add_argument("--cores", type=int, default=2)
+    ap.add_argument("--no-scheduler-patch", action="store_true",
+                    help="run without workflow/scheduler_patch.py (stored under <key>_unpatched)")
     args = ap.parse_args()
     plans = {"paper": ["paper"], "both": ["paper", "exact"]}
     todo = [args.only] if args.only else ["paper", "both"]
     data = json.loads(OUT.read_text()) if OUT.exists() else {}
     data.setdefault("runs", {})
     for key in todo:
-        res = run(plans[key], args.cores)
+        res = run(plans[key], args.cores, scheduler_patch=not args.no_scheduler_patch)
         res["machine"] = f"{platform.machine()}, {os.cpu_count()} cpus"
-        data["runs"][key] = res
+        data["runs"][key + ("_unpatched" if args.no_scheduler_patch else "")] = res
         print(json.dumps(res, indent=2))
         OUT.write_text(json.dumps(data, indent=2) + "\n")
 

@@ -10,6 +10,11 @@ from rdabs.config import (ConfigError, domain_block, domain_ids, domain_kind, fo
                           load_schema, resolve_variant, validate_config)
 from rdabs.provenance import source_hash
 
+sys.path.insert(0, str(Path(workflow.basedir) / "workflow"))
+import scheduler_patch  # noqa: E402  (Snakemake 9 scheduler spin; see workflow/scheduler_patch.py)
+
+scheduler_patch.apply()
+
 try:
     config = validate_config(config, load_schema(Path(workflow.basedir) / "workflow" / "schemas" / "config.schema.yaml"))
 except ConfigError as _e:
@@ -115,33 +120,40 @@ def bench_path(*parts):
     return "benchmarks/" + "/".join(parts) + ".tsv"
 
 
-# Per-job resources for cluster schedulers, sized from the measured default run (benchmarks/*.tsv,
-# 2026-12-13, 2-core x86_64): mem_mb ~ 2.5x the largest max_rss seen for that rule and domain,
-# runtime (minutes) >= 5x the longest wall time. SysAdmin beyond N = 7 is scaled up generously.
+# Per-job resources for cluster schedulers, sized from measured runs (benchmarks/*.tsv, 2-core x86_64):
+# the default config (2026-12-13) and, for sysadmin_n8, config.n8.yaml (bench/results/n8.json). mem_mb is
+# ~2.5x the largest max_rss seen for that rule and domain, runtime (minutes) >= 5x the longest wall time.
+# SysAdmin beyond N = 8 is not measured: its metric gets the N = 8 runtime scaled by the ~20x cost growth
+# per added machine (4x orbit pairs x 5x per transport solve), every other rule generous sizes.
 _MEASURED = {  # rule: (default mem_mb, default runtime, {domain: (mem_mb, runtime)})
     "mdp": (500, 2, {}),
     "metric": (1000, 3, {"four_rooms": (1000, 5), "taxi": (1000, 5), "sysadmin_n6": (1000, 5),
-                          "sysadmin_n7": (2000, 10)}),
-    "rd": (500, 3, {"taxi": (1500, 5), "four_rooms": (1000, 5)}),
+                          "sysadmin_n7": (2000, 10), "sysadmin_n8": (8000, 180)}),
+    "rd": (500, 3, {"taxi": (1500, 5), "four_rooms": (1000, 5), "sysadmin_n8": (1000, 3)}),
     "plan_base": (1000, 3, {}),
     "plan_fixed": (1000, 3, {"taxi": (1000, 5)}),
-    "plan_adaptive": (1000, 3, {"sysadmin_n7": (2500, 5), "taxi": (1500, 5)}),
+    "plan_adaptive": (1000, 3, {"sysadmin_n7": (2500, 5), "taxi": (1500, 5), "sysadmin_n8": (6000, 5)}),
     "baselines": (1000, 2, {}),
     "tables": (1000, 3, {}),
     "figures": (1000, 3, {}),
     "comparison": (500, 2, {}),
 }
+_BEYOND_N8 = {"metric": (32000, 3600)}  # rule: (mem_mb, runtime) for SysAdmin N >= 9
+_BEYOND_N8_DEFAULT = (16000, 240)
 
 
-def _big_sysadmin(domain):
-    return domain.startswith("sysadmin_n") and int(domain[len("sysadmin_n"):]) >= 8
+def _beyond_n8(w):
+    domain = getattr(w, "domain", "")
+    return domain.startswith("sysadmin_n") and int(domain[len("sysadmin_n"):]) >= 9
 
 
 def mem_mb(rule_name):
     base, _, per = _MEASURED[rule_name]
-    return lambda w: 16000 if _big_sysadmin(getattr(w, "domain", "")) else per.get(getattr(w, "domain", ""), (base, 0))[0]
+    big = _BEYOND_N8.get(rule_name, _BEYOND_N8_DEFAULT)[0]
+    return lambda w: big if _beyond_n8(w) else per.get(getattr(w, "domain", ""), (base, 0))[0]
 
 
 def runtime(rule_name):
     _, base, per = _MEASURED[rule_name]
-    return lambda w: 240 if _big_sysadmin(getattr(w, "domain", "")) else per.get(getattr(w, "domain", ""), (0, base))[1]
+    big = _BEYOND_N8.get(rule_name, _BEYOND_N8_DEFAULT)[1]
+    return lambda w: big if _beyond_n8(w) else per.get(getattr(w, "domain", ""), (0, base))[1]
