@@ -5,8 +5,6 @@ import re
 import shutil
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -41,9 +39,8 @@ def test_n8_overlay_extends_the_sysadmin_sweep_for_both_variants(workdir, snakem
         assert int(re.search(r"runtime=(\d+)", res).group(1)) * 60 >= 3 * seconds
 
 
-@pytest.mark.parametrize("overlay", ["config.quick.yaml"])
-def test_quick_overlay_is_small(workdir, snakemake_run, overlay):
-    text, outputs = dry_run(workdir, snakemake_run, overlay)
+def test_quick_overlay_is_small(workdir, snakemake_run):
+    text, outputs = dry_run(workdir, snakemake_run, "config.quick.yaml")
     total = int(re.search(r"^total\s+(\d+)", text, re.M).group(1))
     assert 0 < total < 200
     assert not [o for o in outputs if "sysadmin_n7" in o or "/taxi/" in o]
