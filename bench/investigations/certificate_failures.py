@@ -59,18 +59,14 @@ def main():
                                "tightest abstract trace": f"{r['kind']}" + ("" if r["kind"] != "fixed" else f" beta={r['beta']:g}"),
                                "max true/bound": r["max_ratio"],
                                "base max true/bound": float(g[g["kind"] == "base"]["max_ratio"].iloc[0])})
-    rep.add("## Per domain (all abstract traces: fixed + adaptive)")
-    rep.add("")
-    rep.table(pd.DataFrame(agg_rows))
+    rep.section("Per domain (all abstract traces: fixed + adaptive)", agg_rows)
     rep.add("## Traces where the bound is violated or the hypothesis fails somewhere")
     rep.add("")
     rep.add("`excess` = max_{s,s'} |Gamma Vbar(s) - Gamma Vbar(s')| - rho_ground(s,s') at the failing checkpoints "
             "(> 0 means Gamma Vbar is outside the Lipschitz value class).")
     rep.add("")
     rep.table(pd.DataFrame(detail_rows))
-    rep.add("## Closest approach of the true error to the bound")
-    rep.add("")
-    rep.table(pd.DataFrame(tight_rows))
+    rep.section("Closest approach of the true error to the bound", tight_rows)
     rep.save()
 
 

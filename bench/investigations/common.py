@@ -66,6 +66,28 @@ def identical_column_classes(D: np.ndarray) -> np.ndarray:
     return inv.reshape(-1).astype(np.int64)
 
 
+def relabel(g, cls, members, how, rng=None, A=None):
+    """Relabel each code's medoid ``g[y]`` by another member of its tied class ``members[cls[y]]``.
+
+    ``how``: ``lowest`` / ``highest`` index, ``action_major`` (lowest ``(a, s)`` for pair ``s*A + a``;
+    needs ``A``), ``random_code`` (an independent draw per code) or ``random_rep`` (one draw per
+    distinct medoid, shared by the codes that had it; both need ``rng``).
+    """
+    g = np.asarray(g)
+    if how == "lowest":
+        return np.array([members[cls[y]].min() for y in g])
+    if how == "highest":
+        return np.array([members[cls[y]].max() for y in g])
+    if how == "action_major":
+        return np.array([min(members[cls[y]], key=lambda x: (x % A, x // A)) for y in g])
+    if how == "random_code":
+        return np.array([rng.choice(members[cls[y]]) for y in g])
+    if how == "random_rep":
+        pick = {y: rng.choice(members[cls[y]]) for y in np.unique(g)}
+        return np.array([pick[y] for y in g])
+    raise ValueError(how)
+
+
 def md_table(df: pd.DataFrame, digits: int = 4) -> str:
     """Plain Markdown table (no external dependency)."""
     cols = list(df.columns)
@@ -99,6 +121,12 @@ class Report:
     def table(self, df: pd.DataFrame, digits: int = 4) -> None:
         self.add(md_table(df, digits))
         self.add("")
+
+    def section(self, title: str, rows, digits: int = 4) -> None:
+        """A ``## title`` heading, a blank line and the table of ``rows`` (records or a DataFrame)."""
+        self.add(f"## {title}")
+        self.add("")
+        self.table(rows if isinstance(rows, pd.DataFrame) else pd.DataFrame(rows), digits=digits)
 
     def save(self) -> Path:
         self.add(f"_elapsed {time.perf_counter() - self.t0:.1f} s_")

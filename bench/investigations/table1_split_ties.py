@@ -38,7 +38,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import common  # noqa: E402  (sets OPENBLAS_NUM_THREADS before numpy)
 import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
 
 import rdabs.rd.flat as flat  # noqa: E402
 from rdabs.rd import fit_flat, projected_joint, projected_split_bits, raw_rate_bits  # noqa: E402
@@ -120,24 +119,6 @@ def action_first_split(nu, g, S, A):
             "state_bits": I_xua - I_xa, "action_bits": I_xa}
 
 
-def relabel(g, cls, members, how, rng=None, A=None, S=None):
-    g = np.asarray(g)
-    if how == "lowest":
-        return np.array([members[cls[y]].min() for y in g])
-    if how == "highest":
-        return np.array([members[cls[y]].max() for y in g])
-    if how == "action_major":
-        return np.array([min(members[cls[y]], key=lambda x: (x % A, x // A)) for y in g])
-    if how == "random_code":
-        return np.array([rng.choice(members[cls[y]]) for y in g])
-    if how == "random_rep":
-        pick = {}
-        for y in np.unique(g):
-            pick[y] = rng.choice(members[cls[y]])
-        return np.array([pick[y] for y in g])
-    raise ValueError(how)
-
-
 def evaluation_orders(nu_kept, D):
     """Plain argmin of the final medoid cost under several float evaluation orders."""
     W = nu_kept / nu_kept.sum(axis=0, keepdims=True)
@@ -177,7 +158,7 @@ def main():
                 f"K = {ours.decoder.size} kept codes, {np.unique(ours.decoder).size} distinct representatives, "
                 f"{cls.max() + 1} classes of identical D columns (= homomorphism components).")
         hi = fits[("highest", 1e-9)]
-        hi_post = relabel(ours.decoder, cls, members, "highest")
+        hi_post = common.relabel(ours.decoder, cls, members, "highest")
         rep.add(f"In-solver 'highest' run: encoder bitwise equal to ours: {np.array_equal(hi.encoder, ours.encoder)}; "
                 f"decoder equal to the post-hoc relabelling of ours: {np.array_equal(hi.decoder, hi_post)} "
                 f"(so relabelling inside identical-column classes is exact).")
@@ -223,9 +204,9 @@ def main():
             f = fits[("lowest", rt)]
             add(f"lowest index, rtol {rt:g} (K={f.decoder.size})", "solver", split(f.encoder, f.decoder, S, A))
         add("action-major lowest (x' = a|S| + s)", "post-hoc",
-            split(ours.encoder, relabel(ours.decoder, cls, members, "action_major", A=A, S=S), S, A))
+            split(ours.encoder, common.relabel(ours.decoder, cls, members, "action_major", A=A), S, A))
         for how, label in (("random_rep", "uniform random per distinct rep"), ("random_code", "uniform random per code")):
-            vals = [split(ours.encoder, relabel(ours.decoder, cls, members, how, np.random.default_rng(s)), S, A)
+            vals = [split(ours.encoder, common.relabel(ours.decoder, cls, members, how, np.random.default_rng(s)), S, A)
                     for s in SEEDS]
             sf = np.array([v["state_frac"] for v in vals])
             af = np.array([v["action_frac"] for v in vals])
@@ -296,21 +277,11 @@ def main():
         stage_row("action-first chain rule I(X;Abar) + I(X;Sbar|Abar)", sel_beta,
                   action_first_split(ours.encoder, ours.decoder, S, A))
 
-    rep.add("## Tied medoid candidates at the final medoid step (selected fits)")
-    rep.add("")
-    rep.table(pd.DataFrame(cand_rows))
-    rep.add("## Projected split of the selected fit under tie rules (paper: Taxi 0.665 x 0.239, DoorKey 0.373 x 0.357)")
-    rep.add("")
-    rep.table(pd.DataFrame(summary_rows))
-    rep.add("## Plain argmin of the final medoid cost under floating-point evaluation orders")
-    rep.add("")
-    rep.table(pd.DataFrame(order_rows))
-    rep.add("## Sensitivity: a random fraction of the representative classes relabelled uniformly (10 seeds)")
-    rep.add("")
-    rep.table(pd.DataFrame(frac_rows), digits=3)
-    rep.add("## Stage / checkpoint readings (lowest-index tie rule)")
-    rep.add("")
-    rep.table(pd.DataFrame(stage_rows))
+    rep.section("Tied medoid candidates at the final medoid step (selected fits)", cand_rows)
+    rep.section("Projected split of the selected fit under tie rules (paper: Taxi 0.665 x 0.239, DoorKey 0.373 x 0.357)", summary_rows)
+    rep.section("Plain argmin of the final medoid cost under floating-point evaluation orders", order_rows)
+    rep.section("Sensitivity: a random fraction of the representative classes relabelled uniformly (10 seeds)", frac_rows, digits=3)
+    rep.section("Stage / checkpoint readings (lowest-index tie rule)", stage_rows)
     rep.save()
 
 

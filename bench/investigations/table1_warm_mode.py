@@ -20,7 +20,6 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import common  # noqa: E402
-import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from rdabs.rd import fit_flat, projected_split_bits, warm_start_init  # noqa: E402
@@ -72,9 +71,7 @@ def main():
         cold = fit_flat(D, 0.08, max_outer=10, max_inner=5000)
         rows.append({"fit": "cold, inner cap 5000, beta 0.08", "K": cold.decoder.size,
                      "split": "{:.4f} x {:.4f} = {:.4f}".format(*fr(cold.encoder, cold.decoder, 501, 6))})
-        rep.add("## Taxi, BA run to convergence (inner cap 5000)")
-        rep.add("")
-        rep.table(pd.DataFrame(rows))
+        rep.section("Taxi, BA run to convergence (inner cap 5000)", rows)
     rep.save()
 
 

@@ -134,20 +134,6 @@ def source_fits(variant="paper"):
     return out, pd.DataFrame(facts)
 
 
-def relabel(g, cls, members, how, rng):
-    g = np.asarray(g)
-    if how == "lowest":
-        return np.array([members[cls[y]].min() for y in g])
-    if how == "highest":
-        return np.array([members[cls[y]].max() for y in g])
-    if how == "random_code":
-        return np.array([rng.choice(members[cls[y]]) for y in g])
-    if how == "random_rep":
-        pick = {y: rng.choice(members[cls[y]]) for y in np.unique(g)}
-        return np.array([pick[y] for y in g])
-    raise ValueError(how)
-
-
 # ------------------------------------------------------------------------------------------------
 # aggregation
 
@@ -220,7 +206,7 @@ def main():
             for how in tie_rules:
                 seeds = [0] if how in ("lowest", "highest") else TIE_SEEDS
                 for s in seeds:
-                    g2 = relabel(g, cls, members, how, np.random.default_rng(s))
+                    g2 = common.relabel(g, cls, members, how, np.random.default_rng(s))
                     key = (src, how if how in ("lowest", "highest") else f"{how}:{s}")
                     Q.setdefault(key, []).append(factor_quantities(projected_joint(nu, g2, S, A), N, factors))
         art = fits_exact[N]["in_use"]
@@ -332,9 +318,7 @@ def main():
         r["Trip bits next_row_stage"] = float(qn[(qn["N"] == N) & (qn["factor"] == "triplet_hist")]["bits"].iloc[0])
         r["Trip H(F)"] = sel["H"]
         pivot_rows.append(r)
-    rep.add("## Per N: Target 5-bit information by source, its entropies, and the triplet histogram")
-    rep.add("")
-    rep.table(pd.DataFrame(pivot_rows), digits=3)
+    rep.section("Per N: Target 5-bit information by source, its entropies, and the triplet histogram", pivot_rows, digits=3)
     rep.save()
 
 
