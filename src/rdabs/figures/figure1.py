@@ -27,8 +27,8 @@ import numpy as np
 import pandas as pd
 from matplotlib.lines import Line2D
 
-from ._common import (C_ADAPTIVE, C_BASE, C_OPTIMAL, FS_LABEL, FS_LEGEND, FS_TITLE, beta_colours, check_df, is_empty,
-                      colour_for, fmt_beta, new_figure, no_data, place_point_labels, style_axes)
+from ._common import (C_ADAPTIVE, C_BASE, C_OPTIMAL, FS_LABEL, FS_LEGEND, FS_TITLE, beta_colours, check_df,
+                      colour_for, fmt_beta, is_empty, new_figure, no_data, place_point_labels, style_axes)
 from .schematics import draw_domain
 
 __all__ = ["figure1", "frontier_xy", "trace_xy", "DOMAIN_ORDER", "DISPLAY_NAMES"]
@@ -39,10 +39,6 @@ COMPUTE_AXES = ("updates", "equivalent_sweeps")
 FRONTIER_RATES = ("raw", "projected")
 _FRONTIER_COLS = {"raw": "rate_bits", "projected": "projected_bits"}
 _TRACE_COLS = ("sweep", "beta", "cost", "policy_return")
-
-
-
-
 
 
 def frontier_xy(frontier: pd.DataFrame, frontier_rate: str = "raw"):

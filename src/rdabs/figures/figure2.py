@@ -27,10 +27,6 @@ _SELECTED_COLS = ["N", "x", "y"]
 _SCALING_COLS = ["N", "total_rate", "state_rate", "action_rate", "normalised_distortion"]
 
 
-
-
-
-
 def n_colours(ns) -> dict:
     """Colour per N (plasma ramp, small N dark)."""
     ns = sorted({int(n) for n in ns})
