@@ -54,20 +54,13 @@ CHOICE_TEXT = {
     "selection.sysadmin_fraction": "SysAdmin near-optimal threshold",
 }
 
-#: short name of the choice group an option belongs to (what a cause line says)
+#: short name of the choice group an option belongs to (what a cause line says), where it is not
+#: the option's CHOICE_TEXT; the metric convergence options form one group (group_text)
 _CONVERGENCE = ("metric.tol", "metric.max_iter", "metric.certify", "metric.iteration")
 GROUP_TEXT = {
-    "metric.ground_cost": "metric ground cost",
-    "metric.wasserstein": "Four Rooms W formula",
-    "rd.warm_start": "warm vs cold fits",
-    "rd.outer_stop": "BA outer stop rule",
     "rd.merge_duplicates": "duplicate merging",
-    "plan.residual": "residual definition",
-    "plan.switch_error": "switching error",
-    "selection.table1_rule": "Table 1 selection rule",
     "selection.table1_nearest_fixed": "Table 1 selection rule",
     "selection.sysadmin_star": "SysAdmin selection rule",
-    "selection.sysadmin_fraction": "SysAdmin near-optimal threshold",
 }
 
 #: which selection options can enter a number of each table
@@ -104,14 +97,8 @@ def group_text(key: str, kind: str | None) -> str:
 def differing_choices(a: dict, b: dict, kind: str, *, table: str) -> list[str]:
     """Spec-9 options that differ between resolved variants ``a`` and ``b`` for domain ``kind``
     and can affect a number of ``table`` ('table1', 'scaling', 'table2', 'certificate')."""
-    out = []
-    for key, text in CHOICE_TEXT.items():
-        if key.startswith("selection.") and not _SELECTION_RELEVANT[table](key):
-            continue
-        va, vb = _opt(a, key, kind), _opt(b, key, kind)
-        if va != vb:
-            out.append(f"{text} ({va} -> {vb})")
-    return out
+    return [f"{CHOICE_TEXT[key]} ({va} -> {vb})" for _, key, va, vb in switched_options(a, b, [kind])
+            if not key.startswith("selection.") or _SELECTION_RELEVANT[table](key)]
 
 
 def switched_options(base: dict, other: dict, kinds) -> list[tuple]:
@@ -155,8 +142,6 @@ def ablation_label(info: dict, kind: str | None) -> str | None:
 
 
 def _num(x) -> float:
-    if isinstance(x, bool):
-        return float(x)
     try:
         return float(x)
     except (TypeError, ValueError):
