@@ -27,8 +27,7 @@ from collections import defaultdict
 from datetime import datetime
 from pathlib import Path
 
-import h5py
-
+from rdabs.store import read_artifact
 from whole_paper import ROOT, benchmark_rows, copy_workflow, stage_of, summarise
 
 OUT = ROOT / "bench" / "results" / "n8.json"
@@ -43,9 +42,8 @@ def metric_detail(work: Path) -> dict:
     out = {}
     for h5 in sorted((work / "results").glob("*/sysadmin_n*/metric.h5")):
         variant, domain = h5.parts[-3], h5.parts[-2]
-        with h5py.File(h5, "r") as f:
-            info = json.loads(f.attrs["info_json"])
-            iterations = int(f.attrs["iterations"])
+        attrs = read_artifact(h5, "metric").attrs  # validated: complete, uncorrupted, a metric artifact
+        info, iterations = json.loads(attrs["info_json"]), int(attrs["iterations"])
         log = work / "logs" / variant / domain / "metric.log"
         steps, done = [], None
         for line in log.read_text().splitlines() if log.exists() else []:
