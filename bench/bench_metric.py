@@ -34,23 +34,58 @@ CASES = {
     "four_rooms_exact": ("four_rooms", {}, dict(EXACT, wasserstein="four_rooms_exact"), 60.0),
     "sysadmin6_exact": ("sysadmin", {"n": 6}, dict(EXACT, wasserstein="exact_ot"), 15.0),
     "sysadmin7_exact": ("sysadmin", {"n": 7}, dict(EXACT, wasserstein="exact_ot"), 180.0),
-    "sysadmin7_paper": ("sysadmin", {"n": 7},
-                        {"ground_cost": "same_action", "wasserstein": "exact_ot", "iteration": "rho", "tol": 1e-6,
-                         "max_iter": 40}, 300.0),
+    "sysadmin7_paper": (
+        "sysadmin",
+        {"n": 7},
+        {"ground_cost": "same_action", "wasserstein": "exact_ot", "iteration": "rho", "tol": 1e-6, "max_iter": 40},
+        300.0,
+    ),
     # the deterministic exact variant with the exactness certificate (compute_metric(certify=True))
     "taxi_exact_certified": ("taxi", {}, dict(EXACT, certify=True), 20.0),
     "doorkey_exact_certified": ("doorkey", {}, dict(EXACT, certify=True), 5.0),
     # paper profile of the other domains (no target; recorded for the pipeline's budget)
-    "four_rooms_paper": ("four_rooms", {},
-                         {"ground_cost": "matching", "wasserstein": "four_rooms_published", "iteration": "joint",
-                          "tol": 1e-4, "max_iter": 200}, None),
-    "taxi_paper": ("taxi", {}, {"ground_cost": "same_action", "wasserstein": "deterministic", "iteration": "rho",
-                                "tol": 1e-8, "max_iter": 2000}, None),
-    "doorkey_paper": ("doorkey", {}, {"ground_cost": "same_action", "wasserstein": "deterministic",
-                                      "iteration": "rho", "tol": 1e-4, "max_iter": 200}, None),
-    "sysadmin6_paper": ("sysadmin", {"n": 6},
-                        {"ground_cost": "same_action", "wasserstein": "exact_ot", "iteration": "rho", "tol": 1e-6,
-                         "max_iter": 40}, None),
+    "four_rooms_paper": (
+        "four_rooms",
+        {},
+        {
+            "ground_cost": "matching",
+            "wasserstein": "four_rooms_published",
+            "iteration": "joint",
+            "tol": 1e-4,
+            "max_iter": 200,
+        },
+        None,
+    ),
+    "taxi_paper": (
+        "taxi",
+        {},
+        {
+            "ground_cost": "same_action",
+            "wasserstein": "deterministic",
+            "iteration": "rho",
+            "tol": 1e-8,
+            "max_iter": 2000,
+        },
+        None,
+    ),
+    "doorkey_paper": (
+        "doorkey",
+        {},
+        {
+            "ground_cost": "same_action",
+            "wasserstein": "deterministic",
+            "iteration": "rho",
+            "tol": 1e-4,
+            "max_iter": 200,
+        },
+        None,
+    ),
+    "sysadmin6_paper": (
+        "sysadmin",
+        {"n": 6},
+        {"ground_cost": "same_action", "wasserstein": "exact_ot", "iteration": "rho", "tol": 1e-6, "max_iter": 40},
+        None,
+    ),
 }
 MEMORY_TARGET_GIB = 4.0
 
@@ -131,9 +166,17 @@ def run_case(name, runs):
     if p.returncode != 0:
         raise RuntimeError(f"case {name} failed:\n{p.stderr[-4000:]}")
     line = [ln for ln in p.stdout.splitlines() if ln.startswith("RESULT ")][-1]
-    out = json.loads(line[len("RESULT "):])
-    out.update({"domain": domain, "build": bkw, "metric": mkw, "target_s": target,
-                "meets_target": (out["median_s"] <= target) if target else None, "process_wall_s": wall})
+    out = json.loads(line[len("RESULT ") :])
+    out.update(
+        {
+            "domain": domain,
+            "build": bkw,
+            "metric": mkw,
+            "target_s": target,
+            "meets_target": (out["median_s"] <= target) if target else None,
+            "process_wall_s": wall,
+        }
+    )
     return out
 
 
@@ -146,8 +189,9 @@ def compile_overhead():
             extra = {"PYTHONPATH": tmp + os.pathsep + os.environ.get("PYTHONPATH", "")}
             if cache is not None:
                 extra["NUMBA_CACHE_DIR"] = str(cache)
-            p = subprocess.run([sys.executable, "-c", _COMPILE_CHILD], capture_output=True, text=True,
-                               env=_env(extra), cwd=tmp)
+            p = subprocess.run(
+                [sys.executable, "-c", _COMPILE_CHILD], capture_output=True, text=True, env=_env(extra), cwd=tmp
+            )
             if p.returncode != 0:
                 raise RuntimeError(p.stderr[-4000:])
             line = [ln for ln in p.stdout.splitlines() if ln.startswith("RESULT")][-1].split()
@@ -170,9 +214,15 @@ def main(argv=None):
     results = {}
     out_path = Path(args.out)
     out_path.parent.mkdir(parents=True, exist_ok=True)
-    doc = {"benchmark": "metric stage (issue 3)", "python": sys.version.split()[0], "machine": platform.machine(),
-           "cpu_count": os.cpu_count(), "runs_per_case": args.runs, "memory_target_gib": MEMORY_TARGET_GIB,
-           "cases": results}
+    doc = {
+        "benchmark": "metric stage (issue 3)",
+        "python": sys.version.split()[0],
+        "machine": platform.machine(),
+        "cpu_count": os.cpu_count(),
+        "runs_per_case": args.runs,
+        "memory_target_gib": MEMORY_TARGET_GIB,
+        "cases": results,
+    }
     if out_path.exists():  # keep cases of earlier partial runs
         try:
             old = json.loads(out_path.read_text())
@@ -184,14 +234,20 @@ def main(argv=None):
         r = run_case(nm, args.runs)
         results[nm] = r
         tgt = f" (target {r['target_s']:.0f} s: {'met' if r['meets_target'] else 'MISSED'})" if r["target_s"] else ""
-        print(f"[bench] {nm}: median {r['median_s']:.2f} s over {args.runs} runs{tgt}; first call "
-              f"{r['first_call_s']:.2f} s; peak RSS {r['peak_rss_gib']:.2f} GiB; iterations {r['iterations']}, "
-              f"final change {r['final_change']:.2e}, max d {r['max_d']:.6g}", flush=True)
+        print(
+            f"[bench] {nm}: median {r['median_s']:.2f} s over {args.runs} runs{tgt}; first call "
+            f"{r['first_call_s']:.2f} s; peak RSS {r['peak_rss_gib']:.2f} GiB; iterations {r['iterations']}, "
+            f"final change {r['final_change']:.2e}, max d {r['max_d']:.6g}",
+            flush=True,
+        )
         out_path.write_text(json.dumps(doc, indent=2))
     if not args.no_compile:
         doc["numba"] = compile_overhead()
-        print(f"[bench] numba compile overhead {doc['numba']['compile_overhead_s']:.1f} s (small workload, "
-              "empty cache vs populated cache)", flush=True)
+        print(
+            f"[bench] numba compile overhead {doc['numba']['compile_overhead_s']:.1f} s (small workload, "
+            "empty cache vs populated cache)",
+            flush=True,
+        )
     doc["peak_rss_gib_max"] = max((r["peak_rss_gib"] for r in results.values()), default=0.0)
     doc["memory_ok"] = doc["peak_rss_gib_max"] < MEMORY_TARGET_GIB
     doc["all_targets_met"] = all(r["meets_target"] in (True, None) for r in results.values()) and doc["memory_ok"]

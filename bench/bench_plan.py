@@ -33,7 +33,15 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np
 
 from rdabs.domains import build
-from rdabs.plan import CertificateInputs, PolicyEvaluator, Stage, adaptive_trace, base_trace, fixed_trace, value_iteration
+from rdabs.plan import (
+    CertificateInputs,
+    PolicyEvaluator,
+    Stage,
+    adaptive_trace,
+    base_trace,
+    fixed_trace,
+    value_iteration,
+)
 
 OUT = Path(__file__).resolve().parent / "results" / "plan.json"
 
@@ -207,23 +215,39 @@ def main(argv=None):
             for _ in range(args.repeats):
                 dt, info = run_job(mdp, kind, make, B, cert)
                 times.append(dt)
-            rec = {"domain": label, "n_states": S, "kind": kind, "beta": beta, "budget": B,
-                   "seconds_median": statistics.median(times),
-                   "seconds_all": times, **info}
+            rec = {
+                "domain": label,
+                "n_states": S,
+                "kind": kind,
+                "beta": beta,
+                "budget": B,
+                "seconds_median": statistics.median(times),
+                "seconds_all": times,
+                **info,
+            }
             results.append(rec)
-            print(f"{label:14s} {kind:8s} beta={beta!s:6s} rows={info['rows']:7d} solves={info['policy_solves']:5d} "
-                  f"K={info['active_codes']:5d} U={info['distinct_representatives']:5d} "
-                  f"real/notional={info['real_over_notional'] or 0:8.2f} {statistics.median(times):7.2f}s", flush=True)
+            print(
+                f"{label:14s} {kind:8s} beta={beta!s:6s} rows={info['rows']:7d} solves={info['policy_solves']:5d} "
+                f"K={info['active_codes']:5d} U={info['distinct_representatives']:5d} "
+                f"real/notional={info['real_over_notional'] or 0:8.2f} {statistics.median(times):7.2f}s",
+                flush=True,
+            )
     # stress: SysAdmin N = 7 on a single code (B n = 102400 sweeps)
     mdp7 = build("sysadmin", n=7)
     n7 = mdp7.R.size
     stress = []
     for _ in range(args.repeats):
-        dt, info = run_job(mdp7, "fixed", lambda: synthetic_stage(n7, 0.1, 1, 1, 1.0, 5), 100,
-                           synthetic_certificate(128, 128))
+        dt, info = run_job(
+            mdp7, "fixed", lambda: synthetic_stage(n7, 0.1, 1, 1, 1.0, 5), 100, synthetic_certificate(128, 128)
+        )
         stress.append(dt)
-    stress_rec = {"domain": "sysadmin_n7", "kind": "fixed_stress_K1", "seconds_median": statistics.median(stress),
-                  "seconds_all": stress, **info}
+    stress_rec = {
+        "domain": "sysadmin_n7",
+        "kind": "fixed_stress_K1",
+        "seconds_median": statistics.median(stress),
+        "seconds_all": stress,
+        **info,
+    }
     print(f"stress K=1 sysadmin_n7: rows={info['rows']} {statistics.median(stress):.2f}s", flush=True)
 
     job_times = [r["seconds_median"] for r in results]
@@ -245,8 +269,13 @@ def main(argv=None):
         "abstractions": "real DoorKey/Taxi fits" if args.real else "synthetic dense encoders of realistic size",
         "repeats": args.repeats,
         "quick": args.quick,
-        "environment": {"python": sys.version.split()[0], "numpy": np.__version__, "machine": platform.machine(),
-                        "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS"), "cpus": os.cpu_count()},
+        "environment": {
+            "python": sys.version.split()[0],
+            "numpy": np.__version__,
+            "machine": platform.machine(),
+            "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS"),
+            "cpus": os.cpu_count(),
+        },
         "summary": summary,
         "stress": stress_rec,
         "jobs": results,
@@ -261,12 +290,28 @@ def real_fits(name, mdp):
     from rdabs.rd import fit_flat, mean_distortion
 
     if name == "doorkey":
-        m = compute_metric(mdp.P, mdp.R, mdp.gamma, ground_cost="same_action", wasserstein="deterministic",
-                           iteration="rho", tol=1e-4, max_iter=200)
+        m = compute_metric(
+            mdp.P,
+            mdp.R,
+            mdp.gamma,
+            ground_cost="same_action",
+            wasserstein="deterministic",
+            iteration="rho",
+            tol=1e-4,
+            max_iter=200,
+        )
         betas, lim = [6, 7, 7.5, 8, 9, 10], (200, 50)
     else:
-        m = compute_metric(mdp.P, mdp.R, mdp.gamma, ground_cost="same_action", wasserstein="deterministic",
-                           iteration="rho", tol=1e-8, max_iter=2000)
+        m = compute_metric(
+            mdp.P,
+            mdp.R,
+            mdp.gamma,
+            ground_cost="same_action",
+            wasserstein="deterministic",
+            iteration="rho",
+            tol=1e-8,
+            max_iter=2000,
+        )
         betas, lim = [0.02, 0.04, 0.06, 0.08, 0.10], (10, 100)
     out = {}
     for b in betas:

@@ -45,12 +45,14 @@ OUT = ROOT / "bench" / "results" / "rd.json"
 CACHE = Path(tempfile.gettempdir()) / "rdabs_bench_rd"
 
 METRIC_SETTINGS = {
-    "four_rooms": dict(ground_cost="matching", tol=1e-4, max_iter=200, iteration="joint",
-                       wasserstein="four_rooms_published"),
+    "four_rooms": dict(
+        ground_cost="matching", tol=1e-4, max_iter=200, iteration="joint", wasserstein="four_rooms_published"
+    ),
     "taxi": dict(ground_cost="same_action", tol=1e-8, max_iter=2000, iteration="rho", wasserstein="deterministic"),
     "doorkey": dict(ground_cost="same_action", tol=1e-4, max_iter=200, iteration="rho", wasserstein="deterministic"),
-    "sysadmin": dict(ground_cost="same_action", tol=1e-6, max_iter=40, iteration="rho", wasserstein="exact_ot",
-                     solver="picard"),
+    "sysadmin": dict(
+        ground_cost="same_action", tol=1e-6, max_iter=40, iteration="rho", wasserstein="exact_ot", solver="picard"
+    ),
 }
 
 # (domain id, builder kwargs, fixed ladder, adaptive ladder or None if reused, max_outer, max_inner)
@@ -58,9 +60,7 @@ JOBS = [
     ("four_rooms", {}, [0.0, 5.0, 10.0, 15.0, 20.0], None, 500, 50),
     ("taxi", {}, [0.02, 0.04, 0.06, 0.08, 0.10], None, 10, 100),
     ("doorkey", {}, [6.0, 7.0, 7.5, 8.0, 10.0], dense_ladder(6, 10, 1), 200, 50),
-] + [
-    (f"sysadmin_n{N}", {"n": N}, dense_ladder(0, 10, 1), dense_ladder(0, 10, 0.1), 200, 50) for N in range(2, 8)
-]
+] + [(f"sysadmin_n{N}", {"n": N}, dense_ladder(0, 10, 1), dense_ladder(0, 10, 0.1), 200, 50) for N in range(2, 8)]
 
 
 def load_metric(domain, kwargs, log=print):
@@ -165,8 +165,12 @@ def main():
 
     # --- single-fit targets
     singles = {}
-    for dom, beta, mo, mi, target in (("taxi", 0.10, 10, 100, 20.0), ("taxi", 0.08, 10, 100, 20.0),
-                                      ("four_rooms", 10.0, 500, 50, 30.0), ("four_rooms", 20.0, 500, 50, 30.0)):
+    for dom, beta, mo, mi, target in (
+        ("taxi", 0.10, 10, 100, 20.0),
+        ("taxi", 0.08, 10, 100, 20.0),
+        ("four_rooms", 10.0, 500, 50, 30.0),
+        ("four_rooms", 20.0, 500, 50, 30.0),
+    ):
         d, S, A, _ = metrics[dom]
         runs = []
         for _ in range(reps):
@@ -175,8 +179,14 @@ def main():
             runs.append(time.perf_counter() - t)
         med = statistics.median(runs)
         singles[f"{dom}_beta={beta:g}"] = {
-            "n": d.shape[0], "limits": [mo, mi], "seconds_median": med, "seconds_all": runs, "target_s": target,
-            "meets_target": med <= target, "outer": fit.outer_iterations, "inner": fit.inner_iterations,
+            "n": d.shape[0],
+            "limits": [mo, mi],
+            "seconds_median": med,
+            "seconds_all": runs,
+            "target_s": target,
+            "meets_target": med <= target,
+            "outer": fit.outer_iterations,
+            "inner": fit.inner_iterations,
         }
         print(f"single {dom} beta={beta:g}: median {med:.2f}s {runs}", flush=True)
     result["single_fits"] = singles
@@ -199,8 +209,11 @@ def main():
                     row.update(domain=dom, family=fam)
                     jobs.append(row)
             sub = [j for j in jobs if j["domain"] == dom]
-            print(f"stage {dom}: {len(sub)} jobs, {sum(j['fit_s'] + j['info_s'] for j in sub):.1f}s compute, "
-                  f"max outer {max(j['outer'] for j in sub)}", flush=True)
+            print(
+                f"stage {dom}: {len(sub)} jobs, {sum(j['fit_s'] + j['info_s'] for j in sub):.1f}s compute, "
+                f"max outer {max(j['outer'] for j in sub)}",
+                flush=True,
+            )
         oh = statistics.median(overhead)
         compute = [j["fit_s"] + j["info_s"] for j in jobs]
         with_oh = [c + oh for c in compute]
@@ -221,7 +234,7 @@ def main():
             "meets_target": lpt(with_oh) <= 360,
             "per_domain": per_domain,
             "note": "DoorKey adaptive rungs 6, 7, 8, 10 equal the fixed fits in the cold mode; they are counted "
-                    "as separate jobs (as the DAG runs them). Snakemake's own per-job cost is not included.",
+            "as separate jobs (as the DAG runs them). Snakemake's own per-job cost is not included.",
         }
         result["jobs"] = jobs
         print(json.dumps(result["whole_stage"], indent=1), flush=True)

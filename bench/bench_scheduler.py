@@ -32,12 +32,20 @@ def main():
             r = run(args.variants, args.cores, scheduler_patch=(key == "patched"))
             runs[key].append({k: r[k] for k in ("total_wall_s", "cpu_s", "n_jobs", "job_seconds_total")})
             print(key, runs[key][-1], flush=True)
-    med = {k: {m: statistics.median(x[m] for x in v) for m in ("total_wall_s", "cpu_s", "job_seconds_total")}
-           for k, v in runs.items()}
-    out = {"variants": args.variants, "cores": args.cores, "machine": f"{platform.machine()}, {os.cpu_count()} cpus",
-           "runs": runs, "median": med,
-           "ratio_patched_over_unpatched": {m: round(med["patched"][m] / med["unpatched"][m], 3)
-                                            for m in ("total_wall_s", "cpu_s")}}
+    med = {
+        k: {m: statistics.median(x[m] for x in v) for m in ("total_wall_s", "cpu_s", "job_seconds_total")}
+        for k, v in runs.items()
+    }
+    out = {
+        "variants": args.variants,
+        "cores": args.cores,
+        "machine": f"{platform.machine()}, {os.cpu_count()} cpus",
+        "runs": runs,
+        "median": med,
+        "ratio_patched_over_unpatched": {
+            m: round(med["patched"][m] / med["unpatched"][m], 3) for m in ("total_wall_s", "cpu_s")
+        },
+    }
     OUT.write_text(json.dumps(out, indent=2) + "\n")
     print(json.dumps(out, indent=2))
 

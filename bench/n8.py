@@ -27,8 +27,9 @@ from collections import defaultdict
 from datetime import datetime
 from pathlib import Path
 
-from rdabs.store import read_artifact
 from whole_paper import ROOT, benchmark_rows, copy_workflow, stage_of, summarise
+
+from rdabs.store import read_artifact
 
 OUT = ROOT / "bench" / "results" / "n8.json"
 CMD = ["snakemake", "--configfile", "config.yaml", "config.n8.yaml"]
@@ -53,17 +54,19 @@ def metric_detail(work: Path) -> dict:
                 done = float(m.group(1))
         per_step = [b - a for a, b in zip(steps, steps[1:])]
         out[f"{variant}/{domain}"] = {
-            "solver": info.get("solver"), "ground_cost": info.get("ground_cost"),
-            "iterations_or_rounds": iterations, "lp_solves": info.get("lp_solves"),
+            "solver": info.get("solver"),
+            "ground_cost": info.get("ground_cost"),
+            "iterations_or_rounds": iterations,
+            "lp_solves": info.get("lp_solves"),
             "distinct_distributions": info.get("distinct_distributions"),
             "symmetry_group_size": info.get("symmetry_group_size"),
-            "orbit_pairs": info.get("orbit_pairs"), "orbit_pairs_per_iteration": info.get("orbit_pairs_iteration"),
+            "orbit_pairs": info.get("orbit_pairs"),
+            "orbit_pairs_per_iteration": info.get("orbit_pairs_iteration"),
             "seconds": round(done, 1) if done is not None else None,
             "first_step_s": round(steps[0], 1) if steps else None,
             "median_step_s": round(statistics.median(per_step), 1) if per_step else None,
             "after_last_step_s": round(done - steps[-1], 1) if done is not None and steps else None,
-            "ms_per_lp_solve": (round(1000 * done / info["lp_solves"], 3)
-                                if done and info.get("lp_solves") else None),
+            "ms_per_lp_solve": (round(1000 * done / info["lp_solves"], 3) if done and info.get("lp_solves") else None),
         }
     return out
 
@@ -74,15 +77,17 @@ def by_n(work: Path) -> dict:
     for rel, row in benchmark_rows(work):
         if len(rel.parts) > 2 and rel.parts[1].startswith("sysadmin_n"):
             acc[f"{rel.parts[0]}/{rel.parts[1]}"][stage_of(rel)] += float(row["s"])
-    return {k: {s: round(v, 1) for s, v in sorted(st.items(), key=lambda kv: -kv[1])}
-            for k, st in sorted(acc.items())}
+    return {k: {s: round(v, 1) for s, v in sorted(st.items(), key=lambda kv: -kv[1])} for k, st in sorted(acc.items())}
 
 
 def log_wall(work: Path) -> float:
     """Wall seconds of the newest Snakemake log in ``work`` (its first to last timestamp, 1 s resolution)."""
     log = sorted((work / ".snakemake" / "log").glob("*.snakemake.log"))[-1]
-    stamps = [datetime.strptime(m.group(1), "%a %b %d %H:%M:%S %Y")
-              for line in log.read_text().splitlines() if (m := _STAMP.match(line.strip()))]
+    stamps = [
+        datetime.strptime(m.group(1), "%a %b %d %H:%M:%S %Y")
+        for line in log.read_text().splitlines()
+        if (m := _STAMP.match(line.strip()))
+    ]
     return (stamps[-1] - stamps[0]).total_seconds()
 
 
@@ -115,15 +120,19 @@ def main():
                 work = Path(tmp) / (v or "both")
                 env = copy_workflow(work)
                 cmd = CMD + (["--cores", "1", "--config", f"variants=[{v}]"] if v else ["--cores", "2"])
-                procs.append(subprocess.Popen(cmd, cwd=work, env=env, stdout=subprocess.DEVNULL,
-                                              stderr=open(work / "snakemake.err", "w")))
+                procs.append(
+                    subprocess.Popen(
+                        cmd, cwd=work, env=env, stdout=subprocess.DEVNULL, stderr=open(work / "snakemake.err", "w")
+                    )
+                )
                 works.append(work)
             codes = [p.wait() for p in procs]
             wall = time.perf_counter() - t0
             if any(codes):
                 raise SystemExit(f"snakemake failed ({codes}); see snakemake.err in {tmp}")
-            res = describe(works, wall, " ".join(CMD) + (" --cores 1 per variant, concurrently" if args.split
-                                                         else " --cores 2"))
+            res = describe(
+                works, wall, " ".join(CMD) + (" --cores 1 per variant, concurrently" if args.split else " --cores 2")
+            )
         key = args.key or ("split" if args.split else "cores2")
     data["runs"][key] = res
     OUT.write_text(json.dumps(data, indent=2) + "\n")

@@ -51,8 +51,7 @@ def copy_workflow(work: Path) -> dict:
     for name in ("Snakefile", "config.yaml", "config.quick.yaml", "config.n8.yaml"):
         shutil.copy(ROOT / name, work / name)
     for name in ("workflow", "profiles", "src"):
-        shutil.copytree(ROOT / name, work / name, dirs_exist_ok=True,
-                        ignore=shutil.ignore_patterns("*.egg-info"))
+        shutil.copytree(ROOT / name, work / name, dirs_exist_ok=True, ignore=shutil.ignore_patterns("*.egg-info"))
     return dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONPATH=str(work / "src"))
 
 
@@ -75,9 +74,13 @@ def summarise(work: Path) -> dict:
             peak = max(peak, float(row["max_rss"]))
         except (KeyError, ValueError):
             pass
-    return {"stages": {k: round(v, 1) for k, v in sorted(stages.items(), key=lambda kv: -kv[1])},
-            "jobs": dict(sorted(counts.items())), "n_jobs": sum(counts.values()),
-            "job_seconds_total": round(sum(stages.values()), 1), "peak_rss_mb": round(peak, 1)}
+    return {
+        "stages": {k: round(v, 1) for k, v in sorted(stages.items(), key=lambda kv: -kv[1])},
+        "jobs": dict(sorted(counts.items())),
+        "n_jobs": sum(counts.values()),
+        "job_seconds_total": round(sum(stages.values()), 1),
+        "peak_rss_mb": round(peak, 1),
+    }
 
 
 def run(variants, cores, keep=None, scheduler_patch=True):
@@ -93,17 +96,25 @@ def run(variants, cores, keep=None, scheduler_patch=True):
         cpu = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)
         if proc.returncode != 0:
             raise SystemExit(f"snakemake failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}")
-        return {"total_wall_s": round(wall, 1), "cpu_s": round(cpu, 1), "variant": "+".join(variants),
-                "cores": cores, "scheduler_patch": scheduler_patch,
-                **summarise(work)}
+        return {
+            "total_wall_s": round(wall, 1),
+            "cpu_s": round(cpu, 1),
+            "variant": "+".join(variants),
+            "cores": cores,
+            "scheduler_patch": scheduler_patch,
+            **summarise(work),
+        }
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--only", choices=["paper", "both"], default=None)
     ap.add_argument("--cores", type=int, default=2)
-    ap.add_argument("--no-scheduler-patch", action="store_true",
-                    help="run without workflow/scheduler_patch.py (stored under <key>_unpatched)")
+    ap.add_argument(
+        "--no-scheduler-patch",
+        action="store_true",
+        help="run without workflow/scheduler_patch.py (stored under <key>_unpatched)",
+    )
     args = ap.parse_args()
     plans = {"paper": ["paper"], "both": ["paper", "exact"]}
     todo = [args.only] if args.only else ["paper", "both"]

@@ -10,14 +10,28 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rdabs.comparison import (ablation_table, attribute, cause_text, classify_ablation, compare,
-                              comparison_report, uncovered_choices)
+from rdabs.comparison import (
+    ablation_table,
+    attribute,
+    cause_text,
+    classify_ablation,
+    compare,
+    comparison_report,
+    uncovered_choices,
+)
 from rdabs.config import load_schema, resolve_variant, validate_config
 
 ROOT = Path(__file__).resolve().parents[1]
 ABLATIONS = ["ablate_ground_cost", "ablate_convergence", "ablate_four_rooms_w", "ablate_selection", "ablate_warm"]
-T1_Q = ("state_bisimulation_rate", "homomorphism_rate", "adaptive_rate", "adaptive_state_rate",
-        "adaptive_action_rate", "adaptive_beta", "adaptive_sweep")
+T1_Q = (
+    "state_bisimulation_rate",
+    "homomorphism_rate",
+    "adaptive_rate",
+    "adaptive_state_rate",
+    "adaptive_action_rate",
+    "adaptive_beta",
+    "adaptive_sweep",
+)
 
 
 @pytest.fixture(scope="module")
@@ -82,8 +96,12 @@ def test_missing_values_are_not_attributed():
 
 
 @settings(max_examples=200, deadline=None)
-@given(p=st.floats(-10, 10), d=st.floats(0.01, 10), sign=st.sampled_from([-1, 1]),
-       noise=st.lists(st.floats(-0.2, 0.2), min_size=0, max_size=3))
+@given(
+    p=st.floats(-10, 10),
+    d=st.floats(0.01, 10),
+    sign=st.sampled_from([-1, 1]),
+    noise=st.lists(st.floats(-0.2, 0.2), min_size=0, max_size=3),
+)
 def test_property_a_switch_reproducing_exact_is_named_and_no_op_switches_never_are(p, d, sign, noise):
     e = p + sign * d
     abl = {"hit": e}
@@ -107,8 +125,12 @@ def test_each_ablation_switches_one_group_of_choices_to_its_exact_value(resolved
     kinds = ["four_rooms", "taxi", "doorkey", "sysadmin"]
     info = {n: classify_ablation(resolved, n, kinds) for n in ABLATIONS}
     assert {n: i["role"] for n, i in info.items()} == {
-        "ablate_ground_cost": "candidate", "ablate_convergence": "candidate", "ablate_four_rooms_w": "candidate",
-        "ablate_selection": "candidate", "ablate_warm": "sensitivity"}
+        "ablate_ground_cost": "candidate",
+        "ablate_convergence": "candidate",
+        "ablate_four_rooms_w": "candidate",
+        "ablate_selection": "candidate",
+        "ablate_warm": "sensitivity",
+    }
     keys = {n: {(k, key) for k, key, _, _ in i["switched"]} for n, i in info.items()}
     assert keys["ablate_ground_cost"] == {(k, "metric.ground_cost") for k in kinds}
     assert keys["ablate_four_rooms_w"] == {("four_rooms", "metric.wasserstein")}
@@ -128,8 +150,10 @@ def test_each_ablation_switches_one_group_of_choices_to_its_exact_value(resolved
     assert unc == ["metric convergence (four_rooms: iteration joint -> rho)"]
     t = ablation_table(resolved, ["paper", "exact", *ABLATIONS], kinds)
     assert list(t["variant"]) == ABLATIONS
-    assert t.set_index("variant").loc["ablate_four_rooms_w", "switches"] == \
-        "four_rooms: wasserstein four_rooms_published -> four_rooms_exact"
+    assert (
+        t.set_index("variant").loc["ablate_four_rooms_w", "switches"]
+        == "four_rooms: wasserstein four_rooms_published -> four_rooms_exact"
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -141,13 +165,33 @@ def _tables(t1, scaling=None, cert=None):
     out = {"table1": pd.DataFrame([{"domain": d, **{q: 0.5 for q in T1_Q}, **v} for d, v in t1.items()])}
     if scaling is not None:
         out["scaling"] = pd.DataFrame([{"N": 2, "max_d": 6.885, **scaling}])
-        out["table2"] = pd.DataFrame([{"rank": 1, "state_factor": "Pair hist.", "state_bits": 1.1,
-                                       "state_relevance": 0.4, "action_factor": "Target index", "action_bits": 0.3,
-                                       "action_relevance": 0.1}])
+        out["table2"] = pd.DataFrame(
+            [
+                {
+                    "rank": 1,
+                    "state_factor": "Pair hist.",
+                    "state_bits": 1.1,
+                    "state_relevance": 0.4,
+                    "action_factor": "Target index",
+                    "action_bits": 0.3,
+                    "action_relevance": 0.1,
+                }
+            ]
+        )
     doms = list(t1) + (["sysadmin_n2"] if scaling is not None else [])
     cert = cert or {}
-    out["certificates"] = pd.DataFrame([{"domain": d, "kind": "all_abstract", "max_ratio": cert.get(d, 0.1),
-                                         "violations": 0, "hypothesis_share": 1.0} for d in doms])
+    out["certificates"] = pd.DataFrame(
+        [
+            {
+                "domain": d,
+                "kind": "all_abstract",
+                "max_ratio": cert.get(d, 0.1),
+                "violations": 0,
+                "hypothesis_share": 1.0,
+            }
+            for d in doms
+        ]
+    )
     return out
 
 
@@ -162,18 +206,24 @@ def test_compare_attributes_single_interaction_and_none(resolved):
         # adaptive_rate: moved by ground cost only; adaptive_beta: half by ground cost, half by convergence
         # (interaction); homomorphism_rate: paper = exact; adaptive_sweep: warm (sensitivity) reaches
         # exact but is never a cause; four_rooms W reaches exact on taxi, a domain it does not touch
-        "paper": _tables({"taxi": {"adaptive_rate": 0.159, "adaptive_beta": 0.08, "adaptive_sweep": 19}},
-                         scaling={"max_d": 6.885}),
-        "exact": _tables({"taxi": {"adaptive_rate": 0.118, "adaptive_beta": 0.10, "adaptive_sweep": 12}},
-                         scaling={"max_d": 5.717}),
-        "ablate_ground_cost": _tables({"taxi": {"adaptive_rate": 0.118, "adaptive_beta": 0.09, "adaptive_sweep": 19}},
-                                      scaling={"max_d": 6.6}),
-        "ablate_convergence": _tables({"taxi": {"adaptive_rate": 0.159, "adaptive_beta": 0.09, "adaptive_sweep": 19}},
-                                      scaling={"max_d": 5.8}),
-        "ablate_four_rooms_w": _tables({"taxi": {"adaptive_rate": 0.159, "adaptive_beta": 0.10, "adaptive_sweep": 19}},
-                                       scaling={"max_d": 6.885}),
-        "ablate_warm": _tables({"taxi": {"adaptive_rate": 0.159, "adaptive_beta": 0.08, "adaptive_sweep": 12}},
-                               scaling={"max_d": 6.885}),
+        "paper": _tables(
+            {"taxi": {"adaptive_rate": 0.159, "adaptive_beta": 0.08, "adaptive_sweep": 19}}, scaling={"max_d": 6.885}
+        ),
+        "exact": _tables(
+            {"taxi": {"adaptive_rate": 0.118, "adaptive_beta": 0.10, "adaptive_sweep": 12}}, scaling={"max_d": 5.717}
+        ),
+        "ablate_ground_cost": _tables(
+            {"taxi": {"adaptive_rate": 0.118, "adaptive_beta": 0.09, "adaptive_sweep": 19}}, scaling={"max_d": 6.6}
+        ),
+        "ablate_convergence": _tables(
+            {"taxi": {"adaptive_rate": 0.159, "adaptive_beta": 0.09, "adaptive_sweep": 19}}, scaling={"max_d": 5.8}
+        ),
+        "ablate_four_rooms_w": _tables(
+            {"taxi": {"adaptive_rate": 0.159, "adaptive_beta": 0.10, "adaptive_sweep": 19}}, scaling={"max_d": 6.885}
+        ),
+        "ablate_warm": _tables(
+            {"taxi": {"adaptive_rate": 0.159, "adaptive_beta": 0.08, "adaptive_sweep": 12}}, scaling={"max_d": 6.885}
+        ),
     }
     variants = ["paper", "exact", "ablate_ground_cost", "ablate_convergence", "ablate_four_rooms_w", "ablate_warm"]
     df = compare(tables, resolved, variants)
@@ -206,7 +256,10 @@ def test_compare_attributes_single_interaction_and_none(resolved):
 
 
 def test_fallback_without_ablations_lists_the_choices_and_says_not_attributed(resolved):
-    tables = {"paper": _tables({"taxi": {"adaptive_rate": 0.159}}), "exact": _tables({"taxi": {"adaptive_rate": 0.118}})}
+    tables = {
+        "paper": _tables({"taxi": {"adaptive_rate": 0.159}}),
+        "exact": _tables({"taxi": {"adaptive_rate": 0.118}}),
+    }
     df, md = comparison_report(tables, resolved, ["paper", "exact"], defined_ablations=ABLATIONS)
     assert (df["cause"] == "not attributed").all()
     r = _row(df, "taxi", "adaptive_rate")
@@ -252,8 +305,15 @@ def test_stage_reads_variant_names_with_underscores(tmp_path, resolved):
             inputs[f"{key}_{v}"] = str(path)
     outputs = {"md": str(tmp_path / "comparison.md"), "csv": str(tmp_path / "comparison.csv")}
     lines = []
-    run(inputs, outputs, {"variants": variants, "resolved": {v: resolved[v] for v in variants}},
-        variant=None, domain="", log=lines.append, results_root=str(tmp_path))
+    run(
+        inputs,
+        outputs,
+        {"variants": variants, "resolved": {v: resolved[v] for v in variants}},
+        variant=None,
+        domain="",
+        log=lines.append,
+        results_root=str(tmp_path),
+    )
     df = pd.read_csv(outputs["csv"])
     assert _row(df, "taxi", "adaptive_rate")["cause_variant"] == "ablate_ground_cost"
     assert "ablate_ground_cost" in Path(outputs["md"]).read_text()
@@ -262,9 +322,11 @@ def test_stage_reads_variant_names_with_underscores(tmp_path, resolved):
 
 def test_star_numbers_follow_each_variants_selection_rule(resolved):
     sc = {"total_rate": 0.23, "in_use_total_rate": 0.21}
-    tables = {"paper": _tables({"taxi": {}}, scaling=sc),
-              "exact": _tables({"taxi": {}}, scaling={"total_rate": 0.15, "in_use_total_rate": 0.14}),
-              "ablate_selection": _tables({"taxi": {}}, scaling=sc)}
+    tables = {
+        "paper": _tables({"taxi": {}}, scaling=sc),
+        "exact": _tables({"taxi": {}}, scaling={"total_rate": 0.15, "in_use_total_rate": 0.14}),
+        "ablate_selection": _tables({"taxi": {}}, scaling=sc),
+    }
     df = compare(tables, resolved, ["paper", "exact", "ablate_selection"])
     r = _row(df, "N=2", "star_total_rate")
     assert (r["paper_variant"], r["exact_variant"], r["ablate_selection"]) == (0.23, 0.14, 0.21)
@@ -276,9 +338,11 @@ def test_star_numbers_follow_each_variants_selection_rule(resolved):
 
 
 def test_an_ablation_missing_a_table_gives_nan_values_not_a_missing_section(resolved):
-    tables = {"paper": _tables({"taxi": {"adaptive_rate": 0.159}}, scaling={}),
-              "exact": _tables({"taxi": {"adaptive_rate": 0.118}}, scaling={"max_d": 5.7}),
-              "ablate_ground_cost": _tables({"taxi": {"adaptive_rate": 0.118}})}  # no SysAdmin tables
+    tables = {
+        "paper": _tables({"taxi": {"adaptive_rate": 0.159}}, scaling={}),
+        "exact": _tables({"taxi": {"adaptive_rate": 0.118}}, scaling={"max_d": 5.7}),
+        "ablate_ground_cost": _tables({"taxi": {"adaptive_rate": 0.118}}),
+    }  # no SysAdmin tables
     df = compare(tables, resolved, ["paper", "exact", "ablate_ground_cost"])
     r = _row(df, "N=2", "max_d")
     assert pd.isna(r["ablate_ground_cost"]) and r["cause_variant"] == "n/a"

@@ -6,9 +6,17 @@ from pathlib import Path
 import pytest
 import yaml
 
+from rdabs.config import (
+    ConfigError,
+    domain_ids,
+    expand_ladder,
+    format_beta,
+    ladders,
+    load_schema,
+    resolve_variant,
+    validate_config,
+)
 from rdabs.rd.ladder import dense_ladder
-from rdabs.config import (ConfigError, domain_ids, expand_ladder, format_beta, ladders,
-                          load_schema, resolve_variant, validate_config)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -45,14 +53,20 @@ def test_paper_values(cfg, schema):
 def test_unknown_key_is_named(cfg, schema):
     bad = copy.deepcopy(cfg)
     bad["defaults"]["domains"]["taxi"]["metric"]["ground_kost"] = "x"
-    with pytest.raises(ConfigError, match=r"defaults\.domains\.taxi\.metric: unknown key 'ground_kost'; allowed keys: \[.*'ground_cost'"):
+    with pytest.raises(
+        ConfigError,
+        match=r"defaults\.domains\.taxi\.metric: unknown key 'ground_kost'; allowed keys: \[.*'ground_cost'",
+    ):
         validate_config(bad, schema)
 
 
 def test_bad_value_is_named_with_allowed_values(cfg, schema):
     bad = copy.deepcopy(cfg)
     bad["defaults"]["domains"]["doorkey"]["metric"]["ground_cost"] = "manhattan"
-    with pytest.raises(ConfigError, match=r"defaults\.domains\.doorkey\.metric\.ground_cost: 'manhattan' is not allowed; allowed values: \['same_action', 'matching', 'hausdorff'\]"):
+    with pytest.raises(
+        ConfigError,
+        match=r"defaults\.domains\.doorkey\.metric\.ground_cost: 'manhattan' is not allowed; allowed values: \['same_action', 'matching', 'hausdorff'\]",
+    ):
         validate_config(bad, schema)
 
 

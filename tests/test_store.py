@@ -10,10 +10,20 @@ from rdabs.store import ArtifactError, file_sha256, load_mdp, read_artifact, wri
 
 
 def _write(path, **kw):
-    args = dict(stage="mdp", variant="paper", domain="toy", params={"kind": "toy", "x": [1, 2.5]},
-                datasets={"P": np.full((2, 1, 2), 0.5), "R": np.array([[1.0], [0.0]]),
-                          "state_labels": ["a", "b"], "action_names": ["go"]},
-                attrs={"gamma": 0.9, "n_states": 2, "n_actions": 1}, source_hash="abc")
+    args = dict(
+        stage="mdp",
+        variant="paper",
+        domain="toy",
+        params={"kind": "toy", "x": [1, 2.5]},
+        datasets={
+            "P": np.full((2, 1, 2), 0.5),
+            "R": np.array([[1.0], [0.0]]),
+            "state_labels": ["a", "b"],
+            "action_names": ["go"],
+        },
+        attrs={"gamma": 0.9, "n_states": 2, "n_actions": 1},
+        source_hash="abc",
+    )
     args.update(kw)
     return write_artifact(path, **args)
 
@@ -30,13 +40,39 @@ def test_round_trip(tmp_path):
 
 
 def test_groups_and_bools(tmp_path):
-    p = write_artifact(tmp_path / "x.h5", stage="plan", variant="v", domain="d", params={},
-                       datasets={"trace": {c: np.arange(3.0) for c in (
-                           "sweep", "beta", "stage", "active_codes", "cost", "residual", "abstraction_error",
-                           "policy_return", "q_error", "value_error", "switch", "learning_term",
-                           "abstraction_term", "bound", "true_error", "hypothesis_holds")}},
-                       attrs={"optimal_return": 1.0, "gamma": 0.9, "kind": "base", "flag": True},
-                       source_hash="s", results_root=tmp_path)
+    p = write_artifact(
+        tmp_path / "x.h5",
+        stage="plan",
+        variant="v",
+        domain="d",
+        params={},
+        datasets={
+            "trace": {
+                c: np.arange(3.0)
+                for c in (
+                    "sweep",
+                    "beta",
+                    "stage",
+                    "active_codes",
+                    "cost",
+                    "residual",
+                    "abstraction_error",
+                    "policy_return",
+                    "q_error",
+                    "value_error",
+                    "switch",
+                    "learning_term",
+                    "abstraction_term",
+                    "bound",
+                    "true_error",
+                    "hypothesis_holds",
+                )
+            }
+        },
+        attrs={"optimal_return": 1.0, "gamma": 0.9, "kind": "base", "flag": True},
+        source_hash="s",
+        results_root=tmp_path,
+    )
     art = read_artifact(p, "plan")
     assert set(art.group("trace")) >= {"sweep", "bound"}
     assert art.attrs["flag"] == 1
@@ -62,8 +98,13 @@ def test_interrupted_write_leaves_no_file_and_keeps_old(tmp_path):
     _write(target)
     before = file_sha256(target)
 
-    bad = {"P": np.full((2, 1, 2), 0.5), "R": np.array([[1.0], [0.0]]), "state_labels": ["a", "b"],
-           "action_names": ["go"], "oops": np.array([object()], dtype=object)}
+    bad = {
+        "P": np.full((2, 1, 2), 0.5),
+        "R": np.array([[1.0], [0.0]]),
+        "state_labels": ["a", "b"],
+        "action_names": ["go"],
+        "oops": np.array([object()], dtype=object),
+    }
     with pytest.raises(ArtifactError):
         _write(target, datasets=bad)
     assert file_sha256(target) == before
@@ -133,8 +174,14 @@ def test_wrong_stage_and_schema(tmp_path):
 
 
 def test_load_mdp_validates(tmp_path):
-    p = _write(tmp_path / "results" / "paper" / "toy" / "mdp.h5",
-               datasets={"P": np.full((2, 1, 2), 0.6), "R": np.array([[1.0], [0.0]]),
-                         "state_labels": ["a", "b"], "action_names": ["go"]})
+    p = _write(
+        tmp_path / "results" / "paper" / "toy" / "mdp.h5",
+        datasets={
+            "P": np.full((2, 1, 2), 0.6),
+            "R": np.array([[1.0], [0.0]]),
+            "state_labels": ["a", "b"],
+            "action_names": ["go"],
+        },
+    )
     with pytest.raises(ArtifactError, match=r"mdp\.h5: P is not row-stochastic"):
         load_mdp(p)

@@ -21,8 +21,8 @@ ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "results"
 OUTPUT = Path(__file__).resolve().parent / "output"
 
-from rdabs.store import read_artifact  # noqa: E402
 from rdabs.plan import trace_to_dataframe  # noqa: E402
+from rdabs.store import read_artifact  # noqa: E402
 
 
 def rd_path(variant: str, domain: str, family: str, beta) -> Path:
@@ -99,8 +99,7 @@ def md_table(df: pd.DataFrame, digits: int = 4) -> str:
             return f"{v:.{digits}f}"
         return str(v)
 
-    lines = ["| " + " | ".join(str(c) for c in cols) + " |",
-             "| " + " | ".join("---" for _ in cols) + " |"]
+    lines = ["| " + " | ".join(str(c) for c in cols) + " |", "| " + " | ".join("---" for _ in cols) + " |"]
     for _, r in df.iterrows():
         lines.append("| " + " | ".join(cell(r[c]) for c in cols) + " |")
     return "\n".join(lines)

@@ -54,10 +54,15 @@ def main():
     stats = pstats.Stats(prof).stats
     total = sum(v[2] for v in stats.values())  # tottime over all functions
     emd = sum(v[2] for k, v in stats.items() if k[2] == "_emd")
-    res = {"n": args.n, "distinct_distributions": len(rows), "pairs": int(keep.sum()),
-           "mean_support": [round(float(x), 1) for x in solver.sizes.mean(0)],
-           "max_support": [int(x) for x in solver.sizes.max(0)],
-           "ms_per_solve": round(per_solve_ms, 3), "network_simplex_share": round(emd / total, 3)}
+    res = {
+        "n": args.n,
+        "distinct_distributions": len(rows),
+        "pairs": int(keep.sum()),
+        "mean_support": [round(float(x), 1) for x in solver.sizes.mean(0)],
+        "max_support": [int(x) for x in solver.sizes.max(0)],
+        "ms_per_solve": round(per_solve_ms, 3),
+        "network_simplex_share": round(emd / total, 3),
+    }
     OUT_DIR.mkdir(exist_ok=True)
     (OUT_DIR / f"sysadmin_n{args.n}_transport_profile.json").write_text(json.dumps(res, indent=2) + "\n")
     print(json.dumps(res, indent=2))

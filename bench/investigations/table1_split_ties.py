@@ -40,8 +40,8 @@ import common  # noqa: E402  (sets OPENBLAS_NUM_THREADS before numpy)
 import numpy as np  # noqa: E402
 
 import rdabs.rd.flat as flat  # noqa: E402
-from rdabs.rd import fit_flat, projected_joint, projected_split_bits, raw_rate_bits  # noqa: E402
 from rdabs import selection  # noqa: E402
+from rdabs.rd import fit_flat, projected_joint, projected_split_bits, raw_rate_bits  # noqa: E402
 
 PAPER = {"taxi": (0.665, 0.239, 0.159), "doorkey": (0.373, 0.357, 0.133)}
 CASES = {  # domain: (selected beta, max_outer, max_inner, other betas to show, fixed ladder)
@@ -98,8 +98,13 @@ def fit_with_rule(D, beta, mo, mi, rule="lowest", tie_rtol=1e-9):
 
 def split(nu, g, S, A):
     s, a = projected_split_bits(nu, g, S, A)
-    return {"state_frac": 2**s / S, "action_frac": 2**a / A, "total": 2 ** (s + a) / (S * A),
-            "state_bits": s, "action_bits": a}
+    return {
+        "state_frac": 2**s / S,
+        "action_frac": 2**a / A,
+        "total": 2 ** (s + a) / (S * A),
+        "state_bits": s,
+        "action_bits": a,
+    }
 
 
 def action_first_split(nu, g, S, A):
@@ -115,8 +120,13 @@ def action_first_split(nu, g, S, A):
     pa, pxa, pua = J.sum(axis=(0, 1)), J.sum(axis=1), J.sum(axis=0)
     I_xa = -xl(pa) + xl(pxa) + HX
     I_xua = -xl(pua) + xl(J) + HX
-    return {"state_frac": 2 ** (I_xua - I_xa) / S, "action_frac": 2**I_xa / A, "total": 2**I_xua / n,
-            "state_bits": I_xua - I_xa, "action_bits": I_xa}
+    return {
+        "state_frac": 2 ** (I_xua - I_xa) / S,
+        "action_frac": 2**I_xa / A,
+        "total": 2**I_xua / n,
+        "state_bits": I_xua - I_xa,
+        "action_bits": I_xa,
+    }
 
 
 def evaluation_orders(nu_kept, D):
@@ -127,7 +137,7 @@ def evaluation_orders(nu_kept, D):
     out["(D @ W).T (D symmetric)"] = np.argmin((D @ W).T, axis=1)
     blk = np.empty((W.shape[1], D.shape[1]))
     for j in range(0, D.shape[1], 97):  # odd block width: different kernel tails per block
-        blk[:, j:j + 97] = W.T @ D[:, j:j + 97]
+        blk[:, j : j + 97] = W.T @ D[:, j : j + 97]
     out["column blocks of 97"] = np.argmin(blk, axis=1)
     U = nu_kept / D.shape[0]  # unnormalised mu*nu, then divided
     out["(mu nu).T @ D / q"] = np.argmin((U.T @ D) / U.sum(axis=0)[:, None], axis=1)
@@ -149,19 +159,22 @@ def main():
         art = common.load_rd("paper", dom, beta)
 
         fits = {}
-        for rule, rtol in [("lowest", 1e-9), ("highest", 1e-9), ("sticky", 1e-9), ("lowest", 0.0),
-                           ("lowest", 1e-3)]:
+        for rule, rtol in [("lowest", 1e-9), ("highest", 1e-9), ("sticky", 1e-9), ("lowest", 0.0), ("lowest", 1e-3)]:
             fits[(rule, rtol)] = fit_with_rule(D, beta, mo, mi, rule, rtol)
         ours = fits[("lowest", 1e-9)]
-        same = (np.array_equal(ours.decoder, art["decoder"]) and np.array_equal(ours.encoder, art["encoder"]))
-        rep.add(f"**{dom}** beta = {beta:g}: refit equals the stored artifact bit for bit: {same}; "
-                f"K = {ours.decoder.size} kept codes, {np.unique(ours.decoder).size} distinct representatives, "
-                f"{cls.max() + 1} classes of identical D columns (= homomorphism components).")
+        same = np.array_equal(ours.decoder, art["decoder"]) and np.array_equal(ours.encoder, art["encoder"])
+        rep.add(
+            f"**{dom}** beta = {beta:g}: refit equals the stored artifact bit for bit: {same}; "
+            f"K = {ours.decoder.size} kept codes, {np.unique(ours.decoder).size} distinct representatives, "
+            f"{cls.max() + 1} classes of identical D columns (= homomorphism components)."
+        )
         hi = fits[("highest", 1e-9)]
         hi_post = common.relabel(ours.decoder, cls, members, "highest")
-        rep.add(f"In-solver 'highest' run: encoder bitwise equal to ours: {np.array_equal(hi.encoder, ours.encoder)}; "
-                f"decoder equal to the post-hoc relabelling of ours: {np.array_equal(hi.decoder, hi_post)} "
-                f"(so relabelling inside identical-column classes is exact).")
+        rep.add(
+            f"In-solver 'highest' run: encoder bitwise equal to ours: {np.array_equal(hi.encoder, ours.encoder)}; "
+            f"decoder equal to the post-hoc relabelling of ours: {np.array_equal(hi.decoder, hi_post)} "
+            f"(so relabelling inside identical-column classes is exact)."
+        )
         rep.add("")
 
         # --- candidate counts at the final medoid step
@@ -174,23 +187,33 @@ def main():
         csz = np.bincount(cls)[cls[ours.decoder]]
         nst = np.array([np.unique(members[cls[y]] // A).size for y in ours.decoder])
         hist = np.bincount(c9)
-        cand_rows.append({
-            "domain": dom, "beta": beta, "codes": ours.decoder.size,
-            "candidates (rtol 1e-9) min/median/max": f"{c9.min()}/{np.median(c9):g}/{c9.max()}",
-            "histogram {count: codes}": ", ".join(f"{k}: {v}" for k, v in enumerate(hist) if v),
-            "codes with >1 candidate": int(np.sum(c9 > 1)),
-            "candidates = identical-column class": bool(np.array_equal(c9, csz)),
-            "codes with exact-float ties != class": int(np.sum(c0 != csz)),
-            "codes whose candidates span >1 state": int(np.sum(nst > 1)),
-            "max states spanned": int(nst.max()),
-        })
+        cand_rows.append(
+            {
+                "domain": dom,
+                "beta": beta,
+                "codes": ours.decoder.size,
+                "candidates (rtol 1e-9) min/median/max": f"{c9.min()}/{np.median(c9):g}/{c9.max()}",
+                "histogram {count: codes}": ", ".join(f"{k}: {v}" for k, v in enumerate(hist) if v),
+                "codes with >1 candidate": int(np.sum(c9 > 1)),
+                "candidates = identical-column class": bool(np.array_equal(c9, csz)),
+                "codes with exact-float ties != class": int(np.sum(c0 != csz)),
+                "codes whose candidates span >1 state": int(np.sum(nst > 1)),
+                "max states spanned": int(nst.max()),
+            }
+        )
 
         # --- tie rules
         def add(rule, where, res, spread=None):
-            row = {"domain": dom, "rule": rule, "where": where,
-                   "state_frac": res["state_frac"], "action_frac": res["action_frac"], "total": res["total"],
-                   "d_state_vs_paper": res["state_frac"] - PAPER[dom][0],
-                   "d_action_vs_paper": res["action_frac"] - PAPER[dom][1]}
+            row = {
+                "domain": dom,
+                "rule": rule,
+                "where": where,
+                "state_frac": res["state_frac"],
+                "action_frac": res["action_frac"],
+                "total": res["total"],
+                "d_state_vs_paper": res["state_frac"] - PAPER[dom][0],
+                "d_action_vs_paper": res["action_frac"] - PAPER[dom][1],
+            }
             row["spread (state; action)"] = spread or ""
             summary_rows.append(row)
 
@@ -203,16 +226,28 @@ def main():
         for rt in (1e-3,):
             f = fits[("lowest", rt)]
             add(f"lowest index, rtol {rt:g} (K={f.decoder.size})", "solver", split(f.encoder, f.decoder, S, A))
-        add("action-major lowest (x' = a|S| + s)", "post-hoc",
-            split(ours.encoder, common.relabel(ours.decoder, cls, members, "action_major", A=A), S, A))
-        for how, label in (("random_rep", "uniform random per distinct rep"), ("random_code", "uniform random per code")):
-            vals = [split(ours.encoder, common.relabel(ours.decoder, cls, members, how, np.random.default_rng(s)), S, A)
-                    for s in SEEDS]
+        add(
+            "action-major lowest (x' = a|S| + s)",
+            "post-hoc",
+            split(ours.encoder, common.relabel(ours.decoder, cls, members, "action_major", A=A), S, A),
+        )
+        for how, label in (
+            ("random_rep", "uniform random per distinct rep"),
+            ("random_code", "uniform random per code"),
+        ):
+            vals = [
+                split(ours.encoder, common.relabel(ours.decoder, cls, members, how, np.random.default_rng(s)), S, A)
+                for s in SEEDS
+            ]
             sf = np.array([v["state_frac"] for v in vals])
             af = np.array([v["action_frac"] for v in vals])
             mean = {"state_frac": sf.mean(), "action_frac": af.mean(), "total": vals[0]["total"]}
-            add(f"{label} (mean of 10 seeds)", "post-hoc", mean,
-                f"{sf.min():.3f}-{sf.max():.3f}; {af.min():.3f}-{af.max():.3f}")
+            add(
+                f"{label} (mean of 10 seeds)",
+                "post-hoc",
+                mean,
+                f"{sf.min():.3f}-{sf.max():.3f}; {af.min():.3f}-{af.max():.3f}",
+            )
 
         # --- fraction-f relabelling of representative classes (sensitivity, not a fit)
         reps = np.unique(ours.decoder)
@@ -226,20 +261,35 @@ def main():
                 sf.append(r["state_frac"])
                 af.append(r["action_frac"])
             sf, af = np.array(sf), np.array(af)
-            frac_rows.append({"domain": dom, "fraction of reps relabelled": f,
-                              "state mean": sf.mean(), "state min": sf.min(), "state max": sf.max(),
-                              "action mean": af.mean(), "action min": af.min(), "action max": af.max(),
-                              "paper state": PAPER[dom][0], "paper action": PAPER[dom][1]})
+            frac_rows.append(
+                {
+                    "domain": dom,
+                    "fraction of reps relabelled": f,
+                    "state mean": sf.mean(),
+                    "state min": sf.min(),
+                    "state max": sf.max(),
+                    "action mean": af.mean(),
+                    "action min": af.min(),
+                    "action max": af.max(),
+                    "paper state": PAPER[dom][0],
+                    "paper action": PAPER[dom][1],
+                }
+            )
 
         # --- plain argmin under evaluation orders (final step)
         low = np.argmax(cost <= mn + 1e-9 * np.abs(mn), axis=1)
         for name, pick in evaluation_orders(nu_k, D).items():
             gk = pick.astype(np.int64)
-            order_rows.append({"domain": dom, "evaluation order": name,
-                               "codes picking a non-lowest candidate": int(np.sum(gk != low)),
-                               "picks outside the tie class": int(np.sum(cls[gk] != cls[low])),
-                               "state_frac": split(ours.encoder, gk, S, A)["state_frac"],
-                               "action_frac": split(ours.encoder, gk, S, A)["action_frac"]})
+            order_rows.append(
+                {
+                    "domain": dom,
+                    "evaluation order": name,
+                    "codes picking a non-lowest candidate": int(np.sum(gk != low)),
+                    "picks outside the tie class": int(np.sum(cls[gk] != cls[low])),
+                    "state_frac": split(ours.encoder, gk, S, A)["state_frac"],
+                    "action_frac": split(ours.encoder, gk, S, A)["action_frac"],
+                }
+            )
 
         # --- stage / checkpoint alternatives
         trace, plan = common.load_trace("paper", dom)
@@ -250,37 +300,79 @@ def main():
         nf = selection.nearest_fixed_beta(sel_beta, ladder)
 
         def stage_row(label, b, res, total_from=None):
-            row = {"domain": dom, "reading": label, "beta": b, "state_frac": res["state_frac"],
-                   "action_frac": res["action_frac"], "total": res["total"] if total_from is None else total_from,
-                   "paper": "x".join(f"{v:.3f}" for v in PAPER[dom][:2]) + f"={PAPER[dom][2]:.3f}"}
+            row = {
+                "domain": dom,
+                "reading": label,
+                "beta": b,
+                "state_frac": res["state_frac"],
+                "action_frac": res["action_frac"],
+                "total": res["total"] if total_from is None else total_from,
+                "paper": "x".join(f"{v:.3f}" for v in PAPER[dom][:2]) + f"={PAPER[dom][2]:.3f}",
+            }
             stage_rows.append(row)
 
-        stage_rows.append({"domain": dom, "reading": f"(first optimal checkpoint: sweep {int(pick['sweep'])}, "
-                           f"stage beta {sel_beta:g}; final beta {float(last['beta']):g})", "beta": np.nan,
-                           "state_frac": np.nan, "action_frac": np.nan, "total": np.nan, "paper": ""})
+        stage_rows.append(
+            {
+                "domain": dom,
+                "reading": f"(first optimal checkpoint: sweep {int(pick['sweep'])}, "
+                f"stage beta {sel_beta:g}; final beta {float(last['beta']):g})",
+                "beta": np.nan,
+                "state_frac": np.nan,
+                "action_frac": np.nan,
+                "total": np.nan,
+                "paper": "",
+            }
+        )
         stage_row("selected stage (ours)", sel_beta, split(ours.encoder, ours.decoder, S, A))
-        rest = trace[(trace["cost"] > pick["cost"]) | ((trace["cost"] == pick["cost"]) & (trace["sweep"] > pick["sweep"]))]
+        rest = trace[
+            (trace["cost"] > pick["cost"]) | ((trace["cost"] == pick["cost"]) & (trace["sweep"] > pick["sweep"]))
+        ]
         nxt = selection.ordered_checkpoints(rest).iloc[0]
         a_n = common.load_rd("paper", dom, float(nxt["beta"]))
-        stage_row(f"stage of the next checkpoint (sweep {int(nxt['sweep'])})", float(nxt["beta"]),
-                  split(a_n["encoder"], a_n["decoder"], S, A))
-        stage_row(f"nearest fixed row to {sel_beta:g}", nf, split(common.load_rd("paper", dom, nf)["encoder"],
-                                                                    common.load_rd("paper", dom, nf)["decoder"], S, A))
+        stage_row(
+            f"stage of the next checkpoint (sweep {int(nxt['sweep'])})",
+            float(nxt["beta"]),
+            split(a_n["encoder"], a_n["decoder"], S, A),
+        )
+        stage_row(
+            f"nearest fixed row to {sel_beta:g}",
+            nf,
+            split(common.load_rd("paper", dom, nf)["encoder"], common.load_rd("paper", dom, nf)["decoder"], S, A),
+        )
         for b in others:
             a2 = common.load_rd("paper", dom, b, family="fixed")
-            stage_row(f"other stage beta {b:g} ({a2.attrs['family']} fit)", b, split(a2["encoder"], a2["decoder"], S, A))
+            stage_row(
+                f"other stage beta {b:g} ({a2.attrs['family']} fit)", b, split(a2["encoder"], a2["decoder"], S, A)
+            )
         a3 = common.load_rd("paper", dom, fb)
-        stage_row(f"final-beta rule (fixed row nearest final beta {float(last['beta']):g}; total from raw I)", fb,
-                  split(a3["encoder"], a3["decoder"], S, A), total_from=2 ** raw_rate_bits(a3["encoder"]) / (S * A))
-        stage_row("unpruned encoder of the selected fit (all K = n codes)", sel_beta,
-                  split(ours.encoder_full, ours.decoder_full, S, A))
-        stage_row("action-first chain rule I(X;Abar) + I(X;Sbar|Abar)", sel_beta,
-                  action_first_split(ours.encoder, ours.decoder, S, A))
+        stage_row(
+            f"final-beta rule (fixed row nearest final beta {float(last['beta']):g}; total from raw I)",
+            fb,
+            split(a3["encoder"], a3["decoder"], S, A),
+            total_from=2 ** raw_rate_bits(a3["encoder"]) / (S * A),
+        )
+        stage_row(
+            "unpruned encoder of the selected fit (all K = n codes)",
+            sel_beta,
+            split(ours.encoder_full, ours.decoder_full, S, A),
+        )
+        stage_row(
+            "action-first chain rule I(X;Abar) + I(X;Sbar|Abar)",
+            sel_beta,
+            action_first_split(ours.encoder, ours.decoder, S, A),
+        )
 
     rep.section("Tied medoid candidates at the final medoid step (selected fits)", cand_rows)
-    rep.section("Projected split of the selected fit under tie rules (paper: Taxi 0.665 x 0.239, DoorKey 0.373 x 0.357)", summary_rows)
+    rep.section(
+        "Projected split of the selected fit under tie rules (paper: Taxi 0.665 x 0.239, DoorKey 0.373 x 0.357)",
+        summary_rows,
+    )
     rep.section("Plain argmin of the final medoid cost under floating-point evaluation orders", order_rows)
-    rep.section("Sensitivity: a random fraction of the representative classes relabelled uniformly (10 seeds)", frac_rows, digits=3)
+    rep.section(
+        "Sensitivity: a random fraction of the representative classes relabelled uniformly (10 seeds)",
+        frac_rows,
+        digits=3,
+    )
     rep.section("Stage / checkpoint readings (lowest-index tie rule)", stage_rows)
     rep.save()
 

@@ -54,10 +54,19 @@ def main():
             cold = common.load_rd("paper", dom, b, "adaptive" if fam == "adaptive" else "fixed")
             ws, wa, wt = fr(f.encoder, f.decoder, S, A)
             cs, ca, ct = fr(cold["encoder"], cold["decoder"], S, A)
-            rows.append({"domain": dom, "ladder": fam, "beta": float(b), "selected stage": b == sel,
-                         "warm K": f.decoder.size, "warm split": f"{ws:.3f} x {wa:.3f} = {wt:.4f}",
-                         "cold K": int(cold.attrs["n_active"]), "cold split": f"{cs:.3f} x {ca:.3f} = {ct:.4f}",
-                         "paper (selected)": ("{:.3f} x {:.3f} = {:.3f}".format(*PAPER[dom]) if b == sel else "")})
+            rows.append(
+                {
+                    "domain": dom,
+                    "ladder": fam,
+                    "beta": float(b),
+                    "selected stage": b == sel,
+                    "warm K": f.decoder.size,
+                    "warm split": f"{ws:.3f} x {wa:.3f} = {wt:.4f}",
+                    "cold K": int(cold.attrs["n_active"]),
+                    "cold split": f"{cs:.3f} x {ca:.3f} = {ct:.4f}",
+                    "paper (selected)": ("{:.3f} x {:.3f} = {:.3f}".format(*PAPER[dom]) if b == sel else ""),
+                }
+            )
     rep.table(pd.DataFrame(rows), digits=3)
     if "--converged" in sys.argv:
         rows = []
@@ -66,11 +75,21 @@ def main():
         for b in (0.02, 0.04, 0.06, 0.08):
             init = None if prev is None else warm_start_init(prev.encoder_full, prev.decoder_full, D)
             prev = fit_flat(D, b, max_outer=10, max_inner=5000, init=init)
-            rows.append({"fit": f"warm, inner cap 5000, beta {b:g}", "K": prev.decoder.size,
-                         "split": "{:.4f} x {:.4f} = {:.4f}".format(*fr(prev.encoder, prev.decoder, 501, 6))})
+            rows.append(
+                {
+                    "fit": f"warm, inner cap 5000, beta {b:g}",
+                    "K": prev.decoder.size,
+                    "split": "{:.4f} x {:.4f} = {:.4f}".format(*fr(prev.encoder, prev.decoder, 501, 6)),
+                }
+            )
         cold = fit_flat(D, 0.08, max_outer=10, max_inner=5000)
-        rows.append({"fit": "cold, inner cap 5000, beta 0.08", "K": cold.decoder.size,
-                     "split": "{:.4f} x {:.4f} = {:.4f}".format(*fr(cold.encoder, cold.decoder, 501, 6))})
+        rows.append(
+            {
+                "fit": "cold, inner cap 5000, beta 0.08",
+                "K": cold.decoder.size,
+                "split": "{:.4f} x {:.4f} = {:.4f}".format(*fr(cold.encoder, cold.decoder, 501, 6)),
+            }
+        )
         rep.section("Taxi, BA run to convergence (inner cap 5000)", rows)
     rep.save()
 

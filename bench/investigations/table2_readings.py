@@ -75,9 +75,20 @@ def factor_quantities(J, N, factors):
             p_fu = _group(cx, pxu)
             bits = probes.mutual_information_bits(p_fu)
             H = _H(np.bincount(c) / S)
-            rows.append({"N": N, "side": "state", "factor": f.name, "group": f.group, "label": f.label,
-                         "bits": bits, "bits_full": bits, "H": H, "H_given_Sbar": _H(p_fu) - H_u,
-                         "H_given_S": 0.0})
+            rows.append(
+                {
+                    "N": N,
+                    "side": "state",
+                    "factor": f.name,
+                    "group": f.group,
+                    "label": f.label,
+                    "bits": bits,
+                    "bits_full": bits,
+                    "H": H,
+                    "H_given_Sbar": _H(p_fu) - H_u,
+                    "H_given_S": 0.0,
+                }
+            )
         else:
             p_fua = _group(c, J.reshape(n, S * A)).reshape(-1, S, A)
             bits = probes.conditional_mutual_information_bits(p_fua)
@@ -87,9 +98,20 @@ def factor_quantities(J, N, factors):
             # H(F | S) under uniform mu: joint of (F, s) with p = 1/n per pair
             fs = np.zeros((int(c.max()) + 1, S))
             np.add.at(fs, (c, np.arange(n) // A), 1.0 / n)
-            rows.append({"N": N, "side": "action", "factor": f.name, "group": f.group, "label": f.label,
-                         "bits": bits, "bits_full": full, "H": H, "H_given_Sbar": H_fu - H_u,
-                         "H_given_S": _H(fs) - np.log2(S)})
+            rows.append(
+                {
+                    "N": N,
+                    "side": "action",
+                    "factor": f.name,
+                    "group": f.group,
+                    "label": f.label,
+                    "bits": bits,
+                    "bits_full": full,
+                    "H": H,
+                    "H_given_Sbar": H_fu - H_u,
+                    "H_given_S": _H(fs) - np.log2(S),
+                }
+            )
     return pd.DataFrame(rows)
 
 
@@ -116,7 +138,9 @@ def source_fits(variant="paper"):
         fixed = list(range(11))
         fb = selection.nearest_fixed_beta(float(pick["beta"]), fixed)
         ffb = selection.nearest_fixed_beta(float(last["beta"]), fixed)
-        nxt = trace[(trace["cost"] > pick["cost"]) | ((trace["cost"] == pick["cost"]) & (trace["sweep"] > pick["sweep"]))]
+        nxt = trace[
+            (trace["cost"] > pick["cost"]) | ((trace["cost"] == pick["cost"]) & (trace["sweep"] > pick["sweep"]))
+        ]
         nxt = selection.ordered_checkpoints(nxt).iloc[0]
         d = {
             "in_use": read_artifact(fits[int(pick["stage"])], "rd"),
@@ -126,10 +150,19 @@ def source_fits(variant="paper"):
             "fixed_nearest_final": common.load_rd(variant, dom, ffb, "fixed"),
         }
         for k, a in d.items():
-            facts.append({"variant": variant, "N": N, "source": k, "beta": float(a.attrs["beta"]),
-                          "stage": int(pick["stage"]) if k == "in_use" else -1,
-                          "n_active": int(a.attrs["n_active"]), "sweep": int(pick["sweep"]) if k == "in_use" else
-                          (int(last["sweep"]) if k == "final_stage" else np.nan)})
+            facts.append(
+                {
+                    "variant": variant,
+                    "N": N,
+                    "source": k,
+                    "beta": float(a.attrs["beta"]),
+                    "stage": int(pick["stage"]) if k == "in_use" else -1,
+                    "n_active": int(a.attrs["n_active"]),
+                    "sweep": int(pick["sweep"])
+                    if k == "in_use"
+                    else (int(last["sweep"]) if k == "final_stage" else np.nan),
+                }
+            )
         out[N] = d
     return out, pd.DataFrame(facts)
 
@@ -159,8 +192,9 @@ def aggregate(q: pd.DataFrame, *, denominator="H", information="bits", Ns=tuple(
     vals = {(r.side, r.factor): (r.bits, r.relevance) for r in ft.itertuples()}
     # compare the ranked *groups* (failed and alive count carry identical information, so which of the
     # two represents 'global_load' is decided by rounding noise)
-    ranking_ok = (top["state_group"].tolist() == [PAPER_GROUP[k] for k in PAPER_ORDER if k[0] == "state"]
-                  and top["action_group"].tolist() == [PAPER_GROUP[k] for k in PAPER_ORDER if k[0] == "action"])
+    ranking_ok = top["state_group"].tolist() == [PAPER_GROUP[k] for k in PAPER_ORDER if k[0] == "state"] and top[
+        "action_group"
+    ].tolist() == [PAPER_GROUP[k] for k in PAPER_ORDER if k[0] == "action"]
     return vals, ranking_ok, top
 
 
@@ -211,14 +245,16 @@ def main():
                     Q.setdefault(key, []).append(factor_quantities(projected_joint(nu, g2, S, A), N, factors))
         art = fits_exact[N]["in_use"]
         Q.setdefault(("exact_in_use", "stored"), []).append(
-            factor_quantities(projected_joint(art["encoder"], art["decoder"], S, A), N, factors))
+            factor_quantities(projected_joint(art["encoder"], art["decoder"], S, A), N, factors)
+        )
         # sensitivity: the dense rung k steps (0.1 in beta) above/below the rung in use
         paths = _fit_paths("paper", dom)
         st = int(facts[(facts["N"] == N) & (facts["source"] == "in_use")]["stage"].iloc[0])
         for k in OFFSETS:
             a = read_artifact(paths[min(max(st + k, 0), len(paths) - 1)], "rd")
             Q.setdefault((f"offset{k:+d}", "stored"), []).append(
-                factor_quantities(projected_joint(a["encoder"], a["decoder"], S, A), N, factors))
+                factor_quantities(projected_joint(a["encoder"], a["decoder"], S, A), N, factors)
+            )
         # fit mode: sequential warm fits up the dense ladder to the rung in use (spec 4.6, option 1)
         b_use = float(fits[N]["in_use"].attrs["beta"])
         prev = None
@@ -228,44 +264,71 @@ def main():
             if abs(b - b_use) < 1e-9:
                 break
         Q.setdefault(("warm_in_use", "stored"), []).append(
-            factor_quantities(projected_joint(prev.encoder, prev.decoder, S, A), N, factors))
+            factor_quantities(projected_joint(prev.encoder, prev.decoder, S, A), N, factors)
+        )
     Q = {k: pd.concat(v, ignore_index=True) for k, v in Q.items()}
 
     # sanity: ours equals the pipeline's table2_factor_probes.csv
     ours_vals, ours_rank, _ = aggregate(Q[("in_use", "stored")])
     csv = pd.read_csv(common.RESULTS / "paper" / "tables" / "table2_factor_probes.csv")
-    dev = max(abs(ours_vals[(r.side, r.factor)][0] - r.bits) + abs(ours_vals[(r.side, r.factor)][1] - r.relevance)
-              for r in csv.itertuples())
-    rep.add(f"Check: the 'ours' reading reproduces results/paper/tables/table2_factor_probes.csv (max |diff| = {dev:.2e}).")
+    dev = max(
+        abs(ours_vals[(r.side, r.factor)][0] - r.bits) + abs(ours_vals[(r.side, r.factor)][1] - r.relevance)
+        for r in csv.itertuples()
+    )
+    rep.add(
+        f"Check: the 'ours' reading reproduces results/paper/tables/table2_factor_probes.csv (max |diff| = {dev:.2e})."
+    )
     rep.add("")
 
     readings = []  # (label, dimension, quantities key(s), aggregate kwargs)
-    readings.append(("ours: in_use, H(F), I(F;Abar|Sbar), N=2..7 mean, lowest tie", "baseline", [("in_use", "stored")], {}))
-    for src, lab in (("nearest_fixed", "nearest fixed integer-beta row (Fig. 2 star)"),
-                     ("next_row_stage", "stage of the checkpoint after the selected one"),
-                     ("final_stage", "final adaptive stage"),
-                     ("fixed_nearest_final", "fixed row nearest the final beta"),
-                     ("warm_in_use", "sequential warm fit of the rung in use (fit mode option 1)"),
-                     ("exact_in_use", "exact variant, rung in use (context)")):
+    readings.append(
+        ("ours: in_use, H(F), I(F;Abar|Sbar), N=2..7 mean, lowest tie", "baseline", [("in_use", "stored")], {})
+    )
+    for src, lab in (
+        ("nearest_fixed", "nearest fixed integer-beta row (Fig. 2 star)"),
+        ("next_row_stage", "stage of the checkpoint after the selected one"),
+        ("final_stage", "final adaptive stage"),
+        ("fixed_nearest_final", "fixed row nearest the final beta"),
+        ("warm_in_use", "sequential warm fit of the rung in use (fit mode option 1)"),
+        ("exact_in_use", "exact variant, rung in use (context)"),
+    ):
         readings.append((f"source = {lab}", "source", [(src, "stored")], {}))
-    readings.append(("denominator = H(F | Sbar)", "denominator", [("in_use", "stored")], {"denominator": "H_given_Sbar"}))
+    readings.append(
+        ("denominator = H(F | Sbar)", "denominator", [("in_use", "stored")], {"denominator": "H_given_Sbar"})
+    )
     readings.append(("denominator = H(F | S)", "denominator", [("in_use", "stored")], {"denominator": "H_given_S"}))
-    readings.append(("information = I(F; Sbar, Abar)", "information", [("in_use", "stored")], {"information": "bits_full"}))
+    readings.append(
+        ("information = I(F; Sbar, Abar)", "information", [("in_use", "stored")], {"information": "bits_full"})
+    )
     readings.append(("average over N = 3..7", "averaging", [("in_use", "stored")], {"Ns": (3, 4, 5, 6, 7)}))
     readings.append(("average over N = 2..6", "averaging", [("in_use", "stored")], {"Ns": (2, 3, 4, 5, 6)}))
-    readings.append(("relevance = mean bits / mean H", "averaging", [("in_use", "stored")], {"relevance": "ratio_of_means"}))
+    readings.append(
+        ("relevance = mean bits / mean H", "averaging", [("in_use", "stored")], {"relevance": "ratio_of_means"})
+    )
     readings.append(("tie = highest index", "tie rule", [("in_use", "highest")], {}))
-    readings.append(("tie = random per rep (5 seeds, mean)", "tie rule", [("in_use", f"random_rep:{s}") for s in TIE_SEEDS], {}))
-    readings.append(("tie = random per code (5 seeds, mean)", "tie rule", [("in_use", f"random_code:{s}") for s in TIE_SEEDS], {}))
+    readings.append(
+        ("tie = random per rep (5 seeds, mean)", "tie rule", [("in_use", f"random_rep:{s}") for s in TIE_SEEDS], {})
+    )
+    readings.append(
+        ("tie = random per code (5 seeds, mean)", "tie rule", [("in_use", f"random_code:{s}") for s in TIE_SEEDS], {})
+    )
     # grid: source x denominator
     for src in ("next_row_stage", "nearest_fixed", "final_stage"):
         for den, dl in (("H_given_Sbar", "H(F|Sbar)"), ("H_given_S", "H(F|S)")):
-            readings.append((f"source = {src} + denominator = {dl}", "combination", [(src, "stored")], {"denominator": den}))
+            readings.append(
+                (f"source = {src} + denominator = {dl}", "combination", [(src, "stored")], {"denominator": den})
+            )
 
     for k in OFFSETS:
         for den, dl in (("H", "H(F)"), ("H_given_Sbar", "H(F|Sbar)"), ("H_given_S", "H(F|S)")):
-            readings.append((f"sensitivity: rung in use {k:+d} (beta {k * 0.1:+.1f}), denominator {dl}",
-                             "sensitivity", [(f"offset{k:+d}", "stored")], {"denominator": den}))
+            readings.append(
+                (
+                    f"sensitivity: rung in use {k:+d} (beta {k * 0.1:+.1f}), denominator {dl}",
+                    "sensitivity",
+                    [(f"offset{k:+d}", "stored")],
+                    {"denominator": den},
+                )
+            )
     rows, tops = [], []
     for label, dim, keys, kw in readings:
         vs = [aggregate(Q[k], **kw) for k in keys]
@@ -278,21 +341,35 @@ def main():
         rows.append(row)
         if not rank_ok:
             t = vs[0][2]
-            tops.append({"reading": label, "state top-4": ", ".join(t["state_factor"]),
-                         "action top-4": ", ".join(t["action_factor"])})
+            tops.append(
+                {
+                    "reading": label,
+                    "state top-4": ", ".join(t["state_factor"]),
+                    "action top-4": ", ".join(t["action_factor"]),
+                }
+            )
     paper_row = {"reading": "PAPER", "dimension": "", "groups ranked as paper": True}
     for k in PAPER_ORDER:
         paper_row[LABEL[k[1]]] = f"{PAPER[k][0]:.3f}/{PAPER[k][1]:.3f}"
     df = pd.DataFrame([paper_row] + rows)
     rep.add("## The eight published entries (bits/relevance) under each reading")
     rep.add("")
-    rep.add("`*_bits_rel` / `*_rel_rel`: mean relative difference from the paper over the four factors of that side "
-            "(0 = match); `*_max_abs_rel`: the largest |relative difference| of that side.")
+    rep.add(
+        "`*_bits_rel` / `*_rel_rel`: mean relative difference from the paper over the four factors of that side "
+        "(0 = match); `*_max_abs_rel`: the largest |relative difference| of that side."
+    )
     rep.add("")
     show = ["reading", "groups ranked as paper"] + [LABEL[k[1]] for k in PAPER_ORDER]
     rep.table(df[show], digits=3)
-    sc = ["reading", "state_bits_rel", "state_rel_rel", "state_max_abs_rel", "action_bits_rel", "action_rel_rel",
-          "action_max_abs_rel"]
+    sc = [
+        "reading",
+        "state_bits_rel",
+        "state_rel_rel",
+        "state_max_abs_rel",
+        "action_bits_rel",
+        "action_rel_rel",
+        "action_max_abs_rel",
+    ]
     rep.table(df[sc].iloc[1:], digits=3)
     if tops:
         rep.add("Readings whose top-4 differs from the paper's:")
@@ -318,7 +395,9 @@ def main():
         r["Trip bits next_row_stage"] = float(qn[(qn["N"] == N) & (qn["factor"] == "triplet_hist")]["bits"].iloc[0])
         r["Trip H(F)"] = sel["H"]
         pivot_rows.append(r)
-    rep.section("Per N: Target 5-bit information by source, its entropies, and the triplet histogram", pivot_rows, digits=3)
+    rep.section(
+        "Per N: Target 5-bit information by source, its entropies, and the triplet histogram", pivot_rows, digits=3
+    )
     rep.save()
 
 

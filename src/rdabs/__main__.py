@@ -51,8 +51,15 @@ def show(path) -> int:
     print("attributes")
     skip = {"params_json", "inputs_json", "meta_json"}
     for k in sorted(a):
-        if k not in skip and k not in ("artifact_id", "stage", "variant", "domain", "package_version",
-                                       "source_hash", "params_hash"):
+        if k not in skip and k not in (
+            "artifact_id",
+            "stage",
+            "variant",
+            "domain",
+            "package_version",
+            "source_hash",
+            "params_hash",
+        ):
             print(f"    {k:24s} {a[k]}")
     print("datasets")
     for name in sorted(art.datasets):
@@ -87,22 +94,34 @@ def verify(path, results_root=None, keep: bool = False) -> int:
         inputs[role] = paths if isinstance(rec, list) else paths[0]
     current = source_hash(a["stage"])
     if current != a["source_hash"]:
-        print(f"note: the package source for stage {a['stage']!r} changed since the artifact was made "
-              f"({a['source_hash']} -> {current}); recomputing with the current code")
+        print(
+            f"note: the package source for stage {a['stage']!r} changed since the artifact was made "
+            f"({a['source_hash']} -> {current}); recomputing with the current code"
+        )
     mod = get_stage(a["stage"])
     with tempfile.TemporaryDirectory(prefix="rdabs-verify-") as tmp:
         out = Path(tmp) / Path(a["artifact_id"]).name
         log_path = Path(tmp) / "verify.log"
         with StageLog(log_path, stage=a["stage"]) as log:
-            mod.run(inputs, {"h5": str(out)}, art.params, variant=a["variant"], domain=a["domain"], log=log,
-                    results_root=str(root), artifact_id=a["artifact_id"])
+            mod.run(
+                inputs,
+                {"h5": str(out)},
+                art.params,
+                variant=a["variant"],
+                domain=a["domain"],
+                log=log,
+                results_root=str(root),
+                artifact_id=a["artifact_id"],
+            )
         same = file_sha256(out) == file_sha256(path)
         if keep:
             dest = path.with_name(path.name + ".verify")
             dest.write_bytes(out.read_bytes())
             print(f"recomputed copy kept at {dest}")
-    print(f"{'MATCH' if same and ok else 'DIFFER'}: {path} recomputed from provenance "
-          f"({'byte-identical' if same else 'bytes differ'})")
+    print(
+        f"{'MATCH' if same and ok else 'DIFFER'}: {path} recomputed from provenance "
+        f"({'byte-identical' if same else 'bytes differ'})"
+    )
     return 0 if (same and ok) else 1
 
 

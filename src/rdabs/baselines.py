@@ -31,8 +31,8 @@ state-major ``x = s * A + a``).
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, Optional
 
 import numpy as np
 import scipy.sparse as sp
@@ -208,7 +208,7 @@ def _refine(T: sp.csr_matrix, S: int, A: int, labels: np.ndarray, decimals: int,
     return _rows_to_labels(keys)
 
 
-def refine_once(P, labels, *, decimals: int = 9, atol: Optional[float] = None) -> np.ndarray:
+def refine_once(P, labels, *, decimals: int = 9, atol: float | None = None) -> np.ndarray:
     """Apply one refinement round to the state partition ``labels`` (S,) and return canonical labels.
 
     A partition is stable (a bisimulation, if it also respects rewards) iff ``refine_once`` leaves it
@@ -225,8 +225,9 @@ def refine_once(P, labels, *, decimals: int = 9, atol: Optional[float] = None) -
     return _refine(_transition_matrix(P), S, A, labels, decimals, _check_atol(atol))
 
 
-def state_bisimulation(P, R, *, decimals: int = 9, atol: Optional[float] = None,
-                       log: Optional[Callable[[str], None]] = None) -> np.ndarray:
+def state_bisimulation(
+    P, R, *, decimals: int = 9, atol: float | None = None, log: Callable[[str], None] | None = None
+) -> np.ndarray:
     """Coarsest state bisimulation of the MDP ``(P, R)`` by partition refinement (spec 6.1).
 
     1. Initial partition: states with identical reward vectors ``r(s, .)`` after rounding to
@@ -269,11 +270,11 @@ class BisimulationResult:
     rounds: int
     rate: float
     decimals: int
-    atol: Optional[float] = None
+    atol: float | None = None
 
 
 def state_bisimulation_result(
-    P, R, *, decimals: int = 9, atol: Optional[float] = None, log: Optional[Callable[[str], None]] = None
+    P, R, *, decimals: int = 9, atol: float | None = None, log: Callable[[str], None] | None = None
 ) -> BisimulationResult:
     """:func:`state_bisimulation` with its block count, round count and normalised rate."""
     P, R = _check_PR(P, R)
@@ -298,8 +299,9 @@ def state_bisimulation_result(
         labels, nb = new, nb_new
         if rounds > S + 1:  # cannot happen (each productive round adds a block)
             raise RuntimeError("partition refinement did not terminate within |S| rounds")
-    return BisimulationResult(labels=labels, n_blocks=nb, n_states=S, rounds=rounds, rate=nb / S, decimals=decimals,
-                              atol=atol)
+    return BisimulationResult(
+        labels=labels, n_blocks=nb, n_states=S, rounds=rounds, rate=nb / S, decimals=decimals, atol=atol
+    )
 
 
 def is_bisimulation(P, R, labels, *, atol: float = 1e-9) -> bool:

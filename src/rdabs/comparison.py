@@ -97,8 +97,11 @@ def group_text(key: str, kind: str | None) -> str:
 def differing_choices(a: dict, b: dict, kind: str, *, table: str) -> list[str]:
     """Spec-9 options that differ between resolved variants ``a`` and ``b`` for domain ``kind``
     and can affect a number of ``table`` ('table1', 'scaling', 'table2', 'certificate')."""
-    return [f"{CHOICE_TEXT[key]} ({va} -> {vb})" for _, key, va, vb in switched_options(a, b, [kind])
-            if not key.startswith("selection.") or _SELECTION_RELEVANT[table](key)]
+    return [
+        f"{CHOICE_TEXT[key]} ({va} -> {vb})"
+        for _, key, va, vb in switched_options(a, b, [kind])
+        if not key.startswith("selection.") or _SELECTION_RELEVANT[table](key)
+    ]
 
 
 def switched_options(base: dict, other: dict, kinds) -> list[tuple]:
@@ -106,7 +109,7 @@ def switched_options(base: dict, other: dict, kinds) -> list[tuple]:
     ``base``: ``metric.*`` options per domain kind in ``kinds``, the others once with kind None."""
     out = []
     for key in CHOICE_TEXT:
-        for kind in (list(kinds) if key.startswith("metric.") else [None]):
+        for kind in list(kinds) if key.startswith("metric.") else [None]:
             vb, vo = _opt(base, key, kind), _opt(other, key, kind)
             if vb != vo:
                 out.append((kind, key, vb, vo))
@@ -122,9 +125,11 @@ def classify_ablation(resolved: dict, name: str, kinds, primary=PRIMARY) -> dict
     if not sw:
         role = "inactive"
     else:
+
         def toward_exact(kind, key, vp, va):
             ve = _opt(ex, key, kind)
             return ve != vp and ve == va
+
         role = "candidate" if all(toward_exact(*s) for s in sw) else "sensitivity"
     return {"variant": name, "role": role, "switched": sw}
 
@@ -164,8 +169,10 @@ def attribute(paper, exact, ablations: dict, *, atol: float = ATOL, rel: float =
         raise ValueError(f"atol and rel must be >= 0, got atol={atol!r}, rel={rel!r}")
     out = {"kind": "n/a", "cause": None, "also": [], "shares": {}}
     if _is_categorical(paper, exact):
+
         def same(a, b):
             return (pd.isna(a) and pd.isna(b)) if (_missing(a) or _missing(b)) else str(a) == str(b)
+
         if same(paper, exact):
             out["kind"] = "none"
             return out
@@ -256,23 +263,67 @@ def _numbers(tables: dict, variants, resolved: dict | None = None):
     if t1 is not None and tables[variants[1]].get("table1") is not None:
         for dom in t1["domain"]:
             pub = PAPER_TABLE1.get(dom, {})
-            for q in ("state_bisimulation_rate", "homomorphism_rate", "adaptive_rate", "adaptive_state_rate",
-                      "adaptive_action_rate", "adaptive_beta", "adaptive_sweep"):
-                yield ("Table 1", dom, q, dom, "table1", pub.get(q, float("nan")),
-                       {v: _lookup(tables[v].get("table1"), "domain", dom, q) for v in variants})
+            for q in (
+                "state_bisimulation_rate",
+                "homomorphism_rate",
+                "adaptive_rate",
+                "adaptive_state_rate",
+                "adaptive_action_rate",
+                "adaptive_beta",
+                "adaptive_sweep",
+            ):
+                yield (
+                    "Table 1",
+                    dom,
+                    q,
+                    dom,
+                    "table1",
+                    pub.get(q, float("nan")),
+                    {v: _lookup(tables[v].get("table1"), "domain", dom, q) for v in variants},
+                )
     sc = tables[va].get("scaling")
     if sc is not None and tables[variants[1]].get("scaling") is not None:
         for N in sc["N"]:
-            for q in ("max_d", "reference_return", "selected_beta", "selected_sweep", "fixed_beta", "total_rate",
-                      "state_rate", "action_rate", "normalised_distortion", "in_use_total_rate", "in_use_state_rate",
-                      "in_use_action_rate", "in_use_normalised_distortion"):
+            for q in (
+                "max_d",
+                "reference_return",
+                "selected_beta",
+                "selected_sweep",
+                "fixed_beta",
+                "total_rate",
+                "state_rate",
+                "action_rate",
+                "normalised_distortion",
+                "in_use_total_rate",
+                "in_use_state_rate",
+                "in_use_action_rate",
+                "in_use_normalised_distortion",
+            ):
                 pub = {2: 6.885, 3: 7.988, 4: 8.203}.get(int(N), float("nan")) if q == "max_d" else float("nan")
-                yield ("SysAdmin scaling", f"N={int(N)}", q, "sysadmin", "scaling", pub,
-                       {v: _lookup(tables[v].get("scaling"), "N", N, q) for v in variants})
+                yield (
+                    "SysAdmin scaling",
+                    f"N={int(N)}",
+                    q,
+                    "sysadmin",
+                    "scaling",
+                    pub,
+                    {v: _lookup(tables[v].get("scaling"), "N", N, q) for v in variants},
+                )
             for q in STAR_QUANTITIES:
-                yield ("SysAdmin scaling", f"N={int(N)}", f"star_{q}", "sysadmin", "scaling", float("nan"),
-                       {v: _lookup(tables[v].get("scaling"), "N", N,
-                                   f"in_use_{q}" if _star(resolved.get(v)) == "in_use" else q) for v in variants})
+                yield (
+                    "SysAdmin scaling",
+                    f"N={int(N)}",
+                    f"star_{q}",
+                    "sysadmin",
+                    "scaling",
+                    float("nan"),
+                    {
+                        v: _lookup(
+                            tables[v].get("scaling"), "N", N, f"in_use_{q}" if _star(resolved.get(v)) == "in_use" else q
+                        )
+                        for v in variants
+                    },
+                )
     t2 = tables[va].get("table2")
     if t2 is not None and tables[variants[1]].get("table2") is not None:
         pub = {}
@@ -287,8 +338,15 @@ def _numbers(tables: dict, variants, resolved: dict | None = None):
                     vals = {v: _lookup(tables[v].get("table2"), "rank", rank, f"{side}_{q}") for v in variants}
                     if q == "factor":
                         vals = {v: ("" if _missing(x) else x) for v, x in vals.items()}
-                    yield ("Table 2", label, q, "sysadmin", "table2",
-                           (p[pi] if p else ("" if q == "factor" else float("nan"))), vals)
+                    yield (
+                        "Table 2",
+                        label,
+                        q,
+                        "sysadmin",
+                        "table2",
+                        (p[pi] if p else ("" if q == "factor" else float("nan"))),
+                        vals,
+                    )
     ca = tables[va].get("certificates")
     if ca is not None and tables[variants[1]].get("certificates") is not None:
         for dom in ca[ca["kind"] == "all_abstract"]["domain"]:
@@ -328,8 +386,14 @@ def ablation_table(resolved: dict, variants, kinds) -> pd.DataFrame:
     rows = []
     for name in [v for v in variants if v not in PRIMARY]:
         info = classify_ablation(resolved, name, kinds)
-        rows.append({"variant": name, "role": info["role"], "choice": ablation_label(info, None) or "nothing",
-                     "switches": _describe(info["switched"]) or "nothing that enters the compared numbers"})
+        rows.append(
+            {
+                "variant": name,
+                "role": info["role"],
+                "choice": ablation_label(info, None) or "nothing",
+                "switches": _describe(info["switched"]) or "nothing that enters the compared numbers",
+            }
+        )
     return pd.DataFrame(rows, columns=["variant", "role", "choice", "switches"])
 
 
@@ -373,10 +437,17 @@ def compare(tables: dict, resolved: dict, variants=PRIMARY, *, atol: float = ATO
     for section, item, q, kind, table, pub, vals in _numbers(tables, variants, resolved):
         a, b = vals[va], vals[vb]
         pa, pb = _num(a), _num(b)
-        row = {"section": section, "item": item, "quantity": q, "published": pub, "paper_variant": a,
-               "exact_variant": b,
-               "difference": pb - pa if math.isfinite(pa) and math.isfinite(pb) and not _is_categorical(a, b)
-               else float("nan")}
+        row = {
+            "section": section,
+            "item": item,
+            "quantity": q,
+            "published": pub,
+            "paper_variant": a,
+            "exact_variant": b,
+            "difference": pb - pa
+            if math.isfinite(pa) and math.isfinite(pb) and not _is_categorical(a, b)
+            else float("nan"),
+        }
         for n in ablations:
             row[n] = vals[n]
         labels = {n: ablation_label(infos[n], kind) for n in candidates}
@@ -393,8 +464,11 @@ def compare(tables: dict, resolved: dict, variants=PRIMARY, *, atol: float = ATO
             ch = [c for c in ch if not c.startswith("SysAdmin selection")]
         row["choices"] = "; ".join(ch) if ch else "none (the variants agree on every choice that enters)"
         rows.append(row)
-    cols = (["section", "item", "quantity", "published", "paper_variant", "exact_variant", "difference"]
-            + ablations + ["cause", "cause_variant", "choices"])
+    cols = (
+        ["section", "item", "quantity", "published", "paper_variant", "exact_variant", "difference"]
+        + ablations
+        + ["cause", "cause_variant", "choices"]
+    )
     return pd.DataFrame(rows, columns=cols)
 
 
@@ -410,8 +484,16 @@ def cause_summary(df: pd.DataFrame) -> pd.DataFrame:
     return t.reset_index()
 
 
-def comparison_markdown(df: pd.DataFrame, variants=PRIMARY, *, ablations: pd.DataFrame | None = None,
-                        uncovered=(), defined_ablations=(), atol: float = ATOL, rel: float = REL) -> str:
+def comparison_markdown(
+    df: pd.DataFrame,
+    variants=PRIMARY,
+    *,
+    ablations: pd.DataFrame | None = None,
+    uncovered=(),
+    defined_ablations=(),
+    atol: float = ATOL,
+    rel: float = REL,
+) -> str:
     """results/comparison.md: header, (when attributed) how the causes were measured, the ablations
     (:func:`ablation_table`), the choices left uncovered and a cause summary, then one table per
     section (Table 1, SysAdmin scaling, Table 2, Theorem 1 certificate). Without a candidate
@@ -420,52 +502,75 @@ def comparison_markdown(df: pd.DataFrame, variants=PRIMARY, *, ablations: pd.Dat
 
     variants = list(variants)
     attributed = ablations is not None and (ablations["role"] == "candidate").any()
-    lines = ["# Published numbers under the `paper` and the `exact` variant", "",
-             f"`{variants[0]}`: the choices that produced the published numbers; `{variants[1]}`: the principled "
-             "choices (reproduction spec, section 9). `difference` = exact - paper. SysAdmin `star_*`: the "
-             "selected numbers under each variant's own `sysadmin_star` rule (nearest fixed integer-beta row, or "
-             "`in_use_*` = the adaptive rung in use); the other scaling rows are the same columns in every variant.", ""]
+    lines = [
+        "# Published numbers under the `paper` and the `exact` variant",
+        "",
+        f"`{variants[0]}`: the choices that produced the published numbers; `{variants[1]}`: the principled "
+        "choices (reproduction spec, section 9). `difference` = exact - paper. SysAdmin `star_*`: the "
+        "selected numbers under each variant's own `sysadmin_star` rule (nearest fixed integer-beta row, or "
+        "`in_use_*` = the adaptive rung in use); the other scaling rows are the same columns in every variant.",
+        "",
+    ]
     if attributed:
-        lines += ["## How the causes are measured", "",
-                  "Each ablation variant is `paper` with one group of choices switched (what it switches is read "
-                  "from the resolved configurations). A *candidate* switches only options where `paper` and `exact` "
-                  "differ, to the `exact` value; a *sensitivity* ablation switches an option `exact` does not use "
-                  "(its values are shown, it is never named as a cause).", "",
-                  "`cause` names the candidate that moves the number most toward the `exact` value, with its share "
-                  "(ablation - paper) / (exact - paper). It accounts for the difference alone when it lands within "
-                  f"max({atol:g}, {rel:g} x |exact - paper|) of the exact value; otherwise the cause is an "
-                  "*interaction* (the share of every switch is listed, and their sum: near 100% = additive "
-                  f"effects, far from it = a true interaction). *none*: |exact - paper| <= {atol:g}.", "",
-                  to_markdown(ablations), ""]
+        lines += [
+            "## How the causes are measured",
+            "",
+            "Each ablation variant is `paper` with one group of choices switched (what it switches is read "
+            "from the resolved configurations). A *candidate* switches only options where `paper` and `exact` "
+            "differ, to the `exact` value; a *sensitivity* ablation switches an option `exact` does not use "
+            "(its values are shown, it is never named as a cause).",
+            "",
+            "`cause` names the candidate that moves the number most toward the `exact` value, with its share "
+            "(ablation - paper) / (exact - paper). It accounts for the difference alone when it lands within "
+            f"max({atol:g}, {rel:g} x |exact - paper|) of the exact value; otherwise the cause is an "
+            "*interaction* (the share of every switch is listed, and their sum: near 100% = additive "
+            f"effects, far from it = a true interaction). *none*: |exact - paper| <= {atol:g}.",
+            "",
+            to_markdown(ablations),
+            "",
+        ]
         if uncovered:
-            lines += ["Differences between `paper` and `exact` that no candidate in this run switches: "
-                      + "; ".join(uncovered) + ".", ""]
+            lines += [
+                "Differences between `paper` and `exact` that no candidate in this run switches: "
+                + "; ".join(uncovered)
+                + ".",
+                "",
+            ]
         summ = cause_summary(df)
         if not summ.empty:
             lines += ["## Causes at a glance (count of numbers)", "", to_markdown(summ), ""]
         drop = ["section", "cause_variant", "choices"]
     else:
         run = ",".join(list(variants[:2]) + (list(defined_ablations) or ["<ablations>"]))
-        lines += [f"**Not attributed**: run with `--config variants=[{run}]` to measure which choice causes each "
-                  "difference. `choices` lists the options that differ between the two variants and enter that "
-                  "number.", ""]
+        lines += [
+            f"**Not attributed**: run with `--config variants=[{run}]` to measure which choice causes each "
+            "difference. `choices` lists the options that differ between the two variants and enter that "
+            "number.",
+            "",
+        ]
         if ablations is not None and len(ablations):
-            lines += ["Ablation variants in this run (none switches a paper-vs-exact choice):", "",
-                      to_markdown(ablations), ""]
+            lines += [
+                "Ablation variants in this run (none switches a paper-vs-exact choice):",
+                "",
+                to_markdown(ablations),
+                "",
+            ]
         drop = ["section", "cause_variant", "cause"]
     for section, g in df.groupby("section", sort=False):
         lines += [f"## {section}", "", to_markdown(g.drop(columns=drop).reset_index(drop=True)), ""]
     return "\n".join(lines)
 
 
-def comparison_report(tables: dict, resolved: dict, variants=PRIMARY, *, defined_ablations=(),
-                      atol: float = ATOL, rel: float = REL) -> tuple[pd.DataFrame, str]:
+def comparison_report(
+    tables: dict, resolved: dict, variants=PRIMARY, *, defined_ablations=(), atol: float = ATOL, rel: float = REL
+) -> tuple[pd.DataFrame, str]:
     """:func:`compare` plus its Markdown page (:func:`comparison_markdown`): ``(df, markdown)``."""
     variants = list(variants)
     df = compare(tables, resolved, variants, atol=atol, rel=rel)
     kinds = domain_kinds(tables, variants[0])
     abl = ablation_table(resolved, variants, kinds) if len(variants) > 2 else None
     unc = uncovered_choices(resolved, variants, kinds)
-    md = comparison_markdown(df, variants, ablations=abl, uncovered=unc, defined_ablations=defined_ablations,
-                             atol=atol, rel=rel)
+    md = comparison_markdown(
+        df, variants, ablations=abl, uncovered=unc, defined_ablations=defined_ablations, atol=atol, rel=rel
+    )
     return df, md

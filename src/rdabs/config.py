@@ -10,7 +10,6 @@ from __future__ import annotations
 import copy
 import math
 from pathlib import Path
-from typing import Any
 
 import jsonschema
 import yaml
@@ -85,8 +84,10 @@ def _describe(error: jsonschema.ValidationError, prefix: str) -> str:
     if v == "required":
         return f"config key {where}: {error.message}"
     if v == "oneOf":
-        return (f"config key {where}: {error.instance!r} is not a valid ladder: give a list of betas, "
-                f"e.g. [0, 5, 10], or {{min: 0, max: 10, step: 0.5}}")
+        return (
+            f"config key {where}: {error.instance!r} is not a valid ladder: give a list of betas, "
+            f"e.g. [0, 5, 10], or {{min: 0, max: 10, step: 0.5}}"
+        )
     return f"config key {where}: {error.message}"
 
 
@@ -177,7 +178,7 @@ def domain_kind(domain_id: str) -> tuple[str, dict]:
     """``('sysadmin', {'n': 5})`` for ``sysadmin_n5``; ``(name, {})`` otherwise."""
     if domain_id.startswith("sysadmin_n"):
         try:
-            return "sysadmin", {"n": int(domain_id[len("sysadmin_n"):])}
+            return "sysadmin", {"n": int(domain_id[len("sysadmin_n") :])}
         except ValueError:
             raise ConfigError(f"bad sysadmin domain id {domain_id!r} (expected sysadmin_n<N>)") from None
     if domain_id in TOY_DOMAINS:
@@ -223,5 +224,17 @@ def load_config(path, schema_path=None, overrides: dict | None = None) -> dict:
     return validate_config(cfg, load_schema(schema_path))
 
 
-__all__ = ["ConfigError", "deep_merge", "validate_config", "resolve_variant", "domain_ids", "domain_kind",
-           "domain_block", "expand_ladder", "format_beta", "ladders", "load_config", "TOY_DOMAINS"]
+__all__ = [
+    "ConfigError",
+    "deep_merge",
+    "validate_config",
+    "resolve_variant",
+    "domain_ids",
+    "domain_kind",
+    "domain_block",
+    "expand_ladder",
+    "format_beta",
+    "ladders",
+    "load_config",
+    "TOY_DOMAINS",
+]

@@ -37,8 +37,8 @@ sorted by mean raw MI (:func:`table2_summary`).
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Iterable, Mapping, Optional, Sequence, Union
 
 import numpy as np
 import pandas as pd
@@ -81,42 +81,117 @@ FACTOR_SPECS: tuple[tuple[str, str, str, str, str], ...] = (
     # --- state side ---
     ("failed_count", "Failed count", "state", "global_load", "sum_i (1 - x_i), number of down machines"),
     ("alive_count", "Alive count", "state", "global_load", "sum_i x_i, number of up machines"),
-    ("pair_hist", "Pair hist.", "state", "pair_histogram",
-     "4-vector of counts of cyclic adjacent patterns (x_i, x_{i+1}), index 2 x_i + x_{i+1}"),
-    ("down_pair_count", "Down-pair count", "state", "pair_histogram",
-     "number of i with x_i = x_{i+1} = 0 (the 00 entry of the pair histogram)"),
-    ("triplet_hist", "Triplet hist.", "state", "triplet_histogram",
-     "8-vector of counts of cyclic patterns (x_{i-1}, x_i, x_{i+1}), index 4 x_{i-1} + 2 x_i + x_{i+1}"),
-    ("down_triplet_hist", "Down-centred triplet hist.", "state", "triplet_histogram",
-     "4-vector of counts of (x_{i-1}, x_{i+1}) over the down machines i (triplets with centre 0)"),
-    ("max_fail_run", "Max fail run", "state", "failure_runs",
-     "longest cyclic run of down machines (0 if all up, N if all down)"),
+    (
+        "pair_hist",
+        "Pair hist.",
+        "state",
+        "pair_histogram",
+        "4-vector of counts of cyclic adjacent patterns (x_i, x_{i+1}), index 2 x_i + x_{i+1}",
+    ),
+    (
+        "down_pair_count",
+        "Down-pair count",
+        "state",
+        "pair_histogram",
+        "number of i with x_i = x_{i+1} = 0 (the 00 entry of the pair histogram)",
+    ),
+    (
+        "triplet_hist",
+        "Triplet hist.",
+        "state",
+        "triplet_histogram",
+        "8-vector of counts of cyclic patterns (x_{i-1}, x_i, x_{i+1}), index 4 x_{i-1} + 2 x_i + x_{i+1}",
+    ),
+    (
+        "down_triplet_hist",
+        "Down-centred triplet hist.",
+        "state",
+        "triplet_histogram",
+        "4-vector of counts of (x_{i-1}, x_{i+1}) over the down machines i (triplets with centre 0)",
+    ),
+    (
+        "max_fail_run",
+        "Max fail run",
+        "state",
+        "failure_runs",
+        "longest cyclic run of down machines (0 if all up, N if all down)",
+    ),
     ("n_failure_runs", "Failure runs", "state", "failure_runs", "number of maximal cyclic runs of down machines"),
-    ("has_isolated_failure", "Isolated failure", "state", "isolated_failures",
-     "1 if some machine is down with both ring neighbours up"),
-    ("isolated_failure_count", "Isolated failures", "state", "isolated_failures",
-     "number of down machines with both ring neighbours up"),
-    ("vulnerable_alive_count", "Vulnerable alive", "state", "alive_at_risk",
-     "number of up machines with >= 1 failed ring neighbour"),
-    ("critical_alive_count", "Critical alive", "state", "alive_at_risk",
-     "number of up machines with 2 failed ring neighbours (positions i-1 and i+1)"),
+    (
+        "has_isolated_failure",
+        "Isolated failure",
+        "state",
+        "isolated_failures",
+        "1 if some machine is down with both ring neighbours up",
+    ),
+    (
+        "isolated_failure_count",
+        "Isolated failures",
+        "state",
+        "isolated_failures",
+        "number of down machines with both ring neighbours up",
+    ),
+    (
+        "vulnerable_alive_count",
+        "Vulnerable alive",
+        "state",
+        "alive_at_risk",
+        "number of up machines with >= 1 failed ring neighbour",
+    ),
+    (
+        "critical_alive_count",
+        "Critical alive",
+        "state",
+        "alive_at_risk",
+        "number of up machines with 2 failed ring neighbours (positions i-1 and i+1)",
+    ),
     # --- action side ---
     ("is_reboot", "Noop vs reboot", "action", "action_identity", "0 for noop, 1 for any reboot"),
     ("target_index", "Target index", "action", "action_identity", "i for reboot_i, own symbol for noop"),
     ("target_up", "Target up/down", "action", "target_status", "x_i of the reboot target, own symbol for noop"),
     ("wasted_reboot", "Wasted reboot", "action", "target_status", "1 if rebooting an up machine, else 0 (noop: 0)"),
-    ("target_triplet", "Target triplet", "action", "target_pattern",
-     "(x_{i-1}, x_i, x_{i+1}) around the target, own symbol for noop"),
-    ("target_5bit", "Target 5-bit", "action", "target_pattern",
-     "(x_{i-2}, x_{i-1}, x_i, x_{i+1}, x_{i+2}) around the target, own symbol for noop"),
-    ("target_failed_neighbours", "Target failed neighbours", "action", "target_pattern",
-     "(1 - x_{i-1}) + (1 - x_{i+1}) for the target, own symbol for noop"),
-    ("target_run_size", "Target run size", "action", "target_run",
-     "size of the cyclic failed run containing the target, 0 if the target is up, own symbol for noop"),
-    ("target_alive_run_size", "Target alive run size", "action", "target_run",
-     "size of the cyclic alive run containing the target, 0 if the target is down, own symbol for noop"),
-    ("isolated_target", "Isolated target", "action", "isolated_target",
-     "1 if the target is down and both ring neighbours are up, else 0; own symbol for noop"),
+    (
+        "target_triplet",
+        "Target triplet",
+        "action",
+        "target_pattern",
+        "(x_{i-1}, x_i, x_{i+1}) around the target, own symbol for noop",
+    ),
+    (
+        "target_5bit",
+        "Target 5-bit",
+        "action",
+        "target_pattern",
+        "(x_{i-2}, x_{i-1}, x_i, x_{i+1}, x_{i+2}) around the target, own symbol for noop",
+    ),
+    (
+        "target_failed_neighbours",
+        "Target failed neighbours",
+        "action",
+        "target_pattern",
+        "(1 - x_{i-1}) + (1 - x_{i+1}) for the target, own symbol for noop",
+    ),
+    (
+        "target_run_size",
+        "Target run size",
+        "action",
+        "target_run",
+        "size of the cyclic failed run containing the target, 0 if the target is up, own symbol for noop",
+    ),
+    (
+        "target_alive_run_size",
+        "Target alive run size",
+        "action",
+        "target_run",
+        "size of the cyclic alive run containing the target, 0 if the target is down, own symbol for noop",
+    ),
+    (
+        "isolated_target",
+        "Isolated target",
+        "action",
+        "isolated_target",
+        "1 if the target is down and both ring neighbours are up, else 0; own symbol for noop",
+    ),
 )
 
 #: group -> factor names, in definition order (spec 7.4 aggregation step 2).
@@ -148,9 +223,13 @@ def factor_catalogue() -> pd.DataFrame:
     """The factor catalogue and grouping as a table (``factor, label, side, group, description,
     group_description``), e.g. to be written next to ``table2_factor_probes.csv``."""
     return pd.DataFrame(
-        [dict(factor=n, label=l, side=sd, group=g, description=d, group_description=GROUP_DESCRIPTIONS[g])
-         for n, l, sd, g, d in FACTOR_SPECS]
+        [
+            dict(factor=n, label=l, side=sd, group=g, description=d, group_description=GROUP_DESCRIPTIONS[g])
+            for n, l, sd, g, d in FACTOR_SPECS
+        ]
     )
+
+
 _ORDER = {s[0]: i for i, s in enumerate(FACTOR_SPECS)}
 
 
@@ -184,7 +263,7 @@ def _check_N(N) -> int:
     return int(N)
 
 
-def state_index(bits: Union[str, Sequence[int]]) -> int:
+def state_index(bits: str | Sequence[int]) -> int:
     """State index of a configuration written ``x_0 x_1 ... x_{N-1}`` (string like "10110" or a
     sequence of 0/1): ``s = sum_i x_i 2^i``."""
     if isinstance(bits, str):
@@ -342,7 +421,7 @@ def _codes(values: np.ndarray) -> np.ndarray:
     return inv.reshape(-1).astype(np.int64)
 
 
-def sysadmin_factors(N: int, names: Optional[Iterable[str]] = None) -> list[Factor]:
+def sysadmin_factors(N: int, names: Iterable[str] | None = None) -> list[Factor]:
     """All (or the named) factors of :data:`FACTOR_SPECS` for the N-machine ring, in catalogue order."""
     N = _check_N(N)
     want = None if names is None else list(names)
@@ -485,7 +564,7 @@ def factor_information(p_x_ubar_abar, factor: Factor) -> tuple[float, float]:
     raise ValueError(f"factor.side must be 'state' or 'action', got {factor.side!r}")
 
 
-def probe_abstraction(p_x_ubar_abar, N: int, factors: Optional[Sequence[Factor]] = None) -> pd.DataFrame:
+def probe_abstraction(p_x_ubar_abar, N: int, factors: Sequence[Factor] | None = None) -> pd.DataFrame:
     """All factor probes for one N: DataFrame with columns
     ``N, side, factor, label, group, bits, entropy_bits, relevance`` (one row per factor)."""
     N = _check_N(N)
@@ -498,10 +577,18 @@ def probe_abstraction(p_x_ubar_abar, N: int, factors: Optional[Sequence[Factor]]
     for f in factors:
         bits, rel = factor_information(p, f)
         m = f.codes.size
-        rows.append({
-            "N": N, "side": f.side, "factor": f.name, "label": f.label, "group": f.group,
-            "bits": bits, "entropy_bits": entropy_bits(np.bincount(f.codes) / m), "relevance": rel,
-        })
+        rows.append(
+            {
+                "N": N,
+                "side": f.side,
+                "factor": f.name,
+                "label": f.label,
+                "group": f.group,
+                "bits": bits,
+                "entropy_bits": entropy_bits(np.bincount(f.codes) / m),
+                "relevance": rel,
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -557,13 +644,18 @@ def factor_table(per_N_results) -> pd.DataFrame:
         if groups.size != 1:
             raise ValueError(f"factor {name!r} appears with several groups {list(groups)}")
         rel = g["relevance"].to_numpy(dtype=np.float64)
-        rows.append({
-            "side": side, "factor": name, "group": groups[0],
-            "bits": float(g["bits"].mean()),
-            "relevance": float(np.nanmean(rel)) if np.isfinite(rel).any() else float("nan"),
-            "label": g["label"].iloc[0], "n_N": int(g["N"].nunique()),
-            "Ns": ",".join(str(int(v)) for v in sorted(g["N"].unique())),
-        })
+        rows.append(
+            {
+                "side": side,
+                "factor": name,
+                "group": groups[0],
+                "bits": float(g["bits"].mean()),
+                "relevance": float(np.nanmean(rel)) if np.isfinite(rel).any() else float("nan"),
+                "label": g["label"].iloc[0],
+                "n_N": int(g["N"].nunique()),
+                "Ns": ",".join(str(int(v)) for v in sorted(g["N"].unique())),
+            }
+        )
     out = pd.DataFrame(rows)
     out["_side"] = out["side"].map({"state": 0, "action": 1}).fillna(2)
     out["_ord"] = out["factor"].map(_ORDER).fillna(len(_ORDER))

@@ -9,7 +9,7 @@ downstream of them, and nothing else.
 from __future__ import annotations
 
 import hashlib
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import rdabs
@@ -37,7 +37,7 @@ def _files(rel: str) -> list[Path]:
     return [p] if p.exists() else []
 
 
-@lru_cache(maxsize=None)
+@cache
 def source_hash(stage: str) -> str:
     """sha256 over the source files that ``stage`` depends on (names and bytes), 16 hex digits."""
     if stage not in STAGE_SOURCES:

@@ -15,7 +15,7 @@ builders (:mod:`rdabs.tables`) write NaN with a note.
 
 from __future__ import annotations
 
-from typing import Callable, Optional
+from collections.abc import Callable
 
 import numpy as np
 import pandas as pd
@@ -53,7 +53,7 @@ def ordered_checkpoints(trace_df: pd.DataFrame) -> pd.DataFrame:
     return trace_df.iloc[order]
 
 
-def first_reaching(trace_df: pd.DataFrame, threshold: float, *, column: str = "policy_return") -> Optional[pd.Series]:
+def first_reaching(trace_df: pd.DataFrame, threshold: float, *, column: str = "policy_return") -> pd.Series | None:
     """First row in (cost, sweep) order with ``trace_df[column] >= threshold``; ``None`` if there is none.
 
     The returned Series keeps the trace's index label as ``.name``.
@@ -69,7 +69,7 @@ def first_reaching(trace_df: pd.DataFrame, threshold: float, *, column: str = "p
     return ordered.iloc[int(ok[0])]
 
 
-def first_optimal_checkpoint(trace_df: pd.DataFrame, optimal_return: float, tol: float = 1e-9) -> Optional[pd.Series]:
+def first_optimal_checkpoint(trace_df: pd.DataFrame, optimal_return: float, tol: float = 1e-9) -> pd.Series | None:
     """Table 1's adaptive point (spec 6.4): the first adaptive checkpoint, in (cost, sweep) order, whose
     exact grounded return reaches the optimal return, ``policy_return >= optimal_return - tol``.
 
@@ -83,7 +83,9 @@ def first_optimal_checkpoint(trace_df: pd.DataFrame, optimal_return: float, tol:
     return first_reaching(trace_df, float(optimal_return) - float(tol))
 
 
-def near_optimal_checkpoint(trace_df: pd.DataFrame, reference_return: float, fraction: float = 0.99) -> Optional[pd.Series]:
+def near_optimal_checkpoint(
+    trace_df: pd.DataFrame, reference_return: float, fraction: float = 0.99
+) -> pd.Series | None:
     """The SysAdmin star's checkpoint (spec 7.2): first adaptive checkpoint in (cost, sweep) order with
     ``policy_return >= fraction * reference_return``.
 
@@ -150,7 +152,7 @@ def final_beta_rule(
     adaptive_trace_df: pd.DataFrame,
     fixed_rd_df: pd.DataFrame,
     *,
-    log: Optional[Callable[[str], None]] = None,
+    log: Callable[[str], None] | None = None,
 ) -> dict:
     """Non-default alternative of spec 6.4 / option 13: the **fixed-family** row whose beta is nearest
     the adaptive run's *final* beta (beta of :func:`final_checkpoint`, ties to the lower fixed beta).

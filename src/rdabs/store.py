@@ -18,9 +18,10 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import h5py
 import numpy as np
@@ -41,15 +42,42 @@ STAGE_SCHEMAS: dict[str, dict[str, Any]] = {
     },
     "rd": {
         "datasets": {"encoder": 2, "decoder": 1, "marginal": 1, "decoder_full": 1},
-        "attrs": ["beta", "distortion", "rate_bits", "state_bits_joint", "action_bits_joint",
-                  "state_bits_projected", "action_bits_projected", "n_active", "outer_iterations",
-                  "inner_iterations", "converged"],
+        "attrs": [
+            "beta",
+            "distortion",
+            "rate_bits",
+            "state_bits_joint",
+            "action_bits_joint",
+            "state_bits_projected",
+            "action_bits_projected",
+            "n_active",
+            "outer_iterations",
+            "inner_iterations",
+            "converged",
+        ],
     },
     "plan": {
-        "datasets": {f"trace/{c}": 1 for c in (
-            "sweep", "beta", "stage", "active_codes", "cost", "residual", "abstraction_error",
-            "policy_return", "q_error", "value_error", "switch", "learning_term", "abstraction_term",
-            "bound", "true_error", "hypothesis_holds")},
+        "datasets": {
+            f"trace/{c}": 1
+            for c in (
+                "sweep",
+                "beta",
+                "stage",
+                "active_codes",
+                "cost",
+                "residual",
+                "abstraction_error",
+                "policy_return",
+                "q_error",
+                "value_error",
+                "switch",
+                "learning_term",
+                "abstraction_term",
+                "bound",
+                "true_error",
+                "hypothesis_holds",
+            )
+        },
         "attrs": ["optimal_return", "gamma", "kind"],
     },
     "baselines": {
@@ -58,8 +86,19 @@ STAGE_SCHEMAS: dict[str, dict[str, Any]] = {
     },
 }
 
-PROVENANCE_ATTRS = ("stage", "variant", "domain", "artifact_id", "schema_version", "params_json",
-                    "params_hash", "package_version", "source_hash", "inputs_json", "content_sha256")
+PROVENANCE_ATTRS = (
+    "stage",
+    "variant",
+    "domain",
+    "artifact_id",
+    "schema_version",
+    "params_json",
+    "params_hash",
+    "package_version",
+    "source_hash",
+    "inputs_json",
+    "content_sha256",
+)
 
 
 class ArtifactError(RuntimeError):
@@ -109,7 +148,11 @@ def _flatten(datasets: Mapping, prefix: str = "") -> dict[str, np.ndarray]:
 def _as_storable(name, v) -> np.ndarray:
     arr = np.asarray(v)
     if arr.dtype.kind in "US" or (arr.dtype == object and arr.size and isinstance(arr.flat[0], str)):
-        arr = np.array([str(s).encode("utf-8") for s in arr.ravel()], dtype="S").reshape(arr.shape) if arr.size else np.zeros(arr.shape, dtype="S1")
+        arr = (
+            np.array([str(s).encode("utf-8") for s in arr.ravel()], dtype="S").reshape(arr.shape)
+            if arr.size
+            else np.zeros(arr.shape, dtype="S1")
+        )
     elif arr.dtype == bool:
         arr = arr.astype(np.uint8)
     elif arr.dtype == object:
@@ -167,9 +210,20 @@ def input_record(inputs: Mapping[str, Any], results_root) -> dict:
     return rec
 
 
-def write_artifact(path, *, stage: str, variant: str, domain: str, params: Mapping, datasets: Mapping,
-                   attrs: Mapping | None = None, inputs: Mapping | None = None, source_hash: str,
-                   results_root=None, artifact_id: str | None = None) -> Path:
+def write_artifact(
+    path,
+    *,
+    stage: str,
+    variant: str,
+    domain: str,
+    params: Mapping,
+    datasets: Mapping,
+    attrs: Mapping | None = None,
+    inputs: Mapping | None = None,
+    source_hash: str,
+    results_root=None,
+    artifact_id: str | None = None,
+) -> Path:
     """Write one artifact atomically and return its path.
 
     ``datasets`` maps names to arrays (a nested mapping becomes an HDF5 group). ``attrs`` are the
@@ -187,18 +241,20 @@ def write_artifact(path, *, stage: str, variant: str, domain: str, params: Mappi
     schema = STAGE_SCHEMAS.get(stage, {"datasets": {}, "attrs": []})
     _check_schema(path, stage, flat, dict(attrs or {}), schema, writing=True)
     all_attrs: dict[str, Any] = {k: _attr_value(v) for k, v in (attrs or {}).items()}
-    all_attrs.update({
-        "stage": stage,
-        "variant": variant,
-        "domain": domain,
-        "artifact_id": artifact_id if artifact_id is not None else _artifact_id(path, results_root),
-        "schema_version": np.int64(SCHEMA_VERSION),
-        "params_json": canonical_json(params),
-        "params_hash": params_hash(params),
-        "package_version": rdabs.__version__,
-        "source_hash": source_hash,
-        "inputs_json": canonical_json(input_record(inputs or {}, results_root)),
-    })
+    all_attrs.update(
+        {
+            "stage": stage,
+            "variant": variant,
+            "domain": domain,
+            "artifact_id": artifact_id if artifact_id is not None else _artifact_id(path, results_root),
+            "schema_version": np.int64(SCHEMA_VERSION),
+            "params_json": canonical_json(params),
+            "params_hash": params_hash(params),
+            "package_version": rdabs.__version__,
+            "source_hash": source_hash,
+            "inputs_json": canonical_json(input_record(inputs or {}, results_root)),
+        }
+    )
     all_attrs["content_sha256"] = _content_hash(flat, all_attrs)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
@@ -255,7 +311,7 @@ class Artifact:
 
     def group(self, prefix: str) -> dict[str, np.ndarray]:
         p = prefix.rstrip("/") + "/"
-        return {k[len(p):]: v for k, v in self.datasets.items() if k.startswith(p)}
+        return {k[len(p) :]: v for k, v in self.datasets.items() if k.startswith(p)}
 
     def strings(self, name) -> list[str]:
         return [b.decode("utf-8") for b in self.datasets[name].tolist()]
@@ -292,7 +348,9 @@ def read_artifact(path, stage: str | None = None, *, check_content: bool = True)
             if stage is not None and attrs["stage"] != stage:
                 raise ArtifactError(f"artifact {path}: is a {attrs['stage']!r} artifact, expected {stage!r}")
             if int(attrs["schema_version"]) != SCHEMA_VERSION:
-                raise ArtifactError(f"artifact {path}: schema version {attrs['schema_version']} != supported {SCHEMA_VERSION}; rebuild it")
+                raise ArtifactError(
+                    f"artifact {path}: schema version {attrs['schema_version']} != supported {SCHEMA_VERSION}; rebuild it"
+                )
             datasets: dict[str, np.ndarray] = {}
 
             def visit(name, obj):
@@ -321,8 +379,10 @@ def _check_schema(path, stage, datasets, attrs, schema, *, writing: bool):
         if name not in datasets:
             raise ArtifactError(f"artifact {path}: {verb} {stage!r} artifact: missing dataset {name!r}")
         if np.asarray(datasets[name]).ndim != ndim:
-            raise ArtifactError(f"artifact {path}: {verb} {stage!r} artifact: dataset {name!r} has ndim "
-                                f"{np.asarray(datasets[name]).ndim}, expected {ndim}")
+            raise ArtifactError(
+                f"artifact {path}: {verb} {stage!r} artifact: dataset {name!r} has ndim "
+                f"{np.asarray(datasets[name]).ndim}, expected {ndim}"
+            )
     for key in schema["attrs"]:
         if key not in attrs:
             raise ArtifactError(f"artifact {path}: {verb} {stage!r} artifact: missing attribute {key!r}")
@@ -339,5 +399,12 @@ def load_mdp(path):
     except MDPValidationError as e:
         raise ArtifactError(str(e)) from None
     meta = json.loads(art.attrs.get("meta_json", "{}"))
-    return MDP(art.attrs["domain"], art["P"], art["R"], float(art.attrs["gamma"]),
-               tuple(art.strings("state_labels")), tuple(art.strings("action_names")), meta)
+    return MDP(
+        art.attrs["domain"],
+        art["P"],
+        art["R"],
+        float(art.attrs["gamma"]),
+        tuple(art.strings("state_labels")),
+        tuple(art.strings("action_names")),
+        meta,
+    )

@@ -16,7 +16,7 @@ Rates (spec 6.3, 7.3): state fraction ``2^{state bits} / |S|``, action fraction 
 from __future__ import annotations
 
 import math
-from typing import Callable, Iterable, Mapping, Optional, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
@@ -43,29 +43,72 @@ __all__ = [
 ]
 
 TABLE1_COLUMNS = (
-    "domain", "n_pairs", "state_bisimulation_rate", "homomorphism_rate", "adaptive_rate",
-    "adaptive_state_rate", "adaptive_action_rate", "adaptive_beta", "adaptive_sweep",
+    "domain",
+    "n_pairs",
+    "state_bisimulation_rate",
+    "homomorphism_rate",
+    "adaptive_rate",
+    "adaptive_state_rate",
+    "adaptive_action_rate",
+    "adaptive_beta",
+    "adaptive_sweep",
 )
 
 SCALING_COLUMNS = (
-    "N", "n_states", "n_actions", "n_pairs", "reference_return", "selected_beta", "selected_sweep", "fixed_beta",
-    "rate_bits", "state_bits", "action_bits", "total_rate", "state_rate", "action_rate",
-    "normalised_distortion", "max_d",
+    "N",
+    "n_states",
+    "n_actions",
+    "n_pairs",
+    "reference_return",
+    "selected_beta",
+    "selected_sweep",
+    "fixed_beta",
+    "rate_bits",
+    "state_bits",
+    "action_bits",
+    "total_rate",
+    "state_rate",
+    "action_rate",
+    "normalised_distortion",
+    "max_d",
 )
 
 IN_USE_COLUMNS = (
-    "in_use_rate_bits", "in_use_state_bits", "in_use_action_bits", "in_use_total_rate", "in_use_state_rate",
-    "in_use_action_rate", "in_use_normalised_distortion",
+    "in_use_rate_bits",
+    "in_use_state_bits",
+    "in_use_action_bits",
+    "in_use_total_rate",
+    "in_use_state_rate",
+    "in_use_action_rate",
+    "in_use_normalised_distortion",
 )
 
 #: The paper's Table 1 (Sec. 5.1).
 PAPER_TABLE1 = {
-    "four_rooms": dict(n_pairs=1664, state_bisimulation_rate=1.0, homomorphism_rate=0.952, adaptive_rate=0.318,
-                       adaptive_state_rate=0.368, adaptive_action_rate=0.864),
-    "taxi": dict(n_pairs=3006, state_bisimulation_rate=1.0, homomorphism_rate=0.333, adaptive_rate=0.159,
-                 adaptive_state_rate=0.665, adaptive_action_rate=0.239),
-    "doorkey": dict(n_pairs=1165, state_bisimulation_rate=1.0, homomorphism_rate=0.201, adaptive_rate=0.133,
-                    adaptive_state_rate=0.373, adaptive_action_rate=0.357),
+    "four_rooms": dict(
+        n_pairs=1664,
+        state_bisimulation_rate=1.0,
+        homomorphism_rate=0.952,
+        adaptive_rate=0.318,
+        adaptive_state_rate=0.368,
+        adaptive_action_rate=0.864,
+    ),
+    "taxi": dict(
+        n_pairs=3006,
+        state_bisimulation_rate=1.0,
+        homomorphism_rate=0.333,
+        adaptive_rate=0.159,
+        adaptive_state_rate=0.665,
+        adaptive_action_rate=0.239,
+    ),
+    "doorkey": dict(
+        n_pairs=1165,
+        state_bisimulation_rate=1.0,
+        homomorphism_rate=0.201,
+        adaptive_rate=0.133,
+        adaptive_state_rate=0.373,
+        adaptive_action_rate=0.357,
+    ),
 }
 
 #: The paper's Table 2 (Sec. 5.2): (side, factor id, label, bits, relevance), in the paper's order.
@@ -105,8 +148,13 @@ def projected_rates(rd_row, n_states: int, n_actions: int) -> dict:
     ab = float(rd_row["action_bits_projected"])
     raw = float(rd_row["rate_bits"]) if "rate_bits" in rd_row else _NAN
     return {
-        "state_bits": sb, "action_bits": ab, "rate_bits": sb + ab, "raw_rate_bits": raw,
-        "state_rate": 2.0**sb / S, "action_rate": 2.0**ab / A, "total_rate": 2.0 ** (sb + ab) / (S * A),
+        "state_bits": sb,
+        "action_bits": ab,
+        "rate_bits": sb + ab,
+        "raw_rate_bits": raw,
+        "state_rate": 2.0**sb / S,
+        "action_rate": 2.0**ab / A,
+        "total_rate": 2.0 ** (sb + ab) / (S * A),
         "raw_total_rate": 2.0**raw / (S * A) if math.isfinite(raw) else _NAN,
     }
 
@@ -133,12 +181,12 @@ def table1_row(
     homomorphism,
     adaptive_trace: pd.DataFrame,
     optimal_return: float,
-    adaptive_rd: Optional[pd.DataFrame] = None,
-    fixed_rd: Optional[pd.DataFrame] = None,
+    adaptive_rd: pd.DataFrame | None = None,
+    fixed_rd: pd.DataFrame | None = None,
     rule: str = "first_optimal",
     stage_source: str = "adaptive_family",
     tol: float = 1e-9,
-    log: Optional[Callable[[str], None]] = None,
+    log: Callable[[str], None] | None = None,
 ) -> dict:
     """One row of Table 1 (spec 6.4).
 
@@ -170,12 +218,26 @@ def table1_row(
     if stage_source not in ("adaptive_family", "nearest_fixed"):
         raise ValueError(f"stage_source must be 'adaptive_family' or 'nearest_fixed', got {stage_source!r}")
     row = {
-        "domain": domain, "n_pairs": n, "state_bisimulation_rate": nb / S, "homomorphism_rate": nh / n,
-        "adaptive_rate": _NAN, "adaptive_state_rate": _NAN, "adaptive_action_rate": _NAN,
-        "adaptive_beta": _NAN, "adaptive_sweep": _NAN,
-        "n_states": S, "n_actions": A, "n_bisimulation_blocks": nb, "n_homomorphism_components": nh,
-        "adaptive_stage": _NAN, "adaptive_cost": _NAN, "adaptive_return": _NAN,
-        "optimal_return": float(optimal_return), "source_beta": _NAN, "rule": rule, "note": "",
+        "domain": domain,
+        "n_pairs": n,
+        "state_bisimulation_rate": nb / S,
+        "homomorphism_rate": nh / n,
+        "adaptive_rate": _NAN,
+        "adaptive_state_rate": _NAN,
+        "adaptive_action_rate": _NAN,
+        "adaptive_beta": _NAN,
+        "adaptive_sweep": _NAN,
+        "n_states": S,
+        "n_actions": A,
+        "n_bisimulation_blocks": nb,
+        "n_homomorphism_components": nh,
+        "adaptive_stage": _NAN,
+        "adaptive_cost": _NAN,
+        "adaptive_return": _NAN,
+        "optimal_return": float(optimal_return),
+        "source_beta": _NAN,
+        "rule": rule,
+        "note": "",
     }
     if rule == "final_beta":
         if fixed_rd is None:
@@ -184,9 +246,14 @@ def table1_row(
         last = sel.final_checkpoint(adaptive_trace)
         r = projected_rates(fb["rd_row"], S, A)
         row.update(
-            adaptive_rate=r["raw_total_rate"], adaptive_state_rate=r["state_rate"], adaptive_action_rate=r["action_rate"],
-            adaptive_beta=fb["final_beta"], adaptive_sweep=fb["final_sweep"], source_beta=fb["fixed_beta"],
-            adaptive_stage=_opt(last, "stage"), adaptive_cost=float(last["cost"]),
+            adaptive_rate=r["raw_total_rate"],
+            adaptive_state_rate=r["state_rate"],
+            adaptive_action_rate=r["action_rate"],
+            adaptive_beta=fb["final_beta"],
+            adaptive_sweep=fb["final_sweep"],
+            source_beta=fb["fixed_beta"],
+            adaptive_stage=_opt(last, "stage"),
+            adaptive_cost=float(last["cost"]),
             adaptive_return=float(last["policy_return"]),
             note=f"final-beta rule: fixed row beta={fb['fixed_beta']:g}; total from raw I(X;Z)",
         )
@@ -194,8 +261,9 @@ def table1_row(
     pick = sel.first_optimal_checkpoint(adaptive_trace, optimal_return, tol)
     if pick is None:
         best = pd.to_numeric(adaptive_trace["policy_return"], errors="coerce").max()
-        row["note"] = (f"no adaptive checkpoint reaches the optimal return {optimal_return:.9g} - {tol:g} "
-                       f"(best {best:.9g})")
+        row["note"] = (
+            f"no adaptive checkpoint reaches the optimal return {optimal_return:.9g} - {tol:g} (best {best:.9g})"
+        )
         if log is not None:
             log(f"table1 {domain}: {row['note']}")
         return row
@@ -212,14 +280,21 @@ def table1_row(
         rd_row = sel.rd_row_for_beta(fixed_rd, src, what="fixed_rd")
     r = projected_rates(rd_row, S, A)
     row.update(
-        adaptive_rate=r["total_rate"], adaptive_state_rate=r["state_rate"], adaptive_action_rate=r["action_rate"],
-        adaptive_beta=beta, adaptive_sweep=int(pick["sweep"]), source_beta=src,
-        adaptive_stage=_opt(pick, "stage"), adaptive_cost=float(pick["cost"]),
+        adaptive_rate=r["total_rate"],
+        adaptive_state_rate=r["state_rate"],
+        adaptive_action_rate=r["action_rate"],
+        adaptive_beta=beta,
+        adaptive_sweep=int(pick["sweep"]),
+        source_beta=src,
+        adaptive_stage=_opt(pick, "stage"),
+        adaptive_cost=float(pick["cost"]),
         adaptive_return=float(pick["policy_return"]),
     )
     if log is not None:
-        log(f"table1 {domain}: first optimal checkpoint sweep {int(pick['sweep'])} beta {beta:g} -> "
-            f"{r['total_rate']:.3f} = {r['state_rate']:.3f} x {r['action_rate']:.3f}")
+        log(
+            f"table1 {domain}: first optimal checkpoint sweep {int(pick['sweep'])} beta {beta:g} -> "
+            f"{r['total_rate']:.3f} = {r['state_rate']:.3f} x {r['action_rate']:.3f}"
+        )
     return row
 
 
@@ -252,16 +327,18 @@ def table1_paper_layout(df: pd.DataFrame, digits: int = 3) -> pd.DataFrame:
     Adaptive (state x action) as ``"0.318 = 0.368 x 0.864"``."""
     out = []
     for _, r in df.iterrows():
-        out.append({
-            "Domain": _DOMAIN_LABEL.get(r["domain"], str(r["domain"])),
-            "|S|x|A|": str(int(r["n_pairs"])),
-            "State bisimulation": _fmt(r["state_bisimulation_rate"], digits),
-            "MDP homomorphism": _fmt(r["homomorphism_rate"], digits),
-            "Adaptive (state x action)": (
-                f"{_fmt(r['adaptive_rate'], digits)} = {_fmt(r['adaptive_state_rate'], digits)} x "
-                f"{_fmt(r['adaptive_action_rate'], digits)}"
-            ),
-        })
+        out.append(
+            {
+                "Domain": _DOMAIN_LABEL.get(r["domain"], str(r["domain"])),
+                "|S|x|A|": str(int(r["n_pairs"])),
+                "State bisimulation": _fmt(r["state_bisimulation_rate"], digits),
+                "MDP homomorphism": _fmt(r["homomorphism_rate"], digits),
+                "Adaptive (state x action)": (
+                    f"{_fmt(r['adaptive_rate'], digits)} = {_fmt(r['adaptive_state_rate'], digits)} x "
+                    f"{_fmt(r['adaptive_action_rate'], digits)}"
+                ),
+            }
+        )
     return pd.DataFrame(out)
 
 
@@ -282,8 +359,17 @@ def compare_table1_with_paper(df: pd.DataFrame, *, adaptive_tol: float = 0.005) 
                 ok, crit = math.isfinite(ours) and abs(round(ours, 3) - pv) < 1e-12, "3 decimals"
             else:
                 ok, crit = math.isfinite(ours) and abs(ours - pv) <= adaptive_tol + 1e-12, f"|diff| <= {adaptive_tol:g}"
-            rows.append({"domain": r["domain"], "quantity": q, "ours": ours, "paper": pv, "diff": ours - pv,
-                         "criterion": crit, "ok": bool(ok)})
+            rows.append(
+                {
+                    "domain": r["domain"],
+                    "quantity": q,
+                    "ours": ours,
+                    "paper": pv,
+                    "diff": ours - pv,
+                    "criterion": crit,
+                    "ok": bool(ok),
+                }
+            )
     return pd.DataFrame(rows, columns=["domain", "quantity", "ours", "paper", "diff", "criterion", "ok"])
 
 
@@ -297,12 +383,12 @@ def sysadmin_scaling_row(
     *,
     adaptive_trace: pd.DataFrame,
     fixed_rd: pd.DataFrame,
-    adaptive_rd: Optional[pd.DataFrame],
+    adaptive_rd: pd.DataFrame | None,
     max_d: float,
-    reference_return: Optional[float] = None,
-    base_trace: Optional[pd.DataFrame] = None,
+    reference_return: float | None = None,
+    base_trace: pd.DataFrame | None = None,
     fraction: float = 0.99,
-    log: Optional[Callable[[str], None]] = None,
+    log: Callable[[str], None] | None = None,
 ) -> dict:
     """One row of ``sysadmin_scaling.csv`` (issue 7 item 2; spec 7.2-7.3).
 
@@ -329,13 +415,26 @@ def sysadmin_scaling_row(
     ref = float(reference_return)
     row = {c: _NAN for c in SCALING_COLUMNS + IN_USE_COLUMNS}
     row.update(N=N, n_states=S, n_actions=A, n_pairs=S * A, reference_return=ref, max_d=float(max_d))
-    row.update(selected_return=_NAN, selected_cost=_NAN, selected_stage=_NAN, threshold=fraction * ref,
-               raw_rate_bits=_NAN, distortion=_NAN, n_active=_NAN, in_use_beta=_NAN, in_use_raw_rate_bits=_NAN,
-               in_use_distortion=_NAN, in_use_n_active=_NAN, note="")
+    row.update(
+        selected_return=_NAN,
+        selected_cost=_NAN,
+        selected_stage=_NAN,
+        threshold=fraction * ref,
+        raw_rate_bits=_NAN,
+        distortion=_NAN,
+        n_active=_NAN,
+        in_use_beta=_NAN,
+        in_use_raw_rate_bits=_NAN,
+        in_use_distortion=_NAN,
+        in_use_n_active=_NAN,
+        note="",
+    )
     pick = sel.near_optimal_checkpoint(adaptive_trace, ref, fraction)
     if pick is None:
         best = pd.to_numeric(adaptive_trace["policy_return"], errors="coerce").max()
-        row["note"] = f"no adaptive checkpoint reaches {fraction:g} x reference = {fraction * ref:.9g} (best {best:.9g})"
+        row["note"] = (
+            f"no adaptive checkpoint reaches {fraction:g} x reference = {fraction * ref:.9g} (best {best:.9g})"
+        )
         if log is not None:
             log(f"sysadmin N={N}: {row['note']}")
         return row
@@ -344,12 +443,20 @@ def sysadmin_scaling_row(
     frow = sel.rd_row_for_beta(fixed_rd, fb, what="fixed_rd")
     r = projected_rates(frow, S, A)
     row.update(
-        selected_beta=beta, selected_sweep=int(pick["sweep"]), fixed_beta=fb,
-        selected_return=float(pick["policy_return"]), selected_cost=float(pick["cost"]),
+        selected_beta=beta,
+        selected_sweep=int(pick["sweep"]),
+        fixed_beta=fb,
+        selected_return=float(pick["policy_return"]),
+        selected_cost=float(pick["cost"]),
         selected_stage=_opt(pick, "stage"),
-        rate_bits=r["rate_bits"], state_bits=r["state_bits"], action_bits=r["action_bits"],
-        total_rate=r["total_rate"], state_rate=r["state_rate"], action_rate=r["action_rate"],
-        raw_rate_bits=r["raw_rate_bits"], distortion=float(frow["distortion"]),
+        rate_bits=r["rate_bits"],
+        state_bits=r["state_bits"],
+        action_bits=r["action_bits"],
+        total_rate=r["total_rate"],
+        state_rate=r["state_rate"],
+        action_rate=r["action_rate"],
+        raw_rate_bits=r["raw_rate_bits"],
+        distortion=float(frow["distortion"]),
         normalised_distortion=float(frow["distortion"]) / float(max_d),
         n_active=float(frow["n_active"]) if "n_active" in frow else _NAN,
     )
@@ -357,16 +464,23 @@ def sysadmin_scaling_row(
         arow = sel.rd_row_for_beta(adaptive_rd, beta, what="adaptive_rd")
         q = projected_rates(arow, S, A)
         row.update(
-            in_use_beta=beta, in_use_rate_bits=q["rate_bits"], in_use_state_bits=q["state_bits"],
-            in_use_action_bits=q["action_bits"], in_use_total_rate=q["total_rate"], in_use_state_rate=q["state_rate"],
-            in_use_action_rate=q["action_rate"], in_use_raw_rate_bits=q["raw_rate_bits"],
+            in_use_beta=beta,
+            in_use_rate_bits=q["rate_bits"],
+            in_use_state_bits=q["state_bits"],
+            in_use_action_bits=q["action_bits"],
+            in_use_total_rate=q["total_rate"],
+            in_use_state_rate=q["state_rate"],
+            in_use_action_rate=q["action_rate"],
+            in_use_raw_rate_bits=q["raw_rate_bits"],
             in_use_distortion=float(arow["distortion"]),
             in_use_normalised_distortion=float(arow["distortion"]) / float(max_d),
             in_use_n_active=float(arow["n_active"]) if "n_active" in arow else _NAN,
         )
     if log is not None:
-        log(f"sysadmin N={N}: selected sweep {int(pick['sweep'])} beta {beta:g} -> fixed beta {fb:g}, "
-            f"total {r['total_rate']:.3f} = {r['state_rate']:.3f} x {r['action_rate']:.3f}")
+        log(
+            f"sysadmin N={N}: selected sweep {int(pick['sweep'])} beta {beta:g} -> fixed beta {fb:g}, "
+            f"total {r['total_rate']:.3f} = {r['state_rate']:.3f} x {r['action_rate']:.3f}"
+        )
     return row
 
 
@@ -381,8 +495,15 @@ def sysadmin_scaling_table(rows: Iterable[Mapping]) -> pd.DataFrame:
     return df.sort_values("N", kind="mergesort").reset_index(drop=True)
 
 
-def rd_frontier_rows(N: int, fixed_rd: pd.DataFrame, max_d: float, *, selected_fixed_beta: Optional[float] = None,
-                     n_states: Optional[int] = None, n_actions: Optional[int] = None) -> pd.DataFrame:
+def rd_frontier_rows(
+    N: int,
+    fixed_rd: pd.DataFrame,
+    max_d: float,
+    *,
+    selected_fixed_beta: float | None = None,
+    n_states: int | None = None,
+    n_actions: int | None = None,
+) -> pd.DataFrame:
     """Full RD frontier of the fixed family for one N (Figure 2B): one row per beta with ``N, beta,
     distortion, normalised_distortion, rate_bits`` (projected sum), ``raw_rate_bits, state_bits,
     action_bits, effective_size (= 2^rate_bits), total_rate, state_rate, action_rate, n_active,
@@ -396,16 +517,28 @@ def rd_frontier_rows(N: int, fixed_rd: pd.DataFrame, max_d: float, *, selected_f
     rows = []
     for _, fr in fixed_rd.sort_values("beta", kind="mergesort").iterrows():
         r = projected_rates(fr, S, A)
-        rows.append({
-            "N": N, "beta": float(fr["beta"]), "distortion": float(fr["distortion"]),
-            "normalised_distortion": float(fr["distortion"]) / float(max_d),
-            "rate_bits": r["rate_bits"], "raw_rate_bits": r["raw_rate_bits"], "state_bits": r["state_bits"],
-            "action_bits": r["action_bits"], "effective_size": 2.0 ** r["rate_bits"], "total_rate": r["total_rate"],
-            "state_rate": r["state_rate"], "action_rate": r["action_rate"],
-            "n_active": float(fr["n_active"]) if "n_active" in fr else _NAN,
-            "selected": bool(selected_fixed_beta is not None and math.isfinite(selected_fixed_beta)
-                             and abs(float(fr["beta"]) - selected_fixed_beta) <= sel.BETA_ATOL),
-        })
+        rows.append(
+            {
+                "N": N,
+                "beta": float(fr["beta"]),
+                "distortion": float(fr["distortion"]),
+                "normalised_distortion": float(fr["distortion"]) / float(max_d),
+                "rate_bits": r["rate_bits"],
+                "raw_rate_bits": r["raw_rate_bits"],
+                "state_bits": r["state_bits"],
+                "action_bits": r["action_bits"],
+                "effective_size": 2.0 ** r["rate_bits"],
+                "total_rate": r["total_rate"],
+                "state_rate": r["state_rate"],
+                "action_rate": r["action_rate"],
+                "n_active": float(fr["n_active"]) if "n_active" in fr else _NAN,
+                "selected": bool(
+                    selected_fixed_beta is not None
+                    and math.isfinite(selected_fixed_beta)
+                    and abs(float(fr["beta"]) - selected_fixed_beta) <= sel.BETA_ATOL
+                ),
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -424,15 +557,21 @@ def compare_table2_with_paper(summary: pd.DataFrame) -> pd.DataFrame:
         for rank, (_, pid, plabel, pbits, prel) in enumerate(paper, start=1):
             ours = summary[summary["rank"] == rank]
             o = ours.iloc[0] if len(ours) else None
-            rows.append({
-                "side": side, "rank": rank, "paper_factor": plabel, "paper_bits": pbits, "paper_relevance": prel,
-                "our_factor": o[f"{side}_factor"] if o is not None else np.nan,
-                "our_bits": float(o[f"{side}_bits"]) if o is not None else _NAN,
-                "our_relevance": float(o[f"{side}_relevance"]) if o is not None else _NAN,
-                "same_factor": bool(o is not None and o[f"{side}_id"] == pid),
-                "bits_diff": (float(o[f"{side}_bits"]) - pbits) if o is not None else _NAN,
-                "relevance_diff": (float(o[f"{side}_relevance"]) - prel) if o is not None else _NAN,
-            })
+            rows.append(
+                {
+                    "side": side,
+                    "rank": rank,
+                    "paper_factor": plabel,
+                    "paper_bits": pbits,
+                    "paper_relevance": prel,
+                    "our_factor": o[f"{side}_factor"] if o is not None else np.nan,
+                    "our_bits": float(o[f"{side}_bits"]) if o is not None else _NAN,
+                    "our_relevance": float(o[f"{side}_relevance"]) if o is not None else _NAN,
+                    "same_factor": bool(o is not None and o[f"{side}_id"] == pid),
+                    "bits_diff": (float(o[f"{side}_bits"]) - pbits) if o is not None else _NAN,
+                    "relevance_diff": (float(o[f"{side}_relevance"]) - prel) if o is not None else _NAN,
+                }
+            )
     return pd.DataFrame(rows)
 
 
@@ -458,7 +597,7 @@ def table2_markdown(summary: pd.DataFrame, digits: int = 3) -> str:
 # ----------------------------------------------------------------------------------------------
 
 
-def _cell(v, digits: int, fmt: Optional[str], na: str) -> str:
+def _cell(v, digits: int, fmt: str | None, na: str) -> str:
     if v is None:
         return na
     if isinstance(v, (bool, np.bool_)):
@@ -494,13 +633,17 @@ def _render(headers: Sequence[str], body: Sequence[Sequence[str]], align: Sequen
             out.append(c.ljust(widths[j]) if (align[j] == "l" or is_header) else c.rjust(widths[j]))
         return "| " + " | ".join(out) + " |"
 
-    sep = "| " + " | ".join(("-" * (widths[j] - 1) + ":") if align[j] == "r" else "-" * widths[j]
-                            for j in range(len(headers))) + " |"
+    sep = (
+        "| "
+        + " | ".join(("-" * (widths[j] - 1) + ":") if align[j] == "r" else "-" * widths[j] for j in range(len(headers)))
+        + " |"
+    )
     return "\n".join([line(headers, True), sep] + [line(r) for r in body]) + "\n"
 
 
-def to_markdown(df: pd.DataFrame, *, digits: int = 3, formats: Optional[Mapping[str, str]] = None,
-                na: str = "n/a", index: bool = False) -> str:
+def to_markdown(
+    df: pd.DataFrame, *, digits: int = 3, formats: Mapping[str, str] | None = None, na: str = "n/a", index: bool = False
+) -> str:
     """Render a DataFrame as a GitHub-flavoured Markdown pipe table (no tabulate dependency).
 
     Floats get ``digits`` decimals unless ``formats[col]`` (a ``str.format`` pattern such as
@@ -512,8 +655,10 @@ def to_markdown(df: pd.DataFrame, *, digits: int = 3, formats: Optional[Mapping[
     formats = dict(formats or {})
     d = df.reset_index() if index else df
     headers = [str(c) for c in d.columns]
-    align = ["r" if (pd.api.types.is_numeric_dtype(d[c]) and not pd.api.types.is_bool_dtype(d[c])) else "l"
-             for c in d.columns]
+    align = [
+        "r" if (pd.api.types.is_numeric_dtype(d[c]) and not pd.api.types.is_bool_dtype(d[c])) else "l"
+        for c in d.columns
+    ]
     body = []
     for row in d.itertuples(index=False, name=None):
         body.append([_cell(v, digits, formats.get(str(c)), na) for c, v in zip(d.columns, row)])

@@ -4,10 +4,10 @@ import time
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from rdabs import baselines as bl
-
 
 # ---------------------------------------------------------------- independent references / generators
 
@@ -299,20 +299,23 @@ def _compute_metric():
 def test_zero_set_of_package_same_action_metric(deterministic, seed):
     compute_metric = _compute_metric()
     S0 = 6 if deterministic else 4
-    P, R, k = planted_copies(2000 + seed, S0=S0, A=2, max_copies=3 if deterministic else 2, reward_levels=2,
-                             deterministic=deterministic)
+    P, R, k = planted_copies(
+        2000 + seed, S0=S0, A=2, max_copies=3 if deterministic else 2, reward_levels=2, deterministic=deterministic
+    )
     res = compute_metric(P, R, 0.9, ground_cost="same_action", tol=1e-12, max_iter=5000)
     zero_labels, _ = bl.homomorphism_components(res.rho)
     np.testing.assert_array_equal(bl.state_bisimulation(P, R), zero_labels)
 
 
-@pytest.mark.parametrize("name, kw", [("four_rooms", {}), ("taxi", {}), ("doorkey", {})]
-                         + [("sysadmin", {"n": N}) for N in range(2, 8)])
+@pytest.mark.parametrize(
+    "name, kw", [("four_rooms", {}), ("taxi", {}), ("doorkey", {})] + [("sysadmin", {"n": N}) for N in range(2, 8)]
+)
 @pytest.mark.parametrize("atol", [None, 1e-9])
 def test_paper_domains_have_no_bisimilar_states(name, kw, atol):
     """Table 1 / spec 6.1: 416/416, 501/501, 233/233 (and every SysAdmin ring): rate 1.0."""
     try:
         from rdabs import domains
+
         mdp = domains.build(name, **kw)
     except Exception as exc:
         pytest.skip(f"rdabs.domains.build({name!r}) unavailable: {exc}")

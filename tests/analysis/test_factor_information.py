@@ -1,12 +1,13 @@
 """Factor-probe information quantities and Table 2 aggregation (rdabs.probes, spec 6.3, 7.4)."""
 
-from collections import defaultdict
 import math
+from collections import defaultdict
 
 import numpy as np
 import pandas as pd
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from rdabs import probes as pr
 

@@ -42,7 +42,7 @@ def test_hand_computed_N5_state_factors():
     assert sval("isolated_failure_count", "10110") == 2  # x1 and x4 (x4's neighbours x3, x0 are up)
     assert sval("has_isolated_failure", "10110") == 1
     assert sval("vulnerable_alive_count", "10110") == 3  # x0 (2 failed nbrs), x2, x3
-    assert sval("critical_alive_count", "10110") == 1    # x0
+    assert sval("critical_alive_count", "10110") == 1  # x0
     np.testing.assert_array_equal(sval("down_triplet_hist", "10110"), [0, 0, 0, 2])  # both failures are 101
     # 00100: the failed run x3 x4 x0 x1 wraps around
     assert sval("max_fail_run", "00100") == 4
@@ -62,8 +62,14 @@ def test_hand_computed_N5_action_factors():
     w = "10110"
     noop, r = 0, lambda i: 1 + i
     # noop has its own symbol
-    for name in ("target_index", "target_up", "target_failed_neighbours", "target_run_size",
-                 "target_alive_run_size", "isolated_target"):
+    for name in (
+        "target_index",
+        "target_up",
+        "target_failed_neighbours",
+        "target_run_size",
+        "target_alive_run_size",
+        "isolated_target",
+    ):
         assert aval(name, w, noop) == -1, name
     np.testing.assert_array_equal(aval("target_5bit", w, noop), [-1] * 5)
     assert aval("is_reboot", w, noop) == 0 and aval("wasted_reboot", w, noop) == 0
@@ -126,8 +132,13 @@ def ref_state(w):
     iso = sum(1 for i in range(N) if x[i] == 0 and x[(i - 1) % N] == 1 and x[(i + 1) % N] == 1)
     nb = [(1 - x[(i - 1) % N]) + (1 - x[(i + 1) % N]) for i in range(N)]
     return {
-        "failed_count": w.count("0"), "alive_count": w.count("1"), "pair_hist": pair, "triplet_hist": trip,
-        "max_fail_run": mfr, "n_failure_runs": nruns, "isolated_failure_count": iso,
+        "failed_count": w.count("0"),
+        "alive_count": w.count("1"),
+        "pair_hist": pair,
+        "triplet_hist": trip,
+        "max_fail_run": mfr,
+        "n_failure_runs": nruns,
+        "isolated_failure_count": iso,
         "vulnerable_alive_count": sum(1 for i in range(N) if x[i] == 1 and nb[i] >= 1),
         "critical_alive_count": sum(1 for i in range(N) if x[i] == 1 and nb[i] == 2),
     }
@@ -191,8 +202,16 @@ def test_catalogue_and_groups():
         assert len({side[m] for m in members}) == 1, g
     # the paper's Table 2 factors sit in distinct groups
     group = {s[0]: s[3] for s in pr.FACTOR_SPECS}
-    paper = ["triplet_hist", "pair_hist", "failed_count", "max_fail_run",
-             "target_5bit", "target_run_size", "target_index", "isolated_target"]
+    paper = [
+        "triplet_hist",
+        "pair_hist",
+        "failed_count",
+        "max_fail_run",
+        "target_5bit",
+        "target_run_size",
+        "target_index",
+        "isolated_target",
+    ]
     assert len({group[p] for p in paper}) == 8
     with pytest.raises(ValueError, match="unknown factor"):
         pr.sysadmin_factors(3, names=["nope"])
@@ -203,4 +222,10 @@ def test_factor_catalogue_table():
     assert list(cat.columns) == ["factor", "label", "side", "group", "description", "group_description"]
     assert len(cat) == len(pr.FACTOR_SPECS)
     assert set(cat.loc[cat.side == "state", "group"]) == {
-        "global_load", "pair_histogram", "triplet_histogram", "failure_runs", "isolated_failures", "alive_at_risk"}
+        "global_load",
+        "pair_histogram",
+        "triplet_histogram",
+        "failure_runs",
+        "isolated_failures",
+        "alive_at_risk",
+    }

@@ -2,7 +2,8 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from rdabs import baselines as bl
 
@@ -105,7 +106,7 @@ def exact_lax_partition(R, nxt, S, A):
     pl = bl.canonical_labels(np.unique(r, return_inverse=True)[1].ravel())
     while True:
         sig = {}
-        sl = np.array([sig.setdefault(frozenset(pl[s * A:(s + 1) * A].tolist()), len(sig)) for s in range(S)])
+        sl = np.array([sig.setdefault(frozenset(pl[s * A : (s + 1) * A].tolist()), len(sig)) for s in range(S)])
         sig2 = {}
         new = np.array([sig2.setdefault((pl[x], sl[nxt[x]]), len(sig2)) for x in range(S * A)])
         new = bl.canonical_labels(new)

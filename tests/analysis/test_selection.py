@@ -15,15 +15,17 @@ def trace(rows):
     return df
 
 
-ADAPTIVE = trace([
-    (-1, 6.0, 0, 0.0, 0.10),
-    (0, 6.0, 0, 0.0, 0.10),
-    (1, 8.0, 1, 59.0, 0.50),
-    (2, 8.0, 1, 292.0, 0.77),
-    (3, 9.0, 2, 525.0, 0.7736),   # first optimal
-    (4, 9.0, 2, 758.0, 0.7730),   # drops again
-    (5, 10.0, 3, 991.0, 0.7736),
-])
+ADAPTIVE = trace(
+    [
+        (-1, 6.0, 0, 0.0, 0.10),
+        (0, 6.0, 0, 0.0, 0.10),
+        (1, 8.0, 1, 59.0, 0.50),
+        (2, 8.0, 1, 292.0, 0.77),
+        (3, 9.0, 2, 525.0, 0.7736),  # first optimal
+        (4, 9.0, 2, 758.0, 0.7730),  # drops again
+        (5, 10.0, 3, 991.0, 0.7736),
+    ]
+)
 OPT = 0.7736
 
 
@@ -73,8 +75,15 @@ def test_near_optimal_fraction():
     base = trace([(k, np.nan, 0, 100.0 * k, 0.5 + 0.003 * k) for k in range(101)])
     ref = sel.reference_return(base)
     assert ref == pytest.approx(0.8)
-    t = trace([(-1, 0.0, 0, 0.0, 0.0), (0, 0.0, 0, 0.0, 0.0), (1, 0.1, 1, 12.0, 0.79), (2, 0.5, 5, 30.0, 0.792),
-               (3, 0.5, 5, 45.0, 0.8)])
+    t = trace(
+        [
+            (-1, 0.0, 0, 0.0, 0.0),
+            (0, 0.0, 0, 0.0, 0.0),
+            (1, 0.1, 1, 12.0, 0.79),
+            (2, 0.5, 5, 30.0, 0.792),
+            (3, 0.5, 5, 45.0, 0.8),
+        ]
+    )
     row = sel.near_optimal_checkpoint(t, ref)  # 0.99 * 0.8 = 0.792 (non-strict)
     assert row["sweep"] == 2
     assert sel.near_optimal_checkpoint(t, ref, fraction=1.0)["sweep"] == 3
@@ -92,8 +101,8 @@ def test_final_checkpoint_ties_to_later_row():
 @pytest.mark.parametrize(
     "beta, ladder, expect",
     [
-        (9.0, [6, 7, 8, 10], 8.0),            # DoorKey: |9-8| = |9-10| -> lower
-        (8.5, range(11), 8.0),                # tie -> lower
+        (9.0, [6, 7, 8, 10], 8.0),  # DoorKey: |9-8| = |9-10| -> lower
+        (8.5, range(11), 8.0),  # tie -> lower
         (8.500000000000002, range(11), 8.0),  # 0.1-grid accumulation noise is still a tie
         (8.6, range(11), 9.0),
         (8.4, range(11), 8.0),
@@ -101,7 +110,7 @@ def test_final_checkpoint_ties_to_later_row():
         (12.3, range(11), 10.0),
         (-1.0, range(11), 0.0),
         (0.05, [0.0, 0.1], 0.0),
-        (2.0, [5.0, 1.0, 3.0], 1.0),          # unsorted ladder
+        (2.0, [5.0, 1.0, 3.0], 1.0),  # unsorted ladder
     ],
 )
 def test_nearest_fixed_beta(beta, ladder, expect):

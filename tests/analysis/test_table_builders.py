@@ -18,23 +18,48 @@ def rd_rows(betas, S, A, state_frac, action_frac, distortion, raw_extra=0.0):
     out = []
     for b, fs, fa, d in zip(betas, state_frac, action_frac, distortion):
         sb, ab = math.log2(fs * S), math.log2(fa * A)
-        out.append(dict(beta=b, distortion=d, rate_bits=sb + ab + raw_extra, state_bits_projected=sb,
-                        action_bits_projected=ab, n_active=int(2 ** (sb + ab))))
+        out.append(
+            dict(
+                beta=b,
+                distortion=d,
+                rate_bits=sb + ab + raw_extra,
+                state_bits_projected=sb,
+                action_bits_projected=ab,
+                n_active=int(2 ** (sb + ab)),
+            )
+        )
     return pd.DataFrame(out)
 
 
 # ---- Table 1
 
 FR_S, FR_A = 416, 4
-FR_TRACE = trace([(-1, 1.0, 0, 0.0, 0.1), (0, 1.0, 0, 0.0, 0.1), (1, 5.0, 1, 1664.0, 0.5), (2, 10.0, 2, 2000.0, 0.9),
-                  (3, 10.0, 2, 2600.0, 0.9), (4, 20.0, 3, 3200.0, 0.9)])
-FR_ADAPT = rd_rows([1.0, 5.0, 10.0, 20.0], FR_S, FR_A, [0.1, 0.2, 0.368, 0.6], [0.3, 0.5, 0.864, 0.95],
-                   [0.5, 0.2, 0.0556, 0.01])
+FR_TRACE = trace(
+    [
+        (-1, 1.0, 0, 0.0, 0.1),
+        (0, 1.0, 0, 0.0, 0.1),
+        (1, 5.0, 1, 1664.0, 0.5),
+        (2, 10.0, 2, 2000.0, 0.9),
+        (3, 10.0, 2, 2600.0, 0.9),
+        (4, 20.0, 3, 3200.0, 0.9),
+    ]
+)
+FR_ADAPT = rd_rows(
+    [1.0, 5.0, 10.0, 20.0], FR_S, FR_A, [0.1, 0.2, 0.368, 0.6], [0.3, 0.5, 0.864, 0.95], [0.5, 0.2, 0.0556, 0.01]
+)
 
 
 def test_table1_row_first_optimal():
-    r = tb.table1_row("four_rooms", n_states=FR_S, n_actions=FR_A, bisimulation=np.arange(FR_S), homomorphism=1584,
-                      adaptive_trace=FR_TRACE, optimal_return=0.9, adaptive_rd=FR_ADAPT)
+    r = tb.table1_row(
+        "four_rooms",
+        n_states=FR_S,
+        n_actions=FR_A,
+        bisimulation=np.arange(FR_S),
+        homomorphism=1584,
+        adaptive_trace=FR_TRACE,
+        optimal_return=0.9,
+        adaptive_rd=FR_ADAPT,
+    )
     assert r["n_pairs"] == 1664
     assert r["state_bisimulation_rate"] == 1.0
     assert r["homomorphism_rate"] == pytest.approx(0.952, abs=5e-4)
@@ -48,12 +73,22 @@ def test_table1_row_first_optimal():
 def test_table1_row_doorkey_beta9_nearest_fixed_goes_to_8():
     S, A = 233, 5
     t = trace([(-1, 6.0, 0, 0.0, 0.2), (0, 6.0, 0, 0.0, 0.2), (1, 8.0, 1, 59.0, 0.7), (8, 9.0, 2, 1000.0, 0.77364)])
-    adaptive = rd_rows([6.0, 8.0, 9.0, 10.0], S, A, [0.05, 0.376, 0.45, 0.514], [0.2, 0.349, 0.36, 0.363],
-                       [0.7, 0.23, 0.2, 0.1])
-    fixed = rd_rows([6.0, 7.0, 8.0, 10.0], S, A, [0.05, 0.1, 0.373, 0.514], [0.2, 0.25, 0.357, 0.363],
-                    [0.7, 0.5, 0.23, 0.1])
-    kw = dict(n_states=S, n_actions=A, bisimulation=233, homomorphism=234, adaptive_trace=t, optimal_return=0.77364,
-              adaptive_rd=adaptive, fixed_rd=fixed)
+    adaptive = rd_rows(
+        [6.0, 8.0, 9.0, 10.0], S, A, [0.05, 0.376, 0.45, 0.514], [0.2, 0.349, 0.36, 0.363], [0.7, 0.23, 0.2, 0.1]
+    )
+    fixed = rd_rows(
+        [6.0, 7.0, 8.0, 10.0], S, A, [0.05, 0.1, 0.373, 0.514], [0.2, 0.25, 0.357, 0.363], [0.7, 0.5, 0.23, 0.1]
+    )
+    kw = dict(
+        n_states=S,
+        n_actions=A,
+        bisimulation=233,
+        homomorphism=234,
+        adaptive_trace=t,
+        optimal_return=0.77364,
+        adaptive_rd=adaptive,
+        fixed_rd=fixed,
+    )
     r = tb.table1_row("doorkey", **kw)
     assert r["adaptive_beta"] == 9.0 and r["source_beta"] == 9.0
     assert r["adaptive_state_rate"] == pytest.approx(0.45)
@@ -64,20 +99,36 @@ def test_table1_row_doorkey_beta9_nearest_fixed_goes_to_8():
 
 
 def test_table1_row_final_beta_rule_uses_raw_total():
-    fixed = rd_rows([1.0, 5.0, 10.0], FR_S, FR_A, [0.1, 0.2, 0.368], [0.3, 0.5, 0.864], [0.5, 0.2, 0.05],
-                    raw_extra=0.5)
+    fixed = rd_rows([1.0, 5.0, 10.0], FR_S, FR_A, [0.1, 0.2, 0.368], [0.3, 0.5, 0.864], [0.5, 0.2, 0.05], raw_extra=0.5)
     t = FR_TRACE.copy()
     t.loc[t.sweep == 4, "beta"] = 12.0  # final beta 12 -> nearest fixed 10
-    r = tb.table1_row("four_rooms", n_states=FR_S, n_actions=FR_A, bisimulation=416, homomorphism=1584,
-                      adaptive_trace=t, optimal_return=0.9, fixed_rd=fixed, rule="final_beta")
+    r = tb.table1_row(
+        "four_rooms",
+        n_states=FR_S,
+        n_actions=FR_A,
+        bisimulation=416,
+        homomorphism=1584,
+        adaptive_trace=t,
+        optimal_return=0.9,
+        fixed_rd=fixed,
+        rule="final_beta",
+    )
     assert r["source_beta"] == 10.0 and r["adaptive_beta"] == 12.0 and r["adaptive_sweep"] == 4
     assert r["adaptive_rate"] == pytest.approx(0.368 * 0.864 * 2**0.5)  # raw I(X;Z), not the projected sum
     assert r["adaptive_state_rate"] == pytest.approx(0.368)
 
 
 def test_table1_row_no_optimal_checkpoint_is_nan_with_note():
-    r = tb.table1_row("taxi", n_states=501, n_actions=6, bisimulation=501, homomorphism=1002,
-                      adaptive_trace=FR_TRACE, optimal_return=1.5, adaptive_rd=FR_ADAPT)
+    r = tb.table1_row(
+        "taxi",
+        n_states=501,
+        n_actions=6,
+        bisimulation=501,
+        homomorphism=1002,
+        adaptive_trace=FR_TRACE,
+        optimal_return=1.5,
+        adaptive_rd=FR_ADAPT,
+    )
     assert math.isnan(r["adaptive_rate"]) and math.isnan(r["adaptive_sweep"])
     assert "no adaptive checkpoint" in r["note"]
     assert r["homomorphism_rate"] == pytest.approx(1 / 3)
@@ -85,10 +136,26 @@ def test_table1_row_no_optimal_checkpoint_is_nan_with_note():
 
 def test_table1_assembly_layout_and_comparison():
     rows = [
-        tb.table1_row("four_rooms", n_states=FR_S, n_actions=FR_A, bisimulation=416, homomorphism=1584,
-                      adaptive_trace=FR_TRACE, optimal_return=0.9, adaptive_rd=FR_ADAPT),
-        tb.table1_row("taxi", n_states=501, n_actions=6, bisimulation=501, homomorphism=1002,
-                      adaptive_trace=FR_TRACE, optimal_return=1.5, adaptive_rd=FR_ADAPT),
+        tb.table1_row(
+            "four_rooms",
+            n_states=FR_S,
+            n_actions=FR_A,
+            bisimulation=416,
+            homomorphism=1584,
+            adaptive_trace=FR_TRACE,
+            optimal_return=0.9,
+            adaptive_rd=FR_ADAPT,
+        ),
+        tb.table1_row(
+            "taxi",
+            n_states=501,
+            n_actions=6,
+            bisimulation=501,
+            homomorphism=1002,
+            adaptive_trace=FR_TRACE,
+            optimal_return=1.5,
+            adaptive_rd=FR_ADAPT,
+        ),
     ]
     df = tb.table1(rows)
     assert tuple(df.columns[:9]) == tb.TABLE1_COLUMNS
@@ -110,20 +177,40 @@ def test_table1_assembly_layout_and_comparison():
 def sysadmin_inputs(N=4):
     S, A = 2**N, N + 1
     base = trace([(k, np.nan, 0, 80.0 * k, 0.70 + 0.001 * k) for k in range(101)])  # reference 0.8
-    adaptive = trace([(-1, 0.0, 0, 0.0, 0.0), (0, 0.0, 0, 0.0, 0.0), (1, 2.4, 24, 10.0, 0.70), (2, 3.5, 35, 30.0, 0.795),
-                      (3, 3.5, 35, 50.0, 0.80)])
-    fixed = rd_rows([0.0, 1.0, 2.0, 3.0, 4.0], S, A, [1 / S, 0.2, 0.4, 0.5, 0.7], [1 / A, 0.3, 0.5, 0.6, 0.8],
-                    [2.0, 1.0, 0.6, 0.4, 0.2])
+    adaptive = trace(
+        [
+            (-1, 0.0, 0, 0.0, 0.0),
+            (0, 0.0, 0, 0.0, 0.0),
+            (1, 2.4, 24, 10.0, 0.70),
+            (2, 3.5, 35, 30.0, 0.795),
+            (3, 3.5, 35, 50.0, 0.80),
+        ]
+    )
+    fixed = rd_rows(
+        [0.0, 1.0, 2.0, 3.0, 4.0],
+        S,
+        A,
+        [1 / S, 0.2, 0.4, 0.5, 0.7],
+        [1 / A, 0.3, 0.5, 0.6, 0.8],
+        [2.0, 1.0, 0.6, 0.4, 0.2],
+    )
     betas = np.round(np.arange(0, 4.01, 0.1), 10)
-    adaptive_rd = rd_rows(betas, S, A, np.linspace(1 / S, 0.7, betas.size), np.linspace(1 / A, 0.8, betas.size),
-                          np.linspace(2.0, 0.2, betas.size))
+    adaptive_rd = rd_rows(
+        betas,
+        S,
+        A,
+        np.linspace(1 / S, 0.7, betas.size),
+        np.linspace(1 / A, 0.8, betas.size),
+        np.linspace(2.0, 0.2, betas.size),
+    )
     return base, adaptive, fixed, adaptive_rd
 
 
 def test_sysadmin_scaling_row_published_and_in_use():
     base, adaptive, fixed, adaptive_rd = sysadmin_inputs()
-    r = tb.sysadmin_scaling_row(4, adaptive_trace=adaptive, base_trace=base, fixed_rd=fixed, adaptive_rd=adaptive_rd,
-                                max_d=4.0)
+    r = tb.sysadmin_scaling_row(
+        4, adaptive_trace=adaptive, base_trace=base, fixed_rd=fixed, adaptive_rd=adaptive_rd, max_d=4.0
+    )
     assert (r["N"], r["n_states"], r["n_actions"], r["n_pairs"]) == (4, 16, 5, 80)
     assert r["reference_return"] == pytest.approx(0.8)
     assert r["selected_sweep"] == 2 and r["selected_beta"] == 3.5
@@ -139,19 +226,22 @@ def test_sysadmin_scaling_row_published_and_in_use():
     assert r["in_use_normalised_distortion"] == pytest.approx(adaptive_rd.loc[k, "distortion"] / 4.0)
     assert r["in_use_total_rate"] == pytest.approx(r["in_use_state_rate"] * r["in_use_action_rate"])
     # explicit reference overrides the base trace
-    r2 = tb.sysadmin_scaling_row(4, adaptive_trace=adaptive, reference_return=0.7, fixed_rd=fixed,
-                                 adaptive_rd=None, max_d=4.0)
+    r2 = tb.sysadmin_scaling_row(
+        4, adaptive_trace=adaptive, reference_return=0.7, fixed_rd=fixed, adaptive_rd=None, max_d=4.0
+    )
     assert r2["selected_sweep"] == 1 and r2["fixed_beta"] == 2.0
     assert math.isnan(r2["in_use_total_rate"])
 
 
 def test_sysadmin_scaling_no_selection_and_table():
     base, adaptive, fixed, adaptive_rd = sysadmin_inputs()
-    r_none = tb.sysadmin_scaling_row(4, adaptive_trace=adaptive, reference_return=2.0, fixed_rd=fixed,
-                                     adaptive_rd=adaptive_rd, max_d=4.0)
+    r_none = tb.sysadmin_scaling_row(
+        4, adaptive_trace=adaptive, reference_return=2.0, fixed_rd=fixed, adaptive_rd=adaptive_rd, max_d=4.0
+    )
     assert math.isnan(r_none["total_rate"]) and "no adaptive checkpoint" in r_none["note"]
-    r = tb.sysadmin_scaling_row(4, adaptive_trace=adaptive, base_trace=base, fixed_rd=fixed, adaptive_rd=adaptive_rd,
-                                max_d=4.0)
+    r = tb.sysadmin_scaling_row(
+        4, adaptive_trace=adaptive, base_trace=base, fixed_rd=fixed, adaptive_rd=adaptive_rd, max_d=4.0
+    )
     df = tb.sysadmin_scaling_table([r, {**r_none, "N": 3}])
     assert tuple(df.columns[:16]) == tb.SCALING_COLUMNS
     assert tuple(df.columns[16:23]) == tb.IN_USE_COLUMNS
@@ -174,7 +264,9 @@ def test_rd_frontier_rows():
 
 
 def test_to_markdown_exact():
-    df = pd.DataFrame({"domain": ["four_rooms", "a|b"], "n": [1664, 12], "rate": [0.95192, np.nan], "ok": [True, False]})
+    df = pd.DataFrame(
+        {"domain": ["four_rooms", "a|b"], "n": [1664, 12], "rate": [0.95192, np.nan], "ok": [True, False]}
+    )
     md = tb.to_markdown(df)
     expect = (
         "| domain     | n    | rate  | ok    |\n"
@@ -188,12 +280,21 @@ def test_to_markdown_exact():
 
 
 def test_table2_markdown_and_comparison():
-    summ = pd.DataFrame({
-        "rank": [1, 2], "state_factor": ["Triplet hist.", "Pair hist."], "state_id": ["triplet_hist", "pair_hist"],
-        "state_group": ["t", "p"], "state_bits": [1.2, 1.1], "state_relevance": [0.44, 0.45],
-        "action_factor": ["Target 5-bit", np.nan], "action_id": ["target_5bit", np.nan], "action_group": ["tp", np.nan],
-        "action_bits": [0.43, np.nan], "action_relevance": [0.156, np.nan],
-    })
+    summ = pd.DataFrame(
+        {
+            "rank": [1, 2],
+            "state_factor": ["Triplet hist.", "Pair hist."],
+            "state_id": ["triplet_hist", "pair_hist"],
+            "state_group": ["t", "p"],
+            "state_bits": [1.2, 1.1],
+            "state_relevance": [0.44, 0.45],
+            "action_factor": ["Target 5-bit", np.nan],
+            "action_id": ["target_5bit", np.nan],
+            "action_group": ["tp", np.nan],
+            "action_bits": [0.43, np.nan],
+            "action_relevance": [0.156, np.nan],
+        }
+    )
     md = tb.table2_markdown(summ)
     lines = md.splitlines()
     assert lines[0].startswith("| Factor") and lines[0].count("Relevance") == 2

@@ -7,10 +7,17 @@ from rdabs.conventions import MDPValidationError, validate_mdp
 from rdabs.domains import build, doorkey, four_rooms, sysadmin, taxi
 
 
-@pytest.mark.parametrize("name,kw,S,A", [
-    ("four_rooms", {}, 416, 4), ("taxi", {}, 501, 6), ("doorkey", {}, 233, 5),
-    ("sysadmin", {"n": 2}, 4, 3), ("sysadmin", {"n": 5}, 32, 6), ("sysadmin", {"n": 7}, 128, 8),
-])
+@pytest.mark.parametrize(
+    "name,kw,S,A",
+    [
+        ("four_rooms", {}, 416, 4),
+        ("taxi", {}, 501, 6),
+        ("doorkey", {}, 233, 5),
+        ("sysadmin", {"n": 2}, 4, 3),
+        ("sysadmin", {"n": 5}, 32, 6),
+        ("sysadmin", {"n": 7}, 128, 8),
+    ],
+)
 def test_sizes_and_row_sums(name, kw, S, A):
     m = build(name, **kw)
     assert m.P.shape == (S, A, S) and m.R.shape == (S, A)
@@ -51,7 +58,14 @@ def test_taxi_reward_counts_and_walls():
     assert dict(zip(vals.tolist(), counts.tolist())) == {-10.0: 968, -1.0: 2028, 0.0: 6, 20.0: 4}
     assert np.all(m.P.max(axis=2) == 1.0)  # deterministic
     succ = m.P.argmax(axis=2)
-    blocked = [((0, 1), (0, 2)), ((1, 1), (1, 2)), ((3, 0), (3, 1)), ((3, 2), (3, 3)), ((4, 0), (4, 1)), ((4, 2), (4, 3))]
+    blocked = [
+        ((0, 1), (0, 2)),
+        ((1, 1), (1, 2)),
+        ((3, 0), (3, 1)),
+        ((3, 2), (3, 3)),
+        ((4, 0), (4, 1)),
+        ((4, 2), (4, 3)),
+    ]
     for (r, c), (r2, c2) in blocked:
         s = taxi.encode(r, c, 0, 1)
         assert succ[s, 2] == s, f"east from {(r, c)} must be blocked"
@@ -130,13 +144,16 @@ def test_sysadmin_n2_single_neighbour_and_clipping():
     assert up[0b001, 0, 0] == 0.0  # 0.2 - 0.3 clipped to 0
 
 
-@pytest.mark.parametrize("bad,match", [
-    (lambda P, R: (P * 1.01, R), "row-stochastic"),
-    (lambda P, R: (np.where(P > 0.5, -0.1, P), R), "negative"),
-    (lambda P, R: (P, np.where(R == R.max(), np.nan, R)), "R.*not finite"),
-    (lambda P, R: (P[:, :, :-1], R), "shape"),
-    (lambda P, R: (P, R[:-1]), "R must have shape"),
-])
+@pytest.mark.parametrize(
+    "bad,match",
+    [
+        (lambda P, R: (P * 1.01, R), "row-stochastic"),
+        (lambda P, R: (np.where(P > 0.5, -0.1, P), R), "negative"),
+        (lambda P, R: (P, np.where(R == R.max(), np.nan, R)), "R.*not finite"),
+        (lambda P, R: (P[:, :, :-1], R), "shape"),
+        (lambda P, R: (P, R[:-1]), "R must have shape"),
+    ],
+)
 def test_validator_names_the_problem(bad, match):
     m = build("sysadmin", n=2)
     P, R = bad(m.P.copy(), m.R.copy())

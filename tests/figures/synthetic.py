@@ -29,23 +29,40 @@ SCALE = {"four_rooms": 1.2, "taxi": 9.0, "doorkey": 0.9}  # distortion scale (ra
 def _trace(n_sweeps, z, start, plateau, tau, beta, stage=0):
     k = np.arange(n_sweeps + 1)
     ret = plateau + (start - plateau) * np.exp(-k / tau)
-    return pd.DataFrame({"sweep": k, "beta": float(beta), "stage": stage, "cost": k * float(z),
-                         "policy_return": ret, "residual": np.exp(-k / tau)})
+    return pd.DataFrame(
+        {
+            "sweep": k,
+            "beta": float(beta),
+            "stage": stage,
+            "cost": k * float(z),
+            "policy_return": ret,
+            "residual": np.exp(-k / tau),
+        }
+    )
 
 
-def make_panel(name: str, mdp, *, rng_seed: int = 0, reach_optimum: bool = True, empty_fixed: bool = False,
-               fixed_sweeps: int = 400):
+def make_panel(
+    name: str, mdp, *, rng_seed: int = 0, reach_optimum: bool = True, empty_fixed: bool = False, fixed_sweeps: int = 400
+):
     rng = np.random.default_rng(rng_seed)
     n = mdp.n_pairs
     betas = np.array(LADDERS[name])
     t = (betas - betas.min()) / (betas.max() - betas.min())
-    y = np.clip(1.0 / n + (0.05 + 0.45 * t ** 0.8) * (t > 0) + 0.02 * rng.random(len(t)) * (t > 0), 1.0 / n, 1)
+    y = np.clip(1.0 / n + (0.05 + 0.45 * t**0.8) * (t > 0) + 0.02 * rng.random(len(t)) * (t > 0), 1.0 / n, 1)
     y[0] = 1.0 / n if name == "four_rooms" else 0.03
     rate = np.log2(y * n)
     proj = np.maximum(rate - 0.3 * rng.random(len(t)), 0)
     dist = SCALE[name] * (0.05 + 0.95 * np.exp(-3.0 * t))
-    frontier = pd.DataFrame({"beta": betas, "distortion": dist, "rate_bits": rate, "projected_bits": proj,
-                             "n_pairs": n, "n_active": np.maximum(np.round(y * n), 1).astype(int)})
+    frontier = pd.DataFrame(
+        {
+            "beta": betas,
+            "distortion": dist,
+            "rate_bits": rate,
+            "projected_bits": proj,
+            "n_pairs": n,
+            "n_active": np.maximum(np.round(y * n), 1).astype(int),
+        }
+    )
     opt = OPTIMAL[name]
     start = START[name]
     span = opt - start
@@ -55,8 +72,7 @@ def make_panel(name: str, mdp, *, rng_seed: int = 0, reach_optimum: bool = True,
         for i, b in enumerate(betas):
             z = max(int(round(y[i] * n)), 1)
             plateau = opt - 0.45 * span * (1 - t[i]) ** 2
-            fixed[float(b)] = _trace(min(int(np.ceil(100 * n / z)), fixed_sweeps), z, start, plateau,
-                                     2.0 + 3 * t[i], b)
+            fixed[float(b)] = _trace(min(int(np.ceil(100 * n / z)), fixed_sweeps), z, start, plateau, 2.0 + 3 * t[i], b)
     # adaptive: stages of the adaptive ladder, switches at updates 1, 8, 20, 41
     lad = ADAPTIVE_LADDERS[name]
     switch_at = [1, 8, 20, 41][: len(lad) - 1]
@@ -76,8 +92,14 @@ def make_panel(name: str, mdp, *, rng_seed: int = 0, reach_optimum: bool = True,
             ret = target
     ada = pd.DataFrame(rows)
     ada = pd.concat([ada.iloc[[0]].assign(sweep=-1), ada], ignore_index=True)
-    return {"name": name, "title": None, "mdp": mdp, "frontier": frontier,
-            "traces": {"base": base, "fixed": fixed, "adaptive": ada}, "optimal_return": opt}
+    return {
+        "name": name,
+        "title": None,
+        "mdp": mdp,
+        "frontier": frontier,
+        "traces": {"base": base, "fixed": fixed, "adaptive": ada},
+        "optimal_return": opt,
+    }
 
 
 def make_sysadmin(ns=range(2, 8), *, rng_seed: int = 0):
@@ -85,20 +107,35 @@ def make_sysadmin(ns=range(2, 8), *, rng_seed: int = 0):
     rng = np.random.default_rng(rng_seed)
     rows, sel, sca = [], [], []
     for N in ns:
-        S, A = 2 ** N, N + 1
+        S, A = 2**N, N + 1
         n = S * A
         max_d = 2.0 + 0.1 * N
         betas = np.arange(0, 11, dtype=float)
         t = betas / 10
         steep = 1.0 + 0.6 * N
-        y = np.clip(1.0 / n + (1 - np.exp(-steep * t ** 1.5)) * (0.25 + 0.6 / N) + 0.01 * rng.random(11), 1.0 / n, 1)
+        y = np.clip(1.0 / n + (1 - np.exp(-steep * t**1.5)) * (0.25 + 0.6 / N) + 0.01 * rng.random(11), 1.0 / n, 1)
         nd = 0.9 * np.exp(-steep * t) + 0.01
         for b, yy, dd in zip(betas, y, nd):
-            rows.append({"N": N, "beta": b, "distortion": dd * max_d, "max_d": max_d,
-                         "projected_bits": np.log2(yy * n), "n_pairs": n})
+            rows.append(
+                {
+                    "N": N,
+                    "beta": b,
+                    "distortion": dd * max_d,
+                    "max_d": max_d,
+                    "projected_bits": np.log2(yy * n),
+                    "n_pairs": n,
+                }
+            )
         k = min(10, 2 + N // 2)
         sel.append({"N": N, "x": nd[k], "y": y[k], "beta": betas[k]})
         st = min(1.0, y[k] * 1.6)
-        sca.append({"N": N, "total_rate": y[k], "state_rate": st, "action_rate": min(1.0, y[k] / st),
-                    "normalised_distortion": nd[k]})
+        sca.append(
+            {
+                "N": N,
+                "total_rate": y[k],
+                "state_rate": st,
+                "action_rate": min(1.0, y[k] / st),
+                "normalised_distortion": nd[k],
+            }
+        )
     return pd.DataFrame(rows), pd.DataFrame(sel), pd.DataFrame(sca)

@@ -3,10 +3,10 @@
 import numpy as np
 import pandas as pd
 import pytest
+import synthetic as syn
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import synthetic as syn
 from rdabs.figures import figure1, save_figure, trace_xy
 
 
@@ -38,7 +38,10 @@ def test_builds_and_writes_pdf_png(panels, tmp_path):
     assert sorted(p.name for p in (tmp_path / "sub").iterdir()) == ["figure1.pdf", "figure1.png"]  # no temp left
     # one column per domain, four axes each, plus the schematic legends (legends are not axes)
     assert [a.get_label() for a in fig.axes if a.get_label().startswith("schematic:")] == [
-        "schematic:four_rooms", "schematic:taxi", "schematic:doorkey"]
+        "schematic:four_rooms",
+        "schematic:taxi",
+        "schematic:doorkey",
+    ]
 
 
 @pytest.mark.parametrize("rate", ["raw", "projected"])
@@ -172,8 +175,14 @@ def test_bad_inputs_name_the_problem(panels):
 @settings(max_examples=40, deadline=None)
 @given(st.lists(st.tuples(st.integers(0, 6), st.floats(-5, 5)), min_size=1, max_size=25))
 def test_trace_xy_averages_rows_sharing_x(rows):
-    df = pd.DataFrame({"sweep": [r[0] for r in rows], "cost": [3.0 * r[0] for r in rows],
-                       "policy_return": [r[1] for r in rows], "beta": 0.0})
+    df = pd.DataFrame(
+        {
+            "sweep": [r[0] for r in rows],
+            "cost": [3.0 * r[0] for r in rows],
+            "policy_return": [r[1] for r in rows],
+            "beta": 0.0,
+        }
+    )
     for axis, n in (("updates", None), ("equivalent_sweeps", 3.0)):
         x, y = trace_xy(df, axis, n)
         assert np.all(np.diff(x) > 0)

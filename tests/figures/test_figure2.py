@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-
 import synthetic as syn
+
 from rdabs.figures import figure2, save_figure
 
 
@@ -55,8 +55,12 @@ def test_panel_c_series(data):
     fig = figure2(*data)
     ax = _ax(fig, "scaling")
     sc = data[2].sort_values("N")
-    styles = {"total_rate": ("black", "D", "-"), "state_rate": ("#1f77b4", "o", "--"),
-              "action_rate": ("#2ca02c", "s", "--"), "normalised_distortion": ("#d62728", "^", "-")}
+    styles = {
+        "total_rate": ("black", "D", "-"),
+        "state_rate": ("#1f77b4", "o", "--"),
+        "action_rate": ("#2ca02c", "s", "--"),
+        "normalised_distortion": ("#d62728", "^", "-"),
+    }
     for col, (colour, marker, ls) in styles.items():
         line = _line(ax, col)
         np.testing.assert_array_equal(line.get_xdata(), sc["N"].to_numpy())
@@ -76,8 +80,12 @@ def test_ring_marks_the_down_machines(data):
 
 def test_missing_inputs(data, tmp_path):
     frontier, selected, scaling = data
-    for args in [(None, None, None), (frontier, None, None), (frontier.iloc[:0], selected, scaling),
-                 (frontier[frontier["N"] <= 3], selected[selected["N"] <= 3], scaling.iloc[:1])]:
+    for args in [
+        (None, None, None),
+        (frontier, None, None),
+        (frontier.iloc[:0], selected, scaling),
+        (frontier[frontier["N"] <= 3], selected[selected["N"] <= 3], scaling.iloc[:1]),
+    ]:
         fig = figure2(*args)
         save_figure(fig, tmp_path / "f2", formats=("png",), dpi=50)
         assert (tmp_path / "f2.png").stat().st_size > 0

@@ -3,8 +3,8 @@
 import hashlib
 
 import pytest
-
 import synthetic as syn
+
 from rdabs.figures import figure1, figure2, save_figure
 
 

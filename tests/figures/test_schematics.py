@@ -22,8 +22,11 @@ def _cells(ax, colour):
 
 def test_four_rooms_layout_matches_spec(mdps):
     rows, walls, halls, goals = four_rooms_cells(mdps["four_rooms"].meta)
-    spec_walls = {(r, 5) for r in (0, 1, 3, 4, 5, 6, 7, 8, 10)} | {(5, c) for c in (0, 2, 3, 4)} | \
-        {(6, c) for c in (6, 7, 9, 10)}
+    spec_walls = (
+        {(r, 5) for r in (0, 1, 3, 4, 5, 6, 7, 8, 10)}
+        | {(5, c) for c in (0, 2, 3, 4)}
+        | {(6, c) for c in (6, 7, 9, 10)}
+    )
     assert len(rows) == 11 and set(walls) == spec_walls and len(walls) == 17
     assert set(halls) == {(2, 5), (5, 1), (6, 8), (9, 5)}
     assert goals == [(2, 2), (3, 8), (8, 2), (8, 8)]  # goal-index order from meta["goal_cells"]

@@ -23,7 +23,7 @@ def w1_linprog(p, q, rho):
     m, k = len(si), len(ti)
     A_eq = np.zeros((m + k, m * k))
     for i in range(m):
-        A_eq[i, i * k:(i + 1) * k] = 1.0
+        A_eq[i, i * k : (i + 1) * k] = 1.0
     for j in range(k):
         A_eq[m + j, j::k] = 1.0
     C = np.asarray(rho, float)[np.ix_(si, ti)]
@@ -58,14 +58,16 @@ def ground_ref(d, S, A, ground_cost):
         for u in range(S):
             if s == u:
                 continue
-            B = d[s * A:(s + 1) * A, u * A:(u + 1) * A]
+            B = d[s * A : (s + 1) * A, u * A : (u + 1) * A]
             if ground_cost == "same_action":
                 v = max(B[a, a] for a in range(A))
             elif ground_cost == "matching":
                 v = min(max(B[a, ph[a]] for a in range(A)) for ph in perms)
             elif ground_cost == "hausdorff":
-                v = max(max(min(B[a, b] for b in range(A)) for a in range(A)),
-                        max(min(B[a, b] for a in range(A)) for b in range(A)))
+                v = max(
+                    max(min(B[a, b] for b in range(A)) for a in range(A)),
+                    max(min(B[a, b] for a in range(A)) for b in range(A)),
+                )
             else:
                 raise ValueError(ground_cost)
             out[s, u] = v
@@ -75,7 +77,6 @@ def ground_ref(d, S, A, ground_cost):
 def fixed_point_ref(P, R, gamma, ground_cost, tol=1e-12, max_iter=5000):
     """Plain Picard iteration rho_{k+1} = G(d_{rho_k}) from 0 with linprog W; returns (d, rho, iters)."""
     S, A, _ = P.shape
-    n = S * A
     if ground_cost == "same_action":
         pairs = [(s * A + a, u * A + a) for s in range(S) for u in range(s + 1, S) for a in range(A)]
     else:

@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-
 from metric_reference import random_deterministic, random_stochastic, sysadmin
+
 from rdabs.conventions import MDPValidationError
 from rdabs.metric import compute_metric, one_step_metric
 
@@ -29,17 +29,23 @@ def test_negative_P_and_nan_reward_and_gamma():
         compute_metric(P[:, :, :2], R, 0.9, ground_cost="hausdorff")
 
 
-@pytest.mark.parametrize("kw,msg", [
-    ({"ground_cost": "manhattan"}, r"ground_cost must be one of \['same_action', 'matching', 'hausdorff'\], got 'manhattan'"),
-    ({"wasserstein": "sinkhorn"}, r"wasserstein must be one of .* got 'sinkhorn'"),
-    ({"iteration": "gauss"}, r"iteration must be one of \['rho', 'joint'\], got 'gauss'"),
-    ({"solver": "newton"}, r"solver must be one of .* got 'newton'"),
-    ({"tol": 0.0}, r"tol must be a positive number, got 0.0"),
-    ({"tol": "x"}, r"tol must be a positive number"),
-    ({"max_iter": 0}, r"max_iter must be an integer >= 1, got 0"),
-    ({"max_iter": 2.5}, r"max_iter must be an integer >= 1, got 2.5"),
-    ({"symmetry": "ring"}, r"symmetry must be 'auto', 'none' or a list"),
-])
+@pytest.mark.parametrize(
+    "kw,msg",
+    [
+        (
+            {"ground_cost": "manhattan"},
+            r"ground_cost must be one of \['same_action', 'matching', 'hausdorff'\], got 'manhattan'",
+        ),
+        ({"wasserstein": "sinkhorn"}, r"wasserstein must be one of .* got 'sinkhorn'"),
+        ({"iteration": "gauss"}, r"iteration must be one of \['rho', 'joint'\], got 'gauss'"),
+        ({"solver": "newton"}, r"solver must be one of .* got 'newton'"),
+        ({"tol": 0.0}, r"tol must be a positive number, got 0.0"),
+        ({"tol": "x"}, r"tol must be a positive number"),
+        ({"max_iter": 0}, r"max_iter must be an integer >= 1, got 0"),
+        ({"max_iter": 2.5}, r"max_iter must be an integer >= 1, got 2.5"),
+        ({"symmetry": "ring"}, r"symmetry must be 'auto', 'none' or a list"),
+    ],
+)
 def test_bad_options(kw, msg):
     P, R = random_stochastic(3, 2, seed=0)
     args = {"ground_cost": "hausdorff"} | kw

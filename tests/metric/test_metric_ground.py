@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
-
 from metric_reference import ground_ref
+
 from rdabs.metric import bottleneck_assignment, hausdorff_state_distance, state_update
 from rdabs.metric.ground import _update_hausdorff_compact, compact_actions, state_update_table
 
@@ -22,8 +22,13 @@ def _random_pair_metric(S, A, seed, ties=False):
 
 
 @settings(max_examples=200, deadline=None)
-@given(arrays(np.float64, st.tuples(st.integers(1, 6), st.just(0)).map(lambda t: (t[0], t[0])),
-              elements=st.sampled_from([0.0, 0.5, 1.0, 1.5, 2.0, 3.0]) | st.floats(0, 10)))
+@given(
+    arrays(
+        np.float64,
+        st.tuples(st.integers(1, 6), st.just(0)).map(lambda t: (t[0], t[0])),
+        elements=st.sampled_from([0.0, 0.5, 1.0, 1.5, 2.0, 3.0]) | st.floats(0, 10),
+    )
+)
 def test_bottleneck_equals_permutation_enumeration(B):
     A = B.shape[0]
     ref = min(max(B[a, ph[a]] for a in range(A)) for ph in itertools.permutations(range(A)))
@@ -77,8 +82,9 @@ def test_table_update_and_compact_hausdorff(seed):
         np.testing.assert_allclose(state_update_table(T, idx, R, 0.9, gc), state_update(d, S, A, gc), atol=1e-15)
     cnt, oidx, orew = compact_actions(idx, R)
     assert cnt.max() < A
-    np.testing.assert_allclose(_update_hausdorff_compact(T, cnt, oidx, orew, 0.9), state_update(d, S, A, "hausdorff"),
-                               atol=1e-15)
+    np.testing.assert_allclose(
+        _update_hausdorff_compact(T, cnt, oidx, orew, 0.9), state_update(d, S, A, "hausdorff"), atol=1e-15
+    )
     assert n == d.shape[0]
 
 

@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-
 from metric_reference import random_deterministic, random_stochastic, random_uniform_sparse, w1_linprog
+
 from rdabs.metric import one_step_metric
 
 
@@ -24,9 +24,14 @@ def test_tv(half, C):
     np.testing.assert_array_equal(np.diag(d), 0)
 
 
-@pytest.mark.parametrize("maker", [lambda: random_stochastic(4, 2, seed=2),
-                                   lambda: random_deterministic(5, 2, seed=3),
-                                   lambda: random_uniform_sparse(5, 2, seed=4)])
+@pytest.mark.parametrize(
+    "maker",
+    [
+        lambda: random_stochastic(4, 2, seed=2),
+        lambda: random_deterministic(5, 2, seed=3),
+        lambda: random_uniform_sparse(5, 2, seed=4),
+    ],
+)
 def test_lipschitz_equals_linprog(maker):
     P, R = maker()
     S, A, _ = P.shape
@@ -47,8 +52,11 @@ def test_lipschitz_with_discrete_metric_is_half_tv():
     """W_1 under rho = 1{s != u} is (1/2) sum |p - q|."""
     P, R = random_stochastic(5, 2, seed=5)
     rho = 1.0 - np.eye(5)
-    np.testing.assert_allclose(one_step_metric(P, R, 0.9, kind="lipschitz", rho=rho),
-                               one_step_metric(P, R, 0.9, kind="tv", half=True), atol=1e-12)
+    np.testing.assert_allclose(
+        one_step_metric(P, R, 0.9, kind="lipschitz", rho=rho),
+        one_step_metric(P, R, 0.9, kind="tv", half=True),
+        atol=1e-12,
+    )
 
 
 def test_lipschitz_with_non_metric_cost_is_plain_transport():

@@ -10,8 +10,9 @@ from rdabs.metric import compute_metric  # noqa: E402
 @pytest.mark.parametrize("N,max_d", [(2, 6.885), (3, 7.988), (4, 8.203)])
 def test_sysadmin_40_iterate(N, max_d):
     m = domains.build("sysadmin", n=N)
-    res = compute_metric(m.P, m.R, m.gamma, ground_cost="same_action", wasserstein="exact_ot", iteration="rho",
-                         tol=1e-6, max_iter=40)
+    res = compute_metric(
+        m.P, m.R, m.gamma, ground_cost="same_action", wasserstein="exact_ot", iteration="rho", tol=1e-6, max_iter=40
+    )
     assert res.iterations == 40 and not res.converged
     assert res.max_d == pytest.approx(max_d, abs=5e-4)
     # spec 3.5: the sup-change at iteration 35 is still about 4.2e-3 / 1.4e-2 / 1.7e-2
@@ -20,16 +21,32 @@ def test_sysadmin_40_iterate(N, max_d):
 
 def test_doorkey_paper():
     m = domains.build("doorkey")
-    res = compute_metric(m.P, m.R, m.gamma, ground_cost="same_action", wasserstein="deterministic", iteration="rho",
-                         tol=1e-4, max_iter=200)
+    res = compute_metric(
+        m.P,
+        m.R,
+        m.gamma,
+        ground_cost="same_action",
+        wasserstein="deterministic",
+        iteration="rho",
+        tol=1e-4,
+        max_iter=200,
+    )
     assert res.changes[24] == 0.0 and res.iterations == 25 and res.changes[23] > 0
     assert res.max_d == pytest.approx(1.95, abs=1e-12)
 
 
 def test_taxi_paper():
     m = domains.build("taxi")
-    res = compute_metric(m.P, m.R, m.gamma, ground_cost="same_action", wasserstein="deterministic", iteration="rho",
-                         tol=1e-8, max_iter=2000)
+    res = compute_metric(
+        m.P,
+        m.R,
+        m.gamma,
+        ground_cost="same_action",
+        wasserstein="deterministic",
+        iteration="rho",
+        tol=1e-8,
+        max_iter=2000,
+    )
     assert res.converged and res.info["stop_iteration"] == 405
     assert res.max_d == pytest.approx(220.0, abs=1e-6)
 
@@ -37,8 +54,16 @@ def test_taxi_paper():
 @pytest.mark.slow
 def test_four_rooms_published():
     m = domains.build("four_rooms")
-    res = compute_metric(m.P, m.R, m.gamma, ground_cost="matching", wasserstein="four_rooms_published",
-                         iteration="joint", tol=1e-4, max_iter=200)
+    res = compute_metric(
+        m.P,
+        m.R,
+        m.gamma,
+        ground_cost="matching",
+        wasserstein="four_rooms_published",
+        iteration="joint",
+        tol=1e-4,
+        max_iter=200,
+    )
     assert res.info["stop_iteration"] == 115 and res.iterations == 116 and res.converged
     assert res.max_d == pytest.approx(2.9620, abs=5e-5)
     ch = res.changes

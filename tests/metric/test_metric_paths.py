@@ -2,9 +2,15 @@
 
 import numpy as np
 import pytest
+from metric_reference import (
+    pair_metric_ref,
+    random_deterministic,
+    random_stochastic,
+    random_uniform_sparse,
+    sysadmin,
+    w1_linprog,
+)
 
-from metric_reference import (pair_metric_ref, random_deterministic, random_stochastic, random_uniform_sparse, sysadmin,
-                              w1_linprog)
 from rdabs.metric import compute_metric
 from rdabs.metric.fixed_point import _select_backend
 from rdabs.metric.symmetry import find_symmetries, is_automorphism, ring_dihedral_candidates
@@ -17,13 +23,31 @@ GROUND = ["same_action", "matching", "hausdorff"]
 def test_sysadmin_symmetry_and_policy_iteration_equal_plain(N, ground_cost):
     P, R, g = sysadmin(N)
     tol = 1e-10
-    plain = compute_metric(P, R, g, ground_cost=ground_cost, tol=tol, max_iter=100_000, wasserstein="exact_ot",
-                           symmetry="none", solver="picard")
+    plain = compute_metric(
+        P,
+        R,
+        g,
+        ground_cost=ground_cost,
+        tol=tol,
+        max_iter=100_000,
+        wasserstein="exact_ot",
+        symmetry="none",
+        solver="picard",
+    )
     assert plain.info["symmetry_group_size"] == 1
     bound = 2 * g / (1 - g) * tol  # both within gamma/(1-gamma)*tol of the fixed point
     for sym, solver in (("auto", "picard"), ("none", "policy_iteration"), ("auto", "policy_iteration")):
-        res = compute_metric(P, R, g, ground_cost=ground_cost, tol=tol, max_iter=100_000, wasserstein="exact_ot",
-                             symmetry=sym, solver=solver)
+        res = compute_metric(
+            P,
+            R,
+            g,
+            ground_cost=ground_cost,
+            tol=tol,
+            max_iter=100_000,
+            wasserstein="exact_ot",
+            symmetry=sym,
+            solver=solver,
+        )
         if sym == "auto":
             assert res.info["symmetry_group_size"] == 2 * N
             assert res.info["orbit_pairs"] < res.info["distribution_pairs"]
@@ -74,13 +98,23 @@ def test_deterministic_fast_path_equals_exact_ot(seed, ground_cost):
     fast = compute_metric(P, R, 0.9, ground_cost=ground_cost, tol=1e-10, max_iter=100_000, wasserstein="deterministic")
     assert fast.info["w_path"] == "deterministic"
     for iteration in ("rho", "joint"):
-        gen = compute_metric(P, R, 0.9, ground_cost=ground_cost, tol=1e-10, max_iter=100_000, wasserstein="exact_ot",
-                             iteration=iteration, solver="picard")
+        gen = compute_metric(
+            P,
+            R,
+            0.9,
+            ground_cost=ground_cost,
+            tol=1e-10,
+            max_iter=100_000,
+            wasserstein="exact_ot",
+            iteration=iteration,
+            solver="picard",
+        )
         np.testing.assert_allclose(fast.d, gen.d, atol=1e-8, rtol=0)
         np.testing.assert_allclose(fast.rho, gen.rho, atol=1e-8, rtol=0)
     # identical Picard trajectories
-    gen = compute_metric(P, R, 0.9, ground_cost=ground_cost, tol=1e-10, max_iter=100_000, wasserstein="exact_ot",
-                         solver="picard")
+    gen = compute_metric(
+        P, R, 0.9, ground_cost=ground_cost, tol=1e-10, max_iter=100_000, wasserstein="exact_ot", solver="picard"
+    )
     assert gen.iterations == fast.iterations
     np.testing.assert_allclose(gen.changes, fast.changes, atol=1e-10, rtol=0)
 
@@ -89,11 +123,20 @@ def test_deterministic_fast_path_equals_exact_ot(seed, ground_cost):
 @pytest.mark.parametrize("ground_cost", GROUND)
 def test_structured_fast_path_equals_exact_ot(seed, ground_cost):
     P, R = random_uniform_sparse(6, 2, seed, weights=(0.0, 0.2, 0.5, 0.9))
-    fast = compute_metric(P, R, 0.9, ground_cost=ground_cost, tol=1e-10, max_iter=100_000,
-                          wasserstein="four_rooms_exact", iteration="joint")
+    fast = compute_metric(
+        P,
+        R,
+        0.9,
+        ground_cost=ground_cost,
+        tol=1e-10,
+        max_iter=100_000,
+        wasserstein="four_rooms_exact",
+        iteration="joint",
+    )
     assert fast.info["w_path"] == "four_rooms_exact"
-    gen = compute_metric(P, R, 0.9, ground_cost=ground_cost, tol=1e-10, max_iter=100_000, wasserstein="exact_ot",
-                         iteration="joint")
+    gen = compute_metric(
+        P, R, 0.9, ground_cost=ground_cost, tol=1e-10, max_iter=100_000, wasserstein="exact_ot", iteration="joint"
+    )
     assert gen.iterations == fast.iterations
     np.testing.assert_allclose(fast.d, gen.d, atol=1e-9, rtol=0)
     np.testing.assert_allclose(fast.rho, gen.rho, atol=1e-9, rtol=0)
@@ -132,6 +175,7 @@ def test_four_rooms_structured_table_equals_network_simplex_and_linprog():
         groups.setdefault(key, []).append(x)
     keys = sorted(groups)
     from rdabs.metric.wasserstein import w1
+
     n_lp = 0
     for ka in keys:
         for kb in keys:
@@ -179,8 +223,17 @@ def test_rho_ground_is_the_metric_inside_d(iteration):
     so rho_ground, not rho, defines the value class for which d is Bellman-compatible."""
 
     P, R = random_stochastic(5, 2, 3)
-    res = compute_metric(P, R, 0.9, ground_cost="matching", tol=1e-3, max_iter=8, wasserstein="exact_ot",
-                         iteration=iteration, solver="picard")
+    res = compute_metric(
+        P,
+        R,
+        0.9,
+        ground_cost="matching",
+        tol=1e-3,
+        max_iter=8,
+        wasserstein="exact_ot",
+        iteration=iteration,
+        solver="picard",
+    )
     np.testing.assert_allclose(res.d, pair_metric_ref(P, R, 0.9, res.rho_ground), atol=1e-9, rtol=0)
     if iteration == "rho":
         assert res.rho_ground is res.rho

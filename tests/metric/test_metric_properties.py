@@ -5,7 +5,6 @@ import json
 
 import numpy as np
 import pytest
-
 from metric_reference import (
     pair_metric_ref,
     random_deterministic,
@@ -14,6 +13,7 @@ from metric_reference import (
     sysadmin,
     w1_linprog,
 )
+
 from rdabs.metric import compute_metric, state_update
 
 GROUND = ["same_action", "matching", "hausdorff"]
@@ -128,7 +128,8 @@ def test_same_action_zero_set_is_exact_bisimulation(seed):
             if zero[s, u]:
                 np.testing.assert_allclose(R[s], R[u], atol=1e-12)
                 for c in np.unique(labels):
-                    np.testing.assert_allclose(P[s, :, labels == c].sum(axis=0), P[u, :, labels == c].sum(axis=0),
-                                               atol=1e-12)
+                    np.testing.assert_allclose(
+                        P[s, :, labels == c].sum(axis=0), P[u, :, labels == c].sum(axis=0), atol=1e-12
+                    )
     # and it recovers the planted lumping (generic class-level parameters separate the classes)
     np.testing.assert_array_equal(zero, cls[:, None] == cls[None, :])

@@ -2,20 +2,24 @@
 
 import numpy as np
 import pytest
-
 from metric_reference import (
     fixed_point_ref,
     random_deterministic,
     random_stochastic,
     random_uniform_sparse,
 )
+
 from rdabs.metric import compute_metric
 
 GAMMA = 0.5  # fast reference convergence; one case below uses 0.9
 
 CASES = [
-    ("stochastic", 0), ("stochastic", 1), ("sparse_stochastic", 2),
-    ("deterministic", 3), ("deterministic", 4), ("uniform_sparse", 5),
+    ("stochastic", 0),
+    ("stochastic", 1),
+    ("sparse_stochastic", 2),
+    ("deterministic", 3),
+    ("deterministic", 4),
+    ("uniform_sparse", 5),
 ]
 
 
@@ -37,8 +41,7 @@ def test_fixed_point_matches_linprog_reference(kind, seed, ground_cost):
     P, R = _mdp(kind, seed)
     d_ref, rho_ref, _ = fixed_point_ref(P, R, GAMMA, ground_cost)
     for wasserstein in ("auto", "exact_ot"):
-        res = compute_metric(P, R, GAMMA, ground_cost=ground_cost, tol=1e-11, max_iter=10_000,
-                             wasserstein=wasserstein)
+        res = compute_metric(P, R, GAMMA, ground_cost=ground_cost, tol=1e-11, max_iter=10_000, wasserstein=wasserstein)
         assert res.converged
         np.testing.assert_allclose(res.rho, rho_ref, atol=1e-7, rtol=0)
         np.testing.assert_allclose(res.d, d_ref, atol=1e-7, rtol=0)
@@ -54,7 +57,8 @@ def test_high_discount_reference(ground_cost):
     d_ref, rho_ref, iters = fixed_point_ref(P, R, 0.9, ground_cost, tol=1e-11)
     assert iters > 100
     for wasserstein, solver in (("auto", "auto"), ("exact_ot", "picard"), ("exact_ot", "policy_iteration")):
-        res = compute_metric(P, R, 0.9, ground_cost=ground_cost, tol=1e-11, max_iter=10_000,
-                             wasserstein=wasserstein, solver=solver)
+        res = compute_metric(
+            P, R, 0.9, ground_cost=ground_cost, tol=1e-11, max_iter=10_000, wasserstein=wasserstein, solver=solver
+        )
         np.testing.assert_allclose(res.d, d_ref, atol=1e-7, rtol=0)
         np.testing.assert_allclose(res.rho, rho_ref, atol=1e-7, rtol=0)

@@ -76,7 +76,6 @@ def hausdorff_reference(d, S, A):
 
 
 def farthest_point_reps(d, K, first=None):
-    n = d.shape[0]
     reps = [int(np.argmin(d.mean(axis=0))) if first is None else first]
     cover = d[:, reps[0]].copy()
     while len(reps) < K:
@@ -104,7 +103,7 @@ def soft_stage_arrays(d, K, beta, *, ba_iters=20, duplicate=0):
     return nu, reps, eps
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def metric_case(name):
     """(P, R, gamma, d, rho, D_H) for 'sysadmin3' or 'random'. Cached for the session."""
     if name == "sysadmin3":

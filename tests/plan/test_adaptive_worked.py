@@ -48,8 +48,11 @@ def _ladder(eps):
     e1[[0, 1], 0] = 1.0
     e1[[2, 3], 1] = 1.0
     e2 = np.eye(4)
-    return [Stage(0.0, e0, np.array([0]), eps[0]), Stage(1.0, e1, np.array([0, 2]), eps[1]),
-            Stage(2.0, e2, np.arange(4), eps[2])]
+    return [
+        Stage(0.0, e0, np.array([0]), eps[0]),
+        Stage(1.0, e1, np.array([0, 2]), eps[1]),
+        Stage(2.0, e2, np.arange(4), eps[2]),
+    ]
 
 
 def _run(eps, **kw):
@@ -74,8 +77,10 @@ def test_scenario_a_switch_on_equality_skip_on_equality_accept_last():
     assert tr.attrs["final_cost"] == 19
     (ev,) = tr.events
     assert (ev["sweep"], ev["update"], ev["from_stage"], ev["to_stage"], ev["fallback"]) == (2, 3, 0, 2, False)
-    assert [(p["stage"], p["residual"], p["decision"]) for p in ev["probes"]] == [(1, 0.125, "skipped"),
-                                                                                  (2, 9 / 8, "accepted")]
+    assert [(p["stage"], p["residual"], p["decision"]) for p in ev["probes"]] == [
+        (1, 0.125, "skipped"),
+        (2, 9 / 8, "accepted"),
+    ]
     # value_error of the lifted row (Q = 7/4 everywhere, V* = 2 r) is exact
     assert tr["value_error"][4] == pytest.approx(4.0 - 7 / 4, abs=1e-9)
 

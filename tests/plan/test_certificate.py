@@ -5,10 +5,18 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from conftest import ferns_metric, hausdorff_reference, metric_case, soft_stage_arrays, sysadmin3
-from rdabs.plan import (CertificateInputs, Stage, adaptive_trace, base_trace, certificate, fixed_trace,
-                        flat_state_projection, value_iteration)
+
+from rdabs.plan import (
+    CertificateInputs,
+    Stage,
+    adaptive_trace,
+    base_trace,
+    certificate,
+    fixed_trace,
+    flat_state_projection,
+    value_iteration,
+)
 
 
 def reference_certificate(P, R, gamma, enc, dec, Qbar, V_star, D_H, rho):
@@ -24,14 +32,18 @@ def reference_certificate(P, R, gamma, enc, dec, Qbar, V_star, D_H, rho):
     Qg = enc @ Qbar
     Vbar = np.array([max(Qg[u * A + a] for a in range(A)) for u in U])
     W = nu_S @ Vbar
-    TW = np.array([max(R[s, a] + gamma * sum(P[s, a, t] * W[t] for t in range(S)) for a in range(A))
-                   for s in range(S)])
+    TW = np.array([max(R[s, a] + gamma * sum(P[s, a, t] * W[t] for t in range(S)) for a in range(A)) for s in range(S)])
     learning = max(abs(TW[u] - Vbar[j]) for j, u in enumerate(U))  # Tdag = L T Gamma, L = read-out
     delta_H = max(sum(nu_S[s, j] * D_H[s, u] for j, u in enumerate(U)) for s in range(S))
     true = np.max(np.abs(W - V_star))
     excess = max(abs(W[s] - W[t]) - rho[s, t] for s in range(S) for t in range(S))
-    return dict(learning_term=learning, abstraction_term=delta_H, bound=(learning + delta_H) / (1 - gamma),
-                true_error=true, lipschitz_excess=excess)
+    return dict(
+        learning_term=learning,
+        abstraction_term=delta_H,
+        bound=(learning + delta_H) / (1 - gamma),
+        true_error=true,
+        lipschitz_excess=excess,
+    )
 
 
 def _stages(d, betas, Ks, dup=0):
@@ -47,13 +59,22 @@ def test_theorem1_bound_holds_at_every_checkpoint(case):
     traces = {"base": base_trace(P, R, gamma, 40, V_star=V, Q_star=Q, certificate_inputs=ci)}
     for b in (0.5, 2.0, 8.0):
         for K in (2, n // 4, n // 2):
-            traces[f"fixed b={b} K={K}"] = fixed_trace(P, R, gamma, Stage(b, *soft_stage_arrays(d, K, b, duplicate=1)),
-                                                       20, V_star=V, Q_star=Q, certificate_inputs=ci)
+            traces[f"fixed b={b} K={K}"] = fixed_trace(
+                P,
+                R,
+                gamma,
+                Stage(b, *soft_stage_arrays(d, K, b, duplicate=1)),
+                20,
+                V_star=V,
+                Q_star=Q,
+                certificate_inputs=ci,
+            )
     ladder = _stages(d, [0.5, 1.0, 2.0, 4.0, 8.0], [2, 3, n // 4, n // 3, n // 2], dup=1)
     for res in ("grounded", "abstract"):
         for sw in ("mu_average", "worst_case"):
-            traces[f"adaptive {res} {sw}"] = adaptive_trace(P, R, gamma, ladder, 20, V_star=V, Q_star=Q, residual=res,
-                                                            switch_error=sw, certificate_inputs=ci)
+            traces[f"adaptive {res} {sw}"] = adaptive_trace(
+                P, R, gamma, ladder, 20, V_star=V, Q_star=Q, residual=res, switch_error=sw, certificate_inputs=ci
+            )
     for name, tr in traces.items():
         hyp, ok = tr["hypothesis_holds"], tr["bound_holds"]
         assert set(np.unique(hyp)) <= {0.0, 1.0} and not np.isnan(tr["bound"]).any(), name
@@ -124,8 +145,16 @@ def test_hypothesis_failure_is_reported_not_hidden():
     D_H = hausdorff_reference(d, S, A)
     V, Q = value_iteration(P, R, gamma)
     enc, dec, eps = soft_stage_arrays(d, 8, 8.0)
-    tr = fixed_trace(P, R, gamma, Stage(8.0, enc, dec, eps), 10, V_star=V, Q_star=Q,
-                     certificate_inputs=CertificateInputs(D_H=D_H, rho=rho))
+    tr = fixed_trace(
+        P,
+        R,
+        gamma,
+        Stage(8.0, enc, dec, eps),
+        10,
+        V_star=V,
+        Q_star=Q,
+        certificate_inputs=CertificateInputs(D_H=D_H, rho=rho),
+    )
     hyp = tr["hypothesis_holds"]
     assert (hyp == 0).sum() > len(hyp) // 2 and hyp[0] == 1.0  # Qbar = 0 is in every class
     qbar = np.zeros(enc.shape[1])
@@ -144,7 +173,15 @@ def test_certificate_inputs_validation():
     V, Q = value_iteration(P, R, gamma)
     enc = np.full((32, 1), 1.0)
     with pytest.raises(ValueError, match="rho"):
-        certificate(P, R, gamma, enc, np.array([0]), np.zeros(1), V_star=V,
-                    certificate_inputs={"D_H": np.zeros((8, 8)), "rho": -np.ones((8, 8))})
+        certificate(
+            P,
+            R,
+            gamma,
+            enc,
+            np.array([0]),
+            np.zeros(1),
+            V_star=V,
+            certificate_inputs={"D_H": np.zeros((8, 8)), "rho": -np.ones((8, 8))},
+        )
     with pytest.raises(ValueError, match="certificate_inputs"):
         certificate(P, R, gamma, enc, np.array([0]), np.zeros(1), V_star=V, certificate_inputs=[1, 2])

@@ -22,8 +22,9 @@ def test_doorkey_optimum_and_warm_adaptive_switches():
     base = base_trace(P, R, gamma, 100, V_star=V, Q_star=Q)
     assert abs(base["policy_return"][-1] - V.mean()) < 1e-15
     assert int(np.argmax(base["policy_return"] >= V.mean() - 1e-9)) == 12  # base reaches the optimum at sweep 12
-    res = metric.compute_metric(P, R, gamma, ground_cost="same_action", wasserstein="deterministic",
-                                iteration="rho", tol=1e-4, max_iter=200)
+    res = metric.compute_metric(
+        P, R, gamma, ground_cost="same_action", wasserstein="deterministic", iteration="rho", tol=1e-4, max_iter=200
+    )
     d = res.d
     stages, prev = [], None  # warm chain on the adaptive ladder {6, 7, 8, 9, 10} (spec 4.6)
     for b in (6, 7, 8, 9, 10):

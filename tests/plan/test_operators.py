@@ -7,16 +7,29 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
+from conftest import random_mdp, sysadmin3
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from conftest import random_mdp, sysadmin3
-from rdabs.plan import (PolicyEvaluator, abstract_bellman_optimality, abstract_update, bellman_optimality,
-                        concrete_update, deformed_operator, deterministic_abstraction, greedy_policy, ground,
-                        ground_value, lift, lift_value, soft_abstract_mdp, value_iteration)
-
+from rdabs.plan import (
+    PolicyEvaluator,
+    abstract_bellman_optimality,
+    abstract_update,
+    bellman_optimality,
+    concrete_update,
+    deformed_operator,
+    deterministic_abstraction,
+    greedy_policy,
+    ground,
+    ground_value,
+    lift,
+    lift_value,
+    soft_abstract_mdp,
+    value_iteration,
+)
 
 # ------------------------------------------------------------------ value iteration / evaluation
+
 
 @pytest.mark.parametrize("case", ["random_a", "random_b", "sysadmin3"])
 def test_value_iteration_reaches_optimal_linear_system(case):
@@ -56,12 +69,18 @@ def test_exact_evaluation_three_state_by_hand():
     gamma = 0.5
     P = np.zeros((3, 2, 3))
     R = np.zeros((3, 2))
-    P[0, 0, 0] = 1.0; R[0, 0] = 0.0           # noqa: E702  (unused by pi)
-    P[0, 1, 1] = 1.0; R[0, 1] = 1.0           # noqa: E702
-    P[1, 0, 0] = 0.5; P[1, 0, 2] = 0.5        # noqa: E702
-    P[1, 1, 1] = 1.0; R[1, 1] = 5.0           # noqa: E702  (unused by pi)
-    P[2, 0, 0] = 1.0; R[2, 0] = -3.0          # noqa: E702  (unused by pi)
-    P[2, 1, 2] = 1.0; R[2, 1] = 2.0           # noqa: E702
+    P[0, 0, 0] = 1.0
+    R[0, 0] = 0.0  # noqa: E702  (unused by pi)
+    P[0, 1, 1] = 1.0
+    R[0, 1] = 1.0  # noqa: E702
+    P[1, 0, 0] = 0.5
+    P[1, 0, 2] = 0.5  # noqa: E702
+    P[1, 1, 1] = 1.0
+    R[1, 1] = 5.0  # noqa: E702  (unused by pi)
+    P[2, 0, 0] = 1.0
+    R[2, 0] = -3.0  # noqa: E702  (unused by pi)
+    P[2, 1, 2] = 1.0
+    R[2, 1] = 2.0  # noqa: E702
     ev = PolicyEvaluator(P, R, gamma)
     pi = np.array([1, 0, 1])
     v = ev.value(pi)
@@ -103,6 +122,7 @@ def test_greedy_ties_to_lowest_action():
 
 # ------------------------------------------------------------------ abstract update / grounding
 
+
 def test_abstract_update_equals_full_update_read_out():
     P, R, gamma = random_mdp(6, 3, seed=3)
     rng = np.random.default_rng(0)
@@ -134,6 +154,7 @@ def test_operators_name_bad_arguments():
 
 # ------------------------------------------------------------------ Lemma 1 and Lemma 2
 
+
 def _random_kernel(rng, rows, cols, sparsity=0.3):
     M = rng.random((rows, cols)) * (rng.random((rows, cols)) > sparsity)
     M[np.arange(rows), rng.integers(0, cols, rows)] += 0.1
@@ -141,8 +162,13 @@ def _random_kernel(rng, rows, cols, sparsity=0.3):
 
 
 @settings(max_examples=60, deadline=None)
-@given(seed=st.integers(0, 10**6), S=st.integers(2, 7), A=st.integers(1, 4), Sb=st.integers(1, 6),
-       gamma=st.floats(0.0, 0.99))
+@given(
+    seed=st.integers(0, 10**6),
+    S=st.integers(2, 7),
+    A=st.integers(1, 4),
+    Sb=st.integers(1, 6),
+    gamma=st.floats(0.0, 0.99),
+)
 def test_deformed_operator_is_gamma_contraction(seed, S, A, Sb, gamma):
     """Lemma 1: ||Tdag V1 - Tdag V2|| <= gamma ||V1 - V2|| for random soft nu_S, eta_S (and Lemma 2
     for L and Gamma)."""
@@ -151,7 +177,9 @@ def test_deformed_operator_is_gamma_contraction(seed, S, A, Sb, gamma):
     nu_S = _random_kernel(rng, S, Sb)
     eta_S = _random_kernel(rng, Sb, S)
     V1, V2 = rng.normal(scale=5, size=Sb), rng.normal(scale=5, size=Sb)
-    lhs = np.max(np.abs(deformed_operator(P, R, gamma, nu_S, eta_S, V1) - deformed_operator(P, R, gamma, nu_S, eta_S, V2)))
+    lhs = np.max(
+        np.abs(deformed_operator(P, R, gamma, nu_S, eta_S, V1) - deformed_operator(P, R, gamma, nu_S, eta_S, V2))
+    )
     assert lhs <= gamma * np.max(np.abs(V1 - V2)) + 1e-12
     W1, W2 = rng.normal(size=S), rng.normal(size=S)
     assert np.max(np.abs(lift_value(W1, eta_S) - lift_value(W2, eta_S))) <= np.max(np.abs(W1 - W2)) + 1e-12
@@ -179,6 +207,7 @@ def test_deformed_operator_identity_is_T():
 
 
 # ------------------------------------------------------------------ Definition 1 and homomorphisms
+
 
 def _symmetric_chain():
     """A 5-state line 0-1-2-3-4 with reflection symmetry s -> 4 - s. Actions: 0 = left, 1 = right,

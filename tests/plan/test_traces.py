@@ -6,14 +6,39 @@ import math
 
 import numpy as np
 import pytest
-
 from conftest import metric_case, random_mdp, soft_stage_arrays
-from rdabs.plan import (EXTRA_COLUMNS, TRACE_COLUMNS, CertificateInputs, PolicyEvaluator, Stage, adaptive_trace,
-                        base_trace, fixed_sweeps, fixed_trace, trace_to_dataframe, value_iteration)
 
-COMPARED = ("sweep", "cost", "residual", "policy_return", "q_error", "value_error", "active_codes",
-            "abstraction_error", "learning_term", "abstraction_term", "bound", "true_error", "hypothesis_holds",
-            "lipschitz_excess", "bound_holds")
+from rdabs.plan import (
+    EXTRA_COLUMNS,
+    TRACE_COLUMNS,
+    CertificateInputs,
+    PolicyEvaluator,
+    Stage,
+    adaptive_trace,
+    base_trace,
+    fixed_sweeps,
+    fixed_trace,
+    trace_to_dataframe,
+    value_iteration,
+)
+
+COMPARED = (
+    "sweep",
+    "cost",
+    "residual",
+    "policy_return",
+    "q_error",
+    "value_error",
+    "active_codes",
+    "abstraction_error",
+    "learning_term",
+    "abstraction_term",
+    "bound",
+    "true_error",
+    "hypothesis_holds",
+    "lipschitz_excess",
+    "bound_holds",
+)
 
 
 def _identity_stage(n, perm=None):
@@ -71,6 +96,7 @@ def test_identity_adaptive_one_rung_equals_fixed():
 
 # ------------------------------------------------------------------ naive references
 
+
 def _naive_F(P, R, gamma, Q):
     S, A, _ = P.shape
     V = Q.reshape(S, A).max(axis=1)
@@ -94,8 +120,16 @@ def naive_fixed(P, R, gamma, enc, dec, budget, V, Q):
         Qg = enc @ qbar
         nxt = _naive_F(P, R, gamma, Qg)[dec]
         e = np.max(np.abs((enc @ nxt).reshape(S, A).max(1) - Qg.reshape(S, A).max(1)))
-        rows.append((k, k * K, e, _naive_eval(P, R, gamma, Qg), np.max(np.abs(Qg - Q.ravel())),
-                     np.max(np.abs(Qg.reshape(S, A).max(1) - V))))
+        rows.append(
+            (
+                k,
+                k * K,
+                e,
+                _naive_eval(P, R, gamma, Qg),
+                np.max(np.abs(Qg - Q.ravel())),
+                np.max(np.abs(Qg.reshape(S, A).max(1) - V)),
+            )
+        )
         qbar = nxt
     return np.array(rows)
 
@@ -151,8 +185,14 @@ def test_fixed_trace_matches_naive_reference(seed):
     tr = fixed_trace(P, R, gamma, Stage(2.0, enc, dec, eps), 5, V_star=V, Q_star=Q)
     ref = naive_fixed(P, R, gamma, enc, dec, 5, V, Q)
     assert len(tr["sweep"]) == len(ref) == math.ceil(5 * 24 / 8) + 1
-    for col, j in (("sweep", 0), ("cost", 1), ("residual", 2), ("policy_return", 3), ("q_error", 4),
-                   ("value_error", 5)):
+    for col, j in (
+        ("sweep", 0),
+        ("cost", 1),
+        ("residual", 2),
+        ("policy_return", 3),
+        ("q_error", 4),
+        ("value_error", 5),
+    ):
         assert np.allclose(tr[col], ref[:, j], rtol=0, atol=1e-11), col
     assert np.all(tr["active_codes"] == 8) and np.all(tr["distinct_representatives"] == 6)
     assert np.all(np.isnan(tr["bound"]))  # no certificate inputs
@@ -256,8 +296,9 @@ def test_trace_arguments_are_checked():
     with pytest.raises(ValueError, match="V_star"):
         base_trace(P, R, gamma, 2, V_star=V[:2], Q_star=Q)
     with pytest.raises(ValueError, match="D_H"):
-        base_trace(P, R, gamma, 2, V_star=V, Q_star=Q, certificate_inputs={"D_H": np.zeros((3, 3)),
-                                                                            "rho": np.zeros((4, 4))})
+        base_trace(
+            P, R, gamma, 2, V_star=V, Q_star=Q, certificate_inputs={"D_H": np.zeros((3, 3)), "rho": np.zeros((4, 4))}
+        )
 
 
 def test_abstract_value_iteration_fixed_point():

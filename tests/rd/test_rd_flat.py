@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
 from rd_helpers import random_metric
+
 from rdabs.rd import (
     cold_start,
     dense_ladder,

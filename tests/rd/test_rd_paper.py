@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from rd_helpers import ferns_deterministic
+
 from rdabs.rd import fit_flat, information_diagnostics, medoid_tie_range, warm_start_init
 
 
@@ -63,8 +63,13 @@ def test_doorkey_warm_chain_converged_matches_spec_table(doorkey):
     converged BA (here: an inner cap large enough for the BA to converge), see the rd report.
     """
     d, S, A = doorkey
-    expected = {6: (59, 0.7223, 0.0953), 7: (113, 0.5305, 1.9238), 7.5: (160, 0.3957, 3.3333),
-                8: (233, 0.0486, 7.2551), 10: (233, 0.0071, 7.7659)}
+    expected = {
+        6: (59, 0.7223, 0.0953),
+        7: (113, 0.5305, 1.9238),
+        7.5: (160, 0.3957, 3.3333),
+        8: (233, 0.0486, 7.2551),
+        10: (233, 0.0071, 7.7659),
+    }
     prev = None
     for beta, (k, eps, rate) in expected.items():
         init = None if prev is None else warm_start_init(prev.encoder_full, prev.decoder_full, d)
@@ -89,8 +94,16 @@ def test_four_rooms_table1_point():
     from rdabs.domains import build
 
     m = build("four_rooms")
-    res = metric.compute_metric(m.P, m.R, m.gamma, ground_cost="matching", tol=1e-4, max_iter=200,
-                                iteration="joint", wasserstein="four_rooms_published")
+    res = metric.compute_metric(
+        m.P,
+        m.R,
+        m.gamma,
+        ground_cost="matching",
+        tol=1e-4,
+        max_iter=200,
+        iteration="joint",
+        wasserstein="four_rooms_published",
+    )
     d = res.d
     assert d.max() == pytest.approx(2.9620, abs=1e-4)
     fit = fit_flat(d, 10.0, max_outer=500, max_inner=50)

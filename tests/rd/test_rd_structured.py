@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
 from rd_helpers import random_metric
+
 from rdabs.rd import fit_structured, structured_objective
 
 SETTINGS = settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -63,7 +63,16 @@ def test_objective_monotone_and_exact(prob):
     S, A, Sb, Ab, seed, beta, lam, mode = prob
     D = random_metric(S * A, dim=2, seed=seed)
     fit = fit_structured(
-        D, S, A, beta, lam, n_abstract_states=Sb, n_abstract_actions=Ab, max_iter=40, tol=0.0, seed=seed,
+        D,
+        S,
+        A,
+        beta,
+        lam,
+        n_abstract_states=Sb,
+        n_abstract_actions=Ab,
+        max_iter=40,
+        tol=0.0,
+        seed=seed,
         decoder_slices=mode,
     )
     obj = fit.objective
@@ -117,8 +126,7 @@ def test_init_and_validation():
     nu_S = np.full((S, 2), 0.5)
     nu_A = np.full((6, 2), 0.5)
     g = np.array([[0, 1], [4, 5]])
-    fit = fit_structured(D, S, A, 1.0, 1.0, n_abstract_states=2, n_abstract_actions=2, max_iter=5,
-                         init=(nu_S, nu_A, g))
+    fit = fit_structured(D, S, A, 1.0, 1.0, n_abstract_states=2, n_abstract_actions=2, max_iter=5, init=(nu_S, nu_A, g))
     assert fit.objective.shape[0] >= 2
     with pytest.raises(ValueError, match="init shapes"):
         fit_structured(D, S, A, 1.0, 1.0, n_abstract_states=3, n_abstract_actions=2, init=(nu_S, nu_A, g))

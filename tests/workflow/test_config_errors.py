@@ -3,7 +3,6 @@
 import yaml
 
 
-
 def test_wrong_key_stops_before_any_job(workdir, snakemake_run):
     cfg = yaml.safe_load(open(workdir / "config.yaml"))
     cfg["defaults"]["domains"]["taxi"]["metric"]["tolerance"] = 1e-3

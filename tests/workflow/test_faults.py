@@ -7,10 +7,8 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
-
 from test_pipeline import copy_repo, env_for, smk
 
 pytestmark = pytest.mark.workflow
@@ -23,8 +21,9 @@ SLOW_LOG = "logs/exact/four_rooms/metric.log"
 def _start(repo, *args):
     cmd = ["snakemake", "--cores", "2", *args]
     out = open(repo / "snakemake.out", "w")  # a file, not a pipe: an unread pipe would block snakemake
-    return subprocess.Popen(cmd, cwd=repo, env=env_for(repo), stdout=out, stderr=subprocess.STDOUT,
-                            text=True, start_new_session=True)
+    return subprocess.Popen(
+        cmd, cwd=repo, env=env_for(repo), stdout=out, stderr=subprocess.STDOUT, text=True, start_new_session=True
+    )
 
 
 def _wait_for_job_pid(proc, repo, log_rel, timeout=240):
@@ -57,8 +56,9 @@ def test_sigkill_mid_run_leaves_no_artifact_and_next_run_redoes_it(tmp_path, vic
     assert (repo / "results/exact/four_rooms/mdp.h5").exists()
     if victim == "whole_run":  # a killed Snakemake leaves its lock: the documented recovery is --unlock
         subprocess.run(["snakemake", "--unlock"], cwd=repo, env=env_for(repo), capture_output=True, check=True)
-    p = subprocess.run(["snakemake", "--cores", "2", SLOW], cwd=repo, env=env_for(repo), capture_output=True,
-                       text=True, timeout=900)
+    p = subprocess.run(
+        ["snakemake", "--cores", "2", SLOW], cwd=repo, env=env_for(repo), capture_output=True, text=True, timeout=900
+    )
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     ran = p.stdout + p.stderr
     assert "rule metric:" in ran and "rule mdp:" not in ran
@@ -73,12 +73,17 @@ def test_corrupt_artifact_is_detected_with_its_name(tmp_path):
     smk(repo, TARGET)
     metric = repo / "results/paper/sysadmin_n2/metric.h5"
     data = bytearray(metric.read_bytes())
-    data[len(data) // 2: len(data) // 2 + 64] = bytes(64)  # zero a block inside the file
+    data[len(data) // 2 : len(data) // 2 + 64] = bytes(64)  # zero a block inside the file
     metric.write_bytes(bytes(data))
     p = smk(repo, TARGET, "--forcerun", TARGET, check=False)
     log = (repo / "logs/paper/sysadmin_n2/rd/fixed/beta=2.log").read_text()
     assert p.returncode != 0
     assert "metric.h5" in log and ("content hash mismatch" in log or "truncated or corrupt" in log), log
-    show = subprocess.run([sys.executable, "-m", "rdabs", "show", str(metric)], cwd=repo, env=env_for(repo),
-                          capture_output=True, text=True)
+    show = subprocess.run(
+        [sys.executable, "-m", "rdabs", "show", str(metric)],
+        cwd=repo,
+        env=env_for(repo),
+        capture_output=True,
+        text=True,
+    )
     assert show.returncode == 2 and "metric.h5" in show.stderr

@@ -33,7 +33,7 @@ def test_n8_overlay_extends_the_sysadmin_sweep_for_both_variants(workdir, snakem
         assert runs, f"no measured N = 8 run of {variant}"
         seconds = max(r["by_n"][f"{variant}/sysadmin_n8"]["metric"] for r in runs)
         peak_mb = max(r["peak_rss_mb"] for r in runs)
-        block = text[text.index(f"output: results/{variant}/sysadmin_n8/metric.h5"):]
+        block = text[text.index(f"output: results/{variant}/sysadmin_n8/metric.h5") :]
         res = re.search(r"resources: (.*)", block).group(1)
         assert int(re.search(r"mem_mb=(\d+)", res).group(1)) >= 2 * peak_mb
         assert int(re.search(r"runtime=(\d+)", res).group(1)) * 60 >= 3 * seconds

@@ -61,12 +61,24 @@ def test_quick_run_writes_every_artifact(quick):
     res = quick / "results"
     for v in ("paper", "exact"):
         for d in ("doorkey", "sysadmin_n2", "sysadmin_n3"):
-            for stage, rel in (("mdp", "mdp.h5"), ("metric", "metric.h5"), ("baselines", "baselines.h5"),
-                               ("plan", "plan/base.h5"), ("plan", "plan/adaptive.h5")):
+            for stage, rel in (
+                ("mdp", "mdp.h5"),
+                ("metric", "metric.h5"),
+                ("baselines", "baselines.h5"),
+                ("plan", "plan/base.h5"),
+                ("plan", "plan/adaptive.h5"),
+            ):
                 read_artifact(res / v / d / rel, stage)
             assert list((res / v / d / "rd" / "fixed").glob("beta=*.h5"))
-        for t in ("table1.csv", "table1.md", "sysadmin_scaling.csv", "sysadmin_frontier.csv",
-                  "table2_factor_probes.csv", "table2.md", "certificate_summary.csv"):
+        for t in (
+            "table1.csv",
+            "table1.md",
+            "sysadmin_scaling.csv",
+            "sysadmin_frontier.csv",
+            "table2_factor_probes.csv",
+            "table2.md",
+            "certificate_summary.csv",
+        ):
             assert (res / v / "tables" / t).stat().st_size > 0
         for f in ("figure1.pdf", "figure1.png", "figure2.pdf", "figure2.png"):
             assert (res / v / "figures" / f).stat().st_size > 1000
@@ -82,10 +94,15 @@ def test_noop_run_does_nothing(quick):
 
 
 VERIFY_TARGETS = [
-    "results/paper/sysadmin_n2/mdp.h5", "results/exact/sysadmin_n3/metric.h5", "results/paper/doorkey/metric.h5",
-    "results/paper/sysadmin_n2/rd/fixed/beta=2.h5", "results/paper/doorkey/rd/adaptive/beta=7.h5",
-    "results/paper/doorkey/plan/base.h5", "results/exact/sysadmin_n3/plan/fixed/beta=4.h5",
-    "results/paper/sysadmin_n3/plan/adaptive.h5", "results/exact/doorkey/baselines.h5",
+    "results/paper/sysadmin_n2/mdp.h5",
+    "results/exact/sysadmin_n3/metric.h5",
+    "results/paper/doorkey/metric.h5",
+    "results/paper/sysadmin_n2/rd/fixed/beta=2.h5",
+    "results/paper/doorkey/rd/adaptive/beta=7.h5",
+    "results/paper/doorkey/plan/base.h5",
+    "results/exact/sysadmin_n3/plan/fixed/beta=4.h5",
+    "results/paper/sysadmin_n3/plan/adaptive.h5",
+    "results/exact/doorkey/baselines.h5",
 ]
 
 
@@ -94,12 +111,14 @@ def test_show_and_verify_artifacts_of_every_stage(quick):
     may enter an artifact."""
     env = env_for(quick)
     target = VERIFY_TARGETS[3]
-    show = subprocess.run([sys.executable, "-m", "rdabs", "show", target], cwd=quick, env=env,
-                          capture_output=True, text=True)
+    show = subprocess.run(
+        [sys.executable, "-m", "rdabs", "show", target], cwd=quick, env=env, capture_output=True, text=True
+    )
     assert show.returncode == 0 and "stage      rd" in show.stdout and "inputs" in show.stdout
     for target in VERIFY_TARGETS:
-        ver = subprocess.run([sys.executable, "-m", "rdabs", "verify", target], cwd=quick, env=env,
-                             capture_output=True, text=True)
+        ver = subprocess.run(
+            [sys.executable, "-m", "rdabs", "verify", target], cwd=quick, env=env, capture_output=True, text=True
+        )
         assert ver.returncode == 0, target + "\n" + ver.stdout + ver.stderr
         assert "MATCH" in ver.stdout
 
@@ -107,8 +126,11 @@ def test_show_and_verify_artifacts_of_every_stage(quick):
 def test_asking_for_one_artifact_builds_it_and_its_inputs_only(quick, tmp_path):
     repo = copy_repo(tmp_path)
     jobs = planned_jobs(repo, "results/paper/sysadmin_n2/rd/fixed/beta=2.h5")
-    assert jobs == {("mdp", "results/paper/sysadmin_n2/mdp.h5"), ("metric", "results/paper/sysadmin_n2/metric.h5"),
-                    ("rd", "results/paper/sysadmin_n2/rd/fixed/beta=2.h5")}
+    assert jobs == {
+        ("mdp", "results/paper/sysadmin_n2/mdp.h5"),
+        ("metric", "results/paper/sysadmin_n2/metric.h5"),
+        ("rd", "results/paper/sysadmin_n2/rd/fixed/beta=2.h5"),
+    }
 
 
 def _edit_yaml(path, fn):
@@ -120,10 +142,12 @@ def _edit_yaml(path, fn):
 def _downstream_of_sysadmin_tables(variants=("paper", "exact")):
     out = set()
     for v in variants:
-        out |= {("sysadmin_scaling", f"results/{v}/tables/sysadmin_scaling.csv"),
-                ("table2", f"results/{v}/tables/table2_factor_probes.csv"),
-                ("figure2", f"results/{v}/figures/figure2.pdf"),
-                ("certificate_summary", f"results/{v}/tables/certificate_summary.csv")}
+        out |= {
+            ("sysadmin_scaling", f"results/{v}/tables/sysadmin_scaling.csv"),
+            ("table2", f"results/{v}/tables/table2_factor_probes.csv"),
+            ("figure2", f"results/{v}/figures/figure2.pdf"),
+            ("certificate_summary", f"results/{v}/tables/certificate_summary.csv"),
+        }
     return out | {("comparison", "results/comparison.md")}
 
 
@@ -131,16 +155,17 @@ def test_changing_one_beta_reruns_only_that_fit_and_its_readers(quick):
     cfg = quick / "config.quick.yaml"
     original = cfg.read_text()
     try:
-        _edit_yaml(cfg, lambda c: c["defaults"]["domains"]["sysadmin"]["rd"].update(
-            adaptive_betas=[0, 1, 2, 3.5, 4]))
+        _edit_yaml(cfg, lambda c: c["defaults"]["domains"]["sysadmin"]["rd"].update(adaptive_betas=[0, 1, 2, 3.5, 4]))
         jobs = planned_jobs(quick)
     finally:
         cfg.write_text(original)
     expected = set()
     for v in ("paper", "exact"):
         for N in (2, 3):
-            expected |= {("rd", f"results/{v}/sysadmin_n{N}/rd/adaptive/beta=3.5.h5"),
-                         ("plan_adaptive", f"results/{v}/sysadmin_n{N}/plan/adaptive.h5")}
+            expected |= {
+                ("rd", f"results/{v}/sysadmin_n{N}/rd/adaptive/beta=3.5.h5"),
+                ("plan_adaptive", f"results/{v}/sysadmin_n{N}/plan/adaptive.h5"),
+            }
     assert jobs == expected | _downstream_of_sysadmin_tables()
 
 
@@ -152,9 +177,14 @@ def test_changing_a_domain_parameter_reruns_that_domain_only(quick):
         jobs = planned_jobs(quick)
     finally:
         cfg.write_text(original)
-    doms = {j[1].split("/")[2] for j in jobs if j[1].count("/") >= 3 and j[1].split("/")[2] not in ("tables", "figures")}
+    doms = {
+        j[1].split("/")[2] for j in jobs if j[1].count("/") >= 3 and j[1].split("/")[2] not in ("tables", "figures")
+    }
     assert doms == {"sysadmin_n2", "sysadmin_n3"}
-    assert ("mdp", "results/paper/sysadmin_n2/mdp.h5") in jobs and ("metric", "results/exact/sysadmin_n3/metric.h5") in jobs
+    assert ("mdp", "results/paper/sysadmin_n2/mdp.h5") in jobs and (
+        "metric",
+        "results/exact/sysadmin_n3/metric.h5",
+    ) in jobs
     assert not any("doorkey" in o or "table1" in o or "figure1" in o for _, o in jobs)
 
 
@@ -169,17 +199,31 @@ def test_changing_package_source_reruns_only_stages_using_it(quick):
     rules = {r for r, _ in jobs}
     # baselines.py is used by the baselines stage only; Table 1 reads the baselines artifacts
     assert rules == {"baselines", "table1", "comparison"}, rules
-    assert {o for r, o in jobs if r == "baselines"} == {f"results/{v}/{d}/baselines.h5" for v in ("paper", "exact")
-                                                       for d in ("doorkey", "sysadmin_n2", "sysadmin_n3")}
+    assert {o for r, o in jobs if r == "baselines"} == {
+        f"results/{v}/{d}/baselines.h5" for v in ("paper", "exact") for d in ("doorkey", "sysadmin_n2", "sysadmin_n3")
+    }
 
 
 def test_report_is_one_self_contained_page(quick):
-    p = subprocess.run(["snakemake", "--report", "report.html", "--configfile", "config.yaml", "config.quick.yaml"],
-                       cwd=quick, env=env_for(quick), capture_output=True, text=True, timeout=300)
+    p = subprocess.run(
+        ["snakemake", "--report", "report.html", "--configfile", "config.yaml", "config.quick.yaml"],
+        cwd=quick,
+        env=env_for(quick),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert p.returncode == 0, p.stderr[-3000:]
     assert "ERROR/" not in p.stderr, p.stderr[-3000:]  # caption markup problems
     html = (quick / "report.html").read_text()
-    for name in ("figure1.png", "figure2.png", "table1.md", "table2.md", "sysadmin_scaling.md", "comparison.md",
-                 "certificate_summary.csv"):
+    for name in (
+        "figure1.png",
+        "figure2.png",
+        "table1.md",
+        "table2.md",
+        "sysadmin_scaling.md",
+        "comparison.md",
+        "certificate_summary.csv",
+    ):
         assert name in html, name
     assert "Table 1" in html and "Theorem 1 certificate" in html

@@ -51,6 +51,7 @@ def test_timers_are_daemon_threads():
 
 def test_applies_to_the_pinned_snakemake():
     from snakemake.scheduling.job_scheduler import JobScheduler
+
     original = JobScheduler._schedule_reevalutation
     try:
         assert scheduler_patch.apply() is True  # a Snakemake that renamed the method fails here: recheck

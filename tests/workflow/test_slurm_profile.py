@@ -82,8 +82,9 @@ def test_job_caps_and_resources(effective):
 def test_default_profile_does_not_override_cluster_keys():
     """profiles/default is applied after --profile and wins: it must leave the cluster keys alone."""
     default = load(DEFAULT_PROFILE)
-    clash = sorted(k for k in default if k in {"executor", "jobs", "default-resources", "retries"}
-                   or k.startswith("slurm-"))
+    clash = sorted(
+        k for k in default if k in {"executor", "jobs", "default-resources", "retries"} or k.startswith("slurm-")
+    )
     assert not clash, f"profiles/default/config.yaml sets cluster keys {clash}"
 
 

@@ -82,6 +82,15 @@ def build(gamma: float = 0.95, reachable_only: bool = False):
                     nxt = (PHASES.index((1, 1)), (x, y), d)
             P[i, a, index[nxt]] = 1.0
     P[terminal, :, terminal] = 1.0
-    labels = tuple(f"key={PHASES[ph][0]},door={PHASES[ph][1]}/(x{x},y{y})/{DIR_NAMES[d]}" for ph, (x, y), d in states) + ("terminal",)
-    meta = {"size": SIZE, "walls": sorted(WALLS), "door": DOOR, "key": KEY, "goal": GOAL, "reachable_only": reachable_only}
+    labels = tuple(
+        f"key={PHASES[ph][0]},door={PHASES[ph][1]}/(x{x},y{y})/{DIR_NAMES[d]}" for ph, (x, y), d in states
+    ) + ("terminal",)
+    meta = {
+        "size": SIZE,
+        "walls": sorted(WALLS),
+        "door": DOOR,
+        "key": KEY,
+        "goal": GOAL,
+        "reachable_only": reachable_only,
+    }
     return MDP("doorkey", P, R, gamma, labels, ACTIONS, meta)

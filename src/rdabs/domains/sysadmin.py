@@ -34,8 +34,15 @@ def machine_up_probabilities(n: int, p_base=0.95, rho=0.15, p_recover=0.05, p_re
     return up
 
 
-def build(n: int = 3, gamma: float = 0.95, p_base: float = 0.95, rho: float = 0.15, p_recover: float = 0.05,
-          p_reboot: float = 0.95, c_reboot: float = 0.2):
+def build(
+    n: int = 3,
+    gamma: float = 0.95,
+    p_base: float = 0.95,
+    rho: float = 0.15,
+    p_recover: float = 0.05,
+    p_reboot: float = 0.95,
+    c_reboot: float = 0.2,
+):
     from rdabs.domains import MDP
 
     if int(n) != n or n < 2:

@@ -90,4 +90,6 @@ def build(gamma: float = 0.95):
         pl = "taxi" if p == 4 else DEPOT_NAMES[p]
         labels.append(f"taxi(r{row},c{col})/pass={pl}/dest={DEPOT_NAMES[d]}")
     labels.append("success")
-    return MDP("taxi", P, R, gamma, tuple(labels), ACTIONS, {"map": "\n".join(MAP), "depots": [list(d) for d in DEPOTS]})
+    return MDP(
+        "taxi", P, R, gamma, tuple(labels), ACTIONS, {"map": "\n".join(MAP), "depots": [list(d) for d in DEPOTS]}
+    )

@@ -7,13 +7,13 @@ canvas), so they are pure functions of their inputs and never leak figures.
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
+from matplotlib import colormaps
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import to_hex
 from matplotlib.figure import Figure
-from matplotlib import colormaps
 
 #: Font sizes in points, tuned for a 7 in wide figure printed at 100 %.
 FS_TITLE = 8.5
@@ -80,12 +80,14 @@ def fmt_beta(beta: float) -> str:
 def no_data(ax, text: str = "no data") -> None:
     """Write ``text`` in the middle of an empty axes and drop its meaningless y ticks."""
     ax.set_yticks([])
-    ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center",
-            fontsize=FS_LABEL, color="0.5", style="italic")
+    ax.text(
+        0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", fontsize=FS_LABEL, color="0.5", style="italic"
+    )
 
 
-def place_point_labels(fig, ax, xs, ys, labels, *, colours=None, fontsize=FS_ANNOT, pad_pt=2.5,
-                       avoid_xy=None, layout: bool = True):
+def place_point_labels(
+    fig, ax, xs, ys, labels, *, colours=None, fontsize=FS_ANNOT, pad_pt=2.5, avoid_xy=None, layout: bool = True
+):
     """Annotate points ``(xs[i], ys[i])`` with ``labels[i]``, choosing per label the first of a few
     candidate offsets whose box does not overlap earlier labels, the markers, or the axes edges.
 
@@ -124,12 +126,21 @@ def place_point_labels(fig, ax, xs, ys, labels, *, colours=None, fontsize=FS_ANN
         w, h = ext.width, ext.height
         g = pad_pt * px_per_pt
         cands = [
-            (g, g), (g, -g - h), (-g - w, g), (-g - w, -g - h),
-            (-w / 2, 1.6 * g), (-w / 2, -1.6 * g - h), (2 * g, -h / 2), (-2 * g - w, -h / 2),
-            (3 * g, 3 * g), (3 * g, -3 * g - h), (-3 * g - w, 3 * g), (-3 * g - w, -3 * g - h),
+            (g, g),
+            (g, -g - h),
+            (-g - w, g),
+            (-g - w, -g - h),
+            (-w / 2, 1.6 * g),
+            (-w / 2, -1.6 * g - h),
+            (2 * g, -h / 2),
+            (-2 * g - w, -h / 2),
+            (3 * g, 3 * g),
+            (3 * g, -3 * g - h),
+            (-3 * g - w, 3 * g),
+            (-3 * g - w, -3 * g - h),
         ]
         best, best_cost = None, None
-        for (ox, oy) in cands:
+        for ox, oy in cands:
             box = (p[0] + ox, p[1] + oy, p[0] + ox + w, p[1] + oy + h)
             cost = sum(overlap(box, tb) for tb in taken)
             # leaving the axes is penalised strongly (text would hit spines or neighbours)
@@ -142,9 +153,17 @@ def place_point_labels(fig, ax, xs, ys, labels, *, colours=None, fontsize=FS_ANN
                 break
         ox, oy, box = best
         taken.append(box)
-        ann = ax.annotate(lab, xy=(xs[i], ys[i]), xytext=(ox / px_per_pt, oy / px_per_pt),
-                          textcoords="offset points", ha="left", va="bottom", fontsize=fontsize,
-                          color=colour, annotation_clip=False)
+        ann = ax.annotate(
+            lab,
+            xy=(xs[i], ys[i]),
+            xytext=(ox / px_per_pt, oy / px_per_pt),
+            textcoords="offset points",
+            ha="left",
+            va="bottom",
+            fontsize=fontsize,
+            color=colour,
+            annotation_clip=False,
+        )
         ann.set_in_layout(False)
         out.append(ann)
     return out

@@ -21,14 +21,29 @@ Fixed-beta colours are the same in rows 2 and 4.
 
 from __future__ import annotations
 
-from typing import Mapping, Optional, Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 import pandas as pd
 from matplotlib.lines import Line2D
 
-from ._common import (C_ADAPTIVE, C_BASE, C_OPTIMAL, FS_LABEL, FS_LEGEND, FS_TITLE, beta_colours, check_df,
-                      colour_for, fmt_beta, is_empty, new_figure, no_data, place_point_labels, style_axes)
+from ._common import (
+    C_ADAPTIVE,
+    C_BASE,
+    C_OPTIMAL,
+    FS_LABEL,
+    FS_LEGEND,
+    FS_TITLE,
+    beta_colours,
+    check_df,
+    colour_for,
+    fmt_beta,
+    is_empty,
+    new_figure,
+    no_data,
+    place_point_labels,
+    style_axes,
+)
 from .schematics import draw_domain
 
 __all__ = ["figure1", "frontier_xy", "trace_xy", "DOMAIN_ORDER", "DISPLAY_NAMES"]
@@ -55,8 +70,14 @@ def frontier_xy(frontier: pd.DataFrame, frontier_rate: str = "raw"):
     return beta, x, y
 
 
-def trace_xy(trace: pd.DataFrame, compute_axis: str, n_pairs: Optional[float], column: str = "policy_return",
-             *, reduce: str = "mean"):
+def trace_xy(
+    trace: pd.DataFrame,
+    compute_axis: str,
+    n_pairs: float | None,
+    column: str = "policy_return",
+    *,
+    reduce: str = "mean",
+):
     """x and y of a trace on the chosen compute axis, rows sharing an x reduced (mean, or ``"last"``).
 
     x = max(sweep, 0) for ``"updates"``, cost / n_pairs for ``"equivalent_sweeps"``. Sorted by x.
@@ -76,7 +97,7 @@ def trace_xy(trace: pd.DataFrame, compute_axis: str, n_pairs: Optional[float], c
     return out.index.to_numpy(float), out.to_numpy(float)
 
 
-def _n_pairs(panel) -> Optional[float]:
+def _n_pairs(panel) -> float | None:
     mdp = panel.get("mdp")
     if mdp is not None:
         return float(mdp.n_pairs)
@@ -102,8 +123,7 @@ def _validate_panel(i, panel):
             check_df(traces[key], _TRACE_COLS, f"panels[{i}]['traces'][{key!r}]")
     fixed = traces.get("fixed") or {}
     if not isinstance(fixed, Mapping):
-        raise ValueError(f"panels[{i}]['traces']['fixed'] must be a dict beta -> DataFrame, "
-                         f"got {type(fixed).__name__}")
+        raise ValueError(f"panels[{i}]['traces']['fixed'] must be a dict beta -> DataFrame, got {type(fixed).__name__}")
     for b, df in fixed.items():
         if not is_empty(df):
             check_df(df, _TRACE_COLS, f"panels[{i}]['traces']['fixed'][{b!r}]")
@@ -116,8 +136,14 @@ def _clip(x, y, max_sweep):
     return x[keep], y[keep]
 
 
-def figure1(panels: Sequence[Mapping], *, compute_axis: str = "updates", frontier_rate: str = "raw",
-            max_sweep: float = 30, width: float = 7.0):
+def figure1(
+    panels: Sequence[Mapping],
+    *,
+    compute_axis: str = "updates",
+    frontier_rate: str = "raw",
+    max_sweep: float = 30,
+    width: float = 7.0,
+):
     """Build Figure 1 (see the module docstring) and return the :class:`matplotlib.figure.Figure`.
 
     ``panels``: one dict per domain column, plotted in the given order, with keys ``name``
@@ -173,16 +199,18 @@ def figure1(panels: Sequence[Mapping], *, compute_axis: str = "updates", frontie
             sub = ""
         ax0.set_title(title, fontsize=FS_TITLE, fontweight="bold", pad=9 if sub else 3)
         if sub:
-            ax0.text(0.5, 1.01, sub, transform=ax0.transAxes, ha="center", va="bottom", fontsize=FS_LEGEND,
-                     color="0.25")
+            ax0.text(
+                0.5, 1.01, sub, transform=ax0.transAxes, ha="center", va="bottom", fontsize=FS_LEGEND, color="0.25"
+            )
 
         # ---- row 2: frontier
         ax1 = fig.add_subplot(gs[1, j], label=f"frontier:{name}")
         style_axes(ax1)
         ax1.set_xlabel("abstraction error $\\varepsilon$ (raw metric units)", fontsize=FS_LABEL, labelpad=1.5)
         if j == 0:
-            ylab = "effective pairs / n\n" + ("$2^{I(X;Z)}/n$" if frontier_rate == "raw"
-                                              else "$2^{I(S,A;\\bar S)+I(S,A;\\bar A|\\bar S)}/n$")
+            ylab = "effective pairs / n\n" + (
+                "$2^{I(X;Z)}/n$" if frontier_rate == "raw" else "$2^{I(S,A;\\bar S)+I(S,A;\\bar A|\\bar S)}/n$"
+            )
             ax1.set_ylabel(ylab, fontsize=FS_LABEL, labelpad=2)
         if is_empty(frontier):
             no_data(ax1, "no frontier")
@@ -190,14 +218,28 @@ def figure1(panels: Sequence[Mapping], *, compute_axis: str = "updates", frontie
             fb, fx, fy = frontier_xy(frontier, frontier_rate)
             ok = np.isfinite(fx) & np.isfinite(fy)
             ax1.plot(fx[ok], fy[ok], color="0.7", linewidth=0.8, zorder=1, gid="frontier_line")
-            ax1.scatter(fx[ok], fy[ok], s=18, c=[colour_for(b, colours) for b in fb[ok]], edgecolors="black",
-                        linewidths=0.4, zorder=3, gid="frontier_points")
+            ax1.scatter(
+                fx[ok],
+                fy[ok],
+                s=18,
+                c=[colour_for(b, colours) for b in fb[ok]],
+                edgecolors="black",
+                linewidths=0.4,
+                zorder=3,
+                gid="frontier_points",
+            )
             if ok.any():
                 xr = max(fx[ok].max() - fx[ok].min(), 1e-12)
                 ax1.set_xlim(fx[ok].min() - 0.08 * xr, fx[ok].max() + 0.14 * xr)
                 ax1.set_ylim(0, min(1.05, max(fy[ok].max() * 1.18, 0.05)))
-            frontier_axes.append((ax1, fx[ok], fy[ok], [f"$\\beta$={fmt_beta(b)}" if k == 0 else fmt_beta(b)
-                                                       for k, b in enumerate(fb[ok])]))
+            frontier_axes.append(
+                (
+                    ax1,
+                    fx[ok],
+                    fy[ok],
+                    [f"$\\beta$={fmt_beta(b)}" if k == 0 else fmt_beta(b) for k, b in enumerate(fb[ok])],
+                )
+            )
 
         # ---- rows 3-4: beta schedule and returns
         axb = fig.add_subplot(gs[2, j], label=f"beta:{name}")
@@ -208,8 +250,11 @@ def figure1(panels: Sequence[Mapping], *, compute_axis: str = "updates", frontie
         if j == 0:
             axb.set_ylabel("adaptive $\\beta$", fontsize=FS_LABEL, labelpad=2)
             axr.set_ylabel("mean return $\\frac{1}{|S|}\\sum_s v^\\pi(s)$", fontsize=FS_LABEL, labelpad=2)
-        axr.set_xlabel("Bellman updates (sweeps)" if compute_axis == "updates"
-                       else "equivalent full sweeps (cost / n)", fontsize=FS_LABEL, labelpad=1.5)
+        axr.set_xlabel(
+            "Bellman updates (sweeps)" if compute_axis == "updates" else "equivalent full sweeps (cost / n)",
+            fontsize=FS_LABEL,
+            labelpad=1.5,
+        )
         handles = []
         base = traces.get("base")
         plotted = False
@@ -237,8 +282,7 @@ def figure1(panels: Sequence[Mapping], *, compute_axis: str = "updates", frontie
             if len(bx):
                 if len(bx_all) > len(bx):  # the trace goes on: hold the last stage up to the right edge
                     bx, by = np.append(bx, max_sweep), np.append(by, by[-1])
-                axb.plot(bx, by, drawstyle="steps-post", color=C_ADAPTIVE, linewidth=1.4, zorder=3,
-                         gid="beta_schedule")
+                axb.plot(bx, by, drawstyle="steps-post", color=C_ADAPTIVE, linewidth=1.4, zorder=3, gid="beta_schedule")
                 for fbeta, fc in colours.items():  # the fixed ladder, dotted, in the fixed-trace colours
                     axb.axhline(fbeta, color=fc, linewidth=0.6, linestyle=":", zorder=1)
                 all_b = np.array(list(colours) + list(by[np.isfinite(by)]), float)
@@ -259,9 +303,19 @@ def figure1(panels: Sequence[Mapping], *, compute_axis: str = "updates", frontie
             axr.set_ylim(*panel["return_ylim"])
         axb.locator_params(axis="y", nbins=3)
         if handles:
-            axr.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.24), ncol=2,
-                       fontsize=FS_LEGEND, frameon=False, handlelength=1.6, columnspacing=0.8,
-                       handletextpad=0.4, labelspacing=0.25, borderaxespad=0.0)
+            axr.legend(
+                handles=handles,
+                loc="upper center",
+                bbox_to_anchor=(0.5, -0.24),
+                ncol=2,
+                fontsize=FS_LEGEND,
+                frameon=False,
+                handlelength=1.6,
+                columnspacing=0.8,
+                handletextpad=0.4,
+                labelspacing=0.25,
+                borderaxespad=0.0,
+            )
 
     if frontier_axes:
         fig.draw_without_rendering()  # one layout pass, then place the beta labels in final pixel coordinates

@@ -48,8 +48,15 @@ def sysadmin_frontier_xy(frontier: pd.DataFrame, N: int):
     return beta[order], x[order], y[order]
 
 
-def figure2(frontier: pd.DataFrame, selected: pd.DataFrame, scaling: pd.DataFrame, *, ring_n: int = 6,
-            down=(2, 5), width: float = 7.0):
+def figure2(
+    frontier: pd.DataFrame,
+    selected: pd.DataFrame,
+    scaling: pd.DataFrame,
+    *,
+    ring_n: int = 6,
+    down=(2, 5),
+    width: float = 7.0,
+):
     """Build Figure 2 (see the module docstring) and return the :class:`matplotlib.figure.Figure`.
 
     ``frontier``: columns N, beta, distortion, max_d, projected_bits, n_pairs (one row per N and fixed
@@ -94,25 +101,74 @@ def figure2(frontier: pd.DataFrame, selected: pd.DataFrame, scaling: pd.DataFram
         for N in sorted(set(frontier["N"].astype(int))):
             _, x, y = sysadmin_frontier_xy(frontier, N)
             ok = np.isfinite(x) & np.isfinite(y)
-            axB.plot(x[ok], y[ok], "-o", color=colours[N], markersize=2.6, linewidth=1.0,
-                     markeredgewidth=0, zorder=2, gid=f"frontier:N={N}")
-            handles.append(Line2D([], [], color=colours[N], marker="o", markersize=2.6, linewidth=1.0,
-                                  markeredgewidth=0, label=f"N = {N}"))
+            axB.plot(
+                x[ok],
+                y[ok],
+                "-o",
+                color=colours[N],
+                markersize=2.6,
+                linewidth=1.0,
+                markeredgewidth=0,
+                zorder=2,
+                gid=f"frontier:N={N}",
+            )
+            handles.append(
+                Line2D(
+                    [],
+                    [],
+                    color=colours[N],
+                    marker="o",
+                    markersize=2.6,
+                    linewidth=1.0,
+                    markeredgewidth=0,
+                    label=f"N = {N}",
+                )
+            )
     if not is_empty(selected):
         for _, row in selected.iterrows():
             N = int(row["N"])
             if np.isfinite(row["x"]) and np.isfinite(row["y"]):
-                axB.plot([row["x"]], [row["y"]], marker="*", markersize=9, color=colours.get(N, "black"),
-                         markeredgecolor="black", markeredgewidth=0.5, linestyle="none", zorder=4,
-                         gid=f"star:N={N}")
-        handles.append(Line2D([], [], marker="*", markersize=8, color="white", markeredgecolor="black",
-                              markeredgewidth=0.5, linestyle="none", label="near-optimal"))
+                axB.plot(
+                    [row["x"]],
+                    [row["y"]],
+                    marker="*",
+                    markersize=9,
+                    color=colours.get(N, "black"),
+                    markeredgecolor="black",
+                    markeredgewidth=0.5,
+                    linestyle="none",
+                    zorder=4,
+                    gid=f"star:N={N}",
+                )
+        handles.append(
+            Line2D(
+                [],
+                [],
+                marker="*",
+                markersize=8,
+                color="white",
+                markeredgecolor="black",
+                markeredgewidth=0.5,
+                linestyle="none",
+                label="near-optimal",
+            )
+        )
     axB.set_xlim(left=0)
     axB.set_ylim(0, 1.04)
     if handles:
-        axB.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.17), ncol=4, fontsize=FS_LEGEND,
-                   frameon=False, handlelength=1.5, handletextpad=0.3, labelspacing=0.3, columnspacing=0.7,
-                   borderaxespad=0.0)
+        axB.legend(
+            handles=handles,
+            loc="upper center",
+            bbox_to_anchor=(0.5, -0.17),
+            ncol=4,
+            fontsize=FS_LEGEND,
+            frameon=False,
+            handlelength=1.5,
+            handletextpad=0.3,
+            labelspacing=0.3,
+            columnspacing=0.7,
+            borderaxespad=0.0,
+        )
 
     # ---- (C) scaling
     axC = fig.add_subplot(gs[0, 2], label="scaling")
@@ -125,17 +181,66 @@ def figure2(frontier: pd.DataFrame, selected: pd.DataFrame, scaling: pd.DataFram
     else:
         s = scaling.sort_values("N")
         N = s["N"].to_numpy(int)
-        axC.plot(N, s["total_rate"], linestyle="-", color="black", marker="D", markersize=3.5, linewidth=0.8,
-                 label="total size / n", zorder=4, gid="total_rate")
-        axC.plot(N, s["state_rate"], linestyle="--", color="#1f77b4", marker="o", markersize=2.5,
-                 linewidth=1.1, label="state size / $2^N$", zorder=3, gid="state_rate")
-        axC.plot(N, s["action_rate"], linestyle="--", color="#2ca02c", marker="s", markersize=2.5,
-                 linewidth=1.1, label="action size / $(N+1)$", zorder=3, gid="action_rate")
-        axC.plot(N, s["normalised_distortion"], linestyle="-", color="#d62728", marker="^", markersize=3,
-                 linewidth=1.1, label="distortion $\\varepsilon / \\max D$", zorder=3,
-                 gid="normalised_distortion")
+        axC.plot(
+            N,
+            s["total_rate"],
+            linestyle="-",
+            color="black",
+            marker="D",
+            markersize=3.5,
+            linewidth=0.8,
+            label="total size / n",
+            zorder=4,
+            gid="total_rate",
+        )
+        axC.plot(
+            N,
+            s["state_rate"],
+            linestyle="--",
+            color="#1f77b4",
+            marker="o",
+            markersize=2.5,
+            linewidth=1.1,
+            label="state size / $2^N$",
+            zorder=3,
+            gid="state_rate",
+        )
+        axC.plot(
+            N,
+            s["action_rate"],
+            linestyle="--",
+            color="#2ca02c",
+            marker="s",
+            markersize=2.5,
+            linewidth=1.1,
+            label="action size / $(N+1)$",
+            zorder=3,
+            gid="action_rate",
+        )
+        axC.plot(
+            N,
+            s["normalised_distortion"],
+            linestyle="-",
+            color="#d62728",
+            marker="^",
+            markersize=3,
+            linewidth=1.1,
+            label="distortion $\\varepsilon / \\max D$",
+            zorder=3,
+            gid="normalised_distortion",
+        )
         axC.set_xticks(N)
         axC.set_ylim(0, 1.04)
-        axC.legend(loc="upper center", bbox_to_anchor=(0.5, -0.17), ncol=2, fontsize=FS_LEGEND, frameon=False,
-                   handlelength=1.8, handletextpad=0.3, labelspacing=0.3, columnspacing=0.8, borderaxespad=0.0)
+        axC.legend(
+            loc="upper center",
+            bbox_to_anchor=(0.5, -0.17),
+            ncol=2,
+            fontsize=FS_LEGEND,
+            frameon=False,
+            handlelength=1.8,
+            handletextpad=0.3,
+            labelspacing=0.3,
+            columnspacing=0.8,
+            borderaxespad=0.0,
+        )
     return fig

@@ -18,7 +18,7 @@ Drawing convention: one unit per grid cell, row 0 at the top (the y axis is inve
 from __future__ import annotations
 
 import math
-from typing import Iterable
+from collections.abc import Iterable
 
 import numpy as np
 from matplotlib.lines import Line2D
@@ -57,17 +57,37 @@ def _grid_axes(ax, n_rows: int, n_cols: int) -> None:
 
 
 def _cell(ax, col, row, colour, **kw):
-    ax.add_patch(Rectangle((col, row), 1, 1, facecolor=colour, edgecolor=kw.pop("edgecolor", C_GRID),
-                           linewidth=kw.pop("linewidth", 0.4), **kw))
+    ax.add_patch(
+        Rectangle(
+            (col, row),
+            1,
+            1,
+            facecolor=colour,
+            edgecolor=kw.pop("edgecolor", C_GRID),
+            linewidth=kw.pop("linewidth", 0.4),
+            **kw,
+        )
+    )
 
 
 def _legend_below(ax, handles, ncol=None):
-    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.02), ncol=ncol or len(handles),
-              fontsize=FS_LEGEND, frameon=False, handlelength=1.0, handleheight=0.9, handletextpad=0.4,
-              columnspacing=0.9, borderaxespad=0.2)
+    ax.legend(
+        handles=handles,
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.02),
+        ncol=ncol or len(handles),
+        fontsize=FS_LEGEND,
+        frameon=False,
+        handlelength=1.0,
+        handleheight=0.9,
+        handletextpad=0.4,
+        columnspacing=0.9,
+        borderaxespad=0.2,
+    )
 
 
 # --------------------------------------------------------------------------- Four Rooms
+
 
 def four_rooms_cells(meta: dict):
     """Parse the Four Rooms layout: returns ``(rows, walls, halls, goals)`` where ``rows`` is the list of
@@ -79,8 +99,9 @@ def four_rooms_cells(meta: dict):
     rows = layout.split("\n") if isinstance(layout, str) else [str(r) for r in layout]
     rows = [r for r in rows if r != ""]
     if not rows or len({len(r) for r in rows}) != 1:
-        raise ValueError(f"four_rooms meta['layout'] must be equal-length text rows, got lengths "
-                         f"{[len(r) for r in rows]}")
+        raise ValueError(
+            f"four_rooms meta['layout'] must be equal-length text rows, got lengths {[len(r) for r in rows]}"
+        )
     walls, halls, centres, free = [], [], [], []
     for r, line in enumerate(rows):
         for c, ch in enumerate(line):
@@ -99,8 +120,9 @@ def four_rooms_cells(meta: dict):
         try:
             goals = [free[int(i)] for i in goal_cells]
         except IndexError:
-            raise ValueError(f"four_rooms meta['goal_cells'] {list(goal_cells)} out of range for "
-                             f"{len(free)} free cells") from None
+            raise ValueError(
+                f"four_rooms meta['goal_cells'] {list(goal_cells)} out of range for {len(free)} free cells"
+            ) from None
     else:
         goals = centres
     return rows, walls, halls, goals
@@ -122,16 +144,23 @@ def draw_four_rooms(ax, mdp, *, legend: bool = True) -> None:
                 _cell(ax, c, r, C_FLOOR)
     for g, (r, c) in enumerate(goals):
         _cell(ax, c, r, C_GOAL)
-        ax.text(c + 0.5, r + 0.53, f"{g + 1}", ha="center", va="center", fontsize=FS_ANNOT,
-                color="white", fontweight="bold")
+        ax.text(
+            c + 0.5, r + 0.53, f"{g + 1}", ha="center", va="center", fontsize=FS_ANNOT, color="white", fontweight="bold"
+        )
     ax.add_patch(Rectangle((0, 0), n_cols, n_rows, fill=False, edgecolor="black", linewidth=0.9))
     if legend:
-        _legend_below(ax, [Patch(facecolor=C_WALL, label="wall"),
-                           Patch(facecolor=C_HALL, edgecolor=C_GRID, label="hallway"),
-                           Patch(facecolor=C_GOAL, label="goal 1-4")])
+        _legend_below(
+            ax,
+            [
+                Patch(facecolor=C_WALL, label="wall"),
+                Patch(facecolor=C_HALL, edgecolor=C_GRID, label="hallway"),
+                Patch(facecolor=C_GOAL, label="goal 1-4"),
+            ],
+        )
 
 
 # --------------------------------------------------------------------------- Taxi
+
 
 def taxi_walls(meta: dict):
     """Parse the Taxi-v3 text map: returns ``(n_rows, n_cols, blocked, letters)``; ``blocked`` is the
@@ -169,17 +198,31 @@ def draw_taxi(ax, mdp, *, legend: bool = True) -> None:
     for k, (r, c) in enumerate(depots):
         colour = C_DEPOTS[k % len(C_DEPOTS)]
         _cell(ax, c, r, colour, alpha=0.85)
-        ax.text(c + 0.5, r + 0.54, letters.get((r, c), str(k)), ha="center", va="center",
-                fontsize=FS_LABEL, color="white", fontweight="bold")
-    for (r, c) in blocked:
+        ax.text(
+            c + 0.5,
+            r + 0.54,
+            letters.get((r, c), str(k)),
+            ha="center",
+            va="center",
+            fontsize=FS_LABEL,
+            color="white",
+            fontweight="bold",
+        )
+    for r, c in blocked:
         ax.add_line(Line2D([c + 1, c + 1], [r, r + 1], color=C_WALL, linewidth=2.6, solid_capstyle="butt"))
     ax.add_patch(Rectangle((0, 0), n_cols, n_rows, fill=False, edgecolor=C_WALL, linewidth=2.6))
     if legend:
-        _legend_below(ax, [Line2D([], [], color=C_WALL, linewidth=2.6, label="wall"),
-                           Patch(facecolor=C_DEPOTS[0], alpha=0.85, label="depots R G Y B")])
+        _legend_below(
+            ax,
+            [
+                Line2D([], [], color=C_WALL, linewidth=2.6, label="wall"),
+                Patch(facecolor=C_DEPOTS[0], alpha=0.85, label="depots R G Y B"),
+            ],
+        )
 
 
 # --------------------------------------------------------------------------- DoorKey
+
 
 def draw_doorkey(ax, mdp, *, legend: bool = True) -> None:
     """DoorKey 5x5 grid: wall column dark, door brown (D), key gold (K), goal green (G)."""
@@ -192,22 +235,36 @@ def draw_doorkey(ax, mdp, *, legend: bool = True) -> None:
     walls = {tuple(int(v) for v in w) for w in m["walls"]}
     for y in range(size):
         for x in range(size):
-            _cell(ax, x, y, C_WALL if (x, y) in walls else C_FLOOR,
-                  edgecolor=C_WALL if (x, y) in walls else C_GRID)
+            _cell(ax, x, y, C_WALL if (x, y) in walls else C_FLOOR, edgecolor=C_WALL if (x, y) in walls else C_GRID)
     for key, colour, letter in (("door", C_DOOR, "D"), ("key", C_KEY, "K"), ("goal", C_DKGOAL, "G")):
         x, y = (int(v) for v in m[key])
         if key == "key":
             ax.add_patch(Circle((x + 0.5, y + 0.5), 0.34, facecolor=colour, edgecolor="none"))
         else:
             _cell(ax, x, y, colour)
-        ax.text(x + 0.5, y + 0.53, letter, ha="center", va="center", fontsize=FS_LABEL, color="white",
-                fontweight="bold")
+        ax.text(
+            x + 0.5, y + 0.53, letter, ha="center", va="center", fontsize=FS_LABEL, color="white", fontweight="bold"
+        )
     ax.add_patch(Rectangle((0, 0), size, size, fill=False, edgecolor="black", linewidth=0.9))
     if legend:
-        _legend_below(ax, [Patch(facecolor=C_WALL, label="wall"), Patch(facecolor=C_DOOR, label="door"),
-                           Line2D([], [], marker="o", linestyle="none", markersize=5, markerfacecolor=C_KEY,
-                                  markeredgecolor="none", label="key"),
-                           Patch(facecolor=C_DKGOAL, label="goal")])
+        _legend_below(
+            ax,
+            [
+                Patch(facecolor=C_WALL, label="wall"),
+                Patch(facecolor=C_DOOR, label="door"),
+                Line2D(
+                    [],
+                    [],
+                    marker="o",
+                    linestyle="none",
+                    markersize=5,
+                    markerfacecolor=C_KEY,
+                    markeredgecolor="none",
+                    label="key",
+                ),
+                Patch(facecolor=C_DKGOAL, label="goal"),
+            ],
+        )
 
 
 _DRAWERS = {"four_rooms": draw_four_rooms, "taxi": draw_taxi, "doorkey": draw_doorkey}
@@ -221,6 +278,7 @@ def draw_domain(ax, name: str, mdp, *, legend: bool = True) -> None:
 
 
 # --------------------------------------------------------------------------- SysAdmin ring
+
 
 def draw_sysadmin_ring(ax, ring_n: int = 6, down: Iterable[int] = (2, 5), *, legend: bool = True) -> None:
     """Ring of ``ring_n`` machines M1..MN (0-based ``down`` marked as failed), clockwise from the top,
@@ -242,27 +300,61 @@ def draw_sysadmin_ring(ax, ring_n: int = 6, down: Iterable[int] = (2, 5), *, leg
         ax.add_line(Line2D([xy[i, 0], xy[j, 0]], [xy[i, 1], xy[j, 1]], color="0.45", linewidth=1.1, zorder=1))
     for i in range(ring_n):
         is_down = i in down
-        ax.add_patch(FancyBboxPatch((xy[i, 0] - rad, xy[i, 1] - rad * 0.8), 2 * rad, 1.6 * rad,
-                                    boxstyle="round,pad=0.0,rounding_size=0.06",
-                                    facecolor=C_DOWN if is_down else C_UP, edgecolor="0.2", linewidth=0.7,
-                                    zorder=2))
-        ax.text(xy[i, 0], xy[i, 1] + 0.01, f"M{i + 1}", ha="center", va="center", fontsize=FS_LABEL,
-                fontweight="bold", color="black", zorder=3)
+        ax.add_patch(
+            FancyBboxPatch(
+                (xy[i, 0] - rad, xy[i, 1] - rad * 0.8),
+                2 * rad,
+                1.6 * rad,
+                boxstyle="round,pad=0.0,rounding_size=0.06",
+                facecolor=C_DOWN if is_down else C_UP,
+                edgecolor="0.2",
+                linewidth=0.7,
+                zorder=2,
+            )
+        )
+        ax.text(
+            xy[i, 0],
+            xy[i, 1] + 0.01,
+            f"M{i + 1}",
+            ha="center",
+            va="center",
+            fontsize=FS_LABEL,
+            fontweight="bold",
+            color="black",
+            zorder=3,
+        )
     # the administrator: centre node, reboot arrow to the first failed machine
     ax.add_patch(Circle((0, 0), 0.26, facecolor="white", edgecolor="0.2", linewidth=0.7, zorder=2))
     ax.text(0, 0, "admin", ha="center", va="center", fontsize=FS_ANNOT, zorder=3)
     if down:
         t = xy[down[0]]
-        ax.add_patch(FancyArrowPatch((0.26 * t[0] / np.hypot(*t), 0.26 * t[1] / np.hypot(*t)),
-                                     (t[0] * (1 - rad * 1.05), t[1] * (1 - rad * 1.05)),
-                                     arrowstyle="-|>", mutation_scale=7, color="#1f4e9c", linewidth=0.9,
-                                     linestyle="--", zorder=1.5))
+        ax.add_patch(
+            FancyArrowPatch(
+                (0.26 * t[0] / np.hypot(*t), 0.26 * t[1] / np.hypot(*t)),
+                (t[0] * (1 - rad * 1.05), t[1] * (1 - rad * 1.05)),
+                arrowstyle="-|>",
+                mutation_scale=7,
+                color="#1f4e9c",
+                linewidth=0.9,
+                linestyle="--",
+                zorder=1.5,
+            )
+        )
         mid = 0.58 * t
         perp = np.array([-t[1], t[0]]) / np.hypot(*t)
         rot = float(np.degrees(np.arctan2(t[1], t[0])))
         rot = rot - 180 if rot > 90 else (rot + 180 if rot < -90 else rot)  # keep the text upright
-        ax.text(*(mid + 0.13 * perp), "reboot", fontsize=FS_ANNOT, color="#1f4e9c", ha="center", va="center",
-                rotation=rot, rotation_mode="anchor", zorder=3)
+        ax.text(
+            *(mid + 0.13 * perp),
+            "reboot",
+            fontsize=FS_ANNOT,
+            color="#1f4e9c",
+            ha="center",
+            va="center",
+            rotation=rot,
+            rotation_mode="anchor",
+            zorder=3,
+        )
     ax.set_xlim(-1.45, 1.45)
     ax.set_ylim(-1.45, 1.45)
     ax.set_aspect("equal")
@@ -271,6 +363,11 @@ def draw_sysadmin_ring(ax, ring_n: int = 6, down: Iterable[int] = (2, 5), *, leg
     for s in ax.spines.values():
         s.set_visible(False)
     if legend:
-        _legend_below(ax, [Patch(facecolor=C_UP, edgecolor="0.2", label="up"),
-                           Patch(facecolor=C_DOWN, edgecolor="0.2", label="down"),
-                           Line2D([], [], color="0.45", label="neighbours")])
+        _legend_below(
+            ax,
+            [
+                Patch(facecolor=C_UP, edgecolor="0.2", label="up"),
+                Patch(facecolor=C_DOWN, edgecolor="0.2", label="down"),
+                Line2D([], [], color="0.45", label="neighbours"),
+            ],
+        )

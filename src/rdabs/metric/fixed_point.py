@@ -145,8 +145,11 @@ class _StructuredBackend:
         self.sw = StructuredW(structure, S, defect=defect)
         self.idx = np.ascontiguousarray(self.sw.remap[idx])
         self.used = np.arange(len(rows))
-        self.info = {"w_path": self.kind, "distinct_distributions": int(len(rows)),
-                     "reset_weights": sorted({round(float(x), 12) for x in structure[0]})}
+        self.info = {
+            "w_path": self.kind,
+            "distinct_distributions": int(len(rows)),
+            "reset_weights": sorted({round(float(x), 12) for x in structure[0]}),
+        }
 
     def table(self, rho, which="all"):
         return self.sw.table(rho)
@@ -163,8 +166,11 @@ class _OTBackend:
         self.used = np.arange(D)
         group = find_symmetries(P, R, symmetry)
         if state_metric is not None:  # a fixed ground metric must itself be invariant (one-step use)
-            group = [g for g in group
-                     if np.max(np.abs(state_metric[np.ix_(g[0], g[0])] - state_metric), initial=0.0) <= 1e-12]
+            group = [
+                g
+                for g in group
+                if np.max(np.abs(state_metric[np.ix_(g[0], g[0])] - state_metric), initial=0.0) <= 1e-12
+            ]
         maps = distribution_maps(group, idx, D) if len(group) > 1 else None
         if maps is None and len(group) > 1:
             group = group[:1]  # distribution ids not consistent under the group: do not reduce
@@ -186,12 +192,19 @@ class _OTBackend:
             self.iter_subset = np.arange(self.n_reps)
         self.vals = np.full(self.n_reps, np.nan)
         self.vals_rho = None  # the rho at which self.vals were solved (identity check)
-        self.info = {"w_path": "exact_ot", "distinct_distributions": int(D), "symmetry_group_size": self.group_size,
-                     "distribution_pairs": int(len(I)), "orbit_pairs": int(self.n_reps),
-                     "orbit_pairs_iteration": int(len(self.iter_subset))}
+        self.info = {
+            "w_path": "exact_ot",
+            "distinct_distributions": int(D),
+            "symmetry_group_size": self.group_size,
+            "distribution_pairs": int(len(I)),
+            "orbit_pairs": int(self.n_reps),
+            "orbit_pairs_iteration": int(len(self.iter_subset)),
+        }
         if log is not None:
-            log(f"metric: exact OT, {D} distinct distributions, symmetry group of order {self.group_size}, "
-                f"{self.n_reps} orbit pairs ({len(self.iter_subset)} per iteration)")
+            log(
+                f"metric: exact OT, {D} distinct distributions, symmetry group of order {self.group_size}, "
+                f"{self.n_reps} orbit pairs ({len(self.iter_subset)} per iteration)"
+            )
 
     def fill(self, vals_all):
         return _fill_table(vals_all, self.inv, self.D)
@@ -218,16 +231,19 @@ def _select_backend(P, R, wasserstein, ground_cost, symmetry, log):
         if succ is not None:
             return _DeterministicBackend(succ)
         if wasserstein == "deterministic":
-            raise ValueError("wasserstein='deterministic' needs point-mass transitions, but some row of P "
-                             "is not a point mass")
+            raise ValueError(
+                "wasserstein='deterministic' needs point-mass transitions, but some row of P is not a point mass"
+            )
     rows, idx = dedupe_distributions(P)
     if wasserstein in ("auto", "four_rooms_exact", "four_rooms_published"):
         st = uniform_sparse_structure(rows)
         if st is not None:
             return _StructuredBackend(rows, idx, st, S, defect=(wasserstein == "four_rooms_published"))
         if wasserstein != "auto":
-            raise ValueError(f"wasserstein={wasserstein!r} needs every next-state law to be a uniform reset "
-                             "plus at most two atoms, which P does not have")
+            raise ValueError(
+                f"wasserstein={wasserstein!r} needs every next-state law to be a uniform reset "
+                "plus at most two atoms, which P does not have"
+            )
     return _OTBackend(P, R, rows, idx, ground_cost, symmetry, log=log)
 
 
@@ -267,9 +283,21 @@ class _Logger:
             self.log(f"{msg} elapsed {now:.1f}s")
 
 
-def compute_metric(P, R, gamma, *, ground_cost: str = "hausdorff", tol: float = 1e-9, max_iter: int = 100_000,
-                   iteration: str = "rho", wasserstein: str = "auto", symmetry="auto", solver: str = "auto",
-                   certify: bool = False, log=None) -> MetricResult:
+def compute_metric(
+    P,
+    R,
+    gamma,
+    *,
+    ground_cost: str = "hausdorff",
+    tol: float = 1e-9,
+    max_iter: int = 100_000,
+    iteration: str = "rho",
+    wasserstein: str = "auto",
+    symmetry="auto",
+    solver: str = "auto",
+    certify: bool = False,
+    log=None,
+) -> MetricResult:
     """Fixed-point state-action bisimulation metric ``d`` and its ground state metric ``rho``.
 
     Parameters follow spec 3.2: ``P`` (S, A, S), ``R`` (S, A), ``gamma``; ``ground_cost`` in
@@ -311,21 +339,32 @@ def compute_metric(P, R, gamma, *, ground_cost: str = "hausdorff", tol: float = 
     use_pi = False
     if solver == "policy_iteration":
         if backend.kind != "exact_ot" or iteration != "rho":
-            raise ValueError("solver='policy_iteration' needs iteration='rho' and the exact-OT Wasserstein path "
-                             f"(got iteration={iteration!r}, Wasserstein path {backend.kind!r})")
+            raise ValueError(
+                "solver='policy_iteration' needs iteration='rho' and the exact-OT Wasserstein path "
+                f"(got iteration={iteration!r}, Wasserstein path {backend.kind!r})"
+            )
         use_pi = True
     elif solver == "auto":
-        use_pi = (backend.kind == "exact_ot" and iteration == "rho"
-                  and max_iter >= _picard_bound_iterations(R, gamma, tol))
+        use_pi = (
+            backend.kind == "exact_ot" and iteration == "rho" and max_iter >= _picard_bound_iterations(R, gamma, tol)
+        )
 
     info = dict(backend.info)
-    info.update({"ground_cost": ground_cost, "iteration": iteration, "tol": tol, "max_iter": max_iter,
-                 "solver": "policy_iteration" if use_pi else "picard"})
+    info.update(
+        {
+            "ground_cost": ground_cost,
+            "iteration": iteration,
+            "tol": tol,
+            "max_iter": max_iter,
+            "solver": "policy_iteration" if use_pi else "picard",
+        }
+    )
     if use_pi:
         rho, d, its, final, changes, extra = _policy_iteration(backend, R, gamma, code, tol, max_iter, lg)
     elif iteration == "rho":
-        rho, d, its, final, changes, extra = _picard_rho(backend, R, gamma, code, tol, max_iter, lg,
-                                                         certify=bool(certify))
+        rho, d, its, final, changes, extra = _picard_rho(
+            backend, R, gamma, code, tol, max_iter, lg, certify=bool(certify)
+        )
     else:
         rho, d, its, final, changes, extra = _picard_joint(backend, R, gamma, code, tol, max_iter, lg)
     rho_ground = extra.pop("rho_ground", None)
@@ -339,11 +378,22 @@ def compute_metric(P, R, gamma, *, ground_cost: str = "hausdorff", tol: float = 
     residual_based = use_pi or bool(info.get("certified"))
     info["fixed_point_error_bound"] = float((1.0 if residual_based else gamma) * final / (1.0 - gamma))
     max_d = float(d.max()) if d.size else 0.0
-    lg(f"metric: done ({info['solver']}, {ground_cost}, W={backend.kind}) iterations {its} final change "
-       f"{final:.3e} converged {converged} max_d {max_d:.6g}", force=True)
-    return MetricResult(d=d, rho=rho, iterations=int(its), final_change=float(final), converged=converged,
-                        max_d=max_d, changes=np.asarray(changes, dtype=np.float64), info=info,
-                        rho_ground=rho_ground)
+    lg(
+        f"metric: done ({info['solver']}, {ground_cost}, W={backend.kind}) iterations {its} final change "
+        f"{final:.3e} converged {converged} max_d {max_d:.6g}",
+        force=True,
+    )
+    return MetricResult(
+        d=d,
+        rho=rho,
+        iterations=int(its),
+        final_change=float(final),
+        converged=converged,
+        max_d=max_d,
+        changes=np.asarray(changes, dtype=np.float64),
+        info=info,
+        rho_ground=rho_ground,
+    )
 
 
 def _picard_rho(backend, R, gamma, code, tol, max_iter, lg, certify=False):
@@ -367,8 +417,13 @@ def _picard_rho(backend, R, gamma, code, tol, max_iter, lg, certify=False):
         if backend.kind == "deterministic" and final < tol:
             ex, res, ok = certify_deterministic(rho, backend.idx, R, gamma, code, update)
             if ok:
-                extra.update({"certified": True, "picard_final_change": final,
-                              "certificate_shift": float(np.max(np.abs(ex - rho), initial=0.0))})
+                extra.update(
+                    {
+                        "certified": True,
+                        "picard_final_change": final,
+                        "certificate_shift": float(np.max(np.abs(ex - rho), initial=0.0)),
+                    }
+                )
                 rho, final = ex, res
             lg(f"metric: exactness certificate {'verified' if ok else 'not obtained'}", force=True)
     T = backend.table(rho, "all")
@@ -458,6 +513,11 @@ def _policy_iteration(backend, R, gamma, code, tol, max_rounds, lg, max_sweeps=1
         vals_fin = solver.solve(rho)
     d = pair_metric_from_table(backend.fill(vals_fin), backend.idx, R, gamma)
     certified = bool(rounds > 1 and improved_per_round[-1] == 0) or residual == 0.0
-    extra = {"rounds": rounds, "evaluation_sweeps": sweeps_per_round, "improved_plans": improved_per_round,
-             "certified": certified, "evaluation_tol": eval_tol}
+    extra = {
+        "rounds": rounds,
+        "evaluation_sweeps": sweeps_per_round,
+        "improved_plans": improved_per_round,
+        "certified": certified,
+        "evaluation_tol": eval_tol,
+    }
     return rho, d, rounds, residual, changes, extra

@@ -278,8 +278,20 @@ class StructuredW:
         """``(D, D)`` table ``T[remap[i], remap[j]] = W_rho(rows[i], rows[j])`` (zero diagonal)."""
         rho = np.ascontiguousarray(rho, dtype=np.float64)
         if len(self.sink_t1):
-            _update_orders(rho, self.sink_t1, self.sink_t2, self._keys, self._order, self._rank, self._prefix,
-                           self._fresh)
+            _update_orders(
+                rho, self.sink_t1, self.sink_t2, self._keys, self._order, self._rank, self._prefix, self._fresh
+            )
             self._fresh = False
-        return _structured_table(self.w, self.npts, self.pts, self.mass, self.block_end, self.sink_id, rho,
-                                 self.defect, self._keys, self._rank, self._prefix)
+        return _structured_table(
+            self.w,
+            self.npts,
+            self.pts,
+            self.mass,
+            self.block_end,
+            self.sink_id,
+            rho,
+            self.defect,
+            self._keys,
+            self._rank,
+            self._prefix,
+        )

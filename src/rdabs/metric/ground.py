@@ -40,9 +40,7 @@ def ground_cost_code(ground_cost: str) -> int:
     try:
         return _CODES[ground_cost]
     except (KeyError, TypeError):
-        raise ValueError(
-            f"ground_cost must be one of {list(GROUND_COSTS)}, got {ground_cost!r}"
-        ) from None
+        raise ValueError(f"ground_cost must be one of {list(GROUND_COSTS)}, got {ground_cost!r}") from None
 
 
 # ----------------------------------------------------------------------------------------------
@@ -331,15 +329,23 @@ def state_update_table(T, idx, R, gamma: float, ground_cost: str) -> np.ndarray:
     ``idx`` is ``(S, A)`` int64, ``R`` is ``(S, A)``. Returns ``(S, S)``.
     """
     code = ground_cost_code(ground_cost)
-    return _update_from_table(np.ascontiguousarray(T, dtype=np.float64), np.ascontiguousarray(idx, dtype=np.int64),
-                              np.ascontiguousarray(R, dtype=np.float64), float(gamma), code)
+    return _update_from_table(
+        np.ascontiguousarray(T, dtype=np.float64),
+        np.ascontiguousarray(idx, dtype=np.int64),
+        np.ascontiguousarray(R, dtype=np.float64),
+        float(gamma),
+        code,
+    )
 
 
 def pair_metric_from_table(T, idx, R, gamma: float) -> np.ndarray:
     """``d[x, y] = |r(x) - r(y)| + gamma * T[idx[x], idx[y]]`` for all pairs, zero diagonal; ``(n, n)``."""
-    return _pair_metric_from_table(np.ascontiguousarray(T, dtype=np.float64),
-                                   np.ascontiguousarray(idx, dtype=np.int64),
-                                   np.ascontiguousarray(R, dtype=np.float64), float(gamma))
+    return _pair_metric_from_table(
+        np.ascontiguousarray(T, dtype=np.float64),
+        np.ascontiguousarray(idx, dtype=np.int64),
+        np.ascontiguousarray(R, dtype=np.float64),
+        float(gamma),
+    )
 
 
 def bottleneck_assignment(B) -> float:
@@ -348,5 +354,14 @@ def bottleneck_assignment(B) -> float:
     if B.ndim != 2 or B.shape[0] != B.shape[1] or B.shape[0] < 1:
         raise ValueError(f"B must be a non-empty square matrix, got shape {B.shape}")
     A = B.shape[0]
-    return float(_block_matching(B, A, np.empty(A * A), np.empty(A, np.int64), np.empty(A, np.int64),
-                                 np.empty(A, np.int64), np.empty(A + 1, np.int64)))
+    return float(
+        _block_matching(
+            B,
+            A,
+            np.empty(A * A),
+            np.empty(A, np.int64),
+            np.empty(A, np.int64),
+            np.empty(A, np.int64),
+            np.empty(A + 1, np.int64),
+        )
+    )

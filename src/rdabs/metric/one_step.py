@@ -39,8 +39,9 @@ def _l1_table(rows):
     return T
 
 
-def one_step_metric(P, R, gamma, kind: str = "tv", C: float = 1.0, half: bool = False, rho=None,
-                    symmetry="auto") -> np.ndarray:
+def one_step_metric(
+    P, R, gamma, kind: str = "tv", C: float = 1.0, half: bool = False, rho=None, symmetry="auto"
+) -> np.ndarray:
     """One-step distortion of App. E (see module docstring); returns ``(n, n)``.
 
     ``symmetry`` (``kind='lipschitz'``, exact-OT path): verified MDP automorphisms that also leave

@@ -66,8 +66,9 @@ def _emd(a, b, C, alpha0=None, beta0=None):
     if _emd_c is not None:
         G, cost, u, v, rc = _emd_c(a, b, C, _NUM_ITER_MAX, 1, alpha0, beta0)
         if rc != 1:
-            raise TransportError(f"network simplex returned result code {rc} (1 = optimal) on a "
-                                 f"{C.shape[0]}x{C.shape[1]} problem")
+            raise TransportError(
+                f"network simplex returned result code {rc} (1 = optimal) on a {C.shape[0]}x{C.shape[1]} problem"
+            )
         return G, cost, u, v
     G, log = ot.emd(a, b, C, numItermax=_NUM_ITER_MAX, log=True)  # pragma: no cover
     if log.get("warning"):

@@ -20,21 +20,78 @@ Public API::
 """
 
 from rdabs.plan.adaptive import adaptive_trace, max_adaptive_sweeps
-from rdabs.plan.certificate import (CERTIFICATE_COLUMNS, CertificateInputs, certificate, hausdorff_abstraction_error,
-                                    lipschitz_excess)
+from rdabs.plan.certificate import (
+    CERTIFICATE_COLUMNS,
+    CertificateInputs,
+    certificate,
+    hausdorff_abstraction_error,
+    lipschitz_excess,
+)
 from rdabs.plan.evaluation import PolicyEvaluator
-from rdabs.plan.operators import (abstract_update, backup, bellman_optimality, concrete_update, deformed_operator,
-                                  greedy_policy, ground, ground_value, lift, lift_value, value_iteration)
-from rdabs.plan.soft_mdp import (SoftAbstractMDP, abstract_bellman_optimality, deterministic_abstraction,
-                                 flat_state_projection, soft_abstract_mdp)
-from rdabs.plan.traces import (EXTRA_COLUMNS, TRACE_COLUMNS, Stage, Trace, abstract_value_iteration, base_trace,
-                               fixed_sweeps, fixed_trace, trace_to_dataframe)
+from rdabs.plan.operators import (
+    abstract_update,
+    backup,
+    bellman_optimality,
+    concrete_update,
+    deformed_operator,
+    greedy_policy,
+    ground,
+    ground_value,
+    lift,
+    lift_value,
+    value_iteration,
+)
+from rdabs.plan.soft_mdp import (
+    SoftAbstractMDP,
+    abstract_bellman_optimality,
+    deterministic_abstraction,
+    flat_state_projection,
+    soft_abstract_mdp,
+)
+from rdabs.plan.traces import (
+    EXTRA_COLUMNS,
+    TRACE_COLUMNS,
+    Stage,
+    Trace,
+    abstract_value_iteration,
+    base_trace,
+    fixed_sweeps,
+    fixed_trace,
+    trace_to_dataframe,
+)
 
 __all__ = [
-    "value_iteration", "greedy_policy", "PolicyEvaluator", "Stage", "Trace", "base_trace", "fixed_trace",
-    "adaptive_trace", "max_adaptive_sweeps", "fixed_sweeps", "trace_to_dataframe", "TRACE_COLUMNS", "EXTRA_COLUMNS",
-    "CERTIFICATE_COLUMNS", "CertificateInputs", "certificate", "hausdorff_abstraction_error", "lipschitz_excess",
-    "soft_abstract_mdp", "SoftAbstractMDP", "abstract_bellman_optimality", "deterministic_abstraction",
-    "flat_state_projection", "lift", "ground", "lift_value", "ground_value", "deformed_operator",
-    "concrete_update", "abstract_update", "bellman_optimality", "backup", "abstract_value_iteration",
+    "value_iteration",
+    "greedy_policy",
+    "PolicyEvaluator",
+    "Stage",
+    "Trace",
+    "base_trace",
+    "fixed_trace",
+    "adaptive_trace",
+    "max_adaptive_sweeps",
+    "fixed_sweeps",
+    "trace_to_dataframe",
+    "TRACE_COLUMNS",
+    "EXTRA_COLUMNS",
+    "CERTIFICATE_COLUMNS",
+    "CertificateInputs",
+    "certificate",
+    "hausdorff_abstraction_error",
+    "lipschitz_excess",
+    "soft_abstract_mdp",
+    "SoftAbstractMDP",
+    "abstract_bellman_optimality",
+    "deterministic_abstraction",
+    "flat_state_projection",
+    "lift",
+    "ground",
+    "lift_value",
+    "ground_value",
+    "deformed_operator",
+    "concrete_update",
+    "abstract_update",
+    "bellman_optimality",
+    "backup",
+    "abstract_value_iteration",
 ]

@@ -30,8 +30,7 @@ import time
 
 import numpy as np
 
-from rdabs.plan.traces import (Stage, Trace, _check_budget, _check_residual, _Compiled, _Context, _Recorder,
-                               _residual)
+from rdabs.plan.traces import Stage, Trace, _check_budget, _check_residual, _Compiled, _Context, _Recorder, _residual
 
 __all__ = ["adaptive_trace", "max_adaptive_sweeps"]
 
@@ -43,8 +42,22 @@ def max_adaptive_sweeps(budget, n_pairs, code_counts) -> int:
     return fixed_sweeps(budget, n_pairs, int(min(code_counts)))
 
 
-def adaptive_trace(P, R, gamma, stages, budget, *, V_star, Q_star, residual="grounded", switch_error="mu_average",
-                   certificate_inputs=None, evaluator=None, tie_tol=0.0, log=None) -> Trace:
+def adaptive_trace(
+    P,
+    R,
+    gamma,
+    stages,
+    budget,
+    *,
+    V_star,
+    Q_star,
+    residual="grounded",
+    switch_error="mu_average",
+    certificate_inputs=None,
+    evaluator=None,
+    tie_tol=0.0,
+    log=None,
+) -> Trace:
     """Run the adaptive controller of spec 5.4 on the ladder ``stages`` (list of :class:`Stage`,
     increasing beta). Returns a :class:`Trace` with the published columns (module docstring) plus
     ``real_cost`` etc.; ``trace.events`` holds the switch/probe log and ``trace.attrs`` the
@@ -68,8 +81,10 @@ def adaptive_trace(P, R, gamma, stages, budget, *, V_star, Q_star, residual="gro
         raise ValueError(f"stages must be ordered by increasing beta, got {betas}")
     ctx = _Context(P, R, gamma, V_star, Q_star, certificate_inputs, evaluator, tie_tol)
     if switch_error == "worst_case" and ctx.cert_inputs is None and any(st.worst_case is None for st in stages):
-        raise ValueError("switch_error='worst_case' needs Stage.worst_case for every stage or certificate_inputs "
-                         "(to compute Delta_H)")
+        raise ValueError(
+            "switch_error='worst_case' needs Stage.worst_case for every stage or certificate_inputs "
+            "(to compute Delta_H)"
+        )
     B = _check_budget(budget)
     n = ctx.n
     L = len(stages)
@@ -103,9 +118,19 @@ def adaptive_trace(P, R, gamma, stages, budget, *, V_star, Q_star, residual="gro
     cum_flops = 0
 
     def row(sweep, metrics, e, switch):
-        rec.add(metrics=metrics, sweep=sweep, beta=comp.beta, stage=i, active_codes=comp.K, cost=float(c),
-                residual=e, abstraction_error=threshold(comp), switch=switch,
-                real_cost=cum_flops / ctx.pair_unit, distinct_representatives=comp.U)
+        rec.add(
+            metrics=metrics,
+            sweep=sweep,
+            beta=comp.beta,
+            stage=i,
+            active_codes=comp.K,
+            cost=float(c),
+            residual=e,
+            abstraction_error=threshold(comp),
+            switch=switch,
+            real_cost=cum_flops / ctx.pair_unit,
+            distinct_representatives=comp.U,
+        )
 
     metrics = ctx.metrics(Q_gr, V_gr, comp.certifier)
     row(-1, metrics, np.nan, 0)
@@ -145,8 +170,15 @@ def adaptive_trace(P, R, gamma, stages, budget, *, V_star, Q_star, residual="gro
                 flops += cj.probe_flops
                 tj = threshold(cj)
                 accepted = ej > tj
-                probes.append({"stage": j, "beta": cj.beta, "residual": ej, "threshold": tj,
-                               "decision": "accepted" if accepted else "skipped"})
+                probes.append(
+                    {
+                        "stage": j,
+                        "beta": cj.beta,
+                        "residual": ej,
+                        "threshold": tj,
+                        "decision": "accepted" if accepted else "skipped",
+                    }
+                )
                 if accepted:
                     chosen = (j, cj, qj, Qj, Vj)
                     break
@@ -154,13 +186,27 @@ def adaptive_trace(P, R, gamma, stages, budget, *, V_star, Q_star, residual="gro
             if fallback:  # go to the last stage with its lifted Q (the last probe)
                 chosen = (L - 1, cj, qj, Qj, Vj)
             j, cj, qj, Qj, Vj = chosen
-            events.append({"sweep": k, "update": k + 1, "from_stage": i, "to_stage": j, "from_beta": comp.beta,
-                           "to_beta": cj.beta, "residual": e, "threshold": thr, "fallback": bool(fallback),
-                           "probes": probes, "cost_before": c})
+            events.append(
+                {
+                    "sweep": k,
+                    "update": k + 1,
+                    "from_stage": i,
+                    "to_stage": j,
+                    "from_beta": comp.beta,
+                    "to_beta": cj.beta,
+                    "residual": e,
+                    "threshold": thr,
+                    "fallback": bool(fallback),
+                    "probes": probes,
+                    "cost_before": c,
+                }
+            )
             if log is not None:
-                log(f"adaptive sweep {k}: residual {e:.4g} <= eps {thr:.4g}: switch stage {i} -> {j} "
+                log(
+                    f"adaptive sweep {k}: residual {e:.4g} <= eps {thr:.4g}: switch stage {i} -> {j} "
                     f"(beta {comp.beta:g} -> {cj.beta:g}){' [fallback]' if fallback else ''}; probes "
-                    + ", ".join(f"{p['beta']:g}:{p['residual']:.4g}/{p['threshold']:.4g}" for p in probes))
+                    + ", ".join(f"{p['beta']:g}:{p['residual']:.4g}/{p['threshold']:.4g}" for p in probes)
+                )
             i, comp, qc, Q_gr, V_gr = j, cj, qj, Qj, Vj
             release_below(i)
             stage_sequence.append(i)
@@ -174,8 +220,10 @@ def adaptive_trace(P, R, gamma, stages, budget, *, V_star, Q_star, residual="gro
         now = time.perf_counter()
         if log is not None and now - last_log > 10.0:
             last_log = now
-            log(f"adaptive sweep {k}/{max_sweeps}: stage {i} beta {comp.beta:g} residual {e:.3e} "
-                f"cost {c / n:.2f}/{B:g} full sweeps ({now - t0:.1f}s)")
+            log(
+                f"adaptive sweep {k}/{max_sweeps}: stage {i} beta {comp.beta:g} residual {e:.3e} "
+                f"cost {c / n:.2f}/{B:g} full sweeps ({now - t0:.1f}s)"
+            )
         if c >= stop_cost:
             break
     for ev in events:
@@ -201,6 +249,8 @@ def adaptive_trace(P, R, gamma, stages, budget, *, V_star, Q_star, residual="gro
         "tie_tol": ctx.tie_tol,
     }
     if log is not None:
-        log(f"adaptive done: {k + 1} sweeps, cost {c / n:.3f} full sweeps, stages {stage_sequence}, "
-            f"switch updates {attrs['switch_updates']} ({attrs['elapsed_seconds']:.1f}s)")
+        log(
+            f"adaptive done: {k + 1} sweeps, cost {c / n:.3f} full sweeps, stages {stage_sequence}, "
+            f"switch updates {attrs['switch_updates']} ({attrs['elapsed_seconds']:.1f}s)"
+        )
     return rec.finish(attrs, events)

@@ -37,11 +37,24 @@ import scipy.sparse as sp
 from rdabs.plan.operators import check_mdp_arrays
 from rdabs.plan.soft_mdp import flat_state_projection
 
-__all__ = ["CertificateInputs", "as_certificate_inputs", "hausdorff_abstraction_error", "lipschitz_excess",
-           "certificate", "CERTIFICATE_COLUMNS"]
+__all__ = [
+    "CertificateInputs",
+    "as_certificate_inputs",
+    "hausdorff_abstraction_error",
+    "lipschitz_excess",
+    "certificate",
+    "CERTIFICATE_COLUMNS",
+]
 
-CERTIFICATE_COLUMNS = ("learning_term", "abstraction_term", "bound", "true_error", "hypothesis_holds",
-                       "lipschitz_excess", "bound_holds")
+CERTIFICATE_COLUMNS = (
+    "learning_term",
+    "abstraction_term",
+    "bound",
+    "true_error",
+    "hypothesis_holds",
+    "lipschitz_excess",
+    "bound_holds",
+)
 
 SPARSE_DENSITY = 0.2  # matrices with a smaller fraction of non-zeros are multiplied in CSR form
 
@@ -85,8 +98,10 @@ def as_certificate_inputs(obj, n_states: int) -> CertificateInputs | None:
         try:
             D_H, rho = obj["D_H"], obj["rho"]
         except (KeyError, TypeError):
-            raise ValueError("certificate_inputs must be a CertificateInputs or a mapping with keys 'D_H' and "
-                             f"'rho', got {type(obj).__name__}") from None
+            raise ValueError(
+                "certificate_inputs must be a CertificateInputs or a mapping with keys 'D_H' and "
+                f"'rho', got {type(obj).__name__}"
+            ) from None
         tol = obj.get("tol", 1e-9) if hasattr(obj, "get") else 1e-9
     S = int(n_states)
     out = []

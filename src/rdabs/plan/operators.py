@@ -122,11 +122,16 @@ def value_iteration(P, R, gamma, tol=1e-12, max_iter=20000, *, log=None):
             converged = True
             break
     if log is not None:
-        log(f"value iteration stopped after {it + 1} sweeps: sup change {change:.3e} "
-            f"converged={converged} ({time.perf_counter() - t0:.1f}s)")
+        log(
+            f"value iteration stopped after {it + 1} sweeps: sup change {change:.3e} "
+            f"converged={converged} ({time.perf_counter() - t0:.1f}s)"
+        )
     if not converged:
-        warnings.warn(f"value_iteration: sup change {change:.3e} >= tol {tol:g} after {max_iter} sweeps",
-                      RuntimeWarning, stacklevel=2)
+        warnings.warn(
+            f"value_iteration: sup change {change:.3e} >= tol {tol:g} after {max_iter} sweeps",
+            RuntimeWarning,
+            stacklevel=2,
+        )
     Q = R + gamma * (P2 @ V).reshape(S, A)
     return V, Q
 
@@ -203,8 +208,9 @@ def lift(decoder, Q):
         if dec.shape[1] != Q.size:
             raise ValueError(f"decoder matrix must have shape (K, {Q.size}), got {dec.shape}")
         return dec @ Q
-    raise ValueError(f"decoder must be an integer (K,) array or a (K, n) matrix, got dtype {dec.dtype} "
-                     f"shape {dec.shape}")
+    raise ValueError(
+        f"decoder must be an integer (K,) array or a (K, n) matrix, got dtype {dec.dtype} shape {dec.shape}"
+    )
 
 
 def abstract_update(P, R, gamma, nu, g, Qbar):

@@ -30,8 +30,13 @@ import numpy as np
 
 from rdabs.plan.operators import check_mdp_arrays
 
-__all__ = ["SoftAbstractMDP", "soft_abstract_mdp", "abstract_bellman_optimality", "deterministic_abstraction",
-           "flat_state_projection"]
+__all__ = [
+    "SoftAbstractMDP",
+    "soft_abstract_mdp",
+    "abstract_bellman_optimality",
+    "deterministic_abstraction",
+    "flat_state_projection",
+]
 
 _ROW_ATOL = 1e-9
 
@@ -47,8 +52,9 @@ def _check_stochastic(M, name, axis=-1):
     bad = np.abs(sums - 1.0) > _ROW_ATOL
     if bad.any():
         idx = tuple(int(i) for i in np.argwhere(bad)[0])
-        raise ValueError(f"{name} is not a conditional distribution: sum over the last axis at {list(idx)} "
-                         f"is {sums[idx]!r}")
+        raise ValueError(
+            f"{name} is not a conditional distribution: sum over the last axis at {list(idx)} is {sums[idx]!r}"
+        )
     return M
 
 
@@ -117,8 +123,12 @@ def deterministic_abstraction(f_S, f_A, g_S, g_A, n_states, n_actions, n_abstrac
     """
     S, A, Sb, Ab = int(n_states), int(n_actions), int(n_abstract_states), int(n_abstract_actions)
     f_S, f_A, g_S, g_A = (np.asarray(v, dtype=np.int64) for v in (f_S, f_A, g_S, g_A))
-    for name, v, shape, hi in (("f_S", f_S, (S,), Sb), ("f_A", f_A, (S, A), Ab), ("g_S", g_S, (Sb,), S),
-                               ("g_A", g_A, (Sb, Ab), A)):
+    for name, v, shape, hi in (
+        ("f_S", f_S, (S,), Sb),
+        ("f_A", f_A, (S, A), Ab),
+        ("g_S", g_S, (Sb,), S),
+        ("g_A", g_A, (Sb, Ab), A),
+    ):
         if v.shape != shape:
             raise ValueError(f"{name} must have shape {shape}, got {v.shape}")
         if v.size and (v.min() < 0 or v.max() >= hi):

@@ -39,18 +39,47 @@ from typing import Any
 
 import numpy as np
 
-from rdabs.plan.certificate import (CERTIFICATE_COLUMNS, StageCertifier, as_certificate_inputs, as_operator,
-                                    hausdorff_abstraction_error)
+from rdabs.plan.certificate import (
+    CERTIFICATE_COLUMNS,
+    StageCertifier,
+    as_certificate_inputs,
+    as_operator,
+    hausdorff_abstraction_error,
+)
 from rdabs.plan.evaluation import PolicyEvaluator
 from rdabs.plan.operators import check_mdp_arrays, greedy_actions
 from rdabs.plan.soft_mdp import _group_columns
 
-__all__ = ["Stage", "Trace", "TRACE_COLUMNS", "EXTRA_COLUMNS", "base_trace", "fixed_trace", "trace_to_dataframe",
-           "fixed_sweeps", "abstract_value_iteration"]
+__all__ = [
+    "Stage",
+    "Trace",
+    "TRACE_COLUMNS",
+    "EXTRA_COLUMNS",
+    "base_trace",
+    "fixed_trace",
+    "trace_to_dataframe",
+    "fixed_sweeps",
+    "abstract_value_iteration",
+]
 
-TRACE_COLUMNS = ("sweep", "beta", "stage", "active_codes", "cost", "residual", "abstraction_error",
-                 "policy_return", "q_error", "value_error", "switch", "learning_term", "abstraction_term",
-                 "bound", "true_error", "hypothesis_holds")
+TRACE_COLUMNS = (
+    "sweep",
+    "beta",
+    "stage",
+    "active_codes",
+    "cost",
+    "residual",
+    "abstraction_error",
+    "policy_return",
+    "q_error",
+    "value_error",
+    "switch",
+    "learning_term",
+    "abstraction_term",
+    "bound",
+    "true_error",
+    "hypothesis_holds",
+)
 """Published trace columns (issue 5, item 4), one entry per checkpoint."""
 
 EXTRA_COLUMNS = ("real_cost", "distinct_representatives", "lipschitz_excess", "bound_holds")
@@ -198,7 +227,9 @@ class _Compiled:
                 raise ValueError(f"{name}: encoder must have shape (n, K) with n = {n}, K >= 1, got {enc.shape}")
             K = enc.shape[1]
             if dec.shape != (K,) or not np.issubdtype(dec.dtype, np.integer):
-                raise ValueError(f"{name}: decoder must be an integer array of shape ({K},), got {dec.dtype} {dec.shape}")
+                raise ValueError(
+                    f"{name}: decoder must be an integer array of shape ({K},), got {dec.dtype} {dec.shape}"
+                )
             if dec.min() < 0 or dec.max() >= n:
                 raise ValueError(f"{name}: decoder indices must lie in [0, {n}), got [{dec.min()}, {dec.max()}]")
             if not np.isfinite(enc).all() or (enc < 0).any():
@@ -326,17 +357,29 @@ def _run_single(ctx: _Context, comp: _Compiled, n_sweeps: int, *, kind, residual
                 frozen_metrics, frozen_e, frozen_at = metrics, e, k
         else:
             metrics, e = frozen_metrics, frozen_e
-        rec.add(metrics=metrics, sweep=k, beta=comp.beta, stage=stage_index, active_codes=comp.K,
-                cost=float(k * comp.K), residual=e, abstraction_error=comp.error, switch=0,
-                real_cost=cum_flops / ctx.pair_unit, distinct_representatives=comp.U)
+        rec.add(
+            metrics=metrics,
+            sweep=k,
+            beta=comp.beta,
+            stage=stage_index,
+            active_codes=comp.K,
+            cost=float(k * comp.K),
+            residual=e,
+            abstraction_error=comp.error,
+            switch=0,
+            real_cost=cum_flops / ctx.pair_unit,
+            distinct_representatives=comp.U,
+        )
         cum_flops += comp.sweep_flops
         if frozen_metrics is None:
             qc, Q_gr, V_gr = qc_next, Q_next, V_next
         now = time.perf_counter()
         if log is not None and (now - last_log > _LOG_EVERY_S or k == n_sweeps):
             last_log = now
-            log(f"{label} sweep {k}/{n_sweeps}: residual {e:.3e} return {metrics['policy_return']:.6f} "
-                f"({now - t0:.1f}s)")
+            log(
+                f"{label} sweep {k}/{n_sweeps}: residual {e:.3e} return {metrics['policy_return']:.6f} "
+                f"({now - t0:.1f}s)"
+            )
     attrs = {
         "kind": kind,
         "optimal_return": ctx.optimal_return(),
@@ -358,8 +401,20 @@ def _run_single(ctx: _Context, comp: _Compiled, n_sweeps: int, *, kind, residual
     return rec, attrs
 
 
-def base_trace(P, R, gamma, budget, *, V_star, Q_star, certificate_inputs=None, residual="grounded",
-               evaluator=None, tie_tol=0.0, log=None) -> Trace:
+def base_trace(
+    P,
+    R,
+    gamma,
+    budget,
+    *,
+    V_star,
+    Q_star,
+    certificate_inputs=None,
+    residual="grounded",
+    evaluator=None,
+    tie_tol=0.0,
+    log=None,
+) -> Trace:
     """Full-resolution base trace (spec 5.2): ``Q_0 = 0``, ``Q_{k+1} = F Q_k``, rows ``k = 0..B``.
 
     ``budget`` B in full sweeps (150 in Four Rooms, 100 elsewhere); cost ``k * n``. With
@@ -376,8 +431,21 @@ def base_trace(P, R, gamma, budget, *, V_star, Q_star, certificate_inputs=None, 
     return rec.finish(attrs)
 
 
-def fixed_trace(P, R, gamma, stage: Stage, budget, *, V_star, Q_star, certificate_inputs=None,
-                residual="grounded", evaluator=None, tie_tol=0.0, log=None) -> Trace:
+def fixed_trace(
+    P,
+    R,
+    gamma,
+    stage: Stage,
+    budget,
+    *,
+    V_star,
+    Q_star,
+    certificate_inputs=None,
+    residual="grounded",
+    evaluator=None,
+    tie_tol=0.0,
+    log=None,
+) -> Trace:
     """Fixed-beta trace (spec 5.3): ``Qbar_0 = 0``, ``Qbar_{k+1} = Fbar_beta Qbar_k`` for
     ``S_beta = ceil(B n / |Z_beta|)`` sweeps; rows ``k = 0..S_beta`` evaluate ``Q_k = nu Qbar_k``.
 
@@ -391,10 +459,17 @@ def fixed_trace(P, R, gamma, stage: Stage, budget, *, V_star, Q_star, certificat
     B = _check_budget(budget)
     comp = _Compiled(ctx, stage, name=f"stage beta={stage.beta}")
     n_sweeps = fixed_sweeps(B, ctx.n, comp.K)
-    rec, attrs = _run_single(ctx, comp, n_sweeps, kind="fixed", residual=residual, log=log,
-                             label=f"fixed beta={comp.beta:g}")
-    attrs.update({"budget": B, "beta": comp.beta, "error": comp.error,
-                  "worst_case_error": np.nan if comp.worst_case is None else comp.worst_case})
+    rec, attrs = _run_single(
+        ctx, comp, n_sweeps, kind="fixed", residual=residual, log=log, label=f"fixed beta={comp.beta:g}"
+    )
+    attrs.update(
+        {
+            "budget": B,
+            "beta": comp.beta,
+            "error": comp.error,
+            "worst_case_error": np.nan if comp.worst_case is None else comp.worst_case,
+        }
+    )
     return rec.finish(attrs)
 
 

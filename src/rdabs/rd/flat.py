@@ -44,8 +44,8 @@ Implementation (none of it changes the trajectory beyond floating-point rounding
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
@@ -379,9 +379,7 @@ def fit_flat(
             dq = float(np.abs(q_new - q).max())
             stop = False
             if dq < tol:
-                stop = _nu_change_below(
-                    tol, Kmat, q, b, Kprev, a_prev, b_prev, same_kernel, g, g_prev_rows, ar
-                )
+                stop = _nu_change_below(tol, Kmat, q, b, Kprev, a_prev, b_prev, same_kernel, g, g_prev_rows, ar)
             n_inner = inner
             # adopt: nu = q * Kmat * b, q = q_new
             a_prev = q

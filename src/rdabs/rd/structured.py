@@ -44,8 +44,8 @@ non-increasing (up to rounding and the relative tie tolerance of the argmins).
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 

@@ -34,6 +34,12 @@ def run_from_snakemake(smk, stage: str, module: str | None = None, function: str
     inputs, outputs, params = snakemake_io(smk)
     mod = importlib.import_module(module) if module else get_stage(stage)
     with StageLog(smk.log[0] if len(smk.log) else None, stage=stage) as log:
-        getattr(mod, function)(inputs, outputs, params, variant=smk.wildcards.get("variant", params.get("variant")),
-                domain=smk.wildcards.get("domain", params.get("domain", "")), log=log,
-                results_root=smk.params.get("root", "results"))
+        getattr(mod, function)(
+            inputs,
+            outputs,
+            params,
+            variant=smk.wildcards.get("variant", params.get("variant")),
+            domain=smk.wildcards.get("domain", params.get("domain", "")),
+            log=log,
+            results_root=smk.params.get("root", "results"),
+        )

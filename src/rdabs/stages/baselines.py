@@ -15,9 +15,22 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
     comp, count = homomorphism_components(D, rel_tol=params["homomorphism_rel_tol"])
     log(f"state bisimulation: {blocks}/{mdp.n_states} blocks; homomorphism: {count}/{mdp.n_pairs} components")
     return write_artifact(
-        outputs["h5"], stage="baselines", variant=variant, domain=domain, params=params,
+        outputs["h5"],
+        stage="baselines",
+        variant=variant,
+        domain=domain,
+        params=params,
         datasets={"state_partition": labels, "pair_components": comp},
-        attrs={"state_blocks": blocks, "state_bisimulation_rate": blocks / mdp.n_states,
-               "homomorphism_components": int(count), "homomorphism_rate": count / mdp.n_pairs,
-               "n_states": mdp.n_states, "n_pairs": mdp.n_pairs},
-        inputs=inputs, source_hash=source_hash("baselines"), results_root=results_root, artifact_id=artifact_id)
+        attrs={
+            "state_blocks": blocks,
+            "state_bisimulation_rate": blocks / mdp.n_states,
+            "homomorphism_components": int(count),
+            "homomorphism_rate": count / mdp.n_pairs,
+            "n_states": mdp.n_states,
+            "n_pairs": mdp.n_pairs,
+        },
+        inputs=inputs,
+        source_hash=source_hash("baselines"),
+        results_root=results_root,
+        artifact_id=artifact_id,
+    )

@@ -15,7 +15,9 @@ def split_key(key: str) -> tuple[str, str]:
     """Input key ``<table>_<variant>`` -> (table, variant); variant names may contain underscores."""
     name, _, variant = key.partition("_")
     if name not in TABLE_KEYS or not variant:
-        raise ValueError(f"comparison input key must be <table>_<variant> with table in {list(TABLE_KEYS)}, got {key!r}")
+        raise ValueError(
+            f"comparison input key must be <table>_<variant> with table in {list(TABLE_KEYS)}, got {key!r}"
+        )
     return name, variant
 
 
@@ -27,8 +29,9 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root):
         if v not in tables:
             raise ValueError(f"comparison input {key!r}: variant {v!r} is not among params variants {variants}")
         tables[v][name] = pd.read_csv(path)
-    df, md = comparison_report(tables, params["resolved"], variants,
-                               defined_ablations=params.get("defined_ablations", ()))
+    df, md = comparison_report(
+        tables, params["resolved"], variants, defined_ablations=params.get("defined_ablations", ())
+    )
     write_csv(df, outputs["csv"])
     write_text(outputs["md"], md)
     n_attr = int((df["cause_variant"].isin(variants[2:])).sum()) if len(variants) > 2 else 0

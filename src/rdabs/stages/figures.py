@@ -38,10 +38,22 @@ def figure1(inputs, outputs, params, *, variant, domain, log, results_root):
         fr = rd_df[rd_df["domain"] == dom].sort_values("beta").reset_index(drop=True).copy()
         fr["projected_bits"] = fr["state_bits_projected"] + fr["action_bits_projected"]
         fr["n_pairs"] = mdps[dom].n_pairs
-        panels.append({"name": dom, "title": TITLES[dom], "mdp": mdps[dom], "frontier": fr,
-                       "traces": traces[dom], "optimal_return": optimal[dom]})
-    fig = make_figure1(panels, compute_axis=params["compute_axis"], frontier_rate=params["frontier_rate"],
-                       max_sweep=params["max_sweep"])
+        panels.append(
+            {
+                "name": dom,
+                "title": TITLES[dom],
+                "mdp": mdps[dom],
+                "frontier": fr,
+                "traces": traces[dom],
+                "optimal_return": optimal[dom],
+            }
+        )
+    fig = make_figure1(
+        panels,
+        compute_axis=params["compute_axis"],
+        frontier_rate=params["frontier_rate"],
+        max_sweep=params["max_sweep"],
+    )
     save_figure(fig, str(Path(outputs["pdf"]).with_suffix("")))
     log(f"figure 1 with {len(panels)} panels -> {outputs['pdf']}, {outputs['png']}")
 
@@ -50,7 +62,7 @@ def figure2(inputs, outputs, params, *, variant, domain, log, results_root):
     scaling = pd.read_csv(inputs["scaling"])
     frontier = pd.read_csv(inputs["frontier"])
     frontier["projected_bits"] = frontier["rate_bits"]
-    frontier["n_pairs"] = [(2**int(N)) * (int(N) + 1) for N in frontier["N"]]
+    frontier["n_pairs"] = [(2 ** int(N)) * (int(N) + 1) for N in frontier["N"]]
     star_in_use = params.get("sysadmin_star") == "in_use"
     sel = []
     for _, r in scaling.iterrows():
@@ -59,10 +71,20 @@ def figure2(inputs, outputs, params, *, variant, domain, log, results_root):
         else:
             sel.append({"N": int(r["N"]), "x": r["normalised_distortion"], "y": r["total_rate"]})
     selected = pd.DataFrame(sel)
-    cols = ("in_use_total_rate", "in_use_state_rate", "in_use_action_rate", "in_use_normalised_distortion") if star_in_use \
+    cols = (
+        ("in_use_total_rate", "in_use_state_rate", "in_use_action_rate", "in_use_normalised_distortion")
+        if star_in_use
         else ("total_rate", "state_rate", "action_rate", "normalised_distortion")
-    sc = pd.DataFrame({"N": scaling["N"].astype(int), "total_rate": scaling[cols[0]], "state_rate": scaling[cols[1]],
-                       "action_rate": scaling[cols[2]], "normalised_distortion": scaling[cols[3]]})
+    )
+    sc = pd.DataFrame(
+        {
+            "N": scaling["N"].astype(int),
+            "total_rate": scaling[cols[0]],
+            "state_rate": scaling[cols[1]],
+            "action_rate": scaling[cols[2]],
+            "normalised_distortion": scaling[cols[3]],
+        }
+    )
     fig = make_figure2(frontier, selected, sc)
     save_figure(fig, str(Path(outputs["pdf"]).with_suffix("")))
     log(f"figure 2 ({'rung in use' if star_in_use else 'nearest fixed row'}) -> {outputs['pdf']}")

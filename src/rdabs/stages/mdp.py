@@ -13,9 +13,20 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
     mdp = build(params["kind"], **params["build"])
     log(f"|S| = {mdp.n_states}, |A| = {mdp.n_actions}, n = {mdp.n_pairs}")
     return write_artifact(
-        outputs["h5"], stage="mdp", variant=variant, domain=domain, params=params,
-        datasets={"P": mdp.P, "R": mdp.R, "state_labels": list(mdp.state_labels),
-                  "action_names": list(mdp.action_names)},
-        attrs={"gamma": float(mdp.gamma), "n_states": mdp.n_states, "n_actions": mdp.n_actions,
-               "meta_json": mdp.meta},
-        inputs=inputs, source_hash=source_hash("mdp"), results_root=results_root, artifact_id=artifact_id)
+        outputs["h5"],
+        stage="mdp",
+        variant=variant,
+        domain=domain,
+        params=params,
+        datasets={
+            "P": mdp.P,
+            "R": mdp.R,
+            "state_labels": list(mdp.state_labels),
+            "action_names": list(mdp.action_names),
+        },
+        attrs={"gamma": float(mdp.gamma), "n_states": mdp.n_states, "n_actions": mdp.n_actions, "meta_json": mdp.meta},
+        inputs=inputs,
+        source_hash=source_hash("mdp"),
+        results_root=results_root,
+        artifact_id=artifact_id,
+    )

@@ -14,17 +14,47 @@ from rdabs.store import load_mdp, write_artifact
 def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None):
     mdp = load_mdp(inputs["mdp"])
     log(f"{domain}: |S|={mdp.n_states} |A|={mdp.n_actions} n={mdp.n_pairs}; metric {params}")
-    res = compute_metric(mdp.P, mdp.R, mdp.gamma, ground_cost=params["ground_cost"],
-                         wasserstein=params["wasserstein"], iteration=params["iteration"],
-                         tol=params["tol"], max_iter=params["max_iter"], certify=params["certify"], log=log)
-    log(f"iterations {res.iterations}, final change {res.final_change:.3e}, converged {res.converged}, "
-        f"max d {res.max_d:.6g}")
+    res = compute_metric(
+        mdp.P,
+        mdp.R,
+        mdp.gamma,
+        ground_cost=params["ground_cost"],
+        wasserstein=params["wasserstein"],
+        iteration=params["iteration"],
+        tol=params["tol"],
+        max_iter=params["max_iter"],
+        certify=params["certify"],
+        log=log,
+    )
+    log(
+        f"iterations {res.iterations}, final change {res.final_change:.3e}, converged {res.converged}, "
+        f"max d {res.max_d:.6g}"
+    )
     D_H = hausdorff_state_distance(res.d, mdp.n_states, mdp.n_actions)
     return write_artifact(
-        outputs["h5"], stage="metric", variant=variant, domain=domain, params=params,
-        datasets={"d": res.d, "rho": res.rho, "rho_ground": res.rho_ground, "state_hausdorff": D_H,
-                  "changes": np.asarray(res.changes, float)},
-        attrs={"ground_cost": params["ground_cost"], "wasserstein": params["wasserstein"],
-               "iterations": int(res.iterations), "final_change": float(res.final_change),
-               "converged": bool(res.converged), "max_d": float(res.max_d), "info_json": deterministic(res.info or {}, log)},
-        inputs=inputs, source_hash=source_hash("metric"), results_root=results_root, artifact_id=artifact_id)
+        outputs["h5"],
+        stage="metric",
+        variant=variant,
+        domain=domain,
+        params=params,
+        datasets={
+            "d": res.d,
+            "rho": res.rho,
+            "rho_ground": res.rho_ground,
+            "state_hausdorff": D_H,
+            "changes": np.asarray(res.changes, float),
+        },
+        attrs={
+            "ground_cost": params["ground_cost"],
+            "wasserstein": params["wasserstein"],
+            "iterations": int(res.iterations),
+            "final_change": float(res.final_change),
+            "converged": bool(res.converged),
+            "max_d": float(res.max_d),
+            "info_json": deterministic(res.info or {}, log),
+        },
+        inputs=inputs,
+        source_hash=source_hash("metric"),
+        results_root=results_root,
+        artifact_id=artifact_id,
+    )

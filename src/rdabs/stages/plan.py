@@ -5,11 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from rdabs.plan import (CertificateInputs, Stage, TRACE_COLUMNS, adaptive_trace, base_trace, fixed_trace,
-                        value_iteration)
+from rdabs.plan import TRACE_COLUMNS, CertificateInputs, Stage, adaptive_trace, base_trace, fixed_trace, value_iteration
 from rdabs.provenance import source_hash
-from rdabs.stages.common import deterministic
 from rdabs.rd import merge_duplicate_codes
+from rdabs.stages.common import deterministic
 from rdabs.store import load_mdp, read_artifact, write_artifact
 
 
@@ -26,8 +25,9 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
     mdp = load_mdp(inputs["mdp"])
     met = read_artifact(inputs["metric"], "metric")
     P, R, gamma = mdp.P, mdp.R, mdp.gamma
-    V_star, Q_star = value_iteration(P, R, gamma, tol=params["value_iteration_tol"],
-                                     max_iter=params["value_iteration_max_iter"])
+    V_star, Q_star = value_iteration(
+        P, R, gamma, tol=params["value_iteration_tol"], max_iter=params["value_iteration_max_iter"]
+    )
     log(f"{domain}: optimal mean return {V_star.mean():.6f}")
     # the value class of Theorem 1: 1-Lipschitz w.r.t. the state metric inside d's Wasserstein term
     cert = CertificateInputs(D_H=met["state_hausdorff"], rho=met["rho_ground"])
@@ -45,20 +45,35 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
         if betas != sorted(betas) or [float(b) for b in params["betas"]] != betas:
             raise ValueError(f"adaptive ladder mismatch: fits have betas {betas}, params say {params['betas']}")
         log(f"adaptive ladder of {len(stages)} rungs: codes {[s.n_codes for s in stages]}")
-        trace = adaptive_trace(P, R, gamma, stages, budget, residual=params["residual"],
-                               switch_error=params["switch_error"], **common)
+        trace = adaptive_trace(
+            P, R, gamma, stages, budget, residual=params["residual"], switch_error=params["switch_error"], **common
+        )
     else:
         raise ValueError(f"plan: unknown kind {kind!r} (base, fixed, adaptive)")
     cols = {k: np.asarray(v) for k, v in trace.items()}
     missing = [c for c in TRACE_COLUMNS if c not in cols]
     if missing:
         raise ValueError(f"plan: trace lacks columns {missing}")
-    attrs = {k: v for k, v in deterministic(trace.attrs, log).items()
-             if isinstance(v, (int, float, str, bool, np.generic))}
-    attrs.update({"optimal_return": float(V_star.mean()), "gamma": float(gamma), "kind": kind,
-                  "events_json": list(trace.events)})
-    log(f"{len(cols['sweep'])} checkpoints; final return {cols['policy_return'][-1]:.6f}; "
-        f"bound violated at {int(np.sum(cols.get('bound_holds', np.ones(1)) == 0))} checkpoints")
-    return write_artifact(outputs["h5"], stage="plan", variant=variant, domain=domain, params=params,
-                          datasets={"trace": cols, "V_star": V_star}, attrs=attrs, inputs=inputs,
-                          source_hash=source_hash("plan"), results_root=results_root, artifact_id=artifact_id)
+    attrs = {
+        k: v for k, v in deterministic(trace.attrs, log).items() if isinstance(v, (int, float, str, bool, np.generic))
+    }
+    attrs.update(
+        {"optimal_return": float(V_star.mean()), "gamma": float(gamma), "kind": kind, "events_json": list(trace.events)}
+    )
+    log(
+        f"{len(cols['sweep'])} checkpoints; final return {cols['policy_return'][-1]:.6f}; "
+        f"bound violated at {int(np.sum(cols.get('bound_holds', np.ones(1)) == 0))} checkpoints"
+    )
+    return write_artifact(
+        outputs["h5"],
+        stage="plan",
+        variant=variant,
+        domain=domain,
+        params=params,
+        datasets={"trace": cols, "V_star": V_star},
+        attrs=attrs,
+        inputs=inputs,
+        source_hash=source_hash("plan"),
+        results_root=results_root,
+        artifact_id=artifact_id,
+    )

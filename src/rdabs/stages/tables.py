@@ -18,8 +18,17 @@ from rdabs.plan import trace_to_dataframe
 from rdabs.rd import projected_joint
 from rdabs.store import read_artifact
 
-RD_COLUMNS = ("beta", "distortion", "rate_bits", "state_bits_projected", "action_bits_projected", "n_active",
-              "state_bits_joint", "action_bits_joint", "n_distinct_representatives")
+RD_COLUMNS = (
+    "beta",
+    "distortion",
+    "rate_bits",
+    "state_bits_projected",
+    "action_bits_projected",
+    "n_active",
+    "state_bits_joint",
+    "action_bits_joint",
+    "n_distinct_representatives",
+)
 
 
 def write_text(path, text: str) -> None:
@@ -44,8 +53,7 @@ def rd_rows(paths) -> pd.DataFrame:
     rows = []
     for p in _as_list(paths):
         a = read_artifact(p, "rd").attrs
-        rows.append({"domain": a["domain"], "family": a["family"], "path": str(p),
-                     **{c: a[c] for c in RD_COLUMNS}})
+        rows.append({"domain": a["domain"], "family": a["family"], "path": str(p), **{c: a[c] for c in RD_COLUMNS}})
     return pd.DataFrame(rows)
 
 
@@ -85,18 +93,39 @@ def table1(inputs, outputs, params, *, variant, domain, log, results_root):
         trace = trace_to_dataframe(a.group("trace"))
         adaptive_rd = _family_frame(rd_df, _stage_fits(a, results_root))
         rule = "final_beta" if params["table1_rule"] == "nearest_final_beta" else "first_optimal"
-        rows.append(tb.table1_row(
-            dom, n_states=int(m.attrs["n_states"]), n_actions=int(m.attrs["n_actions"]),
-            bisimulation=int(b.attrs["state_blocks"]), homomorphism=int(b.attrs["homomorphism_components"]),
-            adaptive_trace=trace, optimal_return=float(a.attrs["optimal_return"]), adaptive_rd=adaptive_rd,
-            fixed_rd=_fixed_frame(rd_df, dom), rule=rule,
-            stage_source="nearest_fixed" if params["table1_nearest_fixed"] else "adaptive_family",
-            tol=params["table1_tol"], log=log))
+        rows.append(
+            tb.table1_row(
+                dom,
+                n_states=int(m.attrs["n_states"]),
+                n_actions=int(m.attrs["n_actions"]),
+                bisimulation=int(b.attrs["state_blocks"]),
+                homomorphism=int(b.attrs["homomorphism_components"]),
+                adaptive_trace=trace,
+                optimal_return=float(a.attrs["optimal_return"]),
+                adaptive_rd=adaptive_rd,
+                fixed_rd=_fixed_frame(rd_df, dom),
+                rule=rule,
+                stage_source="nearest_fixed" if params["table1_nearest_fixed"] else "adaptive_family",
+                tol=params["table1_tol"],
+                log=log,
+            )
+        )
     df = tb.table1(rows)
     write_csv(df, outputs["csv"])
-    md = [f"# Table 1 ({variant} variant)", "", tb.to_markdown(df[list(tb.TABLE1_COLUMNS)]), "",
-          "Paper layout:", "", tb.to_markdown(tb.table1_paper_layout(df)), "",
-          "Against the published Table 1:", "", tb.to_markdown(tb.compare_table1_with_paper(df)), ""]
+    md = [
+        f"# Table 1 ({variant} variant)",
+        "",
+        tb.to_markdown(df[list(tb.TABLE1_COLUMNS)]),
+        "",
+        "Paper layout:",
+        "",
+        tb.to_markdown(tb.table1_paper_layout(df)),
+        "",
+        "Against the published Table 1:",
+        "",
+        tb.to_markdown(tb.compare_table1_with_paper(df)),
+        "",
+    ]
     write_text(outputs["md"], "\n".join(md))
 
 
@@ -119,9 +148,15 @@ def sysadmin_scaling(inputs, outputs, params, *, variant, domain, log, results_r
         a = adapt[dom][0]
         fixed_rd = _fixed_frame(rd_df, dom)
         row = tb.sysadmin_scaling_row(
-            N, adaptive_trace=trace_to_dataframe(a.group("trace")), fixed_rd=fixed_rd,
-            adaptive_rd=_family_frame(rd_df, _stage_fits(a, results_root)), max_d=float(metric[dom]["max_d"]),
-            base_trace=trace_to_dataframe(base[dom][0].group("trace")), fraction=params["sysadmin_fraction"], log=log)
+            N,
+            adaptive_trace=trace_to_dataframe(a.group("trace")),
+            fixed_rd=fixed_rd,
+            adaptive_rd=_family_frame(rd_df, _stage_fits(a, results_root)),
+            max_d=float(metric[dom]["max_d"]),
+            base_trace=trace_to_dataframe(base[dom][0].group("trace")),
+            fraction=params["sysadmin_fraction"],
+            log=log,
+        )
         row["star"] = params["sysadmin_star"]
         rows.append(row)
         fr = tb.rd_frontier_rows(N, fixed_rd, float(metric[dom]["max_d"]), selected_fixed_beta=row["fixed_beta"])
@@ -131,10 +166,15 @@ def sysadmin_scaling(inputs, outputs, params, *, variant, domain, log, results_r
     write_csv(df, outputs["csv"])
     write_csv(pd.concat(frontier, ignore_index=True), outputs["frontier"])
     show = list(tb.SCALING_COLUMNS) + list(tb.IN_USE_COLUMNS)
-    md = [f"# SysAdmin scaling ({variant} variant)", "",
-          f"Star / selected numbers: `{params['sysadmin_star']}` (nearest fixed integer-beta row = published "
-          f"choice; in_use = the adaptive rung in use). Both are listed; `in_use_*` columns are the rung in use.", "",
-          tb.to_markdown(df[show]), ""]
+    md = [
+        f"# SysAdmin scaling ({variant} variant)",
+        "",
+        f"Star / selected numbers: `{params['sysadmin_star']}` (nearest fixed integer-beta row = published "
+        f"choice; in_use = the adaptive rung in use). Both are listed; `in_use_*` columns are the rung in use.",
+        "",
+        tb.to_markdown(df[show]),
+        "",
+    ]
     write_text(outputs["md"], "\n".join(md))
 
 
@@ -155,7 +195,9 @@ def table2(inputs, outputs, params, *, variant, domain, log, results_root):
         fits = _stage_fits(a, results_root)
         fit = read_artifact(fits[int(pick["stage"])], "rd")
         if abs(float(fit.attrs["beta"]) - float(pick["beta"])) > 1e-9:
-            raise ValueError(f"{dom}: stage {int(pick['stage'])} fit has beta {fit.attrs['beta']}, trace says {pick['beta']}")
+            raise ValueError(
+                f"{dom}: stage {int(pick['stage'])} fit has beta {fit.attrs['beta']}, trace says {pick['beta']}"
+            )
         S, A = int(mdps[dom][0].attrs["n_states"]), int(mdps[dom][0].attrs["n_actions"])
         joint = projected_joint(fit["encoder"], fit["decoder"], S, A)
         res = probes.probe_abstraction(joint, N)
@@ -167,10 +209,24 @@ def table2(inputs, outputs, params, *, variant, domain, log, results_root):
     summary = probes.table2_summary(ft)
     write_csv(ft, outputs["csv"])
     write_csv(summary, outputs["summary"])
-    md = [f"# Table 2: SysAdmin factor probes ({variant} variant)", "", tb.table2_markdown(summary), "",
-          "Against the published Table 2:", "", tb.to_markdown(tb.compare_table2_with_paper(summary)), "",
-          "All probes (mean over N of raw MI in bits and of per-N relevance):", "", tb.to_markdown(ft), "",
-          "Per N:", "", tb.to_markdown(allN), ""]
+    md = [
+        f"# Table 2: SysAdmin factor probes ({variant} variant)",
+        "",
+        tb.table2_markdown(summary),
+        "",
+        "Against the published Table 2:",
+        "",
+        tb.to_markdown(tb.compare_table2_with_paper(summary)),
+        "",
+        "All probes (mean over N of raw MI in bits and of per-N relevance):",
+        "",
+        tb.to_markdown(ft),
+        "",
+        "Per N:",
+        "",
+        tb.to_markdown(allN),
+        "",
+    ]
     write_text(outputs["md"], "\n".join(md))
 
 
@@ -184,25 +240,41 @@ def certificate_rows(plan_arts) -> pd.DataFrame:
         bound, err = np.asarray(t["bound"], float), np.asarray(t["true_error"], float)
         hyp = np.asarray(t["hypothesis_holds"], float)
         ok = np.isfinite(bound) & np.isfinite(err)
-        ratio = np.where(bound[ok] > 0, err[ok] / np.where(bound[ok] > 0, bound[ok], 1), np.where(err[ok] > 0, np.inf, 0))
-        rows.append({"domain": a.attrs["domain"], "kind": kind,
-                     "beta": float(a.params.get("beta", np.nan)), "checkpoints": int(ok.sum()),
-                     "max_ratio": float(ratio.max()) if ratio.size else np.nan,
-                     "violations": int(np.sum(err[ok] > bound[ok] * (1 + 1e-9) + 1e-12)),
-                     "hypothesis_share": float(np.nanmean(hyp[ok])) if ok.any() else np.nan,
-                     "hypothesis_count": int(np.nansum(hyp[ok])),
-                     "max_learning_term": float(np.nanmax(t["learning_term"])) if ok.any() else np.nan,
-                     "max_abstraction_term": float(np.nanmax(t["abstraction_term"])) if ok.any() else np.nan})
+        ratio = np.where(
+            bound[ok] > 0, err[ok] / np.where(bound[ok] > 0, bound[ok], 1), np.where(err[ok] > 0, np.inf, 0)
+        )
+        rows.append(
+            {
+                "domain": a.attrs["domain"],
+                "kind": kind,
+                "beta": float(a.params.get("beta", np.nan)),
+                "checkpoints": int(ok.sum()),
+                "max_ratio": float(ratio.max()) if ratio.size else np.nan,
+                "violations": int(np.sum(err[ok] > bound[ok] * (1 + 1e-9) + 1e-12)),
+                "hypothesis_share": float(np.nanmean(hyp[ok])) if ok.any() else np.nan,
+                "hypothesis_count": int(np.nansum(hyp[ok])),
+                "max_learning_term": float(np.nanmax(t["learning_term"])) if ok.any() else np.nan,
+                "max_abstraction_term": float(np.nanmax(t["abstraction_term"])) if ok.any() else np.nan,
+            }
+        )
     df = pd.DataFrame(rows)
     agg = []
     for dom, g in df[df["kind"] != "base"].groupby("domain", sort=False):
         n = g["checkpoints"].sum()
-        agg.append({"domain": dom, "kind": "all_abstract", "beta": np.nan, "checkpoints": int(n),
-                    "max_ratio": float(g["max_ratio"].max()), "violations": int(g["violations"].sum()),
-                    "hypothesis_share": float(g["hypothesis_count"].sum() / n) if n else np.nan,
-                    "hypothesis_count": int(g["hypothesis_count"].sum()),
-                    "max_learning_term": float(g["max_learning_term"].max()),
-                    "max_abstraction_term": float(g["max_abstraction_term"].max())})
+        agg.append(
+            {
+                "domain": dom,
+                "kind": "all_abstract",
+                "beta": np.nan,
+                "checkpoints": int(n),
+                "max_ratio": float(g["max_ratio"].max()),
+                "violations": int(g["violations"].sum()),
+                "hypothesis_share": float(g["hypothesis_count"].sum() / n) if n else np.nan,
+                "hypothesis_count": int(g["hypothesis_count"].sum()),
+                "max_learning_term": float(g["max_learning_term"].max()),
+                "max_abstraction_term": float(g["max_abstraction_term"].max()),
+            }
+        )
     return pd.concat([pd.DataFrame(agg), df], ignore_index=True)
 
 
@@ -210,6 +282,8 @@ def certificate_summary(inputs, outputs, params, *, variant, domain, log, result
     arts = [read_artifact(p, "plan") for p in _as_list(inputs["plans"])]
     df = certificate_rows(arts)
     for _, r in df[df["kind"] == "all_abstract"].iterrows():
-        log(f"{r['domain']}: {r['checkpoints']} checkpoints, max true/bound {r['max_ratio']:.4g}, "
-            f"violations {r['violations']}, hypothesis share {r['hypothesis_share']:.3f}")
+        log(
+            f"{r['domain']}: {r['checkpoints']} checkpoints, max true/bound {r['max_ratio']:.4g}, "
+            f"violations {r['violations']}, hypothesis share {r['hypothesis_share']:.3f}"
+        )
     write_csv(df, outputs["csv"])
