@@ -185,3 +185,86 @@ def test_load_mdp_validates(tmp_path):
     )
     with pytest.raises(ArtifactError, match=r"mdp\.h5: P is not row-stochastic"):
         load_mdp(p)
+
+
+# --- compare_artifacts: the value comparison behind `verify` and bench/compare_results.py
+
+
+def _fit_like(path, enc, *, n_active=2, info=None, root="r"):
+    return write_artifact(
+        path,
+        stage="mdp",
+        variant="paper",
+        domain="toy",
+        params={},
+        datasets={
+            "P": np.full((2, 1, 2), 0.5),
+            "R": np.array([[1.0], [0.0]]),
+            "state_labels": ["a", "b"],
+            "action_names": ["go"],
+            "enc": enc,
+        },
+        attrs={"gamma": 0.9, "n_states": 2, "n_actions": n_active, "info_json": info or {"x": [1.0, 2.0]}},
+        source_hash="abc",
+        results_root=path.parent,
+    )
+
+
+def test_compare_bytes_within_and_differ(tmp_path):
+    from rdabs.store import compare_artifacts
+
+    enc = np.array([[0.25, 0.75], [1e-300, 1.0]])
+    a = _fit_like(tmp_path / "a.h5", enc)
+    same = _fit_like(tmp_path / "b" / "a.h5", enc)
+    assert compare_artifacts(a, same).summary() == "MATCH (bytes)"  # same id, same values: same bytes
+    near = _fit_like(tmp_path / "near.h5", enc * (1 + 1e-14))
+    c = compare_artifacts(a, near, rtol=1e-10)
+    assert c.status == "within" and 0 < c.max_rel < 1e-13 and c.summary().startswith("MATCH (within 1e-10")
+    assert compare_artifacts(a, near, rtol=0).status == "differ"
+    far = _fit_like(tmp_path / "far.h5", enc + np.array([[1e-6, -1e-6], [0, 0]]))
+    c = compare_artifacts(a, far, rtol=1e-10)
+    assert c.status == "differ" and "dataset enc" in c.first and c.summary().startswith("DIFFER")
+    ints = _fit_like(tmp_path / "ints.h5", enc, n_active=3)
+    assert "attribute n_actions" in compare_artifacts(a, ints).first
+    js = _fit_like(tmp_path / "js.h5", enc, info={"x": [1.0, 2.5]})
+    assert "attribute info_json.x" in compare_artifacts(a, js).first
+
+
+def test_compare_ignores_provenance_and_maps_renames(tmp_path):
+    from rdabs.store import compare_artifacts
+
+    enc = np.eye(2)
+    a = _fit_like(tmp_path / "x" / "a.h5", enc)
+    b = _fit_like(tmp_path / "y" / "b.h5", enc)  # another id: provenance differs, values do not
+    assert compare_artifacts(a, b).status == "within"
+    p = tmp_path / "renamed.h5"
+    write_artifact(
+        p,
+        stage="mdp",
+        variant="paper",
+        domain="toy",
+        params={},
+        datasets={
+            "P": np.full((2, 1, 2), 0.5),
+            "R": np.array([[1.0], [0.0]]),
+            "state_labels": ["a", "b"],
+            "action_names": ["go"],
+            "encoder": enc,
+        },
+        attrs={"gamma": 0.9, "n_states": 2, "n_actions": 2, "info_json": {"x": [1.0, 2.0]}},
+        source_hash="abc",
+        results_root=tmp_path,
+    )
+    assert compare_artifacts(a, p).status == "differ"
+    assert compare_artifacts(a, p, renames={"enc": "encoder"}).status == "within"
+
+
+def test_floats_close_nan_inf_and_scale():
+    from rdabs.store import floats_close
+
+    assert floats_close(np.array([np.nan, np.inf, 1.0]), np.array([np.nan, np.inf, 1.0]), 0)[0]
+    assert not floats_close(np.array([np.nan]), np.array([0.0]), 1)[0]
+    assert not floats_close(np.array([np.inf]), np.array([-np.inf]), 1)[0]
+    # a tiny entry is compared at the array's scale, not its own
+    assert floats_close(np.array([1.0, 1e-300]), np.array([1.0, 2e-300]), 1e-12)[0]
+    assert not floats_close(np.array([1.0, 0.5]), np.array([1.0, 0.5 + 1e-9]), 1e-10)[0]

@@ -19,7 +19,7 @@ import hashlib
 import json
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -408,3 +408,142 @@ def load_mdp(path):
         tuple(art.strings("action_names")),
         meta,
     )
+
+
+# ----------------------------------------------------------------------------------------------
+# comparing artifacts by value (verify, and checks that a change moved no number)
+# ----------------------------------------------------------------------------------------------
+
+COMPARE_RTOL = 1e-10
+"""Default relative tolerance of :func:`compare_artifacts` for floating-point values."""
+
+
+@dataclass
+class Comparison:
+    """Outcome of :func:`compare_artifacts`.
+
+    ``status`` is ``"bytes"`` (the files are identical), ``"within"`` (every dataset and
+    non-provenance attribute agrees: integers, strings and booleans exactly, floats within
+    ``rtol``) or ``"differ"``. ``max_abs`` / ``max_rel`` are the largest float differences seen
+    (absolute, and relative to the scale of the array they occur in); ``first`` names the first
+    differing dataset or attribute and how it differs; ``differences`` lists all of them.
+    """
+
+    status: str
+    rtol: float
+    max_abs: float = 0.0
+    max_rel: float = 0.0
+    first: str = ""
+    differences: list = field(default_factory=list)
+
+    @property
+    def match(self) -> bool:
+        return self.status != "differ"
+
+    def summary(self) -> str:
+        if self.status == "bytes":
+            return "MATCH (bytes)"
+        if self.status == "within":
+            return f"MATCH (within {self.rtol:g}; max difference {self.max_abs:.3g}, relative {self.max_rel:.3g})"
+        return f"DIFFER ({self.first})"
+
+
+def floats_close(a: np.ndarray, b: np.ndarray, rtol: float) -> tuple[bool, float, float]:
+    """Floats agree when ``|a - b| <= rtol * scale`` elementwise, ``scale = max(|a|, |b|)`` over the
+    whole array (so entries far below the array's scale, e.g. 1e-300 encoder masses, are compared
+    at the array's precision); NaN matches NaN and infinities must be equal."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    nan_a, nan_b = np.isnan(a), np.isnan(b)
+    if not np.array_equal(nan_a, nan_b):
+        return False, float("inf"), float("inf")
+    inf = np.isinf(a) | np.isinf(b)
+    if not np.array_equal(a[inf], b[inf]):
+        return False, float("inf"), float("inf")
+    ok = ~(nan_a | inf)
+    if not ok.any():
+        return True, 0.0, 0.0
+    diff = np.abs(a[ok] - b[ok])
+    scale = max(float(np.max(np.abs(a[ok]))), float(np.max(np.abs(b[ok]))))
+    max_abs = float(diff.max())
+    max_rel = max_abs / scale if scale > 0 else 0.0
+    return bool(max_abs <= rtol * scale), max_abs, max_rel
+
+
+def _compare_values(name: str, a, b, rtol: float, out: Comparison) -> None:
+    """Compare two values (arrays, scalars, or JSON-decoded structures) into ``out``."""
+    if isinstance(a, Mapping) and isinstance(b, Mapping):
+        if set(a) != set(b):
+            out.differences.append(f"{name}: keys differ ({sorted(set(a) ^ set(b))})")
+            return
+        for k in sorted(a):
+            _compare_values(f"{name}.{k}", a[k], b[k], rtol, out)
+        return
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        if len(a) != len(b):
+            out.differences.append(f"{name}: lengths differ ({len(a)} vs {len(b)})")
+            return
+        if all(isinstance(v, (int, float, bool)) or v is None for v in list(a) + list(b)):
+            a = np.array([np.nan if v is None else v for v in a])
+            b = np.array([np.nan if v is None else v for v in b])
+        else:
+            for i, (x, y) in enumerate(zip(a, b)):
+                _compare_values(f"{name}[{i}]", x, y, rtol, out)
+            return
+    a_arr, b_arr = np.asarray(a), np.asarray(b)
+    if a_arr.shape != b_arr.shape:
+        out.differences.append(f"{name}: shapes differ ({a_arr.shape} vs {b_arr.shape})")
+        return
+    kinds = {a_arr.dtype.kind, b_arr.dtype.kind}
+    if kinds <= {"f", "i", "u", "b"} and "f" in kinds:
+        ok, mabs, mrel = floats_close(a_arr, b_arr, rtol)
+        out.max_abs, out.max_rel = max(out.max_abs, mabs), max(out.max_rel, mrel)
+        if not ok:
+            out.differences.append(f"{name}: floats differ (max |difference| {mabs:.3g}, relative {mrel:.3g})")
+    elif not np.array_equal(a_arr, b_arr):
+        out.differences.append(f"{name}: values differ (integers, strings or flags must be equal)")
+
+
+def compare_artifacts(
+    path_a,
+    path_b,
+    *,
+    rtol: float = COMPARE_RTOL,
+    renames: Mapping[str, str] | None = None,
+    ignore_attrs=PROVENANCE_ATTRS,
+) -> Comparison:
+    """Compare two artifacts: bytes first, then every dataset and attribute by value.
+
+    Integers, strings and flags must be equal; floats must agree to ``rtol`` relative to the scale
+    of their array (:func:`floats_close`); JSON attributes are decoded and compared the same way,
+    entry by entry. Attributes in ``ignore_attrs`` (by default the provenance, which names the
+    place and the code that made the file) are not compared. ``renames`` maps dataset names of
+    ``path_a`` to their names in ``path_b`` (to compare across a renaming). Both files are read
+    with :func:`read_artifact`, so a corrupt file raises :class:`ArtifactError`.
+    """
+    if file_sha256(path_a) == file_sha256(path_b):
+        return Comparison("bytes", rtol)
+    a, b = read_artifact(path_a), read_artifact(path_b)
+    out = Comparison("within", rtol)
+    renames = dict(renames or {})
+    names_a = {renames.get(k, k): k for k in a.datasets}
+    if set(names_a) != set(b.datasets):
+        out.differences.append(
+            f"datasets differ: only in first {sorted(set(names_a) - set(b.datasets))}, "
+            f"only in second {sorted(set(b.datasets) - set(names_a))}"
+        )
+    for name in sorted(set(names_a) & set(b.datasets)):
+        _compare_values(f"dataset {name}", a.datasets[names_a[name]], b.datasets[name], rtol, out)
+    keys_a = set(a.attrs) - set(ignore_attrs)
+    keys_b = set(b.attrs) - set(ignore_attrs)
+    if keys_a != keys_b:
+        out.differences.append(f"attributes differ: {sorted(keys_a ^ keys_b)}")
+    for key in sorted(keys_a & keys_b):
+        va, vb = a.attrs[key], b.attrs[key]
+        if key.endswith("_json"):
+            va, vb = json.loads(va), json.loads(vb)
+        _compare_values(f"attribute {key}", va, vb, rtol, out)
+    if out.differences:
+        out.status = "differ"
+        out.first = out.differences[0]
+    return out
