@@ -1,5 +1,8 @@
 # Reproduction pipeline for "Adaptive state-action abstractions via rate-distortion".
 # Thin: config + schema validation + one rule file per stage + `rule all`. See README.md.
+from snakemake.utils import min_version
+
+min_version("9.27")
 
 configfile: "config.yaml"
 

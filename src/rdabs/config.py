@@ -8,12 +8,12 @@ the offending key (as a dotted path) and, where the schema lists them, the allow
 from __future__ import annotations
 
 import copy
-import math
 from pathlib import Path
 
 import jsonschema
 import yaml
 
+from rdabs.paths import format_beta
 from rdabs.rd.ladder import dense_ladder
 
 TOY_DOMAINS = ("four_rooms", "taxi", "doorkey")
@@ -201,27 +201,9 @@ def expand_ladder(spec) -> list[float]:
     return sorted({float(b) for b in spec})
 
 
-def format_beta(beta: float) -> str:
-    """Canonical beta text for paths and ids: ``7.5``, ``10``, ``0.02`` (12 significant digits)."""
-    b = float(beta)
-    if not math.isfinite(b):
-        raise ConfigError(f"beta must be finite, got {beta!r}")
-    s = f"{b:.12g}"
-    return "0" if s == "-0" else s
-
-
 def ladders(resolved: dict, domain_id: str) -> dict[str, list[float]]:
     rd = domain_block(resolved, domain_id)["rd"]
     return {"fixed": expand_ladder(rd["fixed_betas"]), "adaptive": expand_ladder(rd["adaptive_betas"])}
-
-
-def load_config(path, schema_path=None, overrides: dict | None = None) -> dict:
-    """Read a YAML config file (plus optional overrides), validate it, return it."""
-    with open(path) as fh:
-        cfg = yaml.safe_load(fh)
-    if overrides:
-        cfg = deep_merge(cfg, overrides)
-    return validate_config(cfg, load_schema(schema_path))
 
 
 __all__ = [
@@ -235,6 +217,5 @@ __all__ = [
     "expand_ladder",
     "format_beta",
     "ladders",
-    "load_config",
     "TOY_DOMAINS",
 ]

@@ -24,17 +24,6 @@ class MDPValidationError(ValueError):
     """An MDP array violates the package convention."""
 
 
-def pair_index(s, a, n_actions: int):
-    """Flattened pair index ``x = s * A + a``."""
-    return np.asarray(s) * n_actions + np.asarray(a)
-
-
-def split_pair(x, n_actions: int):
-    """Inverse of :func:`pair_index`: returns ``(s, a)``."""
-    x = np.asarray(x)
-    return x // n_actions, x % n_actions
-
-
 def validate_mdp(P, R, gamma, *, where: str = "MDP") -> None:
     """Check shapes, finiteness, non-negativity and row-stochasticity of ``(P, R, gamma)``.
 

@@ -27,63 +27,13 @@ import h5py
 import numpy as np
 
 import rdabs
+from rdabs.stages.registry import STAGES
 
 SCHEMA_VERSION = 1
 
-# Per stage: required datasets (name -> ndim; "a/b" is dataset b in group a) and required attrs.
+# Per stage that writes artifacts: required datasets (name -> ndim) and attributes, from the registry.
 STAGE_SCHEMAS: dict[str, dict[str, Any]] = {
-    "mdp": {
-        "datasets": {"P": 3, "R": 2, "state_labels": 1, "action_names": 1},
-        "attrs": ["gamma", "n_states", "n_actions"],
-    },
-    "metric": {
-        "datasets": {"d": 2, "rho": 2, "rho_ground": 2, "state_hausdorff": 2, "changes": 1},
-        "attrs": ["ground_cost", "iterations", "final_change", "converged", "max_d"],
-    },
-    "rd": {
-        "datasets": {"encoder": 2, "decoder": 1, "marginal": 1, "decoder_full": 1},
-        "attrs": [
-            "beta",
-            "distortion",
-            "rate_bits",
-            "state_bits_joint",
-            "action_bits_joint",
-            "state_bits_projected",
-            "action_bits_projected",
-            "n_active",
-            "outer_iterations",
-            "inner_iterations",
-            "converged",
-        ],
-    },
-    "plan": {
-        "datasets": {
-            f"trace/{c}": 1
-            for c in (
-                "sweep",
-                "beta",
-                "stage",
-                "active_codes",
-                "cost",
-                "residual",
-                "abstraction_error",
-                "policy_return",
-                "q_error",
-                "value_error",
-                "switch",
-                "learning_term",
-                "abstraction_term",
-                "bound",
-                "true_error",
-                "hypothesis_holds",
-            )
-        },
-        "attrs": ["optimal_return", "gamma", "kind"],
-    },
-    "baselines": {
-        "datasets": {"state_partition": 1, "pair_components": 1},
-        "attrs": ["state_blocks", "state_bisimulation_rate", "homomorphism_components", "homomorphism_rate"],
-    },
+    name: {"datasets": dict(st.datasets), "attrs": list(st.attrs)} for name, st in STAGES.items() if st.writes_artifacts
 }
 
 PROVENANCE_ATTRS = (
@@ -234,12 +184,13 @@ def write_artifact(
     the path (``python -m rdabs verify`` writes a recomputation elsewhere under the original id).
     """
     path = Path(path)
-    if stage not in STAGE_SCHEMAS and not stage.startswith("table"):
-        raise ArtifactError(f"write_artifact: unknown stage {stage!r}; known: {sorted(STAGE_SCHEMAS)}")
+    if stage not in STAGE_SCHEMAS:
+        raise ArtifactError(
+            f"write_artifact: {stage!r} is not a stage that writes artifacts; known: {sorted(STAGE_SCHEMAS)}"
+        )
     results_root = Path(results_root) if results_root is not None else find_results_root(path, variant)
     flat = _flatten(datasets)
-    schema = STAGE_SCHEMAS.get(stage, {"datasets": {}, "attrs": []})
-    _check_schema(path, stage, flat, dict(attrs or {}), schema, writing=True)
+    _check_schema(path, stage, flat, dict(attrs or {}), STAGE_SCHEMAS[stage], writing=True)
     all_attrs: dict[str, Any] = {k: _attr_value(v) for k, v in (attrs or {}).items()}
     all_attrs.update(
         {

@@ -7,11 +7,11 @@ rule baselines:
         mdp=lambda w: mdp_path(w.variant, w.domain),
         metric=lambda w: metric_path(w.variant, w.domain),
     output:
-        h5=f"{RESULTS}/{{variant}}/{{domain}}/baselines.h5",
+        h5=paths.pattern("baselines"),
     log:
-        "logs/{variant}/{domain}/baselines.log",
+        paths.log_pattern("baselines"),
     benchmark:
-        "benchmarks/{variant}/{domain}/baselines.tsv"
+        paths.benchmark_pattern("baselines")
     params:
         p=lambda w: dict(resolved(w.variant)["baselines"]),
         root=RESULTS,
@@ -24,4 +24,4 @@ rule baselines:
         "../scripts/baselines.py"
 
 
-register_targets(lambda v: [f"{RESULTS}/{v}/{d}/baselines.h5" for d in DOMAINS])
+register_targets(lambda v: [paths.path("baselines", variant=v, domain=d) for d in DOMAINS])

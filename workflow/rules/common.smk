@@ -6,8 +6,10 @@ from pathlib import Path
 # Two BLAS threads make small matrix products ~100x slower on 2-core machines; jobs inherit this.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from rdabs.config import (ConfigError, domain_block, domain_ids, domain_kind, format_beta, ladders,
-                          load_schema, resolve_variant, validate_config)
+from rdabs import paths
+from rdabs.config import (ConfigError, domain_block, domain_ids, domain_kind, ladders, load_schema, resolve_variant,
+                          validate_config)
+from rdabs.paths import format_beta
 from rdabs.provenance import source_hash
 
 sys.path.insert(0, str(Path(workflow.basedir) / "workflow"))
@@ -21,7 +23,7 @@ except ConfigError as _e:
     sys.stderr.write(f"\n{_e}\n\n")
     raise SystemExit(1)
 
-RESULTS = "results"
+RESULTS = paths.RESULTS
 VARIANTS = list(config["variants"])
 DOMAINS = domain_ids(config)
 RESOLVED = {v: resolve_variant(config, v) for v in config["variant_overrides"]}
@@ -58,16 +60,17 @@ def all_targets():
     return out
 
 
+# Concrete artifact paths; every pattern and path comes from rdabs.paths.
 def mdp_path(variant, domain):
-    return f"{RESULTS}/{variant}/{domain}/mdp.h5"
+    return paths.path("mdp", variant=variant, domain=domain)
 
 
 def metric_path(variant, domain):
-    return f"{RESULTS}/{variant}/{domain}/metric.h5"
+    return paths.path("metric", variant=variant, domain=domain)
 
 
 def rd_path(variant, domain, family, beta):
-    return f"{RESULTS}/{variant}/{domain}/rd/{family}/beta={format_beta(beta)}.h5"
+    return paths.path("rd", variant=variant, domain=domain, family=family, beta=beta)
 
 
 def ladder(variant, domain, family):
@@ -100,8 +103,8 @@ def family_fit_paths(variant, domain, family):
 
 def plan_path(variant, domain, kind, beta=None):
     if kind == "fixed":
-        return f"{RESULTS}/{variant}/{domain}/plan/fixed/beta={format_beta(beta)}.h5"
-    return f"{RESULTS}/{variant}/{domain}/plan/{kind}.h5"
+        return paths.path("plan_fixed", variant=variant, domain=domain, beta=beta)
+    return paths.path(f"plan_{kind}", variant=variant, domain=domain)
 
 
 def toy_domains():
@@ -110,14 +113,6 @@ def toy_domains():
 
 def sysadmin_domains():
     return [d for d in DOMAINS if d.startswith("sysadmin")]
-
-
-def log_path(*parts):
-    return "logs/" + "/".join(parts) + ".log"
-
-
-def bench_path(*parts):
-    return "benchmarks/" + "/".join(parts) + ".tsv"
 
 
 # Per-job resources for cluster schedulers, sized from measured runs (benchmarks/*.tsv, 2-core x86_64):

@@ -16,12 +16,12 @@ rule certificate_summary:
     input:
         plans=certificate_inputs,
     output:
-        csv=report(f"{RESULTS}/{{variant}}/tables/certificate_summary.csv", caption="../report/certificates.rst",
+        csv=report(paths.pattern("certificate_summary"), caption="../report/certificates.rst",
                    category="Tables", subcategory="{variant}"),
     log:
-        "logs/{variant}/tables/certificate_summary.log",
+        paths.log_pattern("certificate_summary"),
     benchmark:
-        "benchmarks/{variant}/tables/certificate_summary.tsv"
+        paths.benchmark_pattern("certificate_summary")
     params:
         p={},
         root=RESULTS,
@@ -47,12 +47,12 @@ def compared_variants():
 def comparison_inputs(w):
     out = {}
     for v in compared_variants():
-        out[f"certificates_{v}"] = f"{RESULTS}/{v}/tables/certificate_summary.csv"
+        out[f"certificates_{v}"] = paths.path("certificate_summary", variant=v)
         if toy_domains():
-            out[f"table1_{v}"] = f"{RESULTS}/{v}/tables/table1.csv"
+            out[f"table1_{v}"] = paths.path("table1", variant=v)
         if sysadmin_domains():
-            out[f"scaling_{v}"] = f"{RESULTS}/{v}/tables/sysadmin_scaling.csv"
-            out[f"table2_{v}"] = f"{RESULTS}/{v}/tables/table2_summary.csv"
+            out[f"scaling_{v}"] = paths.path("sysadmin_scaling", variant=v)
+            out[f"table2_{v}"] = paths.path("table2_summary", variant=v)
     return out
 
 
@@ -68,12 +68,12 @@ rule comparison:
     input:
         unpack(comparison_inputs),
     output:
-        md=report(f"{RESULTS}/comparison.md", caption="../report/comparison.rst", category="Comparison"),
-        csv=f"{RESULTS}/comparison.csv",
+        md=report(paths.pattern("comparison"), caption="../report/comparison.rst", category="Comparison"),
+        csv=paths.pattern("comparison_csv"),
     log:
-        "logs/comparison.log",
+        paths.log_pattern("comparison"),
     benchmark:
-        "benchmarks/comparison.tsv"
+        paths.benchmark_pattern("comparison")
     params:
         p=comparison_params,
         root=RESULTS,
@@ -86,5 +86,5 @@ rule comparison:
         "../scripts/comparison.py"
 
 
-register_targets(lambda v: [f"{RESULTS}/{v}/tables/certificate_summary.csv"])
-register_targets(lambda v: [f"{RESULTS}/comparison.md"] if all(c in VARIANTS for c in COMPARED) else [])
+register_targets(lambda v: [paths.path("certificate_summary", variant=v)])
+register_targets(lambda v: [paths.path("comparison")] if all(c in VARIANTS for c in COMPARED) else [])

@@ -15,13 +15,13 @@ rule figure1:
     input:
         unpack(figure1_inputs),
     output:
-        pdf=f"{RESULTS}/{{variant}}/figures/figure1.pdf",
-        png=report(f"{RESULTS}/{{variant}}/figures/figure1.png", caption="../report/figure1.rst", category="Figures",
+        pdf=paths.pattern("figure1"),
+        png=report(paths.pattern("figure1_png"), caption="../report/figure1.rst", category="Figures",
                    subcategory="{variant}"),
     log:
-        "logs/{variant}/figures/figure1.log",
+        paths.log_pattern("figure1"),
     benchmark:
-        "benchmarks/{variant}/figures/figure1.tsv"
+        paths.benchmark_pattern("figure1")
     params:
         p=lambda w: dict(resolved(w.variant)["figures"]),
         root=RESULTS,
@@ -36,16 +36,16 @@ rule figure1:
 
 rule figure2:
     input:
-        scaling=f"{RESULTS}/{{variant}}/tables/sysadmin_scaling.csv",
-        frontier=f"{RESULTS}/{{variant}}/tables/sysadmin_frontier.csv",
+        scaling=paths.pattern("sysadmin_scaling"),
+        frontier=paths.pattern("sysadmin_frontier"),
     output:
-        pdf=f"{RESULTS}/{{variant}}/figures/figure2.pdf",
-        png=report(f"{RESULTS}/{{variant}}/figures/figure2.png", caption="../report/figure2.rst", category="Figures",
+        pdf=paths.pattern("figure2"),
+        png=report(paths.pattern("figure2_png"), caption="../report/figure2.rst", category="Figures",
                    subcategory="{variant}"),
     log:
-        "logs/{variant}/figures/figure2.log",
+        paths.log_pattern("figure2"),
     benchmark:
-        "benchmarks/{variant}/figures/figure2.tsv"
+        paths.benchmark_pattern("figure2")
     params:
         p=lambda w: {**resolved(w.variant)["figures"], "sysadmin_star": resolved(w.variant)["selection"]["sysadmin_star"]},
         root=RESULTS,
@@ -61,9 +61,9 @@ rule figure2:
 def figure_targets(v):
     out = []
     if toy_domains():
-        out += [f"{RESULTS}/{v}/figures/figure1.pdf"]
+        out += [paths.path("figure1", variant=v)]
     if sysadmin_domains():
-        out += [f"{RESULTS}/{v}/figures/figure2.pdf"]
+        out += [paths.path("figure2", variant=v)]
     return out
 
 

@@ -8,11 +8,11 @@ def mdp_params(variant, domain):
 
 rule mdp:
     output:
-        h5=f"{RESULTS}/{{variant}}/{{domain}}/mdp.h5",
+        h5=paths.pattern("mdp"),
     log:
-        "logs/{variant}/{domain}/mdp.log",
+        paths.log_pattern("mdp"),
     benchmark:
-        "benchmarks/{variant}/{domain}/mdp.tsv"
+        paths.benchmark_pattern("mdp")
     params:
         p=lambda w: mdp_params(w.variant, w.domain),
         root=RESULTS,

@@ -5,11 +5,11 @@ rule metric:
     input:
         mdp=lambda w: mdp_path(w.variant, w.domain),
     output:
-        h5=f"{RESULTS}/{{variant}}/{{domain}}/metric.h5",
+        h5=paths.pattern("metric"),
     log:
-        "logs/{variant}/{domain}/metric.log",
+        paths.log_pattern("metric"),
     benchmark:
-        "benchmarks/{variant}/{domain}/metric.tsv"
+        paths.benchmark_pattern("metric")
     params:
         p=lambda w: dict(dblock(w.variant, w.domain)["metric"]),
         root=RESULTS,

@@ -25,11 +25,11 @@ rule plan_base:
     input:
         unpack(_plan_common_inputs),
     output:
-        h5=f"{RESULTS}/{{variant}}/{{domain}}/plan/base.h5",
+        h5=paths.pattern("plan_base"),
     log:
-        "logs/{variant}/{domain}/plan/base.log",
+        paths.log_pattern("plan_base"),
     benchmark:
-        "benchmarks/{variant}/{domain}/plan/base.tsv"
+        paths.benchmark_pattern("plan_base")
     params:
         p=lambda w: plan_params(w, "base"),
         root=RESULTS,
@@ -47,11 +47,11 @@ rule plan_fixed:
         unpack(_plan_common_inputs),
         fit=lambda w: stage_fit_path(w.variant, w.domain, "fixed", w.beta),
     output:
-        h5=f"{RESULTS}/{{variant}}/{{domain}}/plan/fixed/beta={{beta}}.h5",
+        h5=paths.pattern("plan_fixed"),
     log:
-        "logs/{variant}/{domain}/plan/fixed/beta={beta}.log",
+        paths.log_pattern("plan_fixed"),
     benchmark:
-        "benchmarks/{variant}/{domain}/plan/fixed/beta={beta}.tsv"
+        paths.benchmark_pattern("plan_fixed")
     params:
         p=lambda w: plan_params(w, "fixed"),
         root=RESULTS,
@@ -69,11 +69,11 @@ rule plan_adaptive:
         unpack(_plan_common_inputs),
         fits=lambda w: family_fit_paths(w.variant, w.domain, "adaptive"),
     output:
-        h5=f"{RESULTS}/{{variant}}/{{domain}}/plan/adaptive.h5",
+        h5=paths.pattern("plan_adaptive"),
     log:
-        "logs/{variant}/{domain}/plan/adaptive.log",
+        paths.log_pattern("plan_adaptive"),
     benchmark:
-        "benchmarks/{variant}/{domain}/plan/adaptive.tsv"
+        paths.benchmark_pattern("plan_adaptive")
     params:
         p=lambda w: plan_params(w, "adaptive"),
         root=RESULTS,

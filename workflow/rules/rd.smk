@@ -35,11 +35,11 @@ rule rd:
         _check_rd_wildcards,
         unpack(rd_inputs),
     output:
-        h5=f"{RESULTS}/{{variant}}/{{domain}}/rd/{{family}}/beta={{beta}}.h5",
+        h5=paths.pattern("rd"),
     log:
-        "logs/{variant}/{domain}/rd/{family}/beta={beta}.log",
+        paths.log_pattern("rd"),
     benchmark:
-        "benchmarks/{variant}/{domain}/rd/{family}/beta={beta}.tsv"
+        paths.benchmark_pattern("rd")
     params:
         p=rd_params,
         root=RESULTS,

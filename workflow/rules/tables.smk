@@ -6,7 +6,7 @@ def toy_table_inputs(w):
     doms = toy_domains()
     return {
         "mdp": [mdp_path(w.variant, d) for d in doms],
-        "baselines": [f"{RESULTS}/{w.variant}/{d}/baselines.h5" for d in doms],
+        "baselines": [paths.path("baselines", variant=w.variant, domain=d) for d in doms],
         "adaptive": [plan_path(w.variant, d, "adaptive") for d in doms],
         "fits": sorted({p for d in doms for f in ("fixed", "adaptive") for p in family_fit_paths(w.variant, d, f)}),
     }
@@ -31,13 +31,13 @@ rule table1:
     input:
         unpack(toy_table_inputs),
     output:
-        csv=f"{RESULTS}/{{variant}}/tables/table1.csv",
-        md=report(f"{RESULTS}/{{variant}}/tables/table1.md", caption="../report/table1.rst", category="Tables",
+        csv=paths.pattern("table1"),
+        md=report(paths.pattern("table1_md"), caption="../report/table1.rst", category="Tables",
                   subcategory="{variant}"),
     log:
-        "logs/{variant}/tables/table1.log",
+        paths.log_pattern("table1"),
     benchmark:
-        "benchmarks/{variant}/tables/table1.tsv"
+        paths.benchmark_pattern("table1")
     params:
         p=selection_params,
         root=RESULTS,
@@ -54,14 +54,14 @@ rule sysadmin_scaling:
     input:
         unpack(sysadmin_table_inputs),
     output:
-        csv=f"{RESULTS}/{{variant}}/tables/sysadmin_scaling.csv",
-        md=report(f"{RESULTS}/{{variant}}/tables/sysadmin_scaling.md", caption="../report/sysadmin_scaling.rst",
+        csv=paths.pattern("sysadmin_scaling"),
+        md=report(paths.pattern("sysadmin_scaling_md"), caption="../report/sysadmin_scaling.rst",
                   category="Tables", subcategory="{variant}"),
-        frontier=f"{RESULTS}/{{variant}}/tables/sysadmin_frontier.csv",
+        frontier=paths.pattern("sysadmin_frontier"),
     log:
-        "logs/{variant}/tables/sysadmin_scaling.log",
+        paths.log_pattern("sysadmin_scaling"),
     benchmark:
-        "benchmarks/{variant}/tables/sysadmin_scaling.tsv"
+        paths.benchmark_pattern("sysadmin_scaling")
     params:
         p=selection_params,
         root=RESULTS,
@@ -78,14 +78,14 @@ rule table2:
     input:
         unpack(sysadmin_table_inputs),
     output:
-        csv=f"{RESULTS}/{{variant}}/tables/table2_factor_probes.csv",
-        summary=f"{RESULTS}/{{variant}}/tables/table2_summary.csv",
-        md=report(f"{RESULTS}/{{variant}}/tables/table2.md", caption="../report/table2.rst", category="Tables",
+        csv=paths.pattern("table2"),
+        summary=paths.pattern("table2_summary"),
+        md=report(paths.pattern("table2_md"), caption="../report/table2.rst", category="Tables",
                   subcategory="{variant}"),
     log:
-        "logs/{variant}/tables/table2.log",
+        paths.log_pattern("table2_md"),
     benchmark:
-        "benchmarks/{variant}/tables/table2.tsv"
+        paths.benchmark_pattern("table2_md")
     params:
         p=selection_params,
         root=RESULTS,
@@ -101,9 +101,9 @@ rule table2:
 def table_targets(v):
     out = []
     if toy_domains():
-        out += [f"{RESULTS}/{v}/tables/table1.csv", f"{RESULTS}/{v}/tables/table1.md"]
+        out += [paths.path("table1", variant=v), paths.path("table1_md", variant=v)]
     if sysadmin_domains():
-        out += [f"{RESULTS}/{v}/tables/sysadmin_scaling.csv", f"{RESULTS}/{v}/tables/table2_factor_probes.csv"]
+        out += [paths.path("sysadmin_scaling", variant=v), paths.path("table2", variant=v)]
     return out
 
 

@@ -1,3 +1,4 @@
 from rdabs.stages import run_from_snakemake
+from rdabs.stages.baselines import run
 
-run_from_snakemake(snakemake, "baselines")
+run_from_snakemake(snakemake, run)

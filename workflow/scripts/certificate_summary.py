@@ -1,3 +1,4 @@
 from rdabs.stages import run_from_snakemake
+from rdabs.stages.tables import certificate_summary
 
-run_from_snakemake(snakemake, "certificate_summary", module="rdabs.stages.tables", function="certificate_summary")
+run_from_snakemake(snakemake, certificate_summary)

@@ -1,3 +1,4 @@
 from rdabs.stages import run_from_snakemake
+from rdabs.stages.comparison import run
 
-run_from_snakemake(snakemake, "comparison", module="rdabs.stages.comparison", function="run")
+run_from_snakemake(snakemake, run)

@@ -1,3 +1,4 @@
 from rdabs.stages import run_from_snakemake
+from rdabs.stages.figures import figure1
 
-run_from_snakemake(snakemake, "figure1", module="rdabs.stages.figures", function="figure1")
+run_from_snakemake(snakemake, figure1)

@@ -1,3 +1,4 @@
 from rdabs.stages import run_from_snakemake
+from rdabs.stages.figures import figure2
 
-run_from_snakemake(snakemake, "figure2", module="rdabs.stages.figures", function="figure2")
+run_from_snakemake(snakemake, figure2)

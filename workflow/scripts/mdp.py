@@ -1,3 +1,4 @@
 from rdabs.stages import run_from_snakemake
+from rdabs.stages.mdp import run
 
-run_from_snakemake(snakemake, "mdp")
+run_from_snakemake(snakemake, run)

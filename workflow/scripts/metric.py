@@ -1,3 +1,4 @@
 from rdabs.stages import run_from_snakemake
+from rdabs.stages.metric import run
 
-run_from_snakemake(snakemake, "metric")
+run_from_snakemake(snakemake, run)

@@ -1,3 +1,4 @@
 from rdabs.stages import run_from_snakemake
+from rdabs.stages.plan import run
 
-run_from_snakemake(snakemake, "plan")
+run_from_snakemake(snakemake, run)

@@ -1,3 +1,4 @@
 from rdabs.stages import run_from_snakemake
+from rdabs.stages.tables import table1
 
-run_from_snakemake(snakemake, "table1", module="rdabs.stages.tables", function="table1")
+run_from_snakemake(snakemake, table1)

@@ -1,3 +1,4 @@
 from rdabs.stages import run_from_snakemake
+from rdabs.stages.tables import table2
 
-run_from_snakemake(snakemake, "table2", module="rdabs.stages.tables", function="table2")
+run_from_snakemake(snakemake, table2)

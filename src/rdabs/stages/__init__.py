@@ -1,40 +1,36 @@
 """Stage runners: read input artifacts, call the science functions, write the output artifact.
 
-Each stage module has ``run(inputs, outputs, params, *, variant, domain, log, results_root)``.
-The Snakemake scripts in ``workflow/scripts/`` call :func:`run_from_snakemake`; ``python -m rdabs
-verify`` calls the same runner from an artifact's recorded provenance.
+Each one-artifact stage module has ``run(inputs, outputs, params, *, variant, domain, log,
+results_root)``; the table, figure and comparison modules have one such function per output. The
+Snakemake scripts in ``workflow/scripts/`` import their runner function by name and hand it to
+:func:`run_from_snakemake`; ``python -m rdabs verify`` calls a stage's ``run`` from an artifact's
+recorded provenance. The stages themselves are listed once, in :mod:`rdabs.stages.registry`.
 """
 
 from __future__ import annotations
 
 import importlib
 
-STAGE_MODULES = {
-    "mdp": "rdabs.stages.mdp",
-    "metric": "rdabs.stages.metric",
-    "rd": "rdabs.stages.rd",
-    "plan": "rdabs.stages.plan",
-    "baselines": "rdabs.stages.baselines",
-}
+from rdabs.stages.registry import STAGES, stage
 
 
-def get_stage(stage: str):
-    if stage not in STAGE_MODULES:
-        raise KeyError(f"unknown stage {stage!r}; known: {sorted(STAGE_MODULES)}")
-    return importlib.import_module(STAGE_MODULES[stage])
+def get_stage(name: str):
+    """The runner module of stage ``name`` (imported on first use)."""
+    return importlib.import_module(stage(name).runner)
 
 
-def run_from_snakemake(smk, stage: str, module: str | None = None, function: str = "run"):
-    """Entry point of every workflow script: ``run_from_snakemake(snakemake, "metric")``.
+def run_from_snakemake(smk, runner) -> None:
+    """Entry point of every workflow script: ``run_from_snakemake(snakemake, run)``.
 
-    Calls ``<module>.<function>(inputs, outputs, params, variant=, domain=, log=, results_root=)``
-    (module defaults to the stage's runner module) inside a :class:`StageLog` on the job's log."""
+    Calls ``runner(inputs, outputs, params, variant=, domain=, log=, results_root=)`` inside a
+    :class:`~rdabs.stages.common.StageLog` on the job's log; the stage named in the log is the
+    runner's module (``rdabs.stages.<stage>``) and function."""
     from rdabs.stages.common import StageLog, snakemake_io
 
     inputs, outputs, params = snakemake_io(smk)
-    mod = importlib.import_module(module) if module else get_stage(stage)
-    with StageLog(smk.log[0] if len(smk.log) else None, stage=stage) as log:
-        getattr(mod, function)(
+    label = runner.__module__.rpartition(".")[2] + ("" if runner.__name__ == "run" else f".{runner.__name__}")
+    with StageLog(smk.log[0] if len(smk.log) else None, stage=label) as log:
+        runner(
             inputs,
             outputs,
             params,
@@ -43,3 +39,6 @@ def run_from_snakemake(smk, stage: str, module: str | None = None, function: str
             log=log,
             results_root=smk.params.get("root", "results"),
         )
+
+
+__all__ = ["STAGES", "get_stage", "run_from_snakemake", "stage"]

@@ -1,0 +1,137 @@
+"""Where every artifact of the pipeline lives: one table of path patterns, and the beta format.
+
+Every file the workflow writes is named here, relative to the results root (``results/``):
+the rule files take their output patterns from :func:`pattern`, input functions, stage runners,
+``python -m rdabs`` and the benchmarks build concrete paths with :func:`path`, and
+:func:`parse` turns a path back into its artifact name and wildcards (used to check that a file
+sits where its recorded id says it belongs). A job's log and benchmark files mirror its primary
+output under ``logs/`` and ``benchmarks/`` (:func:`log_pattern`, :func:`benchmark_pattern`).
+
+Betas appear in file names in one canonical text form, :func:`format_beta`.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import PurePosixPath
+
+RESULTS = "results"
+LOGS = "logs"
+BENCHMARKS = "benchmarks"
+
+ARTIFACTS: dict[str, str] = {
+    # per variant and domain (HDF5 artifacts, rdabs.store)
+    "mdp": "{variant}/{domain}/mdp.h5",
+    "metric": "{variant}/{domain}/metric.h5",
+    "rd": "{variant}/{domain}/rd/{family}/beta={beta}.h5",
+    "plan_base": "{variant}/{domain}/plan/base.h5",
+    "plan_fixed": "{variant}/{domain}/plan/fixed/beta={beta}.h5",
+    "plan_adaptive": "{variant}/{domain}/plan/adaptive.h5",
+    "baselines": "{variant}/{domain}/baselines.h5",
+    # per variant (tables and figures)
+    "table1": "{variant}/tables/table1.csv",
+    "table1_md": "{variant}/tables/table1.md",
+    "sysadmin_scaling": "{variant}/tables/sysadmin_scaling.csv",
+    "sysadmin_scaling_md": "{variant}/tables/sysadmin_scaling.md",
+    "sysadmin_frontier": "{variant}/tables/sysadmin_frontier.csv",
+    "table2": "{variant}/tables/table2_factor_probes.csv",
+    "table2_summary": "{variant}/tables/table2_summary.csv",
+    "table2_md": "{variant}/tables/table2.md",
+    "certificate_summary": "{variant}/tables/certificate_summary.csv",
+    "figure1": "{variant}/figures/figure1.pdf",
+    "figure1_png": "{variant}/figures/figure1.png",
+    "figure2": "{variant}/figures/figure2.pdf",
+    "figure2_png": "{variant}/figures/figure2.png",
+    # across variants
+    "comparison": "comparison.md",
+    "comparison_csv": "comparison.csv",
+}
+"""Artifact name -> path pattern relative to the results root (Snakemake wildcard syntax)."""
+
+_WILDCARD = re.compile(r"\{(\w+)\}")
+
+
+class PathError(ValueError):
+    """A path or an artifact name that the table above does not know."""
+
+
+def format_beta(beta) -> str:
+    """Canonical beta text for paths and ids: ``7.5``, ``10``, ``0.02`` (12 significant digits).
+
+    Raises ``ValueError`` for a non-finite beta. Two betas that print alike name the same file, so
+    ladders are checked for such aliases when the config is validated.
+    """
+    b = float(beta)
+    if not math.isfinite(b):
+        raise ValueError(f"beta must be finite, got {beta!r}")
+    s = f"{b:.12g}"
+    return "0" if s == "-0" else s
+
+
+def _template(name: str) -> str:
+    try:
+        return ARTIFACTS[name]
+    except KeyError:
+        raise PathError(f"unknown artifact {name!r}; known: {sorted(ARTIFACTS)}") from None
+
+
+def wildcards(name: str) -> tuple[str, ...]:
+    """The wildcard names of artifact ``name``'s pattern, in order."""
+    return tuple(_WILDCARD.findall(_template(name)))
+
+
+def pattern(name: str, root: str = RESULTS) -> str:
+    """The Snakemake output pattern of artifact ``name`` (``results/{variant}/{domain}/mdp.h5``)."""
+    return f"{root}/{_template(name)}"
+
+
+def path(name: str, root: str = RESULTS, **values) -> str:
+    """The concrete path of artifact ``name``; ``beta`` is written with :func:`format_beta`."""
+    need = wildcards(name)
+    missing = [w for w in need if w not in values]
+    extra = sorted(set(values) - set(need))
+    if missing or extra:
+        raise PathError(f"artifact {name!r} needs wildcards {list(need)}; missing {missing}, unexpected {extra}")
+    vals = {k: (format_beta(v) if k == "beta" else str(v)) for k, v in values.items()}
+    return f"{root}/{_template(name).format(**vals)}"
+
+
+def _side_pattern(name: str, top: str, suffix: str) -> str:
+    stem = str(PurePosixPath(_template(name)).with_suffix(""))
+    return f"{top}/{stem}{suffix}"
+
+
+def log_pattern(name: str) -> str:
+    """The log file pattern of the job whose primary output is artifact ``name``."""
+    return _side_pattern(name, LOGS, ".log")
+
+
+def benchmark_pattern(name: str) -> str:
+    """The Snakemake ``benchmark:`` file pattern of the job whose primary output is ``name``."""
+    return _side_pattern(name, BENCHMARKS, ".tsv")
+
+
+def _regex(name: str) -> re.Pattern:
+    parts = re.split(r"(\{\w+\})", _template(name))
+    out = []
+    for p in parts:
+        m = _WILDCARD.fullmatch(p)
+        out.append(f"(?P<{m.group(1)}>[^/]+)" if m else re.escape(p))
+    return re.compile("".join(out) + r"\Z")
+
+
+def parse(artifact_id: str) -> tuple[str, dict[str, str]]:
+    """``(name, wildcards)`` of a path relative to the results root, e.g.
+    ``parse("paper/taxi/rd/fixed/beta=0.08.h5") == ("rd", {"variant": "paper", ...})``.
+
+    Raises :class:`PathError` when no artifact pattern matches. Exactly one pattern matches any
+    valid id (the patterns differ in their fixed parts).
+    """
+    rel = PurePosixPath(artifact_id).as_posix()
+    hits = [(n, m.groupdict()) for n in ARTIFACTS if (m := _regex(n).match(rel))]
+    if not hits:
+        raise PathError(f"{artifact_id!r} is not the path of any artifact (see rdabs.paths.ARTIFACTS)")
+    if len(hits) > 1:
+        raise PathError(f"{artifact_id!r} matches several artifacts: {[h[0] for h in hits]}")
+    return hits[0]

@@ -1,0 +1,112 @@
+"""The registry of pipeline stages: each stage's runner module and, for stages that write HDF5
+artifacts, the artifact schema that :mod:`rdabs.store` checks on every write and read.
+
+Everything else that needs a list of stages derives it from :data:`STAGES`: the runner lookup
+(:func:`rdabs.stages.get_stage`), the code hash of a stage (:func:`rdabs.provenance.source_hash`,
+the import closure of its runner module) and the store's schemas. This module imports nothing, so
+the store can read it without loading any runner.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class PipelineStage:
+    """One pipeline stage.
+
+    ``runner``: the module whose functions the workflow scripts call (``run`` for one-artifact
+    stages; named functions for the table, figure and comparison runners). ``datasets``: required
+    datasets of the stage's artifacts (name -> ndim; ``"a/b"`` is dataset ``b`` in group ``a``) and
+    ``attrs`` their required attributes; both empty for stages that write text and figures only.
+    """
+
+    name: str
+    runner: str
+    datasets: dict[str, int] = field(default_factory=dict)
+    attrs: tuple[str, ...] = ()
+
+    @property
+    def writes_artifacts(self) -> bool:
+        return bool(self.datasets)
+
+
+_TRACE = (
+    "sweep",
+    "beta",
+    "stage",
+    "active_codes",
+    "cost",
+    "residual",
+    "abstraction_error",
+    "policy_return",
+    "q_error",
+    "value_error",
+    "switch",
+    "learning_term",
+    "abstraction_term",
+    "bound",
+    "true_error",
+    "hypothesis_holds",
+)
+
+STAGES: dict[str, PipelineStage] = {
+    s.name: s
+    for s in (
+        PipelineStage(
+            "mdp",
+            "rdabs.stages.mdp",
+            {"P": 3, "R": 2, "state_labels": 1, "action_names": 1},
+            ("gamma", "n_states", "n_actions"),
+        ),
+        PipelineStage(
+            "metric",
+            "rdabs.stages.metric",
+            {"d": 2, "rho": 2, "rho_ground": 2, "state_hausdorff": 2, "changes": 1},
+            ("ground_cost", "iterations", "final_change", "converged", "max_d"),
+        ),
+        PipelineStage(
+            "rd",
+            "rdabs.stages.rd",
+            {"encoder": 2, "decoder": 1, "marginal": 1, "decoder_full": 1},
+            (
+                "beta",
+                "distortion",
+                "rate_bits",
+                "state_bits_joint",
+                "action_bits_joint",
+                "state_bits_projected",
+                "action_bits_projected",
+                "n_active",
+                "outer_iterations",
+                "inner_iterations",
+                "converged",
+            ),
+        ),
+        PipelineStage(
+            "plan",
+            "rdabs.stages.plan",
+            {f"trace/{c}": 1 for c in _TRACE},
+            ("optimal_return", "gamma", "kind"),
+        ),
+        PipelineStage(
+            "baselines",
+            "rdabs.stages.baselines",
+            {"state_partition": 1, "pair_components": 1},
+            ("state_blocks", "state_bisimulation_rate", "homomorphism_components", "homomorphism_rate"),
+        ),
+        PipelineStage("tables", "rdabs.stages.tables"),
+        PipelineStage("figures", "rdabs.stages.figures"),
+        PipelineStage("comparison", "rdabs.stages.comparison"),
+    )
+}
+"""Stage name -> :class:`PipelineStage`, in pipeline order."""
+
+
+def stage(name: str) -> PipelineStage:
+    """The registered stage ``name``; ``KeyError`` naming the known stages otherwise."""
+    try:
+        return STAGES[name]
+    except KeyError:
+        raise KeyError(f"unknown stage {name!r}; known stages: {list(STAGES)}") from None

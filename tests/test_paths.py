@@ -1,0 +1,46 @@
+"""Artifact paths: one table, concrete paths, patterns, and the inverse (parse)."""
+
+import pytest
+
+from rdabs import paths
+
+
+def test_path_pattern_and_parse_round_trip():
+    p = paths.path("rd", variant="paper", domain="taxi", family="fixed", beta=0.08)
+    assert p == "results/paper/taxi/rd/fixed/beta=0.08.h5"
+    assert paths.pattern("rd") == "results/{variant}/{domain}/rd/{family}/beta={beta}.h5"
+    assert paths.parse("paper/taxi/rd/fixed/beta=0.08.h5") == (
+        "rd",
+        {"variant": "paper", "domain": "taxi", "family": "fixed", "beta": "0.08"},
+    )
+    for name in paths.ARTIFACTS:
+        values = {w: ("0.5" if w == "beta" else ("fixed" if w == "family" else f"x{w}")) for w in paths.wildcards(name)}
+        rel = paths.path(name, root="r", **values)[2:]
+        assert paths.parse(rel) == (name, values)
+
+
+def test_side_files_mirror_the_primary_output():
+    assert paths.log_pattern("rd") == "logs/{variant}/{domain}/rd/{family}/beta={beta}.log"
+    assert paths.benchmark_pattern("comparison") == "benchmarks/comparison.tsv"
+
+
+def test_errors_name_the_problem():
+    with pytest.raises(paths.PathError, match="unknown artifact 'nope'"):
+        paths.path("nope")
+    with pytest.raises(paths.PathError, match=r"missing \['domain'\]"):
+        paths.path("mdp", variant="paper")
+    with pytest.raises(paths.PathError, match="not the path of any artifact"):
+        paths.parse("paper/taxi/weird.h5")
+    with pytest.raises(ValueError, match="finite"):
+        paths.format_beta(float("nan"))
+
+
+def test_format_beta_is_canonical():
+    assert [paths.format_beta(b) for b in (7.5, 10.0, 0.02, 0, -0.0, 0.30000000000000004)] == [
+        "7.5",
+        "10",
+        "0.02",
+        "0",
+        "0",
+        "0.3",
+    ]
