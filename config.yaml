@@ -7,14 +7,14 @@ variants: [paper, exact]
 domains: [four_rooms, taxi, doorkey, sysadmin]
 sysadmin_n: [2, 3, 4, 5, 6, 7]
 
-# --- the `paper` variant: the choices that produced the published numbers (reproduction spec, sec. 9)
+# --- the `paper` variant: the choices that produced the published numbers (docs/method.md#choices)
 defaults:
   gamma: 0.95
   seed: 0
   domains:
     four_rooms:
       mdp: {slip: 0.1}
-      # spec 3.2 / 3.6: bottleneck bijective matching, joint d->rho iteration, published W defect
+      # docs/method.md#metric-choices, docs/method.md#four-rooms-w: bottleneck bijective matching, joint d->rho iteration, published W defect
       metric: {ground_cost: matching, wasserstein: four_rooms_published, iteration: joint, tol: 1.0e-4, max_iter: 200, certify: false}
       rd:
         fixed_betas: [0, 5, 10, 15, 20]
@@ -42,7 +42,7 @@ defaults:
       plan: {budget: 100}
     sysadmin:          # applies to every N in sysadmin_n
       mdp: {p_base: 0.95, rho: 0.15, p_recover: 0.05, p_reboot: 0.95, c_reboot: 0.2}
-      # spec 3.5: the 40th Picard iterate from rho = 0 (never reaches the tolerance)
+      # docs/method.md#sysadmin-truncation: the 40th Picard iterate from rho = 0 (never reaches the tolerance)
       metric: {ground_cost: same_action, wasserstein: exact_ot, iteration: rho, tol: 1.0e-6, max_iter: 40, certify: false}
       rd:
         fixed_betas: {min: 0, max: 10, step: 1}
@@ -55,27 +55,27 @@ defaults:
     prune_threshold: 1.0e-4
     q_floor: 1.0e-15
     tie_rtol: 1.0e-9
-    warm_start: false          # spec 4.6: independent cold fits match the published DoorKey row
+    warm_start: false          # docs/method.md#warm-vs-cold: independent cold fits match the published DoorKey row
     outer_stop: decoder        # decoder | objective (Algorithm 2's "objective changes by at most eps")
     objective_eps: 1.0e-6
-    merge_duplicates: false    # spec 9 row 9
+    merge_duplicates: false    # docs/method.md#choice-duplicates
   plan:
-    residual: grounded         # grounded | abstract (spec 9 row 7)
-    switch_error: mu_average   # mu_average | worst_case (spec 9 row 6)
+    residual: grounded         # grounded | abstract (docs/method.md#choice-residual)
+    switch_error: mu_average   # mu_average | worst_case (docs/method.md#choice-switching-error)
     value_iteration_tol: 1.0e-12
     value_iteration_max_iter: 20000
   baselines:
-    bisimulation_decimals: 9       # spec 6.1: rewards and block masses compared after rounding
-    homomorphism_rel_tol: 1.0e-8   # spec 6.2: edge where d <= tol * max(1, max d)
+    bisimulation_decimals: 9       # docs/method.md#state-bisimulation: rewards and block masses compared after rounding
+    homomorphism_rel_tol: 1.0e-8   # docs/method.md#homomorphism: edge where d <= tol * max(1, max d)
   selection:
-    table1_rule: first_optimal # first_optimal | nearest_final_beta (spec 6.4)
+    table1_rule: first_optimal # first_optimal | nearest_final_beta (docs/method.md#table1-selection)
     table1_tol: 1.0e-9
     table1_nearest_fixed: false
     sysadmin_fraction: 0.99
-    sysadmin_star: nearest_fixed   # nearest_fixed | in_use (spec 9 row 12)
+    sysadmin_star: nearest_fixed   # nearest_fixed | in_use (docs/method.md#choice-sysadmin-star)
   figures:
-    compute_axis: updates      # updates | equivalent_sweeps (spec 9 row 10)
-    frontier_rate: raw         # raw | projected (spec 9 row 11)
+    compute_axis: updates      # updates | equivalent_sweeps (docs/method.md#choice-compute-axis)
+    frontier_rate: raw         # raw | projected (docs/method.md#choice-frontier-rate)
     max_sweep: 30
 
 # --- variants: small overrides of `defaults`
@@ -96,14 +96,14 @@ variant_overrides:
   # difference to them when they are in the run:
   #   snakemake --config variants=[paper,exact,ablate_ground_cost,ablate_convergence,ablate_four_rooms_w,ablate_selection,ablate_warm]
   # (the comparison derives what each one switches from the resolved configs, not from its name).
-  ablate_ground_cost:   # spec 9 row 4: Hausdorff ground cost in every domain; everything else paper
+  ablate_ground_cost:   # docs/method.md#choice-ground-cost: Hausdorff ground cost in every domain; everything else paper
     # (Four Rooms keeps the published W, joint iteration and 1e-4/200; SysAdmin keeps its 40 iterates)
     domains:
       four_rooms: {metric: {ground_cost: hausdorff}}
       taxi: {metric: {ground_cost: hausdorff}}
       doorkey: {metric: {ground_cost: hausdorff}}
       sysadmin: {metric: {ground_cost: hausdorff}}
-  ablate_convergence:   # spec 9 rows 3 and 5: converged metrics (tol 1e-9, a cap that never binds),
+  ablate_convergence:   # docs/method.md#choice-sysadmin-iterations, docs/method.md#choice-metric-tolerance: converged metrics (tol 1e-9, a cap that never binds),
     # paper ground costs. SysAdmin: no 40-iterate truncation (policy iteration, as in `exact`); Taxi
     # and DoorKey: the certified exact fixed point, as in `exact`; Four Rooms keeps the published W
     # and the joint d->rho iteration (joint and rho iterations share the fixed point; only the stop
@@ -113,12 +113,12 @@ variant_overrides:
       taxi: {metric: {tol: 1.0e-9, max_iter: 100000, certify: true}}
       doorkey: {metric: {tol: 1.0e-9, max_iter: 100000, certify: true}}
       sysadmin: {metric: {tol: 1.0e-9, max_iter: 100000}}
-  ablate_four_rooms_w:  # spec 9 row 2 / 3.6: the exact structured W in Four Rooms only (bottleneck
+  ablate_four_rooms_w:  # docs/method.md#choice-four-rooms-w, docs/method.md#four-rooms-w: the exact structured W in Four Rooms only (bottleneck
     # matching, joint iteration and 1e-4/200 kept); the other domains are the paper variant
     domains:
       four_rooms: {metric: {wasserstein: four_rooms_exact}}
-  ablate_selection:     # spec 9 row 12: SysAdmin star/selected numbers from the adaptive rung in use
+  ablate_selection:     # docs/method.md#choice-sysadmin-star: SysAdmin star/selected numbers from the adaptive rung in use
     selection: {sysadmin_star: in_use}
-  ablate_warm:          # spec 9 row 1 / 4.6: the text's sequential warm-started fits. `exact` is cold
+  ablate_warm:          # docs/method.md#choice-fitting-mode, docs/method.md#warm-vs-cold: the text's sequential warm-started fits. `exact` is cold
     # too, so this is a sensitivity run: the comparison shows it but never names it as a cause
     rd: {warm_start: true}

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Cluster-submission check (issue 8, item 3): a real one-node SLURM on loopback.
+# Cluster-submission check: a real one-node SLURM on loopback.
 #
 #   1. installs Debian's slurm-wlm and munge if needed (root + apt), starts munged, slurmctld and
 #      slurmd with .ci/slurm/slurm.conf.in written to /etc/slurm/slurm.conf (node line from
@@ -19,7 +19,7 @@
 # the SLURM plugin asks `scontrol show config` (10 s timeout) whenever Snakemake builds its CLI.
 # Both runs import one snapshot of src/ (on PYTHONPATH, inherited by the sbatch jobs through
 # --export=ALL), so edits to the working tree while the check runs cannot make them differ.
-# Facts and traps: ../shared/notes/slurm-single-node.md.
+# Facts and traps: docs/cluster.md#traps.
 #
 # Environment knobs:
 #   RDABS_SLURM_TIMEOUT   seconds allowed for the SLURM run (default 900)

@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Benchmark of the metric stage (issue 3): wall time per domain and peak memory.
+"""Benchmark of the metric stage: wall time per domain and peak memory.
 
 Every case runs in its own fresh Python process (one after the other, never in parallel), with
 ``OPENBLAS_NUM_THREADS=1``: one untimed first call (includes loading or compiling the numba cache,
@@ -215,7 +215,7 @@ def main(argv=None):
     out_path = Path(args.out)
     out_path.parent.mkdir(parents=True, exist_ok=True)
     doc = {
-        "benchmark": "metric stage (issue 3)",
+        "benchmark": "metric stage",
         "python": sys.version.split()[0],
         "machine": platform.machine(),
         "cpu_count": os.cpu_count(),

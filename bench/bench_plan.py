@@ -1,6 +1,6 @@
-"""Benchmark of the plan stage (issue 5 "Speed"): every planning job of the `paper` variant.
+"""Benchmark of the plan stage: every planning job of the `paper` variant.
 
-Jobs per domain (spec 4.7): the base trace, one fixed trace per fixed beta, one adaptive trace, all
+Jobs per domain (docs/method.md#ladders): the base trace, one fixed trace per fixed beta, one adaptive trace, all
 with the Theorem 1 certificate. Budgets: Four Rooms 150, others 100 full sweeps. SysAdmin N = 2..7:
 11 fixed rungs and a 101-rung adaptive ladder.
 
@@ -93,7 +93,7 @@ def dense_ladder(lo, hi, step):
 
 
 def sysadmin_counts(n, beta):
-    """Conservative |Z| schedule: beta = 0 keeps all n codes on one representative (spec 4.5)."""
+    """Conservative |Z| schedule: beta = 0 keeps all n codes on one representative (docs/method.md#beta-zero)."""
     if beta == 0:
         return n, 1
     K = max(2, int(round(n * min(1.0, (beta / 10.0) ** 2))))
@@ -265,7 +265,7 @@ def main(argv=None):
         "target_wall_seconds": 300,
     }
     out = {
-        "benchmark": "plan stage (issue 5), paper variant, all nine domains, certificate on",
+        "benchmark": "plan stage, paper variant, all nine domains, certificate on",
         "abstractions": "real DoorKey/Taxi fits" if args.real else "synthetic dense encoders of realistic size",
         "repeats": args.repeats,
         "quick": args.quick,

@@ -1,4 +1,4 @@
-"""Benchmark of the rd stage (issue 4 "Speed"): flat Blahut-Arimoto fits of the `paper` variant.
+"""Benchmark of the rd stage: flat Blahut-Arimoto fits of the `paper` variant.
 
 Targets (median of >= 3 runs, OPENBLAS_NUM_THREADS=1):
 
@@ -13,7 +13,7 @@ Targets (median of >= 3 runs, OPENBLAS_NUM_THREADS=1):
   schedule of the jobs' median times on 2 workers.
 
 Metrics: the paper-profile metric of each domain from ``results/paper/<domain>/metric.h5`` if it
-exists, else computed with ``rdabs.metric.compute_metric`` (paper-profile settings, spec 3.2) and
+exists, else computed with ``rdabs.metric.compute_metric`` (paper-profile settings, docs/method.md#metric-choices) and
 cached as .npy under ``$TMPDIR/rdabs_bench_rd`` (SysAdmin N = 7 takes minutes the first time).
 
 Run:  OPENBLAS_NUM_THREADS=1 python bench/bench_rd.py [--repeats 3] [--quick]
@@ -146,7 +146,7 @@ def main():
     args = ap.parse_args()
     reps = max(1, args.repeats)
     result = {
-        "benchmark": "rd stage (issue 4), paper variant (cold fits), flat solver",
+        "benchmark": "rd stage, paper variant (cold fits), flat solver",
         "repeats": reps,
         "environment": {
             "python": platform.python_version(),

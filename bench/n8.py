@@ -1,4 +1,4 @@
-"""SysAdmin at N = 8 (issue 7): how long the ``config.n8.yaml`` overlay takes and where the time goes.
+"""SysAdmin at N = 8: how long the ``config.n8.yaml`` overlay takes and where the time goes.
 
     python bench/n8.py                      # snakemake --cores 2 --configfile config.yaml config.n8.yaml
     python bench/n8.py --split              # one snakemake per variant, --cores 1 each, concurrently

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Whole-paper benchmark (issue 9): see bench/whole_paper.py.
+# Whole-paper benchmark: see bench/whole_paper.py.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export OPENBLAS_NUM_THREADS=1

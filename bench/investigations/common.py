@@ -1,4 +1,4 @@
-"""Shared helpers of the investigation scripts (read-only access to /work/main/results).
+"""Shared helpers of the investigation scripts (read-only access to results/).
 
 Nothing here writes under results/, src/, workflow/, tests/ or config*: the scripts only read the
 `paper` / `exact` artifacts and print Markdown tables (also saved next to the scripts, in
@@ -61,7 +61,7 @@ def load_trace(variant: str, domain: str, kind: str = "adaptive"):
 
 def identical_column_classes(D: np.ndarray) -> np.ndarray:
     """(n,) class id of every pair: two pairs share a class iff their columns of D are bitwise equal
-    (the exactly tied medoid candidates of spec 6.3a)."""
+    (the exactly tied medoid candidates of docs/method.md#medoid-ties)."""
     _, inv = np.unique(np.ascontiguousarray(D.T), axis=0, return_inverse=True)
     return inv.reshape(-1).astype(np.int64)
 

@@ -1,4 +1,4 @@
-"""Where a SysAdmin metric iteration (N = 8 by default) spends its time (issue 7): cProfile of exact W1 solves.
+"""Where a SysAdmin metric iteration (N = 8 by default) spends its time: cProfile of exact W1 solves.
 
 Draws ``--pairs`` random pairs of distinct next-state laws of the N = 8 ring (the metric's
 distribution table), solves each exactly with the pipeline's ``PairSolver`` under a fixed pseudometric

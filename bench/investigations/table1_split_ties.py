@@ -1,6 +1,6 @@
 """Table 1 adaptive split (Taxi, DoorKey) under alternative medoid tie rules and stage choices.
 
-Question (issue 6, spec 6.3a/6.4): ours Taxi 0.692 x 0.230 = 0.159 (paper 0.665 x 0.239 = 0.159),
+Question (docs/method.md#medoid-ties, docs/method.md#table1-selection): ours Taxi 0.692 x 0.230 = 0.159 (paper 0.665 x 0.239 = 0.159),
 DoorKey 0.375 x 0.354 = 0.133 (paper 0.373 x 0.357 = 0.133). The totals match, the splits do not.
 
 What this script measures (nothing is tuned; every rule is fixed before looking at the result):
@@ -10,7 +10,7 @@ What this script measures (nothing is tuned; every rule is fixed before looking 
 2. Tied medoid candidates at the final medoid step of each kept code: within relative 1e-9 of the
    minimum, exactly equal floating-point minimum, and the size of the code's class of bitwise-identical
    columns of D (the pairs at zero distance); how many distinct *states* the candidates span.
-3. The projected split (spec 6.3) under tie rules:
+3. The projected split (docs/method.md#information) under tie rules:
    * in the solver (monkeypatched ``rdabs.rd.flat._tolerant_argmin`` at run time; src/ is untouched):
      lowest index within rtol 1e-9 (ours), highest index, plain float argmin (tie_rtol = 0), "sticky"
      (keep the current representative when it is among the candidates, else lowest), lowest within
@@ -22,7 +22,7 @@ What this script measures (nothing is tuned; every rule is fixed before looking 
      (seeds 0-9), and a random relabelling of a fraction f of the representative classes (sensitivity);
    * plain argmin of the final cost under five floating-point evaluation orders (to see whether rounding
      noise breaks the exact ties in this environment).
-4. Other stage/checkpoint readings of spec 6.4: neighbouring fixed betas, the nearest fixed row, the
+4. Other stage/checkpoint readings of docs/method.md#table1-selection: neighbouring fixed betas, the nearest fixed row, the
    adaptive rung 9 (DoorKey), the final-beta rule (fixed row nearest the final beta, raw-I total), the
    unpruned encoder, and the action-first chain rule I(X;Abar) + I(X;Sbar|Abar) of the same total.
 

@@ -1,15 +1,15 @@
-"""Table 1 split under the other fitting mode (spec 4.6, option 1: sequential warm starts).
+"""Table 1 split under the other fitting mode (docs/method.md#warm-vs-cold, docs/method.md#choice-fitting-mode: sequential warm starts).
 
-The published fitting mode is not certain (spec 4.6). This refits the Taxi ladder 0.02 -> 0.10 and the
+The published fitting mode is not certain (docs/method.md#warm-vs-cold). This refits the Taxi ladder 0.02 -> 0.10 and the
 DoorKey fixed ladder 6 -> 7 -> 7.5 -> 8 -> 10 and the adaptive ladder 6 -> 7 -> 8 -> 9 -> 10 as
-warm-started chains (spec 4.2 diversification) and prints the projected split of every rung next to
+warm-started chains (docs/method.md#ba-initialisation diversification) and prints the projected split of every rung next to
 the cold fit stored in results/paper. Only the split at the selected stage is compared with the paper
 (the warm adaptive *trace* would select its own stage; that needs the planner and is not rerun here;
-spec 4.6 reports that the warm DoorKey trace never reaches the optimum).
+docs/method.md#warm-vs-cold reports that the warm DoorKey trace never reaches the optimum).
 
 Run: ``python bench/investigations/table1_warm_mode.py`` (about 40 s).
 ``--converged`` adds the Taxi chain 0.02 -> 0.08 and the cold beta = 0.08 fit with the inner cap raised to
-5000 (BA run to convergence, as behind the spec 4.6 warm check values; about 90 s more).
+5000 (BA run to convergence, as behind the docs/method.md#warm-vs-cold warm check values; about 90 s more).
 """
 
 from __future__ import annotations

@@ -1,18 +1,18 @@
-"""Table 2 (SysAdmin factor probes): which [reconstruction] reading of spec 7.4 reproduces the paper?
+"""Table 2 (SysAdmin factor probes): which [reconstruction] reading of docs/method.md#factor-probes reproduces the paper?
 
 Ours (paper variant): state bits ~5% and action bits/relevance ~20-40% below the published values,
 with the same ranking. This script recomputes Table 2 from the stored artifacts under each reading,
 one dimension at a time (plus a source x denominator grid), and reports how close each comes:
 
-* source abstraction per N: the adaptive rung in use at the near-optimal checkpoint (ours, spec 7.4);
-  the nearest fixed integer-beta row (the Figure 2 star, spec 7.2); the final adaptive stage; the fixed
+* source abstraction per N: the adaptive rung in use at the near-optimal checkpoint (ours, docs/method.md#factor-probes);
+  the nearest fixed integer-beta row (the Figure 2 star, docs/method.md#sysadmin-selection); the final adaptive stage; the fixed
   row nearest the final beta; (context only) the `exact` variant's rung in use;
 * action-relevance denominator: H(F) under uniform mu on pairs (ours); H(F | Sbar) under the projected
   joint; H(F | S) under uniform mu;
 * action information: I(F; Abar | Sbar) (ours); I(F; (Sbar, Abar)) (the whole abstract pair);
 * averaging: mean over N = 2..7 of bits and of per-N relevance (ours); N = 3..7 (N = 2 is a degenerate
   ring, i-1 = i+1); N = 2..6; relevance as a ratio of means (mean bits / mean H);
-* medoid tie rule (spec 6.3a): lowest index (ours); highest index; uniform random among the
+* medoid tie rule (docs/method.md#medoid-ties): lowest index (ours); highest index; uniform random among the
   identical-column class per distinct representative / per code (mean of 5 seeds).
 
 Nothing is tuned: each reading is a fixed, documented rule, evaluated once. The factors, groups and
@@ -175,7 +175,7 @@ def aggregate(q: pd.DataFrame, *, denominator="H", information="bits", Ns=tuple(
     """Table-2 numbers of one reading from the per-N quantities ``q``.
 
     ``denominator`` and ``information`` apply to action factors only (state factors always use
-    I(F;Sbar)/H(F) as in the spec). Returns (summary of the 8 paper factors, top-4 ranking per side).
+    I(F;Sbar)/H(F) as in docs/method.md#factor-probes). Returns (summary of the 8 paper factors, top-4 ranking per side).
     """
     d = q[q["N"].isin(Ns)].copy()
     act = d["side"] == "action"
@@ -213,11 +213,11 @@ def score(vals):
 
 def main():
     rep = common.Report("table2_readings")
-    rep.add("# Table 2 under the [reconstruction] readings of spec 7.4")
+    rep.add("# Table 2 under the [reconstruction] readings of docs/method.md#factor-probes")
     rep.add("")
     fits, facts = source_fits("paper")
     fits_exact, facts_exact = source_fits("exact")
-    rep.add("Source abstractions per N (paper variant; in_use = spec 7.4 default):")
+    rep.add("Source abstractions per N (paper variant; in_use = docs/method.md#factor-probes default):")
     rep.add("")
     piv = facts.pivot_table(index="N", columns="source", values="beta")
     rep.table(piv.reset_index(), digits=1)
@@ -255,7 +255,7 @@ def main():
             Q.setdefault((f"offset{k:+d}", "stored"), []).append(
                 factor_quantities(projected_joint(a["encoder"], a["decoder"], S, A), N, factors)
             )
-        # fit mode: sequential warm fits up the dense ladder to the rung in use (spec 4.6, option 1)
+        # fit mode: sequential warm fits up the dense ladder to the rung in use (docs/method.md#warm-vs-cold, docs/method.md#choice-fitting-mode)
         b_use = float(fits[N]["in_use"].attrs["beta"])
         prev = None
         for b in dense_ladder(0.0, 10.0, 0.1):

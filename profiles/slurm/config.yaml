@@ -1,7 +1,7 @@
 # Cluster profile: every job is submitted with sbatch (snakemake-executor-plugin-slurm 2.8.0).
 #   snakemake --profile profiles/slurm [--configfile config.yaml config.quick.yaml]
 # Tested end to end on a one-node SLURM 22.05 without accounting by .ci/slurm_check.sh (facts and
-# traps: ../shared/notes/slurm-single-node.md); tests/workflow/test_slurm_profile.py checks the keys.
+# traps: docs/cluster.md#traps); tests/workflow/test_slurm_profile.py checks the keys.
 # On a real cluster, look at the lines marked SITE.
 #
 # Snakemake also applies profiles/default (the workflow profile) on top of this file, and it wins
@@ -10,7 +10,7 @@
 # system. `--workflow-profile none` drops profiles/default.
 executor: slurm
 jobs: 50                   # SITE: SLURM jobs in flight at once (more wait in the SLURM queue, not here)
-cores: 2                   # local rules (`all`) and the CPU cap of any group job (see the note's traps)
+cores: 2                   # local rules (`all`) and the CPU cap of any group job (see docs/cluster.md#traps)
 retries: 1                 # resubmit a failed job once (node trouble); a real error still fails the run
 # Status through squeue, not sacct: without accounting, sacct never reports a failed job and
 # Snakemake waits forever (ignoring SIGTERM). squeue needs MinJobAge >= 120 s in slurm.conf, or the

@@ -1,5 +1,5 @@
-"""Exact baselines of Table 1: state bisimulation and the MDP homomorphism (paper Sec. 5.1, App. H
-"Exact bisimulation baselines"; reproduction spec 6.1-6.2).
+"""Exact baselines of Table 1: state bisimulation and the MDP homomorphism (paper Sec. 6.1, App. G
+"Exact bisimulation baselines"; docs/method.md#state-bisimulation, docs/method.md#homomorphism).
 
 * :func:`state_bisimulation` - the coarsest state bisimulation of ``(P, R)`` by signature-based
   partition refinement. Two states are bisimilar iff ``r(s, .) = r(t, .)`` and, for every action ``a``
@@ -8,9 +8,9 @@
 * :func:`homomorphism_components` - connected components of the zero-distance relation of a pair
   metric ``d`` (``d(x, y) <= rel_tol * max(1, max d)``); normalised rate ``#components / n``.
 
-Numerical equality (spec 6.1). Two modes:
+Numerical equality (docs/method.md#state-bisimulation). Two modes:
 
-* ``decimals=9`` (default, the spec's rule): rewards and block masses are compared after rounding to
+* ``decimals=9`` (default, the published rule): rewards and block masses are compared after rounding to
   ``decimals`` decimal places. Rounding is a quantisation, not a tolerance ball: two values that differ
   by 1e-16 but straddle a rounding boundary ``(k + 1/2) 10^-decimals`` are split. Masses that are
   finite decimals with a 5 in the tenth place (e.g. 2^-10 = 0.0009765625) sit exactly on a boundary.
@@ -151,7 +151,7 @@ def _gap_classes(values: np.ndarray, atol: float) -> np.ndarray:
 
 
 def _reward_partition(R: np.ndarray, decimals: int, atol=None) -> np.ndarray:
-    """Initial partition of spec 6.1 step 1: identical (rounded / atol-grouped) reward vectors r(s, .)."""
+    """Initial partition of docs/method.md#state-bisimulation step 1: identical (rounded / atol-grouped) reward vectors r(s, .)."""
     if atol is None:
         Rr = np.round(R, decimals) + 0.0  # + 0.0 maps -0.0 to 0.0
     else:
@@ -168,7 +168,7 @@ def _transition_matrix(P: np.ndarray) -> sp.csr_matrix:
 
 
 def _refine(T: sp.csr_matrix, S: int, A: int, labels: np.ndarray, decimals: int, atol=None) -> np.ndarray:
-    """One signature-refinement round (spec 6.1 step 2) on the sparse transition matrix T (S*A, S).
+    """One signature-refinement round (docs/method.md#state-bisimulation step 2) on the sparse transition matrix T (S*A, S).
 
     Signature of s: (current block, sorted list of (a, B, quantised sum_{s2 in B} P(s2|s,a))) over the
     nonzero quantised masses. The per-(a, B) masses are one sparse product T @ E with the block
@@ -228,7 +228,7 @@ def refine_once(P, labels, *, decimals: int = 9, atol: float | None = None) -> n
 def state_bisimulation(
     P, R, *, decimals: int = 9, atol: float | None = None, log: Callable[[str], None] | None = None
 ) -> np.ndarray:
-    """Coarsest state bisimulation of the MDP ``(P, R)`` by partition refinement (spec 6.1).
+    """Coarsest state bisimulation of the MDP ``(P, R)`` by partition refinement (docs/method.md#state-bisimulation).
 
     1. Initial partition: states with identical reward vectors ``r(s, .)`` after rounding to
        ``decimals`` decimal places.
@@ -244,7 +244,7 @@ def state_bisimulation(
     ----------
     P : (S, A, S) float64, ``P[s, a, s2] = P(s2 | s, a)``.
     R : (S, A) float64 expected rewards.
-    decimals : rounding used for equality of rewards and masses (spec: 9); ignored if ``atol`` is set.
+    decimals : rounding used for equality of rewards and masses (published runs: 9); ignored if ``atol`` is set.
     atol : if given, group values by gaps > ``atol`` instead of rounding (see the module docstring).
     log : optional callable receiving progress lines (round, #blocks, elapsed seconds).
 
@@ -344,7 +344,7 @@ def _check_D(D) -> np.ndarray:
 
 
 def homomorphism_threshold(D, rel_tol: float = 1e-8) -> float:
-    """The zero-distance threshold ``rel_tol * max(1, max D)`` of spec 6.2."""
+    """The zero-distance threshold ``rel_tol * max(1, max D)`` of docs/method.md#homomorphism."""
     D = _check_D(D)
     if not (rel_tol >= 0 and np.isfinite(rel_tol)):
         raise ValueError(f"rel_tol must be a finite number >= 0, got {rel_tol!r}")
@@ -353,7 +353,7 @@ def homomorphism_threshold(D, rel_tol: float = 1e-8) -> float:
 
 
 def homomorphism_components(D, rel_tol: float = 1e-8) -> tuple[np.ndarray, int]:
-    """Connected components of the zero-distance relation of the pair metric (spec 6.2).
+    """Connected components of the zero-distance relation of the pair metric (docs/method.md#homomorphism).
 
     Undirected graph on the n pairs with an edge {x, y} wherever ``D[x, y] <= rel_tol * max(1, max D)``
     (either orientation, so a slightly asymmetric D is handled). Transitive closure is taken, so chains
@@ -381,7 +381,7 @@ def homomorphism_components(D, rel_tol: float = 1e-8) -> tuple[np.ndarray, int]:
 
 def component_counts_over_tolerances(D, rel_tols) -> np.ndarray:
     """Component counts of :func:`homomorphism_components` for each relative tolerance (sensitivity
-    diagnostic, spec 6.2: the Four Rooms count is unchanged from 3e-8 to 1e-3)."""
+    diagnostic, docs/method.md#homomorphism: the Four Rooms count is unchanged from 3e-8 to 1e-3)."""
     D = _check_D(D)
     return np.array([homomorphism_components(D, float(t))[1] for t in np.atleast_1d(rel_tols)], dtype=np.int64)
 

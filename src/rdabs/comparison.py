@@ -2,7 +2,7 @@
 `exact` variant, and - measured - which single choice causes each difference.
 
 Pure functions on the per-variant tables (Table 1, SysAdmin scaling, Table 2 summary, certificate
-summary) and the variants' resolved configurations (reproduction spec, section 9).
+summary) and the variants' resolved configurations (docs/method.md#choices).
 
 Attribution. Besides ``paper`` and ``exact`` the run may hold *ablation* variants: ``paper`` with
 one group of choices switched (config.yaml ``variant_overrides.ablate_*``). What each one switches
@@ -95,7 +95,7 @@ def group_text(key: str, kind: str | None) -> str:
 
 
 def differing_choices(a: dict, b: dict, kind: str, *, table: str) -> list[str]:
-    """Spec-9 options that differ between resolved variants ``a`` and ``b`` for domain ``kind``
+    """Options (docs/method.md#choices) that differ between resolved variants ``a`` and ``b`` for domain ``kind``
     and can affect a number of ``table`` ('table1', 'scaling', 'table2', 'certificate')."""
     return [
         f"{CHOICE_TEXT[key]} ({va} -> {vb})"
@@ -105,7 +105,7 @@ def differing_choices(a: dict, b: dict, kind: str, *, table: str) -> list[str]:
 
 
 def switched_options(base: dict, other: dict, kinds) -> list[tuple]:
-    """``(kind, key, base value, other value)`` of every spec-9 option where ``other`` differs from
+    """``(kind, key, base value, other value)`` of every option (docs/method.md#choices) where ``other`` differs from
     ``base``: ``metric.*`` options per domain kind in ``kinds``, the others once with kind None."""
     out = []
     for key in CHOICE_TEXT:
@@ -506,7 +506,7 @@ def comparison_markdown(
         "# Published numbers under the `paper` and the `exact` variant",
         "",
         f"`{variants[0]}`: the choices that produced the published numbers; `{variants[1]}`: the principled "
-        "choices (reproduction spec, section 9). `difference` = exact - paper. SysAdmin `star_*`: the "
+        "choices (docs/method.md#choices). `difference` = exact - paper. SysAdmin `star_*`: the "
         "selected numbers under each variant's own `sysadmin_star` rule (nearest fixed integer-beta row, or "
         "`in_use_*` = the adaptive rung in use); the other scaling rows are the same columns in every variant.",
         "",

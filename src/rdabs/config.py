@@ -192,7 +192,7 @@ def domain_block(resolved: dict, domain_id: str) -> dict:
 
 
 def expand_ladder(spec) -> list[float]:
-    """A beta ladder from a list or a ``{min, max, step}`` dense-ladder rule (spec 4.7)."""
+    """A beta ladder from a list or a ``{min, max, step}`` dense-ladder rule (docs/method.md#ladders)."""
     if isinstance(spec, dict):
         try:
             return dense_ladder(float(spec["min"]), float(spec["max"]), float(spec["step"]))

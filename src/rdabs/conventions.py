@@ -1,4 +1,4 @@
-"""The one array convention of the package (reproduction spec, section 1).
+"""The one array convention of the package (docs/method.md#conventions).
 
 * ``P``: float64 array of shape ``(S, A, S)``, ``P[s, a, s2] = P(s2 | s, a)``.
 * ``R``: float64 array of shape ``(S, A)``, the *expected* immediate reward ``r(s, a)``.

@@ -1,13 +1,13 @@
-"""SysAdmin factor probes behind Table 2 (paper Sec. 5.2, App. H "Factor probes"; reproduction spec 7.4).
+"""SysAdmin factor probes behind Table 2 (paper Sec. 6.2, App. G "Factor probes"; docs/method.md#factor-probes).
 
 Conventions
 -----------
 * Ring of N >= 2 machines. State index ``s = sum_i x_i 2^i``: **bit i is machine i**, ``x_i = 1`` means
-  up (spec 2.4). States are written as strings ``x_0 x_1 ... x_{N-1}`` (machine 0 first), so "10110"
+  up (docs/method.md#sysadmin). States are written as strings ``x_0 x_1 ... x_{N-1}`` (machine 0 first), so "10110"
   is x_0=1, x_1=0, x_2=1, x_3=1, x_4=0, i.e. s = 1 + 4 + 8 = 13 (:func:`state_index`).
 * Actions: 0 = noop, ``1 + i`` = reboot machine i, A = N + 1. Pairs ``x = s * A + a`` (state-major).
 * Cyclic indices mod N. For N = 2 this makes ``i - 1 = i + 1`` the other machine and ``i +- 2 = i``
-  (spec 7.4). Neighbour counts use the two ring positions ``i - 1, i + 1``; for N = 2 both are the
+  (docs/method.md#factor-probes). Neighbour counts use the two ring positions ``i - 1, i + 1``; for N = 2 both are the
   other machine, so the "failed-neighbour count" is 0 or 2 there (an injective relabelling of the
   dynamics' raw count 0/1, which leaves every information quantity unchanged).
 * Histogram pattern order: pair pattern ``(x_i, x_{i+1})`` has index ``2 x_i + x_{i+1}`` (00, 01, 10, 11);
@@ -22,7 +22,7 @@ Each :class:`Factor` carries its raw ``values`` ((S,) or (S, k) for state factor
 action factors) and integer ``codes`` (rank of the value among the distinct values, lexicographic for
 vectors). Information quantities only depend on the partition the codes induce.
 
-Information (spec 7.4), from the decoder-projected joint ``p(x, ubar, abar) = mu(x) sum_{z: g(z) =
+Information (docs/method.md#factor-probes), from the decoder-projected joint ``p(x, ubar, abar) = mu(x) sum_{z: g(z) =
 (ubar, abar)} nu(z|x)``, an (n, S, A) array:
 
 * state factor F(s): ``I(F; Sbar)`` from ``p(f, ubar)``; relevance ``I / H(F)`` with H under the uniform
@@ -30,7 +30,7 @@ Information (spec 7.4), from the decoder-projected joint ``p(x, ubar, abar) = mu
 * action factor F(s, a): ``I(F; Abar | Sbar)`` from ``p(f, ubar, abar)``; relevance ``I / H(F)`` with H
   the unconditional entropy under uniform mu on pairs.
 
-Aggregation (spec 7.4): per-N raw MI and relevance -> mean over N (:func:`factor_table`) -> groups of
+Aggregation (docs/method.md#factor-probes): per-N raw MI and relevance -> mean over N (:func:`factor_table`) -> groups of
 related factors (:data:`FACTOR_GROUPS`), representative = largest mean raw MI -> top 4 groups per side
 sorted by mean raw MI (:func:`table2_summary`).
 """
@@ -194,7 +194,7 @@ FACTOR_SPECS: tuple[tuple[str, str, str, str, str], ...] = (
     ),
 )
 
-#: group -> factor names, in definition order (spec 7.4 aggregation step 2).
+#: group -> factor names, in definition order (docs/method.md#factor-probes aggregation step 2).
 FACTOR_GROUPS: dict[str, tuple[str, ...]] = {}
 for _name, _label, _side, _group, _desc in FACTOR_SPECS:
     FACTOR_GROUPS.setdefault(_group, ())
@@ -527,7 +527,7 @@ def _relevance(bits: float, H: float) -> float:
 def state_factor_information(p_x_ubar_abar, codes) -> tuple[float, float]:
     """``(I(F; Sbar), I(F; Sbar) / H(F))`` for a state factor F with integer ``codes`` of shape (S,).
 
-    ``p_x_ubar_abar`` is the decoder-projected joint (n, S, A) (spec 6.3), whose x-marginal is mu.
+    ``p_x_ubar_abar`` is the decoder-projected joint (n, S, A) (docs/method.md#information), whose x-marginal is mu.
     ``p(f, ubar) = sum_{x: F(s(x)) = f} sum_abar p(x, ubar, abar)``; H(F) is taken under the uniform
     state law (``p(f) = #{s: F(s) = f} / S``). Relevance is NaN for a constant factor.
     """

@@ -1,12 +1,12 @@
 """Checkpoint selection rules behind Table 1's "Adaptive" column and the SysAdmin stars
-(paper Sec. 5 and App. H "Exact bisimulation baselines", "Scaling sweep"; reproduction spec 6.4, 7.2, 9
-options 12-13).
+(paper Sec. 6 and App. G "Exact bisimulation baselines", "Scaling sweep"; docs/method.md#table1-selection, docs/method.md#sysadmin-selection, docs/method.md#choice-sysadmin-star,
+docs/method.md#choice-table1-point).
 
 Traces are pandas DataFrames with one row per checkpoint and (at least) the columns
 ``sweep, beta, stage, cost, policy_return``; the adaptive trace has an extra first row ``sweep = -1``
 (Q = 0, cost 0) that sorts before the sweep-0 row. RD fits are DataFrames with a ``beta`` column.
 
-Ordering (spec 6.4 step 2, 7.2): rows are sorted by ``(cost, sweep)`` ascending with a stable sort, so
+Ordering (docs/method.md#table1-selection step 2, docs/method.md#sysadmin-selection): rows are sorted by ``(cost, sweep)`` ascending with a stable sort, so
 equal (cost, sweep) keep their input order. A row with a NaN return never qualifies.
 
 "No qualifying row" is a normal outcome, not an error: the selectors return ``None`` and the table
@@ -47,7 +47,7 @@ def _require(df: pd.DataFrame, cols, what: str) -> None:
 
 
 def ordered_checkpoints(trace_df: pd.DataFrame) -> pd.DataFrame:
-    """The trace sorted by (cost, sweep), stable (spec 6.4 step 2). The original index is kept."""
+    """The trace sorted by (cost, sweep), stable (docs/method.md#table1-selection step 2). The original index is kept."""
     _require(trace_df, ["cost", "sweep"], "trace_df")
     order = np.lexsort((trace_df["sweep"].to_numpy(), trace_df["cost"].to_numpy()))
     return trace_df.iloc[order]
@@ -70,7 +70,7 @@ def first_reaching(trace_df: pd.DataFrame, threshold: float, *, column: str = "p
 
 
 def first_optimal_checkpoint(trace_df: pd.DataFrame, optimal_return: float, tol: float = 1e-9) -> pd.Series | None:
-    """Table 1's adaptive point (spec 6.4): the first adaptive checkpoint, in (cost, sweep) order, whose
+    """Table 1's adaptive point (docs/method.md#table1-selection): the first adaptive checkpoint, in (cost, sweep) order, whose
     exact grounded return reaches the optimal return, ``policy_return >= optimal_return - tol``.
 
     ``optimal_return`` is ``(1/|S|) sum_s V*(s)``. Returns the row (a Series whose ``.name`` is the
@@ -86,7 +86,7 @@ def first_optimal_checkpoint(trace_df: pd.DataFrame, optimal_return: float, tol:
 def near_optimal_checkpoint(
     trace_df: pd.DataFrame, reference_return: float, fraction: float = 0.99
 ) -> pd.Series | None:
-    """The SysAdmin star's checkpoint (spec 7.2): first adaptive checkpoint in (cost, sweep) order with
+    """The SysAdmin star's checkpoint (docs/method.md#sysadmin-selection): first adaptive checkpoint in (cost, sweep) order with
     ``policy_return >= fraction * reference_return``.
 
     ``reference_return`` is the base trace's final exact return (:func:`reference_return`). The rule is
@@ -102,7 +102,7 @@ def near_optimal_checkpoint(
 
 
 def final_checkpoint(trace_df: pd.DataFrame) -> pd.Series:
-    """A method's final row (spec 5.5): the row with the largest cumulative cost, ties to the later row
+    """A method's final row (docs/method.md#evaluation): the row with the largest cumulative cost, ties to the later row
     (largest sweep; then the later row in input order)."""
     _require(trace_df, ["cost", "sweep"], "trace_df")
     if len(trace_df) == 0:
@@ -111,7 +111,7 @@ def final_checkpoint(trace_df: pd.DataFrame) -> pd.Series:
 
 
 def reference_return(base_trace_df: pd.DataFrame) -> float:
-    """SysAdmin reference (spec 7.2): exact return of the base greedy policy at the final base
+    """SysAdmin reference (docs/method.md#sysadmin-selection): exact return of the base greedy policy at the final base
     checkpoint (after the full budget)."""
     _require(base_trace_df, ["cost", "sweep", "policy_return"], "base_trace_df")
     return float(final_checkpoint(base_trace_df)["policy_return"])
@@ -119,7 +119,7 @@ def reference_return(base_trace_df: pd.DataFrame) -> float:
 
 def nearest_fixed_beta(beta: float, fixed_ladder, *, atol: float = BETA_ATOL) -> float:
     """The beta of ``fixed_ladder`` nearest to ``beta``; ties (distances within ``atol``) go to the
-    lower beta (spec 6.4 step 3, 7.2). Returns the ladder's own value (not ``beta``)."""
+    lower beta (docs/method.md#table1-selection step 3, docs/method.md#sysadmin-selection). Returns the ladder's own value (not ``beta``)."""
     ladder = np.asarray(fixed_ladder, dtype=np.float64).reshape(-1)
     if ladder.size == 0:
         raise ValueError("fixed_ladder is empty")
@@ -154,11 +154,11 @@ def final_beta_rule(
     *,
     log: Callable[[str], None] | None = None,
 ) -> dict:
-    """Non-default alternative of spec 6.4 / option 13: the **fixed-family** row whose beta is nearest
+    """Non-default alternative of docs/method.md#table1-selection, docs/method.md#choice-table1-point: the **fixed-family** row whose beta is nearest
     the adaptive run's *final* beta (beta of :func:`final_checkpoint`, ties to the lower fixed beta).
 
     Returns a dict with ``final_beta``, ``final_sweep``, ``fixed_beta`` and ``rd_row`` (the fixed RD
-    row, a Series). The spec takes this rule's total from the raw I(X;Z) (``rd_row['rate_bits']``);
+    row, a Series). This rule takes its total from the raw I(X;Z) (``rd_row['rate_bits']``);
     :func:`rdabs.tables.table1_row` does that when called with ``rule='final_beta'``.
     """
     _require(adaptive_trace_df, ["cost", "sweep", "beta"], "adaptive_trace_df")

@@ -1,15 +1,15 @@
 """Assembly of Table 1, the SysAdmin scaling table, the RD-frontier rows and Markdown rendering
-(paper Sec. 5, App. H; reproduction spec 6.3-6.5, 7.2-7.3, 9 options 12-13).
+(paper Sec. 6, App. G; docs/method.md#information, docs/method.md#table1-selection, docs/method.md#table1-evidence, docs/method.md#sysadmin-selection, docs/method.md#sysadmin-quantities, docs/method.md#choice-sysadmin-star, docs/method.md#choice-table1-point).
 
 Inputs (pure DataFrames / numbers, no I/O):
 
 * a **trace**: one row per checkpoint with columns ``sweep, beta, stage, cost, policy_return`` (and the
   other trace columns, unused here); the adaptive trace has an extra first row ``sweep = -1``;
 * **RD fits**: one row per beta with ``beta, distortion, rate_bits, state_bits_projected,
-  action_bits_projected, n_active``. ``rate_bits`` is read as the **raw** code rate I(X;Z) (spec 6.3);
+  action_bits_projected, n_active``. ``rate_bits`` is read as the **raw** code rate I(X;Z) (docs/method.md#information);
   the decoder-projected sum ``state_bits_projected + action_bits_projected`` is computed here.
 
-Rates (spec 6.3, 7.3): state fraction ``2^{state bits} / |S|``, action fraction ``2^{action bits} /
+Rates (docs/method.md#information, docs/method.md#sysadmin-quantities): state fraction ``2^{state bits} / |S|``, action fraction ``2^{action bits} /
 |A|``, total ``2^{state bits + action bits} / n`` (= their product).
 """
 
@@ -83,7 +83,7 @@ IN_USE_COLUMNS = (
     "in_use_normalised_distortion",
 )
 
-#: The paper's Table 1 (Sec. 5.1).
+#: The paper's Table 1 (Sec. 6.1).
 PAPER_TABLE1 = {
     "four_rooms": dict(
         n_pairs=1664,
@@ -111,7 +111,7 @@ PAPER_TABLE1 = {
     ),
 }
 
-#: The paper's Table 2 (Sec. 5.2): (side, factor id, label, bits, relevance), in the paper's order.
+#: The paper's Table 2 (Sec. 6.2): (side, factor id, label, bits, relevance), in the paper's order.
 PAPER_TABLE2 = (
     ("state", "triplet_hist", "Triplet hist.", 1.196, 0.442),
     ("state", "pair_hist", "Pair hist.", 1.153, 0.447),
@@ -133,7 +133,7 @@ def _pos_int(v, what: str) -> int:
 
 
 def projected_rates(rd_row, n_states: int, n_actions: int) -> dict:
-    """Projected-split diagnostics of one RD row (spec 6.3, 7.3).
+    """Projected-split diagnostics of one RD row (docs/method.md#information, docs/method.md#sysadmin-quantities).
 
     Returns ``state_bits, action_bits, rate_bits`` (= projected sum), ``raw_rate_bits`` (the row's
     ``rate_bits`` if present), ``state_rate = 2^state_bits / |S|``, ``action_rate = 2^action_bits /
@@ -188,7 +188,7 @@ def table1_row(
     tol: float = 1e-9,
     log: Callable[[str], None] | None = None,
 ) -> dict:
-    """One row of Table 1 (spec 6.4).
+    """One row of Table 1 (docs/method.md#table1-selection).
 
     Parameters
     ----------
@@ -345,7 +345,7 @@ def table1_paper_layout(df: pd.DataFrame, digits: int = 3) -> pd.DataFrame:
 def compare_table1_with_paper(df: pd.DataFrame, *, adaptive_tol: float = 0.005) -> pd.DataFrame:
     """Side by side with :data:`PAPER_TABLE1`: one row per (domain, quantity) with ``ours, paper,
     diff, criterion, ok``. Baseline columns must match to 3 decimals (``round(ours, 3) == paper``), the
-    adaptive columns within ``adaptive_tol`` (issue 6 "Fidelity")."""
+    adaptive columns within ``adaptive_tol``."""
     rows = []
     for _, r in df.iterrows():
         paper = PAPER_TABLE1.get(r["domain"])
@@ -390,7 +390,7 @@ def sysadmin_scaling_row(
     fraction: float = 0.99,
     log: Callable[[str], None] | None = None,
 ) -> dict:
-    """One row of ``sysadmin_scaling.csv`` (issue 7 item 2; spec 7.2-7.3).
+    """One row of ``sysadmin_scaling.csv`` (docs/method.md#sysadmin-selection, docs/method.md#sysadmin-quantities).
 
     The reference is ``reference_return`` or, if not given, the final base checkpoint's return
     (:func:`rdabs.selection.reference_return`). The selected checkpoint is the first adaptive row in
@@ -399,7 +399,7 @@ def sysadmin_scaling_row(
     :data:`SCALING_COLUMNS`. In-use numbers: the adaptive rung actually in use at that checkpoint,
     columns :data:`IN_USE_COLUMNS` (NaN if ``adaptive_rd`` is None).
 
-    ``rate_bits`` is the projected sum (spec 7.3); ``raw_rate_bits`` keeps the RD row's raw I(X;Z).
+    ``rate_bits`` is the projected sum (docs/method.md#sysadmin-quantities); ``raw_rate_bits`` keeps the RD row's raw I(X;Z).
     Normalised distortion = distortion / ``max_d``. No qualifying checkpoint -> NaN and a ``note``.
     """
     N = _pos_int(N, "N")

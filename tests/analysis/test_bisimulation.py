@@ -1,4 +1,4 @@
-"""State bisimulation by partition refinement (rdabs.baselines, spec 6.1)."""
+"""State bisimulation by partition refinement (rdabs.baselines, docs/method.md#state-bisimulation)."""
 
 import time
 
@@ -240,7 +240,7 @@ def test_rates():
 
 def ferns_same_action_rho(P, R, gamma=0.9, tol=1e-12, max_iter=2000):
     """Same-action Ferns state metric rho(s,u) = max_a |r(s,a) - r(u,a)| + gamma W_rho(P_sa, P_ua)
-    (variant (a) of spec 3.1), Picard iteration from 0; W by exact network simplex (POT)."""
+    (variant (a) of docs/method.md#ground-costs), Picard iteration from 0; W by exact network simplex (POT)."""
     import ot
 
     S, A, _ = P.shape
@@ -312,7 +312,7 @@ def test_zero_set_of_package_same_action_metric(deterministic, seed):
 )
 @pytest.mark.parametrize("atol", [None, 1e-9])
 def test_paper_domains_have_no_bisimilar_states(name, kw, atol):
-    """Table 1 / spec 6.1: 416/416, 501/501, 233/233 (and every SysAdmin ring): rate 1.0."""
+    """Table 1 / docs/method.md#state-bisimulation: 416/416, 501/501, 233/233 (and every SysAdmin ring): rate 1.0."""
     try:
         from rdabs import domains
 
@@ -338,7 +338,7 @@ def test_rounding_boundary_straddle_and_atol_mode():
     m = 2.0**-10
     P, R = _two_state_mdp(m, np.nextafter(m, 1.0))
     lab = bl.state_bisimulation(P, R)
-    assert lab[0] != lab[1]  # documented limitation of the spec's rounding rule
+    assert lab[0] != lab[1]  # documented limitation of the published rounding rule
     lab = bl.state_bisimulation(P, R, atol=1e-9)
     assert lab[0] == lab[1]
     assert bl.is_bisimulation(P, R, lab)

@@ -1,4 +1,4 @@
-"""Factor-probe information quantities and Table 2 aggregation (rdabs.probes, spec 6.3, 7.4)."""
+"""Factor-probe information quantities and Table 2 aggregation (rdabs.probes, docs/method.md#information, docs/method.md#factor-probes)."""
 
 import math
 from collections import defaultdict

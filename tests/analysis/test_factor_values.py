@@ -1,4 +1,4 @@
-"""SysAdmin factor definitions (rdabs.probes, spec 7.4). States are written x_0 x_1 ... x_{N-1}."""
+"""SysAdmin factor definitions (rdabs.probes, docs/method.md#factor-probes). States are written x_0 x_1 ... x_{N-1}."""
 
 import itertools
 

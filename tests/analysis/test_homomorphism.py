@@ -1,4 +1,4 @@
-"""MDP homomorphism baseline: zero-distance components of the pair metric (rdabs.baselines, spec 6.2)."""
+"""MDP homomorphism baseline: zero-distance components of the pair metric (rdabs.baselines, docs/method.md#homomorphism)."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Checkpoint selection rules (rdabs.selection, spec 6.4 and 7.2)."""
+"""Checkpoint selection rules (rdabs.selection, docs/method.md#table1-selection, docs/method.md#sysadmin-selection)."""
 
 import numpy as np
 import pandas as pd

@@ -1,4 +1,4 @@
-"""Whole-table checks of the four MDP builders against the reproduction spec (section 2)."""
+"""Whole-table checks of the four MDP builders against their definitions (docs/method.md#mdps)."""
 
 import numpy as np
 import pytest
@@ -34,7 +34,7 @@ def test_four_rooms_rewards_and_structure():
     assert m.meta["goal_cells"] == [22, 38, 75, 80]
     cells = four_rooms.cells()
     assert len(cells) == 104
-    # structured form P = p U + R_x, p = r(x) (spec 2.1)
+    # structured form P = p U + R_x, p = r(x) (docs/method.md#four-rooms)
     S = m.n_states
     for s in range(S):
         for a in range(4):

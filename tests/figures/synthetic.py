@@ -1,6 +1,7 @@
 """Synthetic, plausibly shaped inputs for the figure builders (no pipeline artifacts needed).
 
-Shapes follow the reproduction spec: ladders of section 4.7, traces of sections 5.2-5.4 (the adaptive
+Shapes follow docs/method.md: ladders of docs/method.md#ladders, traces of docs/method.md#base-trace to
+docs/method.md#adaptive-controller (the adaptive
 trace starts with a ``sweep = -1`` row identical to the sweep-0 row, cost = sum of |Z| of past sweeps),
 returns are mean exact values, the frontier y is 2^bits / n.
 """
@@ -83,7 +84,8 @@ def make_panel(
     for k in range(0, 60):
         if stage + 1 < len(lad) and k in switch_at:
             stage += 1
-            if name == "doorkey" and stage == 1:  # skip a rung (candidate accepted later), as in spec 5.4
+            # skip a rung (candidate accepted later), as in docs/method.md#adaptive-controller
+            if name == "doorkey" and stage == 1:
                 stage = 2
         rows.append({"sweep": k, "beta": lad[stage], "stage": stage, "cost": cost, "policy_return": ret})
         cost += zs[stage]
@@ -103,7 +105,7 @@ def make_panel(
 
 
 def make_sysadmin(ns=range(2, 8), *, rng_seed: int = 0):
-    """(frontier, selected, scaling) for Figure 2, shapes as in spec 7.2-7.3."""
+    """(frontier, selected, scaling) for Figure 2, shapes as in docs/method.md#sysadmin-selection, docs/method.md#sysadmin-quantities."""
     rng = np.random.default_rng(rng_seed)
     rows, sel, sca = [], [], []
     for N in ns:

@@ -1,4 +1,4 @@
-"""Schematics are drawn from the MDP metadata (spec section 2), checked against the spec's own lists."""
+"""Schematics are drawn from the MDP metadata (docs/method.md#mdps), checked against the documented lists (docs/method.md#mdps)."""
 
 import numpy as np
 import pytest
@@ -50,7 +50,7 @@ def test_four_rooms_accepts_list_layout_and_rejects_garbage(mdps):
 def test_taxi_walls_match_spec(mdps):
     n_rows, n_cols, blocked, letters = taxi_walls(mdps["taxi"].meta)
     assert (n_rows, n_cols) == (5, 5)
-    # spec 2.2: blocked boundaries (0,1)|(0,2), (1,1)|(1,2), (3,0)|(3,1), (3,2)|(3,3), (4,0)|(4,1), (4,2)|(4,3)
+    # docs/method.md#taxi: blocked boundaries (0,1)|(0,2), (1,1)|(1,2), (3,0)|(3,1), (3,2)|(3,3), (4,0)|(4,1), (4,2)|(4,3)
     assert blocked == {(0, 1), (1, 1), (3, 0), (3, 2), (4, 0), (4, 2)}
     assert letters == {(0, 0): "R", (0, 4): "G", (4, 0): "Y", (4, 3): "B"}
     ax = Figure().add_subplot()

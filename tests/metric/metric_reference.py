@@ -119,7 +119,7 @@ def random_deterministic(S, A, seed):
 
 
 def random_uniform_sparse(S, A, seed, weights=(0.0, 0.1, 0.6)):
-    """Rows w U + R with R on <= 2 atoms (the Four Rooms structure, spec 2.1)."""
+    """Rows w U + R with R on <= 2 atoms (the Four Rooms structure, docs/method.md#four-rooms)."""
     rng = np.random.default_rng(seed)
     P = np.zeros((S, A, S))
     for s in range(S):
@@ -135,7 +135,7 @@ def random_uniform_sparse(S, A, seed, weights=(0.0, 0.1, 0.6)):
 
 
 def sysadmin(N, gamma=0.95):
-    """Independent SysAdmin ring builder from the issue text (spec 2.4)."""
+    """Independent SysAdmin ring builder written from the definition (docs/method.md#sysadmin)."""
     S, A = 2**N, N + 1
     bits = (np.arange(S)[:, None] >> np.arange(N)[None, :]) & 1
     nbr = [((1 - i,) if N == 2 else ((i - 1) % N, (i + 1) % N)) for i in range(N)]

@@ -1,4 +1,4 @@
-"""One-step distortions of App. E: TV (with and without the 1/2) and the Lipschitz/W1 form."""
+"""One-step distortions of App. C: TV (with and without the 1/2) and the Lipschitz/W1 form."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Paper-profile numbers of spec 3.2 / 3.5 / 3.6 / 3.7 on the real domain builders."""
+"""Paper-profile numbers of docs/method.md#metric-choices, docs/method.md#sysadmin-truncation, docs/method.md#four-rooms-w, docs/method.md#max-d on the real domain builders."""
 
 import numpy as np
 import pytest
@@ -15,7 +15,7 @@ def test_sysadmin_40_iterate(N, max_d):
     )
     assert res.iterations == 40 and not res.converged
     assert res.max_d == pytest.approx(max_d, abs=5e-4)
-    # spec 3.5: the sup-change at iteration 35 is still about 4.2e-3 / 1.4e-2 / 1.7e-2
+    # docs/method.md#sysadmin-truncation: the sup-change at iteration 35 is still about 4.2e-3 / 1.4e-2 / 1.7e-2
     assert res.changes[35] == pytest.approx({2: 4.2e-3, 3: 1.4e-2, 4: 1.7e-2}[N], rel=0.05)
 
 

@@ -37,7 +37,7 @@ def sysadmin3():
 
 def ferns_metric(P, R, gamma, tol=1e-10, max_iter=3000):
     """Same-action Ferns iteration rho' = max_a |dr| + gamma W_rho (exact OT), then the pair metric
-    d(x, y) = |r(x) - r(y)| + gamma W_rho(P_x, P_y) with the final rho (spec 3.1 variant (a)).
+    d(x, y) = |r(x) - r(y)| + gamma W_rho(P_x, P_y) with the final rho (docs/method.md#ground-costs variant (a)).
     Returns (d (n, n), rho (S, S))."""
     S, A, _ = P.shape
     rho = np.zeros((S, S))

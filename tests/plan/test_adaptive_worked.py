@@ -1,4 +1,4 @@
-"""Switch and skip decisions of the adaptive controller (spec 5.4) on a hand-built three-rung ladder.
+"""Switch and skip decisions of the adaptive controller (docs/method.md#adaptive-controller) on a hand-built three-rung ladder.
 
 MDP: 4 states, 1 action, every state a self-loop; r = (1, 1, 1, 2); gamma = 1/2 (all numbers below
 are exact binary fractions, so the equality cases of the tests are exact). n = 4.

@@ -1,4 +1,4 @@
-"""End-to-end check against the spec's published-number checks on DoorKey (spec 4.6, 5.4, 5.5), using
+"""End-to-end check against the published-number checks on DoorKey (docs/method.md#warm-vs-cold, docs/method.md#adaptive-controller, docs/method.md#evaluation), using
 the package's metric and rate-distortion stages (skipped while those modules are absent)."""
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ def test_doorkey_optimum_and_warm_adaptive_switches():
     m = build("doorkey")
     P, R, gamma = m.P, m.R, m.gamma
     V, Q = value_iteration(P, R, gamma)
-    assert round(float(V.mean()), 6) == 0.773640  # spec 5.5
+    assert round(float(V.mean()), 6) == 0.773640  # docs/method.md#evaluation
     base = base_trace(P, R, gamma, 100, V_star=V, Q_star=Q)
     assert abs(base["policy_return"][-1] - V.mean()) < 1e-15
     assert int(np.argmax(base["policy_return"] >= V.mean() - 1e-9)) == 12  # base reaches the optimum at sweep 12
@@ -26,14 +26,14 @@ def test_doorkey_optimum_and_warm_adaptive_switches():
         P, R, gamma, ground_cost="same_action", wasserstein="deterministic", iteration="rho", tol=1e-4, max_iter=200
     )
     d = res.d
-    stages, prev = [], None  # warm chain on the adaptive ladder {6, 7, 8, 9, 10} (spec 4.6)
+    stages, prev = [], None  # warm chain on the adaptive ladder {6, 7, 8, 9, 10} (docs/method.md#warm-vs-cold)
     for b in (6, 7, 8, 9, 10):
         init = None if prev is None else rd.warm_start_init(prev.encoder_full, prev.decoder_full, d)
         prev = rd.fit_flat(d, b, max_outer=200, max_inner=50, init=init)
         stages.append(Stage(b, prev.encoder, prev.decoder, rd.mean_distortion(prev.encoder, prev.decoder, d)))
     tr = adaptive_trace(P, R, gamma, stages, 100, V_star=V, Q_star=Q)
-    # spec 5.4 warm-mode check: e0 = 0.684 <= eps0 = 0.722; beta = 7 skipped; beta = 8 accepted (e' = 0.613);
-    # switches logged at updates [1, 8, 41]; stages 6 -> 8 -> 9 -> 10; best return 0.771321 (spec 4.6)
+    # docs/method.md#adaptive-controller warm-mode check: e0 = 0.684 <= eps0 = 0.722; beta = 7 skipped; beta = 8 accepted (e' = 0.613);
+    # switches logged at updates [1, 8, 41]; stages 6 -> 8 -> 9 -> 10; best return 0.771321 (docs/method.md#warm-vs-cold)
     ev = tr.events[0]
     assert round(ev["residual"], 3) == 0.684 and round(ev["threshold"], 3) == 0.722
     assert [p["decision"] for p in ev["probes"]] == ["skipped", "accepted"]
@@ -42,7 +42,7 @@ def test_doorkey_optimum_and_warm_adaptive_switches():
     assert [stages[i].beta for i in tr.attrs["stage_sequence"]] == [6, 8, 9, 10]
     assert round(float(tr["policy_return"].max()), 6) == 0.771321
     # fixed beta = 10 (warm chain of the fixed ladder 6, 7, 7.5, 8, 10) reaches the optimum at sweep 13,
-    # ends at 0.771321 (spec 5.5)
+    # ends at 0.771321 (docs/method.md#evaluation)
     prev = None
     for b in (6, 7, 7.5, 8, 10):
         init = None if prev is None else rd.warm_start_init(prev.encoder_full, prev.decoder_full, d)

@@ -1,4 +1,4 @@
-"""Operators, value iteration, exact evaluation and the soft abstract MDP (paper Secs. 3-4, App. A, H)."""
+"""Operators, value iteration, exact evaluation and the soft abstract MDP (paper Secs. 3-4, App. A, G)."""
 
 from __future__ import annotations
 
@@ -270,7 +270,7 @@ def test_soft_mdp_admissible_actions_and_stochasticity():
     assert np.allclose(soft.Pbar.sum(axis=2), 1.0)
     assert (soft.rbar >= R.min() - 1e-12).all() and (soft.rbar <= R.max() + 1e-12).all()
     assert soft.admissible[:, :3].all() and not soft.admissible[:, 3].any()
-    # brute force of eq. 2 at one entry
+    # brute force of eq. (4) at one entry
     u, v = 1, 2
     ref = sum(R[s, a] * eta_S[u, s] * eta_A[u, v, a] for s in range(5) for a in range(3))
     assert abs(soft.rbar[u, v] - ref) < 1e-14

@@ -1,4 +1,4 @@
-"""Base, fixed and adaptive traces against naive transcriptions of spec 5.2-5.4 and exact identities."""
+"""Base, fixed and adaptive traces against naive transcriptions of docs/method.md#base-trace, docs/method.md#fixed-traces, docs/method.md#adaptive-controller and exact identities."""
 
 from __future__ import annotations
 
@@ -135,7 +135,7 @@ def naive_fixed(P, R, gamma, enc, dec, budget, V, Q):
 
 
 def naive_adaptive(P, R, gamma, stages, budget, V, Q):
-    """Direct transcription of spec 5.4 (per-code Qbar, F on all n pairs)."""
+    """Direct transcription of docs/method.md#adaptive-controller (per-code Qbar, F on all n pairs)."""
     S, A, _ = P.shape
     n = S * A
     L = len(stages)
@@ -253,7 +253,8 @@ def test_fixed_sweep_rule_and_real_cost_of_duplicates():
     P, R, gamma = random_mdp(10, 4, seed=4)
     n = 40
     V, Q = value_iteration(P, R, gamma)
-    assert fixed_sweeps(100, 1165, 59) == 1975 and fixed_sweeps(100, 1165, 233) == 500  # spec 5.3 DoorKey
+    # docs/method.md#fixed-traces DoorKey
+    assert fixed_sweeps(100, 1165, 59) == 1975 and fixed_sweeps(100, 1165, 233) == 500
     # beta = 0 rung: all n codes on one representative; costs n notionally, ~2n really
     enc = np.full((n, n), 1.0 / n)
     tr = fixed_trace(P, R, gamma, Stage(0.0, enc, np.full(n, 7), 1.0), 3, V_star=V, Q_star=Q)

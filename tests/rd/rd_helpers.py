@@ -1,6 +1,6 @@
 """Test/benchmark helpers for the rd stage: cheap stand-in metrics (NOT the project's metric module).
 
-* :func:`ferns_deterministic` - same-action Ferns iteration on a deterministic successor (spec 3.3),
+* :func:`ferns_deterministic` - same-action Ferns iteration on a deterministic successor (docs/method.md#deterministic-w),
   used for Taxi and DoorKey before/independently of ``rdabs.metric``.
 * :func:`random_metric` - a random finite metric (Euclidean distances of random points).
 """
@@ -20,7 +20,7 @@ def successor_table(P):
 
 
 def ferns_deterministic(P, R, gamma, tol, cap):
-    """Same-action Ferns metric on a deterministic MDP (spec 3.3).
+    """Same-action Ferns metric on a deterministic MDP (docs/method.md#deterministic-w).
 
     rho_{k+1}(s,u) = max_a |r(s,a) - r(u,a)| + gamma rho_k(succ_a(s), succ_a(u)), diag 0, from 0,
     stop at the first sup-change < tol (return that iterate) or at ``cap``. Then

@@ -1,4 +1,4 @@
-"""Flat Blahut-Arimoto solver (Algorithm 2 as in spec 4.3): known answers, invariants, reference."""
+"""Flat Blahut-Arimoto solver (Algorithm 2 as in docs/method.md#ba-loop): known answers, invariants, reference."""
 
 from __future__ import annotations
 
@@ -30,7 +30,7 @@ def hb(p):
 
 
 def reference_fit(D, beta, max_outer, max_inner, tol=1e-6, floor=1e-15, rtol=1e-9, init=None):
-    """Spec 4.3 written out literally: explicit log-domain encoder, per-code medoid, no tricks."""
+    """The loop of docs/method.md#ba-loop written out literally: explicit log-domain encoder, per-code medoid, no tricks."""
     n = D.shape[0]
     mu = 1.0 / n
     if init is None:
@@ -128,20 +128,20 @@ def test_beta_zero_rate_zero_global_medoid(D):
     medoid = int(np.argmax(col <= col.min() * (1 + 1e-9)))
     assert np.all(fit.decoder_full == medoid)
     assert fit.outer_iterations == 2 and fit.converged
-    assert fit.n_active == n  # 1/n > 1e-4: every code survives (spec 4.5)
+    assert fit.n_active == n  # 1/n > 1e-4: every code survives (docs/method.md#beta-zero)
     assert raw_rate_bits(fit.encoder) == pytest.approx(0.0, abs=1e-12)
     info = information_diagnostics(fit.encoder, fit.decoder, D, n, 1)
     assert info["distortion"] == pytest.approx(col.min(), rel=1e-12)
     assert info["projected_bits"] == pytest.approx(0.0, abs=1e-12)
 
 
-# ------------------------------------------------------------------ trajectory = literal spec
+# ------------------------------------------------------------------ trajectory = literal loop
 
 
 @given(metrics, st.floats(0.0, 40.0), st.integers(1, 30))
 @SETTINGS
 def test_matches_literal_reference(D, beta, max_inner):
-    """Kernel/factored implementation follows the literal spec-4.3 loop step by step."""
+    """Kernel/factored implementation follows the literal loop of docs/method.md#ba-loop step by step."""
     fit = fit_flat(D, beta, max_outer=30, max_inner=max_inner)
     nu, g, counts = reference_fit(D, beta, 30, max_inner)
     assert list(fit.inner_per_outer) == counts

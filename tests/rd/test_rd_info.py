@@ -1,4 +1,4 @@
-"""Information diagnostics (spec 6.3): brute-force references and known values."""
+"""Information diagnostics (docs/method.md#information): brute-force references and known values."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Paper/spec numbers from the flat solver on the real domains (spec 4.5, 4.6, 6.3a, 6.5; Table 1)."""
+"""Published numbers from the flat solver on the real domains (docs/method.md#beta-zero, docs/method.md#warm-vs-cold, docs/method.md#medoid-ties, docs/method.md#table1-evidence; Table 1)."""
 
 from __future__ import annotations
 
@@ -14,13 +14,14 @@ def doorkey():
     from rdabs.domains import build
 
     m = build("doorkey")
-    d, _, it = ferns_deterministic(m.P, m.R, m.gamma, tol=1e-4, cap=200)  # spec 3.2/3.3
+    # docs/method.md#metric-choices, docs/method.md#deterministic-w
+    d, _, it = ferns_deterministic(m.P, m.R, m.gamma, tol=1e-4, cap=200)
     assert d.max() == pytest.approx(1.95)
     return d, m.n_states, m.n_actions
 
 
 def test_doorkey_cold_beta8_split(doorkey):
-    """Spec 6.3a: cold beta = 8 with the lowest-index tie rule gives 0.3753 x 0.3544 (total 0.133)."""
+    """docs/method.md#medoid-ties: cold beta = 8 with the lowest-index tie rule gives 0.3753 x 0.3544 (total 0.133)."""
     d, S, A = doorkey
     fit = fit_flat(d, 8.0, max_outer=200, max_inner=50)
     info = information_diagnostics(fit.encoder, fit.decoder, d, S, A)
@@ -28,7 +29,7 @@ def test_doorkey_cold_beta8_split(doorkey):
     assert info["state_fraction"] == pytest.approx(0.3753, abs=2e-4)
     assert info["action_fraction"] == pytest.approx(0.3544, abs=1e-4)
     assert info["total_fraction"] == pytest.approx(0.133, abs=5e-4)
-    # spec 6.3a: every code has several exactly tied candidates; the highest-index choice gives
+    # docs/method.md#medoid-ties: every code has several exactly tied candidates; the highest-index choice gives
     # 0.4135 x 0.3217 with the same distortion and total
     tr = medoid_tie_range(fit.encoder_full[:, fit.kept], d)
     assert np.array_equal(tr["lowest"], fit.decoder)
@@ -45,7 +46,7 @@ def test_doorkey_cold_beta8_split(doorkey):
 
 
 def test_doorkey_cold_beta6(doorkey):
-    """Spec 4.6 table, first row (cold): 59 active codes, eps 0.7223, I = 0.0953 (0.0954 here)."""
+    """docs/method.md#warm-vs-cold table, first row (cold): 59 active codes, eps 0.7223, I = 0.0953 (0.0954 here)."""
     d, S, A = doorkey
     fit = fit_flat(d, 6.0, max_outer=200, max_inner=50)
     info = information_diagnostics(fit.encoder, fit.decoder, d, S, A)
@@ -56,10 +57,10 @@ def test_doorkey_cold_beta6(doorkey):
 
 
 def test_doorkey_warm_chain_converged_matches_spec_table(doorkey):
-    """Spec 4.6 warm check values (K, eps, raw I) are those of the BA run to convergence.
+    """docs/method.md#warm-vs-cold warm check values (K, eps, raw I) are those of the BA run to convergence.
 
     With the published stop rule and a deterministic tie rule the warm fits stop after one outer
-    iteration (decoder unchanged) with the inner loop at its cap; the spec's table matches the
+    iteration (decoder unchanged) with the inner loop at its cap; that table matches the
     converged BA (here: an inner cap large enough for the BA to converge), see the rd report.
     """
     d, S, A = doorkey
@@ -89,7 +90,7 @@ def test_doorkey_warm_chain_converged_matches_spec_table(doorkey):
 
 @pytest.mark.slow
 def test_four_rooms_table1_point():
-    """Spec 6.5 / Table 1: Four Rooms cold beta = 10 gives 0.368 x 0.864, I = 9.0482 bits, eps 0.05557."""
+    """docs/method.md#table1-evidence / Table 1: Four Rooms cold beta = 10 gives 0.368 x 0.864, I = 9.0482 bits, eps 0.05557."""
     metric = pytest.importorskip("rdabs.metric")
     from rdabs.domains import build
 
@@ -114,7 +115,7 @@ def test_four_rooms_table1_point():
     assert info["distortion"] == pytest.approx(0.05557, abs=5e-6)
     assert info["state_bits_projected"] == pytest.approx(7.2585, abs=5e-5)
     assert info["action_bits_projected"] == pytest.approx(1.7898, abs=5e-5)
-    # beta = 0 (spec 4.5): every code at the global medoid, pair 472, eps 1.4894
+    # beta = 0 (docs/method.md#beta-zero): every code at the global medoid, pair 472, eps 1.4894
     f0 = fit_flat(d, 0.0, max_outer=500, max_inner=50)
     assert np.all(f0.decoder == 472) and f0.n_active == 1664
     i0 = information_diagnostics(f0.encoder, f0.decoder, d, m.n_states, m.n_actions)

@@ -1,5 +1,5 @@
 """The SLURM profile and the cluster check's files keep the settings that a one-node SLURM without
-accounting needs (traps measured in ../shared/notes/slurm-single-node.md).
+accounting needs (traps measured in docs/cluster.md#traps).
 
 Cheap: nothing here submits a job. The real submission test is .ci/slurm_check.sh (run by .ci/run).
 Uses Snakemake's own argument parser (snakemake.cli.get_argument_parser, Snakemake 9.27.1 pinned in

@@ -75,7 +75,7 @@ def ladder(variant, domain, family):
 
 
 def adaptive_reuses_fixed(variant, domain):
-    """Spec 4.7 reuse rule: equal ladders (as sets) -> the fixed fits are the adaptive stages."""
+    """docs/method.md#ladders reuse rule: equal ladders (as sets) -> the fixed fits are the adaptive stages."""
     lad = ladders(RESOLVED[variant], domain)
     return set(lad["fixed"]) == set(lad["adaptive"])
 
@@ -83,7 +83,7 @@ def adaptive_reuses_fixed(variant, domain):
 def stage_fit_path(variant, domain, family, beta):
     """The artifact holding the fit of rung `beta` of `family`.
 
-    Adaptive rungs reuse the fixed fit when the ladders coincide (spec 4.7), and in cold mode
+    Adaptive rungs reuse the fixed fit when the ladders coincide (docs/method.md#ladders), and in cold mode
     whenever the fixed ladder has the same beta (independent cold fits are deterministic, so the
     refit would be identical); otherwise the adaptive ladder has its own jobs (and warm chain).
     """

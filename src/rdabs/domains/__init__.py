@@ -1,4 +1,4 @@
-"""MDP builders for the paper's domains (reproduction spec, section 2).
+"""MDP builders for the paper's domains (docs/method.md#mdps).
 
 Each builder returns an :class:`MDP` following :mod:`rdabs.conventions`. Use :func:`build` with a
 domain name (``four_rooms``, ``taxi``, ``doorkey``, ``sysadmin``) and its keyword parameters.

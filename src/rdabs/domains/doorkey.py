@@ -1,10 +1,10 @@
-"""Fully observable 5x5 DoorKey (spec 2.3; paper App. H).
+"""Fully observable 5x5 DoorKey (docs/method.md#doorkey; paper App. G).
 
 Coordinates ``(x, y)`` = (column, row), y down, no border wall. Wall at ``x = 2`` for
 ``y in {0, 1, 3, 4}``, door at (2, 2), key at (1, 3), goal at (3, 3). Directions 0 north, 1 east,
 2 south, 3 west. Phases ``(has_key, door_open)`` in the order (0,0), (1,0), (1,1); states are
 phase-major, then traversable positions y-major / x ascending, then direction; state 232 is the
-absorbing terminal. Unreachable right-room closed-door states are kept (spec 2.3).
+absorbing terminal. Unreachable right-room closed-door states are kept (docs/method.md#doorkey).
 Actions 0 turn_left, 1 turn_right, 2 forward, 3 pickup, 4 toggle.
 """
 
@@ -32,7 +32,7 @@ def traversable(pos, door_open: int) -> bool:
 
 
 def enumerate_states(reachable_only: bool = False):
-    """List of ``(phase_index, (x, y), direction)`` in the spec's order (terminal excluded)."""
+    """List of ``(phase_index, (x, y), direction)`` in the documented order (docs/method.md#doorkey) (terminal excluded)."""
     out = []
     for ph, (has_key, door_open) in enumerate(PHASES):
         for y in range(SIZE):
@@ -47,7 +47,7 @@ def enumerate_states(reachable_only: bool = False):
 
 
 def build(gamma: float = 0.95, reachable_only: bool = False):
-    """Build DoorKey. ``reachable_only=True`` drops the closed-door right-room states (spec 9, row 14)."""
+    """Build DoorKey. ``reachable_only=True`` drops the closed-door right-room states (docs/method.md#choice-doorkey-states)."""
     from rdabs.domains import MDP
 
     states = enumerate_states(reachable_only)

@@ -1,4 +1,4 @@
-"""Four Rooms with uniform reset on reaching the current goal (spec 2.1; paper App. H).
+"""Four Rooms with uniform reset on reaching the current goal (docs/method.md#four-rooms; paper App. G).
 
 Grid 11x11, row 0 at the top, no outer wall ring. 104 playable cells indexed row-major; state
 ``s = 4 * cell + goal``; actions 0 up, 1 right, 2 down, 3 left. With probability ``1 - slip`` the

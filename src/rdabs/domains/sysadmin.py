@@ -1,4 +1,4 @@
-"""SysAdmin ring (spec 2.4; paper App. H, Guestrin et al. 2003).
+"""SysAdmin ring (docs/method.md#sysadmin; paper App. G, Guestrin et al. 2003).
 
 State ``s = sum_i x_i 2^i`` (bit i is machine i, 1 = up), ``|S| = 2^N``. Action 0 is noop and
 action ``1 + i`` reboots machine ``i``. Machines transition independently given ``(s, a)``:

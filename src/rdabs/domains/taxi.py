@@ -1,4 +1,4 @@
-"""Taxi-v3 dynamics with an absorbing success state (spec 2.2; paper App. H).
+"""Taxi-v3 dynamics with an absorbing success state (docs/method.md#taxi; paper App. G).
 
 State ``s = ((row * 5 + col) * 5 + passenger) * 4 + destination`` for the 500 nonterminal states
 (passenger 0..3 at depot R, G, Y, B, 4 in the taxi) and ``500`` the absorbing success state.

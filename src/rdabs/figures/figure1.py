@@ -1,21 +1,21 @@
-"""Figure 1: adaptive abstractions on the tabular benchmarks (paper Sec. 5.1, Fig. "toy";
-reproduction spec section 8 and section 9 rows 10, 11).
+"""Figure 1: adaptive abstractions on the tabular benchmarks (paper Sec. 6.1, Fig. 1;
+docs/method.md#figures, docs/method.md#choice-compute-axis, docs/method.md#choice-frontier-rate).
 
 One column per domain. Rows:
 
 1. schematic of the domain, drawn from ``mdp.meta`` (:mod:`rdabs.figures.schematics`);
 2. the fixed-family compression-distortion frontier: x = mu-average distortion
    eps = sum_x mu(x) sum_z nu(z|x) D[x, g(z)] in raw metric units, y = effective pairs / n, with
-   y = 2^{I(X;Z)} / n (``frontier_rate="raw"``, published-numbers choice, spec 9 row 11) or
+   y = 2^{I(X;Z)} / n (``frontier_rate="raw"``, published-numbers choice, docs/method.md#choice-frontier-rate) or
    y = 2^{I(S,A;Sbar) + I(S,A;Abar|Sbar)} / n (``"projected"``); one point per fixed beta, labelled;
 3. the adaptive controller's beta (step plot of the current stage's beta);
 4. exact returns (1/|S|) sum_s v^pi(s) of the greedy policies: base (grey), one colour per fixed beta,
    adaptive (bold black), dashed optimal line (1/|S|) sum_s V*(s).
 
 Rows 3-4 share the x axis: ``compute_axis="updates"`` uses the number of Bellman updates applied in
-that trace, max(sweep, 0) (published-numbers choice, spec 9 row 10; the adaptive ``sweep = -1`` row
+that trace, max(sweep, 0) (published-numbers choice, docs/method.md#choice-compute-axis; the adaptive ``sweep = -1`` row
 has Q = 0 like the sweep-0 row); ``"equivalent_sweeps"`` uses cumulative cost / n. On either axis the
-y values of rows that share an x are averaged (spec 8). Only x <= ``max_sweep`` is shown.
+y values of rows that share an x are averaged (docs/method.md#figures). Only x <= ``max_sweep`` is shown.
 Fixed-beta colours are the same in rows 2 and 4.
 """
 

@@ -1,7 +1,7 @@
-"""Figure 2: adaptive abstractions on SysAdmin (paper Sec. 5.2, Fig. "sysadmin"; reproduction spec
-sections 7.2, 7.3 and 8).
+"""Figure 2: adaptive abstractions on SysAdmin (paper Sec. 6.2, Fig. 2; docs/method.md#sysadmin-selection, docs/method.md#sysadmin-quantities,
+docs/method.md#figures).
 
-* (A) schematic ring of ``ring_n`` machines, the ``down`` ones (0-based; spec: M3 and M6) failed.
+* (A) schematic ring of ``ring_n`` machines, the ``down`` ones (0-based; the paper's M3 and M6) failed.
 * (B) one fixed-family RD frontier per N: x = eps / max D(N), y = 2^{I(S,A;Sbar)+I(S,A;Abar|Sbar)} / n,
   the points of each N joined in order of effective size (y), a star at the selected row of each N.
 * (C) against N at the selected row: total 2^{rate}/n (black diamonds), state fraction

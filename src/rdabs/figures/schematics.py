@@ -1,16 +1,16 @@
 """Domain schematics drawn from the MDP metadata (Figure 1 top row, Figure 2 panel A).
 
-Every picture is derived from ``mdp.meta`` (reproduction spec section 2), never hard-coded:
+Every picture is derived from ``mdp.meta`` (docs/method.md#mdps), never hard-coded:
 
-* Four Rooms (spec 2.1): ``meta["layout"]``, 11 text rows (a newline-joined string or a list of
+* Four Rooms (docs/method.md#four-rooms): ``meta["layout"]``, 11 text rows (a newline-joined string or a list of
   rows), ``#`` wall, ``H`` hallway, ``C`` goal centre, ``.`` floor; ``meta["goal_cells"]`` the
   row-major indices of the goal centres among the non-wall cells (goal index order).
-* Taxi (spec 2.2): ``meta["map"]`` the Taxi-v3 text map (cell (r, c) at character 2c+1 of line 1+r,
+* Taxi (docs/method.md#taxi): ``meta["map"]`` the Taxi-v3 text map (cell (r, c) at character 2c+1 of line 1+r,
   ``|`` at 2c+2 blocks east, at 2c blocks west); ``meta["depots"]`` the depot (row, col) list in
   location-index order.
-* DoorKey (spec 2.3): ``meta`` keys ``size``, ``walls`` (list of (x, y)), ``door``, ``key``, ``goal``,
+* DoorKey (docs/method.md#doorkey): ``meta`` keys ``size``, ``walls`` (list of (x, y)), ``door``, ``key``, ``goal``,
   with (x, y) = (column, row), y down.
-* SysAdmin ring (spec 2.4, 8): ``ring_n`` machines on a cycle, the ``down`` ones (0-based) marked.
+* SysAdmin ring (docs/method.md#sysadmin, docs/method.md#figures): ``ring_n`` machines on a cycle, the ``down`` ones (0-based) marked.
 
 Drawing convention: one unit per grid cell, row 0 at the top (the y axis is inverted).
 """

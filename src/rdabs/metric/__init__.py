@@ -1,7 +1,7 @@
-"""Metric stage (issue 3): fixed-point state-action bisimulation metrics and one-step distortions.
+"""Metric stage: fixed-point state-action bisimulation metrics and one-step distortions.
 
 ``d((s,a),(u,b)) = |r(s,a) - r(u,b)| + gamma * W_rho(P(.|s,a), P(.|u,b))`` with a state ground metric
-``rho`` obtained as the fixed point of an action-matching rule (spec 3; paper App. E, App. G).
+``rho`` obtained as the fixed point of an action-matching rule (docs/method.md#metric; paper App. C, App. G).
 
 Public API::
 

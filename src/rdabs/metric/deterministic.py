@@ -1,4 +1,4 @@
-"""Deterministic MDPs (Taxi, DoorKey; spec 3.3): ``W_rho(delta_i, delta_j) = rho(i, j)``.
+"""Deterministic MDPs (Taxi, DoorKey; docs/method.md#deterministic-w): ``W_rho(delta_i, delta_j) = rho(i, j)``.
 
 If every row of ``P`` is a point mass, ``P(. | s, a) = delta_{succ(s, a)}``, the pair metric is
 ``d((s,a),(u,b)) = |r(s,a) - r(u,b)| + gamma * rho(succ(s,a), succ(u,b))`` and the state update

@@ -1,4 +1,4 @@
-"""Fixed-point state-action bisimulation metrics (paper App. E / App. G "Distortion"; spec 3).
+"""Fixed-point state-action bisimulation metrics (paper App. C / App. G "Distortion"; docs/method.md#metric).
 
 The pair metric is ``d_rho(x, y) = |r(x) - r(y)| + gamma * W_rho(P_x, P_y)`` (``x = (s, a)``,
 ``y = (u, b)``, all pairs, across actions) for a state metric ``rho`` that is itself the fixed point
@@ -6,7 +6,7 @@ of ``rho = G(d_rho)`` with ``G`` one of the ground costs of :mod:`rdabs.metric.g
 (``same_action``, ``matching``, ``hausdorff``). ``rho -> G(d_rho)`` is monotone and a
 ``gamma``-contraction in the sup norm, so the fixed point is unique.
 
-Two iteration schemes (spec 3.2):
+Two iteration schemes (docs/method.md#metric-choices):
 
 * ``iteration="rho"`` (Taxi, DoorKey, SysAdmin): ``rho_{k+1} = G(d_{rho_k})`` from ``rho_0 = 0``;
   stop at the first ``||rho_{k+1} - rho_k||_inf < tol`` (strict) or after ``max_iter`` updates;
@@ -31,7 +31,7 @@ Solvers for ``iteration="rho"``:
   Picard (truncation semantics, e.g. SysAdmin's 40 iterates).
 
 Wasserstein evaluation (``wasserstein=``): ``"deterministic"`` (successor lookup), ``"four_rooms_exact"``
-(exact uniform-reset + sparse structure), ``"four_rooms_published"`` (the published defect, spec 3.6),
+(exact uniform-reset + sparse structure), ``"four_rooms_published"`` (the published defect, docs/method.md#four-rooms-w-published),
 ``"exact_ot"`` (network simplex on every distinct distribution pair, one per symmetry orbit) and
 ``"auto"`` (deterministic rows -> successor lookup; every row uniform + <= 2 atoms -> exact structured
 formula; otherwise exact OT).
@@ -300,7 +300,7 @@ def compute_metric(
 ) -> MetricResult:
     """Fixed-point state-action bisimulation metric ``d`` and its ground state metric ``rho``.
 
-    Parameters follow spec 3.2: ``P`` (S, A, S), ``R`` (S, A), ``gamma``; ``ground_cost`` in
+    Parameters follow docs/method.md#metric-choices: ``P`` (S, A, S), ``R`` (S, A), ``gamma``; ``ground_cost`` in
     {``same_action``, ``matching``, ``hausdorff``}; stop at a sup-norm change ``< tol`` or after
     ``max_iter`` updates; ``iteration`` in {``rho``, ``joint``}; ``wasserstein`` in
     {``auto``, ``deterministic``, ``four_rooms_exact``, ``four_rooms_published``, ``exact_ot``};

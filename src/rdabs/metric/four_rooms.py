@@ -1,13 +1,13 @@
-"""Structured exact Wasserstein for "uniform reset + sparse" transitions (Four Rooms, spec 3.6).
+"""Structured exact Wasserstein for "uniform reset + sparse" transitions (Four Rooms, docs/method.md#four-rooms-w).
 
 Each next-state law is decomposed as ``P_x = w_x U + R_x`` with ``U`` uniform on the ``S`` states,
 ``w_x = S * min_s P_x(s)`` and ``R_x`` the non-negative remainder (a sub-probability of mass
 ``1 - w_x``). The decomposition is exact and computed from ``P`` itself
 (:func:`uniform_sparse_structure`); the fast path applies whenever every ``R_x`` has at most two
 atoms. In Four Rooms ``w_x = p_x = r(x)`` (the goal-reset probability) and ``R_x`` is the move/slip
-part (spec 2.1, "Structured form").
+part (docs/method.md#four-rooms, structured form).
 
-Exact ``W_rho`` for a pseudometric ``rho`` (shared mass cancels, spec 3.6 "Exact structured W"):
+Exact ``W_rho`` for a pseudometric ``rho`` (shared mass cancels, docs/method.md#four-rooms-w):
 
 * ``w_x = w_y``: ``W = W(R_x, R_y)`` - a transport between supports of at most two points each,
   solved in closed form (the ``2 x 2`` case is linear in the mass ``x_11`` sent from ``s_1`` to
@@ -19,7 +19,7 @@ Exact ``W_rho`` for a pseudometric ``rho`` (shared mass cancels, spec 3.6 "Exact
   to ``t_1``, the rest to ``t_2`` (exact for two targets).
 
 **[published-numbers choice]** ``defect=True`` reproduces the published Four Rooms formula
-(spec 3.6 "The defect"): in the mixed case the non-reset source mass is multiplied by
+(docs/method.md#four-rooms-w-published): in the mixed case the non-reset source mass is multiplied by
 ``(1 - w_x)`` a second time (single target: ``(w_x - w_y) m(y*) + (1 - w_x)^2 rho(r_x, y*)``; two
 targets: source total ``w_x + (1 - w_x)^2 < 1``, ``t_1`` (the lower state index) is filled to
 ``q_1`` and the deficit falls on ``t_2``). Equal-``w`` cases are unaffected.

@@ -1,12 +1,12 @@
-"""State-level ground costs: from a pair metric ``d`` to a state metric ``rho`` (spec 3.1).
+"""State-level ground costs: from a pair metric ``d`` to a state metric ``rho`` (docs/method.md#ground-costs).
 
-Notation (paper Sec. 3 / App. E; reproduction spec 3.1). For states ``s, u`` write the
+Notation (paper Sec. 4.1 / App. C; docs/method.md#ground-costs). For states ``s, u`` write the
 ``|A| x |A|`` block ``B[a, b] = d((s, a), (u, b))``. The three state updates are
 
-* ``same_action`` (Ferns, App. E eq. ``ferns-state-operator``):  ``rho(s,u) = max_a B[a, a]``;
+* ``same_action`` (Ferns, App. C eq. (35)):  ``rho(s,u) = max_a B[a, a]``;
 * ``matching`` (bottleneck bijective action matching):
   ``rho(s,u) = min_{phi in Perm(A)} max_a B[a, phi(a)]``;
-* ``hausdorff`` (the paper's ``D_H``, Definition 4 and App. E eq. ``lax-hausdorff-state-distance``):
+* ``hausdorff`` (the paper's ``D_H``, Definition 4 and App. C eq. (36)):
   ``rho(s,u) = max{ max_a min_b B[a,b], max_b min_a B[a,b] }``.
 
 For a fixed ``d``: hausdorff <= matching <= same_action pointwise. All are computed on the
@@ -310,7 +310,7 @@ def hausdorff_state_distance(d, n_states: int, n_actions: int) -> np.ndarray:
 
 
 def state_update(d, n_states: int, n_actions: int, ground_cost: str) -> np.ndarray:
-    """State metric from a pair metric ``d`` (spec 3.1, variants (a)-(c)).
+    """State metric from a pair metric ``d`` (docs/method.md#ground-costs, variants (a)-(c)).
 
     ``ground_cost``: ``"same_action"`` (``max_a d((s,a),(u,a))``), ``"matching"`` (bottleneck
     bijection ``min_phi max_a d((s,a),(u,phi(a)))``, exact) or ``"hausdorff"`` (``D_H``).

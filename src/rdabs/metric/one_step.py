@@ -1,11 +1,11 @@
-"""One-step Bellman-compatible distortions (paper App. E; spec 3.8).
+"""One-step Bellman-compatible distortions (paper App. C; docs/method.md#one-step-metrics).
 
 * ``kind="tv"``: ``d(x, y) = |r(x) - r(y)| + gamma * C * d_TV(P_x, P_y)`` with the paper's
-  ``d_TV(p, q) = sum_s |p(s) - q(s)|`` (App. E, bounded ``L^inf`` class of radius ``C``);
-  ``half=True`` uses ``(1/2) sum |p - q|`` (spec 3.8 / 9 row 16, the convention that accompanied the
+  ``d_TV(p, q) = sum_s |p(s) - q(s)|`` (App. C, bounded ``L^inf`` class of radius ``C``);
+  ``half=True`` uses ``(1/2) sum |p - q|`` (docs/method.md#one-step-metrics, docs/method.md#choice-tv-convention, the convention that accompanied the
   published configuration).
 * ``kind="lipschitz"``: ``d(x, y) = |r(x) - r(y)| + gamma * C * W_{1,rho}(P_x, P_y)`` for a given
-  base state metric ``rho`` (S, S) (App. E, bounded Lipschitz class). ``W`` is exact: successor
+  base state metric ``rho`` (S, S) (App. C, bounded Lipschitz class). ``W`` is exact: successor
   lookup for deterministic ``P``, the exact structured formula for uniform + sparse laws, otherwise
   the network simplex (one solve per distinct distribution pair, Kantorovich-Rubinstein reduced
   when ``rho`` is a pseudometric, the plain transport problem otherwise).
@@ -42,7 +42,7 @@ def _l1_table(rows):
 def one_step_metric(
     P, R, gamma, kind: str = "tv", C: float = 1.0, half: bool = False, rho=None, symmetry="auto"
 ) -> np.ndarray:
-    """One-step distortion of App. E (see module docstring); returns ``(n, n)``.
+    """One-step distortion of App. C (see module docstring); returns ``(n, n)``.
 
     ``symmetry`` (``kind='lipschitz'``, exact-OT path): verified MDP automorphisms that also leave
     ``rho`` invariant are used to share transport solves, as in :func:`compute_metric`.

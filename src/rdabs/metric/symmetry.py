@@ -1,4 +1,4 @@
-"""MDP automorphisms and orbit reduction of the Wasserstein solves (issue 3 hints).
+"""MDP automorphisms and orbit reduction of the Wasserstein solves.
 
 An automorphism ``g = (sigma, tau)`` permutes states and actions with
 ``P[sigma(s), tau(a), sigma(s')] = P[s, a, s']`` and ``R[sigma(s), tau(a)] = R[s, a]``. The metric

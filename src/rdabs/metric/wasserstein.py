@@ -1,4 +1,4 @@
-"""Exact Wasserstein-1 distances between next-state distributions (paper App. E, spec 3.1 / 3.4).
+"""Exact Wasserstein-1 distances between next-state distributions (paper App. C, docs/method.md#ground-costs, docs/method.md#exact-ot).
 
 ``W_rho(p, q) = min_{zeta in Pi(p, q)} sum_{s,u} rho(s, u) zeta(s, u)`` for a ground cost ``rho``
 on states, ``p, q`` of shape ``(S,)``. Every solve here is exact: closed forms for one-atom sides,
@@ -29,7 +29,7 @@ except Exception:  # pragma: no cover - fallback through the public API
     _emd_c = None
 import ot
 
-MASS_EPS = 1e-15  # |p_i - q_i| <= MASS_EPS is treated as equal mass (spec 3.4)
+MASS_EPS = 1e-15  # |p_i - q_i| <= MASS_EPS is treated as equal mass (docs/method.md#exact-ot)
 MERGE_ATOL = 1e-14  # distributions are merged only if they agree entrywise to this
 _NUM_ITER_MAX = 10_000_000
 

@@ -1,4 +1,4 @@
-"""Planning stage science (paper Secs. 3-5, App. A, App. H; reproduction spec 5): operators, exact
+"""Planning stage science (paper Secs. 3-5, App. A, App. G; docs/method.md#planning): operators, exact
 evaluation, base / fixed-beta / adaptive traces and the Theorem 1 certificate. Pure functions on
 arrays; the Snakemake stage and the HDF5 store live elsewhere.
 

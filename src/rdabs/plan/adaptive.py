@@ -1,13 +1,13 @@
-"""Adaptive controller (paper Sec. 5.2 "adaptive abstraction principle", App. H; spec 5.4 exactly).
+"""Adaptive controller (paper Sec. 4.2 "adaptive abstraction principle", Sec. 5.2, App. G; docs/method.md#adaptive-controller exactly).
 
 Stages ``i = 0..L-1`` (increasing beta) with pruned ``(nu_i, g_i)``, sizes ``|Z_i|`` and switching
 errors ``eps_i`` (the mu-average distortion; or the worst-case ``Delta_H`` with
-``switch_error="worst_case"``, spec 9 row 6). Controller state ``(i, Qbar, c)`` starts at
+``switch_error="worst_case"``, docs/method.md#choice-switching-error). Controller state ``(i, Qbar, c)`` starts at
 ``(0, 0, 0)``; at most ``ceil(B n / min_i |Z_i|)`` sweeps ``k = 0, 1, ...``:
 
 1. ``Q_gr = Gamma_i Qbar``, ``Qbar+ = Fbar_i Qbar``, ``Q_gr+ = Gamma_i Qbar+``;
    residual ``e_k = max_s |max_a Q_gr+(s,a) - max_a Q_gr(s,a)|`` (``residual="grounded"``, the
-   paper profile) or ``||Qbar+ - Qbar||_inf`` (``residual="abstract"``, spec 9 row 7).
+   paper profile) or ``||Qbar+ - Qbar||_inf`` (``residual="abstract"``, docs/method.md#choice-residual).
 2. Switch iff ``i < L-1`` and ``e_k <= eps_i`` (non-strict).
 3. On a switch: ``Q_T = Gamma_i Qbar+``; for ``j = i+1..L-1``: ``Qbar_j = L_j Q_T`` (decoder
    read-out), probe residual ``e'_j`` (same definition as ``e_k`` at stage ``j``); accept the
@@ -36,7 +36,7 @@ __all__ = ["adaptive_trace", "max_adaptive_sweeps"]
 
 
 def max_adaptive_sweeps(budget, n_pairs, code_counts) -> int:
-    """``ceil(B n / min_i |Z_i|)`` (spec 5.4)."""
+    """``ceil(B n / min_i |Z_i|)`` (docs/method.md#adaptive-controller)."""
     from rdabs.plan.traces import fixed_sweeps
 
     return fixed_sweeps(budget, n_pairs, int(min(code_counts)))
@@ -58,7 +58,7 @@ def adaptive_trace(
     tie_tol=0.0,
     log=None,
 ) -> Trace:
-    """Run the adaptive controller of spec 5.4 on the ladder ``stages`` (list of :class:`Stage`,
+    """Run the adaptive controller of docs/method.md#adaptive-controller on the ladder ``stages`` (list of :class:`Stage`,
     increasing beta). Returns a :class:`Trace` with the published columns (module docstring) plus
     ``real_cost`` etc.; ``trace.events`` holds the switch/probe log and ``trace.attrs`` the
     metadata (``optimal_return``, ``switch_updates``, ``stage_sequence``, ...).

@@ -8,7 +8,7 @@ with ``Tdag = L T Gamma`` (Def. 3), ``Delta_H(kappa_S; d) = sup_s E_{U ~ kappa_S
 (Def. 4) and the Hausdorff state distance
 ``D_H(s,u) = max{ max_a min_b d((s,a),(u,b)), max_b min_a d((s,a),(u,b)) }``.
 
-Instance used here (flat joint code, spec 9 row 6 [reconstruction], see
+Instance used here (flat joint code, docs/method.md#choice-switching-error [reconstruction], see
 :func:`rdabs.plan.soft_mdp.flat_state_projection`): abstract states are the distinct
 representative states ``U = {g(z) // A}``; ``nu_S(u|s) = (1/A) sum_a sum_{z: u(z)=u} nu(z|s,a)``;
 ``eta_S(s|u) = 1{s=u}``; hence ``(L V)(u) = V(u)``, ``(Gamma Vbar)(s) = sum_u nu_S(u|s) Vbar(u)``,
@@ -21,7 +21,7 @@ the representative state ``u``. For the base trace (identity abstraction) ``Vbar
 hypothesis; ``hypothesis_holds`` is still reported).
 
 **Value class.** ``d = |r(x) - r(y)| + gamma W_{1,rho}(P_x, P_y)`` is Bellman-compatible for
-``V = {V : V 1-Lipschitz w.r.t. rho}`` (App. C, eq. 22), where ``rho`` must be the ground metric
+``V = {V : V 1-Lipschitz w.r.t. rho}`` (App. C, eq. (33)), where ``rho`` must be the ground metric
 that was used inside the Wasserstein term when ``d`` was formed. ``hypothesis_holds`` reports
 whether ``Gamma Vbar`` is in that class: ``max_{s,s'} |W(s) - W(s')| - rho(s, s') <= tol *
 max(1, ||W||_inf)`` (``lipschitz_excess`` is the left-hand side).

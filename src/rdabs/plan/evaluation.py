@@ -1,4 +1,4 @@
-"""Exact policy evaluation (paper App. H "Evaluation"; spec 5.5).
+"""Exact policy evaluation (paper App. G "Evaluation"; docs/method.md#evaluation).
 
 For a deterministic policy ``pi`` ``(S,)``: solve ``(I - gamma P^pi) v = r^pi`` by a dense linear
 solve, with ``r^pi(s) = r(s, pi(s))`` and ``P^pi(s, s') = P(s'|s, pi(s))``. The reported return is

@@ -1,23 +1,23 @@
-"""Planning operators on arrays (paper Sections 3-4 and App. H "Planning and grounding"; spec 5.1).
+"""Planning operators on arrays (paper Sections 3-4 and App. G "Planning and grounding"; docs/method.md#operators).
 
-Notation (paper / spec, one convention for the package, see :mod:`rdabs.conventions`):
+Notation (paper / docs/method.md#conventions, one convention for the package, see :mod:`rdabs.conventions`):
 
 * ``P`` ``(S, A, S)``, ``R`` ``(S, A)``, pairs ``x = s * A + a``, ``n = S * A``.
-* Flat joint code (the solver of App. F / spec 4): encoder ``nu`` ``(n, K)`` with rows summing to 1,
+* Flat joint code (the solver of App. F / docs/method.md#flat-ba): encoder ``nu`` ``(n, K)`` with rows summing to 1,
   decoder ``g`` ``(K,)`` of concrete pair indices (the representative ``g(z) = (u(z), b(z))`` with
   ``u(z) = g(z) // A``).
-* Concrete update (App. H):       ``(F Q)(s, a) = r(s, a) + gamma sum_s' P(s'|s,a) max_a' Q(s', a')``.
-* Backup of a value (eq. 1):      ``(B V)(s, a) = r(s, a) + gamma sum_s' P(s'|s,a) V(s')``.
+* Concrete update (App. G):       ``(F Q)(s, a) = r(s, a) + gamma sum_s' P(s'|s,a) max_a' Q(s', a')``.
+* Backup of a value (eq. (1)):      ``(B V)(s, a) = r(s, a) + gamma sum_s' P(s'|s,a) V(s')``.
 * Bellman optimality (Sec. 3):    ``(T V)(s) = max_a (B V)(s, a)``.
-* Grounding (App. H):             ``Q_gr(x) = sum_z nu(z|x) Qbar(z)``  (``ground(nu, Qbar)``).
-* Abstract update (App. H):       ``(Fbar Qbar)(z) = (F Q_gr)(g(z))``  -- F evaluated at the
+* Grounding (App. G):             ``Q_gr(x) = sum_z nu(z|x) Qbar(z)``  (``ground(nu, Qbar)``).
+* Abstract update (App. G):       ``(Fbar Qbar)(z) = (F Q_gr)(g(z))``  -- F evaluated at the
   representatives only (identical numbers to computing F on all n pairs and reading out).
-* Lifting by decoder read-out:    ``(L Q)(z) = Q(g(z))`` (spec 5.1; the deterministic-decoder lift).
-* Value-level lifting / grounding (eq. 5): ``(L V)(sbar) = sum_s eta_S(s|sbar) V(s)``,
+* Lifting by decoder read-out:    ``(L Q)(z) = Q(g(z))`` (docs/method.md#operators; the deterministic-decoder lift).
+* Value-level lifting / grounding (eq. (7)): ``(L V)(sbar) = sum_s eta_S(s|sbar) V(s)``,
   ``(Gamma Vbar)(s) = sum_sbar nu_S(sbar|s) Vbar(sbar)``.
 * Deformed Bellman operator (Def. 3): ``Tdag = L T Gamma``.
 
-Greedy policies break ties toward the lowest action index (spec 5.5).
+Greedy policies break ties toward the lowest action index (docs/method.md#evaluation).
 """
 
 from __future__ import annotations
@@ -61,7 +61,7 @@ def check_mdp_arrays(P, R, gamma):
 
 
 def backup(P, R, gamma, V):
-    """One-step backup ``(B V)(s, a) = r(s, a) + gamma E_{s'~P(.|s,a)} V(s')`` (paper eq. 1).
+    """One-step backup ``(B V)(s, a) = r(s, a) + gamma E_{s'~P(.|s,a)} V(s')`` (paper eq. (1)).
 
     ``V`` ``(S,)`` -> ``(S, A)``.
     """
@@ -79,7 +79,7 @@ def bellman_optimality(P, R, gamma, V):
 
 
 def concrete_update(P, R, gamma, Q):
-    """Concrete optimality update on Q (App. H): ``(F Q)(s,a) = r(s,a) + gamma sum_s' P(s'|s,a) max_a' Q(s',a')``.
+    """Concrete optimality update on Q (App. G): ``(F Q)(s,a) = r(s,a) + gamma sum_s' P(s'|s,a) max_a' Q(s',a')``.
 
     ``Q`` may be ``(S, A)`` or flat ``(n,)``; the result has the same shape.
     """
@@ -93,7 +93,7 @@ def concrete_update(P, R, gamma, Q):
 
 
 def value_iteration(P, R, gamma, tol=1e-12, max_iter=20000, *, log=None):
-    """Optimal references by value iteration from ``V_0 = 0`` (spec 5.1).
+    """Optimal references by value iteration from ``V_0 = 0`` (docs/method.md#operators).
 
     ``V_{k+1} = T V_k``; stops at the first ``k`` with ``||V_{k+1} - V_k||_inf < tol`` (strict) and
     returns that last iterate ``V* = V_{k+1}`` and ``Q* = r + gamma P V*`` (``(S, A)``).
@@ -140,7 +140,7 @@ def greedy_policy(Q, n_actions=None, tie_tol=0.0):
     """Deterministic greedy policy ``pi(s) = argmax_a Q(s, a)``, ties to the **lowest** action index.
 
     ``Q`` is ``(S, A)``, or flat ``(n,)`` together with ``n_actions``. Returns int64 ``(S,)``.
-    ``tie_tol = 0`` (default, spec 5.5): plain argmax, so only bit-identical values tie. With
+    ``tie_tol = 0`` (default, docs/method.md#evaluation): plain argmax, so only bit-identical values tie. With
     ``tie_tol > 0`` every action within ``tie_tol * max(1, max_a |Q(s, a)|)`` of the maximum counts
     as tied (useful where symmetric actions have equal values up to rounding, e.g. SysAdmin).
     """
@@ -178,7 +178,7 @@ def _check_encoder(nu, name="encoder"):
 
 
 def ground(nu, Qbar):
-    """Grounding through a soft encoder: ``Q_gr(x) = sum_z nu(z|x) Qbar(z)`` (App. H; eq. 5 for values).
+    """Grounding through a soft encoder: ``Q_gr(x) = sum_z nu(z|x) Qbar(z)`` (App. G; eq. (7) for values).
 
     ``nu`` ``(n, K)`` (or ``(S, Sbar)`` for values), ``Qbar`` ``(K,)`` -> ``(n,)``.
     """
@@ -193,9 +193,9 @@ def lift(decoder, Q):
     """Lifting concrete values to codes.
 
     * ``decoder`` an integer array ``(K,)`` of pair (or state) indices: decoder read-out
-      ``(L Q)(z) = Q(g(z))`` (spec 5.1; used at adaptive switches).
+      ``(L Q)(z) = Q(g(z))`` (docs/method.md#operators; used at adaptive switches).
     * ``decoder`` a float matrix ``eta`` ``(K, n)`` with rows summing to 1: posterior average
-      ``(L Q)(z) = sum_x eta(x|z) Q(x)`` (paper eq. 5).
+      ``(L Q)(z) = sum_x eta(x|z) Q(x)`` (paper eq. (7)).
     """
     Q = np.asarray(Q, dtype=np.float64).ravel()
     dec = np.asarray(decoder)
@@ -214,7 +214,7 @@ def lift(decoder, Q):
 
 
 def abstract_update(P, R, gamma, nu, g, Qbar):
-    """Abstract update by decoder read-out: ``(Fbar Qbar)(z) = (F Gamma Qbar)(g(z))`` (App. H).
+    """Abstract update by decoder read-out: ``(Fbar Qbar)(z) = (F Gamma Qbar)(g(z))`` (App. G).
 
     Only the grounded *greedy values* ``max_a (nu Qbar)(s, a)`` and the backup at the ``K``
     representative pairs are needed; F is never computed on all ``n`` pairs.
@@ -234,7 +234,7 @@ def abstract_update(P, R, gamma, nu, g, Qbar):
 
 
 def lift_value(V, eta_S):
-    """Value lifting (paper eq. 5): ``(L V)(sbar) = sum_s eta_S(s|sbar) V(s)``; ``eta_S`` ``(Sbar, S)``."""
+    """Value lifting (paper eq. (7)): ``(L V)(sbar) = sum_s eta_S(s|sbar) V(s)``; ``eta_S`` ``(Sbar, S)``."""
     eta_S = np.asarray(eta_S, dtype=np.float64)
     V = np.asarray(V, dtype=np.float64)
     if eta_S.ndim != 2 or V.shape != (eta_S.shape[1],):
@@ -243,7 +243,7 @@ def lift_value(V, eta_S):
 
 
 def ground_value(Vbar, nu_S):
-    """Value grounding (paper eq. 5): ``(Gamma Vbar)(s) = sum_sbar nu_S(sbar|s) Vbar(sbar)``; ``nu_S`` ``(S, Sbar)``."""
+    """Value grounding (paper eq. (7)): ``(Gamma Vbar)(s) = sum_sbar nu_S(sbar|s) Vbar(sbar)``; ``nu_S`` ``(S, Sbar)``."""
     nu_S = np.asarray(nu_S, dtype=np.float64)
     Vbar = np.asarray(Vbar, dtype=np.float64)
     if nu_S.ndim != 2 or Vbar.shape != (nu_S.shape[1],):

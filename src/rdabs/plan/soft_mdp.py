@@ -1,18 +1,18 @@
-"""Soft state-action abstraction (paper Definition 1) and the flat-code state projection (spec 9, row 6).
+"""Soft state-action abstraction (paper Definition 1) and the flat-code state projection (docs/method.md#choice-switching-error).
 
 Definition 1: given a state encoder ``nu_S(sbar|s)``, an action encoder ``nu_A(abar|s,a)``, a state
 decoder ``eta_S(s|sbar)`` and an action decoder ``eta_A(a|sbar,abar)``, with joint
 ``nu(sbar,abar|s,a) = nu_S(sbar|s) nu_A(abar|s,a)`` and ``eta(s,a|sbar,abar) = eta_S(s|sbar) eta_A(a|sbar,abar)``,
 
-* ``rbar(sbar, abar) = sum_{s,a} r(s,a) eta(s,a|sbar,abar)``                         (eq. 2)
-* ``Pbar(sbar'|sbar, abar) = sum_{s,a,s'} nu_S(sbar'|s') P(s'|s,a) eta(s,a|sbar,abar)``  (eq. 3)
+* ``rbar(sbar, abar) = sum_{s,a} r(s,a) eta(s,a|sbar,abar)``                         (eq. (4))
+* ``Pbar(sbar'|sbar, abar) = sum_{s,a,s'} nu_S(sbar'|s') P(s'|s,a) eta(s,a|sbar,abar)``  (eq. (5))
 * ``Abar(sbar) = {abar : exists s, a with nu(sbar, abar|s, a) > 0}``                 (admissible actions)
 
 For deterministic encoders/decoders (``f = (f_S, f_A)``, ``g = (g_S, g_A)``) this is the MDP
 homomorphism quotient ``rbar = r(g(sbar,abar))``, ``Pbar(sbar'|.) = sum_{f_S(s')=sbar'} P(s'|g(sbar,abar))``.
 
 The planner of the experiments uses one *flat joint code* ``z`` with a pair encoder ``nu(z|x)`` and
-pair decoder ``g(z)``. For the Theorem 1 certificate it is projected to states (spec 9 row 6,
+pair decoder ``g(z)``. For the Theorem 1 certificate it is projected to states (docs/method.md#choice-switching-error,
 [reconstruction]): the abstract states are the distinct representative states
 ``U = {u(z) = g(z) // A}``, with
 
@@ -74,7 +74,7 @@ def soft_abstract_mdp(P, R, gamma, *, nu_S, nu_A, eta_S, eta_A) -> SoftAbstractM
 
     Shapes: ``nu_S`` ``(S, Sbar)``, ``nu_A`` ``(S, A, Abar)``, ``eta_S`` ``(Sbar, S)``,
     ``eta_A`` ``(Sbar, Abar, A)``; each a conditional distribution over its last axis.
-    Returns :class:`SoftAbstractMDP` with ``rbar`` (eq. 2), ``Pbar`` (eq. 3) and the admissible
+    Returns :class:`SoftAbstractMDP` with ``rbar`` (eq. (4)), ``Pbar`` (eq. (5)) and the admissible
     action mask ``Abar(sbar)``.
     """
     P, R, gamma = check_mdp_arrays(P, R, gamma)
@@ -105,7 +105,7 @@ def soft_abstract_mdp(P, R, gamma, *, nu_S, nu_A, eta_S, eta_A) -> SoftAbstractM
 
 
 def abstract_bellman_optimality(mdp: SoftAbstractMDP, Vbar):
-    """Closed abstract Bellman operator (paper eq. 4): ``max_{abar in Abar(sbar)} rbar + gamma Pbar Vbar``.
+    """Closed abstract Bellman operator (paper eq. (6)): ``max_{abar in Abar(sbar)} rbar + gamma Pbar Vbar``.
 
     Abstract states with no admissible action get ``-inf``.
     """
@@ -145,7 +145,7 @@ def deterministic_abstraction(f_S, f_A, g_S, g_A, n_states, n_actions, n_abstrac
 
 
 def flat_state_projection(encoder, decoder, n_actions):
-    """Project a flat joint code to representative states (spec 9 row 6).
+    """Project a flat joint code to representative states (docs/method.md#choice-switching-error).
 
     ``encoder`` ``(n, K)`` soft pair encoder ``nu(z|x)``, ``decoder`` ``(K,)`` pair indices.
     Returns ``(rep_states (m,), nu_S (S, m))`` where ``rep_states`` are the distinct representative

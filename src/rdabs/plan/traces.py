@@ -1,4 +1,4 @@
-"""Base and fixed-beta planning traces (paper App. H "Planning and grounding", "Evaluation"; spec 5.2, 5.3, 5.5, 5.6).
+"""Base and fixed-beta planning traces (paper App. G "Planning and grounding", "Evaluation"; docs/method.md#base-trace, docs/method.md#fixed-traces, docs/method.md#evaluation, docs/method.md#compute-accounting).
 
 A *trace* records one row per checkpoint (see :data:`TRACE_COLUMNS`); it is a ``dict`` of 1-D
 arrays (:class:`Trace`) with the scalar metadata in ``trace.attrs`` (``optimal_return =
@@ -8,9 +8,9 @@ mean_s V*(s)``, ``gamma``, ``kind``, budgets and costs) and, for the adaptive co
 Row ``k`` of the base and fixed traces evaluates ``Q_k`` (grounded), the Q *before* update
 ``k + 1``, for ``k = 0..S_sweeps`` (``S_sweeps + 1`` rows):
 
-* base (spec 5.2): ``Q_0 = 0``, ``Q_{k+1} = F Q_k``, ``S_sweeps = B``, cost ``k * n``;
-* fixed (spec 5.3): ``Qbar_0 = 0``, ``Qbar_{k+1} = Fbar Qbar_k``, ``S_beta = ceil(B n / |Z_beta|)``,
-  cost ``k * |Z_beta|`` (duplicate representatives counted, spec 5.6), ``Q_k = nu Qbar_k``.
+* base (docs/method.md#base-trace): ``Q_0 = 0``, ``Q_{k+1} = F Q_k``, ``S_sweeps = B``, cost ``k * n``;
+* fixed (docs/method.md#fixed-traces): ``Qbar_0 = 0``, ``Qbar_{k+1} = Fbar Qbar_k``, ``S_beta = ceil(B n / |Z_beta|)``,
+  cost ``k * |Z_beta|`` (duplicate representatives counted, docs/method.md#compute-accounting), ``Q_k = nu Qbar_k``.
 
 Per row: the greedy concrete policy (ties to the lowest action), its exact mean return (dense
 solve, cached per policy), ``q_error = ||Q_k - Q*||_inf``, ``value_error = ||max_a Q_k - V*||_inf``,
@@ -80,7 +80,7 @@ TRACE_COLUMNS = (
     "true_error",
     "hypothesis_holds",
 )
-"""Published trace columns (issue 5, item 4), one entry per checkpoint."""
+"""Published trace columns, one entry per checkpoint."""
 
 EXTRA_COLUMNS = ("real_cost", "distinct_representatives", "lipschitz_excess", "bound_holds")
 """Additional columns: real cost (equivalent pair backups), number of distinct representatives,
@@ -93,7 +93,7 @@ _LOG_EVERY_S = 10.0
 
 @dataclass
 class Stage:
-    """One pruned abstraction of a ladder (spec 4.4, 5.3, 5.4).
+    """One pruned abstraction of a ladder (docs/method.md#pruning, docs/method.md#fixed-traces, docs/method.md#adaptive-controller).
 
     * ``beta``: the rung's beta.
     * ``encoder``: pruned soft encoder ``nu`` ``(n, K)`` (rows sum to 1). May be any array-like,
@@ -315,7 +315,7 @@ def _check_budget(budget):
 
 
 def fixed_sweeps(budget, n_pairs, n_codes) -> int:
-    """Spec 5.3 sweep budget ``S_beta = ceil(B n / |Z_beta|)`` (exact integer arithmetic for integer B)."""
+    """docs/method.md#fixed-traces sweep budget ``S_beta = ceil(B n / |Z_beta|)`` (exact integer arithmetic for integer B)."""
     B = _check_budget(budget)
     n, K = int(n_pairs), int(n_codes)
     if K < 1:
@@ -415,7 +415,7 @@ def base_trace(
     tie_tol=0.0,
     log=None,
 ) -> Trace:
-    """Full-resolution base trace (spec 5.2): ``Q_0 = 0``, ``Q_{k+1} = F Q_k``, rows ``k = 0..B``.
+    """Full-resolution base trace (docs/method.md#base-trace): ``Q_0 = 0``, ``Q_{k+1} = F Q_k``, rows ``k = 0..B``.
 
     ``budget`` B in full sweeps (150 in Four Rooms, 100 elsewhere); cost ``k * n``. With
     ``certificate_inputs`` the certificate is that of the identity abstraction (abstraction term 0,
@@ -446,7 +446,7 @@ def fixed_trace(
     tie_tol=0.0,
     log=None,
 ) -> Trace:
-    """Fixed-beta trace (spec 5.3): ``Qbar_0 = 0``, ``Qbar_{k+1} = Fbar_beta Qbar_k`` for
+    """Fixed-beta trace (docs/method.md#fixed-traces): ``Qbar_0 = 0``, ``Qbar_{k+1} = Fbar_beta Qbar_k`` for
     ``S_beta = ceil(B n / |Z_beta|)`` sweeps; rows ``k = 0..S_beta`` evaluate ``Q_k = nu Qbar_k``.
 
     ``stage`` is a :class:`Stage` (pruned encoder ``(n, K)``, decoder ``(K,)``, mu-average error).
@@ -474,7 +474,7 @@ def fixed_trace(
 
 
 def abstract_value_iteration(P, R, gamma, stage: Stage, tol=1e-12, max_iter=20000, *, log=None):
-    """``Qbar*_beta`` by iterating ``Fbar`` from 0 until the sup change is ``< tol`` (spec 5.1; used only
+    """``Qbar*_beta`` by iterating ``Fbar`` from 0 until the sup change is ``< tol`` (docs/method.md#operators; used only
     for optional abstract-error diagnostics). Returns ``(Qbar (K,) per code, sweeps, converged)``."""
     if not isinstance(stage, Stage):
         raise ValueError(f"stage must be a rdabs.plan.Stage, got {type(stage).__name__}")

@@ -1,9 +1,9 @@
-"""Rate-distortion stage: Blahut-Arimoto abstractions per beta (paper Sec. 4.1, App. G; spec 4, 6.3).
+"""Rate-distortion stage: Blahut-Arimoto abstractions per beta (paper Sec. 5.1, App. F; docs/method.md#flat-ba, docs/method.md#information).
 
 Pure functions on arrays (no I/O):
 
 * :func:`fit_flat` - flat pairwise BA (Algorithm 2) as in the published runs, :class:`FlatFit`;
-  :func:`warm_start_init` (spec 4.2 diversification), :func:`cold_start`, :func:`prune`.
+  :func:`warm_start_init` (docs/method.md#ba-initialisation diversification), :func:`cold_start`, :func:`prune`.
 * :func:`fit_structured` - structured BA (Algorithm 1), :class:`StructuredFit`.
 * :func:`information_diagnostics`, :func:`projected_joint`, :func:`merge_duplicate_codes`,
   :func:`medoid_tie_range` (sensitivity of the split to medoid ties) and the individual rate

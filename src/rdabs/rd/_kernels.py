@@ -1,4 +1,4 @@
-"""Inner loops of the flat Blahut-Arimoto solver (reproduction spec 4.3), on BLAS.
+"""Inner loops of the flat Blahut-Arimoto solver (docs/method.md#ba-loop), on BLAS.
 
 The encoder of an inner BA step is never formed. With the decoder frozen, the kernel
 ``Kmat[x, z] = exp(-beta * (D[x, g(z)] - c[x]))`` (``c`` a per-row shift that cancels in the row

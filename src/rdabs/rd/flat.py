@@ -1,25 +1,25 @@
-"""Flat pairwise Blahut-Arimoto solver (paper App. G, Algorithm 2; reproduction spec section 4).
+"""Flat pairwise Blahut-Arimoto solver (paper App. F, Algorithm 2; docs/method.md#flat-ba).
 
 For one temperature ``beta`` the solver minimises
 
     I_mu(X; Z) + beta * sum_x mu(x) sum_z nu(z|x) D[x, g(z)],        X = (S, A) (pair index x),
 
 over a joint soft encoder ``nu`` (n, K) and a deterministic decoder ``g`` (K,) of concrete pair
-indices, with ``mu`` uniform (1/n) and ``K = n`` codes (spec 4.1). The information is in nats
+indices, with ``mu`` uniform (1/n) and ``K = n`` codes (docs/method.md#ba-objective). The information is in nats
 inside the algorithm (the BA update uses the natural exp(-beta d)); diagnostics in bits are in
 :mod:`rdabs.rd.info`.
 
-The loop is the one the published runs used (spec 4.3):
+The loop is the one the published runs used (docs/method.md#ba-loop):
 
 * outer iteration: freeze the decoder, ``C[x, z] = D[x, g(z)]``, ``q = mu nu`` floored at 1e-15;
 * inner BA loop: ``nu(z|x) ∝ q(z) exp(-beta C[x, z])``, ``q = mu nu`` floored, adopted, stopping
   when both ``max|Δnu| < tol`` and ``max|Δq| < tol``;
 * medoid step: ``g(z) <- argmin_y sum_x w_z(x) D[x, y]`` over all n pairs with
   ``w_z(x) = mu(x) nu(z|x) / q(z)``, for every code with ``sum_x w_z(x) > 1e-14``; ties go to the
-  lowest index among the candidates within a relative ``tie_rtol`` of the minimum (spec 6.3a);
+  lowest index among the candidates within a relative ``tie_rtol`` of the minimum (docs/method.md#medoid-ties);
 * outer stop: the decoder is unchanged (``outer_stop="decoder"``, published) or the objective
   changed by at most ``objective_eps`` (``outer_stop="objective"``, the paper's Algorithm 2);
-* pruning: keep codes with ``q(z) > prune_threshold``, renormalise the rows (spec 4.4).
+* pruning: keep codes with ``q(z) > prune_threshold``, renormalise the rows (docs/method.md#pruning).
 
 Implementation (none of it changes the trajectory beyond floating-point rounding):
 
@@ -53,7 +53,7 @@ from rdabs.rd import _kernels as _k
 
 #: ``beta * max D`` up to which the kernel is gathered from one exp(-beta D) per fit.
 GATHER_EXPONENT_LIMIT = 600.0
-#: Codes whose posterior mass ``sum_x w_z(x)`` is at most this are not re-decoded (spec 4.3 step 3).
+#: Codes whose posterior mass ``sum_x w_z(x)`` is at most this are not re-decoded (docs/method.md#ba-loop step 3).
 POSTERIOR_MASS_MIN = 1e-14
 
 
@@ -64,13 +64,13 @@ class FlatFit:
     Attributes
     ----------
     encoder : (n, K_active) float64
-        Pruned encoder nu(z|x), rows sum to 1 (spec 4.4).
+        Pruned encoder nu(z|x), rows sum to 1 (docs/method.md#pruning).
     decoder : (K_active,) int64
         Pruned decoder g(z), concrete pair indices x = s * |A| + a.
     marginal : (K_active,) float64
         Code marginal q(z) = sum_x mu(x) nu(z|x) of the pruned encoder (sums to 1).
     encoder_full, decoder_full : (n, K), (K,)
-        The unpruned solution (the warm start of the next beta, spec 4.6).
+        The unpruned solution (the warm start of the next beta, docs/method.md#warm-vs-cold).
     outer_iterations, inner_iterations : int
         Outer iterations run; inner BA steps in total.
     converged : bool
@@ -143,14 +143,14 @@ def _check_pos_int(name, v) -> int:
 
 
 def cold_start_decoder(n: int, K: int) -> np.ndarray:
-    """Cold decoder (spec 4.2): ``g(z) = floor(z (n-1)/(K-1))`` (the identity for ``K = n``)."""
+    """Cold decoder (docs/method.md#ba-initialisation): ``g(z) = floor(z (n-1)/(K-1))`` (the identity for ``K = n``)."""
     if K == 1:
         return np.zeros(1, dtype=np.int64)
     return (np.arange(K, dtype=np.int64) * (n - 1)) // (K - 1)
 
 
 def cold_start(n: int, n_codes: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Cold initialisation (spec 4.2): ``g(z) = floor(z (n-1)/(K-1))`` and ``nu(z|x) = 1/K``.
+    """Cold initialisation (docs/method.md#ba-initialisation): ``g(z) = floor(z (n-1)/(K-1))`` and ``nu(z|x) = 1/K``.
 
     For ``K = n`` the decoder is the identity. Returns ``(nu (n, K), g (K,))``.
     """
@@ -159,7 +159,7 @@ def cold_start(n: int, n_codes: int | None = None) -> tuple[np.ndarray, np.ndarr
 
 
 def warm_start_init(nu_full, g_full, D, eps: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
-    """Warm start from the previous beta's *unpruned* fit, diversified (spec 4.2).
+    """Warm start from the previous beta's *unpruned* fit, diversified (docs/method.md#ba-initialisation).
 
     1. Decoder: scan codes z = 0..K-1; a code whose representative already appeared at an earlier
        code is a duplicate. ``cover(x) = min_r D[x, r]`` over the distinct representatives r. Each
@@ -254,7 +254,7 @@ def fit_flat(
     n_codes: int | None = None,
     log: Callable[[str], None] | None = None,
 ) -> FlatFit:
-    """Fit the flat pairwise rate-distortion abstraction at one ``beta`` (Algorithm 2, spec 4.3).
+    """Fit the flat pairwise rate-distortion abstraction at one ``beta`` (Algorithm 2, docs/method.md#ba-loop).
 
     Parameters
     ----------
@@ -489,7 +489,7 @@ def _nu_change_below(tol, Kmat, q, b, Kprev, a_prev, b_prev, same_kernel, g, g_p
 
 
 def prune(nu_full, g_full, threshold: float = 1e-4, D=None):
-    """Prune codes with marginal ``q(z) <= threshold`` and renormalise the rows (spec 4.4).
+    """Prune codes with marginal ``q(z) <= threshold`` and renormalise the rows (docs/method.md#pruning).
 
     Keeps codes with ``q(z) > threshold`` (strict); if none survives, keeps ``argmax q``. Rows whose
     kept mass is zero (only possible for extreme beta) are sent to their nearest kept

@@ -1,4 +1,4 @@
-"""Information and compression diagnostics of a flat abstraction (paper App. H; spec 6.3).
+"""Information and compression diagnostics of a flat abstraction (paper App. G; docs/method.md#information).
 
 All quantities are in **bits**, with the reference measure ``mu`` uniform on the n = |S||A| pairs
 (x = s * |A| + a). The inputs are a (pruned) encoder ``nu`` (n, K) and decoder ``g`` (K,).
@@ -44,7 +44,7 @@ def _check(encoder, decoder, n_states=None, n_actions=None):
 
 
 def merge_duplicate_codes(encoder, decoder):
-    """Merge codes that share a representative (spec 9, option 9).
+    """Merge codes that share a representative (docs/method.md#choice-duplicates).
 
     The columns of codes with the same g(z) are added; the merged codes are ordered by the first
     occurrence of their representative. Returns ``(encoder (n, K'), decoder (K',))``.
@@ -103,7 +103,7 @@ def projected_joint(encoder, decoder, n_states: int, n_actions: int) -> np.ndarr
     """Decoder-projected joint law p(x, ubar, abar) = mu(x) sum_{z: g(z)=(ubar,abar)} nu(z|x).
 
     Returns a dense (n, |S|, |A|) array (x = s * |A| + a; ubar, abar are concrete labels of the
-    representatives, spec 6.3). It sums to 1.
+    representatives, docs/method.md#information). It sums to 1.
     """
     nu, g = _check(encoder, decoder, n_states, n_actions)
     n = nu.shape[0]
@@ -115,12 +115,12 @@ def projected_joint(encoder, decoder, n_states: int, n_actions: int) -> np.ndarr
 
 
 def projected_split_bits(encoder, decoder, n_states: int, n_actions: int) -> tuple[float, float]:
-    """Decoder-projected split (I(S,A;Sbar), I(S,A;Abar|Sbar)) in bits (spec 6.3).
+    """Decoder-projected split (I(S,A;Sbar), I(S,A;Abar|Sbar)) in bits (docs/method.md#information).
 
     With r = (ubar, abar) the distinct representatives and p(x, r) the merged code law:
     I(S,A;Sbar) = sum p(x,u) log2 p(x,u) - sum p(u) log2 p(u) + log2 n and
     I(S,A;Abar|Sbar) = sum p(x,r) log2 p(x,r) - sum p(x,u) log2 p(x,u) + sum p(u) log2 p(u)
-    - sum p(r) log2 p(r) (the spec's sums with zero-mass terms skipped); each floored at 0.
+    - sum p(r) log2 p(r) (the sums of docs/method.md#information, zero-mass terms skipped); each floored at 0.
     """
     nu, g = _check(encoder, decoder, n_states, n_actions)
     n = nu.shape[0]
@@ -150,7 +150,7 @@ def mean_distortion(encoder, decoder, D) -> float:
 
 
 def information_diagnostics(encoder, decoder, D, n_states: int, n_actions: int) -> dict:
-    """Every information/compression diagnostic of one (pruned) abstraction, in bits (spec 6.3).
+    """Every information/compression diagnostic of one (pruned) abstraction, in bits (docs/method.md#information).
 
     Keys: ``rate_bits`` (raw I(X;Z)), ``state_bits_joint``, ``action_bits_joint`` (I(S;Z),
     I(A;Z|S)), ``state_bits_projected``, ``action_bits_projected`` (I(S,A;Sbar),
@@ -189,7 +189,7 @@ def information_diagnostics(encoder, decoder, D, n_states: int, n_actions: int) 
 
 
 def medoid_tie_range(encoder, D, rtol: float = 1e-9) -> dict:
-    """Tied medoid candidates of every code and the two extreme tie-breaks (spec 6.3a).
+    """Tied medoid candidates of every code and the two extreme tie-breaks (docs/method.md#medoid-ties).
 
     For each code z the candidates are the pairs y with sum_x w_z(x) D[x, y] within relative
     ``rtol`` of the minimum, w_z(x) ∝ nu(z|x) (mu uniform). Exactly tied candidates have identical

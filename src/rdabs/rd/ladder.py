@@ -1,4 +1,4 @@
-"""Beta ladders (reproduction spec 4.7)."""
+"""Beta ladders (docs/method.md#ladders)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import math
 
 
 def dense_ladder(beta_min: float, beta_max: float, step: float) -> list[float]:
-    """The dense-ladder rule of spec 4.7.
+    """The dense-ladder rule of docs/method.md#ladders.
 
     Start at ``b = beta_min``; while ``b < beta_max - 1e-9`` include ``round(b, 12)`` and add
     ``step`` (accumulated); then append ``beta_max``, sort and de-duplicate. Step 5 on [0, 20] gives

@@ -1,6 +1,6 @@
-"""Structured state-action Blahut-Arimoto solver (paper Sec. 4.1 eq. (rd-objective), App. G Alg. 1).
+"""Structured state-action Blahut-Arimoto solver (paper Sec. 5.1 eq. (18), App. F Algorithm 1).
 
-Not used for any published number (spec 4.8); it is the paper's general method. For fixed
+Not used for any published number (docs/method.md#flat-ba-vs-algorithm-2); it is the paper's general method. For fixed
 ``beta, lam >= 0`` it minimises
 
     L = I_mu(Sbar; S) + lam * I_mu(Abar; S, A | Sbar) + beta * Delta_mu(nu, g)

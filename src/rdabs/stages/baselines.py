@@ -1,4 +1,4 @@
-"""The ``baselines`` stage: exact state bisimulation and MDP-homomorphism components (spec 6.1-6.2)."""
+"""The ``baselines`` stage: exact state bisimulation and MDP-homomorphism components (docs/method.md#state-bisimulation, docs/method.md#homomorphism)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The ``plan`` stage: base, fixed-beta and adaptive traces (spec 5) with exact evaluation of the
+"""The ``plan`` stage: base, fixed-beta and adaptive traces (docs/method.md#planning) with exact evaluation of the
 greedy concrete policy at every checkpoint and the Theorem 1 certificate (paper Section 4)."""
 
 from __future__ import annotations

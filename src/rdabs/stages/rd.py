@@ -1,5 +1,5 @@
-"""The ``rd`` stage: one flat Blahut-Arimoto fit (Algorithm 2 / spec 4) at one beta, with the
-information diagnostics of spec 6.3 as attributes."""
+"""The ``rd`` stage: one flat Blahut-Arimoto fit (Algorithm 2 / docs/method.md#flat-ba) at one beta, with the
+information diagnostics of docs/method.md#information as attributes."""
 
 from __future__ import annotations
 

@@ -82,7 +82,7 @@ def _fixed_frame(rd_df, domain):
 
 
 def table1(inputs, outputs, params, *, variant, domain, log, results_root):
-    """Table 1 (spec 6.4): baselines and the first adaptive checkpoint reaching the optimum."""
+    """Table 1 (docs/method.md#table1-selection): baselines and the first adaptive checkpoint reaching the optimum."""
     rd_df = rd_rows(inputs["fits"])
     mdps = _by_domain(inputs["mdp"], "mdp")
     base = _by_domain(inputs["baselines"], "baselines")
@@ -139,7 +139,7 @@ def _sysadmin_inputs(inputs):
 
 
 def sysadmin_scaling(inputs, outputs, params, *, variant, domain, log, results_root):
-    """SysAdmin scaling table (spec 7.2-7.3) and the full fixed-family RD frontier of every N."""
+    """SysAdmin scaling table (docs/method.md#sysadmin-selection, docs/method.md#sysadmin-quantities) and the full fixed-family RD frontier of every N."""
     rd_df = rd_rows(inputs["fits"])
     doms, mdps, metric, base, adapt = _sysadmin_inputs(inputs)
     rows, frontier = [], []
@@ -179,7 +179,7 @@ def sysadmin_scaling(inputs, outputs, params, *, variant, domain, log, results_r
 
 
 def table2(inputs, outputs, params, *, variant, domain, log, results_root):
-    """Table 2 (spec 7.4): factor probes of the adaptive abstraction in use at the near-optimal
+    """Table 2 (docs/method.md#factor-probes): factor probes of the adaptive abstraction in use at the near-optimal
     checkpoint, averaged over N."""
     doms, mdps, metric, base, adapt = _sysadmin_inputs(inputs)
     per_N = []
