@@ -2,7 +2,7 @@
 #   snakemake --profile profiles/slurm [--configfile config.yaml config.quick.yaml]
 # Tested end to end on a one-node SLURM 22.05 without accounting by .ci/slurm_check.sh (facts and
 # traps: docs/cluster.md#traps); tests/workflow/test_slurm_profile.py checks the keys.
-# On a real cluster, look at the lines marked SITE.
+# On a real cluster, look at the lines marked SITE (docs/cluster.md#site; resources: docs/cluster.md#resources).
 #
 # Snakemake also applies profiles/default (the workflow profile) on top of this file, and it wins
 # for keys set in both: cores 2, latency-wait 5, keep-going, rerun-incomplete, printshellcmds come
