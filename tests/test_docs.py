@@ -250,7 +250,7 @@ def paper_map_problems(md: str, root: Path = ROOT) -> list[str]:
         if name not in cache[path]:
             problems.append(f"{path}::{name}: no such test function")
     for line in md.splitlines():
-        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        cells = [c.strip() for c in re.split(r"(?<!\\)\|", line.strip().strip("|"))]
         if not line.startswith("|") or set(line) <= set("|-: ") or cells[0] == "paper item":
             continue
         if not DOTTED.search(line) or not TEST_REF.search(line):
@@ -263,6 +263,19 @@ def test_paper_map_names_existing_functions_and_tests(texts):
     assert len(set(DOTTED.findall(md))) >= 40 and len(set(TEST_REF.findall(md))) >= 60
     problems = paper_map_problems(md)
     assert not problems, "docs/paper-map.md:\n" + "\n".join(problems)
+
+
+def test_code_named_in_the_docs_exists(texts):
+    """Every backticked ``rdabs.<...>`` name in docs/*.md imports (modules, functions, constants)."""
+    bad = []
+    for rel, text in texts.items():
+        if rel.startswith("docs/") and rel.endswith(".md"):
+            for dotted in sorted(set(DOTTED.findall(text))):
+                try:
+                    resolve(dotted)
+                except (ImportError, AttributeError) as e:
+                    bad.append(f"{rel}: {dotted} ({type(e).__name__}: {e})")
+    assert not bad, "names in the docs that do not exist:\n" + "\n".join(bad)
 
 
 def test_paper_map_check_catches_planted_bad_entries():
@@ -414,3 +427,57 @@ def test_paper_citation_check_catches_planted_item(planted):
 def test_paper_citation_check_accepts_existing_items():
     ok = "# paper Sec. 6.1, App. G.3, eq. (44), Algorithm 2, Def. 6, Lemma 5, Theorem 1, Prop. 2, Fig. 2, Table 2\n"
     assert paper_citation_problems({"src/rdabs/ok.py": ok}) == []
+
+
+# ------------------------------------------------------------------------------------------------
+# the table of choices agrees with config.yaml
+# ------------------------------------------------------------------------------------------------
+
+
+def choice_table_mismatches(md: str, resolved: dict) -> list[str]:
+    """Rows of the choices table whose config key is one plain key and whose `paper` / `exact` cells
+    start with a plain value: that value must be the key's value in the resolved variant."""
+    out = []
+    for line in md.splitlines():
+        if not line.startswith('| <a id="choice-'):
+            continue
+        cells = [c.strip() for c in re.split(r"(?<!\\)\|", line.strip().strip("|"))]
+        key, vals = cells[4], cells[5:7]
+        m = re.fullmatch(r"`([\w.]+)`(?: \(.*\))?", key)
+        if not m:
+            continue
+        for variant, cell in zip(("paper", "exact"), vals):
+            v = re.match(r"`([^`]+)`", cell)
+            if not v:
+                continue
+            node = resolved[variant]
+            try:
+                for part in m.group(1).split("."):
+                    node = node[part]
+            except (KeyError, TypeError):
+                out.append(f"{cells[0][-3:]}: config key {m.group(1)} does not exist")
+                break
+            if str(node).lower() != v.group(1).lower():
+                out.append(f"{m.group(1)}: table says {variant} = {v.group(1)}, config.yaml gives {node!r}")
+    return out
+
+
+def _merged(base: dict, override: dict) -> dict:
+    """``config.yaml`` variant semantics: mappings merge key by key, other values replace."""
+    out = dict(base)
+    for k, v in (override or {}).items():
+        out[k] = _merged(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def test_choices_table_matches_config(texts):
+    import yaml
+
+    cfg = yaml.safe_load(texts["config.yaml"])
+    resolved = {v: _merged(cfg["defaults"], cfg["variant_overrides"][v]) for v in ("paper", "exact")}
+    md = texts["docs/method.md"]
+    assert md.count('| <a id="choice-') == 16
+    bad = choice_table_mismatches(md, resolved)
+    assert not bad, "docs/method.md#choices disagrees with config.yaml:\n" + "\n".join(bad)
+    planted = md.replace("| `rd.warm_start` | `false` |", "| `rd.warm_start` | `true` |")
+    assert any("rd.warm_start" in b for b in choice_table_mismatches(planted, resolved))
