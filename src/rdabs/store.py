@@ -30,10 +30,12 @@ import rdabs
 
 SCHEMA_VERSION = 1
 
-# Per stage: required datasets (name -> ndim; "a/b" is dataset b in group a) and required attrs.
+# Per stage: required datasets (name -> ndim; "a/b" is dataset b in group a) and required attrs;
+# "optional" lists datasets that may be absent but are checked (ndim) where present.
 STAGE_SCHEMAS: dict[str, dict[str, Any]] = {
     "mdp": {
         "datasets": {"P": 3, "R": 2, "state_labels": 1, "action_names": 1},
+        "optional": {"enabled": 2},
         "attrs": ["gamma", "n_states", "n_actions"],
     },
     "metric": {
@@ -383,13 +385,23 @@ def _check_schema(path, stage, datasets, attrs, schema, *, writing: bool):
                 f"artifact {path}: {verb} {stage!r} artifact: dataset {name!r} has ndim "
                 f"{np.asarray(datasets[name]).ndim}, expected {ndim}"
             )
+    for name, ndim in schema.get("optional", {}).items():
+        if name in datasets and np.asarray(datasets[name]).ndim != ndim:
+            raise ArtifactError(
+                f"artifact {path}: {verb} {stage!r} artifact: dataset {name!r} has ndim "
+                f"{np.asarray(datasets[name]).ndim}, expected {ndim}"
+            )
     for key in schema["attrs"]:
         if key not in attrs:
             raise ArtifactError(f"artifact {path}: {verb} {stage!r} artifact: missing attribute {key!r}")
 
 
 def load_mdp(path):
-    """Read an ``mdp`` artifact and return a validated :class:`rdabs.domains.MDP`."""
+    """Read an ``mdp`` artifact and return a validated :class:`rdabs.domains.MDP`.
+
+    The optional ``enabled`` dataset ((S, A), stored as uint8) becomes ``MDP.enabled``; an artifact
+    without it (written before the mask existed) enables every action.
+    """
     from rdabs.conventions import MDPValidationError, validate_mdp
     from rdabs.domains import MDP
 
@@ -399,12 +411,17 @@ def load_mdp(path):
     except MDPValidationError as e:
         raise ArtifactError(str(e)) from None
     meta = json.loads(art.attrs.get("meta_json", "{}"))
-    return MDP(
-        art.attrs["domain"],
-        art["P"],
-        art["R"],
-        float(art.attrs["gamma"]),
-        tuple(art.strings("state_labels")),
-        tuple(art.strings("action_names")),
-        meta,
-    )
+    enabled = art.datasets.get("enabled")
+    try:
+        return MDP(
+            art.attrs["domain"],
+            art["P"],
+            art["R"],
+            float(art.attrs["gamma"]),
+            tuple(art.strings("state_labels")),
+            tuple(art.strings("action_names")),
+            meta,
+            enabled=None if enabled is None else np.asarray(enabled) != 0,
+        )
+    except ValueError as e:
+        raise ArtifactError(f"artifact {path}: {e}") from None

@@ -18,6 +18,11 @@ class MDP:
     """A finite MDP ``(S, A, P, r, gamma)`` with human-readable labels.
 
     ``P`` is ``(S, A, S)``, ``R`` is ``(S, A)`` (expected reward); pair index ``x = s * A + a``.
+    ``enabled`` is an optional ``(S, A)`` bool mask of the actions the source model enables in each
+    state (default: all True). A source whose states enable different action sets (a PRISM model)
+    still gives every pair ``(s, a)`` a row of ``P`` and ``R`` (see
+    :mod:`rdabs.domains.from_prism` for how a disabled action is represented); the mask records
+    which pairs were filled in. Every state enables at least one action.
     """
 
     name: str
@@ -27,6 +32,7 @@ class MDP:
     state_labels: tuple[str, ...]
     action_names: tuple[str, ...]
     meta: dict = field(default_factory=dict)
+    enabled: np.ndarray | None = None
 
     def __post_init__(self):
         validate_mdp(self.P, self.R, self.gamma, where=f"MDP {self.name!r}")
@@ -34,6 +40,25 @@ class MDP:
             raise ValueError(f"MDP {self.name!r}: {len(self.state_labels)} state labels for {self.n_states} states")
         if len(self.action_names) != self.n_actions:
             raise ValueError(f"MDP {self.name!r}: {len(self.action_names)} action names for {self.n_actions} actions")
+        if self.enabled is None:
+            enabled = np.ones((self.n_states, self.n_actions), dtype=bool)
+        else:
+            enabled = np.asarray(self.enabled)
+            if enabled.dtype != bool:
+                raise ValueError(f"MDP {self.name!r}: enabled must be a bool array, got dtype {enabled.dtype}")
+            if enabled.shape != (self.n_states, self.n_actions):
+                raise ValueError(
+                    f"MDP {self.name!r}: enabled must have shape (S, A) = {(self.n_states, self.n_actions)}, "
+                    f"got {enabled.shape}"
+                )
+            none = np.flatnonzero(~enabled.any(axis=1))
+            if none.size:
+                s = int(none[0])
+                raise ValueError(
+                    f"MDP {self.name!r}: state {s} ({self.state_labels[s]!r}) enables no action "
+                    f"({none.size} such states)"
+                )
+        object.__setattr__(self, "enabled", enabled)
 
     @property
     def n_states(self) -> int:

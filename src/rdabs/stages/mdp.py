@@ -23,6 +23,7 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
             "R": mdp.R,
             "state_labels": list(mdp.state_labels),
             "action_names": list(mdp.action_names),
+            "enabled": mdp.enabled,
         },
         attrs={"gamma": float(mdp.gamma), "n_states": mdp.n_states, "n_actions": mdp.n_actions, "meta_json": mdp.meta},
         inputs=inputs,
