@@ -1,0 +1,411 @@
+"""MDPs from PRISM models (``.nm``), built with stormpy.
+
+A source ``spec = {"path": "model.nm", "constants": {"N": 3}, "reward": "cost",
+"disabled_actions": "self_loop_min_reward", "deadlocks": "absorb"}`` (schema:
+``from_prism.schema.yaml`` next to this module). ``path`` may start with ``stormpy-examples:`` to
+name a model shipped with stormpy, resolved against ``stormpy/examples/files/mdp/`` of the
+installed package (:func:`stormpy_examples_dir`), e.g. ``stormpy-examples:slipgrid.nm``; any
+other path is a file path (relative to the working directory).
+
+Building. The program is parsed, its undefined constants are defined from ``constants`` (every
+undefined constant must be given; a constant the file defines, or a name that is no constant, is
+an error), and the explicit model of the states reachable from the initial states is built by
+stormpy with state valuations, choice labels, all labels, all reward structures and exploration
+checks (without them stormpy silently builds an update that leaves a variable's range), in **exact
+rational arithmetic** (``stormpy.build_model[stormpy.Rational]``). Each probability and each reward
+component is then rounded once to the nearest float64 (``fractions.Fraction`` -> ``float``).
+(stormpy's float64 builder converts the exact values with truncation instead of rounding, e.g.
+``0.4`` becomes ``0.39999999999999997``; the exact build avoids that.) Only MDP models are
+accepted.
+
+States are stormpy's (its exploration order from the initial states; ``meta["initial_states"]``).
+The state label is the valuation ``x=1,y=2,b=true`` with the variables in stormpy's order
+(Boolean variables, then integer variables, each in declaration order, globals first; variables
+stormpy removes as constant do not appear). If the model has integer variables named ``row`` and
+``col`` with non-negative values, the label starts with the grid token of
+:mod:`rdabs.domains.labels` (``(r1,c2)/row=1,col=2,d=0``) and ``meta["grid_shape"]`` is the
+smallest grid holding every reachable cell.
+
+Actions are the command labels that occur on a choice of the built model, ordered by PRISM's
+action index (the order in which the labels first appear in the program text); an unlabelled
+command ``[]`` gives the action named ``[]`` (a name no PRISM label can have), placed first. In
+every state each action may label at most one choice: two choices with the same label (two
+unsynchronised commands ``[a]`` enabled together), or an unlabelled choice next to any other
+choice (unlabelled nondeterminism), is an error naming the state's valuation and the labels; the
+model has to name its actions apart. (No fallback: silently merging or renaming choices would
+change which policies exist.)
+
+Rewards. With ``reward`` the name of a reward structure (``null``: the model's only structure),
+the expected reward of a choice ``c`` of state ``s`` is
+
+    R(s, c) = r_state(s) + r_action(c) + sum_s2 P(s2 | c) r_trans(c, s2)
+
+(stormpy's convention for MDPs: a state reward is collected on leaving the state, whichever
+choice is taken). Each term is computed exactly, rounded once, and the (at most three) floats are
+added left to right. A model written with ``(1/N) sum_i x_i`` as a state reward and ``-c`` as an
+action reward therefore gives ``fl(fl(k/N) + fl(-c))``, the value a float64 program computes as
+``k/N - c``; a single rational reward ``k/N - c`` rounded once can differ from that in the last
+bit (this is how :func:`rdabs.domains.sysadmin.sysadmin_ring_prism` matches the SysAdmin builder
+exactly).
+
+Disabled actions. A state enables the actions that label one of its choices; ``MDP.enabled``
+records them. ``disabled_actions`` says how an action that a state does not enable is filled in:
+
+* ``self_loop_min_reward`` (default): a self-loop ``P(s | s, a) = 1`` with reward
+  ``r_min = min R(s', a')`` over all enabled pairs of the model.
+* ``error``: a ``ValueError`` naming the first such state and its disabled actions.
+
+*Claim*: the self-loops never make an action strictly better: the optimal value of the completed
+MDP equals that of the model with the enabled actions only, and every policy optimal for the
+model stays optimal. *Proof*: let ``V*`` be the optimal value of the model (enabled actions only)
+and ``gamma < 1``. Every reward collected by any policy of the model is ``>= r_min``, so
+``V*(s) >= r_min / (1 - gamma)`` for all ``s``. For a disabled pair the Bellman backup of ``V*`` is
+``r_min + gamma V*(s) <= (1 - gamma) V*(s) + gamma V*(s) = V*(s)``, so adding the disabled pairs
+leaves ``max_a [R(s, a) + gamma sum_s2 P(s2 | s, a) V*(s2)] = V*(s)`` unchanged: ``V*`` is a fixed
+point of the completed Bellman operator, whose fixed point is unique (a gamma-contraction), hence
+it is the completed MDP's optimal value, and a disabled action's Q-value ``r_min + gamma V*(s)``
+never exceeds ``V*(s)``. Equality holds only where ``V*(s) = r_min / (1 - gamma)``, i.e. where every
+policy collects ``r_min`` forever; there a greedy argmax whose ties go to the lowest index may pick
+the self-loop, which is then also optimal. (Tested by value iteration with and without the
+completed pairs.)
+
+Deadlocks. A state without any enabled command is a deadlock; stormpy (by default) adds a self-loop
+choice without label to it and marks it with the label ``deadlock``. ``deadlocks`` says what we do:
+``absorb`` (default): the state becomes absorbing, every action a self-loop with reward 0 (as the
+absorbing terminal of :mod:`rdabs.domains.from_gymnasium`), all actions enabled; ``error``: a
+``ValueError`` naming the deadlock states. ``meta["deadlock_states"]`` lists them.
+
+Every failure raises ``ValueError`` naming the domain, the file and the problem (a PRISM syntax
+error carries stormpy's line and column).
+"""
+
+from __future__ import annotations
+
+import math
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+
+from rdabs.domains._spec import fail, spec_problems
+from rdabs.domains.labels import grid_token
+
+SOURCE = "prism"
+DEFAULTS = {"constants": {}, "reward": None, "disabled_actions": "self_loop_min_reward", "deadlocks": "absorb"}
+EXAMPLES_PREFIX = "stormpy-examples:"
+UNLABELLED = "[]"
+
+
+def stormpy_examples_dir() -> Path:
+    """The folder of the MDP models shipped with stormpy (``stormpy/examples/files/mdp``)."""
+    import stormpy
+
+    return Path(stormpy.__file__).resolve().parent / "examples" / "files" / "mdp"
+
+
+def resolve_path(path: str) -> Path:
+    """``path`` with a leading ``stormpy-examples:`` replaced by :func:`stormpy_examples_dir`."""
+    path = str(path)
+    if path.startswith(EXAMPLES_PREFIX):
+        return stormpy_examples_dir() / path[len(EXAMPLES_PREFIX) :]
+    return Path(path).expanduser()
+
+
+def _storm_message(e: Exception) -> str:
+    return str(e).strip().replace("\n\t", " | ").replace("\n", " ")
+
+
+def _parse(path: Path):
+    """The parsed program, or a problem message."""
+    import stormpy
+
+    if not path.exists():
+        return None, f"file {str(path)!r}: does not exist"
+    if not path.is_file():
+        return None, f"file {str(path)!r}: is not a regular file"
+    try:
+        prog = stormpy.parse_prism_program(str(path))
+    except RuntimeError as e:
+        return None, f"file {str(path)!r}: PRISM parse error: {_storm_message(e)}"
+    if prog.model_type.name != "MDP":
+        return None, f"file {str(path)!r}: model type {prog.model_type.name.lower()}; expected mdp"
+    return prog, None
+
+
+def _constant_problems(prog, given: dict) -> list[str]:
+    consts = {c.name: c for c in prog.constants}
+    out = []
+    for k in sorted(given):
+        if k not in consts:
+            out.append(f"unknown constant {k!r} (the model declares {sorted(consts) or 'no constants'})")
+        elif consts[k].defined:
+            out.append(f"constant {k!r} is defined in the file; only undefined constants can be given")
+        else:
+            kind = str(consts[k].type)
+            v = given[k]
+            ok = isinstance(v, bool) if kind == "bool" else (isinstance(v, int) and not isinstance(v, bool))
+            if kind not in ("bool", "int"):
+                ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            if not ok:
+                out.append(f"constant {k!r} of type {kind} cannot take the value {v!r}")
+    missing = sorted(c.name for c in prog.get_undefined_constants() if c.name not in given)
+    if missing:
+        out.append(f"undefined constant(s) {missing} must be given under 'constants'")
+    return out
+
+
+def _reward_problem(prog, reward) -> tuple[str | None, str | None]:
+    """The reward structure name to use, or a problem message."""
+    names = [r.name for r in prog.reward_models]
+    if reward is None:
+        if len(names) == 1:
+            return names[0], None
+        if not names:
+            return None, "the model has no reward structure (rewards ... endrewards)"
+        return None, f"the model has {len(names)} reward structures {names}: name one under 'reward'"
+    if reward not in names:
+        return None, f"unknown reward structure {reward!r}; the model has {names}"
+    return reward, None
+
+
+def _prepare(spec: dict):
+    """``(program, reward name, path, problems)`` after the cheap checks."""
+    problems = spec_problems(spec, SOURCE)
+    if problems:
+        return None, None, None, problems
+    spec = {**DEFAULTS, **spec}
+    path = resolve_path(spec["path"])
+    prog, problem = _parse(path)
+    if problem:
+        return None, None, path, [problem]
+    problems = [f"file {str(path)!r}: {p}" for p in _constant_problems(prog, spec["constants"])]
+    reward, problem = _reward_problem(prog, spec["reward"])
+    if problem:
+        problems.append(f"file {str(path)!r}: {problem}")
+    return prog, reward, path, problems
+
+
+def check(spec: dict) -> list[str]:
+    """Problems of ``spec`` found without building the model: bad keys, a missing file, a PRISM
+    syntax error (the program is parsed, which is cheap), a model that is not an MDP, unknown,
+    file-defined, ill-typed or missing constants, an unknown or ambiguous reward structure."""
+    return _prepare(spec)[3]
+
+
+def _frac(v) -> Fraction:
+    return Fraction(str(v))
+
+
+def _valuation_labels(model) -> tuple[list[str], dict]:
+    sv = model.state_valuations
+    variables = sorted(sv.get_all_variables(), key=lambda v: v.index)
+    values = [[sv.get_value(s, v) for v in variables] for s in range(model.nr_states)]
+    names = [v.name for v in variables]
+
+    def text(x):
+        return ("true" if x else "false") if isinstance(x, bool) else str(x)
+
+    labels = [",".join(f"{n}={text(x)}" for n, x in zip(names, row)) for row in values]
+    meta = {"variables": names, "grid_shape": None}
+    if "row" in names and "col" in names:
+        i, j = names.index("row"), names.index("col")
+        cells = [(row[i], row[j]) for row in values]
+        if all(isinstance(r, int) and not isinstance(r, bool) and r >= 0 for cell in cells for r in cell):
+            labels = [f"{grid_token(r, c)}/{lab}" for (r, c), lab in zip(cells, labels)]
+            meta["grid_shape"] = [max(r for r, _ in cells) + 1, max(c for _, c in cells) + 1]
+    return labels, meta
+
+
+def expected_reward(r_state, r_action, trans) -> float:
+    """``fl(r_state) + fl(r_action) + fl(sum_s2 P(s2) r_trans(s2))`` for one choice.
+
+    ``r_state``, ``r_action``: exact values or ``None`` (absent); ``trans``: ``None`` or a list of
+    exact ``(P(s2), r_trans(s2))``. Absent terms are skipped (not added as 0.0).
+    """
+    terms = [float(x) for x in (r_state, r_action) if x is not None]
+    if trans is not None:
+        terms.append(float(sum((p * r for p, r in trans), Fraction(0))))
+    total = 0.0
+    for k, t in enumerate(terms):
+        total = t if k == 0 else total + t
+    return total
+
+
+def complete_disabled(P, R, enabled) -> tuple[np.ndarray, np.ndarray, float]:
+    """Fill every disabled pair with a self-loop of reward ``r_min = min R[enabled]`` (rule
+    ``self_loop_min_reward``; proof that it changes no optimal value: module docstring).
+
+    ``P`` (S, A, S) and ``R`` (S, A) hold the enabled pairs (other rows are ignored); returns new
+    arrays and ``r_min``.
+    """
+    enabled = np.asarray(enabled, dtype=bool)
+    if not enabled.any(axis=1).all():
+        raise ValueError("complete_disabled: every state must enable an action")
+    P = np.array(P, dtype=np.float64)
+    R = np.array(R, dtype=np.float64)
+    r_min = float(R[enabled].min())
+    for s, a in np.argwhere(~enabled):
+        P[s, a, :] = 0.0
+        P[s, a, s] = 1.0
+        R[s, a] = r_min
+    return P, R, r_min
+
+
+def build(spec: dict, *, name: str, gamma: float | None):
+    """The MDP of the PRISM model ``spec`` (conversion: module docstring). ``gamma`` is required."""
+    import stormpy
+
+    from rdabs.domains import MDP
+    from rdabs.store import file_sha256
+
+    prog, reward, path, problems = _prepare(spec)
+    file = path
+    if problems:
+        raise fail(name, "; ".join(p.split(": ", 1)[1] if p.startswith("file ") else p for p in problems), file=file)
+    spec = {**DEFAULTS, **spec}
+    if gamma is None:
+        raise fail(name, "gamma is required: a PRISM MDP has no discount", file=file)
+    consts = {c.name: str(c.type) for c in prog.constants}
+    given = {k: (float(v) if consts[k] not in ("int", "bool") else v) for k, v in spec["constants"].items()}
+    try:
+        if given:
+            prog, _ = stormpy.instantiate_constants(prog, given)
+        options = stormpy.BuilderOptions()
+        options.set_build_state_valuations(True)
+        options.set_build_choice_labels(True)
+        options.set_build_all_labels(True)
+        options.set_build_all_reward_models(True)
+        options.set_exploration_checks(True)  # without it an out-of-bounds update is built silently
+        model = stormpy.build_model[stormpy.Rational](prog, options=options)
+    except (RuntimeError, stormpy.exceptions.StormError) as e:
+        raise fail(name, f"stormpy could not build the model: {_storm_message(e)}", file=file) from None
+
+    labels, label_meta = _valuation_labels(model)
+    S = model.nr_states
+    starts = list(model.nondeterministic_choice_indices)
+    choice_labeling = model.choice_labeling
+    deadlocks = set(model.labeling.get_states("deadlock")) if "deadlock" in model.labeling.get_labels() else set()
+    if deadlocks and spec["deadlocks"] == "error":
+        first = min(deadlocks)
+        raise fail(
+            name,
+            f"{len(deadlocks)} deadlock state(s) (no enabled command), first {labels[first]!r} "
+            "(deadlocks: error; use 'absorb' to make them absorbing)",
+            file=file,
+        )
+    action_index = {UNLABELLED: -1}
+    for module in prog.modules:
+        for command in module.commands:
+            if command.is_labeled:
+                action_index.setdefault(command.action_name, command.action_index)
+    choice_of: list[dict[str, int]] = []
+    for s in range(S):
+        rows = {}
+        if s not in deadlocks:
+            n_choices = starts[s + 1] - starts[s]
+            for c in range(starts[s], starts[s + 1]):
+                got = sorted(choice_labeling.get_labels_of_choice(c))
+                if len(got) > 1:
+                    raise fail(name, f"state {labels[s]!r}: one choice carries several labels {got}", file=file)
+                lab = got[0] if got else UNLABELLED
+                if lab == UNLABELLED and n_choices > 1:
+                    all_labels = [
+                        "".join(sorted(choice_labeling.get_labels_of_choice(cc))) or UNLABELLED
+                        for cc in range(starts[s], starts[s + 1])
+                    ]
+                    raise fail(
+                        name,
+                        f"state {labels[s]!r}: unlabelled nondeterminism: an unlabelled choice [] next to "
+                        f"{n_choices - 1} other choice(s) (the state's choices are labelled {all_labels}); "
+                        "label the commands",
+                        file=file,
+                    )
+                if lab in rows:
+                    raise fail(
+                        name,
+                        f"state {labels[s]!r}: two choices carry the same label {lab!r} (two commands [{lab}] "
+                        "enabled together without synchronising); give them different labels",
+                        file=file,
+                    )
+                rows[lab] = c
+        choice_of.append(rows)
+    used = {lab for rows in choice_of for lab in rows}
+    actions = sorted(used, key=lambda a: (action_index.get(a, math.inf), a))
+    A = len(actions)
+    if A == 0:
+        raise fail(name, "no state has an enabled command (every state is a deadlock)", file=file)
+    col = {a: i for i, a in enumerate(actions)}
+
+    rm = model.get_reward_model(reward)
+    r_state = [_frac(v) for v in rm.state_rewards] if rm.has_state_rewards else None
+    r_action = [_frac(v) for v in rm.state_action_rewards] if rm.has_state_action_rewards else None
+    r_trans = rm.transition_rewards if rm.has_transition_rewards else None
+    matrix = model.transition_matrix
+    P = np.zeros((S, A, S))
+    R = np.zeros((S, A))
+    enabled = np.zeros((S, A), dtype=bool)
+    for s in range(S):
+        for lab, c in choice_of[s].items():
+            a = col[lab]
+            entries = [(e.column, _frac(e.value)) for e in matrix.get_row(c)]
+            for s2, p in entries:
+                P[s, a, s2] += float(p)
+            trans = None
+            if r_trans is not None:
+                rt = {e.column: _frac(e.value) for e in r_trans.get_row(c)}
+                trans = [(p, rt.get(s2, Fraction(0))) for s2, p in entries]
+            R[s, a] = expected_reward(
+                None if r_state is None else r_state[s], None if r_action is None else r_action[c], trans
+            )
+            enabled[s, a] = True
+    for s in deadlocks:
+        P[s, :, s] = 1.0
+        R[s, :] = 0.0
+        enabled[s, :] = True
+    disabled = ~enabled
+    if disabled.any():
+        if spec["disabled_actions"] == "error":
+            s = int(np.flatnonzero(disabled.any(axis=1))[0])
+            missing = [actions[a] for a in np.flatnonzero(disabled[s])]
+            raise fail(
+                name,
+                f"state {labels[s]!r} does not enable action(s) {missing} ({int(disabled.any(axis=1).sum())} states "
+                "with disabled actions; disabled_actions: error)",
+                file=file,
+            )
+        P, R, r_min = complete_disabled(P, R, enabled)
+    else:
+        r_min = None
+    meta = {
+        "source": "prism",
+        "path": str(spec["path"]),
+        "sha256": file_sha256(path),
+        "constants": spec["constants"],
+        "reward": reward,
+        "reward_rule": "R(s, a) = r_state(s) + r_action(s, a) + sum_s2 P(s2 | s, a) r_trans(s, a, s2); each term exact, "
+        "rounded once, added left to right",
+        "arithmetic": "exact rationals (stormpy.Rational), each value rounded once to float64",
+        "state_order": "stormpy's exploration order of the states reachable from the initial states",
+        "initial_states": [int(s) for s in model.initial_states],
+        "action_order": "PRISM action index (first appearance in the program); the unlabelled action '[]' first",
+        "disabled_actions": spec["disabled_actions"],
+        "disabled_pairs": int(disabled.sum()),
+        "disabled_reward": r_min,
+        "disabled_rule": "self-loop with the minimum reward over enabled pairs"
+        if r_min is not None
+        else "none disabled",
+        "deadlocks": spec["deadlocks"],
+        "deadlock_states": sorted(int(s) for s in deadlocks),
+        "deadlock_rule": "absorbing: every action a self-loop with reward 0, all enabled",
+        "prism_labels": {
+            lab: [int(s) for s in model.labeling.get_states(lab)]
+            for lab in sorted(model.labeling.get_labels())
+            if lab not in ("init", "deadlock")
+        },
+        "stormpy_version": stormpy.__version__,
+        **label_meta,
+    }
+    try:
+        return MDP(name, P, R, float(gamma), tuple(labels), tuple(actions), meta, enabled=enabled)
+    except ValueError as e:
+        raise fail(name, str(e), file=file) from None
