@@ -151,7 +151,7 @@ def test_unlabelled_nondeterminism_error(tmp_path):
     text = "mdp\nmodule m\n  s : [0..1] init 0;\n  [] s=0 -> (s'=1);\n  [go] s=0 -> (s'=0);\n  [go] s=1 -> (s'=1);\nendmodule\n"
     p = _write(tmp_path, text)
     assert from_prism.check({"path": str(p)}) == [
-        "file '%s': the model has no reward structure (rewards ... endrewards)" % p
+        f"file '{p}': the model has no reward structure (rewards ... endrewards)"
     ]
     text += 'rewards "r"\n  true : 1;\nendrewards\n'
     p = _write(tmp_path, text)
