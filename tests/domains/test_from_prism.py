@@ -314,3 +314,19 @@ def test_expected_reward_combination():
     assert from_prism.expected_reward(None, None, [(F(1, 4), F(4)), (F(3, 4), F(8))]) == 7.0
     assert from_prism.expected_reward(F(1), None, [(F(1, 3), F(1)), (F(2, 3), F(0))]) == 1.0 + 1 / 3
     assert from_prism.expected_reward(None, None, None) == 0.0
+
+
+class _StormRational:
+    """Stands in for a stormpy rational: ``str`` gives ``num/den`` or ``num``."""
+
+    def __init__(self, f):
+        self.text = str(f.numerator) if f.denominator == 1 else f"{f.numerator}/{f.denominator}"
+
+    def __str__(self):
+        return self.text
+
+
+@given(st.fractions())
+def test_rationals_round_to_nearest(f):
+    assert from_prism._float(_StormRational(f)) == float(f)
+    assert from_prism._frac(_StormRational(f)) == f

@@ -196,6 +196,13 @@ def _frac(v) -> Fraction:
     return Fraction(str(v))
 
 
+def _float(v) -> float:
+    """An exact stormpy rational rounded to the nearest float64 (int / int true division rounds
+    correctly; ``float(v)`` of stormpy truncates)."""
+    num, _, den = str(v).partition("/")
+    return int(num) / int(den) if den else float(int(num))
+
+
 def _valuation_labels(model) -> tuple[list[str], dict]:
     sv = model.state_valuations
     variables = sorted(sv.get_all_variables(), key=lambda v: v.index)
@@ -347,13 +354,13 @@ def build(spec: dict, *, name: str, gamma: float | None):
     for s in range(S):
         for lab, c in choice_of[s].items():
             a = col[lab]
-            entries = [(e.column, _frac(e.value)) for e in matrix.get_row(c)]
+            entries = [(e.column, e.value) for e in matrix.get_row(c)]
             for s2, p in entries:
-                P[s, a, s2] += float(p)
+                P[s, a, s2] += _float(p)
             trans = None
             if r_trans is not None:
                 rt = {e.column: _frac(e.value) for e in r_trans.get_row(c)}
-                trans = [(p, rt.get(s2, Fraction(0))) for s2, p in entries]
+                trans = [(_frac(p), rt.get(s2, Fraction(0))) for s2, p in entries]
             R[s, a] = expected_reward(
                 None if r_state is None else r_state[s], None if r_action is None else r_action[c], trans
             )
