@@ -2,6 +2,11 @@
 
 Each builder returns an :class:`MDP` following :mod:`rdabs.conventions`. Use :func:`build` with a
 domain name (``four_rooms``, ``taxi``, ``doorkey``, ``sysadmin``) and its keyword parameters.
+
+Outside MDPs come from three sources, each with ``check(spec)`` and ``build(spec, *, name,
+gamma)``: :mod:`rdabs.domains.from_gymnasium` (toy-text environments),
+:mod:`rdabs.domains.from_file` (``.npz`` / ``.h5`` arrays) and :mod:`rdabs.domains.from_prism`
+(PRISM models through stormpy). State labels follow :mod:`rdabs.domains.labels`.
 """
 
 from __future__ import annotations

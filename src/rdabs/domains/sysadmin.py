@@ -5,6 +5,7 @@ action ``1 + i`` reboots machine ``i``. Machines transition independently given 
 rebooted -> up with ``p_reboot``; up and not rebooted -> up with
 ``clip(p_base - rho * k_i, 0, 1)`` (``k_i`` = raw count of down ring neighbours); down and not
 rebooted -> up with ``p_recover``. Reward ``(1/N) sum_i x_i - c_reboot * [a != noop]``.
+:func:`sysadmin_ring_prism` writes the same MDP as a PRISM model.
 """
 
 from __future__ import annotations
