@@ -55,18 +55,18 @@ def _suffix(path: Path) -> str:
     return path.suffix.lower()
 
 
-def _names(path: Path) -> tuple[list[str], bool]:
-    """Array names in the file (without reading data) and whether ``gamma`` is an h5 root attribute."""
+def _names(path: Path) -> list[str]:
+    """Array names in the file, without reading any data."""
     if _suffix(path) == ".npz":
         with zipfile.ZipFile(path) as z:
-            return sorted(n[: -len(".npy")] if n.endswith(".npy") else n for n in z.namelist()), False
+            return sorted(n[: -len(".npy")] if n.endswith(".npy") else n for n in z.namelist())
     import h5py
 
     with h5py.File(path, "r") as f:
-        return sorted(f.keys()), "gamma" in f.attrs
+        return sorted(f.keys())
 
 
-def _layout_problems(names: list[str], has_gamma_attr: bool) -> list[str]:
+def _layout_problems(names: list[str]) -> list[str]:
     """Missing and extra arrays (a description of each problem, without the file name)."""
     out = []
     present = set(names)
@@ -107,10 +107,10 @@ def check(spec: dict) -> list[str]:
     if _suffix(path) not in SUFFIXES:
         return [f"file {str(path)!r}: unsupported file type {path.suffix!r}; expected one of {list(SUFFIXES)}"]
     try:
-        names, gamma_attr = _names(path)
+        names = _names(path)
     except Exception as e:  # zipfile.BadZipFile, OSError from h5py, ...
         return [f"file {str(path)!r}: unreadable (truncated or corrupt): {type(e).__name__}: {e}"]
-    return [f"file {str(path)!r}: {p}" for p in _layout_problems(names, gamma_attr)]
+    return [f"file {str(path)!r}: {p}" for p in _layout_problems(names)]
 
 
 def _read(path: Path, name: str) -> tuple[dict[str, np.ndarray], float | None]:
@@ -251,7 +251,7 @@ def build(spec: dict, *, name: str, gamma: float | None):
         raise fail(name, "; ".join(problems))
     path = _resolve(spec)
     arrays, gamma_attr = _read(path, name)
-    layout = _layout_problems(sorted(arrays), gamma_attr is not None)
+    layout = _layout_problems(sorted(arrays))
     if layout:
         raise fail(name, "; ".join(layout), file=path)
     P = _transitions(name, path, arrays)

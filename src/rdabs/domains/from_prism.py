@@ -82,6 +82,7 @@ error carries stormpy's line and column).
 from __future__ import annotations
 
 import math
+from contextlib import contextmanager
 from fractions import Fraction
 from pathlib import Path
 
@@ -111,6 +112,20 @@ def resolve_path(path: str) -> Path:
     return Path(path).expanduser()
 
 
+@contextmanager
+def _storm_silenced():
+    """Storm's own log off while it parses or builds: every error it reports is raised as an
+    exception that we turn into a named ``ValueError``, so its console copy would be noise."""
+    from stormpy import developer
+
+    previous = developer.get_log_level()
+    developer.set_log_level(developer.LogLevel.OFF)
+    try:
+        yield
+    finally:
+        developer.set_log_level(previous)
+
+
 def _storm_message(e: Exception) -> str:
     return str(e).strip().replace("\n\t", " | ").replace("\n", " ")
 
@@ -124,7 +139,8 @@ def _parse(path: Path):
     if not path.is_file():
         return None, f"file {str(path)!r}: is not a regular file"
     try:
-        prog = stormpy.parse_prism_program(str(path))
+        with _storm_silenced():
+            prog = stormpy.parse_prism_program(str(path))
     except RuntimeError as e:
         return None, f"file {str(path)!r}: PRISM parse error: {_storm_message(e)}"
     if prog.model_type.name != "MDP":
@@ -283,7 +299,8 @@ def build(spec: dict, *, name: str, gamma: float | None):
         options.set_build_all_labels(True)
         options.set_build_all_reward_models(True)
         options.set_exploration_checks(True)  # without it an out-of-bounds update is built silently
-        model = stormpy.build_model[stormpy.Rational](prog, options=options)
+        with _storm_silenced():
+            model = stormpy.build_model[stormpy.Rational](prog, options=options)
     except (RuntimeError, stormpy.exceptions.StormError) as e:
         raise fail(name, f"stormpy could not build the model: {_storm_message(e)}", file=file) from None
 
