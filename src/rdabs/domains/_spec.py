@@ -1,4 +1,4 @@
-"""Shared helpers of the outside MDP sources: spec schema fragments and error messages."""
+"""Shared by the outside MDP sources: spec schema fragments and error messages."""
 
 from __future__ import annotations
 
