@@ -20,12 +20,14 @@ class PipelineStage:
     stages; named functions for the table, figure and comparison runners). ``datasets``: required
     datasets of the stage's artifacts (name -> ndim; ``"a/b"`` is dataset ``b`` in group ``a``) and
     ``attrs`` their required attributes; both empty for stages that write text and figures only.
+    ``optional``: datasets that may be absent, checked (ndim) where present.
     """
 
     name: str
     runner: str
     datasets: dict[str, int] = field(default_factory=dict)
     attrs: tuple[str, ...] = ()
+    optional: dict[str, int] = field(default_factory=dict)
 
     @property
     def writes_artifacts(self) -> bool:
@@ -59,6 +61,7 @@ STAGES: dict[str, PipelineStage] = {
             "rdabs.stages.mdp",
             {"P": 3, "R": 2, "state_labels": 1, "action_names": 1},
             ("gamma", "n_states", "n_actions"),
+            optional={"enabled": 2},
         ),
         PipelineStage(
             "metric",
