@@ -13,6 +13,7 @@ from rdabs.rd import (
     dense_ladder,
     fit_flat,
     information_diagnostics,
+    medoid_tie_break,
     merge_duplicate_codes,
     prune,
     raw_rate_bits,
@@ -237,6 +238,39 @@ def test_exact_duplicates_merge_at_moderate_beta():
     np.testing.assert_allclose(fit.encoder[0::3], fit.encoder[1::3], atol=1e-12)
 
 
+def test_tie_break_rules_relabel_within_identical_columns_only():
+    """Exactly tied medoid candidates have identical columns of D, so the tie-break changes labels
+    but not the trajectory: the encoder is bitwise the same, and every representative stays in its
+    class of identical columns (lowest / highest member, or the code's present one)."""
+    base = random_metric(12, dim=2, seed=5)
+    idx = np.repeat(np.arange(12), 3)  # pairs 3i, 3i+1, 3i+2 coincide
+    D = base[np.ix_(idx, idx)]
+    fits = {r: fit_flat(D, 8.0, max_outer=100, max_inner=100, tie_break=r) for r in ("lowest", "highest", "sticky")}
+    low, high, sticky = fits["lowest"], fits["highest"], fits["sticky"]
+    assert np.all(low.decoder % 3 == 0) and np.all(high.decoder % 3 == 2)
+    assert np.array_equal(high.decoder, low.decoder + 2)
+    assert high.encoder.tobytes() == low.encoder.tobytes()
+    # sticky keeps a tied present representative; a decoder that stops changing earlier ends the fit
+    # earlier, so only the classes are compared
+    assert np.array_equal(np.unique(sticky.decoder // 3), np.unique(low.decoder // 3))
+    assert sticky.outer_iterations <= low.outer_iterations
+    assert not np.array_equal(high.decoder, low.decoder)  # the rule does act
+
+
+def test_medoid_tie_break_rules_directly():
+    cost = np.array([[1.0, 0.5, 0.5, 2.0], [0.2, 0.2 * (1 + 1e-12), 3.0, 0.2]])
+    cur = np.array([2, 1])
+    assert medoid_tie_break(cost, 1e-9).tolist() == [1, 0]
+    assert medoid_tie_break(cost, 1e-9, "highest").tolist() == [2, 3]
+    assert medoid_tie_break(cost, 1e-9, "sticky", cur).tolist() == [2, 1]
+    assert medoid_tie_break(cost, 0.0, "sticky", cur).tolist() == [2, 0]  # 1 is no exact tie
+    assert medoid_tie_break(cost, 1e-9, "sticky", np.array([0, 2])).tolist() == [1, 0]  # not candidates
+    with pytest.raises(ValueError, match="tie_break must be one of"):
+        medoid_tie_break(cost, 1e-9, "random")
+    with pytest.raises(ValueError, match="needs current"):
+        medoid_tie_break(cost, 1e-9, "sticky")
+
+
 def test_cold_fits_are_deterministic():
     D = random_metric(60, dim=3, seed=11)
     a = fit_flat(D, 7.0, max_outer=30, max_inner=40)
@@ -307,6 +341,7 @@ def test_prune_rule():
         (dict(max_outer=0), "max_outer"),
         (dict(max_inner=1.5), "max_inner"),
         (dict(outer_stop="never"), "outer_stop"),
+        (dict(tie_break="first"), "tie_break"),
         (dict(init=(np.full((2, 2), 0.5), np.array([0, 5]))), "pair indices"),
         (dict(init=(np.full((2, 2), 0.3), np.array([0, 1]))), "sum to 1"),
     ],

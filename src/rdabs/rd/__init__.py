@@ -3,15 +3,18 @@
 Pure functions on arrays (no I/O):
 
 * :func:`fit_flat` - flat pairwise BA (Algorithm 2) as in the published runs, :class:`FlatFit`;
-  :func:`warm_start_init` (spec 4.2 diversification), :func:`cold_start`, :func:`prune`.
+  :func:`warm_start_init` (spec 4.2 diversification), :func:`cold_start`, :func:`prune`,
+  :func:`medoid_tie_break` (the medoid tie rules of ``fit_flat(tie_break=...)``).
 * :func:`fit_structured` - structured BA (Algorithm 1), :class:`StructuredFit`.
 * :func:`information_diagnostics`, :func:`projected_joint`, :func:`merge_duplicate_codes`,
   :func:`medoid_tie_range` (sensitivity of the split to medoid ties) and the individual rate
-  functions (bits, mu uniform).
+  functions (bits, mu uniform); the generic :func:`entropy_bits`, :func:`mutual_information_bits`,
+  :func:`conditional_mutual_information_bits` and :func:`plogp_bits` (:mod:`rdabs.rd.entropy`).
 * :func:`dense_ladder` - the beta-ladder rule.
 """
 
-from rdabs.rd.flat import FlatFit, cold_start, fit_flat, prune, warm_start_init
+from rdabs.rd.entropy import conditional_mutual_information_bits, entropy_bits, mutual_information_bits, plogp_bits
+from rdabs.rd.flat import TIE_BREAKS, FlatFit, cold_start, fit_flat, medoid_tie_break, prune, warm_start_init
 from rdabs.rd.info import (
     information_diagnostics,
     joint_split_bits,
@@ -26,17 +29,23 @@ from rdabs.rd.ladder import dense_ladder
 from rdabs.rd.structured import StructuredFit, fit_structured, structured_objective
 
 __all__ = [
+    "TIE_BREAKS",
     "FlatFit",
     "StructuredFit",
     "cold_start",
+    "conditional_mutual_information_bits",
     "dense_ladder",
+    "entropy_bits",
     "fit_flat",
     "fit_structured",
     "information_diagnostics",
     "joint_split_bits",
     "mean_distortion",
+    "medoid_tie_break",
     "medoid_tie_range",
     "merge_duplicate_codes",
+    "mutual_information_bits",
+    "plogp_bits",
     "projected_joint",
     "projected_split_bits",
     "prune",

@@ -16,7 +16,8 @@ The loop is the one the published runs used (spec 4.3):
   when both ``max|Δnu| < tol`` and ``max|Δq| < tol``;
 * medoid step: ``g(z) <- argmin_y sum_x w_z(x) D[x, y]`` over all n pairs with
   ``w_z(x) = mu(x) nu(z|x) / q(z)``, for every code with ``sum_x w_z(x) > 1e-14``; ties go to the
-  lowest index among the candidates within a relative ``tie_rtol`` of the minimum (spec 6.3a);
+  lowest index among the candidates within a relative ``tie_rtol`` of the minimum (spec 6.3a;
+  ``tie_break`` selects another rule, for sensitivity studies);
 * outer stop: the decoder is unchanged (``outer_stop="decoder"``, published) or the objective
   changed by at most ``objective_eps`` (``outer_stop="objective"``, the paper's Algorithm 2);
 * pruning: keep codes with ``q(z) > prune_threshold``, renormalise the rows (spec 4.4).
@@ -29,7 +30,7 @@ Implementation (none of it changes the trajectory beyond floating-point rounding
   per decoder with the per-row shift ``min_z C[x, z]`` (the log-sum-exp stabilisation), so any
   ``beta`` is safe from overflow and NaN.
 * The encoder is never formed inside the inner loop: it is ``q(z) Kmat[x, z] b(x)``, and one step is
-  two matrix-vector products on the kernel (:mod:`rdabs.rd._kernels`).
+  two matrix-vector products on the kernel (:mod:`rdabs.rd.kernels`).
 * ``max|Δnu|`` is decided exactly: it is only needed when ``max|Δq| < tol``; then a cheap upper
   bound (``|Δnu| = nu_old |ratio - 1| <= |ratio - 1|``) or a cheap lower bound (entries at the
   representatives' rows) usually decides it, and otherwise an exact pass over the kernel is made
@@ -49,7 +50,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rdabs.rd import _kernels as _k
+from rdabs.rd import kernels
+from rdabs.rd.validation import check_beta, check_distortion, check_positive_int
 
 #: ``beta * max D`` up to which the kernel is gathered from one exp(-beta D) per fit.
 GATHER_EXPONENT_LIMIT = 600.0
@@ -106,42 +108,6 @@ class FlatFit:
         return int(self.decoder.shape[0])
 
 
-# --------------------------------------------------------------------------------------------
-# validation helpers
-
-
-def _check_distortion(D) -> np.ndarray:
-    D = np.asarray(D)
-    if D.ndim != 2 or D.shape[0] != D.shape[1] or D.shape[0] < 1:
-        raise ValueError(f"D must be a square (n, n) distortion matrix, got shape {D.shape}")
-    if not np.issubdtype(D.dtype, np.floating) and not np.issubdtype(D.dtype, np.integer):
-        raise ValueError(f"D must be numeric, got dtype {D.dtype}")
-    D = np.ascontiguousarray(D, dtype=np.float64)
-    if not np.isfinite(D).all():
-        idx = tuple(int(i) for i in np.argwhere(~np.isfinite(D))[0])
-        raise ValueError(f"D{list(idx)} is not finite: {D[idx]!r}")
-    if (D < 0).any():
-        idx = tuple(int(i) for i in np.argwhere(D < 0)[0])
-        raise ValueError(f"D must be non-negative, D{list(idx)} = {D[idx]!r}")
-    return D
-
-
-def _check_beta(beta) -> float:
-    try:
-        b = float(beta)
-    except (TypeError, ValueError):
-        raise ValueError(f"beta must be a number, got {beta!r}") from None
-    if not np.isfinite(b) or b < 0:
-        raise ValueError(f"beta must be finite and >= 0, got {beta!r}")
-    return b
-
-
-def _check_pos_int(name, v) -> int:
-    if isinstance(v, bool) or int(v) != v or int(v) < 1:
-        raise ValueError(f"{name} must be a positive integer, got {v!r}")
-    return int(v)
-
-
 def cold_start_decoder(n: int, K: int) -> np.ndarray:
     """Cold decoder (spec 4.2): ``g(z) = floor(z (n-1)/(K-1))`` (the identity for ``K = n``)."""
     if K == 1:
@@ -154,7 +120,7 @@ def cold_start(n: int, n_codes: int | None = None) -> tuple[np.ndarray, np.ndarr
 
     For ``K = n`` the decoder is the identity. Returns ``(nu (n, K), g (K,))``.
     """
-    K = n if n_codes is None else _check_pos_int("n_codes", n_codes)
+    K = n if n_codes is None else check_positive_int("n_codes", n_codes)
     return np.full((n, K), 1.0 / K), cold_start_decoder(n, K)
 
 
@@ -170,7 +136,7 @@ def warm_start_init(nu_full, g_full, D, eps: float = 1e-3) -> tuple[np.ndarray, 
 
     Parameters: ``nu_full`` (n, K), ``g_full`` (K,) int, ``D`` (n, n). Returns new ``(nu, g)``.
     """
-    D = _check_distortion(D)
+    D = check_distortion(D)
     n = D.shape[0]
     nu = np.array(nu_full, dtype=np.float64)
     g = np.array(g_full).astype(np.int64)
@@ -221,11 +187,36 @@ def _medoid_costs(Kmat, b, mu, D, g, update):
     return classes, inverse, cost
 
 
-def _tolerant_argmin(cost, rtol):
-    """Row-wise lowest index among the entries within a relative ``rtol`` of the row minimum."""
+#: Medoid tie-break rules of :func:`fit_flat` (``tie_break``); ``"lowest"`` is the published one.
+TIE_BREAKS = ("lowest", "highest", "sticky")
+
+
+def medoid_tie_break(cost, rtol: float, rule: str = "lowest", current=None) -> np.ndarray:
+    """Row-wise choice among the tied minimisers of a medoid cost ``(m, n)``.
+
+    The candidates of row r are the columns y with ``cost[r, y] <= min_y cost[r, y] + rtol *
+    |min|`` (relative tolerance ``rtol``, spec 6.3a). ``rule``:
+
+    * ``"lowest"`` - the lowest candidate index (the published rule);
+    * ``"highest"`` - the highest candidate index;
+    * ``"sticky"`` - ``current[r]`` (the row's present representative) if it is a candidate,
+      otherwise the lowest candidate; needs ``current`` of shape ``(m,)``.
+
+    Returns ``(m,)`` int64 column indices.
+    """
     mn = cost.min(axis=1)
-    thr = mn + rtol * np.abs(mn)
-    return np.argmax(cost <= thr[:, None], axis=1).astype(np.int64)
+    cand = cost <= (mn + rtol * np.abs(mn))[:, None]
+    if rule == "lowest":
+        return np.argmax(cand, axis=1).astype(np.int64)
+    if rule == "highest":
+        return (cost.shape[1] - 1 - np.argmax(cand[:, ::-1], axis=1)).astype(np.int64)
+    if rule == "sticky":
+        current = np.asarray(current if current is not None else [], dtype=np.int64)
+        if current.shape != (cost.shape[0],):
+            raise ValueError(f"tie_break='sticky' needs current of shape ({cost.shape[0]},), got {current.shape}")
+        keep = cand[np.arange(cost.shape[0]), current]
+        return np.where(keep, current, np.argmax(cand, axis=1)).astype(np.int64)
+    raise ValueError(f"tie_break must be one of {list(TIE_BREAKS)}, got {rule!r}")
 
 
 def _explicit_objective(nu, g, D, mu, beta):
@@ -251,6 +242,7 @@ def fit_flat(
     prune_threshold: float = 1e-4,
     q_floor: float = 1e-15,
     tie_rtol: float = 1e-9,
+    tie_break: str = "lowest",
     n_codes: int | None = None,
     log: Callable[[str], None] | None = None,
 ) -> FlatFit:
@@ -277,7 +269,14 @@ def fit_flat(
     q_floor : float
         Entrywise floor of the code marginal inside the loop.
     tie_rtol : float
-        Medoid ties: lowest index among candidates within relative ``tie_rtol`` of the minimum.
+        Medoid ties: the candidates are the pairs within relative ``tie_rtol`` of the minimum.
+    tie_break : "lowest" | "highest" | "sticky"
+        Which candidate becomes the representative (:func:`medoid_tie_break`): the lowest index
+        (the published rule and the pipeline's), the highest index, or the code's present
+        representative when it is a candidate. Exactly tied candidates have identical columns of
+        ``D``, so the rule changes the labels (and the projected state/action split) but not the
+        encoder, the distortion or the total rate; the alternatives exist to measure that
+        sensitivity (paper App. H, Table 1 split).
     n_codes : int, optional
         Alphabet size K for the cold start (default n). Ignored when ``init`` is given.
     log : callable, optional
@@ -288,10 +287,10 @@ def fit_flat(
     FlatFit
     """
     t0 = time.perf_counter()
-    D = _check_distortion(D)
-    beta = _check_beta(beta)
-    max_outer = _check_pos_int("max_outer", max_outer)
-    max_inner = _check_pos_int("max_inner", max_inner)
+    D = check_distortion(D)
+    beta = check_beta(beta)
+    max_outer = check_positive_int("max_outer", max_outer)
+    max_inner = check_positive_int("max_inner", max_inner)
     if not (np.isfinite(tol) and tol > 0):
         raise ValueError(f"tol must be > 0, got {tol!r}")
     if outer_stop not in ("decoder", "objective"):
@@ -302,11 +301,13 @@ def fit_flat(
         raise ValueError(f"prune_threshold must be >= 0, got {prune_threshold!r}")
     if not (tie_rtol >= 0):
         raise ValueError(f"tie_rtol must be >= 0, got {tie_rtol!r}")
+    if tie_break not in TIE_BREAKS:
+        raise ValueError(f"tie_break must be one of {list(TIE_BREAKS)}, got {tie_break!r}")
     n = D.shape[0]
     mu = np.full(n, 1.0 / n)
 
     if init is None:
-        K0 = n if n_codes is None else _check_pos_int("n_codes", n_codes)
+        K0 = n if n_codes is None else check_positive_int("n_codes", n_codes)
         g = cold_start_decoder(n, K0)
         # the uniform encoder as a zero-copy view (only read, never written)
         nu0 = np.broadcast_to(np.float64(1.0 / K0), (n, K0))
@@ -349,10 +350,10 @@ def fit_flat(
 
     def make_kernel(gg, out, sh):
         if use_gather:
-            _k.gather_columns(E, gg, out)
+            kernels.gather_columns(E, gg, out)
             sh[:] = 0.0
         else:
-            _k.shifted_kernel(D, gg, beta, out, sh)
+            kernels.shifted_kernel(D, gg, beta, out, sh)
 
     # previous encoder, as (Kprev, a_prev, b_prev): nu_prev = a_prev[z] Kprev[x, z] b_prev[x]
     Kprev = nu0
@@ -373,7 +374,7 @@ def fit_flat(
         same_kernel = False  # first step compares with the previous decoder's (or init) encoder
         n_inner = 0
         for inner in range(1, max_inner + 1):
-            b, acc = _k.ba_matvec(Kmat, q, mu)
+            b, acc = kernels.ba_matvec(Kmat, q, mu)
             qraw = q * acc
             q_new = np.maximum(qraw, q_floor)
             dq = float(np.abs(q_new - q).max())
@@ -404,8 +405,8 @@ def fit_flat(
         g_new = g.copy()
         delta_change = 0.0
         if update.any():
-            _, inverse, cost = _medoid_costs(Kmat, b_prev, mu, D, g, update)
-            best = _tolerant_argmin(cost, tie_rtol)
+            classes, inverse, cost = _medoid_costs(Kmat, b_prev, mu, D, g, update)
+            best = medoid_tie_break(cost, tie_rtol, tie_break, classes)
             codes = np.flatnonzero(update)
             g_new[codes] = best[inverse]
             changed_codes = codes[g_new[codes] != g[codes]]
@@ -442,7 +443,7 @@ def fit_flat(
 
     # explicit unpruned encoder nu = a_prev * Kprev * b_prev (the kernel of the last inner loop)
     nu_full = np.empty((n, K))
-    _k.form_encoder(Kprev, a_prev, b_prev, nu_full)
+    kernels.form_encoder(Kprev, a_prev, b_prev, nu_full)
     if not np.isfinite(nu_full).all():  # cannot happen for validated input; guard anyway
         raise FloatingPointError("fit_flat produced a non-finite encoder")
     encoder, decoder, marginal, kept = prune(nu_full, g, prune_threshold, D=D)
@@ -485,7 +486,7 @@ def _nu_change_below(tol, Kmat, q, b, Kprev, a_prev, b_prev, same_kernel, g, g_p
         lb = np.abs(Kmat[rows, ar] * q * b[rows] - Kprev[rows, ar] * a_prev * b_prev[rows]).max()
         if lb >= tol:
             return False
-    return _k.max_abs_change(Kmat, q, b, Kprev, a_prev, b_prev, tol) < tol
+    return kernels.max_abs_change(Kmat, q, b, Kprev, a_prev, b_prev, tol) < tol
 
 
 def prune(nu_full, g_full, threshold: float = 1e-4, D=None):

@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from rdabs.rd.entropy import plogp_bits
+
 LOG_FLOOR = 1e-15
 
 
@@ -72,12 +74,6 @@ def raw_rate_bits(encoder) -> float:
     return max(0.0, float(np.sum(nu * lr)) / n)
 
 
-def _xlog2x(p) -> float:
-    """sum p log2 p over the positive entries (0 log 0 = 0)."""
-    p = np.asarray(p, dtype=np.float64)
-    return float(np.sum(p * np.log2(np.where(p > 0, p, 1.0))))
-
-
 def joint_split_bits(encoder, n_states: int, n_actions: int) -> tuple[float, float]:
     """Joint-code split (I(S;Z), I(A;Z|S)) in bits (exact chain rule of I(X;Z), mu uniform).
 
@@ -94,8 +90,8 @@ def joint_split_bits(encoder, n_states: int, n_actions: int) -> tuple[float, flo
     q = p_xz.sum(axis=0)
     h_s = np.log2(S)  # p(s) = 1/S
     h_x = np.log2(n)  # mu(x) = 1/n
-    i_s = _xlog2x(p_sz) - _xlog2x(q) + h_s
-    i_a = _xlog2x(p_xz) - _xlog2x(p_sz) + h_x - h_s
+    i_s = plogp_bits(p_sz) - plogp_bits(q) + h_s
+    i_a = plogp_bits(p_xz) - plogp_bits(p_sz) + h_x - h_s
     return max(0.0, i_s), max(0.0, i_a)
 
 
@@ -134,7 +130,7 @@ def projected_split_bits(encoder, decoder, n_states: int, n_actions: int) -> tup
     p_xu = np.add.reduceat(p[:, order], starts, axis=1)  # p(x, ubar)
     p_u = p_xu.sum(axis=0)
     p_r = p.sum(axis=0)
-    h_xr, h_xu, h_u, h_r = _xlog2x(p), _xlog2x(p_xu), _xlog2x(p_u), _xlog2x(p_r)
+    h_xr, h_xu, h_u, h_r = plogp_bits(p), plogp_bits(p_xu), plogp_bits(p_u), plogp_bits(p_r)
     i_state = h_xu - h_u + np.log2(n)
     i_action = h_xr - h_xu + h_u - h_r
     return max(0.0, i_state), max(0.0, i_action)

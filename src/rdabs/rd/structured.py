@@ -49,7 +49,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rdabs.rd.flat import _check_beta, _check_distortion, _check_pos_int
+from rdabs.rd.validation import check_beta, check_distortion, check_positive_int
 
 M_FLOOR = 1e-300
 LN2 = np.log(2.0)
@@ -215,23 +215,23 @@ def fit_structured(
     log : optional callable receiving one line per iteration.
     """
     t0 = time.perf_counter()
-    D = _check_distortion(D)
-    beta = _check_beta(beta)
+    D = check_distortion(D)
+    beta = check_beta(beta)
     try:
         lam = float(lam)
     except (TypeError, ValueError):
         raise ValueError(f"lam must be a number, got {lam!r}") from None
     if not np.isfinite(lam) or lam < 0:
         raise ValueError(f"lam must be finite and >= 0, got {lam!r}")
-    S = _check_pos_int("n_states", n_states)
-    A = _check_pos_int("n_actions", n_actions)
+    S = check_positive_int("n_states", n_states)
+    A = check_positive_int("n_actions", n_actions)
     n = S * A
     if D.shape[0] != n:
         raise ValueError(f"D is {D.shape} but n_states * n_actions = {n}")
-    Sb = _check_pos_int("n_abstract_states", n_abstract_states)
-    Ab = _check_pos_int("n_abstract_actions", n_abstract_actions)
-    max_iter = _check_pos_int("max_iter", max_iter)
-    action_steps = _check_pos_int("action_steps", action_steps)
+    Sb = check_positive_int("n_abstract_states", n_abstract_states)
+    Ab = check_positive_int("n_abstract_actions", n_abstract_actions)
+    max_iter = check_positive_int("max_iter", max_iter)
+    action_steps = check_positive_int("action_steps", action_steps)
     if decoder_slices not in ("shared_state", "free"):
         raise ValueError(f"decoder_slices must be 'shared_state' or 'free', got {decoder_slices!r}")
     if not (tol >= 0):

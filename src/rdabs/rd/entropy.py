@@ -1,0 +1,64 @@
+"""Entropy and mutual information of discrete distributions, in bits (log2).
+
+Generic functions on probability arrays, shared by the abstraction diagnostics
+(:mod:`rdabs.rd.info`: the raw rate and the projected split of paper App. H) and the SysAdmin factor
+probes (:mod:`rdabs.analysis.factor_probes`, Table 2). Zero-mass entries contribute nothing
+(``0 log 0 = 0``); information quantities are floored at 0 (they are non-negative exactly, and
+rounding can only make them slightly negative).
+
+* :func:`plogp_bits` - ``sum_i p_i log2 p_i`` over the positive entries of an array of any shape
+  (= ``-H(p)`` for a distribution); the building block of entropy differences.
+* :func:`entropy_bits` - ``H(p) = -sum_i p_i log2 p_i``.
+* :func:`mutual_information_bits` - ``I(F; U)`` of a 2-D joint table ``p[f, u]``.
+* :func:`conditional_mutual_information_bits` - ``I(F; A | U)`` of a 3-D joint table ``p[f, u, a]``.
+
+The joint tables need not be normalised to 1 for :func:`plogp_bits`; the information functions
+use the marginals of the table they are given (a table of total mass 1 is a joint law).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["plogp_bits", "entropy_bits", "mutual_information_bits", "conditional_mutual_information_bits"]
+
+
+def plogp_bits(p) -> float:
+    """``sum p log2 p`` over the positive entries of ``p`` (any shape; ``0 log 0 = 0``)."""
+    p = np.asarray(p, dtype=np.float64)
+    return float(np.sum(p * np.log2(np.where(p > 0, p, 1.0))))
+
+
+def entropy_bits(p) -> float:
+    """Shannon entropy ``H(p) = -sum p log2 p`` (bits) of a probability array (zero entries
+    skipped, floored at 0)."""
+    return float(max(0.0, -plogp_bits(p)))
+
+
+def mutual_information_bits(p_fu) -> float:
+    """``I(F; U) = sum p(f,u) log2 [p(f,u) / (p(f) p(u))]`` for a 2-D joint ``p_fu`` (zero-mass terms
+    skipped, floored at 0)."""
+    p = np.asarray(p_fu, dtype=np.float64)
+    if p.ndim != 2:
+        raise ValueError(f"p_fu must be 2-D, got shape {p.shape}")
+    pf = p.sum(axis=1, keepdims=True)
+    pu = p.sum(axis=0, keepdims=True)
+    nz = p > 0
+    val = np.sum(p[nz] * np.log2(p[nz] / (pf * pu)[nz]))
+    return float(max(0.0, val))
+
+
+def conditional_mutual_information_bits(p_fua) -> float:
+    """``I(F; A | U) = sum p(f,u,a) log2 [p(f,u,a) p(u) / (p(f,u) p(u,a))]`` for a 3-D joint indexed
+    ``[f, u, a]`` (zero-mass terms skipped, floored at 0)."""
+    p = np.asarray(p_fua, dtype=np.float64)
+    if p.ndim != 3:
+        raise ValueError(f"p_fua must be 3-D, got shape {p.shape}")
+    pfu = p.sum(axis=2, keepdims=True)
+    pua = p.sum(axis=0, keepdims=True)
+    pu = p.sum(axis=(0, 2), keepdims=True)
+    nz = p > 0
+    num = (p * pu)[nz]
+    den = (pfu * pua)[nz]
+    val = np.sum(p[nz] * np.log2(num / den))
+    return float(max(0.0, val))
