@@ -36,7 +36,7 @@ from rdabs.domains import build
 from rdabs.plan import (
     CertificateInputs,
     PolicyEvaluator,
-    Stage,
+    Rung,
     adaptive_trace,
     base_trace,
     fixed_trace,
@@ -73,7 +73,7 @@ class LazyEncoder:
 
 def synthetic_stage(n, beta, K, U, eps, seed):
     enc = LazyEncoder(n, K, U, seed)
-    return Stage(beta=float(beta), encoder=enc, decoder=enc.decoder, error=float(eps))
+    return Rung(beta=float(beta), encoder=enc, decoder=enc.decoder, error=float(eps))
 
 
 def synthetic_certificate(S, seed):
@@ -131,17 +131,17 @@ def domain_jobs(name, mdp, real_fits=None, quick=False):
         counts = {b: sysadmin_counts(n, b) for b in set(fixed) | set(ladder)}
         eps = {b: 4.0 * np.exp(-0.6 * b) for b in counts}
 
-    def stage(b, seed):
+    def rung(b, seed):
         if real_fits is not None and b in real_fits:
             enc, dec, e = real_fits[b]
-            return Stage(float(b), enc, dec, e)
+            return Rung(float(b), enc, dec, e)
         K, U = counts[b]
         return synthetic_stage(n, b, K, U, eps[b], seed)
 
     jobs.append(("base", None, lambda: None, B))
     for i, b in enumerate(fixed):
-        jobs.append(("fixed", b, (lambda b=b, i=i: stage(b, 100 + i)), B))
-    jobs.append(("adaptive", None, (lambda: [stage(b, 1000 + i) for i, b in enumerate(ladder)]), B))
+        jobs.append(("fixed", b, (lambda b=b, i=i: rung(b, 100 + i)), B))
+    jobs.append(("adaptive", None, (lambda: [rung(b, 1000 + i) for i, b in enumerate(ladder)]), B))
     return jobs
 
 

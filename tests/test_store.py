@@ -52,7 +52,7 @@ def test_groups_and_bools(tmp_path):
                 for c in (
                     "sweep",
                     "beta",
-                    "stage",
+                    "rung",
                     "active_codes",
                     "cost",
                     "residual",

@@ -62,7 +62,7 @@ STAGE_SCHEMAS: dict[str, dict[str, Any]] = {
             for c in (
                 "sweep",
                 "beta",
-                "stage",
+                "rung",
                 "active_codes",
                 "cost",
                 "residual",

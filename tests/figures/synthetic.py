@@ -26,14 +26,14 @@ START = {"four_rooms": 0.0299, "taxi": -19.9601, "doorkey": 0.0}
 SCALE = {"four_rooms": 1.2, "taxi": 9.0, "doorkey": 0.9}  # distortion scale (raw units)
 
 
-def _trace(n_sweeps, z, start, plateau, tau, beta, stage=0):
+def _trace(n_sweeps, z, start, plateau, tau, beta, rung=0):
     k = np.arange(n_sweeps + 1)
     ret = plateau + (start - plateau) * np.exp(-k / tau)
     return pd.DataFrame(
         {
             "sweep": k,
             "beta": float(beta),
-            "stage": stage,
+            "rung": rung,
             "cost": k * float(z),
             "policy_return": ret,
             "residual": np.exp(-k / tau),
@@ -73,20 +73,20 @@ def make_panel(
             z = max(int(round(y[i] * n)), 1)
             plateau = opt - 0.45 * span * (1 - t[i]) ** 2
             fixed[float(b)] = _trace(min(int(np.ceil(100 * n / z)), fixed_sweeps), z, start, plateau, 2.0 + 3 * t[i], b)
-    # adaptive: stages of the adaptive ladder, switches at updates 1, 8, 20, 41
+    # adaptive: rungs of the adaptive ladder, switches at updates 1, 8, 20, 41
     lad = ADAPTIVE_LADDERS[name]
     switch_at = [1, 8, 20, 41][: len(lad) - 1]
-    rows, stage, cost = [], 0, 0.0
+    rows, rung, cost = [], 0, 0.0
     zs = [max(int(round(np.interp(b, betas, y) * n)), 1) for b in lad]
     ret = start
     target = opt if reach_optimum else opt - 0.06 * span
     for k in range(0, 60):
-        if stage + 1 < len(lad) and k in switch_at:
-            stage += 1
-            if name == "doorkey" and stage == 1:  # skip a rung (candidate accepted later), as in spec 5.4
-                stage = 2
-        rows.append({"sweep": k, "beta": lad[stage], "stage": stage, "cost": cost, "policy_return": ret})
-        cost += zs[stage]
+        if rung + 1 < len(lad) and k in switch_at:
+            rung += 1
+            if name == "doorkey" and rung == 1:  # skip a rung (candidate accepted later), as in spec 5.4
+                rung = 2
+        rows.append({"sweep": k, "beta": lad[rung], "rung": rung, "cost": cost, "policy_return": ret})
+        cost += zs[rung]
         ret = target + (ret - target) * 0.72
         if reach_optimum and abs(ret - target) < 1e-3:
             ret = target

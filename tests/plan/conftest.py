@@ -85,7 +85,7 @@ def farthest_point_reps(d, K, first=None):
     return np.array(reps, dtype=np.int64)
 
 
-def soft_stage_arrays(d, K, beta, *, ba_iters=20, duplicate=0):
+def soft_rung_arrays(d, K, beta, *, ba_iters=20, duplicate=0):
     """A BA-like soft encoder: nu(z|x) ∝ q(z) exp(-beta d(x, g(z))) with q refreshed a few times.
     ``duplicate`` extra codes repeat existing representatives. Returns (encoder, decoder, eps)."""
     reps = farthest_point_reps(d, K)

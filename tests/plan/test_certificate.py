@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import ferns_metric, hausdorff_reference, metric_case, soft_stage_arrays, sysadmin3
+from conftest import ferns_metric, hausdorff_reference, metric_case, soft_rung_arrays, sysadmin3
 
 from rdabs.plan import (
     CertificateInputs,
-    Stage,
+    Rung,
     adaptive_trace,
     base_trace,
     certificate,
@@ -47,7 +47,7 @@ def reference_certificate(P, R, gamma, enc, dec, Qbar, V_star, D_H, rho):
 
 
 def _stages(d, betas, Ks, dup=0):
-    return [Stage(b, *soft_stage_arrays(d, K, b, duplicate=dup)) for b, K in zip(betas, Ks)]
+    return [Rung(b, *soft_rung_arrays(d, K, b, duplicate=dup)) for b, K in zip(betas, Ks)]
 
 
 @pytest.mark.parametrize("case", ["sysadmin3", "random"])
@@ -63,7 +63,7 @@ def test_theorem1_bound_holds_at_every_checkpoint(case):
                 P,
                 R,
                 gamma,
-                Stage(b, *soft_stage_arrays(d, K, b, duplicate=1)),
+                Rung(b, *soft_rung_arrays(d, K, b, duplicate=1)),
                 20,
                 V_star=V,
                 Q_star=Q,
@@ -95,8 +95,8 @@ def test_trace_certificate_matches_loop_reference(case):
     S, A, _ = P.shape
     V, Q = value_iteration(P, R, gamma)
     ci = CertificateInputs(D_H=D_H, rho=rho)
-    enc, dec, eps = soft_stage_arrays(d, 7, 2.0, duplicate=2)
-    tr = fixed_trace(P, R, gamma, Stage(2.0, enc, dec, eps), 3, V_star=V, Q_star=Q, certificate_inputs=ci)
+    enc, dec, eps = soft_rung_arrays(d, 7, 2.0, duplicate=2)
+    tr = fixed_trace(P, R, gamma, Rung(2.0, enc, dec, eps), 3, V_star=V, Q_star=Q, certificate_inputs=ci)
     # replay Qbar_k naively and compare the rows
     qbar = np.zeros(enc.shape[1])
     for k in range(len(tr["sweep"])):
@@ -144,12 +144,12 @@ def test_hypothesis_failure_is_reported_not_hidden():
     d, rho = ferns_metric(P, R, gamma, tol=0.0, max_iter=3)
     D_H = hausdorff_reference(d, S, A)
     V, Q = value_iteration(P, R, gamma)
-    enc, dec, eps = soft_stage_arrays(d, 8, 8.0)
+    enc, dec, eps = soft_rung_arrays(d, 8, 8.0)
     tr = fixed_trace(
         P,
         R,
         gamma,
-        Stage(8.0, enc, dec, eps),
+        Rung(8.0, enc, dec, eps),
         10,
         V_star=V,
         Q_star=Q,

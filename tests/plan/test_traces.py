@@ -6,14 +6,14 @@ import math
 
 import numpy as np
 import pytest
-from conftest import metric_case, random_mdp, soft_stage_arrays
+from conftest import metric_case, random_mdp, soft_rung_arrays
 
 from rdabs.plan import (
     EXTRA_COLUMNS,
     TRACE_COLUMNS,
     CertificateInputs,
     PolicyEvaluator,
-    Stage,
+    Rung,
     adaptive_trace,
     base_trace,
     fixed_sweeps,
@@ -41,11 +41,11 @@ COMPARED = (
 )
 
 
-def _identity_stage(n, perm=None):
+def _identity_rung(n, perm=None):
     perm = np.arange(n) if perm is None else np.asarray(perm)
     enc = np.zeros((n, n))
     enc[perm, np.arange(n)] = 1.0  # code z represents pair perm[z]
-    return Stage(beta=np.inf, encoder=enc, decoder=perm.astype(np.int64), error=0.0)
+    return Rung(beta=np.inf, encoder=enc, decoder=perm.astype(np.int64), error=0.0)
 
 
 def _assert_same(a, b, cols=COMPARED, rows=None):
@@ -65,12 +65,12 @@ def test_identity_fixed_trace_equals_base_exactly(case):
     V, Q = value_iteration(P, R, gamma)
     ci = CertificateInputs(D_H=D_H, rho=rho)
     base = base_trace(P, R, gamma, 40, V_star=V, Q_star=Q, certificate_inputs=ci)
-    fixed = fixed_trace(P, R, gamma, _identity_stage(n), 40, V_star=V, Q_star=Q, certificate_inputs=ci)
+    fixed = fixed_trace(P, R, gamma, _identity_rung(n), 40, V_star=V, Q_star=Q, certificate_inputs=ci)
     assert len(base["sweep"]) == 41
     _assert_same(base, fixed)
     # also with the codes in a random order (decoder a permutation)
     perm = np.random.default_rng(0).permutation(n)
-    fixed_p = fixed_trace(P, R, gamma, _identity_stage(n, perm), 40, V_star=V, Q_star=Q, certificate_inputs=ci)
+    fixed_p = fixed_trace(P, R, gamma, _identity_rung(n, perm), 40, V_star=V, Q_star=Q, certificate_inputs=ci)
     _assert_same(base, fixed_p)
     assert np.all(base["abstraction_term"] == 0.0)
     assert base.attrs["optimal_return"] == np.mean(V)
@@ -81,10 +81,10 @@ def test_identity_adaptive_one_rung_equals_fixed():
     n = P.shape[0] * P.shape[1]
     V, Q = value_iteration(P, R, gamma)
     ci = CertificateInputs(D_H=D_H, rho=rho)
-    for stage in (_identity_stage(n), Stage(3.0, *soft_stage_arrays(d, 5, 3.0))):
-        fixed = fixed_trace(P, R, gamma, stage, 12, V_star=V, Q_star=Q, certificate_inputs=ci)
-        ad = adaptive_trace(P, R, gamma, [stage], 12, V_star=V, Q_star=Q, certificate_inputs=ci)
-        S_beta = fixed_sweeps(12, n, stage.n_codes)
+    for rung in (_identity_rung(n), Rung(3.0, *soft_rung_arrays(d, 5, 3.0))):
+        fixed = fixed_trace(P, R, gamma, rung, 12, V_star=V, Q_star=Q, certificate_inputs=ci)
+        ad = adaptive_trace(P, R, gamma, [rung], 12, V_star=V, Q_star=Q, certificate_inputs=ci)
+        S_beta = fixed_sweeps(12, n, rung.n_codes)
         assert len(fixed["sweep"]) == S_beta + 1
         # adaptive: sweep -1 snapshot + sweeps 0..S_beta-1 (the last update is never evaluated)
         assert ad["sweep"].tolist() == list(range(-1, S_beta))
@@ -134,19 +134,19 @@ def naive_fixed(P, R, gamma, enc, dec, budget, V, Q):
     return np.array(rows)
 
 
-def naive_adaptive(P, R, gamma, stages, budget, V, Q):
+def naive_adaptive(P, R, gamma, rungs, budget, V, Q):
     """Direct transcription of spec 5.4 (per-code Qbar, F on all n pairs)."""
     S, A, _ = P.shape
     n = S * A
-    L = len(stages)
+    L = len(rungs)
     vmax = lambda Qg: Qg.reshape(S, A).max(1)  # noqa: E731
-    max_sweeps = math.ceil(budget * n / min(st.encoder.shape[1] for st in stages))
-    i, qbar, c = 0, np.zeros(stages[0].encoder.shape[1]), 0
-    rows = [(-1, 0, 0, np.nan, _naive_eval(P, R, gamma, stages[0].encoder @ qbar), 0)]
+    max_sweeps = math.ceil(budget * n / min(st.encoder.shape[1] for st in rungs))
+    i, qbar, c = 0, np.zeros(rungs[0].encoder.shape[1]), 0
+    rows = [(-1, 0, 0, np.nan, _naive_eval(P, R, gamma, rungs[0].encoder @ qbar), 0)]
     switch_next = 0
     switches = []
     for k in range(max_sweeps):
-        nu, g, eps = stages[i].encoder, stages[i].decoder, stages[i].error
+        nu, g, eps = rungs[i].encoder, rungs[i].decoder, rungs[i].error
         Qg = nu @ qbar
         qplus = _naive_F(P, R, gamma, Qg)[g]
         Qgp = nu @ qplus
@@ -157,10 +157,10 @@ def naive_adaptive(P, R, gamma, stages, budget, V, Q):
         if i < L - 1 and e <= eps:
             QT = Qgp
             for j in range(i + 1, L):
-                qj = QT[stages[j].decoder]
-                nuj = stages[j].encoder
-                ej = np.max(np.abs(vmax(nuj @ _naive_F(P, R, gamma, nuj @ qj)[stages[j].decoder]) - vmax(nuj @ qj)))
-                if ej > stages[j].error:
+                qj = QT[rungs[j].decoder]
+                nuj = rungs[j].encoder
+                ej = np.max(np.abs(vmax(nuj @ _naive_F(P, R, gamma, nuj @ qj)[rungs[j].decoder]) - vmax(nuj @ qj)))
+                if ej > rungs[j].error:
                     break
             i, qbar = j, qj  # j == L-1 with its lifted Q when no candidate is accepted
             switch_next = 1
@@ -181,8 +181,8 @@ def test_fixed_trace_matches_naive_reference(seed):
     d = np.abs(rng.normal(size=(24, 24)))
     d = d + d.T
     np.fill_diagonal(d, 0)
-    enc, dec, eps = soft_stage_arrays(d, 6, 2.0, duplicate=2)  # 8 codes, 2 duplicated representatives
-    tr = fixed_trace(P, R, gamma, Stage(2.0, enc, dec, eps), 5, V_star=V, Q_star=Q)
+    enc, dec, eps = soft_rung_arrays(d, 6, 2.0, duplicate=2)  # 8 codes, 2 duplicated representatives
+    tr = fixed_trace(P, R, gamma, Rung(2.0, enc, dec, eps), 5, V_star=V, Q_star=Q)
     ref = naive_fixed(P, R, gamma, enc, dec, 5, V, Q)
     assert len(tr["sweep"]) == len(ref) == math.ceil(5 * 24 / 8) + 1
     for col, j in (
@@ -205,15 +205,15 @@ def test_adaptive_trace_matches_naive_reference(seed):
     n = d.shape[0]
     rng = np.random.default_rng(seed)
     betas = [0.5, 1.0, 2.0, 4.0, 8.0]
-    stages = []
+    rungs = []
     for b in betas:
         K = int(rng.integers(2, n // 2))
-        stages.append(Stage(b, *soft_stage_arrays(d, K, b, duplicate=int(rng.integers(0, 3)))))
-    tr = adaptive_trace(P, R, gamma, stages, 6, V_star=V, Q_star=Q)
-    ref, switches = naive_adaptive(P, R, gamma, stages, 6, V, Q)
+        rungs.append(Rung(b, *soft_rung_arrays(d, K, b, duplicate=int(rng.integers(0, 3)))))
+    tr = adaptive_trace(P, R, gamma, rungs, 6, V_star=V, Q_star=Q)
+    ref, switches = naive_adaptive(P, R, gamma, rungs, 6, V, Q)
     assert len(tr["sweep"]) == len(ref)
     assert tr["sweep"].tolist() == ref[:, 0].astype(int).tolist()
-    assert tr["stage"].tolist() == ref[:, 1].astype(int).tolist()
+    assert tr["rung"].tolist() == ref[:, 1].astype(int).tolist()
     assert tr["cost"].tolist() == ref[:, 2].tolist()
     assert np.allclose(tr["residual"], ref[:, 3], atol=1e-11, equal_nan=True)
     assert np.allclose(tr["policy_return"], ref[:, 4], atol=1e-11)
@@ -256,7 +256,7 @@ def test_fixed_sweep_rule_and_real_cost_of_duplicates():
     assert fixed_sweeps(100, 1165, 59) == 1975 and fixed_sweeps(100, 1165, 233) == 500  # spec 5.3 DoorKey
     # beta = 0 rung: all n codes on one representative; costs n notionally, ~2n really
     enc = np.full((n, n), 1.0 / n)
-    tr = fixed_trace(P, R, gamma, Stage(0.0, enc, np.full(n, 7), 1.0), 3, V_star=V, Q_star=Q)
+    tr = fixed_trace(P, R, gamma, Rung(0.0, enc, np.full(n, 7), 1.0), 3, V_star=V, Q_star=Q)
     assert len(tr["sweep"]) == 4 and tr["cost"][-1] == 3 * n
     assert tr["real_cost"][-1] < 0.5 * tr["cost"][-1]
     assert np.all(tr["distinct_representatives"] == 1)
@@ -265,12 +265,12 @@ def test_fixed_sweep_rule_and_real_cost_of_duplicates():
 
 
 def test_frozen_fixed_point_rows_are_exact():
-    """A long trace on a 1-code stage reaches a floating-point fixed point; the later rows (filled
+    """A long trace on a 1-code rung reaches a floating-point fixed point; the later rows (filled
     without recomputation) must equal a recomputation."""
     P, R, gamma = random_mdp(5, 2, seed=8, gamma=0.9)
     V, Q = value_iteration(P, R, gamma)
     enc = np.ones((10, 1))
-    tr = fixed_trace(P, R, gamma, Stage(0.0, enc, np.array([3]), 0.5), 60, V_star=V, Q_star=Q)
+    tr = fixed_trace(P, R, gamma, Rung(0.0, enc, np.array([3]), 0.5), 60, V_star=V, Q_star=Q)
     assert len(tr["sweep"]) == 601 and tr.attrs["frozen_at_sweep"] > 0
     ref = naive_fixed(P, R, gamma, enc, np.array([3]), 60, V, Q)
     assert np.allclose(tr["residual"], ref[:, 2], atol=1e-12)
@@ -280,15 +280,15 @@ def test_frozen_fixed_point_rows_are_exact():
 def test_trace_arguments_are_checked():
     P, R, gamma = random_mdp(4, 2, seed=1)
     V, Q = value_iteration(P, R, gamma)
-    good = Stage(1.0, np.full((8, 2), 0.5), np.array([0, 5]), 0.1)
+    good = Rung(1.0, np.full((8, 2), 0.5), np.array([0, 5]), 0.1)
     with pytest.raises(ValueError, match="budget"):
         fixed_trace(P, R, gamma, good, 0, V_star=V, Q_star=Q)
     with pytest.raises(ValueError, match="encoder row 0"):
-        fixed_trace(P, R, gamma, Stage(1.0, np.ones((8, 2)), np.array([0, 5]), 0.1), 2, V_star=V, Q_star=Q)
+        fixed_trace(P, R, gamma, Rung(1.0, np.ones((8, 2)), np.array([0, 5]), 0.1), 2, V_star=V, Q_star=Q)
     with pytest.raises(ValueError, match="decoder indices"):
-        fixed_trace(P, R, gamma, Stage(1.0, np.full((8, 2), 0.5), np.array([0, 8]), 0.1), 2, V_star=V, Q_star=Q)
+        fixed_trace(P, R, gamma, Rung(1.0, np.full((8, 2), 0.5), np.array([0, 8]), 0.1), 2, V_star=V, Q_star=Q)
     with pytest.raises(ValueError, match="increasing beta"):
-        adaptive_trace(P, R, gamma, [good, Stage(0.5, good.encoder, good.decoder, 0.1)], 2, V_star=V, Q_star=Q)
+        adaptive_trace(P, R, gamma, [good, Rung(0.5, good.encoder, good.decoder, 0.1)], 2, V_star=V, Q_star=Q)
     with pytest.raises(ValueError, match="residual"):
         adaptive_trace(P, R, gamma, [good], 2, V_star=V, Q_star=Q, residual="bogus")
     with pytest.raises(ValueError, match="worst_case"):
@@ -308,8 +308,8 @@ def test_abstract_value_iteration_fixed_point():
     rng = np.random.default_rng(1)
     d = np.abs(rng.normal(size=(18, 18)))
     d = d + d.T
-    enc, dec, eps = soft_stage_arrays(d, 5, 1.0, duplicate=2)
-    qbar, sweeps, ok = abstract_value_iteration(P, R, gamma, Stage(1.0, enc, dec, eps))
+    enc, dec, eps = soft_rung_arrays(d, 5, 1.0, duplicate=2)
+    qbar, sweeps, ok = abstract_value_iteration(P, R, gamma, Rung(1.0, enc, dec, eps))
     assert ok and qbar.shape == (7,)
     Vg = (enc @ qbar).reshape(6, 3).max(1)
     assert np.max(np.abs((R.reshape(-1) + gamma * P.reshape(18, 6) @ Vg)[dec] - qbar)) < 1e-11

@@ -7,10 +7,10 @@ Public API::
     value_iteration(P, R, gamma, tol=1e-12, max_iter=20000) -> (V_star (S,), Q_star (S, A))
     greedy_policy(Q, n_actions=None) -> (S,) int, ties to the lowest action
     PolicyEvaluator(P, R, gamma).mean_return(pi) / .value(pi)   (dense solve, cached per policy)
-    Stage(beta, encoder (n, K), decoder (K,), error, worst_case=None)
+    Rung(beta, encoder (n, K), decoder (K,), error, worst_case=None)   (one rung of a beta ladder)
     base_trace(P, R, gamma, budget, *, V_star, Q_star, certificate_inputs=None, log=None) -> Trace
-    fixed_trace(P, R, gamma, stage, budget, *, V_star, Q_star, certificate_inputs=None, log=None) -> Trace
-    adaptive_trace(P, R, gamma, stages, budget, *, V_star, Q_star, residual="grounded",
+    fixed_trace(P, R, gamma, rung, budget, *, V_star, Q_star, certificate_inputs=None, log=None) -> Trace
+    adaptive_trace(P, R, gamma, rungs, budget, *, V_star, Q_star, residual="grounded",
                    switch_error="mu_average", certificate_inputs=None, log=None) -> Trace
     TRACE_COLUMNS, EXTRA_COLUMNS, trace_to_dataframe(trace)
     CertificateInputs(D_H (S, S), rho (S, S), tol=1e-9); certificate(...)
@@ -27,6 +27,7 @@ from rdabs.plan.certificate import (
     hausdorff_abstraction_error,
     lipschitz_excess,
 )
+from rdabs.plan.core import EXTRA_COLUMNS, TRACE_COLUMNS, Rung, Trace, fixed_sweeps, trace_to_dataframe
 from rdabs.plan.evaluation import PolicyEvaluator
 from rdabs.plan.operators import (
     abstract_update,
@@ -48,23 +49,13 @@ from rdabs.plan.soft_mdp import (
     flat_state_projection,
     soft_abstract_mdp,
 )
-from rdabs.plan.traces import (
-    EXTRA_COLUMNS,
-    TRACE_COLUMNS,
-    Stage,
-    Trace,
-    abstract_value_iteration,
-    base_trace,
-    fixed_sweeps,
-    fixed_trace,
-    trace_to_dataframe,
-)
+from rdabs.plan.traces import abstract_value_iteration, base_trace, fixed_trace
 
 __all__ = [
     "value_iteration",
     "greedy_policy",
     "PolicyEvaluator",
-    "Stage",
+    "Rung",
     "Trace",
     "base_trace",
     "fixed_trace",

@@ -1,6 +1,6 @@
 """Adaptive controller (paper Sec. 5.2 "adaptive abstraction principle", App. H; spec 5.4 exactly).
 
-Stages ``i = 0..L-1`` (increasing beta) with pruned ``(nu_i, g_i)``, sizes ``|Z_i|`` and switching
+Rungs ``i = 0..L-1`` (increasing beta) with pruned ``(nu_i, g_i)``, sizes ``|Z_i|`` and switching
 errors ``eps_i`` (the mu-average distortion; or the worst-case ``Delta_H`` with
 ``switch_error="worst_case"``, spec 9 row 6). Controller state ``(i, Qbar, c)`` starts at
 ``(0, 0, 0)``; at most ``ceil(B n / min_i |Z_i|)`` sweeps ``k = 0, 1, ...``:
@@ -10,16 +10,16 @@ errors ``eps_i`` (the mu-average distortion; or the worst-case ``Delta_H`` with
    paper profile) or ``||Qbar+ - Qbar||_inf`` (``residual="abstract"``, spec 9 row 7).
 2. Switch iff ``i < L-1`` and ``e_k <= eps_i`` (non-strict).
 3. On a switch: ``Q_T = Gamma_i Qbar+``; for ``j = i+1..L-1``: ``Qbar_j = L_j Q_T`` (decoder
-   read-out), probe residual ``e'_j`` (same definition as ``e_k`` at stage ``j``); accept the
+   read-out), probe residual ``e'_j`` (same definition as ``e_k`` at rung ``j``); accept the
    first ``j`` with ``e'_j > eps_j`` (strict), otherwise fall back to ``L-1``. The new state is
    ``(j, Qbar_j)``; the probe update is not adopted. The switch is logged at update ``k+1``.
    Otherwise the new state is ``(i, Qbar+)``.
-4. ``c += |Z_i|`` (the stage that performed the update; probes are free).
+4. ``c += |Z_i|`` (the rung that performed the update; probes are free).
 5. Stop after this sweep if ``c >= B n - 1e-12`` or it was the last allowed sweep; the result of
    the final update is never evaluated.
 
 Rows: an initial row ``sweep = -1`` (``Qbar = 0``, cost 0, residual NaN), then one row per sweep
-``k`` evaluating the *pre-update* Q of sweep ``k`` with the current stage's index, beta, error,
+``k`` evaluating the *pre-update* Q of sweep ``k`` with the current rung's index (column ``rung``), beta, error,
 ``e_k`` and the cost before the update. ``switch = 1`` on the row ``sweep = k+1`` after a
 switch at sweep ``k``. ``trace.events`` lists each switch with its probes.
 """
@@ -30,15 +30,23 @@ import time
 
 import numpy as np
 
-from rdabs.plan.traces import Stage, Trace, _check_budget, _check_residual, _Compiled, _Context, _Recorder, _residual
+from rdabs.plan.core import (
+    CompiledRung,
+    PlanningContext,
+    Rung,
+    Trace,
+    TraceRecorder,
+    check_budget,
+    check_residual,
+    checkpoint_residual,
+    fixed_sweeps,
+)
 
 __all__ = ["adaptive_trace", "max_adaptive_sweeps"]
 
 
 def max_adaptive_sweeps(budget, n_pairs, code_counts) -> int:
     """``ceil(B n / min_i |Z_i|)`` (spec 5.4)."""
-    from rdabs.plan.traces import fixed_sweeps
-
     return fixed_sweeps(budget, n_pairs, int(min(code_counts)))
 
 
@@ -46,7 +54,7 @@ def adaptive_trace(
     P,
     R,
     gamma,
-    stages,
+    rungs,
     budget,
     *,
     V_star,
@@ -58,56 +66,55 @@ def adaptive_trace(
     tie_tol=0.0,
     log=None,
 ) -> Trace:
-    """Run the adaptive controller of spec 5.4 on the ladder ``stages`` (list of :class:`Stage`,
-    increasing beta). Returns a :class:`Trace` with the published columns (module docstring) plus
+    """Run the adaptive controller of spec 5.4 on the ladder ``rungs`` (list of
+    :class:`~rdabs.plan.core.Rung`, increasing beta). Returns a :class:`Trace` with the published columns (module docstring) plus
     ``real_cost`` etc.; ``trace.events`` holds the switch/probe log and ``trace.attrs`` the
-    metadata (``optimal_return``, ``switch_updates``, ``stage_sequence``, ...).
+    metadata (``optimal_return``, ``switch_updates``, ``rung_sequence``, ...).
 
-    Stages are prepared lazily (on first use) and released once the controller has moved past
+    Rungs are prepared lazily (on first use) and released once the controller has moved past
     them, so a long ladder whose encoders are lazy array-likes (h5py datasets) is never fully
     resident in memory.
     """
-    _check_residual(residual)
+    check_residual(residual)
     if switch_error not in ("mu_average", "worst_case"):
         raise ValueError(f"switch_error must be 'mu_average' or 'worst_case', got {switch_error!r}")
-    stages = list(stages)
-    if not stages:
-        raise ValueError("stages must be a non-empty list of rdabs.plan.Stage")
-    for idx, st in enumerate(stages):
-        if not isinstance(st, Stage):
-            raise ValueError(f"stages[{idx}] must be a rdabs.plan.Stage, got {type(st).__name__}")
-    betas = [float(st.beta) for st in stages]
+    rungs = list(rungs)
+    if not rungs:
+        raise ValueError("rungs must be a non-empty list of rdabs.plan.Rung")
+    for idx, st in enumerate(rungs):
+        if not isinstance(st, Rung):
+            raise ValueError(f"rungs[{idx}] must be a rdabs.plan.Rung, got {type(st).__name__}")
+    betas = [float(st.beta) for st in rungs]
     if any(b2 < b1 for b1, b2 in zip(betas, betas[1:])):
-        raise ValueError(f"stages must be ordered by increasing beta, got {betas}")
-    ctx = _Context(P, R, gamma, V_star, Q_star, certificate_inputs, evaluator, tie_tol)
-    if switch_error == "worst_case" and ctx.cert_inputs is None and any(st.worst_case is None for st in stages):
+        raise ValueError(f"rungs must be ordered by increasing beta, got {betas}")
+    ctx = PlanningContext(P, R, gamma, V_star, Q_star, certificate_inputs, evaluator, tie_tol)
+    if switch_error == "worst_case" and ctx.cert_inputs is None and any(st.worst_case is None for st in rungs):
         raise ValueError(
-            "switch_error='worst_case' needs Stage.worst_case for every stage or certificate_inputs "
-            "(to compute Delta_H)"
+            "switch_error='worst_case' needs Rung.worst_case for every rung or certificate_inputs (to compute Delta_H)"
         )
-    B = _check_budget(budget)
+    B = check_budget(budget)
     n = ctx.n
-    L = len(stages)
-    code_counts = [st.n_codes for st in stages]
+    L = len(rungs)
+    code_counts = [st.n_codes for st in rungs]
     max_sweeps = max_adaptive_sweeps(B, n, code_counts)
     stop_cost = B * n - 1e-12
 
-    compiled: dict[int, _Compiled] = {}
+    compiled: dict[int, CompiledRung] = {}
 
     def get(j):
         if j not in compiled:
-            compiled[j] = _Compiled(ctx, stages[j], name=f"stages[{j}] (beta={stages[j].beta})")
+            compiled[j] = CompiledRung(ctx, rungs[j], name=f"rungs[{j}] (beta={rungs[j].beta})")
         return compiled[j]
 
     def release_below(i):
         for j in [j for j in compiled if j < i]:
             del compiled[j]
 
-    def threshold(comp: _Compiled):
+    def threshold(comp: CompiledRung):
         return comp.error if switch_error == "mu_average" else comp.worst_case
 
     t0 = last_log = time.perf_counter()
-    rec = _Recorder()
+    rec = TraceRecorder()
     events = []
     i = 0
     comp = get(0)
@@ -122,7 +129,7 @@ def adaptive_trace(
             metrics=metrics,
             sweep=sweep,
             beta=comp.beta,
-            stage=i,
+            rung=i,
             active_codes=comp.K,
             cost=float(c),
             residual=e,
@@ -135,15 +142,15 @@ def adaptive_trace(
     metrics = ctx.metrics(Q_gr, V_gr, comp.certifier)
     row(-1, metrics, np.nan, 0)
     pending_switch = 0
-    frozen = None  # (metrics, e) once the last stage reaches an exact fixed point
-    stage_sequence = [0]
+    frozen = None  # (metrics, e) once the last rung reaches an exact fixed point
+    rung_sequence = [0]
     k = -1
     for k in range(max_sweeps):
         if frozen is None:
             qc_plus = comp.update(V_gr)
             Q_plus = comp.ground(qc_plus)
             V_plus = comp.values(Q_plus)
-            e = _residual(residual, V_plus, V_gr, qc_plus, qc)
+            e = checkpoint_residual(residual, V_plus, V_gr, qc_plus, qc)
             metrics = ctx.metrics(Q_gr, V_gr, comp.certifier)
         else:
             metrics, e = frozen
@@ -153,7 +160,7 @@ def adaptive_trace(
         flops = comp.sweep_flops
         thr = threshold(comp)
         if frozen is None and i < L - 1 and e <= thr:
-            # ---- switch: probe finer stages with the transferred Q ----
+            # ---- switch: probe finer rungs with the transferred Q ----
             Q_T = Q_plus
             probes = []
             chosen = None
@@ -172,7 +179,7 @@ def adaptive_trace(
                 accepted = ej > tj
                 probes.append(
                     {
-                        "stage": j,
+                        "rung": j,
                         "beta": cj.beta,
                         "residual": ej,
                         "threshold": tj,
@@ -183,15 +190,15 @@ def adaptive_trace(
                     chosen = (j, cj, qj, Qj, Vj)
                     break
             fallback = chosen is None
-            if fallback:  # go to the last stage with its lifted Q (the last probe)
+            if fallback:  # go to the last rung with its lifted Q (the last probe)
                 chosen = (L - 1, cj, qj, Qj, Vj)
             j, cj, qj, Qj, Vj = chosen
             events.append(
                 {
                     "sweep": k,
                     "update": k + 1,
-                    "from_stage": i,
-                    "to_stage": j,
+                    "from_rung": i,
+                    "to_rung": j,
                     "from_beta": comp.beta,
                     "to_beta": cj.beta,
                     "residual": e,
@@ -203,13 +210,13 @@ def adaptive_trace(
             )
             if log is not None:
                 log(
-                    f"adaptive sweep {k}: residual {e:.4g} <= eps {thr:.4g}: switch stage {i} -> {j} "
+                    f"adaptive sweep {k}: residual {e:.4g} <= eps {thr:.4g}: switch rung {i} -> {j} "
                     f"(beta {comp.beta:g} -> {cj.beta:g}){' [fallback]' if fallback else ''}; probes "
                     + ", ".join(f"{p['beta']:g}:{p['residual']:.4g}/{p['threshold']:.4g}" for p in probes)
                 )
             i, comp, qc, Q_gr, V_gr = j, cj, qj, Qj, Vj
             release_below(i)
-            stage_sequence.append(i)
+            rung_sequence.append(i)
             pending_switch = 1
         elif frozen is None:
             if i == L - 1 and np.array_equal(qc_plus, qc):
@@ -221,7 +228,7 @@ def adaptive_trace(
         if log is not None and now - last_log > 10.0:
             last_log = now
             log(
-                f"adaptive sweep {k}/{max_sweeps}: stage {i} beta {comp.beta:g} residual {e:.3e} "
+                f"adaptive sweep {k}/{max_sweeps}: rung {i} beta {comp.beta:g} residual {e:.3e} "
                 f"cost {c / n:.2f}/{B:g} full sweeps ({now - t0:.1f}s)"
             )
         if c >= stop_cost:
@@ -241,7 +248,7 @@ def adaptive_trace(
         "switch_error": switch_error,
         "betas": betas,
         "switch_updates": [ev["update"] for ev in events],
-        "stage_sequence": stage_sequence,
+        "rung_sequence": rung_sequence,
         "real_cost_unit_flops": ctx.pair_unit,
         "elapsed_seconds": time.perf_counter() - t0,
         "policy_solves": ctx.evaluator.n_solves,
@@ -250,7 +257,7 @@ def adaptive_trace(
     }
     if log is not None:
         log(
-            f"adaptive done: {k + 1} sweeps, cost {c / n:.3f} full sweeps, stages {stage_sequence}, "
+            f"adaptive done: {k + 1} sweeps, cost {c / n:.3f} full sweeps, rungs {rung_sequence}, "
             f"switch updates {attrs['switch_updates']} ({attrs['elapsed_seconds']:.1f}s)"
         )
     return rec.finish(attrs, events)

@@ -139,8 +139,8 @@ def lipschitz_excess(W, rho) -> float:
     return float(np.max(np.abs(W[:, None] - W[None, :]) - rho))
 
 
-class StageCertifier:
-    """Per-stage precomputation of the certificate for the flat-code instance (module docstring).
+class RungCertifier:
+    """Per-rung precomputation of the certificate for the flat-code instance (module docstring).
 
     ``rep_states`` ``(m,)`` and ``nu_S`` ``(S, m)`` describe the state abstraction; ``evaluate(V_gr)``
     takes the grounded greedy values ``V_gr(s) = max_a Q_gr(s, a)`` ``(S,)`` and returns the
@@ -207,6 +207,6 @@ def certificate(P, R, gamma, encoder, decoder, Qbar, *, V_star, certificate_inpu
     if V_star.shape != (S,):
         raise ValueError(f"V_star must have shape ({S},), got {V_star.shape}")
     rep_states, nu_S = flat_state_projection(enc, decoder, A)
-    cert = StageCertifier(P, R, gamma, rep_states, nu_S, inputs, V_star)
+    cert = RungCertifier(P, R, gamma, rep_states, nu_S, inputs, V_star)
     V_gr = (enc @ Qbar).reshape(S, A).max(axis=1)
     return cert.evaluate(V_gr)

@@ -36,6 +36,7 @@ __all__ = [
     "abstract_bellman_optimality",
     "deterministic_abstraction",
     "flat_state_projection",
+    "group_columns",
 ]
 
 _ROW_ATOL = 1e-9
@@ -166,12 +167,15 @@ def flat_state_projection(encoder, decoder, n_actions):
     S = enc.shape[0] // A
     rep_states, cls = np.unique(dec // A, return_inverse=True)
     per_state = enc.reshape(S, A, -1).sum(axis=1)  # (S, K): sum_a nu(z|s,a)
-    nu_S = _group_columns(per_state, cls, rep_states.size) / A
+    nu_S = group_columns(per_state, cls, rep_states.size) / A
     return rep_states.astype(np.int64), nu_S
 
 
-def _group_columns(M, cls, n_groups):
-    """``out[:, c] = sum_{z: cls[z] = c} M[:, z]`` (left-to-right in z order), dense ``(rows, n_groups)``."""
+def group_columns(M, cls, n_groups):
+    """Merge the columns of ``M`` ``(rows, K)`` by class: ``out[:, c] = sum_{z: cls[z] = c} M[:, z]``
+    (summed left to right in z order), dense ``(rows, n_groups)``; ``cls`` ``(K,)`` holds class ids
+    ``0..n_groups-1``. Used to merge codes that share a representative (``nu_U`` of
+    :mod:`rdabs.plan.traces`) and to project a flat code to representative states."""
     cls = np.asarray(cls).ravel()
     order = np.argsort(cls, kind="stable")
     sorted_cls = cls[order]

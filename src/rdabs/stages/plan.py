@@ -5,20 +5,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from rdabs.plan import TRACE_COLUMNS, CertificateInputs, Stage, adaptive_trace, base_trace, fixed_trace, value_iteration
+from rdabs.plan import TRACE_COLUMNS, CertificateInputs, Rung, adaptive_trace, base_trace, fixed_trace, value_iteration
 from rdabs.provenance import source_hash
 from rdabs.rd import merge_duplicate_codes
 from rdabs.stages.common import deterministic
 from rdabs.store import load_mdp, read_artifact, write_artifact
 
 
-def load_stage(path, *, merge_duplicates: bool = False) -> Stage:
-    """A planning :class:`Stage` from an ``rd`` artifact (pruned encoder, decoder, mu-average error)."""
+def load_rung(path, *, merge_duplicates: bool = False) -> Rung:
+    """A ladder :class:`~rdabs.plan.Rung` from an ``rd`` artifact (pruned encoder, decoder,
+    mu-average error); ``merge_duplicates`` merges codes that share a representative first."""
     fit = read_artifact(path, "rd")
     enc, dec = fit["encoder"], fit["decoder"]
     if merge_duplicates:
         enc, dec = merge_duplicate_codes(enc, dec)
-    return Stage(beta=float(fit.attrs["beta"]), encoder=enc, decoder=dec, error=float(fit.attrs["distortion"]))
+    return Rung(beta=float(fit.attrs["beta"]), encoder=enc, decoder=dec, error=float(fit.attrs["distortion"]))
 
 
 def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None):
@@ -36,17 +37,17 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
     if kind == "base":
         trace = base_trace(P, R, gamma, budget, **common)
     elif kind == "fixed":
-        stage = load_stage(inputs["fit"], merge_duplicates=params["merge_duplicates"])
-        log(f"fixed beta={stage.beta}: {stage.n_codes} codes, eps={stage.error:.6g}")
-        trace = fixed_trace(P, R, gamma, stage, budget, residual=params["residual"], **common)
+        rung = load_rung(inputs["fit"], merge_duplicates=params["merge_duplicates"])
+        log(f"fixed beta={rung.beta}: {rung.n_codes} codes, eps={rung.error:.6g}")
+        trace = fixed_trace(P, R, gamma, rung, budget, residual=params["residual"], **common)
     elif kind == "adaptive":
-        stages = [load_stage(p, merge_duplicates=params["merge_duplicates"]) for p in inputs["fits"]]
-        betas = [s.beta for s in stages]
+        rungs = [load_rung(p, merge_duplicates=params["merge_duplicates"]) for p in inputs["fits"]]
+        betas = [r.beta for r in rungs]
         if betas != sorted(betas) or [float(b) for b in params["betas"]] != betas:
             raise ValueError(f"adaptive ladder mismatch: fits have betas {betas}, params say {params['betas']}")
-        log(f"adaptive ladder of {len(stages)} rungs: codes {[s.n_codes for s in stages]}")
+        log(f"adaptive ladder of {len(rungs)} rungs: codes {[r.n_codes for r in rungs]}")
         trace = adaptive_trace(
-            P, R, gamma, stages, budget, residual=params["residual"], switch_error=params["switch_error"], **common
+            P, R, gamma, rungs, budget, residual=params["residual"], switch_error=params["switch_error"], **common
         )
     else:
         raise ValueError(f"plan: unknown kind {kind!r} (base, fixed, adaptive)")
