@@ -27,7 +27,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.lines import Line2D
 
-from ._common import (
+from .common import (
     C_ADAPTIVE,
     C_BASE,
     C_OPTIMAL,

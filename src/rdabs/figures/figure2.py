@@ -17,7 +17,7 @@ from matplotlib import colormaps
 from matplotlib.colors import to_hex
 from matplotlib.lines import Line2D
 
-from ._common import FS_LABEL, FS_LEGEND, FS_TITLE, check_df, is_empty, new_figure, no_data, style_axes
+from .common import FS_LABEL, FS_LEGEND, FS_TITLE, check_df, is_empty, new_figure, no_data, style_axes
 from .schematics import draw_sysadmin_ring
 
 __all__ = ["figure2", "sysadmin_frontier_xy", "n_colours"]

@@ -9,11 +9,11 @@ tests/figures/test_io.py).
 
 from __future__ import annotations
 
-import os
-import uuid
 from pathlib import Path
 
 import matplotlib
+
+from rdabs.outputs import atomic_open
 
 __all__ = ["save_figure", "PNG_DPI"]
 
@@ -26,27 +26,14 @@ _METADATA = {"pdf": {"CreationDate": None, "ModDate": None}, "png": {"Software":
 
 
 def _atomic_savefig(fig, target: Path, fmt: str, **kw) -> None:
-    target.parent.mkdir(parents=True, exist_ok=True)
-    # O_EXCL with mode 0o666 so the file gets the usual umask permissions (mkstemp would give 0600)
-    tmp = str(target.parent / f".{target.name}.{os.getpid()}.{uuid.uuid4().hex[:12]}.tmp")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-    try:
-        with os.fdopen(fd, "wb") as fh, matplotlib.rc_context(_RC):
-            fig.savefig(fh, format=fmt, metadata=_METADATA[fmt], **kw)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, target)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+    with atomic_open(target) as fh, matplotlib.rc_context(_RC):
+        fig.savefig(fh, format=fmt, metadata=_METADATA[fmt], **kw)
 
 
 def save_figure(fig, path_without_suffix, *, dpi: int = PNG_DPI, formats=("pdf", "png")) -> list:
     """Write ``fig`` to ``<path>.pdf`` and ``<path>.png`` (``dpi`` for the PNG), each via a temporary file
-    in the same directory and ``os.replace``, so a reader never sees a partial file.
+    in the same directory and ``os.replace`` (:func:`rdabs.outputs.atomic_open`), so a reader never
+    sees a partial file.
 
     ``path_without_suffix`` may not end in ``.pdf``/``.png`` (give the stem). Returns the written paths.
     """

@@ -24,7 +24,7 @@ import numpy as np
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, FancyArrowPatch, FancyBboxPatch, Patch, Rectangle
 
-from ._common import C_FLOOR, C_GRID, C_WALL, FS_ANNOT, FS_LABEL, FS_LEGEND
+from .common import C_FLOOR, C_GRID, C_WALL, FS_ANNOT, FS_LABEL, FS_LEGEND
 
 __all__ = [
     "draw_domain",

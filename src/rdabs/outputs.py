@@ -1,0 +1,177 @@
+"""The pipeline's text and figure outputs: atomic writes and Markdown rendering.
+
+Every CSV table, Markdown page and figure file goes through :func:`atomic_open`: the bytes are
+written to a temporary file in the target's folder, flushed and fsynced, and the file is renamed
+over the target (``os.replace``). A reader, or the next run after a killed job, therefore never
+sees a partial file at an output path. (HDF5 artifacts are written the same way by
+:mod:`rdabs.store`.)
+
+* :func:`write_text` - a UTF-8 text file (Markdown pages);
+* :func:`write_csv` - a DataFrame as CSV, floats with :data:`CSV_FLOAT_FORMAT` (10 significant
+  digits), no index;
+* :func:`to_markdown` - a DataFrame as a GitHub-flavoured pipe table (no tabulate dependency);
+  :func:`markdown_table` renders already formatted cells; :func:`format_number` is the cell format
+  of a number (fixed decimals, ``n/a`` for missing values).
+
+Same inputs, same bytes: nothing here depends on time, host or process (the temporary name does,
+but it never survives).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import uuid
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from typing import IO
+
+import numpy as np
+import pandas as pd
+
+__all__ = [
+    "CSV_FLOAT_FORMAT",
+    "atomic_open",
+    "write_text",
+    "write_csv",
+    "format_number",
+    "markdown_table",
+    "to_markdown",
+]
+
+#: ``float_format`` of every CSV table the pipeline writes (10 significant digits).
+CSV_FLOAT_FORMAT = "%.10g"
+
+
+@contextmanager
+def atomic_open(path) -> Iterator[IO[bytes]]:
+    """``with atomic_open(path) as fh: fh.write(...)`` writes ``path`` atomically (binary mode).
+
+    The temporary file ``.<name>.<pid>.<random>.tmp`` is created next to ``path`` (same file
+    system, so the rename is atomic) with the usual umask permissions; on success it is flushed,
+    fsynced and renamed over ``path``, on any exception it is removed and ``path`` is untouched.
+    Missing parent folders are created.
+    """
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = target.parent / f".{target.name}.{os.getpid()}.{uuid.uuid4().hex[:12]}.tmp"
+    # O_EXCL with mode 0o666 so the file gets the usual umask permissions (mkstemp would give 0600)
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def write_text(path, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically; returns the path."""
+    if not isinstance(text, str):
+        raise ValueError(f"write_text({str(path)!r}): text must be a str, got {type(text).__name__}")
+    with atomic_open(path) as fh:
+        fh.write(text.encode("utf-8"))
+    return Path(path)
+
+
+def write_csv(df: pd.DataFrame, path) -> Path:
+    """Write ``df`` as CSV (no index, floats :data:`CSV_FLOAT_FORMAT`) to ``path`` atomically."""
+    if not isinstance(df, pd.DataFrame):
+        raise ValueError(f"write_csv({str(path)!r}): df must be a pandas DataFrame, got {type(df).__name__}")
+    return write_text(path, df.to_csv(index=False, float_format=CSV_FLOAT_FORMAT))
+
+
+# ----------------------------------------------------------------------------------------------
+# Markdown
+
+
+def format_number(v, digits: int = 3, na: str = "n/a") -> str:
+    """``v`` with ``digits`` decimals; ``na`` for None and non-finite values."""
+    if v is None or (isinstance(v, (float, np.floating)) and not math.isfinite(float(v))):
+        return na
+    return f"{float(v):.{digits}f}"
+
+
+def _cell(v, digits: int, fmt: str | None, na: str) -> str:
+    if v is None:
+        return na
+    if isinstance(v, (bool, np.bool_)):
+        return "true" if v else "false"
+    if isinstance(v, (int, np.integer)):
+        return fmt.format(v) if fmt else str(int(v))
+    if isinstance(v, (float, np.floating)):
+        if not math.isfinite(float(v)):
+            return na
+        if fmt:
+            return fmt.format(float(v))
+        return f"{float(v):.{digits}f}"
+    try:
+        if pd.isna(v):
+            return na
+    except (TypeError, ValueError):
+        pass
+    return str(v)
+
+
+def _escape(s: str) -> str:
+    return s.replace("|", "\\|").replace("\n", " ")
+
+
+def markdown_table(headers: Sequence[str], body: Sequence[Sequence[str]], align: Sequence[str]) -> str:
+    """A pipe table of already formatted cells: ``align[j]`` is ``"l"`` or ``"r"`` for column j.
+
+    Columns are padded to a common width (at least 3); ``|`` in cells is escaped and newlines become
+    spaces. The result ends with a newline.
+    """
+    if len(align) != len(headers) or any(a not in ("l", "r") for a in align):
+        raise ValueError(f"align must give 'l' or 'r' for each of the {len(headers)} columns, got {list(align)}")
+    bad = [i for i, r in enumerate(body) if len(r) != len(headers)]
+    if bad:
+        raise ValueError(f"markdown_table: row {bad[0]} has {len(body[bad[0]])} cells, expected {len(headers)}")
+    headers = [_escape(str(h)) for h in headers]
+    body = [[_escape(c) for c in r] for r in body]
+    widths = [max([len(h)] + [len(r[j]) for r in body] + [3]) for j, h in enumerate(headers)]
+
+    def line(cells, is_header=False):
+        out = []
+        for j, c in enumerate(cells):
+            out.append(c.ljust(widths[j]) if (align[j] == "l" or is_header) else c.rjust(widths[j]))
+        return "| " + " | ".join(out) + " |"
+
+    sep = (
+        "| "
+        + " | ".join(("-" * (widths[j] - 1) + ":") if align[j] == "r" else "-" * widths[j] for j in range(len(headers)))
+        + " |"
+    )
+    return "\n".join([line(headers, True), sep] + [line(r) for r in body]) + "\n"
+
+
+def to_markdown(
+    df: pd.DataFrame, *, digits: int = 3, formats: Mapping[str, str] | None = None, na: str = "n/a", index: bool = False
+) -> str:
+    """Render a DataFrame as a GitHub-flavoured Markdown pipe table.
+
+    Floats get ``digits`` decimals unless ``formats[col]`` (a ``str.format`` pattern such as
+    ``"{:.4f}"``) is given; NaN/None -> ``na``; booleans -> true/false; ``|`` in cells is escaped.
+    Numeric columns are right-aligned.
+    """
+    if not isinstance(df, pd.DataFrame):
+        raise ValueError(f"df must be a pandas DataFrame, got {type(df).__name__}")
+    formats = dict(formats or {})
+    d = df.reset_index() if index else df
+    headers = [str(c) for c in d.columns]
+    align = [
+        "r" if (pd.api.types.is_numeric_dtype(d[c]) and not pd.api.types.is_bool_dtype(d[c])) else "l"
+        for c in d.columns
+    ]
+    body = []
+    for row in d.itertuples(index=False, name=None):
+        body.append([_cell(v, digits, formats.get(str(c)), na) for c, v in zip(d.columns, row)])
+    return markdown_table(headers, body, align)
