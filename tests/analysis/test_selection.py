@@ -1,15 +1,15 @@
-"""Checkpoint selection rules (rdabs.selection, spec 6.4 and 7.2)."""
+"""Checkpoint selection rules (rdabs.analysis.selection, spec 6.4 and 7.2)."""
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from rdabs import selection as sel
+from rdabs.analysis import selection as sel
 
 
 def trace(rows):
-    """rows: (sweep, beta, stage, cost, policy_return)."""
-    df = pd.DataFrame(rows, columns=["sweep", "beta", "stage", "cost", "policy_return"])
+    """rows: (sweep, beta, rung, cost, policy_return)."""
+    df = pd.DataFrame(rows, columns=["sweep", "beta", "rung", "cost", "policy_return"])
     for c in ("active_codes", "residual", "abstraction_error", "q_error", "value_error", "switch"):
         df[c] = 0.0
     return df
@@ -132,13 +132,13 @@ def test_rd_row_for_beta():
         sel.rd_row_for_beta(rd, 0.35)
 
 
-def test_final_beta_rule():
+def test_nearest_final_beta_rule():
     fixed = pd.DataFrame({"beta": [6.0, 7.0, 8.0, 10.0], "rate_bits": [1.0, 2.0, 3.0, 4.0]})
-    out = sel.final_beta_rule(ADAPTIVE, fixed)
+    out = sel.nearest_final_beta_rule(ADAPTIVE, fixed)
     assert out["final_beta"] == 10.0 and out["final_sweep"] == 5 and out["fixed_beta"] == 10.0
     t = ADAPTIVE.copy()
     t.loc[t["sweep"] == 5, "beta"] = 9.0
-    out = sel.final_beta_rule(t, fixed)
+    out = sel.nearest_final_beta_rule(t, fixed)
     assert out["fixed_beta"] == 8.0 and out["rd_row"]["rate_bits"] == 3.0
 
 

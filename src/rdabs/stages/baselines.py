@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from rdabs.baselines import homomorphism_components, state_bisimulation
+from rdabs.analysis.baselines import homomorphism_components, state_bisimulation
 from rdabs.provenance import source_hash
 from rdabs.store import load_mdp, read_artifact, write_artifact
 

@@ -55,6 +55,11 @@ def snakemake_io(smk):
     return inputs, outputs, params
 
 
+def as_path_list(v) -> list:
+    """A Snakemake input entry as a list of paths (a single path arrives as a plain string)."""
+    return [v] if isinstance(v, (str, Path)) else list(v)
+
+
 def deterministic(values: dict, log=None) -> dict:
     """``values`` without wall-clock timings (keys ``seconds`` or ``*_seconds``), which differ between
     identical runs and must not enter artifact bytes; they are written to the job log instead."""

@@ -6,11 +6,13 @@ from pathlib import Path
 
 import pandas as pd
 
+from rdabs.analysis.scaling import STAR_QUANTITIES
 from rdabs.figures import figure1 as make_figure1
 from rdabs.figures import figure2 as make_figure2
 from rdabs.figures import save_figure
 from rdabs.plan import trace_to_dataframe
-from rdabs.stages.tables import _as_list, rd_rows
+from rdabs.stages.common import as_path_list
+from rdabs.stages.tables import rd_rows
 from rdabs.store import load_mdp, read_artifact
 
 TITLES = {"four_rooms": "Four Rooms", "taxi": "Taxi", "doorkey": "DoorKey"}
@@ -19,12 +21,12 @@ TITLES = {"four_rooms": "Four Rooms", "taxi": "Taxi", "doorkey": "DoorKey"}
 def figure1(inputs, outputs, params, *, variant, domain, log, results_root):
     rd_df = rd_rows(inputs["fixed_fits"])
     mdps = {}
-    for p in _as_list(inputs["mdp"]):
+    for p in as_path_list(inputs["mdp"]):
         m = load_mdp(p)
         mdps[read_artifact(p, "mdp").attrs["domain"]] = m
     traces = {d: {"fixed": {}} for d in mdps}
     optimal = {}
-    for p in _as_list(inputs["plans"]):
+    for p in as_path_list(inputs["plans"]):
         a = read_artifact(p, "plan")
         dom, kind = a.attrs["domain"], a.attrs["kind"]
         df = trace_to_dataframe(a.group("trace"))
@@ -59,32 +61,16 @@ def figure1(inputs, outputs, params, *, variant, domain, log, results_root):
 
 
 def figure2(inputs, outputs, params, *, variant, domain, log, results_root):
-    scaling = pd.read_csv(inputs["scaling"])
+    """Figure 2 from the scaling table and the frontier rows. The stars and panel C are the
+    ``star_*`` columns of the scaling table (the variant's ``selection.sysadmin_star`` rule is applied
+    once, by :func:`rdabs.analysis.scaling.sysadmin_scaling_row`)."""
+    scaling_df = pd.read_csv(inputs["scaling"])
     frontier = pd.read_csv(inputs["frontier"])
-    frontier["projected_bits"] = frontier["rate_bits"]
     frontier["n_pairs"] = [(2 ** int(N)) * (int(N) + 1) for N in frontier["N"]]
-    star_in_use = params.get("sysadmin_star") == "in_use"
-    sel = []
-    for _, r in scaling.iterrows():
-        if star_in_use:
-            sel.append({"N": int(r["N"]), "x": r["in_use_normalised_distortion"], "y": r["in_use_total_rate"]})
-        else:
-            sel.append({"N": int(r["N"]), "x": r["normalised_distortion"], "y": r["total_rate"]})
-    selected = pd.DataFrame(sel)
-    cols = (
-        ("in_use_total_rate", "in_use_state_rate", "in_use_action_rate", "in_use_normalised_distortion")
-        if star_in_use
-        else ("total_rate", "state_rate", "action_rate", "normalised_distortion")
-    )
-    sc = pd.DataFrame(
-        {
-            "N": scaling["N"].astype(int),
-            "total_rate": scaling[cols[0]],
-            "state_rate": scaling[cols[1]],
-            "action_rate": scaling[cols[2]],
-            "normalised_distortion": scaling[cols[3]],
-        }
-    )
+    N = scaling_df["N"].astype(int)
+    selected = pd.DataFrame({"N": N, "x": scaling_df["star_normalised_distortion"], "y": scaling_df["star_total_rate"]})
+    sc = pd.DataFrame({"N": N, **{q: scaling_df[f"star_{q}"] for q in STAR_QUANTITIES}})
     fig = make_figure2(frontier, selected, sc)
     save_figure(fig, str(Path(outputs["pdf"]).with_suffix("")))
-    log(f"figure 2 ({'rung in use' if star_in_use else 'nearest fixed row'}) -> {outputs['pdf']}")
+    rules = sorted(set(scaling_df["star"].astype(str)))
+    log(f"figure 2 (star: {', '.join(rules)}) -> {outputs['pdf']}")

@@ -1,21 +1,29 @@
 """Table runners: Table 1, the SysAdmin scaling table and RD frontier, Table 2 (factor probes) and
 the Theorem 1 certificate summary. Each reads artifacts (grouped by their recorded domain and
-kind), calls the pure builders of :mod:`rdabs.tables`, :mod:`rdabs.selection` and
-:mod:`rdabs.probes`, and writes CSV + Markdown atomically."""
+kind), calls the pure builders of :mod:`rdabs.analysis` (``table1``, ``scaling``,
+``factor_probes``, ``selection``), and writes CSV + Markdown atomically (:mod:`rdabs.outputs`).
+Config values (``params``) are passed to the builders unchanged."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from rdabs import probes, selection
-from rdabs import tables as tb
+from rdabs.analysis import factor_probes, scaling, selection
+from rdabs.analysis.table1 import (
+    TABLE1_COLUMNS,
+    compare_table1_with_paper,
+    table1_frame,
+    table1_paper_layout,
+    table1_row,
+)
 from rdabs.config import domain_kind
+from rdabs.outputs import to_markdown, write_csv, write_text
 from rdabs.plan import trace_to_dataframe
 from rdabs.rd import projected_joint
+from rdabs.stages.common import as_path_list
 from rdabs.store import read_artifact
 
 RD_COLUMNS = (
@@ -31,27 +39,10 @@ RD_COLUMNS = (
 )
 
 
-def write_text(path, text: str) -> None:
-    """Atomic text write (temporary file in the same folder, then rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
-def write_csv(df: pd.DataFrame, path) -> None:
-    write_text(path, df.to_csv(index=False, float_format="%.10g"))
-
-
-def _as_list(v):
-    return [v] if isinstance(v, str) else list(v)
-
-
 def rd_rows(paths) -> pd.DataFrame:
     """One row per ``rd`` artifact: domain, family, path and the diagnostics of :data:`RD_COLUMNS`."""
     rows = []
-    for p in _as_list(paths):
+    for p in as_path_list(paths):
         a = read_artifact(p, "rd").attrs
         rows.append({"domain": a["domain"], "family": a["family"], "path": str(p), **{c: a[c] for c in RD_COLUMNS}})
     return pd.DataFrame(rows)
@@ -59,14 +50,14 @@ def rd_rows(paths) -> pd.DataFrame:
 
 def _by_domain(paths, stage):
     out = {}
-    for p in _as_list(paths):
+    for p in as_path_list(paths):
         art = read_artifact(p, stage)
         out.setdefault(art.attrs["domain"], []).append(art)
     return out
 
 
-def _stage_fits(plan_art, root) -> list[str]:
-    """The rd artifacts an adaptive plan used, in ladder order (from its recorded provenance)."""
+def _rung_fits(plan_art, root) -> list[str]:
+    """The rd artifacts of the rungs of an adaptive plan, in ladder order (from its recorded provenance)."""
     return [str(Path(root) / r["artifact"]) for r in plan_art.inputs["fits"]]
 
 
@@ -91,10 +82,9 @@ def table1(inputs, outputs, params, *, variant, domain, log, results_root):
     for dom in [d for d in ("four_rooms", "taxi", "doorkey") if d in mdps]:
         m, b, a = mdps[dom][0], base[dom][0], adapt[dom][0]
         trace = trace_to_dataframe(a.group("trace"))
-        adaptive_rd = _family_frame(rd_df, _stage_fits(a, results_root))
-        rule = "final_beta" if params["table1_rule"] == "nearest_final_beta" else "first_optimal"
+        adaptive_rd = _family_frame(rd_df, _rung_fits(a, results_root))
         rows.append(
-            tb.table1_row(
+            table1_row(
                 dom,
                 n_states=int(m.attrs["n_states"]),
                 n_actions=int(m.attrs["n_actions"]),
@@ -104,26 +94,26 @@ def table1(inputs, outputs, params, *, variant, domain, log, results_root):
                 optimal_return=float(a.attrs["optimal_return"]),
                 adaptive_rd=adaptive_rd,
                 fixed_rd=_fixed_frame(rd_df, dom),
-                rule=rule,
-                stage_source="nearest_fixed" if params["table1_nearest_fixed"] else "adaptive_family",
+                rule=params["table1_rule"],
+                nearest_fixed=params["table1_nearest_fixed"],
                 tol=params["table1_tol"],
                 log=log,
             )
         )
-    df = tb.table1(rows)
+    df = table1_frame(rows)
     write_csv(df, outputs["csv"])
     md = [
         f"# Table 1 ({variant} variant)",
         "",
-        tb.to_markdown(df[list(tb.TABLE1_COLUMNS)]),
+        to_markdown(df[list(TABLE1_COLUMNS)]),
         "",
         "Paper layout:",
         "",
-        tb.to_markdown(tb.table1_paper_layout(df)),
+        to_markdown(table1_paper_layout(df)),
         "",
         "Against the published Table 1:",
         "",
-        tb.to_markdown(tb.compare_table1_with_paper(df)),
+        to_markdown(compare_table1_with_paper(df)),
         "",
     ]
     write_text(outputs["md"], "\n".join(md))
@@ -147,32 +137,34 @@ def sysadmin_scaling(inputs, outputs, params, *, variant, domain, log, results_r
         N = domain_kind(dom)[1]["n"]
         a = adapt[dom][0]
         fixed_rd = _fixed_frame(rd_df, dom)
-        row = tb.sysadmin_scaling_row(
+        row = scaling.sysadmin_scaling_row(
             N,
             adaptive_trace=trace_to_dataframe(a.group("trace")),
             fixed_rd=fixed_rd,
-            adaptive_rd=_family_frame(rd_df, _stage_fits(a, results_root)),
+            adaptive_rd=_family_frame(rd_df, _rung_fits(a, results_root)),
             max_d=float(metric[dom]["max_d"]),
             base_trace=trace_to_dataframe(base[dom][0].group("trace")),
             fraction=params["sysadmin_fraction"],
+            star=params["sysadmin_star"],
             log=log,
         )
-        row["star"] = params["sysadmin_star"]
         rows.append(row)
-        fr = tb.rd_frontier_rows(N, fixed_rd, float(metric[dom]["max_d"]), selected_fixed_beta=row["fixed_beta"])
-        fr["max_d"] = float(metric[dom]["max_d"])
-        frontier.append(fr)
-    df = tb.sysadmin_scaling_table(rows)
+        frontier.append(
+            scaling.rd_frontier_rows(N, fixed_rd, float(metric[dom]["max_d"]), selected_fixed_beta=row["fixed_beta"])
+        )
+    df = scaling.sysadmin_scaling_table(rows)
     write_csv(df, outputs["csv"])
     write_csv(pd.concat(frontier, ignore_index=True), outputs["frontier"])
-    show = list(tb.SCALING_COLUMNS) + list(tb.IN_USE_COLUMNS)
+    show = list(scaling.SCALING_COLUMNS) + list(scaling.IN_USE_COLUMNS) + list(scaling.STAR_COLUMNS[1:])
     md = [
         f"# SysAdmin scaling ({variant} variant)",
         "",
-        f"Star / selected numbers: `{params['sysadmin_star']}` (nearest fixed integer-beta row = published "
-        f"choice; in_use = the adaptive rung in use). Both are listed; `in_use_*` columns are the rung in use.",
+        f"Star / selected numbers (`star_*`): `{params['sysadmin_star']}` (nearest_fixed = the nearest fixed "
+        f"integer-beta row, the published choice; in_use = the adaptive rung in use). Both are listed; "
+        f"`in_use_*` columns are the rung in use. `projected_bits` = state_bits + action_bits (the projected "
+        f"split); `total_rate` = 2^projected_bits / n.",
         "",
-        tb.to_markdown(df[show]),
+        to_markdown(df[show]),
         "",
     ]
     write_text(outputs["md"], "\n".join(md))
@@ -192,39 +184,39 @@ def table2(inputs, outputs, params, *, variant, domain, log, results_root):
         if pick is None:
             log(f"N={N}: no adaptive checkpoint reaches {params['sysadmin_fraction']} x reference; skipped")
             continue
-        fits = _stage_fits(a, results_root)
-        fit = read_artifact(fits[int(pick["stage"])], "rd")
-        if abs(float(fit.attrs["beta"]) - float(pick["beta"])) > 1e-9:
+        fits = _rung_fits(a, results_root)
+        fit = read_artifact(fits[int(pick["rung"])], "rd")
+        if abs(float(fit.attrs["beta"]) - float(pick["beta"])) > selection.BETA_ATOL:
             raise ValueError(
-                f"{dom}: stage {int(pick['stage'])} fit has beta {fit.attrs['beta']}, trace says {pick['beta']}"
+                f"{dom}: rung {int(pick['rung'])} fit has beta {fit.attrs['beta']}, trace says {pick['beta']}"
             )
         S, A = int(mdps[dom][0].attrs["n_states"]), int(mdps[dom][0].attrs["n_actions"])
         joint = projected_joint(fit["encoder"], fit["decoder"], S, A)
-        res = probes.probe_abstraction(joint, N)
+        res = factor_probes.probe_abstraction(joint, N)
         res["beta"] = float(pick["beta"])
         per_N.append(res)
         log(f"N={N}: probes at sweep {int(pick['sweep'])}, beta {float(pick['beta']):g}")
     allN = pd.concat(per_N, ignore_index=True)
-    ft = probes.factor_table(allN)
-    summary = probes.table2_summary(ft)
+    ft = factor_probes.factor_table(allN)
+    summary = factor_probes.table2_summary(ft)
     write_csv(ft, outputs["csv"])
     write_csv(summary, outputs["summary"])
     md = [
         f"# Table 2: SysAdmin factor probes ({variant} variant)",
         "",
-        tb.table2_markdown(summary),
+        factor_probes.table2_markdown(summary),
         "",
         "Against the published Table 2:",
         "",
-        tb.to_markdown(tb.compare_table2_with_paper(summary)),
+        to_markdown(factor_probes.compare_table2_with_paper(summary)),
         "",
         "All probes (mean over N of raw MI in bits and of per-N relevance):",
         "",
-        tb.to_markdown(ft),
+        to_markdown(ft),
         "",
         "Per N:",
         "",
-        tb.to_markdown(allN),
+        to_markdown(allN),
         "",
     ]
     write_text(outputs["md"], "\n".join(md))
@@ -279,7 +271,7 @@ def certificate_rows(plan_arts) -> pd.DataFrame:
 
 
 def certificate_summary(inputs, outputs, params, *, variant, domain, log, results_root):
-    arts = [read_artifact(p, "plan") for p in _as_list(inputs["plans"])]
+    arts = [read_artifact(p, "plan") for p in as_path_list(inputs["plans"])]
     df = certificate_rows(arts)
     for _, r in df[df["kind"] == "all_abstract"].iterrows():
         log(

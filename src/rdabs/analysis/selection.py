@@ -3,14 +3,14 @@
 options 12-13).
 
 Traces are pandas DataFrames with one row per checkpoint and (at least) the columns
-``sweep, beta, stage, cost, policy_return``; the adaptive trace has an extra first row ``sweep = -1``
+``sweep, beta, rung, cost, policy_return``; the adaptive trace has an extra first row ``sweep = -1``
 (Q = 0, cost 0) that sorts before the sweep-0 row. RD fits are DataFrames with a ``beta`` column.
 
 Ordering (spec 6.4 step 2, 7.2): rows are sorted by ``(cost, sweep)`` ascending with a stable sort, so
 equal (cost, sweep) keep their input order. A row with a NaN return never qualifies.
 
 "No qualifying row" is a normal outcome, not an error: the selectors return ``None`` and the table
-builders (:mod:`rdabs.tables`) write NaN with a note.
+builders (:mod:`rdabs.analysis.table1`, :mod:`rdabs.analysis.scaling`) write NaN with a note.
 """
 
 from __future__ import annotations
@@ -29,7 +29,8 @@ __all__ = [
     "reference_return",
     "nearest_fixed_beta",
     "rd_row_for_beta",
-    "final_beta_rule",
+    "nearest_final_beta_rule",
+    "require_columns",
     "BETA_ATOL",
 ]
 
@@ -38,7 +39,8 @@ __all__ = [
 BETA_ATOL = 1e-9
 
 
-def _require(df: pd.DataFrame, cols, what: str) -> None:
+def require_columns(df: pd.DataFrame, cols, what: str) -> None:
+    """Raise a ValueError naming ``what`` unless ``df`` is a DataFrame with every column of ``cols``."""
     if not isinstance(df, pd.DataFrame):
         raise ValueError(f"{what} must be a pandas DataFrame, got {type(df).__name__}")
     missing = [c for c in cols if c not in df.columns]
@@ -48,7 +50,7 @@ def _require(df: pd.DataFrame, cols, what: str) -> None:
 
 def ordered_checkpoints(trace_df: pd.DataFrame) -> pd.DataFrame:
     """The trace sorted by (cost, sweep), stable (spec 6.4 step 2). The original index is kept."""
-    _require(trace_df, ["cost", "sweep"], "trace_df")
+    require_columns(trace_df, ["cost", "sweep"], "trace_df")
     order = np.lexsort((trace_df["sweep"].to_numpy(), trace_df["cost"].to_numpy()))
     return trace_df.iloc[order]
 
@@ -58,7 +60,7 @@ def first_reaching(trace_df: pd.DataFrame, threshold: float, *, column: str = "p
 
     The returned Series keeps the trace's index label as ``.name``.
     """
-    _require(trace_df, ["cost", "sweep", column], "trace_df")
+    require_columns(trace_df, ["cost", "sweep", column], "trace_df")
     if not np.isfinite(threshold):
         raise ValueError(f"threshold must be finite, got {threshold!r}")
     ordered = ordered_checkpoints(trace_df)
@@ -104,7 +106,7 @@ def near_optimal_checkpoint(
 def final_checkpoint(trace_df: pd.DataFrame) -> pd.Series:
     """A method's final row (spec 5.5): the row with the largest cumulative cost, ties to the later row
     (largest sweep; then the later row in input order)."""
-    _require(trace_df, ["cost", "sweep"], "trace_df")
+    require_columns(trace_df, ["cost", "sweep"], "trace_df")
     if len(trace_df) == 0:
         raise ValueError("trace_df is empty")
     return ordered_checkpoints(trace_df).iloc[-1]
@@ -113,7 +115,7 @@ def final_checkpoint(trace_df: pd.DataFrame) -> pd.Series:
 def reference_return(base_trace_df: pd.DataFrame) -> float:
     """SysAdmin reference (spec 7.2): exact return of the base greedy policy at the final base
     checkpoint (after the full budget)."""
-    _require(base_trace_df, ["cost", "sweep", "policy_return"], "base_trace_df")
+    require_columns(base_trace_df, ["cost", "sweep", "policy_return"], "base_trace_df")
     return float(final_checkpoint(base_trace_df)["policy_return"])
 
 
@@ -137,7 +139,7 @@ def rd_row_for_beta(rd_df: pd.DataFrame, beta: float, *, atol: float = BETA_ATOL
 
     Raises ValueError (naming the beta and the available betas) if there is none or more than one.
     """
-    _require(rd_df, ["beta"], what)
+    require_columns(rd_df, ["beta"], what)
     b = rd_df["beta"].to_numpy(dtype=np.float64)
     hit = np.flatnonzero(np.abs(b - float(beta)) <= atol)
     if hit.size != 1:
@@ -148,7 +150,7 @@ def rd_row_for_beta(rd_df: pd.DataFrame, beta: float, *, atol: float = BETA_ATOL
     return rd_df.iloc[int(hit[0])]
 
 
-def final_beta_rule(
+def nearest_final_beta_rule(
     adaptive_trace_df: pd.DataFrame,
     fixed_rd_df: pd.DataFrame,
     *,
@@ -159,10 +161,10 @@ def final_beta_rule(
 
     Returns a dict with ``final_beta``, ``final_sweep``, ``fixed_beta`` and ``rd_row`` (the fixed RD
     row, a Series). The spec takes this rule's total from the raw I(X;Z) (``rd_row['rate_bits']``);
-    :func:`rdabs.tables.table1_row` does that when called with ``rule='final_beta'``.
+    :func:`rdabs.analysis.table1.table1_row` does that when called with ``rule='nearest_final_beta'``.
     """
-    _require(adaptive_trace_df, ["cost", "sweep", "beta"], "adaptive_trace_df")
-    _require(fixed_rd_df, ["beta"], "fixed_rd_df")
+    require_columns(adaptive_trace_df, ["cost", "sweep", "beta"], "adaptive_trace_df")
+    require_columns(fixed_rd_df, ["beta"], "fixed_rd_df")
     last = final_checkpoint(adaptive_trace_df)
     fb = nearest_fixed_beta(float(last["beta"]), fixed_rd_df["beta"].to_numpy())
     row = rd_row_for_beta(fixed_rd_df, fb, what="fixed_rd_df")

@@ -1,5 +1,7 @@
 """SysAdmin factor probes behind Table 2 (paper Sec. 5.2, App. H "Factor probes"; reproduction spec 7.4).
 
+The entropies and mutual informations are those of :mod:`rdabs.rd.entropy` (bits).
+
 Conventions
 -----------
 * Ring of N >= 2 machines. State index ``s = sum_i x_i 2^i``: **bit i is machine i**, ``x_i = 1`` means
@@ -44,6 +46,10 @@ import numpy as np
 import pandas as pd
 import scipy.sparse as sp
 
+from rdabs.analysis.paper_values import table2_entries
+from rdabs.outputs import format_number, markdown_table
+from rdabs.rd.entropy import conditional_mutual_information_bits, entropy_bits, mutual_information_bits
+
 __all__ = [
     "Factor",
     "FACTOR_SPECS",
@@ -56,17 +62,14 @@ __all__ = [
     "state_factor_values",
     "action_factor_values",
     "sysadmin_factors",
-    "entropy_bits",
-    "mutual_information_bits",
-    "conditional_mutual_information_bits",
     "state_factor_information",
     "action_factor_information",
     "factor_information",
     "probe_abstraction",
     "factor_table",
     "table2_summary",
-    "probe_table",
-    "factor_catalogue",
+    "table2_markdown",
+    "compare_table2_with_paper",
 ]
 
 NOOP = -1  # raw value of the noop symbol in target-based action factors
@@ -201,7 +204,7 @@ for _name, _label, _side, _group, _desc in FACTOR_SPECS:
     FACTOR_GROUPS[_group] = FACTOR_GROUPS[_group] + (_name,)
 del _name, _label, _side, _group, _desc
 
-#: Why the factors of a group are "related" (documentation, also written next to the CSV if wanted).
+#: Why the factors of a group are "related" (documentation of :data:`FACTOR_GROUPS`).
 GROUP_DESCRIPTIONS: dict[str, str] = {
     "global_load": "global load: failed and alive counts carry the same information",
     "pair_histogram": "adjacent-pair histogram and its entries",
@@ -217,17 +220,6 @@ GROUP_DESCRIPTIONS: dict[str, str] = {
 }
 
 _SPEC_BY_NAME = {s[0]: s for s in FACTOR_SPECS}
-
-
-def factor_catalogue() -> pd.DataFrame:
-    """The factor catalogue and grouping as a table (``factor, label, side, group, description,
-    group_description``), e.g. to be written next to ``table2_factor_probes.csv``."""
-    return pd.DataFrame(
-        [
-            dict(factor=n, label=l, side=sd, group=g, description=d, group_description=GROUP_DESCRIPTIONS[g])
-            for n, l, sd, g, d in FACTOR_SPECS
-        ]
-    )
 
 
 _ORDER = {s[0]: i for i, s in enumerate(FACTOR_SPECS)}
@@ -444,42 +436,6 @@ def sysadmin_factors(N: int, names: Iterable[str] | None = None) -> list[Factor]
 # ----------------------------------------------------------------------------------------------
 
 
-def entropy_bits(p) -> float:
-    """Shannon entropy (bits) of a probability vector/array (zero entries skipped)."""
-    p = np.asarray(p, dtype=np.float64).reshape(-1)
-    p = p[p > 0]
-    return float(max(0.0, -np.sum(p * np.log2(p))))
-
-
-def mutual_information_bits(p_fu) -> float:
-    """``I(F; U) = sum p(f,u) log2 [p(f,u) / (p(f) p(u))]`` for a 2-D joint ``p_fu`` (zero-mass terms
-    skipped, floored at 0)."""
-    p = np.asarray(p_fu, dtype=np.float64)
-    if p.ndim != 2:
-        raise ValueError(f"p_fu must be 2-D, got shape {p.shape}")
-    pf = p.sum(axis=1, keepdims=True)
-    pu = p.sum(axis=0, keepdims=True)
-    nz = p > 0
-    val = np.sum(p[nz] * np.log2(p[nz] / (pf * pu)[nz]))
-    return float(max(0.0, val))
-
-
-def conditional_mutual_information_bits(p_fua) -> float:
-    """``I(F; A | U) = sum p(f,u,a) log2 [p(f,u,a) p(u) / (p(f,u) p(u,a))]`` for a 3-D joint indexed
-    ``[f, u, a]`` (zero-mass terms skipped, floored at 0)."""
-    p = np.asarray(p_fua, dtype=np.float64)
-    if p.ndim != 3:
-        raise ValueError(f"p_fua must be 3-D, got shape {p.shape}")
-    pfu = p.sum(axis=2, keepdims=True)
-    pua = p.sum(axis=0, keepdims=True)
-    pu = p.sum(axis=(0, 2), keepdims=True)
-    nz = p > 0
-    num = (p * pu)[nz]
-    den = (pfu * pua)[nz]
-    val = np.sum(p[nz] * np.log2(num / den))
-    return float(max(0.0, val))
-
-
 def _check_joint(p) -> tuple[np.ndarray, int, int]:
     p = np.asarray(p, dtype=np.float64)
     if p.ndim != 3:
@@ -592,11 +548,6 @@ def probe_abstraction(p_x_ubar_abar, N: int, factors: Sequence[Factor] | None = 
     return pd.DataFrame(rows)
 
 
-def probe_table(joints_by_N: Mapping[int, np.ndarray]) -> pd.DataFrame:
-    """Convenience: :func:`probe_abstraction` for every N, concatenated (input of :func:`factor_table`)."""
-    return pd.concat([probe_abstraction(joints_by_N[N], int(N)) for N in sorted(joints_by_N)], ignore_index=True)
-
-
 # ----------------------------------------------------------------------------------------------
 # aggregation (Table 2)
 # ----------------------------------------------------------------------------------------------
@@ -694,3 +645,53 @@ def table2_summary(df: pd.DataFrame, k: int = 4) -> pd.DataFrame:
         cols[f"{side}_relevance"] = reps["relevance"].astype(float).tolist() + [np.nan] * pad
     order = ["rank"] + [f"{s}_{c}" for s in ("state", "action") for c in ("factor", "id", "group", "bits", "relevance")]
     return pd.DataFrame(cols)[order]
+
+
+def compare_table2_with_paper(summary: pd.DataFrame) -> pd.DataFrame:
+    """Side by side of :func:`table2_summary` output and the published Table 2
+    (:data:`rdabs.analysis.paper_values.PAPER_TABLE2`): per side and rank, the paper's
+    factor/bits/relevance next to ours (``bits_diff`` and ``relevance_diff`` compare the same rank;
+    ``same_factor`` says whether it is the same factor)."""
+    rows = []
+    for side in ("state", "action"):
+        for rank, (pid, plabel, pbits, prel) in enumerate(table2_entries(side), start=1):
+            ours = summary[summary["rank"] == rank]
+            o = ours.iloc[0] if len(ours) else None
+            rows.append(
+                {
+                    "side": side,
+                    "rank": rank,
+                    "paper_factor": plabel,
+                    "paper_bits": pbits,
+                    "paper_relevance": prel,
+                    "our_factor": o[f"{side}_factor"] if o is not None else np.nan,
+                    "our_bits": float(o[f"{side}_bits"]) if o is not None else float("nan"),
+                    "our_relevance": float(o[f"{side}_relevance"]) if o is not None else float("nan"),
+                    "same_factor": bool(o is not None and o[f"{side}_id"] == pid),
+                    "bits_diff": (float(o[f"{side}_bits"]) - pbits) if o is not None else float("nan"),
+                    "relevance_diff": (float(o[f"{side}_relevance"]) - prel) if o is not None else float("nan"),
+                }
+            )
+    return pd.DataFrame(rows)
+
+
+def table2_markdown(summary: pd.DataFrame, digits: int = 3) -> str:
+    """The paper's Table 2 layout (Factor, Type, Bits, Relevance | Factor, Type, Bits, Relevance) as
+    Markdown from :func:`table2_summary` output."""
+    headers = ["Factor", "Type", "Bits", "Relevance", "Factor", "Type", "Bits", "Relevance"]
+    body = []
+    for _, r in summary.iterrows():
+        line = []
+        for side, typ in (("state", "State"), ("action", "Action")):
+            f = r[f"{side}_factor"]
+            if isinstance(f, str):
+                line += [
+                    f,
+                    typ,
+                    format_number(r[f"{side}_bits"], digits),
+                    format_number(r[f"{side}_relevance"], digits),
+                ]
+            else:
+                line += ["", "", "", ""]
+        body.append(line)
+    return markdown_table(headers, body, ["l", "l", "r", "r", "l", "l", "r", "r"])

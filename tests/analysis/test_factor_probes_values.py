@@ -1,11 +1,11 @@
-"""SysAdmin factor definitions (rdabs.probes, spec 7.4). States are written x_0 x_1 ... x_{N-1}."""
+"""SysAdmin factor definitions (rdabs.analysis.factor_probes, spec 7.4). States are written x_0 x_1 ... x_{N-1}."""
 
 import itertools
 
 import numpy as np
 import pytest
 
-from rdabs import probes as pr
+from rdabs.analysis import factor_probes as pr
 
 
 def sval(name, w):
@@ -217,11 +217,8 @@ def test_catalogue_and_groups():
         pr.sysadmin_factors(3, names=["nope"])
 
 
-def test_factor_catalogue_table():
-    cat = pr.factor_catalogue()
-    assert list(cat.columns) == ["factor", "label", "side", "group", "description", "group_description"]
-    assert len(cat) == len(pr.FACTOR_SPECS)
-    assert set(cat.loc[cat.side == "state", "group"]) == {
+def test_state_side_groups():
+    assert {g for _, _, side, g, _ in pr.FACTOR_SPECS if side == "state"} == {
         "global_load",
         "pair_histogram",
         "triplet_histogram",

@@ -1,4 +1,4 @@
-"""State bisimulation by partition refinement (rdabs.baselines, spec 6.1)."""
+"""State bisimulation by partition refinement (rdabs.analysis.baselines, spec 6.1)."""
 
 import time
 
@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rdabs import baselines as bl
+from rdabs.analysis import baselines as bl
 
 # ---------------------------------------------------------------- independent references / generators
 

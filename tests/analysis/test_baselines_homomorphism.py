@@ -1,11 +1,11 @@
-"""MDP homomorphism baseline: zero-distance components of the pair metric (rdabs.baselines, spec 6.2)."""
+"""MDP homomorphism baseline: zero-distance components of the pair metric (rdabs.analysis.baselines, spec 6.2)."""
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rdabs import baselines as bl
+from rdabs.analysis import baselines as bl
 
 
 def test_planted_blocks_threshold_and_chains():

@@ -1,4 +1,4 @@
-"""Factor-probe information quantities and Table 2 aggregation (rdabs.probes, spec 6.3, 7.4)."""
+"""Factor-probe information quantities and Table 2 aggregation (rdabs.analysis.factor_probes, spec 6.3, 7.4)."""
 
 import math
 from collections import defaultdict
@@ -9,7 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rdabs import probes as pr
+from rdabs.analysis import factor_probes as pr
+from rdabs.rd.entropy import entropy_bits
 
 
 def joint(nu, g, S, A):
@@ -147,7 +148,7 @@ def test_function_of_sbar_has_relevance_one():
     p = joint(nu, g, S, A)
     bits, rel = pr.state_factor_information(p, F)
     assert rel == pytest.approx(1.0, abs=1e-12)
-    assert bits == pytest.approx(pr.entropy_bits(np.bincount(F) / S), abs=1e-12)
+    assert bits == pytest.approx(entropy_bits(np.bincount(F) / S), abs=1e-12)
     # action side: Sbar independent of x, Abar = a -> I(F; Abar | Sbar) = H(F) for F = function of a
     nu2 = np.zeros((n, S * n))
     g2 = np.zeros(S * n, dtype=int)
@@ -182,17 +183,6 @@ def test_random_encoders_match_reference_and_relevance_in_unit_interval(seed, N,
         assert bits >= 0
         if not math.isnan(rel):
             assert 0.0 <= rel <= 1.0, (f.name, rel)
-
-
-def test_generic_information_helpers():
-    assert pr.entropy_bits([0.5, 0.5, 0.0]) == pytest.approx(1.0)
-    assert pr.mutual_information_bits(np.array([[0.5, 0], [0, 0.5]])) == pytest.approx(1.0)
-    assert pr.mutual_information_bits(np.full((2, 3), 1 / 6)) == pytest.approx(0.0, abs=1e-15)
-    # I(F; A | U) = 1 when, for each u, A copies a uniform bit F
-    p = np.zeros((2, 2, 2))
-    p[0, :, 0] = 0.25
-    p[1, :, 1] = 0.25
-    assert pr.conditional_mutual_information_bits(p) == pytest.approx(1.0)
 
 
 def test_joint_validation():
@@ -263,14 +253,14 @@ def test_table2_summary_groups_and_ranks():
     assert len(s2) == 2
 
 
-def test_probe_table_end_to_end_small():
+def test_probes_end_to_end_small():
     rng = np.random.default_rng(1)
     joints = {}
     for N in (2, 3):
         S, A = 2**N, N + 1
         nu, g = random_encoder(rng, S, A, K=S * A // 2)
         joints[N] = joint(nu, g, S, A)
-    per_N = pr.probe_table(joints)
+    per_N = pd.concat([pr.probe_abstraction(joints[N], N) for N in sorted(joints)], ignore_index=True)
     assert len(per_N) == 2 * len(pr.FACTOR_SPECS)
     ft = pr.factor_table(per_N)
     assert len(ft) == len(pr.FACTOR_SPECS)
@@ -287,3 +277,30 @@ def test_own_joint_constructor_matches_rd_helper():
     S, A = 8, 4
     nu, g = random_encoder(rng, S, A, K=20)
     np.testing.assert_allclose(projected_joint(nu, g, S, A), joint(nu, g, S, A), atol=1e-15)
+
+
+def test_table2_markdown_and_comparison():
+    summ = pd.DataFrame(
+        {
+            "rank": [1, 2],
+            "state_factor": ["Triplet hist.", "Pair hist."],
+            "state_id": ["triplet_hist", "pair_hist"],
+            "state_group": ["t", "p"],
+            "state_bits": [1.2, 1.1],
+            "state_relevance": [0.44, 0.45],
+            "action_factor": ["Target 5-bit", np.nan],
+            "action_id": ["target_5bit", np.nan],
+            "action_group": ["tp", np.nan],
+            "action_bits": [0.43, np.nan],
+            "action_relevance": [0.156, np.nan],
+        }
+    )
+    md = pr.table2_markdown(summ)
+    lines = md.splitlines()
+    assert lines[0].startswith("| Factor") and lines[0].count("Relevance") == 2
+    assert "| Triplet hist. | State " in lines[2] and "Target 5-bit" in lines[2]
+    cmp = pr.compare_table2_with_paper(summ)
+    assert len(cmp) == 8
+    row = cmp[(cmp.side == "state") & (cmp["rank"] == 1)].iloc[0]
+    assert row["same_factor"] and row["bits_diff"] == pytest.approx(1.2 - 1.196)
+    assert not cmp[(cmp.side == "action") & (cmp["rank"] == 2)].iloc[0]["same_factor"]

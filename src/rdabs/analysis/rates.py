@@ -1,0 +1,56 @@
+"""Normalised rates of one RD row, as Table 1 and Figure 2 report them (paper Sec. 5, Table 1
+caption; App. H; spec 6.3, 7.3).
+
+Vocabulary (every table, frontier and figure of the package uses it):
+
+* ``rate_bits`` - the raw code rate I(X;Z) of the fit (bits);
+* ``state_bits``, ``action_bits`` - the decoder-projected split I(S,A;Sbar) and I(S,A;Abar|Sbar)
+  (the RD attributes ``state_bits_projected``, ``action_bits_projected``);
+* ``projected_bits`` - their sum, I(X; (Sbar, Abar)) <= I(X;Z);
+* ``state_rate = 2^state_bits / |S|``, ``action_rate = 2^action_bits / |A|``, ``total_rate =
+  2^projected_bits / n`` (= their product) - the "Adaptive (state x action)" numbers of Table 1 and
+  the y values of Figure 2; ``raw_total_rate = 2^rate_bits / n``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["positive_int", "projected_rates"]
+
+
+def positive_int(v, what: str) -> int:
+    """``v`` as an int > 0 (bools and non-integers rejected, with ``what`` named in the error)."""
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v <= 0:
+        raise ValueError(f"{what} must be a positive integer, got {v!r}")
+    return int(v)
+
+
+def projected_rates(rd_row, n_states: int, n_actions: int) -> dict:
+    """The rates of one RD row (module docstring).
+
+    ``rd_row`` is a mapping (a pandas row) with ``state_bits_projected`` and
+    ``action_bits_projected`` and optionally ``rate_bits``. Returns ``state_bits, action_bits,
+    projected_bits, rate_bits`` (NaN if absent), ``state_rate, action_rate, total_rate,
+    raw_total_rate``.
+    """
+    S = positive_int(n_states, "n_states")
+    A = positive_int(n_actions, "n_actions")
+    for c in ("state_bits_projected", "action_bits_projected"):
+        if c not in rd_row:
+            raise ValueError(f"rd row is missing {c!r}; has {list(rd_row.keys())}")
+    sb = float(rd_row["state_bits_projected"])
+    ab = float(rd_row["action_bits_projected"])
+    raw = float(rd_row["rate_bits"]) if "rate_bits" in rd_row else math.nan
+    return {
+        "state_bits": sb,
+        "action_bits": ab,
+        "projected_bits": sb + ab,
+        "rate_bits": raw,
+        "state_rate": 2.0**sb / S,
+        "action_rate": 2.0**ab / A,
+        "total_rate": 2.0 ** (sb + ab) / (S * A),
+        "raw_total_rate": 2.0**raw / (S * A) if math.isfinite(raw) else math.nan,
+    }
