@@ -10,7 +10,6 @@ sysadmin_n: [2, 3, 4, 5, 6, 7]
 # --- the `paper` variant: the choices that produced the published numbers (reproduction spec, sec. 9)
 defaults:
   gamma: 0.95
-  seed: 0
   domains:
     four_rooms:
       mdp: {slip: 0.1}

@@ -126,3 +126,33 @@ def test_format_beta_no_alias():
     assert [format_beta(b) for b in (7.5, 10.0, 0.02, 0, 0.30000000000000004)] == ["7.5", "10", "0.02", "0", "0.3"]
     names = [format_beta(b) for b in dense_ladder(0, 10, 0.1)]
     assert len(set(names)) == 101
+
+
+def _keys(d: dict, prefix: str = ""):
+    for k, v in d.items():
+        path = f"{prefix}.{k}" if prefix else str(k)
+        yield path
+        if isinstance(v, dict):
+            yield from _keys(v, path)
+
+
+def test_every_config_key_has_a_description(cfg, schema):
+    from rdabs.config import key_descriptions, short_name
+
+    desc = key_descriptions(schema)
+    assert not [k for k, v in desc.items() if not v]
+    # every key the config files use is a described schema key (overrides use the keys of defaults)
+    for name in ("config.yaml", "config.quick.yaml", "config.n8.yaml"):
+        c = yaml.safe_load(open(ROOT / name))
+        for path in _keys(c):
+            parts = path.split(".")
+            if parts[0] == "variant_overrides":
+                if len(parts) < 3:
+                    continue
+                path = ".".join(["defaults"] + parts[2:])
+            assert desc.get(path), f"{name}: key {path} has no description in the schema"
+    # method choices say which option is the published one; short names are short
+    for key in ("metric.ground_cost", "metric.wasserstein", "rd.warm_start", "selection.sysadmin_star"):
+        path = f"defaults.domains.taxi.{key}" if key.startswith("metric.") else f"defaults.{key}"
+        assert "Published:" in desc[path], path
+        assert len(short_name(desc[path])) < 70, path

@@ -215,6 +215,63 @@ def ladders(resolved: dict, domain_id: str) -> dict[str, list[float]]:
     return {"fixed": expand_ladder(rd["fixed_betas"]), "adaptive": expand_ladder(rd["adaptive_betas"])}
 
 
+# ----------------------------------------------------------------------------------------------
+# key descriptions
+
+
+def _deref(root: dict, ref: str) -> dict:
+    if not ref.startswith("#/"):
+        raise ConfigError(f"schema: only local $ref are supported, got {ref!r}")
+    node = root
+    for part in ref[2:].split("/"):
+        node = node[part]
+    return node
+
+
+def _applicable(node: dict, root: dict) -> list[dict]:
+    """``node`` and every schema that applies with it ($ref targets, allOf / oneOf members)."""
+    out, todo = [], [node]
+    while todo:
+        n = todo.pop(0)
+        out.append(n)
+        if "$ref" in n:
+            todo.append(_deref(root, n["$ref"]))
+        todo += [m for m in n.get("allOf", []) + n.get("oneOf", []) if isinstance(m, dict)]
+    return out
+
+
+def key_descriptions(schema: dict | None = None) -> dict[str, str | None]:
+    """``{dotted key: description}`` of every key the config schema defines (None where a key has no
+    description). Keys are paths in a config file: ``defaults.domains.taxi.metric.ground_cost``,
+    ``defaults.selection.sysadmin_star``, ``sysadmin_n``, ... (``variant_overrides.<name>`` takes the
+    keys of ``defaults``). A key's description is its own or, failing that, that of the schema its
+    ``$ref`` points to."""
+    root = schema if schema is not None else load_schema()
+    out: dict[str, str | None] = {}
+
+    def walk(nodes: list[dict], prefix: str) -> None:
+        props: dict[str, list[dict]] = {}
+        for n in (a for node in nodes for a in _applicable(node, root)):
+            for k, v in (n.get("properties") or {}).items():
+                props.setdefault(k, []).append(v)
+        for k, subs in props.items():
+            path = f"{prefix}.{k}" if prefix else k
+            descs = [a.get("description") for sub in subs for a in _applicable(sub, root)]
+            out[path] = next((d for d in descs if d), None)
+            walk(subs, path)
+
+    walk([root], "")
+    return out
+
+
+def short_name(description: str) -> str:
+    """The first sentence of a key description (up to the first ``". "`` or the final period): the
+    key's short name, e.g. ``"Metric ground cost"``."""
+    text = " ".join(str(description).split())
+    head = text.split(". ", 1)[0]
+    return head[:-1] if head.endswith(".") else head
+
+
 def load_config(path, schema_path=None, overrides: dict | None = None) -> dict:
     """Read a YAML config file (plus optional overrides), validate it, return it."""
     with open(path) as fh:
@@ -236,5 +293,8 @@ __all__ = [
     "format_beta",
     "ladders",
     "load_config",
+    "load_schema",
+    "key_descriptions",
+    "short_name",
     "TOY_DOMAINS",
 ]

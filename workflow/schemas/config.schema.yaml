@@ -1,5 +1,9 @@
 $schema: "https://json-schema.org/draft/2020-12/schema"
-description: Configuration of the rdabs reproduction pipeline (config.yaml).
+description: >-
+  Configuration of the rdabs reproduction pipeline (config.yaml). Every key has a description: what it
+  controls, its unit, and for a method choice which option produced the published numbers. The first
+  sentence of a description is the key's short name, which results/comparison.md uses when it names the
+  choices behind a paper-vs-exact difference (rdabs.analysis.comparison).
 type: object
 additionalProperties: false
 required: [variants, domains, sysadmin_n, defaults, variant_overrides]
@@ -8,21 +12,39 @@ properties:
     type: array
     minItems: 1
     items: {type: string, pattern: "^[A-Za-z][A-Za-z0-9_-]*$"}
-    description: names of the variants to build (keys of variant_overrides)
+    description: >-
+      Variants to build. Names of keys of variant_overrides; each gets its own results/<variant>/ tree.
+      `paper` and `exact` (in this order) are compared in results/comparison.md; any further variant
+      (e.g. an `ablate_*` single-choice ablation) attributes their differences.
   domains:
     type: array
     minItems: 1
     items: {enum: [four_rooms, taxi, doorkey, sysadmin]}
+    description: >-
+      Domains to build. `four_rooms`, `taxi` and `doorkey` enter Table 1 and Figure 1; `sysadmin`
+      stands for one ring per entry of sysadmin_n (the scaling table, Figure 2 and Table 2).
   sysadmin_n:
     type: array
     items: {type: integer, minimum: 2, maximum: 12}
-  defaults: {$ref: "#/$defs/variant"}
+    description: >-
+      SysAdmin ring sizes. Numbers of machines N; each gives a domain sysadmin_n<N> with 2^N states and
+      N + 1 actions. The published sweep is N = 2..7.
+  defaults:
+    $ref: "#/$defs/variant"
+    description: >-
+      Variant defaults. The `paper` variant: the choices that produced the published numbers. Every
+      variant is these defaults deep-merged with its override.
   variant_overrides:
     type: object
     additionalProperties: {type: object}
-    description: per-variant overrides of `defaults` (validated after merging)
+    description: >-
+      Per-variant overrides. For each variant name, the keys that differ from `defaults` (mappings merge
+      key by key, lists and scalars replace); the merged result is validated like `defaults`.
 $defs:
   ladder:
+    description: >-
+      A beta ladder. Either a list of inverse temperatures beta >= 0 (in the raw units of the metric d,
+      which is never normalised), or an evenly spaced range {min, max, step}, both ends included.
     oneOf:
       - type: array
         minItems: 1
@@ -31,78 +53,172 @@ $defs:
         additionalProperties: false
         required: [min, max, step]
         properties:
-          min: {type: number, minimum: 0}
-          max: {type: number, minimum: 0}
-          step: {type: number, exclusiveMinimum: 0}
+          min: {type: number, minimum: 0, description: "Smallest beta of the range (included)."}
+          max: {type: number, minimum: 0, description: "Largest beta of the range (included)."}
+          step: {type: number, exclusiveMinimum: 0, description: "Spacing of the range's betas."}
   metric:
     type: object
     additionalProperties: false
     required: [ground_cost, wasserstein, iteration, tol, max_iter, certify]
+    description: >-
+      The fixed-point state-action metric d of a domain (paper Sec. 3.1 and App. C, "Ferns' fixed-point
+      metric"): d(x, y) = |r(x) - r(y)| + gamma W_rho(P(.|x), P(.|y)), with the state ground metric rho
+      iterated to a fixed point of an action-matching rule.
     properties:
-      certify: {type: boolean, description: "deterministic domains: solve the fixed point exactly after Picard and check it"}
-      ground_cost: {enum: [same_action, matching, hausdorff]}
-      wasserstein: {enum: [auto, deterministic, exact_ot, four_rooms_exact, four_rooms_published]}
-      iteration: {enum: [rho, joint]}
-      tol: {type: number, exclusiveMinimum: 0}
-      max_iter: {type: integer, minimum: 1}
+      ground_cost:
+        enum: [same_action, matching, hausdorff]
+        description: >-
+          Metric ground cost. How the state metric rho compares the actions of two states:
+          `same_action` rho(s,u) = max_a d((s,a),(u,a)) (Ferns et al.); `matching` the bottleneck over
+          bijections of the actions, min_phi max_a d((s,a),(u,phi(a))); `hausdorff` the Hausdorff / lax
+          matching of the paper's theory (Def. 4, App. C). Published: `matching` in Four Rooms,
+          `same_action` in Taxi, DoorKey and SysAdmin.
+      wasserstein:
+        enum: [auto, deterministic, exact_ot, four_rooms_exact, four_rooms_published]
+        description: >-
+          Wasserstein formula. How W_rho between next-state laws is evaluated: `deterministic` successor
+          lookup (Taxi, DoorKey), `exact_ot` exact optimal transport (SysAdmin), `four_rooms_exact` the
+          structured exact formula of the slippery grid, `four_rooms_published` the structured formula
+          with the defect of the published Four Rooms runs (the non-reset mass scaled by (1 - p) twice
+          in the mixed case), `auto` chosen from the MDP. Published: `four_rooms_published` (Four
+          Rooms), `deterministic` (Taxi, DoorKey), `exact_ot` (SysAdmin).
+      iteration:
+        enum: [rho, joint]
+        description: >-
+          Metric iteration scheme. `rho`: iterate the state metric rho alone and form d once at the end;
+          `joint`: iterate d and rho together, stopping on max(|change d|, |change rho|). Both have the
+          same fixed point; only the stop test differs. Published: `joint` in Four Rooms, `rho`
+          elsewhere.
+      tol:
+        type: number
+        exclusiveMinimum: 0
+        description: >-
+          Metric tolerance. The iteration stops at the first update whose sup-norm change is below tol
+          (strict; in the units of d, i.e. of the rewards). Published: 1e-4 (Four Rooms, DoorKey), 1e-8
+          (Taxi), 1e-6 (SysAdmin).
+      max_iter:
+        type: integer
+        minimum: 1
+        description: >-
+          Metric iteration cap. The largest number of metric updates; the last iterate is returned.
+          Published: 200 (Four Rooms, DoorKey), 2000 (Taxi) and 40 in SysAdmin, which never reaches its
+          tolerance, so its metric is the 40th Picard iterate from rho = 0 (the 40-iterate truncation).
+      certify:
+        type: boolean
+        description: >-
+          Exact fixed point solved and checked (certify). Deterministic domains with iteration `rho`:
+          after the iteration has converged, replace the last iterate by the exact fixed point of the
+          final action selections and verify it with one more update. Published: false (the last
+          iterate is used).
   rd_domain:
     type: object
     additionalProperties: false
     required: [fixed_betas, adaptive_betas, max_outer, max_inner]
+    description: "Rate-distortion fits of a domain: the two beta ladders and the solver's iteration limits."
     properties:
-      fixed_betas: {$ref: "#/$defs/ladder"}
-      adaptive_betas: {$ref: "#/$defs/ladder"}
-      max_outer: {type: integer, minimum: 1}
-      max_inner: {type: integer, minimum: 1}
+      fixed_betas:
+        $ref: "#/$defs/ladder"
+        description: >-
+          Fixed-family ladder. The betas of the fixed abstractions (one plan trace each; the frontier of
+          Figure 1 and Figure 2). Published: Four Rooms 0, 5, ..., 20; Taxi 0.02, ..., 0.10; DoorKey 6,
+          7, 7.5, 8, 10; SysAdmin 0, 1, ..., 10.
+      adaptive_betas:
+        $ref: "#/$defs/ladder"
+        description: >-
+          Adaptive ladder. The rungs of the adaptive controller, in increasing beta (paper Sec. 4.2).
+          Published: Four Rooms 0, 5, ..., 20; Taxi 0.02, ..., 0.10; DoorKey 6, 7, ..., 10; SysAdmin 0,
+          0.1, ..., 10.
+      max_outer:
+        type: integer
+        minimum: 1
+        description: >-
+          Blahut-Arimoto outer iterations. The largest number of medoid (decoder) updates of one fit
+          (paper App. F, Algorithm 2). Published: 500 (Four Rooms), 10 (Taxi), 200 (DoorKey, SysAdmin).
+      max_inner:
+        type: integer
+        minimum: 1
+        description: >-
+          Blahut-Arimoto inner iterations. The largest number of encoder/marginal updates per outer
+          iteration. Published: 50 (Four Rooms, DoorKey, SysAdmin), 100 (Taxi).
   plan_domain:
     type: object
     additionalProperties: false
     required: [budget]
+    description: "Planning of a domain."
     properties:
-      budget: {type: number, exclusiveMinimum: 0}
+      budget:
+        type: number
+        exclusiveMinimum: 0
+        description: >-
+          Planning budget. B, in full concrete sweeps (B n pair backups): the base trace runs B sweeps,
+          a fixed trace ceil(B n / |Z_beta|) abstract sweeps, the adaptive controller until its cost
+          reaches B n. Published: 150 (Four Rooms), 100 elsewhere.
   domain:
     type: object
     additionalProperties: false
     required: [mdp, metric, rd, plan]
+    description: "Everything domain-specific: the MDP builder's parameters, the metric, the fits and the plan."
     properties:
-      mdp: {type: object}
+      mdp: {type: object, description: "Parameters of the domain's MDP builder (rdabs.domains)."}
       metric: {$ref: "#/$defs/metric"}
       rd: {$ref: "#/$defs/rd_domain"}
       plan: {$ref: "#/$defs/plan_domain"}
   variant:
     type: object
     additionalProperties: false
-    required: [gamma, seed, domains, rd, plan, baselines, selection, figures]
+    required: [gamma, domains, rd, plan, baselines, selection, figures]
+    description: "One variant's complete set of choices (after merging its override into `defaults`)."
     properties:
-      gamma: {type: number, minimum: 0, exclusiveMaximum: 1}
-      seed: {type: integer, minimum: 0}
+      gamma:
+        type: number
+        minimum: 0
+        exclusiveMaximum: 1
+        description: "Discount factor. gamma of every domain's MDP, of the metric and of planning. Published: 0.95."
       domains:
         type: object
         additionalProperties: false
         required: [four_rooms, taxi, doorkey, sysadmin]
+        description: "Per-domain blocks (mdp, metric, rd, plan); the sysadmin block applies to every N."
         properties:
           four_rooms:
+            description: "Four Rooms: the 4-room grid world with a slippery move (paper App. G, \"Four Rooms\")."
             allOf:
               - {$ref: "#/$defs/domain"}
               - properties:
                   mdp:
                     type: object
                     additionalProperties: false
-                    properties: {slip: {type: number, minimum: 0, maximum: 1}}
+                    properties:
+                      slip:
+                        type: number
+                        minimum: 0
+                        maximum: 1
+                        description: >-
+                          Four Rooms slip probability. With probability 1 - slip the chosen move is
+                          executed, otherwise the agent stays. Published: 0.1.
           taxi:
+            description: "Taxi: the 5x5 taxi task (paper App. G, \"Taxi\"); its MDP has no parameters."
             allOf:
               - {$ref: "#/$defs/domain"}
               - properties:
                   mdp: {type: object, additionalProperties: false, properties: {}}
           doorkey:
+            description: "DoorKey: the fully observable key-door-goal grid (paper App. G, \"DoorKey\")."
             allOf:
               - {$ref: "#/$defs/domain"}
               - properties:
                   mdp:
                     type: object
                     additionalProperties: false
-                    properties: {reachable_only: {type: boolean}}
+                    properties:
+                      reachable_only:
+                        type: boolean
+                        description: >-
+                          DoorKey reachable states only. false keeps the right-room states of the
+                          closed-door phases, which cannot be reached (233 states); they enter the
+                          metric, the rates and the returns. Published: false.
           sysadmin:
+            description: "SysAdmin: the ring of N machines, one block for every N of sysadmin_n (paper App. G, \"SysAdmin\")."
             allOf:
               - {$ref: "#/$defs/domain"}
               - properties:
@@ -111,55 +227,196 @@ $defs:
                     additionalProperties: false
                     required: [p_base, rho, p_recover, p_reboot, c_reboot]
                     properties:
-                      p_base: {type: number, minimum: 0, maximum: 1}
-                      rho: {type: number, minimum: 0}
-                      p_recover: {type: number, minimum: 0, maximum: 1}
-                      p_reboot: {type: number, minimum: 0, maximum: 1}
-                      c_reboot: {type: number}
+                      p_base:
+                        type: number
+                        minimum: 0
+                        maximum: 1
+                        description: >-
+                          SysAdmin base survival probability. An up machine that is not rebooted stays
+                          up with probability clip(p_base - rho k, 0, 1), k its number of down ring
+                          neighbours (paper App. G, "SysAdmin"). Published: 0.95.
+                      rho:
+                        type: number
+                        minimum: 0
+                        description: >-
+                          SysAdmin neighbour penalty. The drop of the survival probability per down ring
+                          neighbour (raw count, not degree-normalised). Published: 0.15.
+                      p_recover:
+                        type: number
+                        minimum: 0
+                        maximum: 1
+                        description: >-
+                          SysAdmin recovery probability. A down machine that is not rebooted comes up
+                          with this probability. Published: 0.05.
+                      p_reboot:
+                        type: number
+                        minimum: 0
+                        maximum: 1
+                        description: >-
+                          SysAdmin reboot success probability. The rebooted machine is up next step with
+                          this probability, whatever its state. Published: 0.95.
+                      c_reboot:
+                        type: number
+                        description: >-
+                          SysAdmin reboot cost. Subtracted from the reward (1/N) sum_i x_i whenever the
+                          action is a reboot. Published: 0.2.
       rd:
         type: object
         additionalProperties: false
         required: [tol, prune_threshold, q_floor, tie_rtol, warm_start, outer_stop, objective_eps, merge_duplicates]
+        description: "The flat Blahut-Arimoto solver (paper App. F, Algorithm 2), common to all domains."
         properties:
-          tol: {type: number, exclusiveMinimum: 0}
-          prune_threshold: {type: number, minimum: 0}
-          q_floor: {type: number, minimum: 0}
-          tie_rtol: {type: number, minimum: 0}
-          warm_start: {type: boolean}
-          outer_stop: {enum: [decoder, objective]}
-          objective_eps: {type: number, exclusiveMinimum: 0}
-          merge_duplicates: {type: boolean}
+          tol:
+            type: number
+            exclusiveMinimum: 0
+            description: >-
+              Blahut-Arimoto inner tolerance. The inner loop stops when both max |change nu| and
+              max |change q| are below tol (probabilities). Published: 1e-6.
+          prune_threshold:
+            type: number
+            minimum: 0
+            description: >-
+              Code pruning threshold. After a fit, codes with marginal q(z) <= prune_threshold are
+              dropped and the encoder rows renormalised (absolute probability). Published: 1e-4.
+          q_floor:
+            type: number
+            minimum: 0
+            description: >-
+              Code marginal floor. Entrywise lower bound of q inside the solver (probability). Published:
+              1e-15.
+          tie_rtol:
+            type: number
+            minimum: 0
+            description: >-
+              Medoid tie tolerance. In the decoder update the candidates are the pairs within relative
+              tie_rtol of the minimum cost; the lowest index among them is taken. Published: 1e-9.
+          warm_start:
+            type: boolean
+            description: >-
+              Fitting mode (warm vs cold fits). true: the rungs of a ladder are fitted in increasing beta,
+              each warm-started from the previous unpruned fit (diversified), as the paper's text
+              describes; false: every beta is fitted independently from the cold start. Published: false
+              (cold fits match the published DoorKey row).
+          outer_stop:
+            enum: [decoder, objective]
+            description: >-
+              Blahut-Arimoto outer stop rule. `decoder`: stop when the medoid step changes no
+              representative; `objective`: stop when the objective changes by at most objective_eps (the
+              paper's Algorithm 2). Published: `decoder`.
+          objective_eps:
+            type: number
+            exclusiveMinimum: 0
+            description: >-
+              Objective stop tolerance. Used by outer_stop `objective` (in nats of the BA objective
+              I + beta distortion). Published: unused.
+          merge_duplicates:
+            type: boolean
+            description: >-
+              Duplicate representatives merged. true: codes that share a representative are merged (their
+              encoder columns added) before planning and cost accounting; false: they count separately in
+              |Z| and in the planning cost. Published: false.
       plan:
         type: object
         additionalProperties: false
         required: [residual, switch_error, value_iteration_tol, value_iteration_max_iter]
+        description: "Planning and the adaptive controller (paper Sec. 4.2, App. G, 'Planning and grounding')."
         properties:
-          residual: {enum: [grounded, abstract]}
-          switch_error: {enum: [mu_average, worst_case]}
-          value_iteration_tol: {type: number, exclusiveMinimum: 0}
-          value_iteration_max_iter: {type: integer, minimum: 1}
+          residual:
+            enum: [grounded, abstract]
+            description: >-
+              Residual definition. The residual a checkpoint compares with the switching error:
+              `grounded` max_s |max_a Q_next(s,a) - max_a Q(s,a)| of the grounded values, `abstract`
+              the sup norm of the abstract update. Published: `grounded`.
+          switch_error:
+            enum: [mu_average, worst_case]
+            description: >-
+              Switching error. The threshold eps_i of the adaptive rule: `mu_average` the mu-average
+              decoder distortion of the rung, `worst_case` the worst-case abstraction error Delta_H of
+              Def. 4. Published: `mu_average`.
+          value_iteration_tol:
+            type: number
+            exclusiveMinimum: 0
+            description: >-
+              Value iteration tolerance. Sup-norm change at which value iteration for the optimal V* and
+              Q* stops (reward units). Published: 1e-12.
+          value_iteration_max_iter:
+            type: integer
+            minimum: 1
+            description: "Value iteration cap. Largest number of Bellman updates for V* and Q*. Published: 20000."
       baselines:
         type: object
         additionalProperties: false
         required: [bisimulation_decimals, homomorphism_rel_tol]
+        description: "The exact baselines of Table 1 (paper App. G, 'Exact bisimulation baselines')."
         properties:
-          bisimulation_decimals: {type: integer, minimum: 0, maximum: 15}
-          homomorphism_rel_tol: {type: number, minimum: 0}
+          bisimulation_decimals:
+            type: integer
+            minimum: 0
+            maximum: 15
+            description: >-
+              Bisimulation rounding. Rewards and block masses are compared after rounding to this many
+              decimal places in the partition refinement. Published: 9.
+          homomorphism_rel_tol:
+            type: number
+            minimum: 0
+            description: >-
+              Homomorphism zero-distance tolerance. Two pairs are linked when d <= tol x max(1, max d);
+              the homomorphism rate counts the connected components. Published: 1e-8.
       selection:
         type: object
         additionalProperties: false
         required: [table1_rule, table1_tol, table1_nearest_fixed, sysadmin_fraction, sysadmin_star]
+        description: "Which checkpoint and which RD row the tables report (paper Sec. 5, App. G)."
         properties:
-          table1_rule: {enum: [first_optimal, nearest_final_beta]}
-          table1_tol: {type: number, minimum: 0}
-          table1_nearest_fixed: {type: boolean}
-          sysadmin_fraction: {type: number, exclusiveMinimum: 0, maximum: 1}
-          sysadmin_star: {enum: [nearest_fixed, in_use]}
+          table1_rule:
+            enum: [first_optimal, nearest_final_beta]
+            description: >-
+              Table 1 selection rule. `first_optimal`: the first adaptive checkpoint, in (cost, sweep)
+              order, whose policy reaches the optimal return, with its rung's projected split;
+              `nearest_final_beta`: the fixed row nearest the adaptive run's final beta, total from the
+              raw I(X;Z). Published: `first_optimal`.
+          table1_tol:
+            type: number
+            minimum: 0
+            description: >-
+              Table 1 optimality tolerance. A checkpoint reaches the optimum when its mean return is at
+              least the optimal mean return minus table1_tol (return units). Published: 1e-9.
+          table1_nearest_fixed:
+            type: boolean
+            description: >-
+              Table 1 nearest-fixed lookup. true: the split is read from the fixed row nearest the
+              selected rung's beta instead of the rung's own fit. Published: false.
+          sysadmin_fraction:
+            type: number
+            exclusiveMinimum: 0
+            maximum: 1
+            description: >-
+              SysAdmin near-optimal threshold. The selected checkpoint is the first whose return is at
+              least this fraction of the base trace's final return. Published: 0.99.
+          sysadmin_star:
+            enum: [nearest_fixed, in_use]
+            description: >-
+              SysAdmin selection rule (nearest fixed row vs rung in use). Which RD row gives the star of
+              Figure 2 and the selected numbers: `nearest_fixed` the fixed integer-beta row nearest the
+              selected beta (ties to the lower), `in_use` the adaptive rung in use at the selected
+              checkpoint. Published: `nearest_fixed`.
       figures:
         type: object
         additionalProperties: false
         required: [compute_axis, frontier_rate, max_sweep]
+        description: "Presentation choices of Figure 1 (no table number depends on them)."
         properties:
-          compute_axis: {enum: [updates, equivalent_sweeps]}
-          frontier_rate: {enum: [raw, projected]}
-          max_sweep: {type: integer, minimum: 1}
+          compute_axis:
+            enum: [updates, equivalent_sweeps]
+            description: >-
+              Figure 1 compute axis. x-axis of the return traces: `updates` the raw sweep index,
+              `equivalent_sweeps` the cumulative cost in full concrete sweeps. Published: `updates`.
+          frontier_rate:
+            enum: [raw, projected]
+            description: >-
+              Figure 1 frontier rate. y-axis of the toy frontiers: `raw` 2^I(X;Z)/n, `projected`
+              2^(projected bits)/n as in Figure 2. Published: `raw`.
+          max_sweep:
+            type: integer
+            minimum: 1
+            description: "Figure 1 trace range. Largest sweep index shown in the return traces. Published: 30."
