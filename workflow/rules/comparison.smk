@@ -1,6 +1,6 @@
-# The Theorem 1 certificate summary per variant, and results/comparison.{md,csv}: every published
-# number under the `paper` and the `exact` variant, side by side, with the measured cause of each
-# difference when single-choice ablation variants are in the run, e.g.
+# The Theorem 1 certificate summary per variant, and results/comparison.{md,csv,png,pdf}: every
+# published number under the `paper` and the `exact` variant, side by side, with the choices behind
+# each difference and its measured cause when single-choice ablation variants are in the run, e.g.
 #   snakemake --config variants=[paper,exact,ablate_ground_cost,ablate_convergence,ablate_four_rooms_w,ablate_selection,ablate_warm]
 
 
@@ -56,9 +56,15 @@ def comparison_inputs(w):
     return out
 
 
+# The choices' short names: the first sentence of each option's description in the config schema.
+from rdabs.analysis.comparison import choice_names
+
+CHOICE_NAMES = choice_names(load_schema(Path(workflow.basedir) / "workflow" / "schemas" / "config.schema.yaml"))
+
+
 def comparison_params(w):
     vs = compared_variants()
-    return {"variants": vs, "resolved": {v: resolved(v) for v in vs},
+    return {"variants": vs, "resolved": {v: resolved(v) for v in vs}, "names": CHOICE_NAMES,
             # only for the "not attributed: run with ..." hint when no ablation is in the run
             "defined_ablations": [] if len(vs) > 2 else
             sorted(v for v in config["variant_overrides"] if v.startswith(ABLATION_PREFIX))}
@@ -70,6 +76,8 @@ rule comparison:
     output:
         md=report(f"{RESULTS}/comparison.md", caption="../report/comparison.rst", category="Comparison"),
         csv=f"{RESULTS}/comparison.csv",
+        png=report(f"{RESULTS}/comparison.png", caption="../report/comparison_figure.rst", category="Comparison"),
+        pdf=f"{RESULTS}/comparison.pdf",
     log:
         "logs/comparison.log",
     benchmark:

@@ -1,6 +1,7 @@
-"""results/comparison.{md,csv}: the measured attribution of each paper-vs-exact difference to a
-single-choice ablation (rdabs.comparison), on tiny synthetic tables; the ablation variants of
-config.yaml; the fallback without ablations; the stage runner."""
+"""results/comparison.{md,csv,png}: the measured attribution of each paper-vs-exact difference to a
+single-choice ablation (rdabs.analysis.comparison), on tiny synthetic tables; the ablation variants
+of config.yaml; the choice names from the config schema; the report layout; the fallback without
+ablations; the stage runner."""
 
 from pathlib import Path
 
@@ -10,18 +11,20 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rdabs.comparison import (
+from rdabs.analysis.comparison import (
+    CHOICE_KEYS,
     ablation_table,
     attribute,
     cause_text,
+    choice_names,
     classify_ablation,
     compare,
     comparison_report,
     uncovered_choices,
 )
-from rdabs.config import load_schema, resolve_variant, validate_config
+from rdabs.config import key_descriptions, load_schema, resolve_variant, validate_config
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 ABLATIONS = ["ablate_ground_cost", "ablate_convergence", "ablate_four_rooms_w", "ablate_selection", "ablate_warm"]
 T1_Q = (
     "state_bisimulation_rate",
@@ -42,6 +45,11 @@ def cfg():
 @pytest.fixture(scope="module")
 def resolved(cfg):
     return {v: resolve_variant(cfg, v) for v in cfg["variant_overrides"]}
+
+
+@pytest.fixture(scope="module")
+def names():
+    return choice_names(load_schema(ROOT / "workflow" / "schemas" / "config.schema.yaml"))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -146,9 +154,10 @@ def test_each_ablation_switches_one_group_of_choices_to_its_exact_value(resolved
         assert (fr["wasserstein"] == "four_rooms_published") == (n != "ablate_four_rooms_w")
         assert fr["iteration"] == "joint"
     # the ablations cover every paper-vs-exact choice but the Four Rooms joint -> rho stop test
-    unc = uncovered_choices(resolved, ["paper", "exact", *ABLATIONS], kinds)
-    assert unc == ["metric convergence (four_rooms: iteration joint -> rho)"]
-    t = ablation_table(resolved, ["paper", "exact", *ABLATIONS], kinds)
+    names = choice_names()
+    unc = uncovered_choices(resolved, ["paper", "exact", *ABLATIONS], kinds, names)
+    assert unc == ["Metric iteration scheme (four_rooms: iteration joint -> rho)"]
+    t = ablation_table(resolved, ["paper", "exact", *ABLATIONS], kinds, names)
     assert list(t["variant"]) == ABLATIONS
     assert (
         t.set_index("variant").loc["ablate_four_rooms_w", "switches"]
@@ -164,7 +173,8 @@ def _tables(t1, scaling=None, cert=None):
     """Synthetic per-variant tables: ``t1`` {domain: {quantity: value}} (unset quantities 0.5)."""
     out = {"table1": pd.DataFrame([{"domain": d, **{q: 0.5 for q in T1_Q}, **v} for d, v in t1.items()])}
     if scaling is not None:
-        out["scaling"] = pd.DataFrame([{"N": 2, "max_d": 6.885, **scaling}])
+        star = {f"star_{q}": scaling.get(q, 0.5) for q in ("total_rate", "state_rate", "action_rate")}
+        out["scaling"] = pd.DataFrame([{"N": 2, "max_d": 6.885, **star, **scaling}])
         out["table2"] = pd.DataFrame(
             [
                 {
@@ -227,22 +237,22 @@ def test_compare_attributes_single_interaction_and_none(resolved):
     }
     variants = ["paper", "exact", "ablate_ground_cost", "ablate_convergence", "ablate_four_rooms_w", "ablate_warm"]
     df = compare(tables, resolved, variants)
-    for c in ("published", "paper_variant", "exact_variant", "difference", *variants[2:], "cause", "choices"):
+    for c in ("published", "paper", "exact", "difference", *variants[2:], "cause", "choices"):
         assert c in df.columns
     r = _row(df, "taxi", "adaptive_rate")
     assert r["cause_variant"] == "ablate_ground_cost" and r["ablate_ground_cost"] == 0.118
-    assert r["cause"].startswith("metric ground cost [ablate_ground_cost]: 100%")
+    assert r["cause"].startswith("Metric ground cost [ablate_ground_cost]: 100%")
     assert r["difference"] == pytest.approx(0.118 - 0.159)
     r = _row(df, "taxi", "adaptive_beta")
     assert r["cause_variant"] == "interaction", r["cause"]
-    assert "metric ground cost 50%" in r["cause"] and "metric convergence 50%" in r["cause"]
-    assert "Four Rooms" not in r["cause"]  # the Four Rooms W ablation does not enter a Taxi number
+    assert "Metric ground cost 50%" in r["cause"] and "Metric tolerance + Metric iteration cap" in r["cause"]
+    assert "Wasserstein" not in r["cause"]  # the Four Rooms W ablation does not enter a Taxi number
     assert _row(df, "taxi", "homomorphism_rate")["cause_variant"] == "none"
     r = _row(df, "taxi", "adaptive_sweep")
     assert r["cause_variant"] == "interaction" and "warm" not in r["cause"] and r["ablate_warm"] == 12
     r = _row(df, "N=2", "max_d")
     assert r["cause_variant"] == "ablate_convergence"
-    assert r["cause"].startswith("the SysAdmin 40-iterate truncation [ablate_convergence]")
+    assert r["cause"].startswith("Metric tolerance + Metric iteration cap [ablate_convergence]")
     assert _row(df, "state #1", "factor")["cause_variant"] == "none"
     assert set(df["section"]) == {"Table 1", "SysAdmin scaling", "Table 2", "Theorem 1 certificate"}
 
@@ -251,8 +261,15 @@ def test_compare_attributes_single_interaction_and_none(resolved):
     assert "## Theorem 1 certificate" in md and "Not attributed" not in md
     assert "| ablate_warm " in md and "sensitivity" in md
     # the choice no candidate in this run covers is named (Four Rooms is not in these tables)
-    assert "SysAdmin selection rule (selection.sysadmin_star nearest_fixed -> in_use)" in md
+    assert (
+        "SysAdmin selection rule (nearest fixed row vs rung in use) (selection.sysadmin_star nearest_fixed -> in_use)"
+        in md
+    )
     assert "joint -> rho" not in md
+    # causes once per item, below the section's table: one bullet for taxi, naming the measured cause
+    t1 = md.split("## Table 1")[1].split("## ")[0]
+    assert t1.count("* **taxi**") == 1
+    assert "adaptive_rate: Metric ground cost [ablate_ground_cost]: 100% of the difference alone" in t1
 
 
 def test_fallback_without_ablations_lists_the_choices_and_says_not_attributed(resolved):
@@ -263,11 +280,22 @@ def test_fallback_without_ablations_lists_the_choices_and_says_not_attributed(re
     df, md = comparison_report(tables, resolved, ["paper", "exact"], defined_ablations=ABLATIONS)
     assert (df["cause"] == "not attributed").all()
     r = _row(df, "taxi", "adaptive_rate")
-    assert "metric ground cost (same_action -> hausdorff)" in r["choices"]
+    assert "metric.ground_cost same_action -> hausdorff" in r["choices"]
     assert "not attributed" in md.lower()
     assert f"--config variants=[paper,exact,{','.join(ABLATIONS)}]" in md
-    header = md.split("## Table 1")[1].strip().splitlines()[0]
-    assert "| choices" in header and "cause" not in header
+    section = md.split("## Table 1")[1].split("## ")[0]
+    header = section.strip().splitlines()[0]
+    assert [c.strip() for c in header.split("|")[1:-1]] == [
+        "item",
+        "quantity",
+        "published",
+        "paper",
+        "exact",
+        "difference",
+    ]
+    # the choices are listed once per item, below the table, with their schema names
+    assert section.count("Metric ground cost (same_action -> hausdorff)") == 1
+    assert "state_bisimulation_rate: none" in section
     assert "## How the causes are measured" not in md and "## Theorem 1 certificate" in md
     # only a sensitivity ablation in the run: still not attributed, its values are shown
     tables["ablate_warm"] = tables["paper"]
@@ -321,20 +349,23 @@ def test_stage_reads_variant_names_with_underscores(tmp_path, resolved):
 
 
 def test_star_numbers_follow_each_variants_selection_rule(resolved):
-    sc = {"total_rate": 0.23, "in_use_total_rate": 0.21}
+    # the scaling tables carry each variant's star (star_* = the rung in use under `in_use`)
+    sc = {"total_rate": 0.23, "in_use_total_rate": 0.21, "star_total_rate": 0.23}
     tables = {
         "paper": _tables({"taxi": {}}, scaling=sc),
-        "exact": _tables({"taxi": {}}, scaling={"total_rate": 0.15, "in_use_total_rate": 0.14}),
-        "ablate_selection": _tables({"taxi": {}}, scaling=sc),
+        "exact": _tables(
+            {"taxi": {}}, scaling={"total_rate": 0.15, "in_use_total_rate": 0.14, "star_total_rate": 0.14}
+        ),
+        "ablate_selection": _tables({"taxi": {}}, scaling={**sc, "star_total_rate": 0.21}),
     }
     df = compare(tables, resolved, ["paper", "exact", "ablate_selection"])
     r = _row(df, "N=2", "star_total_rate")
-    assert (r["paper_variant"], r["exact_variant"], r["ablate_selection"]) == (0.23, 0.14, 0.21)
-    assert r["cause_variant"] == "interaction" and "SysAdmin selection rule 22%" in r["cause"]
+    assert (r["paper"], r["exact"], r["ablate_selection"]) == (0.23, 0.14, 0.21)
+    assert r["cause_variant"] == "interaction" and "SysAdmin selection rule" in r["cause"] and "22%" in r["cause"]
     # the plain columns do not depend on the star rule: the selection ablation moves nothing there
     r = _row(df, "N=2", "total_rate")
-    assert r["ablate_selection"] == 0.23 and "SysAdmin selection" not in r["choices"]
-    assert "SysAdmin selection" in _row(df, "N=2", "star_total_rate")["choices"]
+    assert r["ablate_selection"] == 0.23 and "selection.sysadmin_star" not in r["choices"]
+    assert "selection.sysadmin_star nearest_fixed -> in_use" in _row(df, "N=2", "star_total_rate")["choices"]
 
 
 def test_an_ablation_missing_a_table_gives_nan_values_not_a_missing_section(resolved):
@@ -347,3 +378,38 @@ def test_an_ablation_missing_a_table_gives_nan_values_not_a_missing_section(reso
     r = _row(df, "N=2", "max_d")
     assert pd.isna(r["ablate_ground_cost"]) and r["cause_variant"] == "n/a"
     assert _row(df, "taxi", "adaptive_rate")["cause_variant"] == "ablate_ground_cost"
+
+
+def test_choice_names_are_the_first_sentence_of_the_schema_descriptions(names):
+    desc = key_descriptions(load_schema(ROOT / "workflow" / "schemas" / "config.schema.yaml"))
+    assert set(names) == set(CHOICE_KEYS)
+    assert names["metric.ground_cost"] == "Metric ground cost"
+    assert desc["defaults.domains.taxi.metric.ground_cost"].startswith(names["metric.ground_cost"] + ". ")
+    assert names["metric.max_iter"] == "Metric iteration cap"
+    # a schema without the description is refused with the key named
+    schema = load_schema(ROOT / "workflow" / "schemas" / "config.schema.yaml")
+    del schema["$defs"]["variant"]["properties"]["plan"]["properties"]["residual"]["description"]
+    with pytest.raises(ValueError, match="defaults.plan.residual"):
+        choice_names(schema)
+
+
+def test_report_tables_hold_the_published_columns_and_the_figure_is_built(resolved, names, tmp_path):
+    from rdabs.figures import comparison_figure, save_figure
+
+    tables = {
+        "paper": _tables({"taxi": {"adaptive_rate": 0.159, "homomorphism_rate": 0.333}}, scaling={"max_d": 6.885}),
+        "exact": _tables({"taxi": {"adaptive_rate": 0.118, "homomorphism_rate": 0.312}}, scaling={"max_d": 5.717}),
+    }
+    df, md = comparison_report(tables, resolved, ["paper", "exact"], names=names)
+    sec = md.split("## SysAdmin scaling")[1].split("## ")[0]
+    assert "star_total_rate" in sec and "in_use_total_rate" not in sec  # short table
+    assert "in_use_total_rate" in set(df["quantity"])  # ... the CSV keeps every number
+    assert "| N=2  | max_d " in sec and "6.885" in sec
+    fig = comparison_figure(df)
+    ax = {a.get_label(): a for a in fig.axes}
+    pub = [ln for ln in ax["Table 1"].get_lines() if ln.get_gid() == "published:Table 1"][0]
+    ex = [ln for ln in ax["Table 1"].get_lines() if ln.get_gid() == "exact:Table 1"][0]
+    # taxi: bisimulation, homomorphism and the three adaptive numbers are published
+    assert len(pub.get_xdata()) == 5 and 0.159 in list(pub.get_xdata()) and 0.118 in list(ex.get_xdata())
+    paths = save_figure(fig, str(tmp_path / "comparison"))
+    assert [p.suffix for p in paths] == [".pdf", ".png"] and all(p.stat().st_size > 0 for p in paths)
