@@ -16,6 +16,7 @@ include: "workflow/rules/baselines.smk"
 include: "workflow/rules/tables.smk"
 include: "workflow/rules/figures.smk"
 include: "workflow/rules/comparison.smk"
+include: "workflow/rules/investigations.smk"  # not in `all`: snakemake investigations
 
 
 # Light jobs (well under a second of work) run on the submitting host under a cluster executor.
@@ -30,6 +31,7 @@ localrules:
     figure1,
     figure2,
     comparison,
+    investigations,
 
 
 rule all:

@@ -189,7 +189,7 @@ def test_changing_a_domain_parameter_reruns_that_domain_only(quick):
 
 
 def test_changing_package_source_reruns_only_stages_using_it(quick):
-    target = quick / "src" / "rdabs" / "baselines.py"
+    target = quick / "src" / "rdabs" / "analysis" / "baselines.py"
     original = target.read_text()
     try:
         target.write_text(original + "\n\ndef _unused_helper():\n    return None\n")
@@ -227,3 +227,19 @@ def test_report_is_one_self_contained_page(quick):
     ):
         assert name in html, name
     assert "Table 1" in html and "Theorem 1 certificate" in html
+
+
+def test_investigations_run_on_the_finished_run_and_are_deterministic(quick):
+    names = ("certificate_failures", "table1_split_ties", "table1_warm_mode", "table2_readings")
+    smk(quick, "investigations")
+    out = quick / "results" / "investigations"
+    first = {p.name: p.read_bytes() for p in sorted(out.glob("*.md"))}
+    assert set(first) == {f"{n}.md" for n in names}
+    for name, text in first.items():
+        assert text.startswith(b"# ") and b"elapsed" not in text and b" s_" not in text, name
+    assert (
+        b"| doorkey" in first["table1_split_ties.md"]
+        or b"doorkey**: no adaptive checkpoint" in first["table1_split_ties.md"]
+    )
+    smk(quick, "investigations", "--forcerun", *names)
+    assert {p.name: p.read_bytes() for p in sorted(out.glob("*.md"))} == first

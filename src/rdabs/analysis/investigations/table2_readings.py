@@ -1,50 +1,54 @@
-"""Table 2 (SysAdmin factor probes): which [reconstruction] reading of spec 7.4 reproduces the paper?
+"""Table 2 (SysAdmin factor probes) under each reading of the factor-probe protocol (paper Sec. 5.2,
+Table 2; App. G, "Factor probes"; spec 7.4).
 
-Ours (paper variant): state bits ~5% and action bits/relevance ~20-40% below the published values,
-with the same ranking. This script recomputes Table 2 from the stored artifacts under each reading,
-one dimension at a time (plus a source x denominator grid), and reports how close each comes:
+The paper variant's state bits are ~5% and its action bits and relevances ~20-40% below the
+published values, with the same ranking. This investigation recomputes Table 2 from the stored
+artifacts under each reading, one dimension at a time (plus a source x denominator grid), and
+reports how close each comes (nothing is tuned: each reading is a fixed rule, evaluated once):
 
-* source abstraction per N: the adaptive rung in use at the near-optimal checkpoint (ours, spec 7.4);
-  the nearest fixed integer-beta row (the Figure 2 star, spec 7.2); the final adaptive stage; the fixed
-  row nearest the final beta; (context only) the `exact` variant's rung in use;
-* action-relevance denominator: H(F) under uniform mu on pairs (ours); H(F | Sbar) under the projected
-  joint; H(F | S) under uniform mu;
+* source abstraction per N: the adaptive rung in use at the near-optimal checkpoint (the pipeline's
+  reading); the rung of the next checkpoint; the nearest fixed integer-beta row (the Figure 2
+  star); the final adaptive rung; the fixed row nearest the final beta; a sequential warm fit of the
+  rung in use; (context only) the `exact` variant's rung in use;
+* action-relevance denominator: H(F) under uniform mu on pairs (ours); H(F | Sbar) under the
+  projected joint; H(F | S) under uniform mu;
 * action information: I(F; Abar | Sbar) (ours); I(F; (Sbar, Abar)) (the whole abstract pair);
-* averaging: mean over N = 2..7 of bits and of per-N relevance (ours); N = 3..7 (N = 2 is a degenerate
-  ring, i-1 = i+1); N = 2..6; relevance as a ratio of means (mean bits / mean H);
-* medoid tie rule (spec 6.3a): lowest index (ours); highest index; uniform random among the
-  identical-column class per distinct representative / per code (mean of 5 seeds).
+* averaging: mean over all N of bits and of per-N relevance (ours); without the smallest or the
+  largest N; relevance as a ratio of means;
+* medoid tie rule: lowest index (ours); highest index; uniform random within the identical-column
+  class per distinct representative / per code (mean of 5 seeds);
+* a sensitivity scan: the dense rung k steps above / below the rung in use.
 
-Nothing is tuned: each reading is a fixed, documented rule, evaluated once. The factors, groups and
-ranking are rdabs.probes' (FACTOR_SPECS, factor_table, table2_summary).
-
-Run: ``python bench/investigations/table2_readings.py`` (about 30 s).
+The factors, groups and ranking are those of :mod:`rdabs.analysis.factor_probes`.
 """
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
+import numpy as np
+import pandas as pd
+import scipy.sparse as sp
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+from rdabs.analysis import factor_probes, selection
+from rdabs.analysis.investigations.common import Report, RunArtifacts, identical_column_classes, relabel
+from rdabs.analysis.paper_values import PAPER_TABLE2
+from rdabs.rd import (
+    conditional_mutual_information_bits,
+    entropy_bits,
+    fit_flat,
+    mutual_information_bits,
+    projected_joint,
+    warm_start_init,
+)
+from rdabs.store import read_artifact
 
-import common  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-import scipy.sparse as sp  # noqa: E402
+__all__ = ["table2_readings", "run", "factor_quantities", "aggregate", "score"]
 
-from rdabs import probes, selection  # noqa: E402
-from rdabs.rd import dense_ladder, fit_flat, projected_joint, warm_start_init  # noqa: E402
-from rdabs.store import read_artifact  # noqa: E402
-from rdabs.tables import PAPER_TABLE2  # noqa: E402
-
-NS = range(2, 8)
 PAPER = {(side, name): (b, r) for side, name, _label, b, r in PAPER_TABLE2}
 LABEL = {name: label for _side, name, label, _b, _r in PAPER_TABLE2}
 PAPER_ORDER = [(s, n) for s, n, *_ in PAPER_TABLE2]
 TIE_SEEDS = range(5)
 OFFSETS = (-2, -1, 1, 2, 3)
-_GROUP_OF = {spec[0]: spec[3] for spec in probes.FACTOR_SPECS}
+_GROUP_OF = {spec[0]: spec[3] for spec in factor_probes.FACTOR_SPECS}
 PAPER_GROUP = {k: _GROUP_OF[k[1]] for k in PAPER_ORDER}
 
 
@@ -53,7 +57,7 @@ PAPER_GROUP = {k: _GROUP_OF[k[1]] for k in PAPER_ORDER}
 
 
 def _H(p):
-    return probes.entropy_bits(p)
+    return entropy_bits(p)
 
 
 def _group(codes, M):
@@ -73,7 +77,7 @@ def factor_quantities(J, N, factors):
         if f.side == "state":
             cx = np.repeat(c, A)
             p_fu = _group(cx, pxu)
-            bits = probes.mutual_information_bits(p_fu)
+            bits = mutual_information_bits(p_fu)
             H = _H(np.bincount(c) / S)
             rows.append(
                 {
@@ -91,8 +95,8 @@ def factor_quantities(J, N, factors):
             )
         else:
             p_fua = _group(c, J.reshape(n, S * A)).reshape(-1, S, A)
-            bits = probes.conditional_mutual_information_bits(p_fua)
-            full = probes.mutual_information_bits(p_fua.reshape(p_fua.shape[0], S * A))
+            bits = conditional_mutual_information_bits(p_fua)
+            full = mutual_information_bits(p_fua.reshape(p_fua.shape[0], S * A))
             H = _H(np.bincount(c) / n)
             H_fu = _H(p_fua.sum(axis=2))
             # H(F | S) under uniform mu: joint of (F, s) with p = 1/n per pair
@@ -119,23 +123,20 @@ def factor_quantities(J, N, factors):
 # sources
 
 
-def _fit_paths(variant, dom):
-    plan = read_artifact(common.RESULTS / variant / dom / "plan" / "adaptive.h5", "plan")
-    return [common.RESULTS / r["artifact"] for r in plan.inputs["fits"]]
-
-
-def source_fits(variant="paper"):
+def source_fits(arts: RunArtifacts, variant: str, Ns, fixed_ladder, fraction: float):
     """N -> {source name: rd artifact} plus the selection facts."""
     out, facts = {}, []
-    for N in NS:
+    for N in Ns:
         dom = f"sysadmin_n{N}"
-        trace, plan = common.load_trace(variant, dom)
-        base, _ = common.load_trace(variant, dom, "base")
+        trace, plan = arts.trace(variant, dom)
+        base, _ = arts.trace(variant, dom, "base")
         ref = selection.reference_return(base)
-        pick = selection.near_optimal_checkpoint(trace, ref, 0.99)
+        pick = selection.near_optimal_checkpoint(trace, ref, fraction)
+        if pick is None:
+            raise ValueError(f"{variant} {dom}: no adaptive checkpoint reaches {fraction:g} x the reference return")
         last = selection.final_checkpoint(trace)
-        fits = _fit_paths(variant, dom)
-        fixed = list(range(11))
+        fits = arts.rung_fit_paths(variant, dom)
+        fixed = list(fixed_ladder)
         fb = selection.nearest_fixed_beta(float(pick["beta"]), fixed)
         ffb = selection.nearest_fixed_beta(float(last["beta"]), fixed)
         nxt = trace[
@@ -143,11 +144,11 @@ def source_fits(variant="paper"):
         ]
         nxt = selection.ordered_checkpoints(nxt).iloc[0]
         d = {
-            "in_use": read_artifact(fits[int(pick["stage"])], "rd"),
-            "next_row_stage": read_artifact(fits[int(nxt["stage"])], "rd"),
-            "nearest_fixed": common.load_rd(variant, dom, fb, "fixed"),
-            "final_stage": read_artifact(fits[int(last["stage"])], "rd"),
-            "fixed_nearest_final": common.load_rd(variant, dom, ffb, "fixed"),
+            "in_use": read_artifact(fits[int(pick["rung"])], "rd"),
+            "next_row_rung": read_artifact(fits[int(nxt["rung"])], "rd"),
+            "nearest_fixed": arts.rd(variant, dom, fb, "fixed"),
+            "final_rung": read_artifact(fits[int(last["rung"])], "rd"),
+            "fixed_nearest_final": arts.rd(variant, dom, ffb, "fixed"),
         }
         for k, a in d.items():
             facts.append(
@@ -156,11 +157,11 @@ def source_fits(variant="paper"):
                     "N": N,
                     "source": k,
                     "beta": float(a.attrs["beta"]),
-                    "stage": int(pick["stage"]) if k == "in_use" else -1,
+                    "rung": int(pick["rung"]) if k == "in_use" else -1,
                     "n_active": int(a.attrs["n_active"]),
                     "sweep": int(pick["sweep"])
                     if k == "in_use"
-                    else (int(last["sweep"]) if k == "final_stage" else np.nan),
+                    else (int(last["sweep"]) if k == "final_rung" else np.nan),
                 }
             )
         out[N] = d
@@ -171,24 +172,24 @@ def source_fits(variant="paper"):
 # aggregation
 
 
-def aggregate(q: pd.DataFrame, *, denominator="H", information="bits", Ns=tuple(NS), relevance="mean_of_ratios"):
+def aggregate(q: pd.DataFrame, *, denominator="H", information="bits", Ns=None, relevance="mean_of_ratios"):
     """Table-2 numbers of one reading from the per-N quantities ``q``.
 
     ``denominator`` and ``information`` apply to action factors only (state factors always use
     I(F;Sbar)/H(F) as in the spec). Returns (summary of the 8 paper factors, top-4 ranking per side).
     """
-    d = q[q["N"].isin(Ns)].copy()
+    d = q[q["N"].isin(Ns)].copy() if Ns is not None else q.copy()
     act = d["side"] == "action"
     d["I"] = np.where(act, d[information], d["bits"])
     d["Hd"] = np.where(act, d[denominator], d["H"])
     with np.errstate(divide="ignore", invalid="ignore"):
         d["rel"] = np.where(d["Hd"] > 0, d["I"] / d["Hd"], np.nan)
     per = d.assign(bits=d["I"], relevance=d["rel"])[["N", "side", "factor", "group", "label", "bits", "relevance"]]
-    ft = probes.factor_table(per)
+    ft = factor_probes.factor_table(per)
     if relevance == "ratio_of_means":
         g = d.groupby(["side", "factor"])[["I", "Hd"]].mean()
         ft["relevance"] = [g.loc[(s, f), "I"] / g.loc[(s, f), "Hd"] for s, f in zip(ft["side"], ft["factor"])]
-    top = probes.table2_summary(ft)
+    top = factor_probes.table2_summary(ft)
     vals = {(r.side, r.factor): (r.bits, r.relevance) for r in ft.itertuples()}
     # compare the ranked *groups* (failed and alive count carry identical information, so which of the
     # two represents 'global_load' is decided by rounding noise)
@@ -211,13 +212,18 @@ def score(vals):
     return out
 
 
-def main():
-    rep = common.Report("table2_readings")
-    rep.add("# Table 2 under the [reconstruction] readings of spec 7.4")
-    rep.add("")
-    fits, facts = source_fits("paper")
-    fits_exact, facts_exact = source_fits("exact")
-    rep.add("Source abstractions per N (paper variant; in_use = spec 7.4 default):")
+def table2_readings(arts: RunArtifacts, params: dict, *, log=None) -> Report:
+    """The report (module docstring). ``params``: ``sysadmin_n`` (the Ns), ``sysadmin_fraction``,
+    ``rd`` (the paper variant's global rd block), ``sysadmin`` (its SysAdmin rd block with the ladders
+    expanded to lists), ``variants`` (the variant read and the one shown for context)."""
+    NS = [int(n) for n in params["sysadmin_n"]]
+    paper_v, context_v = params.get("variants", ("paper", "exact"))
+    block, rd = params["sysadmin"], params["rd"]
+    fit_kw = {k: rd[k] for k in ("tol", "outer_stop", "objective_eps", "prune_threshold", "q_floor", "tie_rtol")}
+    rep = Report("Table 2 under the readings of the factor-probe protocol")
+    fits, facts = source_fits(arts, paper_v, NS, block["fixed_betas"], params["sysadmin_fraction"])
+    fits_exact, _ = source_fits(arts, context_v, NS, block["fixed_betas"], params["sysadmin_fraction"])
+    rep.add(f"Source abstractions per N ({paper_v} variant; in_use = the rung in use at the selected checkpoint):")
     rep.add("")
     piv = facts.pivot_table(index="N", columns="source", values="beta")
     rep.table(piv.reset_index(), digits=1)
@@ -228,9 +234,9 @@ def main():
     for N in NS:
         dom = f"sysadmin_n{N}"
         S, A = 2**N, N + 1
-        factors = probes.sysadmin_factors(N)
-        D = common.load_metric("paper", dom)["d"]
-        cls = common.identical_column_classes(D)
+        factors = factor_probes.sysadmin_factors(N)
+        D = arts.metric(paper_v, dom)["d"][()]
+        cls = identical_column_classes(D)
         members = [np.flatnonzero(cls == c) for c in range(cls.max() + 1)]
         for src, art in fits[N].items():
             nu, g = art["encoder"], art["decoder"]
@@ -240,7 +246,7 @@ def main():
             for how in tie_rules:
                 seeds = [0] if how in ("lowest", "highest") else TIE_SEEDS
                 for s in seeds:
-                    g2 = common.relabel(g, cls, members, how, np.random.default_rng(s))
+                    g2 = relabel(g, cls, members, how, np.random.default_rng(s))
                     key = (src, how if how in ("lowest", "highest") else f"{how}:{s}")
                     Q.setdefault(key, []).append(factor_quantities(projected_joint(nu, g2, S, A), N, factors))
         art = fits_exact[N]["in_use"]
@@ -248,49 +254,56 @@ def main():
             factor_quantities(projected_joint(art["encoder"], art["decoder"], S, A), N, factors)
         )
         # sensitivity: the dense rung k steps (0.1 in beta) above/below the rung in use
-        paths = _fit_paths("paper", dom)
-        st = int(facts[(facts["N"] == N) & (facts["source"] == "in_use")]["stage"].iloc[0])
+        paths = arts.rung_fit_paths(paper_v, dom)
+        st = int(facts[(facts["N"] == N) & (facts["source"] == "in_use")]["rung"].iloc[0])
         for k in OFFSETS:
             a = read_artifact(paths[min(max(st + k, 0), len(paths) - 1)], "rd")
             Q.setdefault((f"offset{k:+d}", "stored"), []).append(
                 factor_quantities(projected_joint(a["encoder"], a["decoder"], S, A), N, factors)
             )
-        # fit mode: sequential warm fits up the dense ladder to the rung in use (spec 4.6, option 1)
+        # fit mode: sequential warm fits up the adaptive ladder to the rung in use (spec 4.6, option 1)
         b_use = float(fits[N]["in_use"].attrs["beta"])
         prev = None
-        for b in dense_ladder(0.0, 10.0, 0.1):
+        for b in block["adaptive_betas"]:
             init = None if prev is None else warm_start_init(prev.encoder_full, prev.decoder_full, D)
-            prev = fit_flat(D, float(b), max_outer=200, max_inner=50, init=init)
-            if abs(b - b_use) < 1e-9:
+            prev = fit_flat(
+                D, float(b), max_outer=block["max_outer"], max_inner=block["max_inner"], init=init, **fit_kw
+            )
+            if abs(b - b_use) <= selection.BETA_ATOL:
                 break
+        if log is not None:
+            log(f"N={N}: quantities of every source computed (warm chain to beta {b_use:g})")
         Q.setdefault(("warm_in_use", "stored"), []).append(
             factor_quantities(projected_joint(prev.encoder, prev.decoder, S, A), N, factors)
         )
     Q = {k: pd.concat(v, ignore_index=True) for k, v in Q.items()}
 
     # sanity: ours equals the pipeline's table2_factor_probes.csv
-    ours_vals, ours_rank, _ = aggregate(Q[("in_use", "stored")])
-    csv = pd.read_csv(common.RESULTS / "paper" / "tables" / "table2_factor_probes.csv")
+    ours_vals, _, _ = aggregate(Q[("in_use", "stored")])
+    csv = arts.table(paper_v, "table2_factor_probes.csv")
     dev = max(
         abs(ours_vals[(r.side, r.factor)][0] - r.bits) + abs(ours_vals[(r.side, r.factor)][1] - r.relevance)
         for r in csv.itertuples()
     )
-    rep.add(
-        f"Check: the 'ours' reading reproduces results/paper/tables/table2_factor_probes.csv (max |diff| = {dev:.2e})."
-    )
+    rep.add(f"Check: the 'ours' reading reproduces {paper_v}/tables/table2_factor_probes.csv (max |diff| = {dev:.2e}).")
     rep.add("")
 
     readings = []  # (label, dimension, quantities key(s), aggregate kwargs)
     readings.append(
-        ("ours: in_use, H(F), I(F;Abar|Sbar), N=2..7 mean, lowest tie", "baseline", [("in_use", "stored")], {})
+        (
+            f"ours: in_use, H(F), I(F;Abar|Sbar), N={NS[0]}..{NS[-1]} mean, lowest tie",
+            "baseline",
+            [("in_use", "stored")],
+            {},
+        )
     )
     for src, lab in (
         ("nearest_fixed", "nearest fixed integer-beta row (Fig. 2 star)"),
-        ("next_row_stage", "stage of the checkpoint after the selected one"),
-        ("final_stage", "final adaptive stage"),
+        ("next_row_rung", "rung of the checkpoint after the selected one"),
+        ("final_rung", "final adaptive rung"),
         ("fixed_nearest_final", "fixed row nearest the final beta"),
         ("warm_in_use", "sequential warm fit of the rung in use (fit mode option 1)"),
-        ("exact_in_use", "exact variant, rung in use (context)"),
+        ("exact_in_use", f"{context_v} variant, rung in use (context)"),
     ):
         readings.append((f"source = {lab}", "source", [(src, "stored")], {}))
     readings.append(
@@ -300,8 +313,9 @@ def main():
     readings.append(
         ("information = I(F; Sbar, Abar)", "information", [("in_use", "stored")], {"information": "bits_full"})
     )
-    readings.append(("average over N = 3..7", "averaging", [("in_use", "stored")], {"Ns": (3, 4, 5, 6, 7)}))
-    readings.append(("average over N = 2..6", "averaging", [("in_use", "stored")], {"Ns": (2, 3, 4, 5, 6)}))
+    if len(NS) > 2:
+        readings.append((f"average over N = {NS[1]}..{NS[-1]}", "averaging", [("in_use", "stored")], {"Ns": NS[1:]}))
+        readings.append((f"average over N = {NS[0]}..{NS[-2]}", "averaging", [("in_use", "stored")], {"Ns": NS[:-1]}))
     readings.append(
         ("relevance = mean bits / mean H", "averaging", [("in_use", "stored")], {"relevance": "ratio_of_means"})
     )
@@ -313,7 +327,7 @@ def main():
         ("tie = random per code (5 seeds, mean)", "tie rule", [("in_use", f"random_code:{s}") for s in TIE_SEEDS], {})
     )
     # grid: source x denominator
-    for src in ("next_row_stage", "nearest_fixed", "final_stage"):
+    for src in ("next_row_rung", "nearest_fixed", "final_rung"):
         for den, dl in (("H_given_Sbar", "H(F|Sbar)"), ("H_given_S", "H(F|S)")):
             readings.append(
                 (f"source = {src} + denominator = {dl}", "combination", [(src, "stored")], {"denominator": den})
@@ -381,7 +395,7 @@ def main():
     pivot_rows = []
     for N in NS:
         r = {"N": N}
-        for src in ("in_use", "next_row_stage", "nearest_fixed"):
+        for src in ("in_use", "next_row_rung", "nearest_fixed"):
             qq = Q[(src, "stored")]
             sel = qq[(qq["N"] == N) & (qq["factor"] == "target_5bit")]
             r[f"T5 bits {src}"] = float(sel["bits"].iloc[0])
@@ -391,15 +405,16 @@ def main():
         r["T5 H(F|S)"] = sel["H_given_S"]
         sel = per[(per["N"] == N) & (per["factor"] == "triplet_hist")].iloc[0]
         r["Trip bits in_use"] = sel["bits"]
-        qn = Q[("next_row_stage", "stored")]
-        r["Trip bits next_row_stage"] = float(qn[(qn["N"] == N) & (qn["factor"] == "triplet_hist")]["bits"].iloc[0])
+        qn = Q[("next_row_rung", "stored")]
+        r["Trip bits next_row_rung"] = float(qn[(qn["N"] == N) & (qn["factor"] == "triplet_hist")]["bits"].iloc[0])
         r["Trip H(F)"] = sel["H"]
         pivot_rows.append(r)
     rep.section(
         "Per N: Target 5-bit information by source, its entropies, and the triplet histogram", pivot_rows, digits=3
     )
-    rep.save()
+    return rep
 
 
-if __name__ == "__main__":
-    main()
+def run(inputs, outputs, params, *, variant, domain, log, results_root):
+    """Snakemake entry (workflow/rules/investigations.smk): output ``md``."""
+    table2_readings(RunArtifacts(results_root), params, log=log).save(outputs["md"])

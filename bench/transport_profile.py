@@ -1,12 +1,13 @@
-"""Where a SysAdmin metric iteration (N = 8 by default) spends its time (issue 7): cProfile of exact W1 solves.
+"""Benchmark: where a SysAdmin metric iteration (N = 8 by default) spends its time - cProfile of exact
+W1 solves.
 
 Draws ``--pairs`` random pairs of distinct next-state laws of the N = 8 ring (the metric's
 distribution table), solves each exactly with the pipeline's ``PairSolver`` under a fixed pseudometric
 (the Hamming distance between machine states), and reports the reduced support sizes, milliseconds
 per solve, and the share of time inside POT's network simplex (``_emd``) versus the Python around it.
-Writes ``bench/investigations/output/sysadmin_n<N>_transport_profile.json`` (``--n``, default 8).
+Writes ``bench/results/transport_profile_n<N>.json`` (``--n``, default 8).
 
-Run: ``OPENBLAS_NUM_THREADS=1 python bench/investigations/sysadmin_transport_profile.py`` (a few seconds).
+Run: ``OPENBLAS_NUM_THREADS=1 python bench/transport_profile.py [--n 7]`` (a few seconds).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from rdabs.domains import build
 from rdabs.metric.fixed_point import dedupe_distributions
 from rdabs.metric.wasserstein import PairSolver
 
-OUT_DIR = Path(__file__).resolve().parent / "output"
+OUT_DIR = Path(__file__).resolve().parent / "results"
 
 
 def main():
@@ -64,7 +65,7 @@ def main():
         "network_simplex_share": round(emd / total, 3),
     }
     OUT_DIR.mkdir(exist_ok=True)
-    (OUT_DIR / f"sysadmin_n{args.n}_transport_profile.json").write_text(json.dumps(res, indent=2) + "\n")
+    (OUT_DIR / f"transport_profile_n{args.n}.json").write_text(json.dumps(res, indent=2) + "\n")
     print(json.dumps(res, indent=2))
 
 

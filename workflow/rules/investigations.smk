@@ -1,0 +1,81 @@
+# Investigations: research analyses of the differences that remain between the `paper` variant and
+# the published numbers, run on the artifacts of a finished run (they are not part of `rule all`):
+#
+#   snakemake --cores 2 investigations            # all four, or one: results/investigations/<name>.md
+#
+#   certificate_failures  where the Theorem 1 bound or its hypothesis fails (paper, exact)   ~ 1 s
+#   table1_split_ties     Table 1 split of Taxi / DoorKey under medoid tie rules and rungs     ~ 1-2 min
+#   table1_warm_mode      the same split from sequential warm fits, and BA run to convergence  ~ 2-3 min
+#   table2_readings       Table 2 under every reading of the factor-probe protocol            ~ 1 min
+#
+# Each writes one Markdown page (rdabs.analysis.investigations.<name>; no timings in it, the same
+# artifacts give the same bytes) and logs its progress to logs/investigations/<name>.log. Inputs are
+# the artifacts they read, so a missing or outdated artifact is rebuilt first. The findings they
+# support are summarised in docs/findings.md.
+
+INVESTIGATED_SPLITS = [d for d in ("taxi", "doorkey") if d in DOMAINS]  # Table 1 rows whose split differs
+
+
+def _domain_artifacts(v, d):
+    fits = {p for f in ("fixed", "adaptive") for p in family_fit_paths(v, d, f)}
+    return [mdp_path(v, d), metric_path(v, d), plan_path(v, d, "base"), plan_path(v, d, "adaptive"), *sorted(fits)]
+
+
+def _rd_ladders(v, domains):
+    return {d: {**{k: dblock(v, d)["rd"][k] for k in ("max_outer", "max_inner")},
+                "fixed_betas": ladder(v, d, "fixed"), "adaptive_betas": ladder(v, d, "adaptive")} for d in domains}
+
+
+def _split_params(w):
+    return {"variant": "paper", "rd": dict(resolved("paper")["rd"]), "domains": _rd_ladders("paper", INVESTIGATED_SPLITS),
+            "table1_tol": resolved("paper")["selection"]["table1_tol"]}
+
+
+def _table2_params(w):
+    doms = sysadmin_domains()
+    return {"variants": ["paper", "exact"], "sysadmin_n": [int(d[len("sysadmin_n"):]) for d in doms],
+            "sysadmin_fraction": resolved("paper")["selection"]["sysadmin_fraction"], "rd": dict(resolved("paper")["rd"]),
+            "sysadmin": _rd_ladders("paper", doms[:1])[doms[0]] if doms else {}}
+
+
+INVESTIGATION_INPUTS = {
+    "certificate_failures": lambda w: [f"{RESULTS}/{v}/tables/certificate_summary.csv" for v in ("paper", "exact")]
+    + [p for v in ("paper", "exact") for d in DOMAINS for p in plan_targets_for(v, d)],
+    "table1_split_ties": lambda w: [p for d in INVESTIGATED_SPLITS for p in _domain_artifacts("paper", d)],
+    "table1_warm_mode": lambda w: [p for d in INVESTIGATED_SPLITS for p in _domain_artifacts("paper", d)],
+    "table2_readings": lambda w: [f"{RESULTS}/paper/tables/table2_factor_probes.csv"]
+    + [p for v in ("paper", "exact") for d in sysadmin_domains() for p in _domain_artifacts(v, d)],
+}
+INVESTIGATION_PARAMS = {
+    "certificate_failures": lambda w: {"variants": ["paper", "exact"]},
+    "table1_split_ties": _split_params,
+    "table1_warm_mode": _split_params,
+    "table2_readings": _table2_params,
+}
+
+for _name in INVESTIGATION_INPUTS:
+
+    rule:
+        name:
+            _name
+        input:
+            INVESTIGATION_INPUTS[_name],
+        output:
+            md=f"{RESULTS}/investigations/{_name}.md",
+        log:
+            f"logs/investigations/{_name}.log",
+        params:
+            p=INVESTIGATION_PARAMS[_name],
+            root=RESULTS,
+            code=source_hash("investigations"),
+        threads: 1
+        resources:
+            mem_mb=4000,
+            runtime=30,
+        script:
+            "../scripts/investigation.py"
+
+
+rule investigations:
+    input:
+        [f"{RESULTS}/investigations/{n}.md" for n in INVESTIGATION_INPUTS],
