@@ -16,7 +16,8 @@ import rdabs
 
 PACKAGE_DIR = Path(rdabs.__file__).resolve().parent
 
-# Files and subpackages (relative to src/rdabs) whose content each stage depends on.
+# Files and subpackages (relative to src/rdabs) whose content each stage depends on (its import closure;
+# config.py imports rdabs.rd, so every stage that reads the config lists "rd").
 _COMMON = ("__init__.py", "conventions.py", "store.py", "provenance.py", "stages/__init__.py", "stages/common.py")
 STAGE_SOURCES: dict[str, tuple[str, ...]] = {
     "mdp": _COMMON + ("domains", "stages/mdp.py"),
@@ -68,6 +69,7 @@ STAGE_SOURCES: dict[str, tuple[str, ...]] = {
         "analysis/rates.py",
         "analysis/selection.py",
         "analysis/scaling.py",
+        "rd",
         "stages/comparison.py",
     ),
     "investigations": _COMMON + ("config.py", "outputs.py", "analysis", "rd", "plan", "stages/common.py"),
