@@ -229,10 +229,9 @@ def test_rates():
     assert bl.state_bisimulation_rate(np.arange(416), 416) == 1.0
     assert bl.state_bisimulation_rate(208, 416) == 0.5
     assert bl.homomorphism_rate(1584, 1664) == pytest.approx(0.9519, abs=1e-4)
-    r = bl.normalised_rates(bisim_labels=np.array([0, 0, 1]), hom_count=3, n_pairs=6)
-    assert r == {"state_bisimulation_rate": pytest.approx(2 / 3), "homomorphism_rate": 0.5}
+    assert bl.state_bisimulation_rate(np.array([0, 0, 1]), 3) == pytest.approx(2 / 3)
     with pytest.raises(ValueError, match="n_pairs"):
-        bl.normalised_rates(hom_count=3)
+        bl.homomorphism_rate(3, 0)
 
 
 # ---------------------------------------------------------------- agreement with the same-action metric

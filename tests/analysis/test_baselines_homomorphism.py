@@ -158,7 +158,7 @@ def test_counts_over_tolerances_are_monotone():
     rng = np.random.default_rng(5)
     x = rng.random(30)
     D = np.abs(x[:, None] - x[None, :])
-    counts = bl.component_counts_over_tolerances(D, [1e-12, 1e-6, 1e-3, 1e-2, 1e-1, 1.0])
+    counts = np.array([bl.homomorphism_components(D, t)[1] for t in (1e-12, 1e-6, 1e-3, 1e-2, 1e-1, 1.0)])
     assert np.all(np.diff(counts) <= 0)
     assert counts[0] == 30 and counts[-1] == 1
 

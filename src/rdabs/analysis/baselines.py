@@ -47,11 +47,9 @@ __all__ = [
     "state_bisimulation_result",
     "homomorphism_components",
     "homomorphism_threshold",
-    "component_counts_over_tolerances",
     "n_blocks",
     "state_bisimulation_rate",
     "homomorphism_rate",
-    "normalised_rates",
 ]
 
 
@@ -379,13 +377,6 @@ def homomorphism_components(D, rel_tol: float = 1e-8) -> tuple[np.ndarray, int]:
     return canonical_labels(labels), int(count)
 
 
-def component_counts_over_tolerances(D, rel_tols) -> np.ndarray:
-    """Component counts of :func:`homomorphism_components` for each relative tolerance (sensitivity
-    diagnostic, spec 6.2: the Four Rooms count is unchanged from 3e-8 to 1e-3)."""
-    D = _check_D(D)
-    return np.array([homomorphism_components(D, float(t))[1] for t in np.atleast_1d(rel_tols)], dtype=np.int64)
-
-
 # ----------------------------------------------------------------------------------------------
 # normalised rates
 # ----------------------------------------------------------------------------------------------
@@ -405,18 +396,3 @@ def homomorphism_rate(labels_or_count, n_pairs: int) -> float:
     if n_pairs <= 0:
         raise ValueError(f"n_pairs must be positive, got {n_pairs}")
     return float(k) / float(n_pairs)
-
-
-def normalised_rates(*, bisim_labels=None, n_states=None, hom_count=None, n_pairs=None) -> dict:
-    """Both Table 1 baseline rates at once; keys ``state_bisimulation_rate`` and ``homomorphism_rate``
-    (each present only if its inputs are given)."""
-    out = {}
-    if bisim_labels is not None:
-        if n_states is None:
-            n_states = len(bisim_labels)
-        out["state_bisimulation_rate"] = state_bisimulation_rate(bisim_labels, n_states)
-    if hom_count is not None:
-        if n_pairs is None:
-            raise ValueError("n_pairs is required with hom_count")
-        out["homomorphism_rate"] = homomorphism_rate(hom_count, n_pairs)
-    return out

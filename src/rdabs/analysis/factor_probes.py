@@ -237,10 +237,6 @@ class Factor:
     codes: np.ndarray
     description: str
 
-    @property
-    def n_values(self) -> int:
-        return int(self.codes.max()) + 1 if self.codes.size else 0
-
 
 # ----------------------------------------------------------------------------------------------
 # ring helpers

@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
-from rdabs.analysis.baselines import homomorphism_components, state_bisimulation
+from rdabs.analysis.baselines import (
+    homomorphism_components,
+    homomorphism_rate,
+    state_bisimulation,
+    state_bisimulation_rate,
+)
 from rdabs.provenance import source_hash
 from rdabs.store import load_mdp, read_artifact, write_artifact
 
@@ -23,9 +28,9 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
         datasets={"state_partition": labels, "pair_components": comp},
         attrs={
             "state_blocks": blocks,
-            "state_bisimulation_rate": blocks / mdp.n_states,
+            "state_bisimulation_rate": state_bisimulation_rate(blocks, mdp.n_states),
             "homomorphism_components": int(count),
-            "homomorphism_rate": count / mdp.n_pairs,
+            "homomorphism_rate": homomorphism_rate(count, mdp.n_pairs),
             "n_states": mdp.n_states,
             "n_pairs": mdp.n_pairs,
         },

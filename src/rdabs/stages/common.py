@@ -71,9 +71,3 @@ def deterministic(values: dict, log=None) -> dict:
             continue
         out[k] = v
     return out
-
-
-def single_output(outputs: dict, key: str = "h5") -> str:
-    if key not in outputs:
-        raise KeyError(f"stage expects an output named {key!r}, got {sorted(outputs)}")
-    return outputs[key]
