@@ -316,7 +316,7 @@ def test_compare_rejects_bad_variant_lists(resolved):
 # the stage runner
 
 
-def test_stage_reads_variant_names_with_underscores(tmp_path, resolved):
+def test_runner_reads_variant_names_with_underscores(tmp_path, resolved):
     from rdabs.stages.comparison import run, split_key
 
     assert split_key("table1_ablate_four_rooms_w") == ("table1", "ablate_four_rooms_w")

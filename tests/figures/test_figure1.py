@@ -80,7 +80,7 @@ def test_updates_axis_uses_raw_sweeps_and_clips(panels):
     np.testing.assert_array_equal(base.get_xdata(), np.arange(31))
     assert ax.get_xlim() == (0.0, 30.0)
     assert _line(ax, "optimal").get_ydata()[0] == pytest.approx(p["optimal_return"])
-    # beta schedule: the adaptive stage betas, held to the right edge
+    # beta schedule: the adaptive rung betas, held to the right edge
     sched = _line(_ax(fig, "beta:doorkey"), "beta_schedule")
     assert sched.get_drawstyle() == "steps-post"
     assert set(np.round(sched.get_ydata(), 9)) == {6.0, 8.0, 9.0, 10.0}

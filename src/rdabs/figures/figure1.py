@@ -8,7 +8,7 @@ One column per domain. Rows:
    eps = sum_x mu(x) sum_z nu(z|x) D[x, g(z)] in raw metric units, y = effective pairs / n, with
    y = 2^{I(X;Z)} / n (``frontier_rate="raw"``, published-numbers choice, spec 9 row 11) or
    y = 2^{I(S,A;Sbar) + I(S,A;Abar|Sbar)} / n (``"projected"``); one point per fixed beta, labelled;
-3. the adaptive controller's beta (step plot of the current stage's beta);
+3. the adaptive controller's beta (step plot of the current rung's beta);
 4. exact returns (1/|S|) sum_s v^pi(s) of the greedy policies: base (grey), one colour per fixed beta,
    adaptive (bold black), dashed optimal line (1/|S|) sum_s V*(s).
 
@@ -280,7 +280,7 @@ def figure1(
             bx_all, by_all = trace_xy(ada, compute_axis, n, "beta", reduce="last")
             bx, by = _clip(bx_all, by_all, max_sweep)
             if len(bx):
-                if len(bx_all) > len(bx):  # the trace goes on: hold the last stage up to the right edge
+                if len(bx_all) > len(bx):  # the trace goes on: hold the last rung up to the right edge
                     bx, by = np.append(bx, max_sweep), np.append(by, by[-1])
                 axb.plot(bx, by, drawstyle="steps-post", color=C_ADAPTIVE, linewidth=1.4, zorder=3, gid="beta_schedule")
                 for fbeta, fc in colours.items():  # the fixed ladder, dotted, in the fixed-trace colours

@@ -4,7 +4,7 @@ sections 7.2, 7.3 and 8).
 * (A) schematic ring of ``ring_n`` machines, the ``down`` ones (0-based; spec: M3 and M6) failed.
 * (B) one fixed-family RD frontier per N: x = eps / max D(N), y = 2^{I(S,A;Sbar)+I(S,A;Abar|Sbar)} / n,
   the points of each N joined in order of effective size (y), a star at the selected row of each N.
-* (C) against N at the selected row: total 2^{rate}/n (black diamonds), state fraction
+* (C) against N at the selected row: total 2^{projected bits}/n (black diamonds), state fraction
   2^{state bits}/2^N (blue dashed), action fraction 2^{action bits}/(N+1) (green dashed), normalised
   distortion eps/max D (red).
 """
@@ -85,7 +85,7 @@ def figure2(
     style_axes(axB)
     axB.set_title("(B) RD frontiers (fixed $\\beta$)", fontsize=FS_TITLE, pad=3)
     axB.set_xlabel("normalised distortion $\\varepsilon / \\max D$", fontsize=FS_LABEL, labelpad=1.5)
-    axB.set_ylabel("effective size / n  ($2^{\\mathrm{rate}}/n$)", fontsize=FS_LABEL, labelpad=2)
+    axB.set_ylabel("effective size / n  ($2^{I(S,A;\\bar S)+I(S,A;\\bar A|\\bar S)}/n$)", fontsize=FS_LABEL, labelpad=2)
     ns = []
     if not is_empty(frontier):
         ns += list(frontier["N"].astype(int))
