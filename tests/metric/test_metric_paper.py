@@ -4,10 +4,11 @@ import numpy as np
 import pytest
 
 domains = pytest.importorskip("rdabs.domains")
+from rdabs.analysis.paper_values import SYSADMIN_MAX_D  # noqa: E402
 from rdabs.metric import compute_metric  # noqa: E402
 
 
-@pytest.mark.parametrize("N,max_d", [(2, 6.885), (3, 7.988), (4, 8.203)])
+@pytest.mark.parametrize("N,max_d", sorted(SYSADMIN_MAX_D.items()))
 def test_sysadmin_40_iterate(N, max_d):
     m = domains.build("sysadmin", n=N)
     res = compute_metric(

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from rd_helpers import ferns_deterministic
 
+from rdabs.analysis.paper_values import PAPER_TABLE1
 from rdabs.rd import fit_flat, information_diagnostics, medoid_tie_range, warm_start_init
 
 
@@ -27,7 +28,7 @@ def test_doorkey_cold_beta8_split(doorkey):
     assert fit.n_active == 1165
     assert info["state_fraction"] == pytest.approx(0.3753, abs=2e-4)
     assert info["action_fraction"] == pytest.approx(0.3544, abs=1e-4)
-    assert info["total_fraction"] == pytest.approx(0.133, abs=5e-4)
+    assert info["total_fraction"] == pytest.approx(PAPER_TABLE1["doorkey"]["adaptive_rate"], abs=5e-4)
     # spec 6.3a: every code has several exactly tied candidates; the highest-index choice gives
     # 0.4135 x 0.3217 with the same distortion and total
     tr = medoid_tie_range(fit.encoder_full[:, fit.kept], d)
@@ -108,8 +109,8 @@ def test_four_rooms_table1_point():
     assert d.max() == pytest.approx(2.9620, abs=1e-4)
     fit = fit_flat(d, 10.0, max_outer=500, max_inner=50)
     info = information_diagnostics(fit.encoder, fit.decoder, d, m.n_states, m.n_actions)
-    assert round(info["state_fraction"], 3) == 0.368
-    assert round(info["action_fraction"], 3) == 0.864
+    assert round(info["state_fraction"], 3) == PAPER_TABLE1["four_rooms"]["adaptive_state_rate"]
+    assert round(info["action_fraction"], 3) == PAPER_TABLE1["four_rooms"]["adaptive_action_rate"]
     assert info["rate_bits"] == pytest.approx(9.0482, abs=5e-5)
     assert info["distortion"] == pytest.approx(0.05557, abs=5e-6)
     assert info["state_bits_projected"] == pytest.approx(7.2585, abs=5e-5)
