@@ -40,7 +40,7 @@ ABLATION_PREFIX = "ablate_"
 
 def compared_variants():
     """paper, exact, then every other variant of the run (config `variants`): the ablations whose
-    single switches attribute each paper-vs-exact difference (rdabs.comparison)."""
+    single switches attribute each paper-vs-exact difference (rdabs.analysis.comparison)."""
     return list(COMPARED) + [v for v in VARIANTS if v not in COMPARED]
 
 
