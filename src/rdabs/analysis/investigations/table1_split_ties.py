@@ -31,6 +31,7 @@ from rdabs.analysis import selection
 from rdabs.analysis.investigations.common import Report, RunArtifacts, identical_column_classes, relabel
 from rdabs.analysis.paper_values import PAPER_TABLE1
 from rdabs.rd import fit_flat, plogp_bits, projected_joint, projected_split_bits, raw_rate_bits
+from rdabs.store import read_artifact
 
 __all__ = ["table1_split_ties", "run", "split", "action_first_split", "evaluation_orders"]
 
@@ -112,7 +113,8 @@ def table1_split_ties(arts: RunArtifacts, params: dict, *, variant: str = "paper
             rep.add("")
             continue
         beta, rung = float(pick["beta"]), int(pick["rung"])
-        art = arts.rd(variant, dom, beta, "adaptive")
+        rung_fits = arts.rung_fit_paths(variant, dom)  # the adaptive plan's recorded rung fits
+        art = read_artifact(rung_fits[rung], "rd")
         kw = dict(max_outer=block["max_outer"], max_inner=block["max_inner"], **fit_kw)
         fits = {}
         for rule, rtol in (
@@ -282,7 +284,7 @@ def table1_split_ties(arts: RunArtifacts, params: dict, *, variant: str = "paper
         ]
         if len(rest):
             nxt = selection.ordered_checkpoints(rest).iloc[0]
-            a_n = arts.rd(variant, dom, float(nxt["beta"]), "adaptive")
+            a_n = read_artifact(rung_fits[int(nxt["rung"])], "rd")
             rung_row(
                 f"rung of the next checkpoint (sweep {int(nxt['sweep'])})",
                 float(nxt["beta"]),

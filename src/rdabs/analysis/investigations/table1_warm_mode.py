@@ -13,6 +13,7 @@ inner cap raised to :data:`CONVERGED_MAX_INNER` (the BA run to convergence).
 
 from __future__ import annotations
 
+import numpy as np
 import pandas as pd
 
 from rdabs.analysis import selection
@@ -83,7 +84,7 @@ def table1_warm_mode(arts: RunArtifacts, params: dict, *, variant: str = "paper"
                 )
     rep.table(pd.DataFrame(rows), digits=3)
     dom = params.get("converged_domain", "taxi")
-    if dom in selected and selected[dom][0] == selected[dom][0]:
+    if dom in selected and np.isfinite(selected[dom][0]):
         sel, S, A, D, block = selected[dom]
         conv, prev = [], None
         for b in [b for b in sorted(block["adaptive_betas"]) if b <= sel + selection.BETA_ATOL]:
