@@ -3,10 +3,11 @@
 #
 #   snakemake --cores 2 investigations            # all four, or one: results/investigations/<name>.md
 #
-#   certificate_failures  where the Theorem 1 bound or its hypothesis fails (paper, exact)   ~ 1 s
-#   table1_split_ties     Table 1 split of Taxi / DoorKey under medoid tie rules and rungs     ~ 1-2 min
-#   table1_warm_mode      the same split from sequential warm fits, and BA run to convergence  ~ 2-3 min
-#   table2_readings       Table 2 under every reading of the factor-probe protocol            ~ 1 min
+#   certificate_failures  where the Theorem 1 bound or its hypothesis fails (paper, exact)    1 s
+#   table1_split_ties     Table 1 split of Taxi / DoorKey under medoid tie rules and rungs   150 s
+#   table1_warm_mode      the same split from sequential warm fits, and BA run to convergence 210 s
+#   table2_readings       Table 2 under every reading of the factor-probe protocol            40 s
+# (wall times of one run, two jobs at a time on a loaded 2-core machine: 3 min 37 s for all four)
 #
 # Each writes one Markdown page (rdabs.analysis.investigations.<name>; no timings in it, the same
 # artifacts give the same bytes) and logs its progress to logs/investigations/<name>.log. Inputs are
