@@ -46,6 +46,10 @@ ARTIFACTS: dict[str, str] = {
     # across variants
     "comparison": "comparison.md",
     "comparison_csv": "comparison.csv",
+    "comparison_png": "comparison.png",
+    "comparison_pdf": "comparison.pdf",
+    # research analyses of a finished run (not in `rule all`)
+    "investigation": "investigations/{investigation}.md",
 }
 """Artifact name -> path pattern relative to the results root (Snakemake wildcard syntax)."""
 

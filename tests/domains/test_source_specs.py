@@ -6,7 +6,7 @@ import pytest
 import yaml
 
 from rdabs.domains import from_file, from_gymnasium, from_prism
-from rdabs.domains._spec import HERE
+from rdabs.domains.source_spec import HERE
 
 MODULES = {"gymnasium": from_gymnasium, "file": from_file, "prism": from_prism}
 

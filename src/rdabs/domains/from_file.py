@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from rdabs.conventions import STOCHASTIC_ATOL
-from rdabs.domains._spec import fail, spec_problems
+from rdabs.domains.source_spec import fail, spec_problems
 
 SOURCE = "file"
 DEFAULTS: dict = {}

@@ -88,8 +88,8 @@ from pathlib import Path
 
 import numpy as np
 
-from rdabs.domains._spec import fail, spec_problems
 from rdabs.domains.labels import grid_token
+from rdabs.domains.source_spec import fail, spec_problems
 
 SOURCE = "prism"
 DEFAULTS = {"constants": {}, "reward": None, "disabled_actions": "self_loop_min_reward", "deadlocks": "absorb"}

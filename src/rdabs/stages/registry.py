@@ -37,7 +37,7 @@ class PipelineStage:
 _TRACE = (
     "sweep",
     "beta",
-    "stage",
+    "rung",
     "active_codes",
     "cost",
     "residual",
@@ -102,6 +102,11 @@ STAGES: dict[str, PipelineStage] = {
         PipelineStage("tables", "rdabs.stages.tables"),
         PipelineStage("figures", "rdabs.stages.figures"),
         PipelineStage("comparison", "rdabs.stages.comparison"),
+        # research analyses of a finished run (workflow/rules/investigations.smk)
+        *(
+            PipelineStage(name, f"rdabs.analysis.investigations.{name}")
+            for name in ("certificate_failures", "table1_split_ties", "table1_warm_mode", "table2_readings")
+        ),
     )
 }
 """Stage name -> :class:`PipelineStage`, in pipeline order."""
