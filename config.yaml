@@ -61,6 +61,7 @@ defaults:
   plan:
     residual: grounded         # grounded | abstract (docs/method.md#choice-residual)
     switch_error: mu_average   # mu_average | worst_case (docs/method.md#choice-switching-error)
+    tie_rtol: 1.0e-9           # greedy ties: lowest action within 1e-9 * max(1, ||Q||_inf) of the max; 0 = plain argmax (docs/method.md#greedy-ties)
     value_iteration_tol: 1.0e-12
     value_iteration_max_iter: 20000
   baselines:

@@ -76,12 +76,14 @@ def synthetic_stage(n, beta, K, U, eps, seed):
     return Rung(beta=float(beta), encoder=enc, decoder=enc.decoder, error=float(eps))
 
 
-def synthetic_certificate(S, seed):
+def synthetic_certificate(S, seed, A):
     rng = np.random.default_rng(seed)
     M = rng.random((S, S)) * 5.0
     M = M + M.T
     np.fill_diagonal(M, 0.0)
-    return CertificateInputs(D_H=M, rho=4.0 * M)
+    d = np.kron(M, np.ones((A, A)))  # a synthetic (n, n) pair distortion, same per state pair
+    np.fill_diagonal(d, 0.0)
+    return CertificateInputs(D_H=M, rho=4.0 * M, d=d)
 
 
 def dense_ladder(lo, hi, step):
@@ -205,7 +207,7 @@ def main(argv=None):
     for name, kw in domains:
         mdp = build(name, **kw)
         S = mdp.R.shape[0]
-        cert = synthetic_certificate(S, seed=S)
+        cert = synthetic_certificate(S, seed=S, A=mdp.R.shape[1])
         real = None
         if args.real and name in ("doorkey", "taxi"):
             real = real_fits(name, mdp)
@@ -238,7 +240,11 @@ def main(argv=None):
     stress = []
     for _ in range(args.repeats):
         dt, info = run_job(
-            mdp7, "fixed", lambda: synthetic_stage(n7, 0.1, 1, 1, 1.0, 5), 100, synthetic_certificate(128, 128)
+            mdp7,
+            "fixed",
+            lambda: synthetic_stage(n7, 0.1, 1, 1, 1.0, 5),
+            100,
+            synthetic_certificate(128, 128, mdp7.R.shape[1]),
         )
         stress.append(dt)
     stress_rec = {

@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import ferns_metric, hausdorff_reference, metric_case, soft_rung_arrays, sysadmin3
+from conftest import ferns_metric, hausdorff_reference, metric_case, random_mdp, soft_rung_arrays, sysadmin3
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from rdabs.plan import (
     CertificateInputs,
@@ -19,10 +21,10 @@ from rdabs.plan import (
 )
 
 
-def reference_certificate(P, R, gamma, enc, dec, Qbar, V_star, D_H, rho):
-    """Loop transcription of the certificate for the flat code (rdabs.plan.certificate docstring)."""
+def reference_certificate(P, R, gamma, enc, dec, Qbar, V_star, D_H, rho, d):
+    """Loop transcription of both certificates for the flat code (rdabs.plan.certificate docstring)."""
     S, A, _ = P.shape
-    K = enc.shape[1]
+    n, K = enc.shape
     U = sorted({int(g) // A for g in dec})
     nu_S = np.zeros((S, len(U)))
     for s in range(S):
@@ -32,17 +34,42 @@ def reference_certificate(P, R, gamma, enc, dec, Qbar, V_star, D_H, rho):
     Qg = enc @ Qbar
     Vbar = np.array([max(Qg[u * A + a] for a in range(A)) for u in U])
     W = nu_S @ Vbar
-    TW = np.array([max(R[s, a] + gamma * sum(P[s, a, t] * W[t] for t in range(S)) for a in range(A)) for s in range(S)])
+
+    def backup(V):  # (B V)(x), x = s * A + a
+        return np.array(
+            [R[s, a] + gamma * sum(P[s, a, t] * V[t] for t in range(S)) for s in range(S) for a in range(A)]
+        )
+
+    BW = backup(W)
+    TW = BW.reshape(S, A).max(axis=1)
     learning = max(abs(TW[u] - Vbar[j]) for j, u in enumerate(U))  # Tdag = L T Gamma, L = read-out
     delta_H = max(sum(nu_S[s, j] * D_H[s, u] for j, u in enumerate(U)) for s in range(S))
     true = np.max(np.abs(W - V_star))
-    excess = max(abs(W[s] - W[t]) - rho[s, t] for s in range(S) for t in range(S))
+    lip = max(abs(W[s] - W[t]) - rho[s, t] for s in range(S) for t in range(S))
+    bellman = max(abs(BW[x] - BW[y]) - d[x, y] for x in range(n) for y in range(n))
+    # pair level: Q_gr, F Q_gr = B V_gr, Q_next = nu (F Q_gr)[g]
+    Vg = Qg.reshape(S, A).max(axis=1)
+    FQ = backup(Vg)
+    Q_next = enc @ FQ[dec]
+    Q_star = backup(V_star)
+    pair_learning = np.max(np.abs(Q_next - Qg))
+    pair_abs = max(sum(enc[x, z] * d[x, dec[z]] for z in range(K)) for x in range(n))
+    pair_excess = max(abs(FQ[x] - FQ[dec[z]]) - d[x, dec[z]] for x in range(n) for z in range(K) if enc[x, z] > 0)
     return dict(
         learning_term=learning,
         abstraction_term=delta_H,
         bound=(learning + delta_H) / (1 - gamma),
         true_error=true,
-        lipschitz_excess=excess,
+        lipschitz_excess=lip,
+        bellman_excess=bellman,
+        trivial_cap=np.max(np.abs(W)) + np.max(np.abs(V_star)),
+        pair_learning_term=pair_learning,
+        pair_abstraction_term=pair_abs,
+        pair_bound=(pair_learning + pair_abs) / (1 - gamma),
+        pair_bellman_excess=pair_excess,
+        pair_trivial_cap=np.max(np.abs(Qg)) + np.max(np.abs(Q_star)),
+        _BW_norm=np.max(np.abs(BW)),
+        _W_norm=np.max(np.abs(W)),
     )
 
 
@@ -55,7 +82,7 @@ def test_theorem1_bound_holds_at_every_checkpoint(case):
     P, R, gamma, d, rho, D_H = metric_case(case)
     n = d.shape[0]
     V, Q = value_iteration(P, R, gamma)
-    ci = CertificateInputs(D_H=D_H, rho=rho)
+    ci = CertificateInputs(D_H=D_H, rho=rho, d=d)
     traces = {"base": base_trace(P, R, gamma, 40, V_star=V, Q_star=Q, certificate_inputs=ci)}
     for b in (0.5, 2.0, 8.0):
         for K in (2, n // 4, n // 2):
@@ -84,7 +111,15 @@ def test_theorem1_bound_holds_at_every_checkpoint(case):
         assert np.array_equal(ok[hyp == 1], np.ones(int(hyp.sum()))), name
         assert hyp.mean() > 0.5, (name, hyp.mean())  # the check is not vacuous on a converged metric
         assert np.all(tr["abstraction_term"] >= 0) and np.all(tr["learning_term"] >= 0)
+        # the pair-level certificate bounds q_error wherever its hypothesis holds
+        phyp = tr["pair_hypothesis_holds"] == 1
+        pbad = phyp & ~(tr["q_error"] <= tr["pair_bound"] + 1e-9 * max(1.0, np.abs(Q).max()))
+        assert not pbad.any(), (name, np.flatnonzero(pbad)[:5])
+        assert np.all(tr["pair_bound_holds"][phyp] == 1), name
+        assert phyp.mean() > 0.5, (name, phyp.mean())
     assert np.all(traces["base"]["abstraction_term"] == 0)
+    assert np.all(traces["base"]["pair_abstraction_term"] == 0)
+    assert np.all(traces["base"]["pair_hypothesis_holds"] == 1)
     # base: Tdag = T, so the learning term is the grounded residual ||V_{k+1} - V_k||
     assert np.allclose(traces["base"]["learning_term"], traces["base"]["residual"], rtol=0, atol=1e-12)
 
@@ -94,18 +129,25 @@ def test_trace_certificate_matches_loop_reference(case):
     P, R, gamma, d, rho, D_H = metric_case(case)
     S, A, _ = P.shape
     V, Q = value_iteration(P, R, gamma)
-    ci = CertificateInputs(D_H=D_H, rho=rho)
+    ci = CertificateInputs(D_H=D_H, rho=rho, d=d)
     enc, dec, eps = soft_rung_arrays(d, 7, 2.0, duplicate=2)
     tr = fixed_trace(P, R, gamma, Rung(2.0, enc, dec, eps), 3, V_star=V, Q_star=Q, certificate_inputs=ci)
     # replay Qbar_k naively and compare the rows
     qbar = np.zeros(enc.shape[1])
     for k in range(len(tr["sweep"])):
-        ref = reference_certificate(P, R, gamma, enc, dec, qbar, V, D_H, rho)
+        ref = reference_certificate(P, R, gamma, enc, dec, qbar, V, D_H, rho, d)
         for key, val in ref.items():
+            if key.startswith("_"):
+                continue
             assert tr[key][k] == pytest.approx(val, abs=1e-10), (k, key)
         direct = certificate(P, R, gamma, enc, dec, qbar, V_star=V, certificate_inputs=ci)
         for key, val in ref.items():
+            if key.startswith("_"):
+                continue
             assert direct[key] == pytest.approx(val, abs=1e-10), (k, key)
+        assert tr["hypothesis_holds"][k] == float(ref["bellman_excess"] <= 1e-9 * max(1.0, ref["_BW_norm"]))
+        assert tr["bound_informative"][k] == float(ref["bound"] < ref["trivial_cap"])
+        assert tr["pair_bound_informative"][k] == float(ref["pair_bound"] < ref["pair_trivial_cap"])
         Qg = enc @ qbar
         Vg = Qg.reshape(S, A).max(1)
         qbar = (R.reshape(-1) + gamma * P.reshape(S * A, S) @ Vg)[dec]
@@ -129,7 +171,9 @@ def test_deterministic_abstraction_error_is_sup_hausdorff_to_representative():
     assert rep_states.tolist() == g_S.tolist()
     assert np.array_equal(nu_S, np.eye(4)[f_S])
     V, _ = value_iteration(P, R, gamma)
-    cert = certificate(P, R, gamma, enc, dec, np.zeros(4 * A), V_star=V, certificate_inputs={"D_H": D_H, "rho": rho})
+    cert = certificate(
+        P, R, gamma, enc, dec, np.zeros(4 * A), V_star=V, certificate_inputs={"D_H": D_H, "rho": rho, "d": d}
+    )
     assert cert["abstraction_term"] == pytest.approx(max(D_H[s, g_S[f_S[s]]] for s in range(S)), abs=1e-14)
     # Qbar = 0: Gamma Vbar = 0, learning term = max_u max_a r(u, a)
     assert cert["learning_term"] == pytest.approx(R[g_S].max(axis=1).max(), abs=1e-14)
@@ -137,8 +181,10 @@ def test_deterministic_abstraction_error_is_sup_hausdorff_to_representative():
 
 
 def test_hypothesis_failure_is_reported_not_hidden():
-    """With a truncated (3-iteration) Ferns metric the value class is too small: Gamma Vbar leaves it
-    at many checkpoints. The column must say so (checked against an independent Lipschitz test)."""
+    """With a truncated (3-iteration) Ferns metric, d is not the fixed point: the Lipschitz proxy and
+    the hypothesis itself (Bellman compatibility of d for Gamma Vbar) can disagree. Both columns must
+    equal independent loop tests at every checkpoint, and the proxy must differ from the hypothesis
+    somewhere (it is not the hypothesis)."""
     P, R, gamma = sysadmin3()
     S, A, _ = P.shape
     d, rho = ferns_metric(P, R, gamma, tol=0.0, max_iter=3)
@@ -153,17 +199,19 @@ def test_hypothesis_failure_is_reported_not_hidden():
         10,
         V_star=V,
         Q_star=Q,
-        certificate_inputs=CertificateInputs(D_H=D_H, rho=rho),
+        certificate_inputs=CertificateInputs(D_H=D_H, rho=rho, d=d),
     )
-    hyp = tr["hypothesis_holds"]
-    assert (hyp == 0).sum() > len(hyp) // 2 and hyp[0] == 1.0  # Qbar = 0 is in every class
+    hyp, lip = tr["hypothesis_holds"], tr["lipschitz_holds"]
+    assert hyp[0] == 1.0  # Qbar = 0: B W = r, and |r(x) - r(y)| <= d(x, y)
     qbar = np.zeros(enc.shape[1])
     for k in range(len(hyp)):
-        ref = reference_certificate(P, R, gamma, enc, dec, qbar, V, D_H, rho)
-        scale = 1e-9 * max(1.0, np.abs(enc @ qbar).max())
-        assert hyp[k] == float(ref["lipschitz_excess"] <= scale), k
+        ref = reference_certificate(P, R, gamma, enc, dec, qbar, V, D_H, rho, d)
+        assert hyp[k] == float(ref["bellman_excess"] <= 1e-9 * max(1.0, ref["_BW_norm"])), k
+        assert lip[k] == float(ref["lipschitz_excess"] <= 1e-9 * max(1.0, ref["_W_norm"])), k
         Vg = (enc @ qbar).reshape(S, A).max(1)
         qbar = (R.reshape(-1) + gamma * P.reshape(S * A, S) @ Vg)[dec]
+    assert (lip == 0).sum() > len(lip) // 2
+    assert (hyp != lip).any()
     # V* itself is not 1-Lipschitz w.r.t. the truncated rho
     assert np.max(np.abs(V[:, None] - V[None, :]) - rho) > 0.1
 
@@ -181,7 +229,69 @@ def test_certificate_inputs_validation():
             np.array([0]),
             np.zeros(1),
             V_star=V,
-            certificate_inputs={"D_H": np.zeros((8, 8)), "rho": -np.ones((8, 8))},
+            certificate_inputs={"D_H": np.zeros((8, 8)), "rho": -np.ones((8, 8)), "d": np.zeros((32, 32))},
         )
     with pytest.raises(ValueError, match="certificate_inputs"):
         certificate(P, R, gamma, enc, np.array([0]), np.zeros(1), V_star=V, certificate_inputs=[1, 2])
+
+
+def tv_distortion(P, R, gamma, C):
+    """``d(x, y) = |r(x) - r(y)| + gamma C sum_s' |P(s'|x) - P(s'|y)|``: Bellman-compatible for every
+    ``||W||_inf <= C`` (paper App. C, bounded L-infinity classes), so the hypothesis of both
+    certificates holds for any iterate bounded by C."""
+    S, A, _ = P.shape
+    P2, r = P.reshape(S * A, S), R.reshape(-1)
+    return np.abs(r[:, None] - r[None, :]) + gamma * C * np.abs(P2[:, None, :] - P2[None, :, :]).sum(axis=2)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    S=st.integers(2, 5),
+    A=st.integers(1, 3),
+    K=st.integers(1, 6),
+    beta=st.floats(0.0, 5.0),
+    seed=st.integers(0, 2**16),
+)
+def test_both_certificates_never_violated_under_a_compatible_distortion(S, A, K, beta, seed):
+    """With a distortion that is Bellman-compatible for every value bounded by C = max|r| / (1 - gamma)
+    (every iterate from Q = 0 is), both hypotheses hold at every checkpoint and neither bound is ever
+    violated: ||Gamma Vbar - V*|| <= bound and ||Q_gr - Q*|| <= pair_bound (Theorem 1 and its pair
+    form, docs/method.md#pair-certificate)."""
+    P, R, gamma = random_mdp(S, A, seed, sparsity=0.3, gamma=0.85)
+    n = S * A
+    C = np.abs(R).max() / (1 - gamma) + 1e-9
+    d = tv_distortion(P, R, gamma, C)
+    D_H = hausdorff_reference(d, S, A)
+    rng = np.random.default_rng(seed)
+    K = min(K, n)
+    dec = rng.choice(n, size=K, replace=False)
+    enc = np.exp(-beta * d[:, dec]) * rng.random((n, K))
+    enc = np.maximum(enc, 1e-300)
+    enc /= enc.sum(axis=1, keepdims=True)
+    V, Q = value_iteration(P, R, gamma)
+    ci = CertificateInputs(D_H=D_H, rho=np.zeros((S, S)), d=d)
+    tr = fixed_trace(P, R, gamma, Rung(beta, enc, dec, 0.1), 6, V_star=V, Q_star=Q, certificate_inputs=ci)
+    for key in ("hypothesis_holds", "pair_hypothesis_holds", "bound_holds", "pair_bound_holds"):
+        assert np.all(tr[key] == 1.0), (key, tr[key])
+    scale = 1e-9 * max(1.0, np.abs(Q).max())
+    assert np.all(tr["true_error"] <= tr["bound"] + scale)
+    assert np.all(tr["q_error"] <= tr["pair_bound"] + scale)
+    assert np.all(tr["value_error"] <= tr["pair_bound"] + scale)
+
+
+def test_bellman_excess_matches_brute_force_and_uses_the_triangle_only_when_symmetric():
+    from rdabs.plan import bellman_excess
+
+    rng = np.random.default_rng(3)
+    b = rng.normal(size=9)
+    d = np.abs(rng.normal(size=(9, 9)))
+    brute = max(abs(b[x] - b[y]) - d[x, y] for x in range(9) for y in range(9))
+    assert bellman_excess(b, d) == pytest.approx(brute, abs=0)
+    sym = np.minimum(d, d.T)
+    brute_sym = max(abs(b[x] - b[y]) - sym[x, y] for x in range(9) for y in range(9))
+    assert bellman_excess(b, sym) == pytest.approx(brute_sym, abs=0)
+    assert bellman_excess(b, sym, symmetric=True) == bellman_excess(b, sym, symmetric=False)
+    with pytest.raises(ValueError, match="non-finite"):
+        bellman_excess(np.array([np.nan, 0.0]), np.zeros((2, 2)))
+    with pytest.raises(ValueError, match="shape|must be"):
+        bellman_excess(b, d[:3])

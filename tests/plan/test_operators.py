@@ -118,6 +118,44 @@ def test_greedy_ties_to_lowest_action():
     assert greedy_policy(np.zeros((5, 4))).tolist() == [0] * 5
     with pytest.raises(ValueError, match="n_actions"):
         greedy_policy(Q.ravel())
+    with pytest.raises(ValueError, match="tie_rtol"):
+        greedy_policy(Q, tie_rtol=-1.0)
+    with pytest.raises(ValueError, match="NaN"):
+        greedy_policy(np.array([[np.nan, 0.0]]))
+
+
+def test_greedy_tie_rule_is_relative_to_the_sup_norm_of_q():
+    """docs/method.md#greedy-ties: ties within 1e-9 * max(1, ||Q||_inf) go to the lowest action."""
+    Q = np.array([[20.0, 20.0 + 1e-8], [0.0, 1e-10], [-5.0, -5.0 + 3e-8]])
+    # tau = 1e-9 * 20 = 2e-8: rows 0 and 1 tie, row 2's gap 3e-8 is a real difference
+    assert greedy_policy(Q).tolist() == [0, 0, 1]
+    assert greedy_policy(Q, tie_rtol=0.0).tolist() == [1, 1, 1]  # plain argmax
+    assert greedy_policy(Q[1:2]).tolist() == [0]  # scale max(1, 1e-10) = 1: tau = 1e-9
+    assert greedy_policy(Q, tie_rtol=1e-12).tolist() == [1, 1, 1]
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    values=st.lists(st.integers(-6, 6), min_size=2, max_size=24),
+    A=st.integers(1, 4),
+    scale=st.sampled_from([1e-3, 1.0, 7.3, 250.0]),
+    seed=st.integers(0, 2**16),
+)
+def test_greedy_policy_is_unchanged_by_relative_1e13_perturbations(values, A, scale, seed):
+    """Exactly tied actions (many repeated values) and perturbations of relative size 1e-13 of ||Q||:
+    the policy with the default tie rule never changes, and it is the lowest exact maximiser."""
+    rows = len(values) // A
+    if rows == 0:
+        return
+    Q = np.array(values[: rows * A], dtype=np.float64).reshape(rows, A) * scale
+    rng = np.random.default_rng(seed)
+    norm = max(1.0, np.abs(Q).max())
+    pi = greedy_policy(Q)
+    exact = np.array([next(a for a in range(A) if Q[s, a] == Q[s].max()) for s in range(rows)])
+    assert np.array_equal(pi, exact)
+    for _ in range(5):
+        noisy = Q + rng.uniform(-1e-13, 1e-13, size=Q.shape) * norm
+        assert np.array_equal(greedy_policy(noisy), pi)
 
 
 # ------------------------------------------------------------------ abstract update / grounding

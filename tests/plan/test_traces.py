@@ -63,7 +63,7 @@ def test_identity_fixed_trace_equals_base_exactly(case):
     S, A, _ = P.shape
     n = S * A
     V, Q = value_iteration(P, R, gamma)
-    ci = CertificateInputs(D_H=D_H, rho=rho)
+    ci = CertificateInputs(D_H=D_H, rho=rho, d=d)
     base = base_trace(P, R, gamma, 40, V_star=V, Q_star=Q, certificate_inputs=ci)
     fixed = fixed_trace(P, R, gamma, _identity_rung(n), 40, V_star=V, Q_star=Q, certificate_inputs=ci)
     assert len(base["sweep"]) == 41
@@ -80,7 +80,7 @@ def test_identity_adaptive_one_rung_equals_fixed():
     P, R, gamma, d, rho, D_H = metric_case("random")
     n = P.shape[0] * P.shape[1]
     V, Q = value_iteration(P, R, gamma)
-    ci = CertificateInputs(D_H=D_H, rho=rho)
+    ci = CertificateInputs(D_H=D_H, rho=rho, d=d)
     for rung in (_identity_rung(n), Rung(3.0, *soft_rung_arrays(d, 5, 3.0))):
         fixed = fixed_trace(P, R, gamma, rung, 12, V_star=V, Q_star=Q, certificate_inputs=ci)
         ad = adaptive_trace(P, R, gamma, [rung], 12, V_star=V, Q_star=Q, certificate_inputs=ci)
@@ -298,7 +298,13 @@ def test_trace_arguments_are_checked():
         base_trace(P, R, gamma, 2, V_star=V[:2], Q_star=Q)
     with pytest.raises(ValueError, match="D_H"):
         base_trace(
-            P, R, gamma, 2, V_star=V, Q_star=Q, certificate_inputs={"D_H": np.zeros((3, 3)), "rho": np.zeros((4, 4))}
+            P,
+            R,
+            gamma,
+            2,
+            V_star=V,
+            Q_star=Q,
+            certificate_inputs={"D_H": np.zeros((3, 3)), "rho": np.zeros((4, 4)), "d": np.zeros((12, 12))},
         )
 
 

@@ -6,7 +6,7 @@ def plan_params(w, kind):
     pl = resolved(w.variant)["plan"]
     p = {
         "kind": kind, "budget": dblock(w.variant, w.domain)["plan"]["budget"],
-        "residual": pl["residual"], "switch_error": pl["switch_error"],
+        "residual": pl["residual"], "switch_error": pl["switch_error"], "tie_rtol": pl["tie_rtol"],
         "value_iteration_tol": pl["value_iteration_tol"], "value_iteration_max_iter": pl["value_iteration_max_iter"],
         "merge_duplicates": resolved(w.variant)["rd"]["merge_duplicates"],
     }

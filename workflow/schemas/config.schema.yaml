@@ -318,7 +318,7 @@ $defs:
       plan:
         type: object
         additionalProperties: false
-        required: [residual, switch_error, value_iteration_tol, value_iteration_max_iter]
+        required: [residual, switch_error, tie_rtol, value_iteration_tol, value_iteration_max_iter]
         description: "Planning and the adaptive controller (paper Sec. 4.2, App. G, 'Planning and grounding')."
         properties:
           residual:
@@ -333,6 +333,14 @@ $defs:
               Switching error. The threshold eps_i of the adaptive rule: `mu_average` the mu-average
               decoder distortion of the rung, `worst_case` the worst-case abstraction error Delta_H of
               Def. 4. Published: `mu_average`.
+          tie_rtol:
+            type: number
+            minimum: 0
+            description: >-
+              Greedy tie tolerance. The greedy policy of a checkpoint takes the lowest action index among
+              the actions within tie_rtol * max(1, max |Q|) of the state's maximum (relative to the sup
+              norm of Q), so that actions tied in exact arithmetic are not decided by rounding; 0 is the
+              plain argmax. Default: 1e-9 (the published runs used the plain argmax).
           value_iteration_tol:
             type: number
             exclusiveMinimum: 0

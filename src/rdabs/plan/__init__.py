@@ -5,7 +5,8 @@ arrays; the Snakemake stage and the HDF5 store live elsewhere.
 Public API::
 
     value_iteration(P, R, gamma, tol=1e-12, max_iter=20000) -> (V_star (S,), Q_star (S, A))
-    greedy_policy(Q, n_actions=None) -> (S,) int, ties to the lowest action
+    greedy_policy(Q, n_actions=None, tie_rtol=GREEDY_TIE_RTOL) -> (S,) int: the lowest action within
+        tie_rtol * max(1, ||Q||_inf) of the maximum (docs/method.md#greedy-ties)
     PolicyEvaluator(P, R, gamma).mean_return(pi) / .value(pi)   (dense solve, cached per policy)
     Rung(beta, encoder (n, K), decoder (K,), error, worst_case=None)   (one rung of a beta ladder)
     base_trace(P, R, gamma, budget, *, V_star, Q_star, certificate_inputs=None, log=None) -> Trace
@@ -13,7 +14,7 @@ Public API::
     adaptive_trace(P, R, gamma, rungs, budget, *, V_star, Q_star, residual="grounded",
                    switch_error="mu_average", certificate_inputs=None, log=None) -> Trace
     TRACE_COLUMNS, EXTRA_COLUMNS, trace_to_dataframe(trace)
-    CertificateInputs(D_H (S, S), rho (S, S), tol=1e-9); certificate(...)
+    CertificateInputs(D_H (S, S), rho (S, S), d (n, n), tol=1e-9); certificate(...); bellman_excess(b, d)
     soft_abstract_mdp(P, R, gamma, *, nu_S, nu_A, eta_S, eta_A) -> SoftAbstractMDP (Definition 1)
     concrete_update, abstract_update, ground, lift, lift_value, ground_value, deformed_operator,
     bellman_optimality, backup, flat_state_projection, abstract_value_iteration
@@ -23,13 +24,16 @@ from rdabs.plan.adaptive import adaptive_trace, max_adaptive_sweeps
 from rdabs.plan.certificate import (
     CERTIFICATE_COLUMNS,
     CertificateInputs,
+    bellman_excess,
     certificate,
     hausdorff_abstraction_error,
     lipschitz_excess,
+    pair_abstraction_error,
 )
 from rdabs.plan.core import EXTRA_COLUMNS, TRACE_COLUMNS, Rung, Trace, fixed_sweeps, trace_to_dataframe
 from rdabs.plan.evaluation import PolicyEvaluator
 from rdabs.plan.operators import (
+    GREEDY_TIE_RTOL,
     abstract_update,
     backup,
     bellman_optimality,
@@ -54,6 +58,7 @@ from rdabs.plan.traces import abstract_value_iteration, base_trace, fixed_trace
 __all__ = [
     "value_iteration",
     "greedy_policy",
+    "GREEDY_TIE_RTOL",
     "PolicyEvaluator",
     "Rung",
     "Trace",
@@ -70,6 +75,8 @@ __all__ = [
     "certificate",
     "hausdorff_abstraction_error",
     "lipschitz_excess",
+    "bellman_excess",
+    "pair_abstraction_error",
     "soft_abstract_mdp",
     "SoftAbstractMDP",
     "abstract_bellman_optimality",

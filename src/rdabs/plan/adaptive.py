@@ -41,6 +41,7 @@ from rdabs.plan.core import (
     checkpoint_residual,
     fixed_sweeps,
 )
+from rdabs.plan.operators import GREEDY_TIE_RTOL
 
 __all__ = ["adaptive_trace", "max_adaptive_sweeps"]
 
@@ -63,7 +64,7 @@ def adaptive_trace(
     switch_error="mu_average",
     certificate_inputs=None,
     evaluator=None,
-    tie_tol=0.0,
+    tie_rtol=GREEDY_TIE_RTOL,
     log=None,
 ) -> Trace:
     """Run the adaptive controller of docs/method.md#adaptive-controller on the ladder ``rungs`` (list of
@@ -87,7 +88,7 @@ def adaptive_trace(
     betas = [float(st.beta) for st in rungs]
     if any(b2 < b1 for b1, b2 in zip(betas, betas[1:])):
         raise ValueError(f"rungs must be ordered by increasing beta, got {betas}")
-    ctx = PlanningContext(P, R, gamma, V_star, Q_star, certificate_inputs, evaluator, tie_tol)
+    ctx = PlanningContext(P, R, gamma, V_star, Q_star, certificate_inputs, evaluator, tie_rtol)
     if switch_error == "worst_case" and ctx.cert_inputs is None and any(st.worst_case is None for st in rungs):
         raise ValueError(
             "switch_error='worst_case' needs Rung.worst_case for every rung or certificate_inputs (to compute Delta_H)"
@@ -139,7 +140,7 @@ def adaptive_trace(
             distinct_representatives=comp.U,
         )
 
-    metrics = ctx.metrics(Q_gr, V_gr, comp.certifier)
+    metrics = ctx.metrics(Q_gr, V_gr, comp.certifier, comp.ground(comp.update(V_gr)))
     row(-1, metrics, np.nan, 0)
     pending_switch = 0
     frozen = None  # (metrics, e) once the last rung reaches an exact fixed point
@@ -151,7 +152,7 @@ def adaptive_trace(
             Q_plus = comp.ground(qc_plus)
             V_plus = comp.values(Q_plus)
             e = checkpoint_residual(residual, V_plus, V_gr, qc_plus, qc)
-            metrics = ctx.metrics(Q_gr, V_gr, comp.certifier)
+            metrics = ctx.metrics(Q_gr, V_gr, comp.certifier, Q_plus)
         else:
             metrics, e = frozen
         row(k, metrics, e, pending_switch)
@@ -253,7 +254,7 @@ def adaptive_trace(
         "elapsed_seconds": time.perf_counter() - t0,
         "policy_solves": ctx.evaluator.n_solves,
         "certificate": ctx.cert_inputs is not None,
-        "tie_tol": ctx.tie_tol,
+        "tie_rtol": ctx.tie_rtol,
     }
     if log is not None:
         log(

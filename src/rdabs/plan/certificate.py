@@ -1,4 +1,5 @@
-"""Theorem 1 certificate (paper Sec. 4.2, Def. 4, Theorem 1 and its proof in App. A).
+"""Theorem 1 certificate (paper Sec. 4.2, Def. 4, Theorem 1 and its proof in App. A) and a second,
+pair-level certificate of the same proof (docs/method.md#certificate, docs/method.md#pair-certificate).
 
 Theorem 1: if ``Gamma Vbar`` lies in the value class ``V`` of the distortion ``d``, then
 
@@ -20,11 +21,34 @@ the representative state ``u``. For the base trace (identity abstraction) ``Vbar
 ``Gamma`` is the identity and the abstraction term is 0 (there the bound is Lemma 4 and needs no
 hypothesis; ``hypothesis_holds`` is still reported).
 
-**Value class.** ``d = |r(x) - r(y)| + gamma W_{1,rho}(P_x, P_y)`` is Bellman-compatible for
-``V = {V : V 1-Lipschitz w.r.t. rho}`` (App. C, eq. (33)), where ``rho`` must be the ground metric
-that was used inside the Wasserstein term when ``d`` was formed. ``hypothesis_holds`` reports
-whether ``Gamma Vbar`` is in that class: ``max_{s,s'} |W(s) - W(s')| - rho(s, s') <= tol *
-max(1, ||W||_inf)`` (``lipschitz_excess`` is the left-hand side).
+**The hypothesis, tested directly.** "``Gamma Vbar`` in ``V``" means that ``d`` is Bellman-compatible
+for ``W = Gamma Vbar`` (paper eq. (10)): ``|(B W)(x) - (B W)(y)| <= d(x, y)`` for all pairs ``x, y``,
+with ``(B W)(x) = r(x) + gamma sum_s' P(s'|x) W(s')`` an ``(n,)`` vector. This is what the proof of
+Prop. 1 (App. A) uses. ``bellman_excess = max_{x,y} |B W(x) - B W(y)| - d(x, y)`` is evaluated
+exactly on all ``n^2`` pairs at every checkpoint (one compiled pass over the stored ``d``), and
+``hypothesis_holds`` iff ``bellman_excess <= tol * max(1, ||B W||_inf)``. The Lipschitz test of the
+earlier implementation (``|W(s) - W(s')| <= rho(s, s')``, ``lipschitz_excess``, ``lipschitz_holds``)
+is kept as a second column: it implies the hypothesis only when ``d = |dr| + gamma W_{1,rho}``
+holds exactly (App. C, eq. (33)), which a truncated or approximate metric (and the published Four
+Rooms W formula) does not satisfy.
+
+**Informativeness.** ``||Gamma Vbar - V*|| <= ||Gamma Vbar|| + ||V*||`` holds for any ``Vbar``, so the
+bound says something only where it is below that trivial cap: ``trivial_cap`` and
+``bound_informative = bound < trivial_cap``.
+
+**Pair-level certificate** (docs/method.md#pair-certificate). The planner's own iterate is a pair
+function ``Q_gr = nu_U qc`` with the update ``Q_next = nu_U (F Q_gr)[reps]`` (``reps`` the distinct
+representatives, ``nu_U`` the merged encoder). The proof of Theorem 1 run on pairs with the pair
+round-trip kernel ``kappa(y|x) = sum_{u: reps[u] = y} nu_U(u|x)`` (paper eq. (8)) instead of its
+state projection gives, with ``V_gr = max_a Q_gr`` and if ``|B V_gr(x) - B V_gr(y)| <= d(x, y)`` on
+the support of ``kappa``,
+
+    ||Q_gr - Q*||_inf <= ( ||Q_next - Q_gr||_inf + Delta_pair ) / (1 - gamma),
+    Delta_pair = max_x sum_u nu_U(u|x) d(x, reps[u]),
+
+a bound on ``q_error`` (and so on ``value_error``). Columns ``pair_learning_term``,
+``pair_abstraction_term``, ``pair_bound``, ``pair_bellman_excess``, ``pair_hypothesis_holds``,
+``pair_bound_holds``, ``pair_trivial_cap = ||Q_gr|| + ||Q*||`` and ``pair_bound_informative``.
 """
 
 from __future__ import annotations
@@ -33,6 +57,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+from numba import njit
 
 from rdabs.plan.operators import check_mdp_arrays
 from rdabs.plan.soft_mdp import flat_state_projection
@@ -41,9 +66,12 @@ __all__ = [
     "CertificateInputs",
     "as_certificate_inputs",
     "hausdorff_abstraction_error",
+    "pair_abstraction_error",
     "lipschitz_excess",
+    "bellman_excess",
     "certificate",
     "CERTIFICATE_COLUMNS",
+    "FLAG_COLUMNS",
 ]
 
 CERTIFICATE_COLUMNS = (
@@ -52,9 +80,24 @@ CERTIFICATE_COLUMNS = (
     "bound",
     "true_error",
     "hypothesis_holds",
+    "bellman_excess",
     "lipschitz_excess",
+    "lipschitz_holds",
     "bound_holds",
+    "trivial_cap",
+    "bound_informative",
+    "pair_learning_term",
+    "pair_abstraction_term",
+    "pair_bound",
+    "pair_bellman_excess",
+    "pair_hypothesis_holds",
+    "pair_bound_holds",
+    "pair_trivial_cap",
+    "pair_bound_informative",
 )
+"""Columns of one checkpoint's certificate (module docstring); flags are 1.0 / 0.0."""
+
+FLAG_COLUMNS = tuple(c for c in CERTIFICATE_COLUMNS if c.endswith(("_holds", "_informative")))
 
 SPARSE_DENSITY = 0.2  # matrices with a smaller fraction of non-zeros are multiplied in CSR form
 
@@ -78,37 +121,54 @@ class CertificateInputs:
 
     * ``D_H`` ``(S, S)``: Hausdorff state distance of the pair metric ``d`` (Def. 4), e.g. from
       ``rdabs.metric.hausdorff_state_distance``.
-    * ``rho`` ``(S, S)``: the state metric of the value class (1-Lipschitz w.r.t. ``rho``), the ground
-      metric inside ``d``'s Wasserstein term.
-    * ``tol``: relative tolerance of the Lipschitz membership test (and of ``bound_holds``).
+    * ``rho`` ``(S, S)``: the ground metric inside ``d``'s Wasserstein term (for the Lipschitz proxy
+      ``lipschitz_holds``).
+    * ``d`` ``(n, n)``: the pair distortion itself; the hypothesis (Bellman compatibility,
+      eq. (10)) and the pair-level abstraction term are evaluated on it.
+    * ``tol``: relative tolerance of the hypothesis tests and of ``bound_holds`` (module docstring).
     """
 
     D_H: np.ndarray
     rho: np.ndarray
+    d: np.ndarray
     tol: float = 1e-9
 
+    @property
+    def d_symmetric(self) -> bool:
+        """Whether ``d`` is exactly symmetric (checked once; then one triangle of it is read)."""
+        cached = self.__dict__.get("_d_symmetric")
+        if cached is None:
+            cached = bool(np.array_equal(self.d, self.d.T))
+            object.__setattr__(self, "_d_symmetric", cached)
+        return cached
 
-def as_certificate_inputs(obj, n_states: int) -> CertificateInputs | None:
-    """Validate ``obj`` (a :class:`CertificateInputs`, a mapping with ``D_H`` and ``rho``, or None)."""
+
+def as_certificate_inputs(obj, n_states: int, n_pairs: int | None = None) -> CertificateInputs | None:
+    """Validate ``obj`` (a :class:`CertificateInputs`, a mapping with ``D_H``, ``rho`` and ``d``, or
+    None); ``n_pairs`` (default: any multiple of ``n_states``) is the expected side of ``d``."""
     if obj is None:
         return None
     if isinstance(obj, CertificateInputs):
-        D_H, rho, tol = obj.D_H, obj.rho, obj.tol
+        D_H, rho, d, tol = obj.D_H, obj.rho, obj.d, obj.tol
     else:
         try:
-            D_H, rho = obj["D_H"], obj["rho"]
+            D_H, rho, d = obj["D_H"], obj["rho"], obj["d"]
         except (KeyError, TypeError):
             raise ValueError(
-                "certificate_inputs must be a CertificateInputs or a mapping with keys 'D_H' and "
-                f"'rho', got {type(obj).__name__}"
+                "certificate_inputs must be a CertificateInputs or a mapping with keys 'D_H', 'rho' and "
+                f"'d', got {type(obj).__name__}"
             ) from None
         tol = obj.get("tol", 1e-9) if hasattr(obj, "get") else 1e-9
     S = int(n_states)
+    d_arr = np.asarray(d, dtype=np.float64)
+    n = int(n_pairs) if n_pairs is not None else (d_arr.shape[0] if d_arr.ndim == 2 else -1)
+    if n_pairs is None and (n < S or n % S):
+        raise ValueError(f"certificate_inputs.d must have shape (n, n) with n a multiple of S = {S}, got {d_arr.shape}")
     out = []
-    for name, M in (("D_H", D_H), ("rho", rho)):
-        M = np.asarray(M, dtype=np.float64)
-        if M.shape != (S, S):
-            raise ValueError(f"certificate_inputs.{name} must have shape (S, S) = ({S}, {S}), got {M.shape}")
+    for name, M, shape in (("D_H", D_H, (S, S)), ("rho", rho, (S, S)), ("d", d_arr, (n, n))):
+        M = np.ascontiguousarray(M, dtype=np.float64)
+        if M.shape != shape:
+            raise ValueError(f"certificate_inputs.{name} must have shape {shape}, got {M.shape}")
         if not np.isfinite(M).all():
             raise ValueError(f"certificate_inputs.{name} contains non-finite entries")
         if (M < 0).any():
@@ -117,7 +177,7 @@ def as_certificate_inputs(obj, n_states: int) -> CertificateInputs | None:
         out.append(M)
     if not (float(tol) >= 0):
         raise ValueError(f"certificate_inputs.tol must be >= 0, got {tol!r}")
-    return CertificateInputs(D_H=out[0], rho=out[1], tol=float(tol))
+    return CertificateInputs(D_H=out[0], rho=out[1], d=out[2], tol=float(tol))
 
 
 def hausdorff_abstraction_error(kappa_S, rep_states, D_H) -> float:
@@ -133,68 +193,193 @@ def hausdorff_abstraction_error(kappa_S, rep_states, D_H) -> float:
     return float(np.max(np.sum(kappa_S * D_H[:, rep_states], axis=1)))
 
 
+def pair_abstraction_error(nu_U, reps, d) -> float:
+    """Pair-level abstraction term ``Delta_pair = max_x sum_u nu_U(u|x) d(x, reps[u])``
+    (docs/method.md#pair-certificate): the worst-case expected round-trip distortion of the pair
+    kernel (paper eq. (8), (9)). ``nu_U`` ``(n, U)`` dense or CSR (rows sum to 1), ``reps`` ``(U,)``
+    pair indices, ``d`` ``(n, n)``."""
+    reps = np.asarray(reps, dtype=np.int64)
+    d = np.asarray(d, dtype=np.float64)
+    if sp.issparse(nu_U):
+        M = sp.csr_matrix(nu_U)
+        rows = np.repeat(np.arange(M.shape[0]), np.diff(M.indptr))
+        per_row = np.bincount(rows, weights=M.data * d[rows, reps[M.indices]], minlength=M.shape[0])
+    else:
+        M = np.asarray(nu_U, dtype=np.float64)
+        per_row = np.sum(M * d[:, reps], axis=1)
+    if M.shape != (d.shape[0], reps.size):
+        raise ValueError(f"nu_U must have shape (n, U) = {(d.shape[0], reps.size)}, got {M.shape}")
+    return float(np.max(per_row)) if per_row.size else 0.0
+
+
 def lipschitz_excess(W, rho) -> float:
     """``max_{s,s'} ( |W(s) - W(s')| - rho(s, s') )``; ``W`` is 1-Lipschitz w.r.t. ``rho`` iff this is <= 0."""
     W = np.asarray(W, dtype=np.float64)
     return float(np.max(np.abs(W[:, None] - W[None, :]) - rho))
 
 
-class RungCertifier:
-    """Per-rung precomputation of the certificate for the flat-code instance (module docstring).
+@njit(cache=True)
+def _all_pairs_excess(b, d, symmetric):  # pragma: no cover - compiled
+    n = b.shape[0]
+    best = -d[0, 0]
+    for i in range(n):
+        bi = b[i]
+        row = d[i]
+        for j in range(i if symmetric else 0, n):
+            best = max(best, abs(bi - b[j]) - row[j])
+    return best
 
-    ``rep_states`` ``(m,)`` and ``nu_S`` ``(S, m)`` describe the state abstraction; ``evaluate(V_gr)``
-    takes the grounded greedy values ``V_gr(s) = max_a Q_gr(s, a)`` ``(S,)`` and returns the
-    certificate numbers (see :data:`CERTIFICATE_COLUMNS`).
+
+@njit(cache=True)
+def _support_excess(b, indptr, targets, d_support):  # pragma: no cover - compiled
+    n = b.shape[0]
+    best = 0.0 if indptr[n] == 0 else -np.inf
+    for x in range(n):
+        bx = b[x]
+        for k in range(indptr[x], indptr[x + 1]):
+            best = max(best, abs(bx - b[targets[k]]) - d_support[k])
+    return best
+
+
+def bellman_excess(b, d, *, symmetric=None) -> float:
+    """``max_{x,y} ( |b(x) - b(y)| - d(x, y) )`` over **all** ``n^2`` pairs, for ``b = B W`` ``(n,)`` and
+    ``d`` ``(n, n)``: ``d`` is Bellman-compatible for ``W`` (paper eq. (10)) iff this is <= 0.
+
+    One compiled pass over ``d`` (no ``n x n`` temporary); for an exactly symmetric ``d``
+    (``symmetric=None`` checks it) only the upper triangle with the diagonal is read, which gives the
+    same maximum because ``|b(x) - b(y)|`` is symmetric."""
+    b = np.ascontiguousarray(b, dtype=np.float64)
+    d = np.ascontiguousarray(d, dtype=np.float64)
+    if b.ndim != 1 or b.size == 0 or d.shape != (b.size, b.size):
+        raise ValueError(f"bellman_excess: b must be (n,) with n >= 1 and d (n, n), got {b.shape} and {d.shape}")
+    if not np.isfinite(b).all():
+        raise ValueError("bellman_excess: b contains non-finite entries")
+    if symmetric is None:
+        symmetric = bool(np.array_equal(d, d.T))
+    return float(_all_pairs_excess(b, d, bool(symmetric)))
+
+
+def _support_of(nu_U, reps, d):
+    """The support of the pair round-trip kernel ``kappa(.|x)`` of ``nu_U`` ``(n, U)`` (dense or CSR):
+    ``(indptr (n+1,), targets (nnz,), d_support (nnz,))`` with ``targets`` the representative pairs
+    ``reps[u]`` where ``nu_U(u|x) > 0`` and ``d_support`` the distortions ``d(x, reps[u])``."""
+    M = sp.csr_matrix(nu_U if sp.issparse(nu_U) else np.asarray(nu_U, dtype=np.float64))
+    M.eliminate_zeros()
+    indptr = np.ascontiguousarray(M.indptr, dtype=np.int64)
+    targets = np.ascontiguousarray(np.asarray(reps, dtype=np.int64)[M.indices])
+    rows = np.repeat(np.arange(M.shape[0]), np.diff(indptr))
+    return indptr, targets, np.ascontiguousarray(d[rows, targets])
+
+
+class RungCertifier:
+    """Per-rung precomputation of both certificates for the flat-code instance (module docstring).
+
+    ``rep_states`` ``(m,)`` and ``nu_S`` ``(S, m)`` describe the state abstraction; ``pair`` is
+    ``(nu_U (n, U) dense or CSR, reps (U,))``, the merged pair encoder and its distinct representatives
+    (``None``: the identity abstraction of the base trace). ``evaluate(V_gr, Q_gr, Q_next)`` takes the
+    grounded greedy values ``V_gr(s) = max_a Q_gr(s, a)`` ``(S,)``, the grounded ``Q_gr`` ``(n,)`` and
+    its update ``Q_next`` ``(n,)``, and returns the numbers of :data:`CERTIFICATE_COLUMNS`.
     """
 
-    def __init__(self, P, R, gamma, rep_states, nu_S, inputs: CertificateInputs, V_star):
+    def __init__(self, P, R, gamma, rep_states, nu_S, inputs: CertificateInputs, V_star, Q_star, *, pair=None):
         S, A, _ = P.shape
+        n = S * A
         self.gamma = gamma
-        self.S, self.A = S, A
+        self.S, self.A, self.n = S, A, n
         self.rep_states = np.asarray(rep_states, dtype=np.int64)
         m = self.rep_states.size
         self.m = m
         self.nu_S, _ = as_operator(nu_S)
         self.abstraction_term = hausdorff_abstraction_error(nu_S, self.rep_states, inputs.D_H)
-        self.P_rep, _ = as_operator(P[self.rep_states].reshape(m * A, S))
-        self.R_rep = np.ascontiguousarray(R[self.rep_states])
+        self.P_all, _ = as_operator(P.reshape(n, S))
+        self.r = np.ascontiguousarray(R.reshape(-1))
+        self.rep_rows = (self.rep_states[:, None] * A + np.arange(A)[None, :]).reshape(-1)
         self.rho = inputs.rho
+        self.d = inputs.d
+        self.d_symmetric = inputs.d_symmetric
         self.tol = inputs.tol
-        self.V_star = V_star
-        self.bound_tol = inputs.tol * max(1.0, float(np.max(np.abs(V_star))))
+        self.V_star = np.asarray(V_star, dtype=np.float64)
+        self.Q_star = np.asarray(Q_star, dtype=np.float64).reshape(-1)
+        self.V_star_norm = float(np.max(np.abs(self.V_star)))
+        self.Q_star_norm = float(np.max(np.abs(self.Q_star)))
+        self.bound_tol = inputs.tol * max(1.0, self.V_star_norm)
+        self.pair_bound_tol = inputs.tol * max(1.0, self.Q_star_norm)
+        if pair is None:  # identity: kappa(y|x) = 1{y = x}
+            self.pair_abstraction_term = 0.0
+            self.support = None
+        else:
+            nu_U, reps = pair
+            self.reps = np.ascontiguousarray(reps, dtype=np.int64)
+            self.pair_abstraction_term = pair_abstraction_error(nu_U, self.reps, self.d)
+            self.support = _support_of(nu_U, self.reps, self.d)
 
-    def evaluate(self, V_gr):
+    def backup(self, W):
+        """``(B W)(x) = r(x) + gamma sum_s' P(s'|x) W(s')`` ``(n,)`` (paper eq. (1))."""
+        return self.r + self.gamma * (self.P_all @ W)
+
+    def evaluate(self, V_gr, Q_gr, Q_next):
         Vbar = V_gr[self.rep_states]
         W = self.nu_S @ Vbar  # Gamma Vbar, (S,)
-        TW = (self.R_rep + self.gamma * (self.P_rep @ W).reshape(self.m, self.A)).max(axis=1)  # (T Gamma Vbar)(u)
+        BW = self.backup(W)  # (n,)
+        TW = BW[self.rep_rows].reshape(self.m, self.A).max(axis=1)  # (T Gamma Vbar)(u) on U
         learning = float(np.max(np.abs(TW - Vbar)))
         bound = (learning + self.abstraction_term) / (1.0 - self.gamma)
         true_error = float(np.max(np.abs(W - self.V_star)))
-        excess = lipschitz_excess(W, self.rho)
-        hyp = excess <= self.tol * max(1.0, float(np.max(np.abs(W))))
+        W_norm = float(np.max(np.abs(W)))
+        b_excess = bellman_excess(BW, self.d, symmetric=self.d_symmetric)
+        hyp = b_excess <= self.tol * max(1.0, float(np.max(np.abs(BW))))
+        l_excess = lipschitz_excess(W, self.rho)
+        lip = l_excess <= self.tol * max(1.0, W_norm)
+        cap = W_norm + self.V_star_norm
+        # pair-level certificate of Q_gr (docs/method.md#pair-certificate)
+        FQ = self.backup(V_gr)  # (F Q_gr)(x) = (B V_gr)(x)
+        pair_learning = float(np.max(np.abs(Q_next - Q_gr)))
+        pair_bound = (pair_learning + self.pair_abstraction_term) / (1.0 - self.gamma)
+        pair_true = float(np.max(np.abs(Q_gr - self.Q_star)))
+        if self.support is None:
+            p_excess = 0.0  # kappa(.|x) = delta_x: |FQ(x) - FQ(x)| - d(x, x) = 0
+        else:
+            p_excess = float(_support_excess(FQ, *self.support))
+        p_hyp = p_excess <= self.tol * max(1.0, float(np.max(np.abs(FQ))))
+        pair_cap = float(np.max(np.abs(Q_gr))) + self.Q_star_norm
         return {
             "learning_term": learning,
             "abstraction_term": self.abstraction_term,
             "bound": bound,
             "true_error": true_error,
             "hypothesis_holds": 1.0 if hyp else 0.0,
-            "lipschitz_excess": excess,
+            "bellman_excess": b_excess,
+            "lipschitz_excess": l_excess,
+            "lipschitz_holds": 1.0 if lip else 0.0,
             "bound_holds": 1.0 if true_error <= bound + self.bound_tol else 0.0,
+            "trivial_cap": cap,
+            "bound_informative": 1.0 if bound < cap else 0.0,
+            "pair_learning_term": pair_learning,
+            "pair_abstraction_term": self.pair_abstraction_term,
+            "pair_bound": pair_bound,
+            "pair_bellman_excess": p_excess,
+            "pair_hypothesis_holds": 1.0 if p_hyp else 0.0,
+            "pair_bound_holds": 1.0 if pair_true <= pair_bound + self.pair_bound_tol else 0.0,
+            "pair_trivial_cap": pair_cap,
+            "pair_bound_informative": 1.0 if pair_bound < pair_cap else 0.0,
         }
 
 
-def certificate(P, R, gamma, encoder, decoder, Qbar, *, V_star, certificate_inputs):
-    """Theorem 1 certificate of one abstract Q function of a flat joint code.
+def certificate(P, R, gamma, encoder, decoder, Qbar, *, V_star, certificate_inputs, Q_star=None):
+    """Both certificates of one abstract Q function of a flat joint code (module docstring).
 
-    ``encoder`` ``(n, K)``, ``decoder`` ``(K,)`` pair indices, ``Qbar`` ``(K,)``, ``V_star`` ``(S,)``.
-    ``Vbar(u) = max_a (nu Qbar)(u, a)`` on the representative states (module docstring). Returns a
-    dict with ``learning_term`` ``||Tdag Vbar - Vbar||``, ``abstraction_term`` ``Delta_H(kappa_S; d)``,
-    ``bound`` ``(learning + abstraction)/(1-gamma)``, ``true_error`` ``||Gamma Vbar - V*||``,
-    ``hypothesis_holds`` (1.0/0.0), ``lipschitz_excess`` and ``bound_holds`` (1.0/0.0).
+    ``encoder`` ``(n, K)``, ``decoder`` ``(K,)`` pair indices, ``Qbar`` ``(K,)``, ``V_star`` ``(S,)``;
+    ``Q_star`` ``(S, A)`` defaults to ``r + gamma P V_star``. ``Vbar(u) = max_a (nu Qbar)(u, a)`` on the
+    representative states; the pair certificate is that of ``Q_gr = nu Qbar`` with the update
+    ``Q_next = nu (F Q_gr)[decoder]``. Returns a dict of :data:`CERTIFICATE_COLUMNS`: ``learning_term``
+    ``||Tdag Vbar - Vbar||``, ``abstraction_term`` ``Delta_H(kappa_S; d)``, ``bound``
+    ``(learning + abstraction)/(1-gamma)``, ``true_error`` ``||Gamma Vbar - V*||``,
+    ``hypothesis_holds`` (Bellman compatibility for ``Gamma Vbar`` on all pairs), ``bound_holds``,
+    ``bound_informative`` (bound below ``||Gamma Vbar|| + ||V*||``), the pair-level numbers, ...
     """
     P, R, gamma = check_mdp_arrays(P, R, gamma)
     S, A, _ = P.shape
-    inputs = as_certificate_inputs(certificate_inputs, S)
+    inputs = as_certificate_inputs(certificate_inputs, S, S * A)
     if inputs is None:
         raise ValueError("certificate: certificate_inputs is required")
     enc = np.asarray(encoder, dtype=np.float64)
@@ -206,7 +391,12 @@ def certificate(P, R, gamma, encoder, decoder, Qbar, *, V_star, certificate_inpu
     V_star = np.asarray(V_star, dtype=np.float64)
     if V_star.shape != (S,):
         raise ValueError(f"V_star must have shape ({S},), got {V_star.shape}")
+    if Q_star is None:
+        Q_star = R + gamma * (P.reshape(S * A, S) @ V_star).reshape(S, A)
     rep_states, nu_S = flat_state_projection(enc, decoder, A)
-    cert = RungCertifier(P, R, gamma, rep_states, nu_S, inputs, V_star)
-    V_gr = (enc @ Qbar).reshape(S, A).max(axis=1)
-    return cert.evaluate(V_gr)
+    dec = np.asarray(decoder, dtype=np.int64)
+    cert = RungCertifier(P, R, gamma, rep_states, nu_S, inputs, V_star, Q_star, pair=(enc, dec))
+    Q_gr = enc @ Qbar
+    V_gr = Q_gr.reshape(S, A).max(axis=1)
+    Q_next = enc @ cert.backup(V_gr)[dec]
+    return cert.evaluate(V_gr, Q_gr, Q_next)

@@ -30,7 +30,7 @@ from rdabs.plan.certificate import (
     hausdorff_abstraction_error,
 )
 from rdabs.plan.evaluation import PolicyEvaluator
-from rdabs.plan.operators import check_mdp_arrays, greedy_actions
+from rdabs.plan.operators import GREEDY_TIE_RTOL, check_mdp_arrays, check_tie_rtol, greedy_actions
 from rdabs.plan.soft_mdp import group_columns
 
 __all__ = [
@@ -70,9 +70,13 @@ TRACE_COLUMNS = (
 """Published trace columns, one entry per checkpoint (``rung`` is the index of the ladder rung in use;
 -1 for the base trace, 0 for a fixed trace)."""
 
-EXTRA_COLUMNS = ("real_cost", "distinct_representatives", "lipschitz_excess", "bound_holds")
-"""Additional columns: real cost (equivalent pair backups), number of distinct representatives,
-the Lipschitz excess of ``Gamma Vbar`` and whether the Theorem 1 bound holds at the row."""
+EXTRA_COLUMNS = ("real_cost", "distinct_representatives") + tuple(
+    c for c in CERTIFICATE_COLUMNS if c not in TRACE_COLUMNS
+)
+"""Additional columns: real cost (equivalent pair backups), number of distinct representatives, and
+the certificate columns beyond the published ones (:data:`rdabs.plan.certificate.CERTIFICATE_COLUMNS`:
+the Bellman and Lipschitz excesses, the Lipschitz proxy, whether the bound holds, the trivial cap and
+informativeness, and the pair-level certificate)."""
 
 INT_COLUMNS = ("sweep", "rung", "active_codes", "switch", "distinct_representatives")
 """Trace columns stored as int64 (the others are float64)."""
@@ -143,15 +147,14 @@ class PlanningContext:
     ``P`` (S, A, S), ``R`` (S, A), ``gamma``; ``V_star`` (S,) and ``Q_star`` (S, A) or (n,) the optimal
     values the errors are measured against; ``certificate_inputs`` (or None) for Theorem 1;
     ``evaluator`` a :class:`~rdabs.plan.evaluation.PolicyEvaluator` of the same MDP to share (None:
-    a new one); ``tie_tol`` the greedy tie tolerance. ``pair_unit`` is the flop count of one
+    a new one); ``tie_rtol`` the relative tie tolerance of the greedy policy (ties to the lowest action
+    index, :func:`rdabs.plan.operators.greedy_policy`, docs/method.md#greedy-ties). ``pair_unit`` is the flop count of one
     equivalent concrete pair backup (the unit of ``real_cost``).
     """
 
-    def __init__(self, P, R, gamma, V_star, Q_star, certificate_inputs, evaluator, tie_tol=0.0):
+    def __init__(self, P, R, gamma, V_star, Q_star, certificate_inputs, evaluator, tie_rtol=GREEDY_TIE_RTOL):
         P, R, gamma = check_mdp_arrays(P, R, gamma)
-        if not (float(tie_tol) >= 0):
-            raise ValueError(f"tie_tol must be >= 0, got {tie_tol!r}")
-        self.tie_tol = float(tie_tol)
+        self.tie_rtol = check_tie_rtol(tie_rtol)
         S, A, _ = P.shape
         self.P, self.R, self.gamma, self.S, self.A, self.n = P, R, gamma, S, A, S * A
         self.P2 = P.reshape(self.n, S)
@@ -163,7 +166,7 @@ class PlanningContext:
         if Q_star.shape not in ((S, A), (self.n,)):
             raise ValueError(f"Q_star must have shape (S, A) = {(S, A)} or (n,), got {Q_star.shape}")
         self.V_star, self.Q_star = V_star, Q_star.reshape(-1)
-        self.cert_inputs = as_certificate_inputs(certificate_inputs, S)
+        self.cert_inputs = as_certificate_inputs(certificate_inputs, S, S * A)
         if evaluator is None:
             evaluator = PolicyEvaluator(P, R, gamma)
         elif not isinstance(evaluator, PolicyEvaluator) or evaluator.P.shape != P.shape:
@@ -175,9 +178,10 @@ class PlanningContext:
     def optimal_return(self) -> float:
         return float(np.mean(self.V_star))
 
-    def metrics(self, Q_gr, V_gr, certifier):
-        """Row metrics of a grounded Q ``(n,)`` with greedy values ``V_gr`` ``(S,)``."""
-        pi = greedy_actions(Q_gr.reshape(self.S, self.A), self.tie_tol)  # ties -> lowest action index
+    def metrics(self, Q_gr, V_gr, certifier, Q_next):
+        """Row metrics of a grounded Q ``(n,)`` with greedy values ``V_gr`` ``(S,)`` and grounded update
+        ``Q_next`` ``(n,)`` (used by the pair-level certificate)."""
+        pi = greedy_actions(Q_gr.reshape(self.S, self.A), self.tie_rtol)  # ties within tau -> lowest action
         ret = self.evaluator.mean_return(pi)
         out = {
             "policy_return": ret,
@@ -185,7 +189,7 @@ class PlanningContext:
             "value_error": float(np.max(np.abs(V_gr - self.V_star))),
         }
         if certifier is not None:
-            out.update(certifier.evaluate(V_gr))
+            out.update(certifier.evaluate(V_gr, Q_gr, Q_next))
         else:
             out.update({c: np.nan for c in CERTIFICATE_COLUMNS})
         return out
@@ -253,7 +257,17 @@ class CompiledRung:
         self.rep_states = rep_states
         self.certifier = None
         if ctx.cert_inputs is not None and need_certificate:
-            self.certifier = RungCertifier(ctx.P, ctx.R, ctx.gamma, rep_states, nu_S, ctx.cert_inputs, ctx.V_star)
+            self.certifier = RungCertifier(
+                ctx.P,
+                ctx.R,
+                ctx.gamma,
+                rep_states,
+                nu_S,
+                ctx.cert_inputs,
+                ctx.V_star,
+                ctx.Q_star,
+                pair=None if identity else (self.W, self.reps),
+            )
             if self.worst_case is None:
                 self.worst_case = self.certifier.abstraction_term
         elif self.worst_case is None and ctx.cert_inputs is not None:

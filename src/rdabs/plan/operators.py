@@ -17,7 +17,8 @@ Notation (paper / docs/method.md#conventions, one convention for the package, se
   ``(Gamma Vbar)(s) = sum_sbar nu_S(sbar|s) Vbar(sbar)``.
 * Deformed Bellman operator (Def. 3): ``Tdag = L T Gamma``.
 
-Greedy policies break ties toward the lowest action index (docs/method.md#evaluation).
+Greedy policies take the lowest action index among the actions within ``tie_rtol * max(1, ||Q||_inf)``
+of the maximum (:func:`greedy_policy`, docs/method.md#greedy-ties).
 """
 
 from __future__ import annotations
@@ -34,6 +35,9 @@ __all__ = [
     "concrete_update",
     "value_iteration",
     "greedy_policy",
+    "greedy_actions",
+    "check_tie_rtol",
+    "GREEDY_TIE_RTOL",
     "ground",
     "lift",
     "abstract_update",
@@ -136,13 +140,23 @@ def value_iteration(P, R, gamma, tol=1e-12, max_iter=20000, *, log=None):
     return V, Q
 
 
-def greedy_policy(Q, n_actions=None, tie_tol=0.0):
-    """Deterministic greedy policy ``pi(s) = argmax_a Q(s, a)``, ties to the **lowest** action index.
+GREEDY_TIE_RTOL = 1e-9
+"""Default relative tie tolerance of the greedy policy (docs/method.md#greedy-ties)."""
+
+
+def greedy_policy(Q, n_actions=None, tie_rtol=GREEDY_TIE_RTOL):
+    """Deterministic greedy policy ``pi(s) = min { a : Q(s, a) >= max_b Q(s, b) - tau }`` (docs/method.md#greedy-ties).
+
+    The tie rule: every action within ``tau = tie_rtol * max(1, max_{s,a} |Q(s, a)|)`` of the state's
+    maximum counts as tied, and the **lowest** tied action index is taken. The scale is the sup norm
+    of the whole Q (not of the state's row) because a Q computed by another summation order (another
+    grounding ``nu @ Qbar``, another BLAS) differs from this one by a few ulps of that scale in every
+    entry; with ``tie_rtol = 1e-9`` (the default, :data:`GREEDY_TIE_RTOL`) such a Q gives the same
+    policy unless an action gap lies within ~1e-14 relative of ``tau`` itself. ``tie_rtol = 0`` is the
+    plain argmax (only bit-identical values tie, so actions that tie in exact arithmetic are decided
+    by rounding).
 
     ``Q`` is ``(S, A)``, or flat ``(n,)`` together with ``n_actions``. Returns int64 ``(S,)``.
-    ``tie_tol = 0`` (default, docs/method.md#evaluation): plain argmax, so only bit-identical values tie. With
-    ``tie_tol > 0`` every action within ``tie_tol * max(1, max_a |Q(s, a)|)`` of the maximum counts
-    as tied (useful where symmetric actions have equal values up to rounding, e.g. SysAdmin).
     """
     Q = np.asarray(Q, dtype=np.float64)
     if Q.ndim == 1:
@@ -154,20 +168,30 @@ def greedy_policy(Q, n_actions=None, tie_tol=0.0):
         Q = Q.reshape(-1, A)
     elif Q.ndim != 2:
         raise ValueError(f"greedy_policy: Q must be (S, A) or (n,), got shape {Q.shape}")
-    if np.isnan(Q).any():
-        raise ValueError("greedy_policy: Q contains NaN")
-    if not (tie_tol >= 0):
-        raise ValueError(f"greedy_policy: tie_tol must be >= 0, got {tie_tol!r}")
-    return greedy_actions(Q, tie_tol)
+    if not np.isfinite(Q).all():
+        raise ValueError("greedy_policy: Q contains NaN or infinite entries")
+    tie_rtol = check_tie_rtol(tie_rtol)
+    return greedy_actions(Q, tie_rtol)
 
 
-def greedy_actions(Q, tie_tol=0.0):
-    """Unchecked core of :func:`greedy_policy` for an ``(S, A)`` array (first maximiser)."""
-    if tie_tol == 0.0:
+def check_tie_rtol(tie_rtol) -> float:
+    """``tie_rtol`` as a float after checking it is a finite number >= 0 (ValueError naming it)."""
+    try:
+        t = float(tie_rtol)
+    except (TypeError, ValueError):
+        raise ValueError(f"tie_rtol must be a number >= 0, got {tie_rtol!r}") from None
+    if not (t >= 0 and np.isfinite(t)):
+        raise ValueError(f"tie_rtol must be a finite number >= 0, got {tie_rtol!r}")
+    return t
+
+
+def greedy_actions(Q, tie_rtol=GREEDY_TIE_RTOL):
+    """Unchecked core of :func:`greedy_policy` for a finite ``(S, A)`` array (lowest tied action)."""
+    if tie_rtol == 0.0 or Q.size == 0:
         return np.argmax(Q, axis=1).astype(np.int64, copy=False)
+    tau = tie_rtol * max(1.0, float(np.max(np.abs(Q))))
     mx = Q.max(axis=1, keepdims=True)
-    tol = tie_tol * np.maximum(1.0, np.abs(Q).max(axis=1, keepdims=True))
-    return np.argmax(Q >= mx - tol, axis=1).astype(np.int64, copy=False)
+    return np.argmax(Q >= mx - tau, axis=1).astype(np.int64, copy=False)
 
 
 def _check_encoder(nu, name="encoder"):

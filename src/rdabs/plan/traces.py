@@ -13,7 +13,8 @@ Row ``k`` of the base and fixed traces evaluates ``Q_k`` (grounded), the Q *befo
 * fixed (docs/method.md#fixed-traces): ``Qbar_0 = 0``, ``Qbar_{k+1} = Fbar Qbar_k``, ``S_beta = ceil(B n / |Z_beta|)``,
   cost ``k * |Z_beta|`` (duplicate representatives counted, docs/method.md#compute-accounting), ``Q_k = nu Qbar_k``.
 
-Per row: the greedy concrete policy (ties to the lowest action), its exact mean return (dense
+Per row: the greedy concrete policy (the lowest action within ``tie_rtol * max(1, ||Q_k||_inf)`` of
+the maximum, docs/method.md#greedy-ties), its exact mean return (dense
 solve, cached per policy), ``q_error = ||Q_k - Q*||_inf``, ``value_error = ||max_a Q_k - V*||_inf``,
 the residual ``max_s |max_a Q_{k+1}(s,a) - max_a Q_k(s,a)|`` (grounded; or ``||Qbar_{k+1} -
 Qbar_k||_inf`` with ``residual="abstract"``) and, with ``certificate_inputs``, the Theorem 1
@@ -48,7 +49,7 @@ from rdabs.plan.core import (
     checkpoint_residual,
     fixed_sweeps,
 )
-from rdabs.plan.operators import check_mdp_arrays
+from rdabs.plan.operators import GREEDY_TIE_RTOL, check_mdp_arrays
 
 __all__ = ["base_trace", "fixed_trace", "abstract_value_iteration"]
 
@@ -71,7 +72,7 @@ def _run_single(ctx: PlanningContext, comp: CompiledRung, n_sweeps: int, *, kind
             Q_next = comp.ground(qc_next)
             V_next = comp.values(Q_next)
             e = checkpoint_residual(residual, V_next, V_gr, qc_next, qc)
-            metrics = ctx.metrics(Q_gr, V_gr, comp.certifier)
+            metrics = ctx.metrics(Q_gr, V_gr, comp.certifier, Q_next)
             if np.array_equal(qc_next, qc):  # exact floating-point fixed point: all later rows are equal
                 frozen_metrics, frozen_e, frozen_at = metrics, e, k
         else:
@@ -115,7 +116,7 @@ def _run_single(ctx: PlanningContext, comp: CompiledRung, n_sweeps: int, *, kind
         "policy_solves": ctx.evaluator.n_solves,
         "certificate": ctx.cert_inputs is not None,
         "frozen_at_sweep": -1 if frozen_at is None else frozen_at,
-        "tie_tol": ctx.tie_tol,
+        "tie_rtol": ctx.tie_rtol,
     }
     return rec, attrs
 
@@ -131,7 +132,7 @@ def base_trace(
     certificate_inputs=None,
     residual="grounded",
     evaluator=None,
-    tie_tol=0.0,
+    tie_rtol=GREEDY_TIE_RTOL,
     log=None,
 ) -> Trace:
     """Full-resolution base trace (docs/method.md#base-trace): ``Q_0 = 0``, ``Q_{k+1} = F Q_k``, rows ``k = 0..B``.
@@ -141,7 +142,7 @@ def base_trace(
     ``Vbar = max_a Q_k``). Returns a :class:`Trace` (module docstring).
     """
     check_residual(residual)
-    ctx = PlanningContext(P, R, gamma, V_star, Q_star, certificate_inputs, evaluator, tie_tol)
+    ctx = PlanningContext(P, R, gamma, V_star, Q_star, certificate_inputs, evaluator, tie_rtol)
     B = check_budget(budget)
     n_sweeps = fixed_sweeps(B, ctx.n, ctx.n)
     comp = CompiledRung(ctx, None, identity=True)
@@ -162,7 +163,7 @@ def fixed_trace(
     certificate_inputs=None,
     residual="grounded",
     evaluator=None,
-    tie_tol=0.0,
+    tie_rtol=GREEDY_TIE_RTOL,
     log=None,
 ) -> Trace:
     """Fixed-beta trace (docs/method.md#fixed-traces): ``Qbar_0 = 0``, ``Qbar_{k+1} = Fbar_beta Qbar_k`` for
@@ -175,7 +176,7 @@ def fixed_trace(
     check_residual(residual)
     if not isinstance(rung, Rung):
         raise ValueError(f"rung must be a rdabs.plan.Rung, got {type(rung).__name__}")
-    ctx = PlanningContext(P, R, gamma, V_star, Q_star, certificate_inputs, evaluator, tie_tol)
+    ctx = PlanningContext(P, R, gamma, V_star, Q_star, certificate_inputs, evaluator, tie_rtol)
     B = check_budget(budget)
     comp = CompiledRung(ctx, rung, name=f"rung beta={rung.beta}")
     n_sweeps = fixed_sweeps(B, ctx.n, comp.K)

@@ -30,10 +30,12 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
         P, R, gamma, tol=params["value_iteration_tol"], max_iter=params["value_iteration_max_iter"]
     )
     log(f"{domain}: optimal mean return {V_star.mean():.6f}")
-    # the value class of Theorem 1: 1-Lipschitz w.r.t. the state metric inside d's Wasserstein term
-    cert = CertificateInputs(D_H=met["state_hausdorff"], rho=met["rho_ground"])
+    # Theorem 1's hypothesis is tested on d itself (Bellman compatibility); rho_ground feeds the Lipschitz proxy
+    cert = CertificateInputs(D_H=met["state_hausdorff"], rho=met["rho_ground"], d=met["d"])
     kind, budget = params["kind"], params["budget"]
-    common = dict(V_star=V_star, Q_star=Q_star, certificate_inputs=cert, log=log)
+    # greedy tie rule (docs/method.md#greedy-ties); artifacts made before the key existed used the plain argmax
+    tie_rtol = float(params.get("tie_rtol", 0.0))
+    common = dict(V_star=V_star, Q_star=Q_star, certificate_inputs=cert, tie_rtol=tie_rtol, log=log)
     if kind == "base":
         trace = base_trace(P, R, gamma, budget, **common)
     elif kind == "fixed":
