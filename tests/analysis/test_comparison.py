@@ -198,6 +198,10 @@ def _tables(t1, scaling=None, cert=None):
                 "max_ratio": cert.get(d, 0.1),
                 "violations": 0,
                 "hypothesis_share": 1.0,
+                "lipschitz_share": 1.0,
+                "informative_share": 0.5,
+                "pair_violations": 0,
+                "pair_informative_share": 0.75,
             }
             for d in doms
         ]

@@ -107,7 +107,15 @@ REPORT_QUANTITIES = {
     ),
     "SysAdmin scaling": ("selected_beta",) + tuple(f"star_{q}" for q in STAR_QUANTITIES) + ("max_d",),
     "Table 2": ("factor", "bits", "relevance"),
-    "Theorem 1 certificate": ("max_ratio", "violations", "hypothesis_share"),
+    "Theorem 1 certificate": (
+        "max_ratio",
+        "violations",
+        "hypothesis_share",
+        "lipschitz_share",
+        "informative_share",
+        "pair_violations",
+        "pair_informative_share",
+    ),
 }
 
 _TABLE1_QUANTITIES = REPORT_QUANTITIES["Table 1"] + ("adaptive_beta", "adaptive_sweep")
@@ -352,7 +360,7 @@ def _numbers(tables: dict, variants):
     if ca is not None and tables[variants[1]].get("certificates") is not None:
         for dom in ca[ca["kind"] == "all_abstract"]["domain"]:
             kind = "sysadmin" if str(dom).startswith("sysadmin") else dom
-            for q in ("max_ratio", "violations", "hypothesis_share"):
+            for q in REPORT_QUANTITIES["Theorem 1 certificate"]:
                 vals = {}
                 for v in variants:
                     c = tables[v].get("certificates")

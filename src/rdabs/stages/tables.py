@@ -222,51 +222,76 @@ def table2(inputs, outputs, params, *, variant, domain, log, results_root):
     write_text(outputs["md"], "\n".join(md))
 
 
+#: flag columns of a trace counted by the certificate summary: (trace column, summary prefix)
+CERTIFICATE_FLAGS = (
+    ("hypothesis_holds", "hypothesis"),
+    ("lipschitz_holds", "lipschitz"),
+    ("bound_informative", "informative"),
+    ("pair_hypothesis_holds", "pair_hypothesis"),
+    ("pair_bound_informative", "pair_informative"),
+)
+
+
+def _ratio_and_violations(err, bound):
+    ratio = np.where(bound > 0, err / np.where(bound > 0, bound, 1), np.where(err > 0, np.inf, 0))
+    return (float(ratio.max()) if ratio.size else np.nan), int(np.sum(err > bound * (1 + 1e-9) + 1e-12))
+
+
 def certificate_rows(plan_arts) -> pd.DataFrame:
-    """Per trace and per domain: checkpoints, largest true-error / bound ratio, bound violations and
-    the share of checkpoints where Theorem 1's hypothesis held (fixed and adaptive traces)."""
+    """Per trace and per domain (``kind = all_abstract``: the fixed and adaptive traces together):
+    checkpoints, largest true-error / bound ratio and bound violations of Theorem 1 and of the
+    pair-level certificate (docs/method.md#certificate, docs/method.md#pair-certificate), and for
+    each flag of :data:`CERTIFICATE_FLAGS` the count and share of checkpoints where it is 1:
+    ``hypothesis`` (Bellman compatibility of d for Gamma Vbar on all pairs), ``lipschitz`` (the
+    Lipschitz proxy), ``informative`` (bound below the trivial cap ||Gamma Vbar|| + ||V*||) and the
+    pair-level ``pair_hypothesis`` and ``pair_informative``."""
     rows = []
     for a in plan_arts:
         t = a.group("trace")
         kind = a.attrs["kind"]
         bound, err = np.asarray(t["bound"], float), np.asarray(t["true_error"], float)
-        hyp = np.asarray(t["hypothesis_holds"], float)
         ok = np.isfinite(bound) & np.isfinite(err)
-        ratio = np.where(
-            bound[ok] > 0, err[ok] / np.where(bound[ok] > 0, bound[ok], 1), np.where(err[ok] > 0, np.inf, 0)
-        )
-        rows.append(
-            {
-                "domain": a.attrs["domain"],
-                "kind": kind,
-                "beta": float(a.params.get("beta", np.nan)),
-                "checkpoints": int(ok.sum()),
-                "max_ratio": float(ratio.max()) if ratio.size else np.nan,
-                "violations": int(np.sum(err[ok] > bound[ok] * (1 + 1e-9) + 1e-12)),
-                "hypothesis_share": float(np.nanmean(hyp[ok])) if ok.any() else np.nan,
-                "hypothesis_count": int(np.nansum(hyp[ok])),
-                "max_learning_term": float(np.nanmax(t["learning_term"])) if ok.any() else np.nan,
-                "max_abstraction_term": float(np.nanmax(t["abstraction_term"])) if ok.any() else np.nan,
-            }
-        )
+        max_ratio, violations = _ratio_and_violations(err[ok], bound[ok])
+        row = {
+            "domain": a.attrs["domain"],
+            "kind": kind,
+            "beta": float(a.params.get("beta", np.nan)),
+            "checkpoints": int(ok.sum()),
+            "max_ratio": max_ratio,
+            "violations": violations,
+        }
+        for col, name in CERTIFICATE_FLAGS:
+            flag = np.asarray(t[col], float)[ok] if col in t else np.full(int(ok.sum()), np.nan)
+            row[f"{name}_share"] = float(np.mean(flag)) if flag.size and np.isfinite(flag).all() else np.nan
+            row[f"{name}_count"] = int(np.nansum(flag))
+        pair_bound = np.asarray(t["pair_bound"], float)[ok] if "pair_bound" in t else np.full(int(ok.sum()), np.nan)
+        q_err = np.asarray(t["q_error"], float)[ok]
+        row["pair_max_ratio"], row["pair_violations"] = _ratio_and_violations(q_err, pair_bound)
+        row["max_learning_term"] = float(np.nanmax(t["learning_term"])) if ok.any() else np.nan
+        row["max_abstraction_term"] = float(np.nanmax(t["abstraction_term"])) if ok.any() else np.nan
+        pa = t.get("pair_abstraction_term")
+        row["max_pair_abstraction_term"] = float(np.nanmax(pa)) if ok.any() and pa is not None else np.nan
+        rows.append(row)
     df = pd.DataFrame(rows)
     agg = []
     for dom, g in df[df["kind"] != "base"].groupby("domain", sort=False):
         n = g["checkpoints"].sum()
-        agg.append(
-            {
-                "domain": dom,
-                "kind": "all_abstract",
-                "beta": np.nan,
-                "checkpoints": int(n),
-                "max_ratio": float(g["max_ratio"].max()),
-                "violations": int(g["violations"].sum()),
-                "hypothesis_share": float(g["hypothesis_count"].sum() / n) if n else np.nan,
-                "hypothesis_count": int(g["hypothesis_count"].sum()),
-                "max_learning_term": float(g["max_learning_term"].max()),
-                "max_abstraction_term": float(g["max_abstraction_term"].max()),
-            }
-        )
+        row = {
+            "domain": dom,
+            "kind": "all_abstract",
+            "beta": np.nan,
+            "checkpoints": int(n),
+            "max_ratio": float(g["max_ratio"].max()),
+            "violations": int(g["violations"].sum()),
+        }
+        for _, name in CERTIFICATE_FLAGS:
+            row[f"{name}_share"] = float(g[f"{name}_count"].sum() / n) if n else np.nan
+            row[f"{name}_count"] = int(g[f"{name}_count"].sum())
+        row["pair_max_ratio"] = float(g["pair_max_ratio"].max())
+        row["pair_violations"] = int(g["pair_violations"].sum())
+        for c in ("max_learning_term", "max_abstraction_term", "max_pair_abstraction_term"):
+            row[c] = float(g[c].max())
+        agg.append(row)
     return pd.concat([pd.DataFrame(agg), df], ignore_index=True)
 
 
@@ -276,6 +301,9 @@ def certificate_summary(inputs, outputs, params, *, variant, domain, log, result
     for _, r in df[df["kind"] == "all_abstract"].iterrows():
         log(
             f"{r['domain']}: {r['checkpoints']} checkpoints, max true/bound {r['max_ratio']:.4g}, "
-            f"violations {r['violations']}, hypothesis share {r['hypothesis_share']:.3f}"
+            f"violations {r['violations']}, hypothesis share {r['hypothesis_share']:.3f} "
+            f"(Lipschitz proxy {r['lipschitz_share']:.3f}), informative {r['informative_share']:.3f}; pair "
+            f"certificate: violations {r['pair_violations']}, hypothesis {r['pair_hypothesis_share']:.3f}, "
+            f"informative {r['pair_informative_share']:.3f}"
         )
     write_csv(df, outputs["csv"])

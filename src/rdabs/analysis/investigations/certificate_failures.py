@@ -2,9 +2,11 @@
 variant (paper Sec. 4.2, Theorem 1).
 
 Reads ``<variant>/tables/certificate_summary.csv`` and, for every trace whose bound is violated or
-whose hypothesis fails somewhere, the plan artifact's trace: the sweeps where Gamma Vbar is not
-1-Lipschitz w.r.t. rho_ground, by how much (``lipschitz_excess = max_{s,s'} |W(s) - W(s')| -
-rho(s, s')``), and where the true error comes closest to the bound.
+whose hypothesis (or its Lipschitz proxy) fails somewhere, the plan artifact's trace: the sweeps where
+d is not Bellman-compatible for W = Gamma Vbar, by how much (``bellman_excess = max_{x,y} |B W(x) -
+B W(y)| - d(x, y)``), where the Lipschitz proxy (``lipschitz_excess = max_{s,s'} |W(s) - W(s')| -
+rho(s, s')``) disagrees with it, and where the true error comes closest to the bound; plus the share
+of checkpoints at which each bound is informative (below its trivial cap).
 """
 
 from __future__ import annotations
@@ -30,16 +32,20 @@ def certificate_failures(arts: RunArtifacts, variants=("paper", "exact"), *, log
                     "checkpoints": r.checkpoints,
                     "violations": r.violations,
                     "hypothesis holds": f"{r.hypothesis_count}/{r.checkpoints}",
-                    "share": r.hypothesis_share,
+                    "Lipschitz proxy holds": f"{r.lipschitz_count}/{r.checkpoints}",
+                    "informative": f"{r.informative_count}/{r.checkpoints}",
                     "max true/bound": r.max_ratio,
+                    "pair: informative": f"{r.pair_informative_count}/{r.checkpoints}",
+                    "pair: violations": r.pair_violations,
                 }
             )
         for r in cs[cs["kind"] != "all_abstract"].itertuples():
-            if not (r.violations > 0 or r.hypothesis_share < 1):
+            if not (r.violations > 0 or r.hypothesis_share < 1 or r.lipschitz_share < 1):
                 continue
             beta = r.beta if r.kind == "fixed" else None
             t, plan = arts.trace(var, r.domain, r.kind, beta)
             bad = t[t["hypothesis_holds"] == 0]
+            disagree = int(np.sum(t["hypothesis_holds"] != t["lipschitz_holds"]))
             detail_rows.append(
                 {
                     "variant": var,
@@ -48,8 +54,9 @@ def certificate_failures(arts: RunArtifacts, variants=("paper", "exact"), *, log
                     "violations": r.violations,
                     "hypothesis fails": f"{len(bad)}/{len(t)}",
                     "failing sweeps": f"{int(bad['sweep'].min())}-{int(bad['sweep'].max())}" if len(bad) else "",
-                    "excess min": f"{bad['lipschitz_excess'].min():.3g}" if len(bad) else "",
-                    "excess max": f"{bad['lipschitz_excess'].max():.3g}" if len(bad) else "",
+                    "Bellman excess max": f"{bad['bellman_excess'].max():.3g}" if len(bad) else "",
+                    "proxy disagrees": f"{disagree}/{len(t)}",
+                    "Lipschitz excess max": f"{t['lipschitz_excess'].max():.3g}",
                     "max |V*|": f"{np.abs(plan['V_star']).max():.3g}",
                     "max true/bound": r.max_ratio,
                 }
@@ -74,8 +81,9 @@ def certificate_failures(arts: RunArtifacts, variants=("paper", "exact"), *, log
     rep.section(
         "Traces where the bound is violated or the hypothesis fails somewhere",
         detail_rows,
-        note="`excess` = max_{s,s'} |Gamma Vbar(s) - Gamma Vbar(s')| - rho_ground(s,s') at the failing "
-        "checkpoints (> 0 means Gamma Vbar is outside the Lipschitz value class).",
+        note="`Bellman excess` = max_{x,y} |B W(x) - B W(y)| - d(x,y) for W = Gamma Vbar at the failing "
+        "checkpoints (> 0: d is not Bellman-compatible for W, the hypothesis of Theorem 1 fails); `proxy "
+        "disagrees` counts checkpoints where the Lipschitz test w.r.t. rho_ground says otherwise.",
     )
     rep.section("Closest approach of the true error to the bound", tight_rows)
     return rep
