@@ -3,21 +3,36 @@
 * ``show`` prints an artifact's provenance (stage, variant, domain, parameters, code and input
   hashes) and a summary of its contents.
 * ``verify`` recomputes an artifact from its recorded provenance (same stage runner, same
-  parameters, the recorded inputs - whose hashes are checked first) in a temporary folder and
-  reports whether the bytes match. Exit status 0 when they match, 1 otherwise.
+  parameters, the recorded inputs - whose hashes are checked first) in a temporary folder, under the
+  workflow's thread settings (:mod:`rdabs.threads`, applied before numpy is imported), and compares
+  the two files with :func:`rdabs.store.compare_artifacts`: bytes first, then every dataset and
+  attribute by value (integers, strings and flags exactly, floats within a relative ``--rtol``,
+  default 1e-10). It prints ``MATCH (bytes)``, ``MATCH (within 1e-10; max difference ...)`` or
+  ``DIFFER (<the first differing dataset or attribute>)``. Exit status 0 on a match, 1 otherwise.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
-import sys
-import tempfile
-from pathlib import Path
+from rdabs.threads import apply_thread_defaults
 
-import numpy as np
+apply_thread_defaults()  # before numpy is imported: the stage jobs' thread settings
 
-from rdabs.store import ArtifactError, file_sha256, find_results_root, read_artifact
+import argparse  # noqa: E402
+import json  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from rdabs.store import (  # noqa: E402
+    COMPARE_RTOL,
+    ArtifactError,
+    compare_artifacts,
+    file_sha256,
+    find_results_root,
+    read_artifact,
+)
 
 
 def _summary(arr: np.ndarray) -> str:
@@ -68,11 +83,13 @@ def show(path) -> int:
     return 0
 
 
-def verify(path, results_root=None, keep: bool = False) -> int:
+def verify(path, results_root=None, keep: bool = False, rtol: float = COMPARE_RTOL) -> int:
     from rdabs.provenance import source_hash
     from rdabs.stages import get_stage
     from rdabs.stages.common import StageLog
 
+    if not (rtol >= 0):
+        raise ArtifactError(f"verify: --rtol must be >= 0, got {rtol!r}")
     path = Path(path)
     art = read_artifact(path)
     a = art.attrs
@@ -113,16 +130,18 @@ def verify(path, results_root=None, keep: bool = False) -> int:
                 results_root=str(root),
                 artifact_id=a["artifact_id"],
             )
-        same = file_sha256(out) == file_sha256(path)
+        cmp = compare_artifacts(path, out, rtol=rtol)
         if keep:
             dest = path.with_name(path.name + ".verify")
             dest.write_bytes(out.read_bytes())
             print(f"recomputed copy kept at {dest}")
-    print(
-        f"{'MATCH' if same and ok else 'DIFFER'}: {path} recomputed from provenance "
-        f"({'byte-identical' if same else 'bytes differ'})"
-    )
-    return 0 if (same and ok) else 1
+    for extra in cmp.differences[1:]:
+        print(f"  also: {extra}")
+    if not ok:
+        print(f"DIFFER (inputs changed since the artifact was made; recomputed: {cmp.summary()}): {path}")
+        return 1
+    print(f"{cmp.summary()}: {path} recomputed from provenance")
+    return 0 if cmp.match else 1
 
 
 def main(argv=None) -> int:
@@ -134,11 +153,17 @@ def main(argv=None) -> int:
     v.add_argument("path")
     v.add_argument("--results-root", default=None, help="folder that artifact ids are relative to")
     v.add_argument("--keep", action="store_true", help="keep the recomputed file next to the original")
+    v.add_argument(
+        "--rtol",
+        type=float,
+        default=COMPARE_RTOL,
+        help=f"relative tolerance of the float comparison where the bytes differ (default {COMPARE_RTOL:g})",
+    )
     args = ap.parse_args(argv)
     try:
         if args.cmd == "show":
             return show(args.path)
-        return verify(args.path, args.results_root, args.keep)
+        return verify(args.path, args.results_root, args.keep, args.rtol)
     except ArtifactError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -3,8 +3,10 @@ import os
 import sys
 from pathlib import Path
 
-# Two BLAS threads make small matrix products ~100x slower on 2-core machines; jobs inherit this.
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+# One BLAS thread for every job (jobs inherit it); the same defaults as `python -m rdabs` (rdabs.threads).
+from rdabs.threads import apply_thread_defaults
+
+apply_thread_defaults()
 
 from rdabs import paths
 from rdabs.config import (ConfigError, domain_block, domain_ids, domain_kind, ladders, load_schema, resolve_variant,
