@@ -123,6 +123,34 @@ def test_show_and_verify_artifacts_of_every_stage(quick):
         assert "MATCH" in ver.stdout
 
 
+def test_verify_with_two_blas_threads(quick):
+    """Two BLAS threads may change the last bits of a product; verify still reports a match (by
+    bytes or within its float tolerance) and never a spurious DIFFER."""
+    env = dict(env_for(quick), OPENBLAS_NUM_THREADS="2")
+    for target in VERIFY_TARGETS[3:6] + ["results/paper/doorkey/rd/fixed/beta=8.h5"]:
+        ver = subprocess.run(
+            [sys.executable, "-m", "rdabs", "verify", target], cwd=quick, env=env, capture_output=True, text=True
+        )
+        assert ver.returncode == 0, target + "\n" + ver.stdout + ver.stderr
+        assert re.search(r"^MATCH \((bytes|within 1e-10; max difference .*)\): ", ver.stdout, re.M), ver.stdout
+
+
+def test_every_quick_trace_matches_an_independent_evaluation(quick):
+    """Every row of every plan trace of the quick config: policy_return equals an independent greedy
+    (the stated tie rule) + sparse solve on an independently grounded Q (tests/independent_evaluation.py)."""
+    sys.path.insert(0, str(ROOT / "tests"))
+    from independent_evaluation import check_traces, plan_paths
+
+    res = quick / "results"
+    rows = 0
+    for v in ("paper", "exact"):
+        for d in ("doorkey", "sysadmin_n2", "sysadmin_n3"):
+            paths = plan_paths(res, v, d)
+            assert len(paths) >= 3 and all(p.exists() for p in paths), paths
+            rows += check_traces(paths, res)
+    assert rows > 1000
+
+
 def test_asking_for_one_artifact_builds_it_and_its_inputs_only(quick, tmp_path):
     repo = copy_repo(tmp_path)
     jobs = planned_jobs(repo, "results/paper/sysadmin_n2/rd/fixed/beta=2.h5")
