@@ -371,3 +371,28 @@ def test_dense_ladder_rule():
         dense_ladder(0, 1, 0)
     with pytest.raises(ValueError, match="beta_max"):
         dense_ladder(2, 1, 0.5)
+
+
+def test_fit_is_robust_to_rounding_of_tied_medoid_candidates():
+    """Exactly tied medoid candidates (identical columns of D) perturbed at relative 1e-13, as another
+    machine's rounding would: with the tolerant lowest-index rule the fit takes the same number of
+    outer iterations and ends with the same decoder and encoder; a plain argmin relabels codes within
+    their class, so the decoder never settles and the loop runs longer (the published Taxi
+    beta = 0.02 fit, docs/findings.md)."""
+    rng = np.random.default_rng(0)
+    pts = np.repeat(rng.random((20, 2)), 3, axis=0)  # every point three times: classes of identical columns
+    D = np.abs(pts[:, None, :] - pts[None, :, :]).sum(axis=2) * 10
+    plain_outer_changed = False
+    for seed in range(4):
+        noise = np.random.default_rng(seed).uniform(-1, 1, D.shape)
+        noise = (noise + noise.T) / 2
+        np.fill_diagonal(noise, 0.0)
+        Dp = D * (1 + 1e-13 * noise)
+        a = fit_flat(D, 0.3, max_outer=10, max_inner=5)
+        b = fit_flat(Dp, 0.3, max_outer=10, max_inner=5)
+        assert a.outer_iterations == b.outer_iterations and np.array_equal(a.decoder_full, b.decoder_full)
+        assert np.abs(a.encoder_full - b.encoder_full).max() < 1e-12
+        p = fit_flat(D, 0.3, max_outer=10, max_inner=5, tie_rtol=0.0)
+        q = fit_flat(Dp, 0.3, max_outer=10, max_inner=5, tie_rtol=0.0)
+        plain_outer_changed |= p.outer_iterations != q.outer_iterations
+    assert plain_outer_changed
