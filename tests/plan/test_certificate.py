@@ -3,6 +3,8 @@ with the pair metric from an independent same-action Ferns iteration with exact 
 
 from __future__ import annotations
 
+import importlib
+
 import numpy as np
 import pytest
 from conftest import ferns_metric, hausdorff_reference, metric_case, random_mdp, soft_rung_arrays, sysadmin3
@@ -125,12 +127,17 @@ def test_theorem1_bound_holds_at_every_checkpoint(case):
 
 
 @pytest.mark.parametrize("case", ["sysadmin3", "random"])
-def test_trace_certificate_matches_loop_reference(case):
+@pytest.mark.parametrize("sparse", [False, True])
+def test_trace_certificate_matches_loop_reference(case, sparse):
     P, R, gamma, d, rho, D_H = metric_case(case)
     S, A, _ = P.shape
     V, Q = value_iteration(P, R, gamma)
     ci = CertificateInputs(D_H=D_H, rho=rho, d=d)
     enc, dec, eps = soft_rung_arrays(d, 7, 2.0, duplicate=2)
+    if sparse:  # a kernel with a partial support (the sparse support path of the pair hypothesis)
+        enc = np.where(enc < 0.1, 0.0, enc)
+        enc /= enc.sum(axis=1, keepdims=True)
+        assert 0 < np.count_nonzero(enc) < enc.size
     tr = fixed_trace(P, R, gamma, Rung(2.0, enc, dec, eps), 3, V_star=V, Q_star=Q, certificate_inputs=ci)
     # replay Qbar_k naively and compare the rows
     qbar = np.zeros(enc.shape[1])
@@ -279,7 +286,7 @@ def test_both_certificates_never_violated_under_a_compatible_distortion(S, A, K,
     assert np.all(tr["value_error"] <= tr["pair_bound"] + scale)
 
 
-def test_bellman_excess_matches_brute_force_and_uses_the_triangle_only_when_symmetric():
+def test_bellman_excess_matches_brute_force_and_uses_the_triangle_only_when_symmetric(monkeypatch):
     from rdabs.plan import bellman_excess
 
     rng = np.random.default_rng(3)
@@ -291,6 +298,16 @@ def test_bellman_excess_matches_brute_force_and_uses_the_triangle_only_when_symm
     brute_sym = max(abs(b[x] - b[y]) - sym[x, y] for x in range(9) for y in range(9))
     assert bellman_excess(b, sym) == pytest.approx(brute_sym, abs=0)
     assert bellman_excess(b, sym, symmetric=True) == bellman_excess(b, sym, symmetric=False)
+    # the numpy path (small n) and the compiled path (large n) give the same number bit for bit
+    cm = importlib.import_module("rdabs.plan.certificate")
+
+    rng = np.random.default_rng(4)
+    b2, d2 = rng.normal(size=300) * 5, np.abs(rng.normal(size=(300, 300)))
+    d2s = np.minimum(d2, d2.T)
+    small = [bellman_excess(b2, d2), bellman_excess(b2, d2s)]
+    monkeypatch.setattr(cm, "NUMPY_MAX_PAIRS", 0)
+    assert [bellman_excess(b2, d2), bellman_excess(b2, d2s)] == small
+    assert bellman_excess(b, d) == pytest.approx(brute, abs=0)
     with pytest.raises(ValueError, match="non-finite"):
         bellman_excess(np.array([np.nan, 0.0]), np.zeros((2, 2)))
     with pytest.raises(ValueError, match="shape|must be"):

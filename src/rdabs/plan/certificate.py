@@ -57,7 +57,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from numba import njit
 
 from rdabs.plan.operators import check_mdp_arrays
 from rdabs.plan.soft_mdp import flat_state_projection
@@ -218,8 +217,13 @@ def lipschitz_excess(W, rho) -> float:
     return float(np.max(np.abs(W[:, None] - W[None, :]) - rho))
 
 
-@njit(cache=True)
-def _all_pairs_excess(b, d, symmetric):  # pragma: no cover - compiled
+#: Up to this many pairs the all-pairs test runs as blocked numpy (no compiled code to load in a job
+#: that certifies small MDPs); above it, one compiled pass (numba, loaded on first use).
+NUMPY_MAX_PAIRS = 1024
+_BLOCK_ROWS = 256
+
+
+def _all_pairs_excess_loop(b, d, symmetric):  # pragma: no cover - compiled by _compiled_all_pairs
     n = b.shape[0]
     best = -d[0, 0]
     for i in range(n):
@@ -230,14 +234,25 @@ def _all_pairs_excess(b, d, symmetric):  # pragma: no cover - compiled
     return best
 
 
-@njit(cache=True)
-def _support_excess(b, indptr, targets, d_support):  # pragma: no cover - compiled
-    n = b.shape[0]
-    best = 0.0 if indptr[n] == 0 else -np.inf
-    for x in range(n):
-        bx = b[x]
-        for k in range(indptr[x], indptr[x + 1]):
-            best = max(best, abs(bx - b[targets[k]]) - d_support[k])
+_COMPILED = {}
+
+
+def _compiled_all_pairs():
+    """:func:`_all_pairs_excess_loop` compiled with numba (cached on disk), on first use."""
+    if "all_pairs" not in _COMPILED:
+        from numba import njit
+
+        _COMPILED["all_pairs"] = njit(cache=True)(_all_pairs_excess_loop)
+    return _COMPILED["all_pairs"]
+
+
+def _blocked_excess(b, d):
+    """The same maximum by blocks of rows in numpy (the same float operations entry by entry)."""
+    best = -np.inf
+    for i0 in range(0, b.size, _BLOCK_ROWS):
+        blk = np.abs(b[i0 : i0 + _BLOCK_ROWS, None] - b[None, :])
+        blk -= d[i0 : i0 + _BLOCK_ROWS]
+        best = max(best, float(blk.max()))
     return best
 
 
@@ -245,30 +260,37 @@ def bellman_excess(b, d, *, symmetric=None) -> float:
     """``max_{x,y} ( |b(x) - b(y)| - d(x, y) )`` over **all** ``n^2`` pairs, for ``b = B W`` ``(n,)`` and
     ``d`` ``(n, n)``: ``d`` is Bellman-compatible for ``W`` (paper eq. (10)) iff this is <= 0.
 
-    One compiled pass over ``d`` (no ``n x n`` temporary); for an exactly symmetric ``d``
-    (``symmetric=None`` checks it) only the upper triangle with the diagonal is read, which gives the
-    same maximum because ``|b(x) - b(y)|`` is symmetric."""
+    No ``n x n`` temporary: blocks of rows in numpy up to :data:`NUMPY_MAX_PAIRS` pairs, one compiled
+    pass above; for an exactly symmetric ``d`` (``symmetric=None`` checks it) the compiled pass reads
+    only the upper triangle with the diagonal, which gives the same maximum because ``|b(x) - b(y)|``
+    is symmetric. Every entry is the same IEEE expression on either path, so the result does not
+    depend on the path."""
     b = np.ascontiguousarray(b, dtype=np.float64)
     d = np.ascontiguousarray(d, dtype=np.float64)
     if b.ndim != 1 or b.size == 0 or d.shape != (b.size, b.size):
         raise ValueError(f"bellman_excess: b must be (n,) with n >= 1 and d (n, n), got {b.shape} and {d.shape}")
     if not np.isfinite(b).all():
         raise ValueError("bellman_excess: b contains non-finite entries")
+    if b.size <= NUMPY_MAX_PAIRS:
+        return _blocked_excess(b, d)
     if symmetric is None:
         symmetric = bool(np.array_equal(d, d.T))
-    return float(_all_pairs_excess(b, d, bool(symmetric)))
+    return float(_compiled_all_pairs()(b, d, bool(symmetric)))
 
 
 def _support_of(nu_U, reps, d):
     """The support of the pair round-trip kernel ``kappa(.|x)`` of ``nu_U`` ``(n, U)`` (dense or CSR):
-    ``(indptr (n+1,), targets (nnz,), d_support (nnz,))`` with ``targets`` the representative pairs
-    ``reps[u]`` where ``nu_U(u|x) > 0`` and ``d_support`` the distortions ``d(x, reps[u])``."""
+    the pairs ``(x, reps[u])`` with ``nu_U(u|x) > 0`` and their distortions. Returns ``("dense", reps,
+    d[:, reps] (n, U))`` when every entry of ``nu_U`` is positive (soft Blahut-Arimoto encoders), else
+    ``("sparse", rows (nnz,), targets (nnz,), d_support (nnz,))``."""
+    reps = np.asarray(reps, dtype=np.int64)
     M = sp.csr_matrix(nu_U if sp.issparse(nu_U) else np.asarray(nu_U, dtype=np.float64))
     M.eliminate_zeros()
-    indptr = np.ascontiguousarray(M.indptr, dtype=np.int64)
-    targets = np.ascontiguousarray(np.asarray(reps, dtype=np.int64)[M.indices])
-    rows = np.repeat(np.arange(M.shape[0]), np.diff(indptr))
-    return indptr, targets, np.ascontiguousarray(d[rows, targets])
+    if M.nnz == M.shape[0] * M.shape[1]:
+        return ("dense", reps, np.ascontiguousarray(d[:, reps]))
+    rows = np.repeat(np.arange(M.shape[0]), np.diff(M.indptr))
+    targets = reps[M.indices]
+    return ("sparse", rows, targets, np.ascontiguousarray(d[rows, targets]))
 
 
 class RungCertifier:
@@ -313,6 +335,25 @@ class RungCertifier:
             self.pair_abstraction_term = pair_abstraction_error(nu_U, self.reps, self.d)
             self.support = _support_of(nu_U, self.reps, self.d)
 
+    def support_excess(self, b) -> float:
+        """``max |b(x) - b(y)| - d(x, y)`` over the support of the pair kernel (``y = reps[u]``,
+        ``nu_U(u|x) > 0``); 0 for the identity abstraction (``kappa(.|x) = delta_x``)."""
+        if self.support is None:
+            return 0.0
+        if self.support[0] == "dense":
+            _, reps, d_rep = self.support
+            b_rep = b[reps]
+            best = -np.inf
+            for i0 in range(0, b.size, _BLOCK_ROWS):
+                blk = np.abs(b[i0 : i0 + _BLOCK_ROWS, None] - b_rep[None, :])
+                blk -= d_rep[i0 : i0 + _BLOCK_ROWS]
+                best = max(best, float(blk.max()))
+            return best
+        _, rows, targets, d_support = self.support
+        if rows.size == 0:
+            return 0.0
+        return float(np.max(np.abs(b[rows] - b[targets]) - d_support))
+
     def backup(self, W):
         """``(B W)(x) = r(x) + gamma sum_s' P(s'|x) W(s')`` ``(n,)`` (paper eq. (1))."""
         return self.r + self.gamma * (self.P_all @ W)
@@ -336,10 +377,7 @@ class RungCertifier:
         pair_learning = float(np.max(np.abs(Q_next - Q_gr)))
         pair_bound = (pair_learning + self.pair_abstraction_term) / (1.0 - self.gamma)
         pair_true = float(np.max(np.abs(Q_gr - self.Q_star)))
-        if self.support is None:
-            p_excess = 0.0  # kappa(.|x) = delta_x: |FQ(x) - FQ(x)| - d(x, x) = 0
-        else:
-            p_excess = float(_support_excess(FQ, *self.support))
+        p_excess = self.support_excess(FQ)
         p_hyp = p_excess <= self.tol * max(1.0, float(np.max(np.abs(FQ))))
         pair_cap = float(np.max(np.abs(Q_gr))) + self.Q_star_norm
         return {
