@@ -8,13 +8,15 @@ the offending key (as a dotted path) and, where the schema lists them, the allow
 from __future__ import annotations
 
 import copy
+import math
+import reprlib
 from pathlib import Path
 
 import jsonschema
 import yaml
 
 from rdabs.paths import format_beta
-from rdabs.rd.ladder import dense_ladder
+from rdabs.rd.ladder import MAX_RUNGS, dense_ladder
 
 TOY_DOMAINS = ("four_rooms", "taxi", "doorkey")
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -84,11 +86,28 @@ def _describe(error: jsonschema.ValidationError, prefix: str) -> str:
     if v == "required":
         return f"config key {where}: {error.message}"
     if v == "oneOf":
+        why = _oneof_reason(error)
         return (
-            f"config key {where}: {error.instance!r} is not a valid ladder: give a list of betas, "
+            f"config key {where}: {reprlib.repr(error.instance)} is not a valid ladder{why}: give a list of betas, "
             f"e.g. [0, 5, 10], or {{min: 0, max: 10, step: 0.5}}"
         )
     return f"config key {where}: {error.message}"
+
+
+def _oneof_reason(error: jsonschema.ValidationError) -> str:
+    """`` (<key>: <problem>)`` from the ``oneOf`` member whose type matches the instance (a list
+    ladder's bad item or length, a range's bad bound), or ``""``."""
+    kind = "array" if isinstance(error.instance, list) else "object" if isinstance(error.instance, dict) else None
+    for sub in error.context or ():
+        if kind is not None and not (sub.validator == "type" and not sub.relative_path):
+            member = error.validator_value[sub.relative_schema_path[0]]
+            if member.get("type") == kind:
+                rel = _path(list(sub.relative_path)) if sub.relative_path else ""
+                msg = sub.message if len(sub.message) < 200 else f"{sub.validator} {sub.validator_value!r} violated"
+                if sub.validator == "maxItems":
+                    msg = f"{len(sub.instance)} betas, more than the limit of {sub.validator_value}"
+                return f" ({rel + ': ' if rel else ''}{msg})"
+    return ""
 
 
 def _errors(instance, schema, prefix="") -> list[str]:
@@ -117,8 +136,13 @@ def validate_config(config: dict, schema: dict | None = None) -> dict:
     """
     schema = schema if schema is not None else load_schema()
     config = coerce_command_line(config)
-    problems = _errors(config, schema)
+    problems = non_finite_numbers(config) + _errors(config, schema)
     if not problems:
+        if "sysadmin" in config["domains"] and not config["sysadmin_n"]:
+            problems.append(
+                "config key sysadmin_n: is empty, but domains lists 'sysadmin'; give at least one ring size "
+                "(e.g. sysadmin_n=[2,3]) or leave 'sysadmin' out of domains"
+            )
         overrides = config["variant_overrides"]
         for name in config["variants"]:
             if name not in overrides:
@@ -138,15 +162,38 @@ def validate_config(config: dict, schema: dict | None = None) -> dict:
     return config
 
 
+def non_finite_numbers(config, prefix: str = "") -> list[str]:
+    """One message per NaN or infinite number anywhere in ``config`` (nested mappings and lists),
+    naming its dotted key (``defaults.domains.taxi.rd.fixed_betas[1]``). No config value may be
+    NaN or infinite: the JSON schema's bounds cannot refuse NaN (every comparison with it is false)."""
+    out = []
+    if isinstance(config, dict):
+        for k, v in config.items():
+            out += non_finite_numbers(v, f"{prefix}.{k}" if prefix else str(k))
+    elif isinstance(config, (list, tuple)):
+        for i, v in enumerate(config):
+            out += non_finite_numbers(v, f"{prefix}[{i}]")
+    elif isinstance(config, float) and not math.isfinite(config):
+        out.append(
+            f"config key {prefix or '<top level>'}: {config!r} is not a finite number (NaN and infinities are not allowed)"
+        )
+    return out
+
+
 def _semantic_checks(resolved: dict, prefix: str) -> list[str]:
     out = []
     for dom, block in resolved["domains"].items():
         for fam in ("fixed_betas", "adaptive_betas"):
             spec = block["rd"][fam]
+            key = f"{prefix}.domains.{dom}.rd.{fam}"
             if isinstance(spec, dict) and spec["max"] < spec["min"]:
-                out.append(f"config key {prefix}.domains.{dom}.rd.{fam}: max {spec['max']} < min {spec['min']}")
+                out.append(f"config key {key}: max {spec['max']} < min {spec['min']}")
                 continue
-            betas = expand_ladder(spec)
+            try:
+                betas = expand_ladder(spec)
+            except ConfigError as e:
+                out.append(f"config key {key}: {e}")
+                continue
             names = [format_beta(b) for b in betas]
             if len(set(names)) != len(names):
                 out.append(f"config key {prefix}.domains.{dom}.rd.{fam}: betas {betas} alias in file names {names}")
@@ -192,13 +239,22 @@ def domain_block(resolved: dict, domain_id: str) -> dict:
 
 
 def expand_ladder(spec) -> list[float]:
-    """A beta ladder from a list or a ``{min, max, step}`` dense-ladder rule (docs/method.md#ladders)."""
+    """A beta ladder from a list or a ``{min, max, step}`` dense-ladder rule (docs/method.md#ladders).
+
+    At most :data:`rdabs.rd.ladder.MAX_RUNGS` rungs, every beta finite and >= 0 (``ConfigError``
+    otherwise; a dense ladder is refused before it is generated)."""
     if isinstance(spec, dict):
         try:
             return dense_ladder(float(spec["min"]), float(spec["max"]), float(spec["step"]))
         except ValueError as e:
             raise ConfigError(f"bad ladder {spec}: {e}") from None
-    return sorted({float(b) for b in spec})
+    betas = sorted({float(b) for b in spec})
+    bad = [b for b in betas if not (math.isfinite(b) and b >= 0)]
+    if bad:
+        raise ConfigError(f"bad ladder {list(spec)}: betas must be finite and >= 0, got {bad}")
+    if len(betas) > MAX_RUNGS:
+        raise ConfigError(f"bad ladder: {len(betas)} betas, more than the limit of {MAX_RUNGS}")
+    return betas
 
 
 def ladders(resolved: dict, domain_id: str) -> dict[str, list[float]]:
@@ -267,6 +323,7 @@ __all__ = [
     "ConfigError",
     "deep_merge",
     "validate_config",
+    "non_finite_numbers",
     "resolve_variant",
     "domain_ids",
     "domain_kind",

@@ -3,7 +3,9 @@ description: >-
   Configuration of the rdabs reproduction pipeline (config.yaml). Every key has a description: what it
   controls, its unit, and for a method choice which option produced the published numbers. The first
   sentence of a description is the key's short name, which results/comparison.md uses when it names the
-  choices behind a paper-vs-exact difference (rdabs.analysis.comparison).
+  choices behind a paper-vs-exact difference (rdabs.analysis.comparison). Every number anywhere in the
+  config must be finite: NaN and infinities are refused before any job starts, naming the key
+  (rdabs.config.non_finite_numbers).
 type: object
 additionalProperties: false
 required: [variants, domains, sysadmin_n, defaults, variant_overrides]
@@ -28,7 +30,8 @@ properties:
     items: {type: integer, minimum: 2, maximum: 12}
     description: >-
       SysAdmin ring sizes. Numbers of machines N; each gives a domain sysadmin_n<N> with 2^N states and
-      N + 1 actions. The published sweep is N = 2..7.
+      N + 1 actions. The published sweep is N = 2..7. May be empty only if domains does not list
+      `sysadmin`.
   defaults:
     $ref: "#/$defs/variant"
     description: >-
@@ -44,10 +47,13 @@ $defs:
   ladder:
     description: >-
       A beta ladder. Either a list of inverse temperatures beta >= 0 (in the raw units of the metric d,
-      which is never normalised), or an evenly spaced range {min, max, step}, both ends included.
+      which is never normalised), or an evenly spaced range {min, max, step}, both ends included. At
+      most 10,000 rungs (rdabs.rd.ladder.MAX_RUNGS): a range with more, or whose step does not advance
+      max in floating point (max + step == max), is refused before any rung is generated.
     oneOf:
       - type: array
         minItems: 1
+        maxItems: 10000
         items: {type: number, minimum: 0}
       - type: object
         additionalProperties: false
