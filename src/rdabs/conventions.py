@@ -45,21 +45,21 @@ def validate_mdp(P, R, gamma, *, where: str = "MDP") -> None:
     bad = ~np.isfinite(P)
     if bad.any():
         idx = tuple(int(i) for i in np.argwhere(bad)[0])
-        raise MDPValidationError(f"{where}: P{list(idx)} is not finite: {P[idx]!r}")
+        raise MDPValidationError(f"{where}: P{list(idx)} is not finite: {float(P[idx])!r}")
     bad = ~np.isfinite(R)
     if bad.any():
         idx = tuple(int(i) for i in np.argwhere(bad)[0])
-        raise MDPValidationError(f"{where}: R{list(idx)} is not finite: {R[idx]!r}")
+        raise MDPValidationError(f"{where}: R{list(idx)} is not finite: {float(R[idx])!r}")
     bad = P < 0
     if bad.any():
         idx = tuple(int(i) for i in np.argwhere(bad)[0])
-        raise MDPValidationError(f"{where}: P{list(idx)} is negative: {P[idx]!r}")
+        raise MDPValidationError(f"{where}: P{list(idx)} is negative: {float(P[idx])!r}")
     sums = P.sum(axis=2)
     bad = np.abs(sums - 1.0) > STOCHASTIC_ATOL
     if bad.any():
         s, a = (int(i) for i in np.argwhere(bad)[0])
         raise MDPValidationError(
-            f"{where}: P is not row-stochastic: sum_s2 P[{s}, {a}, s2] = {sums[s, a]!r} "
+            f"{where}: P is not row-stochastic: sum_s2 P[{s}, {a}, s2] = {float(sums[s, a])!r} "
             f"(|sum - 1| > {STOCHASTIC_ATOL:g})"
         )
     try:

@@ -205,7 +205,7 @@ def test_input_validation():
         bl.state_bisimulation(np.ones((3, 1, 3)) / 3, np.zeros((3, 1)), decimals=-1)
     P = np.ones((3, 1, 3)) / 3
     P[0, 0, 0] = np.nan
-    with pytest.raises(ValueError, match="non-finite"):
+    with pytest.raises(ValueError, match=r"state_bisimulation: P\[0, 0, 0\] is not finite: nan"):
         bl.state_bisimulation(P, np.zeros((3, 1)))
 
 

@@ -96,5 +96,5 @@ def test_ground_errors():
         state_update(d, 4, 2, "hausdorff")
     bad = d.copy()
     bad[0, 1] = np.nan
-    with pytest.raises(ValueError, match="non-finite"):
+    with pytest.raises(ValueError, match=r"d\[0, 1\] is not finite: nan"):
         hausdorff_state_distance(bad, 3, 2)

@@ -148,7 +148,7 @@ def test_operators_name_bad_arguments():
         concrete_update(P, R[:, :1], gamma, np.zeros(6))
     with pytest.raises(ValueError, match="Qbar"):
         ground(np.ones((6, 2)) / 2, np.zeros(3))
-    with pytest.raises(ValueError, match="decoder indices"):
+    with pytest.raises(ValueError, match=r"decoder\[1\] = 9 is not a valid index"):
         lift(np.array([0, 9]), np.zeros(6))
 
 

@@ -286,7 +286,7 @@ def test_trace_arguments_are_checked():
         fixed_trace(P, R, gamma, good, 0, V_star=V, Q_star=Q)
     with pytest.raises(ValueError, match="encoder row 0"):
         fixed_trace(P, R, gamma, Rung(1.0, np.ones((8, 2)), np.array([0, 5]), 0.1), 2, V_star=V, Q_star=Q)
-    with pytest.raises(ValueError, match="decoder indices"):
+    with pytest.raises(ValueError, match=r"decoder\[1\] = 8 is not a valid pair index"):
         fixed_trace(P, R, gamma, Rung(1.0, np.full((8, 2), 0.5), np.array([0, 8]), 0.1), 2, V_star=V, Q_star=Q)
     with pytest.raises(ValueError, match="increasing beta"):
         adaptive_trace(P, R, gamma, [good, Rung(0.5, good.encoder, good.decoder, 0.1)], 2, V_star=V, Q_star=Q)

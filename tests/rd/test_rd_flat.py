@@ -342,8 +342,8 @@ def test_prune_rule():
         (dict(max_inner=1.5), "max_inner"),
         (dict(outer_stop="never"), "outer_stop"),
         (dict(tie_break="first"), "tie_break"),
-        (dict(init=(np.full((2, 2), 0.5), np.array([0, 5]))), "pair indices"),
-        (dict(init=(np.full((2, 2), 0.3), np.array([0, 1]))), "sum to 1"),
+        (dict(init=(np.full((2, 2), 0.5), np.array([0, 5]))), r"init decoder\[1\] = 5 is not a valid pair index"),
+        (dict(init=(np.full((2, 2), 0.3), np.array([0, 1]))), r"init encoder row 0 sums to 0.6, not 1"),
     ],
 )
 def test_bad_input_is_named(kwargs, match):

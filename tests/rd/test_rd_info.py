@@ -142,7 +142,10 @@ def test_mean_distortion():
     "args,match",
     [
         ((np.ones((4, 2)) / 2, np.array([0, 1, 2]), np.zeros((4, 4)), 2, 2), "decoder"),
-        ((np.ones((4, 2)) / 2, np.array([0, 9]), np.zeros((4, 4)), 2, 2), "pair indices"),
+        (
+            (np.ones((4, 2)) / 2, np.array([0, 9]), np.zeros((4, 4)), 2, 2),
+            r"decoder\[1\] = 9 is not a valid pair index",
+        ),
         ((np.ones((4, 2)) / 2, np.array([0, 1]), np.zeros((4, 4)), 3, 2), "n_states"),
         ((np.ones((4, 2)) / 2, np.array([0.0, 1.0]), np.zeros((4, 4)), 2, 2), "integer"),
     ],

@@ -128,7 +128,7 @@ def test_init_and_validation():
     g = np.array([[0, 1], [4, 5]])
     fit = fit_structured(D, S, A, 1.0, 1.0, n_abstract_states=2, n_abstract_actions=2, max_iter=5, init=(nu_S, nu_A, g))
     assert fit.objective.shape[0] >= 2
-    with pytest.raises(ValueError, match="init shapes"):
+    with pytest.raises(ValueError, match=r"init nu_S must have shape \(3, 3\)"):
         fit_structured(D, S, A, 1.0, 1.0, n_abstract_states=3, n_abstract_actions=2, init=(nu_S, nu_A, g))
     with pytest.raises(ValueError, match="lam"):
         fit_structured(D, S, A, 1.0, -1.0, n_abstract_states=2, n_abstract_actions=2)

@@ -286,10 +286,11 @@ $defs:
               dropped and the encoder rows renormalised (absolute probability). Published: 1e-4.
           q_floor:
             type: number
-            minimum: 0
+            exclusiveMinimum: 0
+            exclusiveMaximum: 1
             description: >-
-              Code marginal floor. Entrywise lower bound of q inside the solver (probability). Published:
-              1e-15.
+              Code marginal floor. Entrywise lower bound of q inside the solver (a probability in
+              (0, 1)). Published: 1e-15.
           tie_rtol:
             type: number
             minimum: 0

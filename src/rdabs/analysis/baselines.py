@@ -38,6 +38,9 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
+from rdabs import checks
+from rdabs.conventions import validate_mdp
+
 __all__ = [
     "canonical_labels",
     "refine_once",
@@ -104,19 +107,24 @@ def n_blocks(labels) -> int:
     return int(np.unique(np.asarray(labels)).size)
 
 
-def _check_PR(P, R):
-    P = np.asarray(P, dtype=np.float64)
-    R = np.asarray(R, dtype=np.float64)
-    if P.ndim != 3 or P.shape[0] != P.shape[2]:
-        raise ValueError(f"P must have shape (S, A, S), got {P.shape}")
-    S, A, _ = P.shape
-    if R.shape != (S, A):
-        raise ValueError(f"R must have shape (S, A) = {(S, A)} to match P, got {R.shape}")
-    if not np.all(np.isfinite(P)):
-        raise ValueError("P contains non-finite entries")
-    if not np.all(np.isfinite(R)):
-        raise ValueError("R contains non-finite entries")
+def _check_PR(P, R, where: str):
+    """``(P, R)`` as float64 arrays after the MDP convention check of
+    :func:`rdabs.conventions.validate_mdp` (shapes, finite, ``P >= 0``, rows of ``P`` summing to 1)."""
+    try:
+        P = np.ascontiguousarray(P, dtype=np.float64)
+        R = np.ascontiguousarray(R, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{where}: P and R must be numeric arrays: {e}") from None
+    validate_mdp(P, R, 0.0, where=where)  # no discount here: any value in [0, 1) passes
     return P, R
+
+
+def _check_P(P, where: str):
+    """``P`` (S, A, S) checked as in :func:`_check_PR` (with a zero reward)."""
+    P = np.asarray(P, dtype=np.float64)
+    if P.ndim != 3:
+        raise ValueError(f"{where}: P must have shape (S, A, S), got {P.shape}")
+    return _check_PR(P, np.zeros(P.shape[:2]), where)[0]
 
 
 def _check_decimals(decimals) -> int:
@@ -212,9 +220,7 @@ def refine_once(P, labels, *, decimals: int = 9, atol: float | None = None) -> n
     A partition is stable (a bisimulation, if it also respects rewards) iff ``refine_once`` leaves it
     unchanged. Used by the tests and for checking stored partitions.
     """
-    P = np.asarray(P, dtype=np.float64)
-    if P.ndim != 3 or P.shape[0] != P.shape[2]:
-        raise ValueError(f"P must have shape (S, A, S), got {P.shape}")
+    P = _check_P(P, "refine_once")
     S, A, _ = P.shape
     labels = canonical_labels(labels)
     if labels.shape != (S,):
@@ -275,7 +281,7 @@ def state_bisimulation_result(
     P, R, *, decimals: int = 9, atol: float | None = None, log: Callable[[str], None] | None = None
 ) -> BisimulationResult:
     """:func:`state_bisimulation` with its block count, round count and normalised rate."""
-    P, R = _check_PR(P, R)
+    P, R = _check_PR(P, R, "state_bisimulation")
     decimals = _check_decimals(decimals)
     atol = _check_atol(atol)
     S, A, _ = P.shape
@@ -309,7 +315,8 @@ def is_bisimulation(P, R, labels, *, atol: float = 1e-9) -> bool:
     ``|P(B|s,a) - P(B|t,a)| <= atol`` for all actions and blocks. (Checks that it is *a* bisimulation,
     not that it is the coarsest one.)
     """
-    P, R = _check_PR(P, R)
+    P, R = _check_PR(P, R, "is_bisimulation")
+    atol = checks.real("atol", atol, minimum=0.0)
     S, A, _ = P.shape
     labels = canonical_labels(labels)
     if labels.shape != (S,):
@@ -332,20 +339,16 @@ def is_bisimulation(P, R, labels, *, atol: float = 1e-9) -> bool:
 
 
 def _check_D(D) -> np.ndarray:
-    D = np.asarray(D, dtype=np.float64)
-    if D.ndim != 2 or D.shape[0] != D.shape[1]:
+    D = checks.array("D", D, ndim=2)
+    if D.shape[0] != D.shape[1]:
         raise ValueError(f"D must be a square (n, n) pair metric, got shape {D.shape}")
-    if not np.all(np.isfinite(D)):
-        bad = tuple(int(i) for i in np.argwhere(~np.isfinite(D))[0])
-        raise ValueError(f"D{list(bad)} is not finite: {D[bad]!r}")
     return D
 
 
 def homomorphism_threshold(D, rel_tol: float = 1e-8) -> float:
     """The zero-distance threshold ``rel_tol * max(1, max D)`` of docs/method.md#homomorphism."""
     D = _check_D(D)
-    if not (rel_tol >= 0 and np.isfinite(rel_tol)):
-        raise ValueError(f"rel_tol must be a finite number >= 0, got {rel_tol!r}")
+    rel_tol = checks.real("rel_tol", rel_tol, minimum=0.0)
     dmax = float(D.max()) if D.size else 0.0
     return float(rel_tol) * max(1.0, dmax)
 
@@ -382,17 +385,26 @@ def homomorphism_components(D, rel_tol: float = 1e-8) -> tuple[np.ndarray, int]:
 # ----------------------------------------------------------------------------------------------
 
 
+def _rate(labels_or_count, size, size_name: str, what: str) -> float:
+    m = checks.count(size_name, size)
+    if np.isscalar(labels_or_count):
+        k = checks.count(f"the number of {what}", labels_or_count)
+    else:
+        labels = np.asarray(labels_or_count)
+        if labels.shape != (m,):
+            raise ValueError(f"{what} labels must have shape ({size_name},) = ({m},), got {labels.shape}")
+        k = n_blocks(labels)
+    if k > m:
+        raise ValueError(f"{k} {what} but only {size_name} = {m}")
+    return float(k) / float(m)
+
+
 def state_bisimulation_rate(labels_or_count, n_states: int) -> float:
-    """#blocks / |S| (the actions are kept, so this is also the state-action rate)."""
-    k = labels_or_count if np.isscalar(labels_or_count) else n_blocks(labels_or_count)
-    if n_states <= 0:
-        raise ValueError(f"n_states must be positive, got {n_states}")
-    return float(k) / float(n_states)
+    """#blocks / |S| (the actions are kept, so this is also the state-action rate). ``labels_or_count``
+    is the block labels (S,) or the block count, an integer in [1, S]."""
+    return _rate(labels_or_count, n_states, "n_states", "blocks")
 
 
 def homomorphism_rate(labels_or_count, n_pairs: int) -> float:
-    """#components / n."""
-    k = labels_or_count if np.isscalar(labels_or_count) else n_blocks(labels_or_count)
-    if n_pairs <= 0:
-        raise ValueError(f"n_pairs must be positive, got {n_pairs}")
-    return float(k) / float(n_pairs)
+    """#components / n. ``labels_or_count`` is the component labels (n,) or the count, in [1, n]."""
+    return _rate(labels_or_count, n_pairs, "n_pairs", "components")

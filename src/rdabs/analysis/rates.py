@@ -18,6 +18,8 @@ import math
 
 import numpy as np
 
+from rdabs import checks
+
 __all__ = ["positive_int", "projected_rates"]
 
 
@@ -41,9 +43,9 @@ def projected_rates(rd_row, n_states: int, n_actions: int) -> dict:
     for c in ("state_bits_projected", "action_bits_projected"):
         if c not in rd_row:
             raise ValueError(f"rd row is missing {c!r}; has {list(rd_row.keys())}")
-    sb = float(rd_row["state_bits_projected"])
-    ab = float(rd_row["action_bits_projected"])
-    raw = float(rd_row["rate_bits"]) if "rate_bits" in rd_row else math.nan
+    sb = checks.real("rd row state_bits_projected", rd_row["state_bits_projected"], minimum=0.0)
+    ab = checks.real("rd row action_bits_projected", rd_row["action_bits_projected"], minimum=0.0)
+    raw = checks.real("rd row rate_bits", rd_row["rate_bits"], minimum=0.0) if "rate_bits" in rd_row else math.nan
     return {
         "state_bits": sb,
         "action_bits": ab,

@@ -20,6 +20,8 @@ from collections.abc import Callable
 import numpy as np
 import pandas as pd
 
+from rdabs import checks
+
 __all__ = [
     "ordered_checkpoints",
     "first_reaching",
@@ -61,8 +63,7 @@ def first_reaching(trace_df: pd.DataFrame, threshold: float, *, column: str = "p
     The returned Series keeps the trace's index label as ``.name``.
     """
     require_columns(trace_df, ["cost", "sweep", column], "trace_df")
-    if not np.isfinite(threshold):
-        raise ValueError(f"threshold must be finite, got {threshold!r}")
+    threshold = checks.real("threshold", threshold)
     ordered = ordered_checkpoints(trace_df)
     vals = ordered[column].to_numpy(dtype=np.float64)
     ok = np.flatnonzero(np.isfinite(vals) & (vals >= threshold))
@@ -78,11 +79,9 @@ def first_optimal_checkpoint(trace_df: pd.DataFrame, optimal_return: float, tol:
     ``optimal_return`` is ``(1/|S|) sum_s V*(s)``. Returns the row (a Series whose ``.name`` is the
     trace index label) or ``None`` when no checkpoint reaches the optimum.
     """
-    if not np.isfinite(optimal_return):
-        raise ValueError(f"optimal_return must be finite, got {optimal_return!r}")
-    if not (tol >= 0):
-        raise ValueError(f"tol must be >= 0, got {tol!r}")
-    return first_reaching(trace_df, float(optimal_return) - float(tol))
+    optimal_return = checks.real("optimal_return", optimal_return)
+    tol = checks.real("tol", tol, minimum=0.0)
+    return first_reaching(trace_df, optimal_return - tol)
 
 
 def near_optimal_checkpoint(
@@ -96,11 +95,9 @@ def near_optimal_checkpoint(
     negative reference ``fraction * reference`` would be *above* the reference. Returns ``None`` when
     no checkpoint qualifies.
     """
-    if not np.isfinite(reference_return):
-        raise ValueError(f"reference_return must be finite, got {reference_return!r}")
-    if not (0 < fraction <= 1):
-        raise ValueError(f"fraction must be in (0, 1], got {fraction!r}")
-    return first_reaching(trace_df, float(fraction) * float(reference_return))
+    reference_return = checks.real("reference_return", reference_return)
+    fraction = checks.real("fraction", fraction, minimum=0.0, exclusive_minimum=True, maximum=1.0)
+    return first_reaching(trace_df, fraction * reference_return)
 
 
 def final_checkpoint(trace_df: pd.DataFrame) -> pd.Series:
@@ -127,9 +124,9 @@ def nearest_fixed_beta(beta: float, fixed_ladder, *, atol: float = BETA_ATOL) ->
         raise ValueError("fixed_ladder is empty")
     if not np.all(np.isfinite(ladder)):
         raise ValueError(f"fixed_ladder contains non-finite values: {ladder}")
-    if not np.isfinite(beta):
-        raise ValueError(f"beta must be finite, got {beta!r}")
-    dist = np.abs(ladder - float(beta))
+    beta = checks.real("beta", beta)
+    atol = checks.real("atol", atol, minimum=0.0)
+    dist = np.abs(ladder - beta)
     cand = ladder[dist <= dist.min() + atol]
     return float(cand.min())
 
@@ -140,6 +137,8 @@ def rd_row_for_beta(rd_df: pd.DataFrame, beta: float, *, atol: float = BETA_ATOL
     Raises ValueError (naming the beta and the available betas) if there is none or more than one.
     """
     require_columns(rd_df, ["beta"], what)
+    beta = checks.real("beta", beta)
+    atol = checks.real("atol", atol, minimum=0.0)
     b = rd_df["beta"].to_numpy(dtype=np.float64)
     hit = np.flatnonzero(np.abs(b - float(beta)) <= atol)
     if hit.size != 1:

@@ -327,7 +327,11 @@ def compute_metric(
         raise ValueError(f"tol must be a positive number, got {tol!r}") from None
     if not (tol > 0.0) or not np.isfinite(tol):
         raise ValueError(f"tol must be a positive number, got {tol!r}")
-    if isinstance(max_iter, bool) or int(max_iter) != max_iter or max_iter < 1:
+    try:  # int(nan) and int("x") raise a ValueError that would not name the argument
+        ok = not isinstance(max_iter, bool) and int(max_iter) == max_iter and max_iter >= 1
+    except (TypeError, ValueError, OverflowError):
+        ok = False
+    if not ok:
         raise ValueError(f"max_iter must be an integer >= 1, got {max_iter!r}")
     max_iter = int(max_iter)
     if not (isinstance(symmetry, str) and symmetry in ("auto", "none")) and isinstance(symmetry, str):

@@ -31,6 +31,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from rdabs import checks
+
 GROUND_COSTS = ("same_action", "matching", "hausdorff")
 _CODES = {"same_action": 0, "matching": 1, "hausdorff": 2}
 
@@ -287,15 +289,23 @@ def _pair_metric_from_table(T, idx, R, gamma):
 
 
 def _check_pair_metric(d, n_states, n_actions):
-    d = np.ascontiguousarray(d, dtype=np.float64)
-    S, A = int(n_states), int(n_actions)
-    if S < 1 or A < 1:
-        raise ValueError(f"n_states and n_actions must be >= 1, got {n_states!r}, {n_actions!r}")
+    S = checks.count("n_states", n_states)
+    A = checks.count("n_actions", n_actions)
+    d = checks.array("d", d)
     if d.shape != (S * A, S * A):
         raise ValueError(f"d must have shape (n, n) = {(S * A, S * A)} for S={S}, A={A}, got {d.shape}")
-    if not np.isfinite(d).all():
-        raise ValueError("d contains non-finite entries")
     return d, S, A
+
+
+def _check_table(T, idx, R, gamma):
+    """``T`` (D, D) finite, ``idx`` (S, A) indices into T, ``R`` (S, A) finite, ``gamma`` finite >= 0."""
+    T = checks.array("T", T, ndim=2)
+    if T.shape[0] != T.shape[1]:
+        raise ValueError(f"T must be a square (D, D) table, got shape {T.shape}")
+    R = checks.array("R", R, ndim=2, allow_empty=False)
+    idx = checks.index_array("idx", idx, T.shape[0], shape=R.shape, kind="row of T")
+    gamma = checks.real("gamma", gamma, minimum=0.0)
+    return T, idx, R, gamma
 
 
 def hausdorff_state_distance(d, n_states: int, n_actions: int) -> np.ndarray:
@@ -326,26 +336,19 @@ def state_update_table(T, idx, R, gamma: float, ground_cost: str) -> np.ndarray:
 
     ``T`` is a ``(D, D)`` table (Wasserstein distances between the ``D`` distinct next-state
     distributions, or the state metric itself for deterministic MDPs with ``idx`` = successor),
-    ``idx`` is ``(S, A)`` int64, ``R`` is ``(S, A)``. Returns ``(S, S)``.
+    ``idx`` is ``(S, A)`` int64, ``R`` is ``(S, A)``; ``T`` and ``R`` finite (``T`` is used as given: a
+    Wasserstein table is non-negative up to rounding), ``gamma`` finite and >= 0 (a scale factor
+    here, e.g. ``gamma * C``). Returns ``(S, S)``.
     """
     code = ground_cost_code(ground_cost)
-    return _update_from_table(
-        np.ascontiguousarray(T, dtype=np.float64),
-        np.ascontiguousarray(idx, dtype=np.int64),
-        np.ascontiguousarray(R, dtype=np.float64),
-        float(gamma),
-        code,
-    )
+    return _update_from_table(*_check_table(T, idx, R, gamma), code)
 
 
 def pair_metric_from_table(T, idx, R, gamma: float) -> np.ndarray:
-    """``d[x, y] = |r(x) - r(y)| + gamma * T[idx[x], idx[y]]`` for all pairs, zero diagonal; ``(n, n)``."""
-    return _pair_metric_from_table(
-        np.ascontiguousarray(T, dtype=np.float64),
-        np.ascontiguousarray(idx, dtype=np.int64),
-        np.ascontiguousarray(R, dtype=np.float64),
-        float(gamma),
-    )
+    """``d[x, y] = |r(x) - r(y)| + gamma * T[idx[x], idx[y]]`` for all pairs, zero diagonal; ``(n, n)``.
+
+    Arguments as in :func:`state_update_table` (checked the same way)."""
+    return _pair_metric_from_table(*_check_table(T, idx, R, gamma))
 
 
 def bottleneck_assignment(B) -> float:

@@ -30,6 +30,7 @@ import time
 
 import numpy as np
 
+from rdabs import checks
 from rdabs.plan.core import (
     CompiledRung,
     PlanningContext,
@@ -84,7 +85,12 @@ def adaptive_trace(
     for idx, st in enumerate(rungs):
         if not isinstance(st, Rung):
             raise ValueError(f"rungs[{idx}] must be a rdabs.plan.Rung, got {type(st).__name__}")
-    betas = [float(st.beta) for st in rungs]
+    # scalars of every rung up front; each rung's encoder and decoder when it is first used (lazily)
+    betas = [checks.real(f"rungs[{idx}].beta", st.beta, minimum=0.0, finite=False) for idx, st in enumerate(rungs)]
+    for idx, st in enumerate(rungs):
+        checks.real(f"rungs[{idx}].error", st.error, minimum=0.0)
+        if st.worst_case is not None:
+            checks.real(f"rungs[{idx}].worst_case", st.worst_case, minimum=0.0)
     if any(b2 < b1 for b1, b2 in zip(betas, betas[1:])):
         raise ValueError(f"rungs must be ordered by increasing beta, got {betas}")
     ctx = PlanningContext(P, R, gamma, V_star, Q_star, certificate_inputs, evaluator, tie_tol)

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from rdabs import checks
 from rdabs.plan.operators import check_mdp_arrays
 from rdabs.plan.soft_mdp import flat_state_projection
 
@@ -115,27 +116,39 @@ def as_certificate_inputs(obj, n_states: int) -> CertificateInputs | None:
             idx = tuple(int(i) for i in np.argwhere(M < 0)[0])
             raise ValueError(f"certificate_inputs.{name}{list(idx)} is negative: {M[idx]!r}")
         out.append(M)
-    if not (float(tol) >= 0):
-        raise ValueError(f"certificate_inputs.tol must be >= 0, got {tol!r}")
-    return CertificateInputs(D_H=out[0], rho=out[1], tol=float(tol))
+    tol = checks.real("certificate_inputs.tol", tol, minimum=0.0)
+    return CertificateInputs(D_H=out[0], rho=out[1], tol=tol)
 
 
 def hausdorff_abstraction_error(kappa_S, rep_states, D_H) -> float:
     """Abstraction error bound (Def. 4): ``Delta_H = max_s sum_j kappa_S(rep_states[j]|s) D_H(s, rep_states[j])``.
 
-    ``kappa_S`` ``(S, m)`` (rows sum to 1), ``rep_states`` ``(m,)``, ``D_H`` ``(S, S)``.
+    ``kappa_S`` ``(S, m)`` (rows sum to 1 within :data:`rdabs.checks.ROW_SUM_ATOL`), ``rep_states``
+    ``(m,)`` state indices, ``D_H`` ``(S, S)`` finite and non-negative.
     """
-    kappa_S = np.asarray(kappa_S, dtype=np.float64)
-    D_H = np.asarray(D_H, dtype=np.float64)
-    rep_states = np.asarray(rep_states, dtype=np.int64)
-    if kappa_S.shape != (D_H.shape[0], rep_states.size):
-        raise ValueError(f"kappa_S must have shape (S, m) = {(D_H.shape[0], rep_states.size)}, got {kappa_S.shape}")
+    D_H = checks.array("D_H", D_H, ndim=2, nonnegative=True, allow_empty=False)
+    S = D_H.shape[0]
+    if D_H.shape != (S, S):
+        raise ValueError(f"D_H must be square (S, S), got {D_H.shape}")
+    rep_states = checks.index_array("rep_states", rep_states, S, shape=(None,), kind="state index")
+    kappa_S = checks.stochastic_rows("kappa_S", kappa_S, shape=(S, rep_states.size))
+    return _hausdorff_abstraction_error(kappa_S, rep_states, D_H)
+
+
+def _hausdorff_abstraction_error(kappa_S, rep_states, D_H) -> float:
     return float(np.max(np.sum(kappa_S * D_H[:, rep_states], axis=1)))
 
 
 def lipschitz_excess(W, rho) -> float:
-    """``max_{s,s'} ( |W(s) - W(s')| - rho(s, s') )``; ``W`` is 1-Lipschitz w.r.t. ``rho`` iff this is <= 0."""
-    W = np.asarray(W, dtype=np.float64)
+    """``max_{s,s'} ( |W(s) - W(s')| - rho(s, s') )``; ``W`` is 1-Lipschitz w.r.t. ``rho`` iff this is <= 0.
+
+    ``W`` ``(S,)`` finite (S >= 1), ``rho`` ``(S, S)`` finite and non-negative."""
+    W = checks.array("W", W, ndim=1, allow_empty=False)
+    rho = checks.array("rho", rho, shape=(W.size, W.size), nonnegative=True)
+    return _lipschitz_excess(W, rho)
+
+
+def _lipschitz_excess(W, rho) -> float:
     return float(np.max(np.abs(W[:, None] - W[None, :]) - rho))
 
 
@@ -155,7 +168,7 @@ class RungCertifier:
         m = self.rep_states.size
         self.m = m
         self.nu_S, _ = as_operator(nu_S)
-        self.abstraction_term = hausdorff_abstraction_error(nu_S, self.rep_states, inputs.D_H)
+        self.abstraction_term = _hausdorff_abstraction_error(np.asarray(nu_S), self.rep_states, inputs.D_H)
         self.P_rep, _ = as_operator(P[self.rep_states].reshape(m * A, S))
         self.R_rep = np.ascontiguousarray(R[self.rep_states])
         self.rho = inputs.rho
@@ -170,7 +183,7 @@ class RungCertifier:
         learning = float(np.max(np.abs(TW - Vbar)))
         bound = (learning + self.abstraction_term) / (1.0 - self.gamma)
         true_error = float(np.max(np.abs(W - self.V_star)))
-        excess = lipschitz_excess(W, self.rho)
+        excess = _lipschitz_excess(W, self.rho)
         hyp = excess <= self.tol * max(1.0, float(np.max(np.abs(W))))
         return {
             "learning_term": learning,
@@ -192,20 +205,14 @@ def certificate(P, R, gamma, encoder, decoder, Qbar, *, V_star, certificate_inpu
     ``bound`` ``(learning + abstraction)/(1-gamma)``, ``true_error`` ``||Gamma Vbar - V*||``,
     ``hypothesis_holds`` (1.0/0.0), ``lipschitz_excess`` and ``bound_holds`` (1.0/0.0).
     """
-    P, R, gamma = check_mdp_arrays(P, R, gamma)
+    P, R, gamma = check_mdp_arrays(P, R, gamma, where="certificate")
     S, A, _ = P.shape
     inputs = as_certificate_inputs(certificate_inputs, S)
     if inputs is None:
         raise ValueError("certificate: certificate_inputs is required")
-    enc = np.asarray(encoder, dtype=np.float64)
-    if enc.ndim != 2 or enc.shape[0] != S * A:
-        raise ValueError(f"encoder must have shape (n, K) with n = {S * A}, got {enc.shape}")
-    Qbar = np.asarray(Qbar, dtype=np.float64)
-    if Qbar.shape != (enc.shape[1],):
-        raise ValueError(f"Qbar must have shape ({enc.shape[1]},), got {Qbar.shape}")
-    V_star = np.asarray(V_star, dtype=np.float64)
-    if V_star.shape != (S,):
-        raise ValueError(f"V_star must have shape ({S},), got {V_star.shape}")
+    enc = checks.stochastic_rows("encoder", encoder, shape=(S * A, None))
+    Qbar = checks.array("Qbar", Qbar, shape=(enc.shape[1],))
+    V_star = checks.array("V_star", V_star, shape=(S,))
     rep_states, nu_S = flat_state_projection(enc, decoder, A)
     cert = RungCertifier(P, R, gamma, rep_states, nu_S, inputs, V_star)
     V_gr = (enc @ Qbar).reshape(S, A).max(axis=1)

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from rdabs import checks
 from rdabs.plan.certificate import (
     CERTIFICATE_COLUMNS,
     RungCertifier,
@@ -77,20 +78,19 @@ the Lipschitz excess of ``Gamma Vbar`` and whether the Theorem 1 bound holds at 
 INT_COLUMNS = ("sweep", "rung", "active_codes", "switch", "distinct_representatives")
 """Trace columns stored as int64 (the others are float64)."""
 
-_ENCODER_ROW_ATOL = 1e-8
-
 
 @dataclass
 class Rung:
     """One rung of a beta ladder: a pruned abstraction (docs/method.md#pruning, docs/method.md#fixed-traces, docs/method.md#adaptive-controller).
 
-    * ``beta``: the rung's beta.
-    * ``encoder``: pruned soft encoder ``nu`` ``(n, K)`` (rows sum to 1). May be any array-like,
-      e.g. an h5py dataset; it is read only when the rung is first used.
+    * ``beta``: the rung's beta, >= 0 (``inf`` allowed: the identity abstraction's limit).
+    * ``encoder``: pruned soft encoder ``nu`` ``(n, K)`` (finite, >= 0, rows sum to 1 within
+      :data:`rdabs.checks.ROW_SUM_ATOL`). May be any array-like, e.g. an h5py dataset; it is read
+      (and checked) only when the rung is first used.
     * ``decoder``: ``(K,)`` pair indices ``g(z)``.
     * ``error``: the mu-average distortion ``eps = sum_x mu(x) sum_z nu(z|x) d(x, g(z))`` of the
-      pruned abstraction, computed by the caller (the switching error of the paper profile).
-    * ``worst_case``: optional worst-case error (Def. 4 ``Delta_H``) used by
+      pruned abstraction, computed by the caller (the switching error of the paper profile); finite, >= 0.
+    * ``worst_case``: optional worst-case error (Def. 4 ``Delta_H``, finite, >= 0) used by
       ``switch_error="worst_case"``; if None it is computed from ``certificate_inputs``.
     """
 
@@ -148,18 +148,14 @@ class PlanningContext:
     """
 
     def __init__(self, P, R, gamma, V_star, Q_star, certificate_inputs, evaluator, tie_tol=0.0):
-        P, R, gamma = check_mdp_arrays(P, R, gamma)
-        if not (float(tie_tol) >= 0):
-            raise ValueError(f"tie_tol must be >= 0, got {tie_tol!r}")
-        self.tie_tol = float(tie_tol)
+        P, R, gamma = check_mdp_arrays(P, R, gamma, where="planning")
+        self.tie_tol = checks.real("tie_tol", tie_tol, minimum=0.0)
         S, A, _ = P.shape
         self.P, self.R, self.gamma, self.S, self.A, self.n = P, R, gamma, S, A, S * A
         self.P2 = P.reshape(self.n, S)
         self.r = np.ascontiguousarray(R.reshape(-1))
-        V_star = np.asarray(V_star, dtype=np.float64)
-        if V_star.shape != (S,):
-            raise ValueError(f"V_star must have shape (S,) = ({S},), got {V_star.shape}")
-        Q_star = np.asarray(Q_star, dtype=np.float64)
+        V_star = checks.array("V_star", V_star, shape=(S,))
+        Q_star = checks.array("Q_star", Q_star)
         if Q_star.shape not in ((S, A), (self.n,)):
             raise ValueError(f"Q_star must have shape (S, A) = {(S, A)} or (n,), got {Q_star.shape}")
         self.V_star, self.Q_star = V_star, Q_star.reshape(-1)
@@ -213,34 +209,19 @@ class CompiledRung:
             rep_states = np.arange(S, dtype=np.int64)
             nu_S = np.eye(S)
         else:
-            self.beta = float(rung.beta)
-            self.error = float(rung.error)
-            if not (np.isfinite(self.error) and self.error >= 0):
-                raise ValueError(f"{name}: error (mu-average distortion) must be finite and >= 0, got {rung.error!r}")
-            enc = np.asarray(rung.encoder, dtype=np.float64)
-            dec = np.asarray(rung.decoder)
-            if enc.ndim != 2 or enc.shape[0] != n or enc.shape[1] < 1:
-                raise ValueError(f"{name}: encoder must have shape (n, K) with n = {n}, K >= 1, got {enc.shape}")
+            self.beta = checks.real(f"{name}: beta", rung.beta, minimum=0.0, finite=False)
+            self.error = checks.real(f"{name}: error (mu-average distortion)", rung.error, minimum=0.0)
+            enc = checks.stochastic_rows(f"{name}: encoder", rung.encoder, shape=(n, None))
             K = enc.shape[1]
-            if dec.shape != (K,) or not np.issubdtype(dec.dtype, np.integer):
-                raise ValueError(
-                    f"{name}: decoder must be an integer array of shape ({K},), got {dec.dtype} {dec.shape}"
-                )
-            if dec.min() < 0 or dec.max() >= n:
-                raise ValueError(f"{name}: decoder indices must lie in [0, {n}), got [{dec.min()}, {dec.max()}]")
-            if not np.isfinite(enc).all() or (enc < 0).any():
-                raise ValueError(f"{name}: encoder entries must be finite and >= 0")
-            rows = enc.sum(axis=1)
-            bad = np.abs(rows - 1.0) > _ENCODER_ROW_ATOL
-            if bad.any():
-                x = int(np.argmax(bad))
-                raise ValueError(f"{name}: encoder row {x} sums to {rows[x]!r}, not 1")
+            dec = checks.index_array(f"{name}: decoder", rung.decoder, n, shape=(K,), kind="pair index")
             self.K = K
             reps, cls = np.unique(dec.astype(np.int64), return_inverse=True)
             self.reps = reps
             W = group_columns(enc, cls, reps.size)  # nu_U (n, U), exact merge of duplicate codes
             self.W, self.W_nnz = as_operator(W)
-            self.worst_case = None if rung.worst_case is None else float(rung.worst_case)
+            self.worst_case = (
+                None if rung.worst_case is None else checks.real(f"{name}: worst_case", rung.worst_case, minimum=0.0)
+            )
             rep_states_all = reps // A
             rep_states, scls = np.unique(rep_states_all, return_inverse=True)
             nu_S = group_columns(W.reshape(S, A, -1).sum(axis=1), scls, rep_states.size) / A
@@ -306,21 +287,13 @@ class TraceRecorder:
 
 def check_budget(budget) -> float:
     """The budget B (a positive finite number of full sweeps) as a float."""
-    try:
-        B = float(budget)
-    except (TypeError, ValueError):
-        raise ValueError(f"budget must be a positive number of full sweeps, got {budget!r}") from None
-    if not (B > 0 and math.isfinite(B)):
-        raise ValueError(f"budget must be a positive number of full sweeps, got {budget!r}")
-    return B
+    return checks.real("budget (full sweeps)", budget, minimum=0.0, exclusive_minimum=True)
 
 
 def fixed_sweeps(budget, n_pairs, n_codes) -> int:
     """docs/method.md#fixed-traces sweep budget ``S_beta = ceil(B n / |Z_beta|)`` (exact integer arithmetic for integer B)."""
     B = check_budget(budget)
-    n, K = int(n_pairs), int(n_codes)
-    if K < 1:
-        raise ValueError(f"n_codes must be >= 1, got {n_codes!r}")
+    n, K = checks.count("n_pairs", n_pairs), checks.count("n_codes", n_codes)
     if B == int(B):
         return -(-(int(B) * n) // K)
     return int(math.ceil((B * n - 1e-12) / K))

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from rdabs import checks
 from rdabs.plan.operators import check_mdp_arrays
 
 __all__ = ["PolicyEvaluator"]
@@ -25,7 +26,7 @@ class PolicyEvaluator:
     """
 
     def __init__(self, P, R, gamma):
-        P, R, gamma = check_mdp_arrays(P, R, gamma)
+        P, R, gamma = check_mdp_arrays(P, R, gamma, where="PolicyEvaluator")
         self.P, self.R, self.gamma = P, R, gamma
         self.S, self.A = R.shape
         self._cache: dict[bytes, tuple[np.ndarray, float]] = {}
@@ -33,14 +34,7 @@ class PolicyEvaluator:
         self.n_calls = 0
 
     def _check(self, pi):
-        pi = np.asarray(pi)
-        if pi.shape != (self.S,):
-            raise ValueError(f"policy must have shape (S,) = ({self.S},), got {pi.shape}")
-        if not np.issubdtype(pi.dtype, np.integer):
-            raise ValueError(f"policy must be an integer array of actions, got dtype {pi.dtype}")
-        if pi.size and (pi.min() < 0 or pi.max() >= self.A):
-            raise ValueError(f"policy actions must lie in [0, {self.A}), got range [{pi.min()}, {pi.max()}]")
-        return np.ascontiguousarray(pi, dtype=np.int64)
+        return checks.index_array("policy pi", pi, self.A, shape=(self.S,), kind="action")
 
     def _solve(self, pi):
         key = pi.tobytes()

@@ -27,6 +27,9 @@ import warnings
 
 import numpy as np
 
+from rdabs import checks
+from rdabs.conventions import validate_mdp
+
 __all__ = [
     "check_mdp_arrays",
     "backup",
@@ -43,21 +46,26 @@ __all__ = [
 ]
 
 
-def check_mdp_arrays(P, R, gamma):
-    """Return ``(P, R, gamma)`` as float64 arrays after shape checks (ValueError naming the argument)."""
-    P = np.asarray(P, dtype=np.float64)
-    R = np.asarray(R, dtype=np.float64)
-    if P.ndim != 3 or P.shape[0] != P.shape[2]:
-        raise ValueError(f"P must have shape (S, A, S), got {P.shape}")
-    if R.shape != P.shape[:2]:
-        raise ValueError(f"R must have shape (S, A) = {P.shape[:2]}, got {R.shape}")
+def check_mdp_arrays(P, R, gamma, *, where: str = "MDP"):
+    """Return ``(P, R, gamma)`` as float64 arrays and a float after the full MDP check of
+    :func:`rdabs.conventions.validate_mdp` (shapes, finite entries, ``P >= 0``, rows of ``P``
+    summing to 1, ``gamma`` in [0, 1)); the ``ValueError`` names ``where``, the array, the index and
+    the value."""
     try:
-        gamma = float(gamma)
-    except (TypeError, ValueError):
-        raise ValueError(f"gamma must be a number in [0, 1), got {gamma!r}") from None
-    if not (0.0 <= gamma < 1.0):
-        raise ValueError(f"gamma must be in [0, 1), got {gamma!r}")
-    return P, R, gamma
+        P = np.ascontiguousarray(P, dtype=np.float64)
+        R = np.ascontiguousarray(R, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{where}: P and R must be numeric arrays: {e}") from None
+    validate_mdp(P, R, gamma, where=where)
+    return P, R, float(gamma)
+
+
+def _values(name, x, shapes):
+    """A finite float64 array of one of ``shapes`` (``ValueError`` naming ``name`` otherwise)."""
+    a = checks.array(name, x)
+    if a.shape not in shapes:
+        raise ValueError(f"{name} must have shape {' or '.join(map(str, shapes))}, got {a.shape}")
+    return a
 
 
 def backup(P, R, gamma, V):
@@ -65,11 +73,9 @@ def backup(P, R, gamma, V):
 
     ``V`` ``(S,)`` -> ``(S, A)``.
     """
-    P, R, gamma = check_mdp_arrays(P, R, gamma)
+    P, R, gamma = check_mdp_arrays(P, R, gamma, where="backup")
     S, A, _ = P.shape
-    V = np.asarray(V, dtype=np.float64)
-    if V.shape != (S,):
-        raise ValueError(f"V must have shape (S,) = ({S},), got {V.shape}")
+    V = _values("V", V, [(S,)])
     return R + gamma * (P.reshape(S * A, S) @ V).reshape(S, A)
 
 
@@ -83,12 +89,10 @@ def concrete_update(P, R, gamma, Q):
 
     ``Q`` may be ``(S, A)`` or flat ``(n,)``; the result has the same shape.
     """
-    P, R, gamma = check_mdp_arrays(P, R, gamma)
+    P, R, gamma = check_mdp_arrays(P, R, gamma, where="concrete_update")
     S, A, _ = P.shape
-    Q = np.asarray(Q, dtype=np.float64)
-    if Q.shape not in ((S, A), (S * A,)):
-        raise ValueError(f"Q must have shape (S, A) = {(S, A)} or (n,) = ({S * A},), got {Q.shape}")
-    out = backup(P, R, gamma, Q.reshape(S, A).max(axis=1))
+    Q = _values("Q", Q, [(S, A), (S * A,)])
+    out = R + gamma * (P.reshape(S * A, S) @ Q.reshape(S, A).max(axis=1)).reshape(S, A)
     return out.reshape(Q.shape)
 
 
@@ -101,11 +105,9 @@ def value_iteration(P, R, gamma, tol=1e-12, max_iter=20000, *, log=None):
 
     Returns ``(V_star (S,), Q_star (S, A))``.
     """
-    P, R, gamma = check_mdp_arrays(P, R, gamma)
-    if not (tol > 0):
-        raise ValueError(f"tol must be > 0, got {tol!r}")
-    if int(max_iter) < 1:
-        raise ValueError(f"max_iter must be >= 1, got {max_iter!r}")
+    P, R, gamma = check_mdp_arrays(P, R, gamma, where="value_iteration")
+    tol = checks.real("tol", tol, minimum=0.0, exclusive_minimum=True)
+    max_iter = checks.count("max_iter", max_iter)
     S, A, _ = P.shape
     P2 = P.reshape(S * A, S)
     V = np.zeros(S)
@@ -154,10 +156,10 @@ def greedy_policy(Q, n_actions=None, tie_tol=0.0):
         Q = Q.reshape(-1, A)
     elif Q.ndim != 2:
         raise ValueError(f"greedy_policy: Q must be (S, A) or (n,), got shape {Q.shape}")
-    if np.isnan(Q).any():
-        raise ValueError("greedy_policy: Q contains NaN")
-    if not (tie_tol >= 0):
-        raise ValueError(f"greedy_policy: tie_tol must be >= 0, got {tie_tol!r}")
+    Q = checks.array("greedy_policy: Q", Q)
+    if Q.shape[1] < 1:
+        raise ValueError(f"greedy_policy: Q must have at least one action, got shape {Q.shape}")
+    tie_tol = checks.real("greedy_policy: tie_tol", tie_tol, minimum=0.0)
     return greedy_actions(Q, tie_tol)
 
 
@@ -171,10 +173,9 @@ def greedy_actions(Q, tie_tol=0.0):
 
 
 def _check_encoder(nu, name="encoder"):
-    nu = np.asarray(nu, dtype=np.float64)
-    if nu.ndim != 2:
-        raise ValueError(f"{name} must be a 2-D (rows, codes) array, got shape {nu.shape}")
-    return nu
+    """A soft encoder: (rows, codes), every row a conditional law (finite, >= 0, summing to 1
+    within :data:`rdabs.checks.ROW_SUM_ATOL`)."""
+    return checks.stochastic_rows(name, nu)
 
 
 def ground(nu, Qbar):
@@ -183,9 +184,7 @@ def ground(nu, Qbar):
     ``nu`` ``(n, K)`` (or ``(S, Sbar)`` for values), ``Qbar`` ``(K,)`` -> ``(n,)``.
     """
     nu = _check_encoder(nu)
-    Qbar = np.asarray(Qbar, dtype=np.float64)
-    if Qbar.shape != (nu.shape[1],):
-        raise ValueError(f"Qbar must have shape (K,) = ({nu.shape[1]},) to match the encoder, got {Qbar.shape}")
+    Qbar = _values("Qbar", Qbar, [(nu.shape[1],)])
     return nu @ Qbar
 
 
@@ -197,16 +196,12 @@ def lift(decoder, Q):
     * ``decoder`` a float matrix ``eta`` ``(K, n)`` with rows summing to 1: posterior average
       ``(L Q)(z) = sum_x eta(x|z) Q(x)`` (paper eq. (7)).
     """
-    Q = np.asarray(Q, dtype=np.float64).ravel()
+    Q = checks.array("Q", Q).ravel()
     dec = np.asarray(decoder)
     if dec.ndim == 1 and np.issubdtype(dec.dtype, np.integer):
-        if dec.size and (dec.min() < 0 or dec.max() >= Q.size):
-            raise ValueError(f"decoder indices must lie in [0, {Q.size}), got range [{dec.min()}, {dec.max()}]")
-        return Q[dec]
+        return Q[checks.index_array("decoder", dec, Q.size)]
     if dec.ndim == 2:
-        dec = dec.astype(np.float64)
-        if dec.shape[1] != Q.size:
-            raise ValueError(f"decoder matrix must have shape (K, {Q.size}), got {dec.shape}")
+        dec = checks.stochastic_rows("decoder", dec, shape=(None, Q.size))
         return dec @ Q
     raise ValueError(
         f"decoder must be an integer (K,) array or a (K, n) matrix, got dtype {dec.dtype} shape {dec.shape}"
@@ -220,34 +215,28 @@ def abstract_update(P, R, gamma, nu, g, Qbar):
     representative pairs are needed; F is never computed on all ``n`` pairs.
     ``nu`` ``(n, K)``, ``g`` ``(K,)`` int, ``Qbar`` ``(K,)`` -> ``(K,)``.
     """
-    P, R, gamma = check_mdp_arrays(P, R, gamma)
+    P, R, gamma = check_mdp_arrays(P, R, gamma, where="abstract_update")
     S, A, _ = P.shape
     nu = _check_encoder(nu)
     if nu.shape[0] != S * A:
         raise ValueError(f"encoder must have n = S*A = {S * A} rows, got {nu.shape}")
-    g = np.asarray(g)
-    if g.shape != (nu.shape[1],) or not np.issubdtype(g.dtype, np.integer):
-        raise ValueError(f"decoder must be an integer array of shape ({nu.shape[1]},), got {g.dtype} {g.shape}")
-    V = ground(nu, Qbar).reshape(S, A).max(axis=1)
+    g = checks.index_array("decoder", g, S * A, shape=(nu.shape[1],), kind="pair index")
+    V = (nu @ _values("Qbar", Qbar, [(nu.shape[1],)])).reshape(S, A).max(axis=1)
     P2 = P.reshape(S * A, S)
     return R.reshape(-1)[g] + gamma * (P2[g] @ V)
 
 
 def lift_value(V, eta_S):
     """Value lifting (paper eq. (7)): ``(L V)(sbar) = sum_s eta_S(s|sbar) V(s)``; ``eta_S`` ``(Sbar, S)``."""
-    eta_S = np.asarray(eta_S, dtype=np.float64)
-    V = np.asarray(V, dtype=np.float64)
-    if eta_S.ndim != 2 or V.shape != (eta_S.shape[1],):
-        raise ValueError(f"eta_S must be (Sbar, S) and V (S,), got {eta_S.shape} and {V.shape}")
+    eta_S = checks.stochastic_rows("eta_S", eta_S)
+    V = _values("V", V, [(eta_S.shape[1],)])
     return eta_S @ V
 
 
 def ground_value(Vbar, nu_S):
     """Value grounding (paper eq. (7)): ``(Gamma Vbar)(s) = sum_sbar nu_S(sbar|s) Vbar(sbar)``; ``nu_S`` ``(S, Sbar)``."""
-    nu_S = np.asarray(nu_S, dtype=np.float64)
-    Vbar = np.asarray(Vbar, dtype=np.float64)
-    if nu_S.ndim != 2 or Vbar.shape != (nu_S.shape[1],):
-        raise ValueError(f"nu_S must be (S, Sbar) and Vbar (Sbar,), got {nu_S.shape} and {Vbar.shape}")
+    nu_S = checks.stochastic_rows("nu_S", nu_S)
+    Vbar = _values("Vbar", Vbar, [(nu_S.shape[1],)])
     return nu_S @ Vbar
 
 
@@ -258,13 +247,10 @@ def deformed_operator(P, R, gamma, nu_S, eta_S, Vbar):
     ``eta_S`` ``(Sbar, S)``, ``Vbar`` ``(Sbar,)`` -> ``(Sbar,)``. A gamma-contraction in sup norm
     (Lemma 1) for any stochastic ``nu_S`` and ``eta_S``.
     """
-    P, R, gamma = check_mdp_arrays(P, R, gamma)
-    S = P.shape[0]
-    nu_S = np.asarray(nu_S, dtype=np.float64)
-    eta_S = np.asarray(eta_S, dtype=np.float64)
-    if nu_S.ndim != 2 or nu_S.shape[0] != S:
-        raise ValueError(f"nu_S must have shape (S, Sbar) with S = {S}, got {nu_S.shape}")
-    if eta_S.shape != (nu_S.shape[1], S):
-        raise ValueError(f"eta_S must have shape (Sbar, S) = {(nu_S.shape[1], S)}, got {eta_S.shape}")
-    W = ground_value(Vbar, nu_S)
-    return lift_value(bellman_optimality(P, R, gamma, W), eta_S)
+    P, R, gamma = check_mdp_arrays(P, R, gamma, where="deformed_operator")
+    S, A, _ = P.shape
+    nu_S = checks.stochastic_rows("nu_S", nu_S, shape=(S, None))
+    eta_S = checks.stochastic_rows("eta_S", eta_S, shape=(nu_S.shape[1], S))
+    W = nu_S @ _values("Vbar", Vbar, [(nu_S.shape[1],)])
+    TW = (R + gamma * (P.reshape(S * A, S) @ W).reshape(S, A)).max(axis=1)
+    return eta_S @ TW

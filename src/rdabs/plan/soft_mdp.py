@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rdabs import checks
 from rdabs.plan.operators import check_mdp_arrays
 
 __all__ = [
@@ -78,7 +79,7 @@ def soft_abstract_mdp(P, R, gamma, *, nu_S, nu_A, eta_S, eta_A) -> SoftAbstractM
     Returns :class:`SoftAbstractMDP` with ``rbar`` (eq. (4)), ``Pbar`` (eq. (5)) and the admissible
     action mask ``Abar(sbar)``.
     """
-    P, R, gamma = check_mdp_arrays(P, R, gamma)
+    P, R, gamma = check_mdp_arrays(P, R, gamma, where="soft_abstract_mdp")
     S, A, _ = P.shape
     nu_S = _check_stochastic(nu_S, "nu_S")
     nu_A = _check_stochastic(nu_A, "nu_A")
@@ -110,7 +111,7 @@ def abstract_bellman_optimality(mdp: SoftAbstractMDP, Vbar):
 
     Abstract states with no admissible action get ``-inf``.
     """
-    Vbar = np.asarray(Vbar, dtype=np.float64)
+    Vbar = checks.array("Vbar", Vbar, shape=(mdp.rbar.shape[0],))
     Qb = mdp.rbar + mdp.gamma * (mdp.Pbar @ Vbar)
     Qb = np.where(mdp.admissible, Qb, -np.inf)
     return Qb.max(axis=1)
@@ -155,15 +156,11 @@ def flat_state_projection(encoder, decoder, n_actions):
     ``kappa_S(rep_states[j] | s)`` with ``mu(a|s) = 1/A``. The matching state decoder is the one-hot
     ``eta_S(s|j) = 1{s = rep_states[j]}``.
     """
-    enc = np.asarray(encoder, dtype=np.float64)
-    dec = np.asarray(decoder)
-    A = int(n_actions)
-    if enc.ndim != 2 or enc.shape[0] % A:
+    A = checks.count("n_actions", n_actions)
+    enc = checks.stochastic_rows("encoder", encoder)
+    if enc.shape[0] % A:
         raise ValueError(f"encoder must be (n, K) with n a multiple of n_actions={A}, got {enc.shape}")
-    if dec.shape != (enc.shape[1],) or not np.issubdtype(dec.dtype, np.integer):
-        raise ValueError(f"decoder must be an integer array of shape ({enc.shape[1]},), got {dec.dtype} {dec.shape}")
-    if dec.size and (dec.min() < 0 or dec.max() >= enc.shape[0]):
-        raise ValueError(f"decoder indices must lie in [0, {enc.shape[0]}), got [{dec.min()}, {dec.max()}]")
+    dec = checks.index_array("decoder", decoder, enc.shape[0], shape=(enc.shape[1],), kind="pair index")
     S = enc.shape[0] // A
     rep_states, cls = np.unique(dec // A, return_inverse=True)
     per_state = enc.reshape(S, A, -1).sum(axis=1)  # (S, K): sum_a nu(z|s,a)

@@ -37,6 +37,7 @@ import time
 
 import numpy as np
 
+from rdabs import checks
 from rdabs.plan.core import (
     CompiledRung,
     PlanningContext,
@@ -198,7 +199,9 @@ def abstract_value_iteration(P, R, gamma, rung: Rung, tol=1e-12, max_iter=20000,
     for optional abstract-error diagnostics). Returns ``(Qbar (K,) per code, sweeps, converged)``."""
     if not isinstance(rung, Rung):
         raise ValueError(f"rung must be a rdabs.plan.Rung, got {type(rung).__name__}")
-    P, R, gamma = check_mdp_arrays(P, R, gamma)
+    P, R, gamma = check_mdp_arrays(P, R, gamma, where="abstract_value_iteration")
+    tol = checks.real("tol", tol, minimum=0.0, exclusive_minimum=True)
+    max_iter = checks.count("max_iter", max_iter)
     S, A, _ = P.shape
     ctx = PlanningContext(P, R, gamma, np.zeros(S), np.zeros((S, A)), None, None)
     comp = CompiledRung(ctx, rung, need_certificate=False, name=f"rung beta={rung.beta}")

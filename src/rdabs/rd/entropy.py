@@ -13,34 +13,41 @@ rounding can only make them slightly negative).
 * :func:`conditional_mutual_information_bits` - ``I(F; A | U)`` of a 3-D joint table ``p[f, u, a]``.
 
 The joint tables need not be normalised to 1 for :func:`plogp_bits`; the information functions
-use the marginals of the table they are given (a table of total mass 1 is a joint law).
+use the marginals of the table they are given (a table of total mass 1 is a joint law). Every
+entry must be finite and non-negative (``ValueError`` naming the argument, the index and the value
+otherwise); an empty table gives 0 (an empty sum), except for :func:`entropy_bits`, whose
+argument must be a probability array (total mass 1).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from rdabs import checks
+
 __all__ = ["plogp_bits", "entropy_bits", "mutual_information_bits", "conditional_mutual_information_bits"]
 
 
 def plogp_bits(p) -> float:
     """``sum p log2 p`` over the positive entries of ``p`` (any shape; ``0 log 0 = 0``)."""
-    p = np.asarray(p, dtype=np.float64)
+    p = checks.array("p", p, nonnegative=True)
     return float(np.sum(p * np.log2(np.where(p > 0, p, 1.0))))
 
 
 def entropy_bits(p) -> float:
-    """Shannon entropy ``H(p) = -sum p log2 p`` (bits) of a probability array (zero entries
-    skipped, floored at 0)."""
-    return float(max(0.0, -plogp_bits(p)))
+    """Shannon entropy ``H(p) = -sum p log2 p`` (bits) of a probability array of any shape (zero
+    entries skipped, floored at 0); its entries must sum to 1 within :data:`rdabs.checks.ROW_SUM_ATOL`."""
+    a = checks.array("p", p, nonnegative=True)
+    total = float(a.sum())
+    if abs(total - 1.0) > checks.ROW_SUM_ATOL:
+        raise ValueError(f"p sums to {total!r}, not 1 (tolerance {checks.ROW_SUM_ATOL:g}): not a probability array")
+    return float(max(0.0, -plogp_bits(a)))
 
 
 def mutual_information_bits(p_fu) -> float:
     """``I(F; U) = sum p(f,u) log2 [p(f,u) / (p(f) p(u))]`` for a 2-D joint ``p_fu`` (zero-mass terms
     skipped, floored at 0)."""
-    p = np.asarray(p_fu, dtype=np.float64)
-    if p.ndim != 2:
-        raise ValueError(f"p_fu must be 2-D, got shape {p.shape}")
+    p = checks.array("p_fu", p_fu, ndim=2, nonnegative=True)
     pf = p.sum(axis=1, keepdims=True)
     pu = p.sum(axis=0, keepdims=True)
     nz = p > 0
@@ -51,9 +58,7 @@ def mutual_information_bits(p_fu) -> float:
 def conditional_mutual_information_bits(p_fua) -> float:
     """``I(F; A | U) = sum p(f,u,a) log2 [p(f,u,a) p(u) / (p(f,u) p(u,a))]`` for a 3-D joint indexed
     ``[f, u, a]`` (zero-mass terms skipped, floored at 0)."""
-    p = np.asarray(p_fua, dtype=np.float64)
-    if p.ndim != 3:
-        raise ValueError(f"p_fua must be 3-D, got shape {p.shape}")
+    p = checks.array("p_fua", p_fua, ndim=3, nonnegative=True)
     pfu = p.sum(axis=2, keepdims=True)
     pua = p.sum(axis=0, keepdims=True)
     pu = p.sum(axis=(0, 2), keepdims=True)

@@ -50,6 +50,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rdabs import checks
 from rdabs.rd import kernels
 from rdabs.rd.validation import check_beta, check_distortion, check_positive_int
 
@@ -120,6 +121,7 @@ def cold_start(n: int, n_codes: int | None = None) -> tuple[np.ndarray, np.ndarr
 
     For ``K = n`` the decoder is the identity. Returns ``(nu (n, K), g (K,))``.
     """
+    n = check_positive_int("n", n)
     K = n if n_codes is None else check_positive_int("n_codes", n_codes)
     return np.full((n, K), 1.0 / K), cold_start_decoder(n, K)
 
@@ -134,21 +136,16 @@ def warm_start_init(nu_full, g_full, D, eps: float = 1e-3) -> tuple[np.ndarray, 
        everywhere every remaining duplicate becomes pair 0).
     2. Encoder: ``nu <- (1 - eps) nu + eps / K``, rows renormalised.
 
-    Parameters: ``nu_full`` (n, K), ``g_full`` (K,) int, ``D`` (n, n). Returns new ``(nu, g)``.
+    Parameters: ``nu_full`` (n, K) conditional laws (rows sum to 1 within
+    :data:`rdabs.checks.ROW_SUM_ATOL`), ``g_full`` (K,) int pair indices, ``D`` (n, n), ``eps`` in
+    [0, 1]. Returns new ``(nu, g)``.
     """
     D = check_distortion(D)
     n = D.shape[0]
-    nu = np.array(nu_full, dtype=np.float64)
-    g = np.array(g_full).astype(np.int64)
-    if nu.ndim != 2 or nu.shape[0] != n:
-        raise ValueError(f"nu_full must have shape (n={n}, K), got {nu.shape}")
+    nu = checks.stochastic_rows("nu_full", nu_full, shape=(n, None)).copy()
     K = nu.shape[1]
-    if g.shape != (K,):
-        raise ValueError(f"g_full must have shape (K={K},), got {g.shape}")
-    if (g < 0).any() or (g >= n).any():
-        raise ValueError(f"g_full must hold pair indices in [0, {n}), got range [{g.min()}, {g.max()}]")
-    if not (0.0 <= eps <= 1.0):
-        raise ValueError(f"eps must be in [0, 1], got {eps!r}")
+    g = checks.index_array("g_full", g_full, n, shape=(K,), kind="pair index").copy()
+    eps = checks.real("eps", eps, minimum=0.0, maximum=1.0)
     _, first = np.unique(g, return_index=True)
     is_first = np.zeros(K, dtype=bool)
     is_first[first] = True
@@ -202,8 +199,16 @@ def medoid_tie_break(cost, rtol: float, rule: str = "lowest", current=None) -> n
     * ``"sticky"`` - ``current[r]`` (the row's present representative) if it is a candidate,
       otherwise the lowest candidate; needs ``current`` of shape ``(m,)``.
 
-    Returns ``(m,)`` int64 column indices.
+    ``cost`` must be finite, ``rtol`` finite and >= 0. Returns ``(m,)`` int64 column indices.
     """
+    cost = checks.array("cost", cost, ndim=2)
+    if cost.shape[1] < 1:
+        raise ValueError(f"cost must have at least one column (candidate), got shape {cost.shape}")
+    rtol = checks.real("rtol", rtol, minimum=0.0)
+    return _medoid_tie_break(cost, rtol, rule, current)
+
+
+def _medoid_tie_break(cost, rtol, rule, current):
     mn = cost.min(axis=1)
     cand = cost <= (mn + rtol * np.abs(mn))[:, None]
     if rule == "lowest":
@@ -291,16 +296,13 @@ def fit_flat(
     beta = check_beta(beta)
     max_outer = check_positive_int("max_outer", max_outer)
     max_inner = check_positive_int("max_inner", max_inner)
-    if not (np.isfinite(tol) and tol > 0):
-        raise ValueError(f"tol must be > 0, got {tol!r}")
+    tol = checks.real("tol", tol, minimum=0.0, exclusive_minimum=True)
     if outer_stop not in ("decoder", "objective"):
         raise ValueError(f"outer_stop must be 'decoder' or 'objective', got {outer_stop!r}")
-    if not (q_floor > 0):
-        raise ValueError(f"q_floor must be > 0, got {q_floor!r}")
-    if not (prune_threshold >= 0):
-        raise ValueError(f"prune_threshold must be >= 0, got {prune_threshold!r}")
-    if not (tie_rtol >= 0):
-        raise ValueError(f"tie_rtol must be >= 0, got {tie_rtol!r}")
+    objective_eps = checks.real("objective_eps", objective_eps, minimum=0.0)
+    q_floor = checks.real("q_floor", q_floor, minimum=0.0, exclusive_minimum=True, maximum=1.0, exclusive_maximum=True)
+    prune_threshold = checks.real("prune_threshold", prune_threshold, minimum=0.0)
+    tie_rtol = checks.real("tie_rtol", tie_rtol, minimum=0.0)
     if tie_break not in TIE_BREAKS:
         raise ValueError(f"tie_break must be one of {list(TIE_BREAKS)}, got {tie_break!r}")
     n = D.shape[0]
@@ -316,19 +318,8 @@ def fit_flat(
             nu0, g = init
         except (TypeError, ValueError):
             raise ValueError("init must be None or a pair (nu (n, K), g (K,))") from None
-        nu0 = np.ascontiguousarray(nu0, dtype=np.float64)
-        g = np.array(g).astype(np.int64)
-        if nu0.ndim != 2 or nu0.shape[0] != n:
-            raise ValueError(f"init encoder must have shape (n={n}, K), got {nu0.shape}")
-        if g.shape != (nu0.shape[1],):
-            raise ValueError(f"init decoder must have shape (K={nu0.shape[1]},), got {g.shape}")
-        if (g < 0).any() or (g >= n).any():
-            raise ValueError(f"init decoder must hold pair indices in [0, {n})")
-        if not np.isfinite(nu0).all() or (nu0 < 0).any():
-            raise ValueError("init encoder must be finite and non-negative")
-        rs = nu0.sum(axis=1)
-        if np.abs(rs - 1.0).max() > 1e-9:
-            raise ValueError(f"init encoder rows must sum to 1 (max deviation {np.abs(rs - 1).max():.3g})")
+        nu0 = checks.stochastic_rows("init encoder", nu0, shape=(n, None))
+        g = checks.index_array("init decoder", g, n, shape=(nu0.shape[1],), kind="pair index").copy()
     K = g.shape[0]
     ar = np.arange(K)
 
@@ -406,7 +397,7 @@ def fit_flat(
         delta_change = 0.0
         if update.any():
             classes, inverse, cost = _medoid_costs(Kmat, b_prev, mu, D, g, update)
-            best = medoid_tie_break(cost, tie_rtol, tie_break, classes)
+            best = _medoid_tie_break(cost, tie_rtol, tie_break, classes)
             codes = np.flatnonzero(update)
             g_new[codes] = best[inverse]
             changed_codes = codes[g_new[codes] != g[codes]]
@@ -446,7 +437,7 @@ def fit_flat(
     kernels.form_encoder(Kprev, a_prev, b_prev, nu_full)
     if not np.isfinite(nu_full).all():  # cannot happen for validated input; guard anyway
         raise FloatingPointError("fit_flat produced a non-finite encoder")
-    encoder, decoder, marginal, kept = prune(nu_full, g, prune_threshold, D=D)
+    encoder, decoder, marginal, kept = _prune(nu_full, g, prune_threshold, D)
     if log is not None:
         log(
             f"rd.flat beta={beta:g} done: outer={len(objective)} inner={total_inner} converged={converged} "
@@ -496,10 +487,20 @@ def prune(nu_full, g_full, threshold: float = 1e-4, D=None):
     kept mass is zero (only possible for extreme beta) are sent to their nearest kept
     representative under ``D`` (or the first kept code if ``D`` is None).
 
+    ``nu_full`` (n, K) conditional laws (rows sum to 1 within :data:`rdabs.checks.ROW_SUM_ATOL`),
+    ``g_full`` (K,) pair indices, ``threshold`` >= 0 (>= 1 keeps only ``argmax q``), ``D`` None or finite non-negative (n, n).
     Returns ``(encoder (n, K_active), decoder (K_active,), marginal (K_active,), kept (K_active,))``.
     """
-    nu_full = np.asarray(nu_full, dtype=np.float64)
-    g_full = np.asarray(g_full).astype(np.int64)
+    nu_full = checks.stochastic_rows("nu_full", nu_full)
+    n, K = nu_full.shape
+    g_full = checks.index_array("g_full", g_full, n, shape=(K,), kind="pair index")
+    threshold = checks.real("threshold", threshold, minimum=0.0)
+    if D is not None:
+        D = checks.array("D", D, shape=(n, n), nonnegative=True)
+    return _prune(nu_full, g_full, threshold, D)
+
+
+def _prune(nu_full, g_full, threshold, D):
     n = nu_full.shape[0]
     q = nu_full.sum(axis=0) / n
     kept = np.flatnonzero(q > threshold)
@@ -512,7 +513,7 @@ def prune(nu_full, g_full, threshold: float = 1e-4, D=None):
         dec = g_full[kept]
         rows = np.flatnonzero(bad)
         if D is not None:
-            j = np.argmin(np.asarray(D)[np.ix_(rows, dec)], axis=1)
+            j = np.argmin(D[np.ix_(rows, dec)], axis=1)
         else:
             j = np.zeros(rows.size, dtype=np.int64)
         enc[rows] = 0.0

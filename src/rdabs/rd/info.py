@@ -21,37 +21,50 @@ from __future__ import annotations
 
 import numpy as np
 
+from rdabs import checks
 from rdabs.rd.entropy import plogp_bits
 
 LOG_FLOOR = 1e-15
 
 
-def _check(encoder, decoder, n_states=None, n_actions=None):
-    nu = np.asarray(encoder, dtype=np.float64)
-    g = np.asarray(decoder)
-    if nu.ndim != 2:
-        raise ValueError(f"encoder must be (n, K), got shape {nu.shape}")
+def _check(encoder, decoder=None, n_states=None, n_actions=None, D=None, *, stochastic=True):
+    """Validated ``(nu (n, K) float64, g (K,) int64 or None, D (n, n) or None)``.
+
+    ``encoder``: finite, non-negative, non-empty, rows summing to 1 within
+    :data:`rdabs.checks.ROW_SUM_ATOL` (``stochastic=False``: finite and non-negative only);
+    ``decoder``: integer pair indices in ``[0, n)``, one per code; ``n_states * n_actions = n``;
+    ``D``: finite, non-negative ``(n, n)``. ``ValueError`` naming the argument otherwise.
+    """
+    if stochastic:
+        nu = checks.stochastic_rows("encoder", encoder)
+    else:
+        nu = checks.array("encoder", encoder, ndim=2, nonnegative=True, allow_empty=False)
     n, K = nu.shape
-    if g.shape != (K,):
-        raise ValueError(f"decoder must have shape (K={K},) to match the encoder, got {g.shape}")
-    if not np.issubdtype(g.dtype, np.integer):
-        raise ValueError(f"decoder must hold integer pair indices, got dtype {g.dtype}")
-    g = g.astype(np.int64)
-    if n_states is not None:
-        if int(n_states) * int(n_actions) != n:
-            raise ValueError(f"n_states * n_actions = {n_states} * {n_actions} != n = {n} encoder rows")
-    if K and ((g < 0).any() or (g >= n).any()):
-        raise ValueError(f"decoder entries must be pair indices in [0, {n}), got [{g.min()}, {g.max()}]")
-    return nu, g
+    g = None
+    if decoder is not None:
+        g = checks.index_array("decoder", decoder, n, shape=(K,), kind="pair index")
+    if n_states is not None or n_actions is not None:
+        S = checks.count("n_states", n_states)
+        A = checks.count("n_actions", n_actions)
+        if S * A != n:
+            raise ValueError(f"n_states * n_actions = {S} * {A} != n = {n} encoder rows")
+    if D is not None:
+        D = checks.array("D", D, shape=(n, n), nonnegative=True)
+    return nu, g, D
 
 
 def merge_duplicate_codes(encoder, decoder):
     """Merge codes that share a representative (docs/method.md#choice-duplicates).
 
     The columns of codes with the same g(z) are added; the merged codes are ordered by the first
-    occurrence of their representative. Returns ``(encoder (n, K'), decoder (K',))``.
+    occurrence of their representative. ``encoder`` (n, K) finite and non-negative (any column
+    subset of an encoder), ``decoder`` (K,) pair indices. Returns ``(encoder (n, K'), decoder (K',))``.
     """
-    nu, g = _check(encoder, decoder)
+    nu, g, _ = _check(encoder, decoder, stochastic=False)
+    return _merge_duplicate_codes(nu, g)
+
+
+def _merge_duplicate_codes(nu, g):
     reps, first, inverse = np.unique(g, return_index=True, return_inverse=True)
     if reps.size == g.size:
         return nu.copy(), g.copy()
@@ -66,8 +79,15 @@ def merge_duplicate_codes(encoder, decoder):
 
 
 def raw_rate_bits(encoder) -> float:
-    """I(X;Z) in bits with mu uniform, nu and q floored at 1e-15 in the log, result floored at 0."""
-    nu = np.asarray(encoder, dtype=np.float64)
+    """I(X;Z) in bits with mu uniform, nu and q floored at 1e-15 in the log, result floored at 0.
+
+    ``encoder`` (n, K): rows are conditional laws nu(.|x) (finite, >= 0, sum 1 within
+    :data:`rdabs.checks.ROW_SUM_ATOL`), n >= 1, K >= 1."""
+    nu, _, _ = _check(encoder)
+    return _raw_rate_bits(nu)
+
+
+def _raw_rate_bits(nu) -> float:
     n = nu.shape[0]
     q = nu.sum(axis=0) / n
     lr = np.log2(np.maximum(nu, LOG_FLOOR)) - np.log2(np.maximum(q, LOG_FLOOR))[None, :]
@@ -80,11 +100,12 @@ def joint_split_bits(encoder, n_states: int, n_actions: int) -> tuple[float, flo
     I(S;Z) = sum p(s,z) log2[p(s,z) / (p(s) q(z))] and I(A;Z|S) = sum p(x,z) log2[p(x,z) p(s) /
     (p(s,z) mu(x))], evaluated as sums of p log p terms; each floored at 0.
     """
-    nu = np.asarray(encoder, dtype=np.float64)
-    if nu.ndim != 2 or nu.shape[0] != int(n_states) * int(n_actions):
-        raise ValueError(f"encoder must be (n_states * n_actions, K), got shape {nu.shape}")
+    nu, _, _ = _check(encoder, None, n_states, n_actions)
+    return _joint_split_bits(nu, int(n_states), int(n_actions))
+
+
+def _joint_split_bits(nu, S, A):
     n, K = nu.shape
-    S, A = int(n_states), int(n_actions)
     p_xz = nu / n
     p_sz = p_xz.reshape(S, A, K).sum(axis=1)
     q = p_xz.sum(axis=0)
@@ -101,10 +122,10 @@ def projected_joint(encoder, decoder, n_states: int, n_actions: int) -> np.ndarr
     Returns a dense (n, |S|, |A|) array (x = s * |A| + a; ubar, abar are concrete labels of the
     representatives, docs/method.md#information). It sums to 1.
     """
-    nu, g = _check(encoder, decoder, n_states, n_actions)
+    nu, g, _ = _check(encoder, decoder, n_states, n_actions)
     n = nu.shape[0]
     S, A = int(n_states), int(n_actions)
-    merged, reps = merge_duplicate_codes(nu, g)
+    merged, reps = _merge_duplicate_codes(nu, g)
     out = np.zeros((n, S * A))
     out[:, reps] = merged / n
     return out.reshape(n, S, A)
@@ -118,10 +139,13 @@ def projected_split_bits(encoder, decoder, n_states: int, n_actions: int) -> tup
     I(S,A;Abar|Sbar) = sum p(x,r) log2 p(x,r) - sum p(x,u) log2 p(x,u) + sum p(u) log2 p(u)
     - sum p(r) log2 p(r) (the sums of docs/method.md#information, zero-mass terms skipped); each floored at 0.
     """
-    nu, g = _check(encoder, decoder, n_states, n_actions)
+    nu, g, _ = _check(encoder, decoder, n_states, n_actions)
+    return _projected_split_bits(nu, g, int(n_actions))
+
+
+def _projected_split_bits(nu, g, A):
     n = nu.shape[0]
-    A = int(n_actions)
-    merged, reps = merge_duplicate_codes(nu, g)
+    merged, reps = _merge_duplicate_codes(nu, g)
     p = merged / n  # p(x, r) over distinct representatives r = (ubar, abar)
     ubar = reps // A
     order = np.argsort(ubar, kind="stable")
@@ -130,18 +154,22 @@ def projected_split_bits(encoder, decoder, n_states: int, n_actions: int) -> tup
     p_xu = np.add.reduceat(p[:, order], starts, axis=1)  # p(x, ubar)
     p_u = p_xu.sum(axis=0)
     p_r = p.sum(axis=0)
-    h_xr, h_xu, h_u, h_r = plogp_bits(p), plogp_bits(p_xu), plogp_bits(p_u), plogp_bits(p_r)
+    h_xr, h_xu, h_u, h_r = (plogp_bits(a) for a in (p, p_xu, p_u, p_r))
     i_state = h_xu - h_u + np.log2(n)
     i_action = h_xr - h_xu + h_u - h_r
     return max(0.0, i_state), max(0.0, i_action)
 
 
 def mean_distortion(encoder, decoder, D) -> float:
-    """epsilon(nu, g) = sum_x mu(x) sum_z nu(z|x) D[x, g(z)] with mu uniform."""
-    nu, g = _check(encoder, decoder)
-    D = np.asarray(D, dtype=np.float64)
-    if D.shape != (nu.shape[0], nu.shape[0]):
-        raise ValueError(f"D must be (n, n) = {(nu.shape[0],) * 2}, got {D.shape}")
+    """epsilon(nu, g) = sum_x mu(x) sum_z nu(z|x) D[x, g(z)] with mu uniform.
+
+    ``encoder`` (n, K) conditional laws, ``decoder`` (K,) pair indices, ``D`` (n, n) finite and
+    non-negative."""
+    nu, g, D = _check(encoder, decoder, D=D)
+    return _mean_distortion(nu, g, D)
+
+
+def _mean_distortion(nu, g, D) -> float:
     return float(np.sum(nu * D[:, g]) / nu.shape[0])
 
 
@@ -156,12 +184,12 @@ def information_diagnostics(encoder, decoder, D, n_states: int, n_actions: int) 
     (2^projected/n), ``raw_fraction`` (2^raw/n), ``distortion`` (mu-average), ``n_active`` (K),
     ``n_distinct_representatives``.
     """
-    nu, g = _check(encoder, decoder, n_states, n_actions)
+    nu, g, D = _check(encoder, decoder, n_states, n_actions, D)
     n = nu.shape[0]
     S, A = int(n_states), int(n_actions)
-    rate = raw_rate_bits(nu)
-    s_joint, a_joint = joint_split_bits(nu, S, A)
-    s_proj, a_proj = projected_split_bits(nu, g, S, A)
+    rate = _raw_rate_bits(nu)
+    s_joint, a_joint = _joint_split_bits(nu, S, A)
+    s_proj, a_proj = _projected_split_bits(nu, g, A)
     proj = s_proj + a_proj
     return {
         "rate_bits": rate,
@@ -178,7 +206,7 @@ def information_diagnostics(encoder, decoder, D, n_states: int, n_actions: int) 
         "action_fraction": 2.0**a_proj / A,
         "total_fraction": 2.0**proj / n,
         "raw_fraction": 2.0**rate / n,
-        "distortion": mean_distortion(nu, g, D),
+        "distortion": _mean_distortion(nu, g, D),
         "n_active": int(nu.shape[1]),
         "n_distinct_representatives": int(np.unique(g).size),
     }
@@ -195,10 +223,8 @@ def medoid_tie_range(encoder, D, rtol: float = 1e-9) -> dict:
 
     Returns ``{"lowest": (K,), "highest": (K,), "n_candidates": (K,)}`` (int64 arrays).
     """
-    nu = np.asarray(encoder, dtype=np.float64)
-    D = np.asarray(D, dtype=np.float64)
-    if nu.ndim != 2 or D.shape != (nu.shape[0], nu.shape[0]):
-        raise ValueError(f"encoder (n, K) and D (n, n) do not match: {nu.shape} and {D.shape}")
+    nu, _, D = _check(encoder, D=D, stochastic=False)
+    rtol = checks.real("rtol", rtol, minimum=0.0)
     mass = nu.sum(axis=0)
     W = nu / np.where(mass > 0, mass, 1.0)[None, :]
     cost = W.T @ D  # (K, n)

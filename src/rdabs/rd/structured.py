@@ -49,6 +49,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rdabs import checks
 from rdabs.rd.validation import check_beta, check_distortion, check_positive_int
 
 M_FLOOR = 1e-300
@@ -114,13 +115,23 @@ def structured_objective(nu_S, nu_A, decoder, D, n_states, n_actions, beta, lam)
     """Evaluate L = I(Sbar;S) + lam I(Abar;S,A|Sbar) + beta Delta for given encoders and decoder.
 
     Returns a dict with ``state_rate`` and ``action_rate`` (nats), ``distortion`` and
-    ``objective``. Shapes: nu_S (S, Sb), nu_A (n, Ab), decoder (Sb, Ab), D (n, n).
+    ``objective``. Shapes: nu_S (S, Sb), nu_A (n, Ab) (rows are conditional laws, summing to 1
+    within :data:`rdabs.checks.ROW_SUM_ATOL`), decoder (Sb, Ab) pair indices, D (n, n) finite and
+    non-negative; beta, lam finite and >= 0.
     """
-    S, A = int(n_states), int(n_actions)
-    nu_S = np.asarray(nu_S, dtype=np.float64)
-    nu_A = np.asarray(nu_A, dtype=np.float64)
-    g = np.asarray(decoder).astype(np.int64)
-    D = np.asarray(D, dtype=np.float64)
+    S = check_positive_int("n_states", n_states)
+    A = check_positive_int("n_actions", n_actions)
+    n = S * A
+    nu_S = checks.stochastic_rows("nu_S", nu_S, shape=(S, None))
+    nu_A = checks.stochastic_rows("nu_A", nu_A, shape=(n, None))
+    g = checks.index_array("decoder", decoder, n, shape=(nu_S.shape[1], nu_A.shape[1]), kind="pair index")
+    D = checks.array("D", D, shape=(n, n), nonnegative=True)
+    beta = check_beta(beta)
+    lam = checks.real("lam", lam, minimum=0.0)
+    return _structured_objective(nu_S, nu_A, g, D, S, A, beta, lam)
+
+
+def _structured_objective(nu_S, nu_A, g, D, S, A, beta, lam) -> dict:
     pi, M, m, _ = _marginals(nu_S, nu_A, S, A)
     # I(Sbar;S) = sum_s mu_S sum nu_S log nu_S - sum pi log pi
     i_s = _xlogx_sum(nu_S) / S - _xlogx_sum(pi)
@@ -217,12 +228,7 @@ def fit_structured(
     t0 = time.perf_counter()
     D = check_distortion(D)
     beta = check_beta(beta)
-    try:
-        lam = float(lam)
-    except (TypeError, ValueError):
-        raise ValueError(f"lam must be a number, got {lam!r}") from None
-    if not np.isfinite(lam) or lam < 0:
-        raise ValueError(f"lam must be finite and >= 0, got {lam!r}")
+    lam = checks.real("lam", lam, minimum=0.0)
     S = check_positive_int("n_states", n_states)
     A = check_positive_int("n_actions", n_actions)
     n = S * A
@@ -234,27 +240,17 @@ def fit_structured(
     action_steps = check_positive_int("action_steps", action_steps)
     if decoder_slices not in ("shared_state", "free"):
         raise ValueError(f"decoder_slices must be 'shared_state' or 'free', got {decoder_slices!r}")
-    if not (tol >= 0):
-        raise ValueError(f"tol must be >= 0, got {tol!r}")
+    tol = checks.real("tol", tol, minimum=0.0)
+    tie_rtol = checks.real("tie_rtol", tie_rtol, minimum=0.0)
 
     if init is not None:
         try:
             nu_S, nu_A, g = init
         except (TypeError, ValueError):
             raise ValueError("init must be (nu_S, nu_A, g)") from None
-        nu_S = np.array(nu_S, dtype=np.float64)
-        nu_A = np.array(nu_A, dtype=np.float64)
-        g = np.array(g).astype(np.int64)
-        if nu_S.shape != (S, Sb) or nu_A.shape != (n, Ab) or g.shape != (Sb, Ab):
-            raise ValueError(
-                f"init shapes must be nu_S {(S, Sb)}, nu_A {(n, Ab)}, g {(Sb, Ab)}; got "
-                f"{nu_S.shape}, {nu_A.shape}, {g.shape}"
-            )
-        if (g < 0).any() or (g >= n).any():
-            raise ValueError(f"init decoder must hold pair indices in [0, {n})")
-        for name, arr in (("nu_S", nu_S), ("nu_A", nu_A)):
-            if (arr < 0).any() or np.abs(arr.sum(axis=1) - 1).max() > 1e-9:
-                raise ValueError(f"init {name} rows must be probability vectors")
+        nu_S = checks.stochastic_rows("init nu_S", nu_S, shape=(S, Sb)).copy()
+        nu_A = checks.stochastic_rows("init nu_A", nu_A, shape=(n, Ab)).copy()
+        g = checks.index_array("init decoder", g, n, shape=(Sb, Ab), kind="pair index").copy()
     else:
         if seed is None:
             raise ValueError("give a seed or an init")
@@ -267,7 +263,7 @@ def fit_structured(
         g = (u[:, None] * A + (np.arange(Ab)[None, :] % A)).astype(np.int64)
 
     def obj_of(nS, nA, gg):
-        return structured_objective(nS, nA, gg, D, S, A, beta, lam)
+        return _structured_objective(nS, nA, gg, D, S, A, beta, lam)
 
     history = [obj_of(nu_S, nu_A, g)["objective"]]
     converged = False

@@ -38,8 +38,12 @@ def check_beta(beta) -> float:
 
 
 def check_positive_int(name: str, v) -> int:
-    """``v`` as an int >= 1 (bools and non-integral values are rejected); ``name`` is the argument
-    named in the error."""
-    if isinstance(v, bool) or int(v) != v or int(v) < 1:
+    """``v`` as an int >= 1 (bools, non-numbers, NaN, infinities and non-integral values are
+    rejected); ``name`` is the argument named in the error."""
+    try:
+        ok = not isinstance(v, (bool, np.bool_)) and int(v) == v and int(v) >= 1
+    except (TypeError, ValueError, OverflowError):
+        ok = False
+    if not ok:
         raise ValueError(f"{name} must be a positive integer, got {v!r}")
     return int(v)
