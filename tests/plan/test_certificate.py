@@ -308,7 +308,7 @@ def test_bellman_excess_matches_brute_force_and_uses_the_triangle_only_when_symm
     monkeypatch.setattr(cm, "NUMPY_MAX_PAIRS", 0)
     assert [bellman_excess(b2, d2), bellman_excess(b2, d2s)] == small
     assert bellman_excess(b, d) == pytest.approx(brute, abs=0)
-    with pytest.raises(ValueError, match="non-finite"):
+    with pytest.raises(ValueError, match="not finite"):
         bellman_excess(np.array([np.nan, 0.0]), np.zeros((2, 2)))
     with pytest.raises(ValueError, match="shape|must be"):
         bellman_excess(b, d[:3])

@@ -120,7 +120,7 @@ def test_greedy_ties_to_lowest_action():
         greedy_policy(Q.ravel())
     with pytest.raises(ValueError, match="tie_rtol"):
         greedy_policy(Q, tie_rtol=-1.0)
-    with pytest.raises(ValueError, match="NaN"):
+    with pytest.raises(ValueError, match="not finite"):
         greedy_policy(np.array([[np.nan, 0.0]]))
 
 
@@ -186,7 +186,7 @@ def test_operators_name_bad_arguments():
         concrete_update(P, R[:, :1], gamma, np.zeros(6))
     with pytest.raises(ValueError, match="Qbar"):
         ground(np.ones((6, 2)) / 2, np.zeros(3))
-    with pytest.raises(ValueError, match="decoder indices"):
+    with pytest.raises(ValueError, match=r"decoder\[1\] = 9 is not a valid index"):
         lift(np.array([0, 9]), np.zeros(6))
 
 

@@ -58,6 +58,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from rdabs import checks
 from rdabs.plan.operators import check_mdp_arrays
 from rdabs.plan.soft_mdp import flat_state_projection
 
@@ -174,21 +175,26 @@ def as_certificate_inputs(obj, n_states: int, n_pairs: int | None = None) -> Cer
             idx = tuple(int(i) for i in np.argwhere(M < 0)[0])
             raise ValueError(f"certificate_inputs.{name}{list(idx)} is negative: {M[idx]!r}")
         out.append(M)
-    if not (float(tol) >= 0):
-        raise ValueError(f"certificate_inputs.tol must be >= 0, got {tol!r}")
-    return CertificateInputs(D_H=out[0], rho=out[1], d=out[2], tol=float(tol))
+    tol = checks.real("certificate_inputs.tol", tol, minimum=0.0)
+    return CertificateInputs(D_H=out[0], rho=out[1], d=out[2], tol=tol)
 
 
 def hausdorff_abstraction_error(kappa_S, rep_states, D_H) -> float:
     """Abstraction error bound (Def. 4): ``Delta_H = max_s sum_j kappa_S(rep_states[j]|s) D_H(s, rep_states[j])``.
 
-    ``kappa_S`` ``(S, m)`` (rows sum to 1), ``rep_states`` ``(m,)``, ``D_H`` ``(S, S)``.
+    ``kappa_S`` ``(S, m)`` (rows sum to 1 within :data:`rdabs.checks.ROW_SUM_ATOL`), ``rep_states``
+    ``(m,)`` state indices, ``D_H`` ``(S, S)`` finite and non-negative.
     """
-    kappa_S = np.asarray(kappa_S, dtype=np.float64)
-    D_H = np.asarray(D_H, dtype=np.float64)
-    rep_states = np.asarray(rep_states, dtype=np.int64)
-    if kappa_S.shape != (D_H.shape[0], rep_states.size):
-        raise ValueError(f"kappa_S must have shape (S, m) = {(D_H.shape[0], rep_states.size)}, got {kappa_S.shape}")
+    D_H = checks.array("D_H", D_H, ndim=2, nonnegative=True, allow_empty=False)
+    S = D_H.shape[0]
+    if D_H.shape != (S, S):
+        raise ValueError(f"D_H must be square (S, S), got {D_H.shape}")
+    rep_states = checks.index_array("rep_states", rep_states, S, shape=(None,), kind="state index")
+    kappa_S = checks.stochastic_rows("kappa_S", kappa_S, shape=(S, rep_states.size))
+    return _hausdorff_abstraction_error(kappa_S, rep_states, D_H)
+
+
+def _hausdorff_abstraction_error(kappa_S, rep_states, D_H) -> float:
     return float(np.max(np.sum(kappa_S * D_H[:, rep_states], axis=1)))
 
 
@@ -196,24 +202,45 @@ def pair_abstraction_error(nu_U, reps, d) -> float:
     """Pair-level abstraction term ``Delta_pair = max_x sum_u nu_U(u|x) d(x, reps[u])``
     (docs/method.md#pair-certificate): the worst-case expected round-trip distortion of the pair
     kernel (paper eq. (8), (9)). ``nu_U`` ``(n, U)`` dense or CSR (rows sum to 1), ``reps`` ``(U,)``
-    pair indices, ``d`` ``(n, n)``."""
-    reps = np.asarray(reps, dtype=np.int64)
-    d = np.asarray(d, dtype=np.float64)
+    pair indices, ``d`` ``(n, n)`` finite and non-negative."""
+    d = checks.array("d", d, ndim=2, nonnegative=True, allow_empty=False)
+    if d.shape[0] != d.shape[1]:
+        raise ValueError(f"d must be square (n, n), got {d.shape}")
+    reps = checks.index_array("reps", reps, d.shape[0], shape=(None,), kind="pair index")
+    if sp.issparse(nu_U):
+        M = sp.csr_matrix(nu_U)
+        if M.shape != (d.shape[0], reps.size):
+            raise ValueError(f"nu_U must have shape (n, U) = {(d.shape[0], reps.size)}, got {M.shape}")
+        if not np.isfinite(M.data).all() or (M.data < 0).any():
+            raise ValueError("nu_U must have finite, non-negative entries")
+        dev = np.abs(np.asarray(M.sum(axis=1)).ravel() - 1.0)
+        if dev.size and float(dev.max()) > checks.ROW_SUM_ATOL:
+            raise ValueError(f"nu_U row {int(np.argmax(dev))} does not sum to 1 (tolerance {checks.ROW_SUM_ATOL:g})")
+    else:
+        M = checks.stochastic_rows("nu_U", nu_U, shape=(d.shape[0], reps.size))
+    return _pair_abstraction_error(M, reps, d)
+
+
+def _pair_abstraction_error(nu_U, reps, d) -> float:
     if sp.issparse(nu_U):
         M = sp.csr_matrix(nu_U)
         rows = np.repeat(np.arange(M.shape[0]), np.diff(M.indptr))
         per_row = np.bincount(rows, weights=M.data * d[rows, reps[M.indices]], minlength=M.shape[0])
     else:
-        M = np.asarray(nu_U, dtype=np.float64)
-        per_row = np.sum(M * d[:, reps], axis=1)
-    if M.shape != (d.shape[0], reps.size):
-        raise ValueError(f"nu_U must have shape (n, U) = {(d.shape[0], reps.size)}, got {M.shape}")
+        per_row = np.sum(np.asarray(nu_U, dtype=np.float64) * d[:, reps], axis=1)
     return float(np.max(per_row)) if per_row.size else 0.0
 
 
 def lipschitz_excess(W, rho) -> float:
-    """``max_{s,s'} ( |W(s) - W(s')| - rho(s, s') )``; ``W`` is 1-Lipschitz w.r.t. ``rho`` iff this is <= 0."""
-    W = np.asarray(W, dtype=np.float64)
+    """``max_{s,s'} ( |W(s) - W(s')| - rho(s, s') )``; ``W`` is 1-Lipschitz w.r.t. ``rho`` iff this is <= 0.
+
+    ``W`` ``(S,)`` finite (S >= 1), ``rho`` ``(S, S)`` finite and non-negative."""
+    W = checks.array("W", W, ndim=1, allow_empty=False)
+    rho = checks.array("rho", rho, shape=(W.size, W.size), nonnegative=True)
+    return _lipschitz_excess(W, rho)
+
+
+def _lipschitz_excess(W, rho) -> float:
     return float(np.max(np.abs(W[:, None] - W[None, :]) - rho))
 
 
@@ -264,13 +291,13 @@ def bellman_excess(b, d, *, symmetric=None) -> float:
     pass above; for an exactly symmetric ``d`` (``symmetric=None`` checks it) the compiled pass reads
     only the upper triangle with the diagonal, which gives the same maximum because ``|b(x) - b(y)|``
     is symmetric. Every entry is the same IEEE expression on either path, so the result does not
-    depend on the path."""
-    b = np.ascontiguousarray(b, dtype=np.float64)
-    d = np.ascontiguousarray(d, dtype=np.float64)
-    if b.ndim != 1 or b.size == 0 or d.shape != (b.size, b.size):
-        raise ValueError(f"bellman_excess: b must be (n,) with n >= 1 and d (n, n), got {b.shape} and {d.shape}")
-    if not np.isfinite(b).all():
-        raise ValueError("bellman_excess: b contains non-finite entries")
+    depend on the path. ``b`` finite (n >= 1), ``d`` finite and non-negative."""
+    b = checks.array("bellman_excess: b", b, ndim=1, allow_empty=False)
+    d = checks.array("bellman_excess: d", d, shape=(b.size, b.size), nonnegative=True)
+    return _bellman_excess(np.ascontiguousarray(b), np.ascontiguousarray(d), symmetric)
+
+
+def _bellman_excess(b, d, symmetric=None) -> float:
     if b.size <= NUMPY_MAX_PAIRS:
         return _blocked_excess(b, d)
     if symmetric is None:
@@ -312,7 +339,7 @@ class RungCertifier:
         m = self.rep_states.size
         self.m = m
         self.nu_S, _ = as_operator(nu_S)
-        self.abstraction_term = hausdorff_abstraction_error(nu_S, self.rep_states, inputs.D_H)
+        self.abstraction_term = _hausdorff_abstraction_error(np.asarray(nu_S), self.rep_states, inputs.D_H)
         self.P_all, _ = as_operator(P.reshape(n, S))
         self.r = np.ascontiguousarray(R.reshape(-1))
         self.rep_rows = (self.rep_states[:, None] * A + np.arange(A)[None, :]).reshape(-1)
@@ -332,7 +359,7 @@ class RungCertifier:
         else:
             nu_U, reps = pair
             self.reps = np.ascontiguousarray(reps, dtype=np.int64)
-            self.pair_abstraction_term = pair_abstraction_error(nu_U, self.reps, self.d)
+            self.pair_abstraction_term = _pair_abstraction_error(nu_U, self.reps, self.d)
             self.support = _support_of(nu_U, self.reps, self.d)
 
     def support_excess(self, b) -> float:
@@ -367,9 +394,9 @@ class RungCertifier:
         bound = (learning + self.abstraction_term) / (1.0 - self.gamma)
         true_error = float(np.max(np.abs(W - self.V_star)))
         W_norm = float(np.max(np.abs(W)))
-        b_excess = bellman_excess(BW, self.d, symmetric=self.d_symmetric)
+        b_excess = _bellman_excess(BW, self.d, self.d_symmetric)
         hyp = b_excess <= self.tol * max(1.0, float(np.max(np.abs(BW))))
-        l_excess = lipschitz_excess(W, self.rho)
+        l_excess = _lipschitz_excess(W, self.rho)
         lip = l_excess <= self.tol * max(1.0, W_norm)
         cap = W_norm + self.V_star_norm
         # pair-level certificate of Q_gr (docs/method.md#pair-certificate)
@@ -415,20 +442,14 @@ def certificate(P, R, gamma, encoder, decoder, Qbar, *, V_star, certificate_inpu
     ``hypothesis_holds`` (Bellman compatibility for ``Gamma Vbar`` on all pairs), ``bound_holds``,
     ``bound_informative`` (bound below ``||Gamma Vbar|| + ||V*||``), the pair-level numbers, ...
     """
-    P, R, gamma = check_mdp_arrays(P, R, gamma)
+    P, R, gamma = check_mdp_arrays(P, R, gamma, where="certificate")
     S, A, _ = P.shape
     inputs = as_certificate_inputs(certificate_inputs, S, S * A)
     if inputs is None:
         raise ValueError("certificate: certificate_inputs is required")
-    enc = np.asarray(encoder, dtype=np.float64)
-    if enc.ndim != 2 or enc.shape[0] != S * A:
-        raise ValueError(f"encoder must have shape (n, K) with n = {S * A}, got {enc.shape}")
-    Qbar = np.asarray(Qbar, dtype=np.float64)
-    if Qbar.shape != (enc.shape[1],):
-        raise ValueError(f"Qbar must have shape ({enc.shape[1]},), got {Qbar.shape}")
-    V_star = np.asarray(V_star, dtype=np.float64)
-    if V_star.shape != (S,):
-        raise ValueError(f"V_star must have shape ({S},), got {V_star.shape}")
+    enc = checks.stochastic_rows("encoder", encoder, shape=(S * A, None))
+    Qbar = checks.array("Qbar", Qbar, shape=(enc.shape[1],))
+    V_star = checks.array("V_star", V_star, shape=(S,))
     if Q_star is None:
         Q_star = R + gamma * (P.reshape(S * A, S) @ V_star).reshape(S, A)
     rep_states, nu_S = flat_state_projection(enc, decoder, A)
