@@ -57,7 +57,7 @@ from rdabs.metric.ground import (
     pair_metric_from_table,
 )
 from rdabs.metric.symmetry import distribution_maps, find_symmetries, orbit_codes
-from rdabs.metric.wasserstein import PairSolver, dedupe_distributions, plan_values, plans_to_csr
+from rdabs.metric.wasserstein import PairSolver, _check_threads, dedupe_distributions
 
 WASSERSTEIN_MODES = ("auto", "deterministic", "four_rooms_exact", "four_rooms_published", "exact_ot")
 ITERATIONS = ("rho", "joint")
@@ -158,7 +158,7 @@ class _StructuredBackend:
 class _OTBackend:
     kind = "exact_ot"
 
-    def __init__(self, P, R, rows, idx, ground_cost, symmetry, log=None, reduce=True, state_metric=None):
+    def __init__(self, P, R, rows, idx, ground_cost, symmetry, log=None, reduce=True, state_metric=None, threads=1):
         S, A, _ = P.shape
         D = len(rows)
         self.D = D
@@ -180,7 +180,8 @@ class _OTBackend:
         reps, inv = np.unique(codes, return_inverse=True)
         self.I, self.J, self.inv = I, J, inv
         self.n_reps = len(reps)
-        self.solver = PairSolver(rows, reps // D, reps % D, reduce=reduce)
+        self.solver = PairSolver(rows, reps // D, reps % D, reduce=reduce, threads=threads)
+        self.history = []  # per solve call: phase and the solver's deterministic counts
         if ground_cost == "same_action":
             s, u = np.triu_indices(S, 1)
             ia = idx[s, :].ravel()
@@ -203,26 +204,45 @@ class _OTBackend:
         if log is not None:
             log(
                 f"metric: exact OT, {D} distinct distributions, symmetry group of order {self.group_size}, "
-                f"{self.n_reps} orbit pairs ({len(self.iter_subset)} per iteration)"
+                f"{self.n_reps} orbit pairs ({len(self.iter_subset)} per iteration), mean reduced support "
+                f"{self.solver.sizes.mean(0).round(1).tolist() if self.n_reps else [0, 0]}, basis store "
+                f"{self.solver.nbytes / 2**20:.1f} MiB, {self.solver.threads} thread(s)"
             )
 
     def fill(self, vals_all):
         return _fill_table(vals_all, self.inv, self.D)
 
-    def table(self, rho, which="iter"):
+    def solve(self, rho, sub, phase, return_before=False):
+        """Exact W at ``rho`` for the orbit pairs ``sub``, warm from their stored bases; the call's
+        counts (pairs, simplex solves, cold solves, pairs that pivoted, pivots) go to ``history``."""
+        if not np.any(rho):  # W_0 = 0 for every pair: nothing to solve, no basis worth keeping
+            vals, before = np.zeros(len(sub)), np.full(len(sub), np.nan)
+            stats = {"pairs": int(len(sub)), "simplex": 0, "cold": 0, "pivoted": 0, "pivots": 0}
+        else:
+            vals, before = self.solver.solve(rho, subset=sub, return_before=True)
+            stats = dict(self.solver.last)
+        self.history.append({"phase": phase, **stats})
+        return (vals, before) if return_before else vals
+
+    def table(self, rho, which="iter", phase=""):
         full = which == "all" or len(self.iter_subset) == self.n_reps
         if full and self.vals_rho is rho:
             return self.fill(self.vals)  # already solved at this very rho
         sub = np.arange(self.n_reps) if full else self.iter_subset
-        self.vals[sub] = self.solver.solve(rho, subset=sub)
+        self.vals[sub] = self.solve(rho, sub, phase)
         self.vals_rho = rho if full else None
         return self.fill(self.vals)
+
+    def progress(self):
+        """``re-solved x/y pairs, z pivots`` for the last solve call (log lines)."""
+        h = self.history[-1]
+        return f"pairs re-solved {h['pivoted']}/{h['pairs']} pivots {h['pivots']}"
 
 
 # ----------------------------------------------------------------------------------------------
 
 
-def _select_backend(P, R, wasserstein, ground_cost, symmetry, log):
+def _select_backend(P, R, wasserstein, ground_cost, symmetry, log, threads=1):
     S = P.shape[0]
     if wasserstein not in WASSERSTEIN_MODES:
         raise ValueError(f"wasserstein must be one of {list(WASSERSTEIN_MODES)}, got {wasserstein!r}")
@@ -244,7 +264,7 @@ def _select_backend(P, R, wasserstein, ground_cost, symmetry, log):
                 f"wasserstein={wasserstein!r} needs every next-state law to be a uniform reset "
                 "plus at most two atoms, which P does not have"
             )
-    return _OTBackend(P, R, rows, idx, ground_cost, symmetry, log=log)
+    return _OTBackend(P, R, rows, idx, ground_cost, symmetry, log=log, threads=threads)
 
 
 def _picard_bound_iterations(R, gamma, tol):
@@ -296,6 +316,7 @@ def compute_metric(
     symmetry="auto",
     solver: str = "auto",
     certify: bool = False,
+    threads: int = 1,
     log=None,
 ) -> MetricResult:
     """Fixed-point state-action bisimulation metric ``d`` and its ground state metric ``rho``.
@@ -309,8 +330,15 @@ def compute_metric(
     ``iteration="rho"``): after Picard has converged, replace the last iterate by the exact fixed point
     of the selections and verify it with one more update (``info["certified"]``; ``final_change`` is
     then that verification residual) - off by default because the paper profile returns the last
-    iterate; ``log`` an optional callable for progress lines. Returns a :class:`MetricResult`
-    (``d`` is (n, n) with ``n = S*A``).
+    iterate; ``threads`` (exact-OT path) the number of threads the independent per-pair transport
+    solves of each round run on (the result is byte-identical for any value); ``log`` an optional
+    callable for progress lines. Returns a :class:`MetricResult` (``d`` is (n, n) with ``n = S*A``).
+
+    On the exact-OT path every pair keeps its optimal transport basis between iterations, and each
+    iteration re-prices it under the new ``rho`` and pivots only where it stopped being optimal
+    (:class:`rdabs.metric.wasserstein.PairSolver`). ``info["transport"]`` lists, per solve call,
+    its phase, the pairs solved, the simplex solves among them, the cold (first) solves, the pairs
+    that needed at least one pivot and the pivots in all.
     """
     validate_mdp(P, R, gamma, where="compute_metric")
     P = np.ascontiguousarray(P, dtype=np.float64)
@@ -332,10 +360,11 @@ def compute_metric(
     max_iter = int(max_iter)
     if not (isinstance(symmetry, str) and symmetry in ("auto", "none")) and isinstance(symmetry, str):
         raise ValueError(f"symmetry must be 'auto', 'none' or a list of (sigma, tau), got {symmetry!r}")
+    threads = _check_threads(threads)
 
     lg = _Logger(log)
     t0 = time.perf_counter()
-    backend = _select_backend(P, R, wasserstein, ground_cost, symmetry, log)
+    backend = _select_backend(P, R, wasserstein, ground_cost, symmetry, log, threads=threads)
     use_pi = False
     if solver == "policy_iteration":
         if backend.kind != "exact_ot" or iteration != "rho":
@@ -371,6 +400,10 @@ def compute_metric(
     info.update(extra)
     if backend.kind == "exact_ot":
         info["lp_solves"] = int(backend.solver.n_lp)
+        info["transport_cold_solves"] = int(sum(h["cold"] for h in backend.history))
+        info["transport_pivots"] = int(sum(h["pivots"] for h in backend.history))
+        info["transport"] = backend.history
+        backend.solver.close()
     info["seconds"] = time.perf_counter() - t0
     converged = bool(final < tol)
     # distance to the true fixed point (contraction): a Picard change c = ||rho_k - rho_{k-1}|| gives
@@ -401,13 +434,14 @@ def _picard_rho(backend, R, gamma, code, tol, max_iter, lg, certify=False):
     rho = np.zeros((S, S))
     changes = []
     update = _make_update(backend.idx, R, gamma, code)
+    ot = backend.kind == "exact_ot"
     for k in range(max_iter):
-        T = backend.table(rho, "iter")
+        T = backend.table(rho, "iter", phase=f"iteration {k}") if ot else backend.table(rho, "iter")
         rho_new = update(T)
         ch = float(np.max(np.abs(rho_new - rho))) if S > 1 else 0.0
         rho = rho_new
         changes.append(ch)
-        lg(f"metric: iteration {k} change {ch:.3e}", force=(k == 0))
+        lg(f"metric: iteration {k} change {ch:.3e}" + (f" {backend.progress()}" if ot else ""), force=(k == 0))
         if ch < tol:
             break
     final = changes[-1]
@@ -426,7 +460,9 @@ def _picard_rho(backend, R, gamma, code, tol, max_iter, lg, certify=False):
                 )
                 rho, final = ex, res
             lg(f"metric: exactness certificate {'verified' if ok else 'not obtained'}", force=True)
-    T = backend.table(rho, "all")
+    T = backend.table(rho, "all", phase="final") if ot else backend.table(rho, "all")
+    if ot:
+        lg(f"metric: final transports at the last iterate, {backend.progress()}", force=True)
     d = pair_metric_from_table(T, backend.idx, R, gamma)
     return rho, d, len(changes), final, changes, extra
 
@@ -440,9 +476,10 @@ def _picard_joint(backend, R, gamma, code, tol, max_iter, lg):
     dr = float(r.max() - r.min()) if r.size else 0.0
     T = None
     update = _make_update(backend.idx, R, gamma, code)
+    ot = backend.kind == "exact_ot"
     for k in range(max_iter):
         rho_ground = rho
-        T = backend.table(rho, "all")
+        T = backend.table(rho, "all", phase=f"iteration {k}") if ot else backend.table(rho, "all")
         if T_old is None:
             # d_old = 0: ||d_new|| = max_{x<y} |r(x)-r(y)| + gamma T  (T = W_0 = 0 at rho = 0)
             dch = dr + gamma * float(np.max(T)) if T.size else dr
@@ -453,7 +490,7 @@ def _picard_joint(backend, R, gamma, code, tol, max_iter, lg):
         rho = rho_new
         T_old = T  # never mutated in place
         changes.append(ch)
-        lg(f"metric: iteration {k} change {ch:.3e}", force=(k == 0))
+        lg(f"metric: iteration {k} change {ch:.3e}" + (f" {backend.progress()}" if ot else ""), force=(k == 0))
         if ch < tol:
             break
     d = pair_metric_from_table(T, backend.idx, R, gamma)
@@ -461,13 +498,19 @@ def _picard_joint(backend, R, gamma, code, tol, max_iter, lg):
 
 
 def _policy_iteration(backend, R, gamma, code, tol, max_rounds, lg, max_sweeps=100_000):
+    """Policy iteration over couplings; the plans are the transport bases the solver keeps per pair.
+
+    Each round re-solves every pair warm from its plan at the current ``rho`` (a plan that is still
+    optimal costs one pricing pass and no pivot), counts the plans that strictly improve (value
+    below the old plan's value at ``rho`` by more than ``1e-12 * max(1, max value)``), and, unless
+    none does, evaluates the new plans: ``rho`` <- the fixed point of ``T_zeta``.
+    """
     S = R.shape[0]
     sub = backend.iter_subset
     solver = backend.solver
     # rho_1 = G(|r(x) - r(y)|): the first Picard iterate (W_0 = 0 needs no transport)
     update = _make_update(backend.idx, R, gamma, code)
     rho = update(np.zeros((backend.D, backend.D)))
-    plans = None
     changes, sweeps_per_round, improved_per_round = [], [], []
     eval_tol = max(1e-15, min(tol, 1e-6) * (1.0 - gamma) * 1e-3)
     vals_all = np.full(backend.n_reps, np.nan)
@@ -475,29 +518,26 @@ def _policy_iteration(backend, R, gamma, code, tol, max_rounds, lg, max_sweeps=1
     rounds = 0
     for rnd in range(max_rounds):
         rounds = rnd + 1
-        vals_opt, new_plans = solver.solve(rho, want_plans=True, subset=sub)
+        vals_opt, before = backend.solve(rho, sub, f"round {rnd}", return_before=True)
         vals_all[sub] = vals_opt
         rho_T = update(backend.fill(vals_all))
         residual = float(np.max(np.abs(rho_T - rho))) if S > 1 else 0.0
-        if plans is None:
-            plans = new_plans
-            n_imp = len(plans)
+        if rnd == 0:
+            n_imp = int(len(sub))
         else:
-            old = plan_values(*plans_to_csr(plans), rho)
-            thr = 1e-12 * max(1.0, float(np.max(np.abs(old), initial=0.0)))
-            imp = np.flatnonzero(vals_opt < old - thr)
-            for k in imp:
-                plans[k] = new_plans[k]
-            n_imp = int(len(imp))
+            thr = 1e-12 * max(1.0, float(np.max(np.abs(before), initial=0.0)))
+            n_imp = int(np.count_nonzero(vals_opt < before - thr))
         changes.append(residual)
         improved_per_round.append(n_imp)
-        lg(f"metric: policy-iteration round {rnd} residual {residual:.3e} improved plans {n_imp}", force=True)
+        lg(
+            f"metric: policy-iteration round {rnd} residual {residual:.3e} improved plans {n_imp} {backend.progress()}",
+            force=True,
+        )
         if (rnd > 0 and n_imp == 0) or residual == 0.0:
             break
         # evaluate the fixed plans: rho <- fixed point of T_zeta (monotone gamma-contraction)
-        csr = plans_to_csr(plans)
         for sw in range(max_sweeps):
-            vals_all[sub] = plan_values(*csr, rho)
+            vals_all[sub] = solver.plan_values(rho, sub)
             rho_new = update(backend.fill(vals_all))
             ch = float(np.max(np.abs(rho_new - rho))) if S > 1 else 0.0
             rho = rho_new
@@ -510,7 +550,9 @@ def _policy_iteration(backend, R, gamma, code, tol, max_rounds, lg, max_sweeps=1
     if len(sub) == backend.n_reps:
         vals_fin = vals_all
     else:
-        vals_fin = solver.solve(rho)
+        vals_fin = np.empty(backend.n_reps)
+        vals_fin[:] = backend.solve(rho, np.arange(backend.n_reps), "final")
+        lg(f"metric: final transports at the fixed point, {backend.progress()}", force=True)
     d = pair_metric_from_table(backend.fill(vals_fin), backend.idx, R, gamma)
     certified = bool(rounds > 1 and improved_per_round[-1] == 0) or residual == 0.0
     extra = {

@@ -2,7 +2,8 @@
 
 ``W_rho(p, q) = min_{zeta in Pi(p, q)} sum_{s,u} rho(s, u) zeta(s, u)`` for a ground cost ``rho``
 on states, ``p, q`` of shape ``(S,)``. Every solve here is exact: closed forms for one-atom sides,
-otherwise the network simplex of POT (``ot.lp.emd_c``, an exact LP method; never Sinkhorn).
+otherwise the compiled primal network simplex of :mod:`rdabs.metric.transport` (an exact LP method;
+never entropic).
 
 Kantorovich-Rubinstein reduction. When ``rho`` is a pseudometric, ``W_rho`` depends only on
 ``p - q``: ``W_rho(p, q) = W_rho((p - q)_+, (q - p)_+)`` (mass common to both stays in place at zero
@@ -20,22 +21,22 @@ next-state law share every ``W``.
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 from numba import njit
 
-try:  # the exact network simplex of POT, called without the Python wrapper overhead
-    from ot.lp.emd_wrap import emd_c as _emd_c
-except Exception:  # pragma: no cover - fallback through the public API
-    _emd_c = None
-import ot
+from rdabs.metric.transport import (
+    RC_RTOL,
+    TransportError,
+    pair_supports,
+    plan_values_pairs,
+    solve_pairs,
+    status_text,
+)
 
 MASS_EPS = 1e-15  # |p_i - q_i| <= MASS_EPS is treated as equal mass (spec 3.4)
 MERGE_ATOL = 1e-14  # distributions are merged only if they agree entrywise to this
-_NUM_ITER_MAX = 10_000_000
-
-
-class TransportError(RuntimeError):
-    """The network simplex did not report an optimal solution."""
 
 
 def dedupe_distributions(P, decimals: int = 12):
@@ -61,65 +62,6 @@ def dedupe_distributions(P, decimals: int = 12):
     return np.ascontiguousarray(rows), inv.reshape(S, A)
 
 
-def _emd(a, b, C, alpha0=None, beta0=None):
-    """Exact OT (network simplex); returns ``(G, cost, alpha, beta)``."""
-    if _emd_c is not None:
-        G, cost, u, v, rc = _emd_c(a, b, C, _NUM_ITER_MAX, 1, alpha0, beta0)
-        if rc != 1:
-            raise TransportError(
-                f"network simplex returned result code {rc} (1 = optimal) on a {C.shape[0]}x{C.shape[1]} problem"
-            )
-        return G, cost, u, v
-    G, log = ot.emd(a, b, C, numItermax=_NUM_ITER_MAX, log=True)  # pragma: no cover
-    if log.get("warning"):
-        raise TransportError(f"ot.emd: {log['warning']}")
-    return G, float(log["cost"]), log["u"], log["v"]
-
-
-def _marginals(p, q, reduce: bool):
-    if reduce:
-        diff = p - q
-        src = np.flatnonzero(diff > MASS_EPS)
-        snk = np.flatnonzero(diff < -MASS_EPS)
-        a = diff[src]
-        b = -diff[snk]
-    else:
-        src = np.flatnonzero(p > MASS_EPS)
-        snk = np.flatnonzero(q > MASS_EPS)
-        a = p[src]
-        b = q[snk]
-    if len(src) and len(snk):
-        b = b * (a.sum() / b.sum())  # exact balance for the solver (changes W by ~1e-16 relative)
-    return src, np.ascontiguousarray(a), snk, np.ascontiguousarray(b)
-
-
-def _solve_marginals(src, a, snk, b, rho, want_plan, warm=None):
-    """Exact W for given marginals. Returns ``(value, plan, duals)``; plan = (ps, pt, pm) or None."""
-    if len(src) == 0 or len(snk) == 0:
-        e = np.empty(0, np.int64)
-        return 0.0, ((e, e, np.empty(0)) if want_plan else None), None
-    if len(src) == 1:
-        c = rho[src[0], snk]
-        val = float(b @ c)
-        plan = (np.full(len(snk), src[0], np.int64), snk.astype(np.int64), b.copy()) if want_plan else None
-        return val, plan, None
-    if len(snk) == 1:
-        c = rho[src, snk[0]]
-        val = float(a @ c)
-        plan = (src.astype(np.int64), np.full(len(src), snk[0], np.int64), a.copy()) if want_plan else None
-        return val, plan, None
-    C = np.ascontiguousarray(rho[np.ix_(src, snk)])
-    if warm is not None:
-        G, cost, u, v = _emd(a, b, C, warm[0], warm[1])
-    else:
-        G, cost, u, v = _emd(a, b, C)
-    plan = None
-    if want_plan:
-        k, l = np.nonzero(G)
-        plan = (src[k].astype(np.int64), snk[l].astype(np.int64), G[k, l].copy())
-    return float(cost), plan, (u, v)
-
-
 def w1(p, q, rho, *, reduce: bool | None = None) -> float:
     """Exact ``W_rho(p, q)`` for one pair of distributions on states.
 
@@ -129,12 +71,13 @@ def w1(p, q, rho, *, reduce: bool | None = None) -> float:
     p = np.asarray(p, dtype=np.float64)
     q = np.asarray(q, dtype=np.float64)
     rho = np.ascontiguousarray(rho, dtype=np.float64)
+    if p.ndim != 1 or p.shape != q.shape or rho.shape != (len(p), len(p)):
+        raise ValueError(f"w1 needs p, q of shape (S,) and rho of shape (S, S), got {p.shape}, {q.shape}, {rho.shape}")
     if reduce is None:
         reduce = is_pseudometric(rho)
     if np.max(np.abs(p - q), initial=0.0) <= MASS_EPS:
         return 0.0
-    src, a, snk, b = _marginals(p, q, reduce)
-    return _solve_marginals(src, a, snk, b, rho, False)[0]
+    return float(PairSolver(np.stack([p, q]), [0], [1], reduce=reduce).solve(rho)[0])
 
 
 @njit(cache=True)
@@ -164,65 +107,202 @@ def is_pseudometric(rho, atol: float = 1e-12) -> bool:
 
 
 class PairSolver:
-    """Batch exact ``W_rho(rows[i_k], rows[j_k])`` for a fixed list of distribution pairs.
+    """Batch exact ``W_rho(rows[pi[q]], rows[pj[q]])`` for a fixed list of distribution pairs, with
+    each pair's optimal basis kept between calls (incremental metric iterations).
 
-    The reduced marginals are computed once; :meth:`solve` re-solves them for a new ``rho``
-    (optionally warm-started from the previous dual potentials - measured slower on SysAdmin, so
-    off by default) and can return the optimal plans,
-    which :func:`plan_values` evaluates for another ``rho`` (policy iteration over couplings).
+    ``rows`` (D, S) distributions, ``pi``, ``pj`` (M,) row indices, ``reduce`` the
+    Kantorovich-Rubinstein reduction (module docstring), ``threads`` the number of threads the
+    independent per-pair solves of a call are spread over (the results do not depend on it: each
+    pair is solved by the same deterministic sequence of operations whichever thread runs it).
+
+    Storage (CSR over pairs): ``sup_off`` (M+1,), ``sup_idx`` the source then sink states of each
+    pair's reduced problem (int16 when the states fit, else int32), ``nsrc`` (M,); the basis of pair
+    ``q`` (a spanning tree of its ``m + k`` support nodes, sources first, rooted at the last sink) is
+    stored at ``arc_off[q]:arc_off[q+1]`` as one entry per non-root node: its parent ``par`` (a
+    support-local node index, int16 or int32) and the flow on the arc to it, ``flow`` (float64). A pair's first
+    solve is cold (crash + simplex); later solves re-price the stored tree under the new ``rho`` and
+    pivot only if it is no longer optimal (:mod:`rdabs.metric.transport`). The stored plans are the
+    couplings of policy iteration (:meth:`plan_values`).
     """
 
-    def __init__(self, rows, pi, pj, *, reduce: bool = True):
-        rows = np.asarray(rows, dtype=np.float64)
-        self.pi = np.asarray(pi, dtype=np.int64)
-        self.pj = np.asarray(pj, dtype=np.int64)
+    def __init__(self, rows, pi, pj, *, reduce: bool = True, threads: int = 1):
+        self.rows = np.ascontiguousarray(rows, dtype=np.float64)
+        self.pi = np.ascontiguousarray(pi, dtype=np.int64)
+        self.pj = np.ascontiguousarray(pj, dtype=np.int64)
+        if self.rows.ndim != 2 or self.pi.shape != self.pj.shape or self.pi.ndim != 1:
+            raise ValueError("PairSolver needs rows (D, S) and index arrays pi, pj of equal shape (M,)")
+        if len(self.pi) and (
+            min(self.pi.min(), self.pj.min()) < 0 or max(self.pi.max(), self.pj.max()) >= len(self.rows)
+        ):
+            raise ValueError(f"pair indices must lie in 0..{len(self.rows) - 1}")
+        self.threads = _check_threads(threads)
+        self.reduce = bool(reduce)
         self.m = len(self.pi)
-        self.marg = [_marginals(rows[i], rows[j], reduce) for i, j in zip(self.pi, self.pj)]
-        self.duals: list = [None] * self.m
-        self.n_lp = 0  # network-simplex solves performed
-        self.sizes = np.array([(len(s), len(t)) for s, _, t, _ in self.marg], dtype=np.int64).reshape(-1, 2)
+        self.nsrc, self.sup_off, self.sup_idx = pair_supports(
+            self.rows, self.pi, self.pj, reduce=self.reduce, mass_eps=MASS_EPS
+        )
+        nsnk = np.diff(self.sup_off) - self.nsrc
+        self.sizes = np.stack([self.nsrc, nsnk], axis=1).reshape(-1, 2)
+        narc = np.where((self.nsrc > 0) & (nsnk > 0), self.nsrc + nsnk - 1, 0)
+        self.arc_off = np.zeros(self.m + 1, np.int64)
+        np.cumsum(narc, out=self.arc_off[1:])
+        big = int(self.sizes.max(initial=0))
+        dt = np.int16 if big <= np.iinfo(np.int16).max // 2 else np.int32
+        n_arcs = int(self.arc_off[-1])
+        self.par = np.zeros(n_arcs, dtype=dt)
+        self.flow = np.zeros(n_arcs)
+        self.has_basis = np.zeros(self.m, dtype=np.bool_)
+        self.mmax = int(self.nsrc.max(initial=0))
+        self.kmax = int(nsnk.max(initial=0))
+        self._lp = (self.nsrc >= 2) & (nsnk >= 2)  # pairs that need the simplex (no closed form)
+        self.n_lp = 0  # simplex solves performed (cold or warm; closed forms not counted)
+        self.last: dict = {}
+        self._pool = None
 
-    def solve(self, rho, want_plans: bool = False, subset=None, warm: bool = False):
-        """Exact values (m,) [and plans, a list of (ps, pt, pm)] at ``rho``; ``subset`` limits the solves."""
+    # -- storage ------------------------------------------------------------------------------
+    @property
+    def nbytes(self) -> int:
+        """Bytes held for the supports and the stored bases."""
+        arrs = (self.sup_off, self.sup_idx, self.nsrc, self.arc_off, self.par, self.flow, self.has_basis)
+        return int(sum(a.nbytes for a in arrs))
+
+    # -- threads ------------------------------------------------------------------------------
+    def _chunks(self, n):
+        """Fixed contiguous chunks of 0..n-1 (several per thread, for load balance)."""
+        n_chunks = 1 if self.threads == 1 else min(n, 16 * self.threads)
+        return np.linspace(0, n, max(n_chunks, 1) + 1).astype(np.int64)
+
+    def _run(self, fn, n, make_args):
+        bounds = self._chunks(n)
+        if self.threads == 1 or n < 2:
+            for lo, hi in zip(bounds[:-1], bounds[1:]):
+                fn(*make_args(lo, hi))
+            return
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(max_workers=self.threads)
+        futs = [self._pool.submit(fn, *make_args(lo, hi)) for lo, hi in zip(bounds[:-1], bounds[1:])]
+        for f in futs:
+            f.result()
+
+    def close(self):
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
+
+    def __del__(self):
+        pool = getattr(self, "_pool", None)
+        if pool is not None:
+            pool.shutdown(wait=False)
+
+    # -- solves -------------------------------------------------------------------------------
+    def _subset(self, subset):
+        if subset is None:
+            return np.arange(self.m, dtype=np.int64)
+        ks = np.ascontiguousarray(subset, dtype=np.int64)
+        if ks.ndim != 1 or (len(ks) and (ks.min() < 0 or ks.max() >= self.m)):
+            raise ValueError(f"subset must be a 1-d array of pair indices in 0..{self.m - 1}")
+        return ks
+
+    def solve(self, rho, subset=None, *, warm: bool = True, return_before: bool = False):
+        """Exact values (len(subset),) at ``rho`` (S, S), warm from each pair's stored basis.
+
+        ``warm=False`` discards the stored bases of the subset first and solves from scratch (the
+        result equals the warm one up to rounding; used as the reference in tests).
+        ``return_before=True`` also returns the value at ``rho`` of each pair's stored basis before
+        the call (NaN for a pair without one). ``self.last`` records the call's deterministic
+        counts: ``pairs``, ``simplex`` (pairs with at least two atoms on each side), ``cold`` (solves
+        without a stored basis), ``pivoted`` (pairs that needed at least one pivot) and ``pivots``.
+        """
         rho = np.ascontiguousarray(rho, dtype=np.float64)
-        ks = range(self.m) if subset is None else subset
-        vals = np.zeros(self.m if subset is None else len(subset))
-        plans = [] if want_plans else None
-        for out_k, k in enumerate(ks):
-            src, a, snk, b = self.marg[k]
-            v, plan, duals = _solve_marginals(src, a, snk, b, rho, want_plans, self.duals[k] if warm else None)
-            if duals is not None:
-                self.n_lp += 1
-                if warm:
-                    self.duals[k] = duals
-            vals[out_k] = v
-            if want_plans:
-                plans.append(plan)
-        return (vals, plans) if want_plans else vals
+        S = self.rows.shape[1]
+        if rho.shape != (S, S):
+            raise ValueError(f"rho must have shape {(S, S)}, got {rho.shape}")
+        ks = self._subset(subset)
+        n = len(ks)
+        vals = np.empty(n)
+        before = np.empty(n)
+        if not warm:
+            if return_before:
+                had = self.has_basis[ks]
+                prev = np.full(n, np.nan)
+                if np.any(had):
+                    prev[had] = self.plan_values(rho, ks[had])
+            self.has_basis[ks] = False
+        piv = np.zeros(n, np.int64)
+        status = np.zeros(n, np.int64)
+        cold = int(np.count_nonzero(~self.has_basis[ks] & self._lp[ks]))
+
+        def args(lo, hi):
+            return (
+                ks[lo:hi],
+                self.rows,
+                self.pi,
+                self.pj,
+                self.reduce,
+                self.sup_off,
+                self.sup_idx,
+                self.nsrc,
+                self.arc_off,
+                self.par,
+                self.flow,
+                self.has_basis,
+                rho,
+                RC_RTOL,
+                self.mmax,
+                self.kmax,
+                vals[lo:hi],
+                before[lo:hi],
+                piv[lo:hi],
+                status[lo:hi],
+            )
+
+        self._run(solve_pairs, n, args)
+        bad = np.flatnonzero(status)
+        if len(bad):
+            q = int(ks[bad[0]])
+            raise TransportError(
+                f"network simplex failed on pair {q} (rows {int(self.pi[q])}, {int(self.pj[q])}; "
+                f"{int(self.sizes[q, 0])}x{int(self.sizes[q, 1])} reduced problem): {status_text(status[bad[0]])}"
+            )
+        if not warm and return_before:
+            before = prev
+        n_lp = int(np.count_nonzero(self._lp[ks]))
+        self.n_lp += n_lp
+        self.last = {
+            "pairs": int(n),
+            "simplex": n_lp,
+            "cold": cold,
+            "pivoted": int(np.count_nonzero(piv)),
+            "pivots": int(piv.sum()),
+        }
+        return (vals, before) if return_before else vals
+
+    def plan_values(self, rho, subset=None):
+        """``<zeta_q, rho>`` (len(subset),) for the stored plan ``zeta_q`` of each pair (no solve)."""
+        rho = np.ascontiguousarray(rho, dtype=np.float64)
+        ks = self._subset(subset)
+        if len(ks) and not bool(np.all(self.has_basis[ks])):
+            raise ValueError("plan_values needs every pair of the subset to have been solved once")
+        out = np.empty(len(ks))
+        self._run(
+            plan_values_pairs,
+            len(ks),
+            lambda lo, hi: (
+                ks[lo:hi],
+                self.sup_off,
+                self.sup_idx,
+                self.nsrc,
+                self.arc_off,
+                self.par,
+                self.flow,
+                rho,
+                out[lo:hi],
+            ),
+        )
+        return out
 
 
-def plans_to_csr(plans):
-    """List of per-pair plans ``(ps, pt, pm)`` -> CSR arrays ``(offsets, ps, pt, pm)``."""
-    lens = np.array([len(p[2]) for p in plans], dtype=np.int64)
-    offsets = np.zeros(len(plans) + 1, np.int64)
-    np.cumsum(lens, out=offsets[1:])
-    if len(plans) == 0:
-        e = np.empty(0, np.int64)
-        return offsets, e, e, np.empty(0)
-    ps = np.concatenate([p[0] for p in plans]).astype(np.int64)
-    pt = np.concatenate([p[1] for p in plans]).astype(np.int64)
-    pm = np.concatenate([p[2] for p in plans]).astype(np.float64)
-    return offsets, ps, pt, pm
-
-
-@njit(cache=True)
-def plan_values(offsets, ps, pt, pm, rho):
-    """``<zeta_k, rho> = sum_e pm[e] * rho[ps[e], pt[e]]`` for each plan ``k`` of a CSR plan set."""
-    m = len(offsets) - 1
-    out = np.empty(m)
-    for k in range(m):
-        v = 0.0
-        for e in range(offsets[k], offsets[k + 1]):
-            v += pm[e] * rho[ps[e], pt[e]]
-        out[k] = v
-    return out
+def _check_threads(threads) -> int:
+    if isinstance(threads, bool) or not isinstance(threads, int | np.integer) or threads < 1:
+        raise ValueError(f"threads must be an integer >= 1, got {threads!r}")
+    return int(threads)

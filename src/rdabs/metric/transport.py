@@ -1,0 +1,1110 @@
+"""Exact optimal transport for small dense problems: a compiled primal network simplex (paper App. E).
+
+The problem is the transportation LP
+
+    W = min_{x >= 0} sum_{i,j} C[i, j] x[i, j]   s.t.   sum_j x[i, j] = a[i],   sum_i x[i, j] = b[j]
+
+for ``m`` sources with masses ``a`` (m,), ``k`` sinks with masses ``b`` (k,) (equal totals) and a cost
+``C`` (m, k). It is solved exactly (never entropically) by the primal network simplex on the
+bipartite graph sources -> sinks. A basis is a spanning tree of the ``N = m + k`` nodes (sources
+``0..m-1``, sinks ``m..N-1``) with ``N - 1`` arcs and their flows; it is stored as a parent array
+(every node but the root ``N - 1``, the last sink, records its parent and the flow on the arc to it).
+The dual potentials ``u`` (sources) and ``v`` (sinks) satisfy ``u[i] + v[j] = C[i, j]`` on tree
+arcs with ``v[k-1] = 0``; an arc enters when its reduced cost ``C[i, j] - u[i] - v[j]`` is negative,
+and the arc leaving is found by the ratio test on the cycle it closes.
+
+Anti-cycling: strongly feasible trees (Cunningham 1976; Ahuja, Magnanti and Orlin, *Network Flows*,
+sec. 11.5). The first tree comes from a least-cost crash (the cheapest arc between an open source
+and an open sink carries as much as it can, repeatedly) run on the perturbed problem in which every
+non-root node carries an extra supply ``eps`` that the root absorbs: remaining amounts are compared
+lexicographically as ``x + c eps`` with an integer ``c``. In the perturbed problem every crash step
+closes exactly one node, so the crash returns a spanning tree whose zero-flow arcs all point
+towards the root: a strongly feasible tree. The leaving arc is the *last* blocking arc met when the
+pivot cycle is traversed from its apex in the direction of the entering arc, which keeps the tree
+strongly feasible. Then every degenerate pivot moves the potential sum ``sum(u) - sum(v)`` strictly
+in one direction, so no basis repeats and the method terminates whatever the entering rule.
+Entering rule: block search (the most negative reduced cost within blocks of about ``sqrt(m k)``
+arcs, scanned cyclically by rows, lowest index among equals), as in LEMON and POT.
+
+Optimality tolerance. An arc enters only if its reduced cost is below ``-RC_RTOL * max|C|``, with
+``RC_RTOL = 1e-13`` and ``max|C|`` over the problem's cost matrix. The potentials are sums along tree
+paths, so their rounding error is a small multiple of ``1e-16 * max|C|`` per tree level; the
+tolerance keeps that noise (reduced costs that are exactly zero in exact arithmetic, which symmetric
+problems have in large numbers) from triggering pivots. The value does not depend on the tolerance
+beyond rounding: the optimal value is unique even when the optimal plan is not, and a feasible tree
+whose reduced costs are all ``>= -tau`` is within ``tau * sum(a)`` of the optimum (for any feasible
+``x*``: ``<C, x*> = sum_ij (rc_ij + u_i + v_j) x*_ij >= -tau sum(a) + <C, x_tree>``), so the value
+returned differs from the exact optimum by at most ``RC_RTOL * max|C| * sum(a)`` plus rounding.
+Before optimality is declared after a pivot, the potentials are recomputed from the tree (no drift
+from incremental updates) and every arc is priced again.
+
+Warm re-solve. For a new cost matrix on the same marginals a stored tree stays primal feasible and
+strongly feasible (both are properties of the flows alone). Its potentials under the new costs are
+computed, every arc is priced, and if no reduced cost is below the tolerance the tree is optimal and
+the value is ``sum(flow * C_new)`` with no pivot; otherwise the simplex continues from it.
+
+Closed forms: a problem with one source (or one sink) has a single feasible plan (the star), so its
+value is ``sum_j b[j] C[0, j]`` (or ``sum_i a[i] C[i, 0]``); an empty side means zero mass, value 0.
+
+Public: :func:`solve_dense` (one problem, cold or warm), :class:`TransportSolution`,
+:class:`TransportError`, :data:`RC_RTOL`; the batch kernels behind
+:class:`rdabs.metric.wasserstein.PairSolver`: :func:`pair_supports`, :func:`solve_pairs`,
+:func:`plan_values_pairs`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+RC_RTOL = 1e-13  # entering threshold on reduced costs, relative to max|C| (module docstring)
+PIVOT_CAP = 50  # at most PIVOT_CAP * (m + k)**2 pivots per solve (a safeguard; never reached in practice)
+
+OK = 0
+ERR_PIVOTS = 1  # pivot cap reached
+ERR_TREE = 2  # the stored basis is not a spanning tree
+ERR_TOL = 3  # a basic arc priced below the tolerance with fresh potentials
+_STATUS_TEXT = {
+    ERR_PIVOTS: "the pivot cap was reached",
+    ERR_TREE: "the basis is not a spanning tree",
+    ERR_TOL: "a basic arc has a reduced cost below the tolerance (rounding exceeds RC_RTOL)",
+}
+
+
+class TransportError(RuntimeError):
+    """The network simplex could not certify an optimal solution."""
+
+
+def status_text(code: int) -> str:
+    return _STATUS_TEXT.get(int(code), f"status {int(code)}")
+
+
+# ----------------------------------------------------------------------------------------------
+# Spanning tree (N = m + k nodes, root N-1): parent[v], flow[v] on the arc between v and parent[v]
+# (for v < m the arc is v -> parent[v] - m, else parent[v] -> v - m). For pivots the tree is linked:
+# child lists fchild/nsib/psib and depth.
+# ----------------------------------------------------------------------------------------------
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _arc_index(v, p, m, k):
+    """Flat index ``i * k + j`` of the arc between node ``v`` and its parent ``p``."""
+    if v < m:
+        return v * k + (p - m)
+    return p * k + (v - m)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _add_child(p, c, fchild, nsib, psib):
+    h = fchild[p]
+    nsib[c] = h
+    psib[c] = -1
+    if h != -1:
+        psib[h] = c
+    fchild[p] = c
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _remove_child(p, c, fchild, nsib, psib):
+    a = psib[c]
+    b = nsib[c]
+    if a != -1:
+        nsib[a] = b
+    else:
+        fchild[p] = b
+    if b != -1:
+        psib[b] = a
+
+
+@njit(cache=True, nogil=True)
+def _potentials(C, m, k, parent, pot, mark, stack):
+    """``pot`` from the parent array (root 0): each node after its parent. False if not a tree."""
+    N = m + k
+    root = N - 1
+    for v in range(N):
+        mark[v] = 0
+    mark[root] = 1
+    pot[root] = 0.0
+    for v in range(N):
+        if mark[v]:
+            continue
+        sp = 0
+        w = v
+        while mark[w] == 0:
+            if sp == N or w < 0 or w >= N:
+                return False
+            mark[w] = 2  # on the current path: meeting it again means a cycle
+            stack[sp] = w
+            sp += 1
+            w = parent[w]
+            if w < 0 or w >= N or mark[w] == 2:
+                return False
+        while sp > 0:
+            sp -= 1
+            w = stack[sp]
+            p = parent[w]
+            pot[w] = C[_arc_index(w, p, m, k)] - pot[p]
+            mark[w] = 1
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _link(m, k, parent, depth, fchild, nsib, psib, stack):
+    """Child lists and depths of the tree given by ``parent``."""
+    N = m + k
+    for v in range(N):
+        fchild[v] = -1
+    for v in range(N - 2, -1, -1):
+        _add_child(parent[v], v, fchild, nsib, psib)
+    root = N - 1
+    nsib[root] = -1
+    psib[root] = -1
+    depth[root] = 0
+    stack[0] = root
+    sp = 1
+    while sp > 0:
+        sp -= 1
+        v = stack[sp]
+        c = fchild[v]
+        while c != -1:
+            depth[c] = depth[v] + 1
+            stack[sp] = c
+            sp += 1
+            c = nsib[c]
+
+
+@njit(cache=True, nogil=True)
+def _fresh_potentials(C, m, k, parent, fchild, nsib, pot, stack):
+    """Recompute the potentials from the linked tree (root 0), discarding incremental drift."""
+    root = m + k - 1
+    pot[root] = 0.0
+    stack[0] = root
+    sp = 1
+    while sp > 0:
+        sp -= 1
+        v = stack[sp]
+        c = fchild[v]
+        while c != -1:
+            pot[c] = C[_arc_index(c, v, m, k)] - pot[v]
+            stack[sp] = c
+            sp += 1
+            c = nsib[c]
+
+
+@njit(cache=True, nogil=True)
+def _tree_value(C, m, k, parent, flow):
+    """``sum_v flow[v] C[arc(v)]`` over the tree arcs, in node order."""
+    val = 0.0
+    for v in range(m + k - 1):
+        val += flow[v] * C[_arc_index(v, parent[v], m, k)]
+    return val
+
+
+@njit(cache=True, nogil=True)
+def _heap_push(hc, hi, n, c, i):
+    """Push (c, i) on the binary min-heap ``hc``/``hi`` of size n (keys compared as (c, i))."""
+    p = n
+    while p > 0:
+        par = (p - 1) // 2
+        if hc[par] < c or (hc[par] == c and hi[par] < i):
+            break
+        hc[p] = hc[par]
+        hi[p] = hi[par]
+        p = par
+    hc[p] = c
+    hi[p] = i
+    return n + 1
+
+
+@njit(cache=True, nogil=True)
+def _heap_pop(hc, hi, n):
+    """Remove the minimum of the heap of size n (read it at index 0 first); returns the new size."""
+    n -= 1
+    lc = hc[n]
+    li = hi[n]
+    p = 0
+    while True:
+        c1 = 2 * p + 1
+        if c1 >= n:
+            break
+        c2 = c1 + 1
+        if c2 < n and (hc[c2] < hc[c1] or (hc[c2] == hc[c1] and hi[c2] < hi[c1])):
+            c1 = c2
+        if lc < hc[c1] or (lc == hc[c1] and li < hi[c1]):
+            break
+        hc[p] = hc[c1]
+        hi[p] = hi[c1]
+        p = c1
+    if n > 0:
+        hc[p] = lc
+        hi[p] = li
+    return n
+
+
+@njit(cache=True, nogil=True)
+def _cheapest_open(C, i, k, ca, j0, c0):
+    """(cost, column) of a cheapest open column of row i, scanning cyclically from column ``j0 + 1``.
+
+    ``c0`` is a lower bound on the answer (the row's previous minimum over a superset of open
+    columns, or ``-inf``): the scan stops at the first open column that attains it. So ties are
+    taken in cyclic order after the last choice, and rows with many equal costs stay cheap."""
+    jb = -1
+    cb = 0.0
+    j = j0
+    for _ in range(k):
+        j += 1
+        if j == k:
+            j = 0
+        if ca[j] == 1:
+            c = C[i * k + j]
+            if jb < 0 or c < cb:
+                cb = c
+                jb = j
+                if c <= c0:
+                    break
+    return cb, jb
+
+
+@njit(cache=True, nogil=True)
+def _crash(C, m, k, a, b, arc_s, arc_t, arc_f, hc, rs, rd, hi, bj, rsc, ra, rdc, ca):
+    """Least-cost crash on the eps-perturbed problem: m+k-1 arcs (arc_s -> arc_t, flow arc_f).
+
+    Repeatedly the cheapest arc between an open source and an open sink carries the lexicographic
+    minimum of their remaining amounts ``x + c eps``, which closes exactly one of them (module
+    docstring). Rows are kept in a heap keyed by (cheapest open cost, row), each with its cheapest
+    open column (:func:`_cheapest_open`), refreshed lazily when that column has closed."""
+    for i in range(m):
+        rs[i] = a[i]
+        rsc[i] = 1  # supply a_i + eps
+        ra[i] = 1
+    for j in range(k):
+        rd[j] = b[j]
+        rdc[j] = -1  # demand b_j - eps (a non-root node supplies eps)
+        ca[j] = 1
+    rdc[k - 1] = m + k - 1  # the root absorbs every eps
+    nra = m
+    nca = k
+    n = 0
+    for i in range(m):
+        c, j = _cheapest_open(C, i, k, ca, k - 1, -np.inf)
+        bj[i] = j
+        n = _heap_push(hc, hi, n, c, i)
+    ne = 0
+    while n > 0:
+        i = hi[0]
+        c0 = hc[0]
+        n = _heap_pop(hc, hi, n)
+        j = bj[i]
+        if ca[j] == 0:  # stale: the row's cheapest column has closed
+            c, j = _cheapest_open(C, i, k, ca, j, c0)
+            bj[i] = j
+            n = _heap_push(hc, hi, n, c, i)
+            continue
+        arc_s[ne] = i
+        arc_t[ne] = j
+        if nra == 1 and nca == 1:  # the last arc closes both
+            arc_f[ne] = rs[i] if rs[i] > 0.0 else 0.0
+            return ne + 1
+        sink_first = rd[j] < rs[i] or (rd[j] == rs[i] and rdc[j] < rsc[i])
+        if nca == 1:
+            sink_first = False  # rounding guards: the last open node of a side closes last
+        if nra == 1:
+            sink_first = True
+        if sink_first:
+            f = rd[j]
+            arc_f[ne] = f
+            rs[i] -= f
+            if rs[i] < 0.0:
+                rs[i] = 0.0
+            rsc[i] -= rdc[j]
+            ca[j] = 0
+            nca -= 1
+            c, jn = _cheapest_open(C, i, k, ca, j, c0)
+            bj[i] = jn
+            n = _heap_push(hc, hi, n, c, i)
+        else:
+            f = rs[i]
+            arc_f[ne] = f
+            rd[j] -= f
+            if rd[j] < 0.0:
+                rd[j] = 0.0
+            rdc[j] -= rsc[i]
+            ra[i] = 0
+            nra -= 1
+        ne += 1
+    return ne
+
+
+@njit(cache=True, nogil=True)
+def _tree_from_arcs(m, k, arc_s, arc_t, arc_f, parent, flow, deg, adj_off, adj, queue):
+    """Parent array (root N-1) of the spanning tree given as an arc list; False if not spanning."""
+    N = m + k
+    for v in range(N):
+        deg[v] = 0
+    for e in range(N - 1):
+        deg[arc_s[e]] += 1
+        deg[m + arc_t[e]] += 1
+    adj_off[0] = 0
+    for v in range(N):
+        adj_off[v + 1] = adj_off[v] + deg[v]
+        deg[v] = adj_off[v]
+    for e in range(N - 1):
+        u = arc_s[e]
+        w = m + arc_t[e]
+        adj[deg[u]] = e
+        deg[u] += 1
+        adj[deg[w]] = e
+        deg[w] += 1
+    for v in range(N):
+        parent[v] = -2
+    root = N - 1
+    parent[root] = -1
+    flow[root] = 0.0
+    queue[0] = root
+    head = 0
+    tail = 1
+    while head < tail:
+        v = queue[head]
+        head += 1
+        for t in range(adj_off[v], adj_off[v + 1]):
+            e = adj[t]
+            w = arc_s[e] if v >= m else m + arc_t[e]
+            if parent[w] != -2:
+                continue
+            parent[w] = v
+            flow[w] = arc_f[e]
+            queue[tail] = w
+            tail += 1
+    return tail == N
+
+
+@njit(cache=True, nogil=True)
+def _pivot(ei, ej, rc, m, k, parent, flow, depth, fchild, nsib, psib, pot, path, stack):
+    """Enter arc (ei -> ej) with reduced cost rc < 0; strongly feasible leaving rule. Returns theta."""
+    s = ei
+    t = m + ej
+    u = s
+    w = t
+    while depth[u] > depth[w]:
+        u = parent[u]
+    while depth[w] > depth[u]:
+        w = parent[w]
+    while u != w:
+        u = parent[u]
+        w = parent[w]
+    apex = u
+    # The cycle, oriented along the entering arc: apex -> ... -> s -> t -> ... -> apex. Flow decreases
+    # on arcs traversed against their direction: the arc above a sink on t's side (traversed
+    # upwards) and the arc above a source on s's side (traversed downwards). One pass per side:
+    # t's side keeps the highest arc of least flow (<=), s's side the lowest (<).
+    tmin = np.inf
+    tq = -1
+    w = t
+    while w != apex:
+        if w >= m and flow[w] <= tmin:
+            tmin = flow[w]
+            tq = w
+        w = parent[w]
+    smin = np.inf
+    sq = -1
+    w = s
+    while w != apex:
+        if w < m and flow[w] < smin:
+            smin = flow[w]
+            sq = w
+        w = parent[w]
+    # leaving arc: the last blocking arc of the oriented cycle - on t's side if one blocks there
+    # (every t-side arc follows every s-side arc), else the lowest blocking arc on s's side
+    if tmin <= smin:
+        theta = tmin
+        q = tq
+        x = t
+        y = s
+    else:
+        theta = smin
+        q = sq
+        x = s
+        y = t
+    if theta > 0.0:
+        w = t
+        while w != apex:
+            if w >= m:
+                flow[w] -= theta
+            else:
+                flow[w] += theta
+            w = parent[w]
+        w = s
+        while w != apex:
+            if w < m:
+                flow[w] -= theta
+            else:
+                flow[w] += theta
+            w = parent[w]
+    # drop the arc (q, parent[q]); re-hang the subtree of q below y through x, reversing x -> q
+    _remove_child(parent[q], q, fchild, nsib, psib)
+    L = 0
+    w = x
+    while w != q:
+        path[L] = w
+        L += 1
+        w = parent[w]
+    path[L] = q
+    for tt in range(L - 1, -1, -1):
+        lo = path[tt]
+        hi = path[tt + 1]
+        _remove_child(hi, lo, fchild, nsib, psib)
+        parent[hi] = lo
+        flow[hi] = flow[lo]
+        _add_child(lo, hi, fchild, nsib, psib)
+    parent[x] = y
+    flow[x] = theta
+    _add_child(y, x, fchild, nsib, psib)
+    # potentials and depths of the moved subtree: nodes on x's side shift by rc, the others by -rc
+    x_src = x < m
+    depth[x] = depth[y] + 1
+    stack[0] = x
+    sp = 1
+    while sp > 0:
+        sp -= 1
+        v = stack[sp]
+        if (v < m) == x_src:
+            pot[v] += rc
+        else:
+            pot[v] -= rc
+        c = fchild[v]
+        while c != -1:
+            depth[c] = depth[v] + 1
+            stack[sp] = c
+            sp += 1
+            c = nsib[c]
+    return theta
+
+
+@njit(cache=True, nogil=True)
+def _row_min(Ci, v):
+    """``min_j (Ci[j] - v[j])`` (exact whatever the order of comparisons; four accumulators)."""
+    n = len(Ci)
+    m0 = np.inf
+    m1 = np.inf
+    m2 = np.inf
+    m3 = np.inf
+    j = 0
+    while j + 4 <= n:
+        r0 = Ci[j] - v[j]
+        r1 = Ci[j + 1] - v[j + 1]
+        r2 = Ci[j + 2] - v[j + 2]
+        r3 = Ci[j + 3] - v[j + 3]
+        m0 = r0 if r0 < m0 else m0
+        m1 = r1 if r1 < m1 else m1
+        m2 = r2 if r2 < m2 else m2
+        m3 = r3 if r3 < m3 else m3
+        j += 4
+    while j < n:
+        r0 = Ci[j] - v[j]
+        m0 = r0 if r0 < m0 else m0
+        j += 1
+    m0 = m1 if m1 < m0 else m0
+    m2 = m3 if m3 < m2 else m2
+    return m2 if m2 < m0 else m0
+
+
+@njit(cache=True, nogil=True)
+def _row_argmin(Ci, v, x):
+    """The first ``j`` with ``Ci[j] - v[j] == x``."""
+    for j in range(len(Ci)):
+        if Ci[j] - v[j] == x:
+            return j
+    return -1
+
+
+@njit(cache=True, nogil=True)
+def _simplex(C, m, k, parent, flow, depth, fchild, nsib, psib, pot, path, stack, eps, max_piv):
+    """Pivot until no arc prices below ``-eps`` with fresh potentials. Returns (pivots, status).
+
+    Needs the linked tree and its potentials. Reduced costs are evaluated as ``(C[i, j] - v[j]) -
+    u[i]``. Block search over rows: blocks of ``ceil(sqrt(m k) / k)`` rows (at least 10 arcs),
+    resumed where the last search stopped; the entering arc is the most negative of the first block
+    that has one (the lowest index among equals)."""
+    nA = m * k
+    B = int(np.sqrt(nA))
+    if B * B < nA:
+        B += 1
+    rows_per_block = max(1, (max(B, 10) + k - 1) // k)
+    v = pot[m : m + k]
+    row = 0
+    pivots = 0
+    fresh = True
+    while True:
+        best = -eps
+        braw = 0.0
+        brow = -1
+        done = 0
+        while done < m:
+            for _ in range(rows_per_block):
+                base = row * k
+                xr = _row_min(C[base : base + k], v)
+                x = xr - pot[row]
+                if x < best:
+                    best = x
+                    braw = xr
+                    brow = row
+                row += 1
+                if row == m:
+                    row = 0
+                done += 1
+                if done == m:
+                    break
+            if brow >= 0:
+                break
+        if brow < 0:
+            if fresh:
+                return pivots, OK
+            _fresh_potentials(C, m, k, parent, fchild, nsib, pot, stack)
+            fresh = True
+            continue
+        base = brow * k
+        ej = _row_argmin(C[base : base + k], v, braw)
+        ei = brow
+        if parent[ei] == m + ej or parent[m + ej] == ei:  # a basic arc: only rounding can price it
+            if fresh:
+                return pivots, ERR_TOL
+            _fresh_potentials(C, m, k, parent, fchild, nsib, pot, stack)
+            fresh = True
+            continue
+        _pivot(ei, ej, best, m, k, parent, flow, depth, fchild, nsib, psib, pot, path, stack)
+        pivots += 1
+        fresh = False
+        if pivots >= max_piv:
+            return pivots, ERR_PIVOTS
+
+
+WS_INTS = 16  # int64 workspace per node, see _views
+WS_FLOATS = 5  # float64 workspace per node: pot, flow, arc flows, crash amounts (2 per node)
+
+
+@njit(cache=True, nogil=True)
+def _views(ws_i, m, k):
+    N = m + k
+    o = 11 * N + 1
+    return (
+        ws_i[0:N],  # parent
+        ws_i[N : 2 * N],  # depth
+        ws_i[2 * N : 3 * N],  # fchild
+        ws_i[3 * N : 4 * N],  # nsib
+        ws_i[4 * N : 5 * N],  # psib
+        ws_i[5 * N : 6 * N],  # path / mark
+        ws_i[6 * N : 7 * N],  # stack / deg
+        ws_i[7 * N : 8 * N + 1],  # adj_off
+        ws_i[8 * N + 1 : 10 * N + 1],  # adj
+        ws_i[10 * N + 1 : 11 * N + 1],  # queue
+        ws_i[o : o + N],  # arc sources (crash)
+        ws_i[o + N : o + N + 4 * m + 2 * k],  # crash: hi, bj, rsc, ra (m each), rdc, ca (k each)
+    )
+
+
+@njit(cache=True, nogil=True)
+def _crash_tree(C, m, k, a, b, ws_i, ws_f):
+    """Crash basis as a parent array (``_views(ws_i)[0]``) with flows in ``ws_f[N:2N]``."""
+    N = m + k
+    parent, depth, _, _, _, _, stack, adj_off, adj, queue, arcs, ci = _views(ws_i, m, k)
+    wflow = ws_f[N : 2 * N]
+    arc_f = ws_f[2 * N : 3 * N]
+    cf = ws_f[3 * N : 5 * N]
+    # scratch while the tree is built: arc sinks in `depth`, degrees in `stack`
+    ne = _crash(
+        C,
+        m,
+        k,
+        a,
+        b,
+        arcs,
+        depth,
+        arc_f,
+        cf[0:m],
+        cf[m : 2 * m],
+        cf[2 * m : 2 * m + k],
+        ci[0:m],
+        ci[m : 2 * m],
+        ci[2 * m : 3 * m],
+        ci[3 * m : 4 * m],
+        ci[4 * m : 4 * m + k],
+        ci[4 * m + k : 4 * m + 2 * k],
+    )
+    if ne != N - 1:
+        return False
+    return _tree_from_arcs(m, k, arcs, depth, arc_f, parent, wflow, stack, adj_off, adj, queue)
+
+
+@njit(cache=True, nogil=True)
+def _solve_tree(C, m, k, parent, flow, warm, eps, ws_i, pot, potentials_done, max_piv):
+    """Simplex from the tree in ``parent``/``flow`` (work arrays of length N, root N-1), at most
+    ``max_piv`` pivots (status ``ERR_PIVOTS`` after that, the tree left consistent).
+
+    ``potentials_done``: ``pot`` already holds the tree's potentials under ``C``. Returns
+    ``(value, value_before, pivots, status)``; ``value_before`` is the starting tree's value under
+    ``C`` if ``warm`` (NaN otherwise)."""
+    _, depth, fchild, nsib, psib, path, stack, _, _, _, _, _ = _views(ws_i, m, k)
+    if not potentials_done:
+        if not _potentials(C, m, k, parent, pot, path, stack):
+            return np.nan, np.nan, 0, ERR_TREE
+    before = _tree_value(C, m, k, parent, flow) if warm else np.nan
+    _link(m, k, parent, depth, fchild, nsib, psib, stack)
+    pivots, status = _simplex(C, m, k, parent, flow, depth, fchild, nsib, psib, pot, path, stack, eps, max_piv)
+    if status != OK:
+        return np.nan, before, pivots, status
+    if pivots == 0 and warm:
+        return before, before, 0, OK
+    return _tree_value(C, m, k, parent, flow), before, pivots, OK
+
+
+@njit(cache=True, nogil=True)
+def _solve_dense_kernel(C, m, k, a, b, parent, flow, warm, rc_rtol):
+    N = m + k
+    ws_i = np.empty(WS_INTS * N + 1, dtype=np.int64)
+    ws_f = np.empty(WS_FLOATS * N)
+    pot = ws_f[0:N]
+    wflow = ws_f[N : 2 * N]
+    scale = 0.0
+    for e in range(m * k):
+        c = abs(C[e])
+        if c > scale:
+            scale = c
+    wpar = ws_i[0:N]
+    if warm:
+        for v in range(N):
+            wpar[v] = parent[v]
+            wflow[v] = flow[v]
+    elif not _crash_tree(C, m, k, a, b, ws_i, ws_f):
+        return np.nan, np.nan, 0, ERR_TREE, pot.copy()
+    val, before, pivots, status = _solve_tree(
+        C, m, k, wpar, wflow, warm, rc_rtol * scale, ws_i, pot, False, PIVOT_CAP * N * N
+    )
+    for v in range(N):
+        parent[v] = wpar[v]
+        flow[v] = wflow[v]
+    return val, before, pivots, status, pot.copy()
+
+
+# ----------------------------------------------------------------------------------------------
+# one dense problem (public)
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass
+class TransportSolution:
+    """Result of :func:`solve_dense`.
+
+    ``value`` the optimal ``<C, x>``; the basis: ``src`` (m+k-1,) source indices, ``snk`` (m+k-1,)
+    sink indices and ``flow`` (m+k-1,) the optimal plan on the tree arcs (``x[i, j] = 0`` off the
+    tree); ``u`` (m,), ``v`` (k,) dual potentials (``u[i] + v[j] = C[i, j]`` on tree arcs,
+    ``C - u - v >= -RC_RTOL * max|C|`` everywhere, ``v[k-1] = 0``); ``pivots`` the simplex pivots
+    taken; ``value_before`` the value of the warm-start basis under ``C`` (NaN for a cold solve).
+    """
+
+    value: float
+    src: np.ndarray
+    snk: np.ndarray
+    flow: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    pivots: int
+    value_before: float
+
+    def plan(self) -> np.ndarray:
+        """The dense optimal plan ``x`` (m, k)."""
+        x = np.zeros((len(self.u), len(self.v)))
+        np.add.at(x, (self.src, self.snk), self.flow)
+        return x
+
+    @property
+    def basis(self):
+        """``(src, snk, flow)``: pass as ``basis=`` to warm-start a solve with new costs."""
+        return self.src, self.snk, self.flow
+
+
+def _check_vector(x, name):
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    if x.ndim != 1 or len(x) == 0:
+        raise ValueError(f"{name} must be a non-empty 1-d array of masses, got shape {x.shape}")
+    if not np.all(np.isfinite(x)) or np.any(x < 0):
+        raise ValueError(f"{name} must hold finite non-negative masses")
+    return x
+
+
+def _arcs_to_parent(m, k, src, snk, flow):
+    """Parent array (root m+k-1) and per-node flows of a spanning tree given by its arcs."""
+    N = m + k
+    parent = np.empty(N, np.int64)
+    pflow = np.zeros(N)
+    ws = np.empty(4 * N + 1, np.int64)
+    ok = _tree_from_arcs(
+        m, k, src, snk, flow, parent, pflow, ws[:N], ws[N : 2 * N + 1], ws[2 * N + 1 : 4 * N + 1], np.empty(N, np.int64)
+    )
+    if not ok:
+        raise ValueError("basis arcs do not form a spanning tree of the m + k nodes")
+    return parent, pflow
+
+
+def solve_dense(a, b, C, *, basis=None, rc_rtol: float = RC_RTOL) -> TransportSolution:
+    """Exact ``min <C, x>`` over couplings of ``a`` (m,) and ``b`` (k,) for a cost ``C`` (m, k).
+
+    ``a`` and ``b`` must have equal totals (to 1e-12 relative); ``b`` is rescaled to ``a``'s total
+    exactly before solving. ``basis=(src, snk, flow)`` (e.g. ``TransportSolution.basis`` of an
+    earlier solve of the same marginals) warm-starts the simplex from that tree. Raises
+    :class:`TransportError` if the simplex fails to certify optimality.
+    """
+    a = _check_vector(a, "a")
+    b = _check_vector(b, "b")
+    C = np.asarray(C, dtype=np.float64)
+    m, k = len(a), len(b)
+    if C.shape != (m, k):
+        raise ValueError(f"C must have shape (len(a), len(b)) = {(m, k)}, got {C.shape}")
+    if not np.all(np.isfinite(C)):
+        raise ValueError("C must be finite")
+    sa, sb = float(a.sum()), float(b.sum())
+    if abs(sa - sb) > 1e-12 * max(sa, sb):
+        raise ValueError(f"a and b must have equal totals, got sum(a) = {sa!r} and sum(b) = {sb!r}")
+    if sb > 0:
+        b = b * (sa / sb)
+    N = m + k
+    if basis is None:
+        parent = np.zeros(N, np.int64)
+        flow = np.zeros(N)
+        warm = False
+    else:
+        src, snk, bflow = (np.asarray(x) for x in basis)
+        if not (src.shape == snk.shape == bflow.shape == (N - 1,)):
+            raise ValueError(
+                f"basis must hold m + k - 1 = {N - 1} arcs, got shapes {src.shape}, {snk.shape}, {bflow.shape}"
+            )
+        src = src.astype(np.int64)
+        snk = snk.astype(np.int64)
+        bflow = bflow.astype(np.float64)
+        if N > 1 and (src.min() < 0 or src.max() >= m or snk.min() < 0 or snk.max() >= k or np.any(bflow < 0)):
+            raise ValueError("basis arcs must index sources 0..m-1 and sinks 0..k-1 with flows >= 0")
+        x = np.zeros((m, k))
+        np.add.at(x, (src, snk), bflow)
+        tol = 1e-9 * max(sa, 1e-300)
+        if np.max(np.abs(x.sum(1) - a)) > tol or np.max(np.abs(x.sum(0) - b)) > tol:
+            raise ValueError("basis flows do not have the marginals a and b (a warm start keeps the marginals)")
+        parent, flow = _arcs_to_parent(m, k, src, snk, bflow)
+        warm = True
+    Cf = np.ascontiguousarray(C).ravel()
+    val, before, pivots, status, pot = _solve_dense_kernel(Cf, m, k, a, b, parent, flow, warm, float(rc_rtol))
+    if status != OK:
+        raise TransportError(f"network simplex on a {m}x{k} problem: {status_text(status)}")
+    v_nodes = np.arange(N - 1)
+    p = parent[: N - 1]
+    is_src = v_nodes < m
+    src = np.where(is_src, v_nodes, p)
+    snk = np.where(is_src, p - m, v_nodes - m)
+    return TransportSolution(
+        float(val), src, snk, flow[: N - 1].copy(), pot[:m].copy(), pot[m:].copy(), int(pivots), float(before)
+    )
+
+
+# ----------------------------------------------------------------------------------------------
+# batches of distribution pairs (used by rdabs.metric.wasserstein.PairSolver)
+# ----------------------------------------------------------------------------------------------
+
+
+@njit(cache=True, nogil=True)
+def _count_supports(rows, pi, pj, reduce, mass_eps, nsrc, nsnk):
+    S = rows.shape[1]
+    for q in range(len(pi)):
+        p = rows[pi[q]]
+        r = rows[pj[q]]
+        ns = 0
+        nt = 0
+        for s in range(S):
+            if reduce:
+                d = p[s] - r[s]
+                if d > mass_eps:
+                    ns += 1
+                elif d < -mass_eps:
+                    nt += 1
+            else:
+                if p[s] > mass_eps:
+                    ns += 1
+                if r[s] > mass_eps:
+                    nt += 1
+        nsrc[q] = ns
+        nsnk[q] = nt
+
+
+@njit(cache=True, nogil=True)
+def _fill_supports(rows, pi, pj, reduce, mass_eps, sup_off, nsrc, sup_idx):
+    S = rows.shape[1]
+    for q in range(len(pi)):
+        p = rows[pi[q]]
+        r = rows[pj[q]]
+        o = sup_off[q]
+        t = o + nsrc[q]
+        for s in range(S):
+            if reduce:
+                d = p[s] - r[s]
+                if d > mass_eps:
+                    sup_idx[o] = s
+                    o += 1
+                elif d < -mass_eps:
+                    sup_idx[t] = s
+                    t += 1
+            else:
+                if p[s] > mass_eps:
+                    sup_idx[o] = s
+                    o += 1
+                if r[s] > mass_eps:
+                    sup_idx[t] = s
+                    t += 1
+
+
+def pair_supports(rows, pi, pj, *, reduce: bool, mass_eps: float):
+    """Supports of the pair problems ``(rows[pi[q]], rows[pj[q]])``, as CSR over pairs.
+
+    ``reduce``: sources ``{s: p_s - r_s > mass_eps}`` and sinks ``{s: r_s - p_s > mass_eps}`` (the
+    Kantorovich-Rubinstein reduction); otherwise ``supp(p)`` and ``supp(r)``. Returns ``nsrc`` (M,),
+    ``sup_off`` (M+1,) and ``sup_idx`` (sources then sinks of pair q at ``sup_off[q]:sup_off[q+1]``,
+    increasing; int16 state indices when the states fit, else int32).
+    """
+    rows = np.ascontiguousarray(rows, dtype=np.float64)
+    pi = np.ascontiguousarray(pi, dtype=np.int64)
+    pj = np.ascontiguousarray(pj, dtype=np.int64)
+    M = len(pi)
+    nsrc = np.zeros(M, np.int64)
+    nsnk = np.zeros(M, np.int64)
+    _count_supports(rows, pi, pj, bool(reduce), float(mass_eps), nsrc, nsnk)
+    sup_off = np.zeros(M + 1, np.int64)
+    np.cumsum(nsrc + nsnk, out=sup_off[1:])
+    dt = np.int16 if rows.shape[1] <= np.iinfo(np.int16).max else np.int32
+    sup_idx = np.empty(int(sup_off[-1]), dtype=dt)
+    _fill_supports(rows, pi, pj, bool(reduce), float(mass_eps), sup_off, nsrc, sup_idx)
+    return nsrc, sup_off, sup_idx
+
+
+@njit(cache=True, nogil=True)
+def _masses(rows, p, r, src, snk, m, k, reduce, a, b):
+    sa = 0.0
+    for i in range(m):
+        s = src[i]
+        a[i] = rows[p, s] - rows[r, s] if reduce else rows[p, s]
+        sa += a[i]
+    sb = 0.0
+    for j in range(k):
+        s = snk[j]
+        b[j] = rows[r, s] - rows[p, s] if reduce else rows[r, s]
+        sb += b[j]
+    f = sa / sb  # exact balance for the solver (changes W by ~1e-16 relative)
+    for j in range(k):
+        b[j] *= f
+
+
+@njit(cache=True, nogil=True)
+def _gather(rho, src, snk, C, m, k):
+    """``C[i, j] = rho[src[i], snk[j]]``; returns ``max|C|``."""
+    scale = 0.0
+    for i in range(m):
+        r = rho[src[i]]
+        Ci = C[i * k : (i + 1) * k]
+        for j in range(k):
+            c = r[snk[j]]
+            Ci[j] = c
+            ac = abs(c)
+            scale = ac if ac > scale else scale
+    return scale
+
+
+@njit(cache=True, nogil=True)
+def _gather_price(rho, src, snk, C, pot, m, k):
+    """:func:`_gather` fused with pricing every arc at ``pot``: ``(max|C|, min reduced cost)``."""
+    v = pot[m : m + k]
+    scale = 0.0
+    mn = np.inf
+    for i in range(m):
+        r = rho[src[i]]
+        Ci = C[i * k : (i + 1) * k]
+        a0 = np.inf
+        a1 = np.inf
+        s0 = 0.0
+        s1 = 0.0
+        j = 0
+        while j + 2 <= k:
+            c0 = r[snk[j]]
+            c1 = r[snk[j + 1]]
+            Ci[j] = c0
+            Ci[j + 1] = c1
+            b0 = abs(c0)
+            b1 = abs(c1)
+            s0 = b0 if b0 > s0 else s0
+            s1 = b1 if b1 > s1 else s1
+            x0 = c0 - v[j]
+            x1 = c1 - v[j + 1]
+            a0 = x0 if x0 < a0 else a0
+            a1 = x1 if x1 < a1 else a1
+            j += 2
+        if j < k:
+            c0 = r[snk[j]]
+            Ci[j] = c0
+            b0 = abs(c0)
+            s0 = b0 if b0 > s0 else s0
+            x0 = c0 - v[j]
+            a0 = x0 if x0 < a0 else a0
+        s0 = s1 if s1 > s0 else s0
+        a0 = a1 if a1 < a0 else a0
+        scale = s0 if s0 > scale else scale
+        x = a0 - pot[i]
+        mn = x if x < mn else mn
+    return scale, mn
+
+
+@njit(cache=True, nogil=True)
+def solve_pairs(
+    ks,
+    rows,
+    pi,
+    pj,
+    reduce,
+    sup_off,
+    sup_idx,
+    nsrc,
+    arc_off,
+    par,
+    flow,
+    has_basis,
+    rho,
+    rc_rtol,
+    mmax,
+    kmax,
+    out_val,
+    out_before,
+    out_piv,
+    out_status,
+):
+    """Exact ``W_rho`` of the pairs ``ks``: cold where ``has_basis`` is False, otherwise warm from the
+    stored tree (``par``, ``flow`` at ``arc_off[q]:arc_off[q+1]``, one entry per non-root node),
+    which is replaced by the optimal one. Per position t: value, the stored basis' value before
+    pivoting (NaN if cold), pivots, status."""
+    nmax = mmax + kmax
+    C = np.empty(max(mmax * kmax, 1))
+    a = np.empty(max(mmax, 1))
+    b = np.empty(max(kmax, 1))
+    ws_i = np.empty(WS_INTS * nmax + 1, dtype=np.int64)
+    ws_f = np.empty(WS_FLOATS * max(nmax, 1))
+    tpar = np.empty(max(nmax, 1), dtype=np.int64)
+    tflow = np.empty(max(nmax, 1))
+    for t in range(len(ks)):
+        q = ks[t]
+        o = sup_off[q]
+        m = nsrc[q]
+        k = sup_off[q + 1] - o - m
+        out_piv[t] = 0
+        out_status[t] = OK
+        if m == 0 or k == 0:
+            out_val[t] = 0.0
+            out_before[t] = 0.0 if has_basis[q] else np.nan
+            has_basis[q] = True
+            continue
+        src = sup_idx[o : o + m]
+        snk = sup_idx[o + m : o + m + k]
+        ao = arc_off[q]
+        N = m + k
+        qpar = par[ao : ao + N - 1]
+        qflow = flow[ao : ao + N - 1]
+        warm = has_basis[q]
+        if m == 1 or k == 1:  # a single feasible plan: the star (parent array as the crash makes it)
+            if not warm:
+                _masses(rows, pi[q], pj[q], src, snk, m, k, reduce, a, b)
+                if m == 1:  # sinks 1..N-2 hang below the source, the source below the root
+                    qpar[0] = N - 1
+                    qflow[0] = b[k - 1]
+                    for v in range(1, N - 1):
+                        qpar[v] = 0
+                        qflow[v] = b[v - 1]
+                else:  # every source below the root sink
+                    for v in range(N - 1):
+                        qpar[v] = N - 1
+                        qflow[v] = a[v]
+                has_basis[q] = True
+            val = 0.0
+            for v in range(N - 1):
+                p = qpar[v]
+                if v < m:
+                    val += qflow[v] * rho[src[v], snk[p - m]]
+                else:
+                    val += qflow[v] * rho[src[p], snk[v - m]]
+            out_val[t] = val
+            out_before[t] = val if warm else np.nan
+            continue
+        Cq = C[: m * k]
+        wpar = ws_i[0:N]
+        pot = ws_f[0:N]
+        wflow = ws_f[N : 2 * N]
+        if warm:
+            # potentials of the stored tree under rho, then one fused gather + pricing pass
+            for v in range(N - 1):
+                p = qpar[v]
+                tpar[v] = p
+                tflow[v] = qflow[v]
+                if v < m:
+                    Cq[v * k + p - m] = rho[src[v], snk[p - m]]
+                else:
+                    Cq[p * k + v - m] = rho[src[p], snk[v - m]]
+            tpar[N - 1] = -1
+            mark = ws_i[5 * N : 6 * N]
+            stack = ws_i[6 * N : 7 * N]
+            if not _potentials(Cq, m, k, tpar, pot, mark, stack):
+                out_status[t] = ERR_TREE
+                continue
+            scale, mn = _gather_price(rho, src, snk, Cq, pot, m, k)
+            before = _tree_value(Cq, m, k, tpar, tflow)
+            if mn >= -rc_rtol * scale:  # still optimal: no pivot
+                out_val[t] = before
+                out_before[t] = before
+                continue
+            for v in range(N):
+                wpar[v] = tpar[v]
+                wflow[v] = tflow[v]
+            eps = rc_rtol * scale
+            val, _, piv, status = _solve_tree(Cq, m, k, wpar, wflow, False, eps, ws_i, pot, True, PIVOT_CAP * N * N)
+        else:
+            scale = _gather(rho, src, snk, Cq, m, k)
+            _masses(rows, pi[q], pj[q], src, snk, m, k, reduce, a, b)
+            if not _crash_tree(Cq, m, k, a, b, ws_i, ws_f):
+                out_status[t] = ERR_TREE
+                continue
+            val, before, piv, status = _solve_tree(
+                Cq, m, k, wpar, wflow, False, rc_rtol * scale, ws_i, pot, False, PIVOT_CAP * N * N
+            )
+        out_val[t] = val
+        out_before[t] = before
+        out_piv[t] = piv
+        out_status[t] = status
+        if status == OK:
+            for v in range(N - 1):
+                qpar[v] = wpar[v]
+                qflow[v] = wflow[v]
+            has_basis[q] = True
+
+
+@njit(cache=True, nogil=True)
+def plan_values_pairs(ks, sup_off, sup_idx, nsrc, arc_off, par, flow, rho, out):
+    """``<zeta_q, rho> = sum_v flow[v] rho[arc(v)]`` of the stored plan of each pair in ``ks`` (summed
+    in the same order as :func:`solve_pairs`, so an unchanged optimal plan gives the same bits)."""
+    for t in range(len(ks)):
+        q = ks[t]
+        o = sup_off[q]
+        m = nsrc[q]
+        N = sup_off[q + 1] - o
+        ao = arc_off[q]
+        na = arc_off[q + 1] - ao
+        src = sup_idx[o : o + m]
+        snk = sup_idx[o + m : o + N]
+        qpar = par[ao : ao + na]
+        qflow = flow[ao : ao + na]
+        val = 0.0
+        for v in range(min(m, na)):  # arcs above sources: source v -> sink parent - m
+            val += qflow[v] * rho[src[v], snk[qpar[v] - m]]
+        for v in range(m, na):  # arcs above sinks: source parent -> sink v - m
+            val += qflow[v] * rho[src[qpar[v]], snk[v - m]]
+        out[t] = val

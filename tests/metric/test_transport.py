@@ -1,0 +1,345 @@
+"""The compiled network simplex (rdabs.metric.transport) against POT's ot.emd2 and scipy's linprog,
+its primal/dual certificates, warm re-solves, the strongly-feasible-tree invariant, and the batch
+PairSolver (warm == cold, plan values, thread count)."""
+
+import numpy as np
+import ot
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from scipy.optimize import linprog
+
+from rdabs.metric.transport import RC_RTOL, TransportSolution, solve_dense
+from rdabs.metric.wasserstein import PairSolver, w1
+
+# ----------------------------------------------------------------------------------------------
+# problem generators
+# ----------------------------------------------------------------------------------------------
+
+MASS_KINDS = ("random", "equal", "few_levels", "with_tiny")
+COST_KINDS = ("random", "integer", "zero_ties", "metric")
+
+
+def _masses(rng, n, kind):
+    if kind == "random":
+        x = rng.random(n) + 1e-3
+    elif kind == "equal":  # assignment-like: every partial sum ties somewhere (degenerate)
+        x = np.ones(n)
+    elif kind == "few_levels":
+        x = rng.integers(1, 4, n).astype(float)
+    else:  # a few masses near the merge threshold of the metric
+        x = rng.random(n) + 1e-3
+        x[rng.random(n) < 0.3] = 1e-12
+    return x / x.sum()
+
+
+def _costs(rng, m, k, kind):
+    if kind == "random":
+        return rng.random((m, k))
+    if kind == "integer":
+        return rng.integers(0, 5, (m, k)).astype(float)
+    if kind == "zero_ties":
+        return np.where(rng.random((m, k)) < 0.6, 0.0, rng.integers(1, 3, (m, k)).astype(float))
+    X = rng.random((m + k, 2))  # L1 distances between random points: a metric cost
+    return np.abs(X[:m, None, :] - X[None, m:, :]).sum(-1)
+
+
+problems = st.builds(
+    lambda seed, m, k, mk, ck: (np.random.default_rng(seed), m, k, mk, ck),
+    st.integers(0, 2**32 - 1),
+    st.integers(1, 40),
+    st.integers(1, 40),
+    st.sampled_from(MASS_KINDS),
+    st.sampled_from(COST_KINDS),
+)
+
+
+def _draw(p):
+    rng, m, k, mk, ck = p
+    return _masses(rng, m, mk), _masses(rng, k, mk), _costs(rng, m, k, ck), rng
+
+
+def _tol(a, C, ref):
+    """1e-12 relative, plus the value's floating-point conditioning: flows come from sums and
+    differences of masses, each exact to ~1e-16 * sum(a), so any two exact solvers can differ by
+    about (m + k) * 1e-16 * sum(a) * max|C| in absolute terms."""
+    m, k = C.shape
+    return 1e-12 * abs(ref) + (m + k) * 1e-15 * a.sum() * max(np.abs(C).max(), 1e-300)
+
+
+def _linprog(a, b, C):
+    m, k = C.shape
+    A_eq = np.zeros((m + k, m * k))
+    for i in range(m):
+        A_eq[i, i * k : (i + 1) * k] = 1.0
+    for j in range(k):
+        A_eq[m + j, j::k] = 1.0
+    res = linprog(C.ravel(), A_eq=A_eq, b_eq=np.r_[a, b], bounds=(0, None), method="highs")
+    assert res.status == 0, res.message
+    return float(res.fun)
+
+
+def _check_certificates(sol: TransportSolution, a, b, C):
+    """Primal feasibility, spanning tree, dual feasibility, complementary slackness, zero gap."""
+    m, k = C.shape
+    b = b * (a.sum() / b.sum())
+    assert len(sol.flow) == m + k - 1 and np.all(sol.flow >= 0)
+    # the arcs form a spanning tree of the m + k nodes (connected with m + k - 1 edges)
+    parent = list(range(m + k))
+
+    def find(x):
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    for i, j in zip(sol.src, sol.snk):
+        ri, rj = find(int(i)), find(m + int(j))
+        assert ri != rj, "basis arcs contain a cycle"
+        parent[ri] = rj
+    x = sol.plan()
+    scale = max(np.abs(C).max(), 1e-300)
+    np.testing.assert_allclose(x.sum(1), a, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(x.sum(0), b, rtol=0, atol=1e-14)
+    rc = C - sol.u[:, None] - sol.v[None, :]
+    assert rc.min() >= -(RC_RTOL + 1e-14) * scale  # dual feasible up to the stated tolerance
+    assert np.all(np.abs(rc[sol.src, sol.snk]) <= 1e-13 * scale)  # tree arcs are tight
+    assert sol.v[-1] == 0.0
+    assert abs(float(x.ravel() @ C.ravel()) - sol.value) <= 1e-13 * scale
+    dual = float(a @ sol.u + b @ sol.v)
+    assert abs(dual - sol.value) <= 1e-12 * scale * max(a.sum(), 1.0)
+
+
+def _strongly_feasible(sol: TransportSolution, m, k):
+    """Every zero-flow tree arc points towards the root (the last sink), i.e. the tree is strongly
+    feasible: from any node a positive amount can be sent to the root along the tree."""
+    N = m + k
+    adj = [[] for _ in range(N)]
+    for e, (i, j) in enumerate(zip(sol.src, sol.snk)):
+        adj[int(i)].append((m + int(j), e))
+        adj[m + int(j)].append((int(i), e))
+    parent_arc = [-1] * N
+    seen = [False] * N
+    stack = [N - 1]
+    seen[N - 1] = True
+    while stack:
+        v = stack.pop()
+        for w, e in adj[v]:
+            if not seen[w]:
+                seen[w] = True
+                parent_arc[w] = e
+                stack.append(w)
+    for w in range(N - 1):
+        e = parent_arc[w]
+        if sol.flow[e] == 0.0 and w >= m:  # a zero-flow arc source -> w points away from the root
+            return False
+    return True
+
+
+# ----------------------------------------------------------------------------------------------
+# cold solves
+# ----------------------------------------------------------------------------------------------
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(problems)
+def test_cold_solve_equals_pot_and_is_certified(p):
+    a, b, C, _ = _draw(p)
+    sol = solve_dense(a, b, C)
+    ref = ot.emd2(a, b * (a.sum() / b.sum()), C, numItermax=10**8)
+    assert abs(sol.value - ref) <= _tol(a, C, ref)
+    _check_certificates(sol, a, b, C)
+    assert _strongly_feasible(sol, *C.shape)
+    assert np.isnan(sol.value_before)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(problems)
+def test_cold_solve_equals_linprog(p):
+    a, b, C, _ = _draw(p)
+    sol = solve_dense(a, b, C)
+    ref = _linprog(a, b * (a.sum() / b.sum()), C)
+    # HiGHS stops at its own feasibility/optimality tolerances (~1e-9 absolute)
+    assert abs(sol.value - ref) <= 1e-12 * abs(ref) + 1e-9 * np.abs(C).max()
+
+
+def test_degenerate_assignment_terminates():
+    """Square problems with equal masses and massive zero-cost ties: every basis is highly
+    degenerate; the strongly feasible trees must still terminate at the optimum."""
+    rng = np.random.default_rng(3)
+    for n in (2, 5, 17, 40):
+        a = np.full(n, 1.0 / n)
+        for C in (np.zeros((n, n)), rng.integers(0, 2, (n, n)).astype(float), np.ones((n, n)) - np.eye(n)):
+            sol = solve_dense(a, a, C)
+            assert sol.value == pytest.approx(ot.emd2(a, a, C), abs=1e-15)
+            _check_certificates(sol, a, a, C)
+            assert _strongly_feasible(sol, n, n)
+
+
+def test_one_atom_sides_are_closed_forms():
+    rng = np.random.default_rng(4)
+    b = rng.random(7)
+    b /= b.sum()
+    c = rng.random((1, 7))
+    sol = solve_dense([1.0], b, c)
+    assert sol.value == pytest.approx(float(b @ c[0]), rel=1e-15) and sol.pivots == 0
+    sol = solve_dense(b, [1.0], c.T)
+    assert sol.value == pytest.approx(float(b @ c[0]), rel=1e-15) and sol.pivots == 0
+    assert solve_dense([1.0], [1.0], [[2.5]]).value == 2.5
+
+
+# ----------------------------------------------------------------------------------------------
+# warm re-solves
+# ----------------------------------------------------------------------------------------------
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(problems, st.sampled_from(["perturb", "replace", "same", "scale"]))
+def test_warm_resolve_equals_cold(p, change):
+    a, b, C, rng = _draw(p)
+    first = solve_dense(a, b, C)
+    if change == "perturb":
+        C2 = C + 0.05 * rng.random(C.shape) * (np.abs(C).max() + 1.0)
+    elif change == "replace":
+        C2 = _costs(rng, *C.shape, p[4])
+    elif change == "scale":
+        C2 = 3.0 * C
+    else:
+        C2 = C.copy()
+    warm = solve_dense(a, b, C2, basis=first.basis)
+    cold = solve_dense(a, b, C2)
+    assert abs(warm.value - cold.value) <= _tol(a, C2, cold.value)
+    assert warm.value_before == pytest.approx(float(first.plan().ravel() @ C2.ravel()), rel=1e-12, abs=1e-15)
+    assert warm.value <= warm.value_before + 1e-13 * max(np.abs(C2).max(), 1e-300)
+    _check_certificates(warm, a, b, C2)
+    assert _strongly_feasible(warm, *C.shape)
+    if change in ("same", "scale"):  # the basis stays optimal: no pivot, value of the stored plan
+        assert warm.pivots == 0
+        assert warm.value == warm.value_before
+
+
+def test_warm_start_from_an_optimal_basis_takes_no_pivot():
+    rng = np.random.default_rng(5)
+    a, b = _masses(rng, 30, "random"), _masses(rng, 25, "random")
+    C = _costs(rng, 30, 25, "metric")
+    sol = solve_dense(a, b, C)
+    again = solve_dense(a, b, C, basis=sol.basis)
+    assert again.pivots == 0 and again.value == sol.value
+    np.testing.assert_array_equal(again.flow, sol.flow)
+
+
+# ----------------------------------------------------------------------------------------------
+# bad input
+# ----------------------------------------------------------------------------------------------
+
+
+def test_bad_input_is_named():
+    with pytest.raises(ValueError, match="equal totals"):
+        solve_dense([0.5, 0.5], [0.3, 0.3], np.zeros((2, 2)))
+    with pytest.raises(ValueError, match="shape"):
+        solve_dense([0.5, 0.5], [1.0], np.zeros((2, 2)))
+    with pytest.raises(ValueError, match="non-negative"):
+        solve_dense([1.5, -0.5], [1.0], np.zeros((2, 1)))
+    with pytest.raises(ValueError, match="finite"):
+        solve_dense([1.0], [1.0], [[np.nan]])
+    sol = solve_dense([0.5, 0.5], [0.5, 0.5], np.eye(2))
+    with pytest.raises(ValueError, match="marginals"):
+        solve_dense([0.9, 0.1], [0.5, 0.5], np.eye(2), basis=sol.basis)
+    with pytest.raises(ValueError, match="m \\+ k - 1"):
+        solve_dense([0.5, 0.5], [0.5, 0.5], np.eye(2), basis=(sol.src[:2], sol.snk[:2], sol.flow[:2]))
+
+
+# ----------------------------------------------------------------------------------------------
+# batches of distribution pairs
+# ----------------------------------------------------------------------------------------------
+
+
+def _rows_and_metric(seed, D=12, S=9, sparsity=0.4):
+    rng = np.random.default_rng(seed)
+    rows = rng.dirichlet(np.ones(S), size=D)
+    rows[rng.random((D, S)) < sparsity] = 0.0
+    rows[:, 0] += 1e-3
+    rows /= rows.sum(1, keepdims=True)
+    rows[1] = rows[0]  # an identical pair: zero mass after the reduction
+    X = rng.random((S, 2))
+    rho = np.abs(X[:, None, :] - X[None, :, :]).sum(-1)
+    return rows, rho, rng
+
+
+@pytest.mark.parametrize("reduce", [True, False])
+def test_pair_solver_equals_pot_and_warm_equals_cold(reduce):
+    rows, rho, rng = _rows_and_metric(0)
+    D = len(rows)
+    pi, pj = np.triu_indices(D, 1)
+    ps = PairSolver(rows, pi, pj, reduce=reduce)
+    ref = np.array([ot.emd2(rows[i], rows[j], rho) for i, j in zip(pi, pj)])
+    v1 = ps.solve(rho)
+    np.testing.assert_allclose(v1, ref, rtol=1e-12, atol=1e-15)
+    assert ps.last["cold"] == int(np.count_nonzero(ps._lp))
+    # a new metric: warm re-solve == cold solve == POT
+    Y = rng.random((rows.shape[1], 3))
+    rho2 = np.abs(Y[:, None, :] - Y[None, :, :]).sum(-1)
+    v2, before = ps.solve(rho2, return_before=True)
+    assert ps.last["cold"] == 0
+    cold = PairSolver(rows, pi, pj, reduce=reduce).solve(rho2)
+    ref2 = np.array([ot.emd2(rows[i], rows[j], rho2) for i, j in zip(pi, pj)])
+    np.testing.assert_allclose(v2, cold, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(v2, ref2, rtol=1e-12, atol=1e-15)
+    assert np.all(v2 <= before + 1e-13)  # the new plans are at least as good as the old ones at rho2
+    # the stored plans are the optimal couplings: their values at rho2 are the solve's, bit for bit
+    np.testing.assert_array_equal(ps.plan_values(rho2), v2)
+    # an unchanged metric needs no pivot and gives the same bits
+    v3 = ps.solve(rho2)
+    assert ps.last["pivots"] == 0 and ps.last["pivoted"] == 0
+    np.testing.assert_array_equal(v3, v2)
+    # from-scratch mode: same values, the old plans' values reported as `before`
+    old = ps.plan_values(rho)
+    v4, b4 = ps.solve(rho, warm=False, return_before=True)
+    assert ps.last["cold"] == int(np.count_nonzero(ps._lp))
+    np.testing.assert_allclose(v4, v1, rtol=1e-12, atol=1e-15)
+    np.testing.assert_array_equal(b4, old)
+
+
+def test_w1_matches_linprog_on_overlapping_supports():
+    rows, rho, _ = _rows_and_metric(1)
+    for i, j in ((2, 3), (4, 9), (0, 1)):
+        expect = _linprog_w(rows[i], rows[j], rho)
+        assert w1(rows[i], rows[j], rho) == pytest.approx(expect, abs=1e-9)
+        assert w1(rows[i], rows[j], rho, reduce=False) == pytest.approx(expect, abs=1e-9)
+
+
+def _linprog_w(p, q, rho):
+    si, ti = np.flatnonzero(p > 0), np.flatnonzero(q > 0)
+    return _linprog(p[si], q[ti], rho[np.ix_(si, ti)])
+
+
+def test_pair_solver_threads_give_identical_bytes():
+    rows, rho, rng = _rows_and_metric(2, D=40, S=14, sparsity=0.2)
+    pi, pj = np.triu_indices(len(rows), 1)
+    metrics = [rho]
+    for _ in range(3):
+        X = rng.random((rows.shape[1], 2))
+        metrics.append(np.abs(X[:, None, :] - X[None, :, :]).sum(-1))
+    out = []
+    for threads in (1, 2, 3):
+        ps = PairSolver(rows, pi, pj, threads=threads)
+        vals = []
+        for r in metrics:
+            vals.append(ps.solve(r))
+            vals.append(ps.plan_values(rho))
+        out.append((np.concatenate(vals).tobytes(), ps.par.tobytes(), ps.flow.tobytes()))
+        ps.close()
+    assert out[0] == out[1] == out[2]
+
+
+def test_pair_solver_bad_input():
+    rows, rho, _ = _rows_and_metric(0)
+    with pytest.raises(ValueError, match="threads"):
+        PairSolver(rows, [0], [2], threads=0)
+    with pytest.raises(ValueError, match="pair indices"):
+        PairSolver(rows, [0], [len(rows)])
+    ps = PairSolver(rows, [0], [2])
+    with pytest.raises(ValueError, match="rho must have shape"):
+        ps.solve(rho[:3, :3])
+    with pytest.raises(ValueError, match="solved once"):
+        ps.plan_values(rho)
