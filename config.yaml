@@ -6,6 +6,8 @@
 variants: [paper, exact]
 domains: [four_rooms, taxi, doorkey, sysadmin]
 sysadmin_n: [2, 3, 4, 5, 6, 7]
+# threads per metric job for the exact transport solves (capped by --cores; never changes a result)
+metric_threads: 2
 
 # --- the `paper` variant: the choices that produced the published numbers (reproduction spec, sec. 9)
 defaults:

@@ -107,6 +107,24 @@ def test_command_line_strings_are_coerced(cfg, schema):
         validate_config(c, schema)
 
 
+def test_metric_threads(cfg, schema):
+    assert cfg["metric_threads"] == 2
+    c = copy.deepcopy(cfg)
+    c["metric_threads"] = "3"  # as `--config metric_threads=3` may pass it
+    assert validate_config(c, schema)["metric_threads"] == 3
+    for bad in (0, "many", 1.5):
+        c = copy.deepcopy(cfg)
+        c["metric_threads"] = bad
+        with pytest.raises(ConfigError, match="metric_threads"):
+            validate_config(c, schema)
+    c = copy.deepcopy(cfg)
+    del c["metric_threads"]  # optional: the metric rule falls back to 2
+    validate_config(c, schema)
+    # a thread count is never a parameter of an artifact: no variant carries it
+    for name in cfg["variant_overrides"]:
+        assert "threads" not in str(resolve_variant(validate_config(copy.deepcopy(cfg), schema), name))
+
+
 def test_bad_ladder(cfg, schema):
     bad = copy.deepcopy(cfg)
     bad["defaults"]["domains"]["taxi"]["rd"]["fixed_betas"] = {"min": 0, "max": 1}

@@ -61,6 +61,11 @@ def coerce_command_line(config: dict) -> dict:
                 except (TypeError, ValueError):
                     out.append(v)  # left for the schema to reject with a named error
             config["sysadmin_n"] = out
+    if isinstance(config.get("metric_threads"), str):
+        try:
+            config["metric_threads"] = int(config["metric_threads"])
+        except ValueError:
+            pass  # left for the schema to reject with a named error
     return config
 
 

@@ -14,7 +14,8 @@ rule metric:
         p=lambda w: dict(dblock(w.variant, w.domain)["metric"]),
         root=RESULTS,
         code=source_hash("metric"),
-    threads: 1
+    # exact-OT pair solves run on this many threads; the artifact does not depend on it
+    threads: config.get("metric_threads", 2)
     resources:
         mem_mb=mem_mb("metric"),
         runtime=runtime("metric"),

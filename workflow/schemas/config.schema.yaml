@@ -16,6 +16,12 @@ properties:
   sysadmin_n:
     type: array
     items: {type: integer, minimum: 2, maximum: 12}
+  metric_threads:
+    type: integer
+    minimum: 1
+    description: >-
+      threads per metric job for the exact optimal-transport solves (Snakemake caps it at --cores);
+      the metric artifacts are byte-identical for any value, so it is not a parameter of any job
   defaults: {$ref: "#/$defs/variant"}
   variant_overrides:
     type: object

@@ -54,6 +54,7 @@ Public: :func:`solve_dense` (one problem, cold or warm), :class:`TransportSoluti
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -200,6 +201,41 @@ def _tree_value(C, m, k, parent, flow):
     for v in range(m + k - 1):
         val += flow[v] * C[_arc_index(v, parent[v], m, k)]
     return val
+
+
+@njit(cache=True, nogil=True)
+def _quantize(a, b, m, k):
+    """Round the masses to the grid ``g = 2**(E - 52)`` with ``2**E >= sum(a)`` and balance them
+    exactly (the largest sink mass absorbs the difference). Every sum and difference of grid values
+    of magnitude <= 2 * 2**E is then exact in float64, so the simplex handles flows without rounding:
+    ties and zero flows are exact, and so are the strongly-feasible-tree decisions. Each mass moves by
+    at most g / 2 (about 1.1e-16 of the total), which changes the value by at most
+    ``(m + k) * 1.1e-16 * sum(a) * max|C|``. Returns the grid step (0 if the total is 0)."""
+    sa = 0.0
+    for i in range(m):
+        sa += a[i]
+    if not sa > 0.0:
+        for i in range(m):
+            a[i] = 0.0
+        for j in range(k):
+            b[j] = 0.0
+        return 0.0
+    g = math.ldexp(1.0, math.frexp(sa)[1] - 52)
+    ta = 0.0
+    for i in range(m):
+        a[i] = math.floor(a[i] / g + 0.5) * g
+        ta += a[i]
+    tb = 0.0
+    jb = 0
+    for j in range(k):
+        b[j] = math.floor(b[j] / g + 0.5) * g
+        tb += b[j]
+        if b[j] > b[jb]:
+            jb = j
+    b[jb] += ta - tb
+    if b[jb] < 0.0:  # only for grossly unbalanced input (callers check the totals)
+        b[jb] = 0.0
+    return g
 
 
 @njit(cache=True, nogil=True)
@@ -660,6 +696,46 @@ def _solve_tree(C, m, k, parent, flow, warm, eps, ws_i, pot, potentials_done, ma
 
 
 @njit(cache=True, nogil=True)
+def _tree_flows(m, k, parent, a, b, flow):
+    """The flows of the tree ``parent`` for the marginals ``a``, ``b`` (leaves first); False if one is
+    negative (the tree is not feasible for these marginals)."""
+    N = m + k
+    fchild = np.empty(N, np.int64)
+    nsib = np.empty(N, np.int64)
+    psib = np.empty(N, np.int64)
+    depth = np.empty(N, np.int64)
+    stack = np.empty(N, np.int64)
+    _link(m, k, parent, depth, fchild, nsib, psib, stack)
+    order = np.empty(N, np.int64)
+    net = np.empty(N)
+    for v in range(N):
+        net[v] = a[v] if v < m else -b[v - m]
+    n = 0
+    stack[0] = N - 1
+    sp = 1
+    while sp > 0:
+        sp -= 1
+        v = stack[sp]
+        order[n] = v
+        n += 1
+        c = fchild[v]
+        while c != -1:
+            stack[sp] = c
+            sp += 1
+            c = nsib[c]
+    if n != N:
+        return False
+    for t in range(N - 1, 0, -1):
+        v = order[t]
+        f = net[v] if v < m else -net[v]
+        if f < 0.0:
+            return False
+        flow[v] = f
+        net[parent[v]] += net[v]
+    return True
+
+
+@njit(cache=True, nogil=True)
 def _solve_dense_kernel(C, m, k, a, b, parent, flow, warm, rc_rtol):
     N = m + k
     ws_i = np.empty(WS_INTS * N + 1, dtype=np.int64)
@@ -768,6 +844,8 @@ def solve_dense(a, b, C, *, basis=None, rc_rtol: float = RC_RTOL) -> TransportSo
         raise ValueError(f"a and b must have equal totals, got sum(a) = {sa!r} and sum(b) = {sb!r}")
     if sb > 0:
         b = b * (sa / sb)
+    a, b = a.copy(), b.copy()
+    _quantize(a, b, m, k)  # exact flow arithmetic (see _quantize)
     N = m + k
     if basis is None:
         parent = np.zeros(N, np.int64)
@@ -789,7 +867,10 @@ def solve_dense(a, b, C, *, basis=None, rc_rtol: float = RC_RTOL) -> TransportSo
         tol = 1e-9 * max(sa, 1e-300)
         if np.max(np.abs(x.sum(1) - a)) > tol or np.max(np.abs(x.sum(0) - b)) > tol:
             raise ValueError("basis flows do not have the marginals a and b (a warm start keeps the marginals)")
-        parent, flow = _arcs_to_parent(m, k, src, snk, bflow)
+        parent, _ = _arcs_to_parent(m, k, src, snk, bflow)
+        flow = np.zeros(N)
+        if not _tree_flows(m, k, parent, a, b, flow):
+            raise ValueError("basis tree is not feasible for the marginals a and b")
         warm = True
     Cf = np.ascontiguousarray(C).ravel()
     val, before, pivots, status, pot = _solve_dense_kernel(Cf, m, k, a, b, parent, flow, warm, float(rc_rtol))
@@ -895,9 +976,10 @@ def _masses(rows, p, r, src, snk, m, k, reduce, a, b):
         s = snk[j]
         b[j] = rows[r, s] - rows[p, s] if reduce else rows[r, s]
         sb += b[j]
-    f = sa / sb  # exact balance for the solver (changes W by ~1e-16 relative)
+    f = sa / sb  # balance, then the exact grid of _quantize
     for j in range(k):
         b[j] *= f
+    _quantize(a, b, m, k)
 
 
 @njit(cache=True, nogil=True)

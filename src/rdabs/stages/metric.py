@@ -11,9 +11,11 @@ from rdabs.stages.common import deterministic
 from rdabs.store import load_mdp, write_artifact
 
 
-def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None):
+def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None, threads: int = 1):
+    """``threads``: threads for the exact-OT pair solves (the job's, from Snakemake; not a parameter:
+    the artifact is byte-identical for any thread count)."""
     mdp = load_mdp(inputs["mdp"])
-    log(f"{domain}: |S|={mdp.n_states} |A|={mdp.n_actions} n={mdp.n_pairs}; metric {params}")
+    log(f"{domain}: |S|={mdp.n_states} |A|={mdp.n_actions} n={mdp.n_pairs}; metric {params}; threads {threads}")
     res = compute_metric(
         mdp.P,
         mdp.R,
@@ -24,6 +26,7 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
         tol=params["tol"],
         max_iter=params["max_iter"],
         certify=params["certify"],
+        threads=threads,
         log=log,
     )
     log(
