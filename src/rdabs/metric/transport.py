@@ -519,38 +519,41 @@ def _pivot(ei, ej, rc, m, k, parent, flow, depth, fchild, nsib, psib, pot, path,
 
 
 @njit(cache=True, nogil=True)
-def _row_min(Ci, v):
-    """``min_j (Ci[j] - v[j])`` (exact whatever the order of comparisons; four accumulators)."""
-    n = len(Ci)
+def _row_min(C, base, pot, m, k):
+    """``min_j (C[base + j] - pot[m + j])`` (exact whatever the order of comparisons; four
+    accumulators and unsigned index arithmetic for speed)."""
+    ub = np.uint64(base)
+    um = np.uint64(m)
+    uk = np.uint64(k)
     m0 = np.inf
     m1 = np.inf
     m2 = np.inf
     m3 = np.inf
-    j = 0
-    while j + 4 <= n:
-        r0 = Ci[j] - v[j]
-        r1 = Ci[j + 1] - v[j + 1]
-        r2 = Ci[j + 2] - v[j + 2]
-        r3 = Ci[j + 3] - v[j + 3]
+    j = np.uint64(0)
+    while j + np.uint64(4) <= uk:
+        r0 = C[ub + j] - pot[um + j]
+        r1 = C[ub + j + np.uint64(1)] - pot[um + j + np.uint64(1)]
+        r2 = C[ub + j + np.uint64(2)] - pot[um + j + np.uint64(2)]
+        r3 = C[ub + j + np.uint64(3)] - pot[um + j + np.uint64(3)]
         m0 = r0 if r0 < m0 else m0
         m1 = r1 if r1 < m1 else m1
         m2 = r2 if r2 < m2 else m2
         m3 = r3 if r3 < m3 else m3
-        j += 4
-    while j < n:
-        r0 = Ci[j] - v[j]
+        j += np.uint64(4)
+    while j < uk:
+        r0 = C[ub + j] - pot[um + j]
         m0 = r0 if r0 < m0 else m0
-        j += 1
+        j += np.uint64(1)
     m0 = m1 if m1 < m0 else m0
     m2 = m3 if m3 < m2 else m2
     return m2 if m2 < m0 else m0
 
 
 @njit(cache=True, nogil=True)
-def _row_argmin(Ci, v, x):
-    """The first ``j`` with ``Ci[j] - v[j] == x``."""
-    for j in range(len(Ci)):
-        if Ci[j] - v[j] == x:
+def _row_argmin(C, base, pot, m, k, x):
+    """The first ``j`` with ``C[base + j] - pot[m + j] == x``."""
+    for j in range(k):
+        if C[base + j] - pot[m + j] == x:
             return j
     return -1
 
@@ -568,7 +571,6 @@ def _simplex(C, m, k, parent, flow, depth, fchild, nsib, psib, pot, path, stack,
     if B * B < nA:
         B += 1
     rows_per_block = max(1, (max(B, 10) + k - 1) // k)
-    v = pot[m : m + k]
     row = 0
     pivots = 0
     fresh = True
@@ -579,8 +581,7 @@ def _simplex(C, m, k, parent, flow, depth, fchild, nsib, psib, pot, path, stack,
         done = 0
         while done < m:
             for _ in range(rows_per_block):
-                base = row * k
-                xr = _row_min(C[base : base + k], v)
+                xr = _row_min(C, row * k, pot, m, k)
                 x = xr - pot[row]
                 if x < best:
                     best = x
@@ -600,8 +601,7 @@ def _simplex(C, m, k, parent, flow, depth, fchild, nsib, psib, pot, path, stack,
             _fresh_potentials(C, m, k, parent, fchild, nsib, pot, stack)
             fresh = True
             continue
-        base = brow * k
-        ej = _row_argmin(C[base : base + k], v, braw)
+        ej = _row_argmin(C, brow * k, pot, m, k, braw)
         ei = brow
         if parent[ei] == m + ej or parent[m + ej] == ei:  # a basic arc: only rounding can price it
             if fresh:
@@ -984,14 +984,19 @@ def _masses(rows, p, r, src, snk, m, k, reduce, a, b):
 
 @njit(cache=True, nogil=True)
 def _gather(rho, src, snk, C, m, k):
-    """``C[i, j] = rho[src[i], snk[j]]``; returns ``max|C|``."""
+    """``C[i, j] = rho[src[i], snk[j]]``; returns ``max|C|`` (unsigned index arithmetic)."""
+    S = np.uint64(rho.shape[1])
+    rf = rho.ravel()
+    uk = np.uint64(k)
     scale = 0.0
     for i in range(m):
-        r = rho[src[i]]
-        Ci = C[i * k : (i + 1) * k]
+        ui = np.uint64(i)
+        rb = np.uint64(src[ui]) * S
+        cb = ui * uk
         for j in range(k):
-            c = r[snk[j]]
-            Ci[j] = c
+            uj = np.uint64(j)
+            c = rf[rb + np.uint64(snk[uj])]
+            C[cb + uj] = c
             ac = abs(c)
             scale = ac if ac > scale else scale
     return scale
@@ -999,43 +1004,51 @@ def _gather(rho, src, snk, C, m, k):
 
 @njit(cache=True, nogil=True)
 def _gather_price(rho, src, snk, C, pot, m, k):
-    """:func:`_gather` fused with pricing every arc at ``pot``: ``(max|C|, min reduced cost)``."""
-    v = pot[m : m + k]
+    """:func:`_gather` fused with pricing every arc at ``pot``: ``(max|C|, min reduced cost)``.
+
+    Two accumulators per quantity and unsigned index arithmetic: this pass is the whole cost of a
+    warm solve whose basis is still optimal."""
+    S = np.uint64(rho.shape[1])
+    rf = rho.ravel()
+    uk = np.uint64(k)
+    um = np.uint64(m)
+    one = np.uint64(1)
     scale = 0.0
     mn = np.inf
     for i in range(m):
-        r = rho[src[i]]
-        Ci = C[i * k : (i + 1) * k]
+        ui = np.uint64(i)
+        rb = np.uint64(src[ui]) * S
+        cb = ui * uk
         a0 = np.inf
         a1 = np.inf
         s0 = 0.0
         s1 = 0.0
-        j = 0
-        while j + 2 <= k:
-            c0 = r[snk[j]]
-            c1 = r[snk[j + 1]]
-            Ci[j] = c0
-            Ci[j + 1] = c1
+        j = np.uint64(0)
+        while j + one < uk:
+            c0 = rf[rb + np.uint64(snk[j])]
+            c1 = rf[rb + np.uint64(snk[j + one])]
+            C[cb + j] = c0
+            C[cb + j + one] = c1
             b0 = abs(c0)
             b1 = abs(c1)
             s0 = b0 if b0 > s0 else s0
             s1 = b1 if b1 > s1 else s1
-            x0 = c0 - v[j]
-            x1 = c1 - v[j + 1]
+            x0 = c0 - pot[um + j]
+            x1 = c1 - pot[um + j + one]
             a0 = x0 if x0 < a0 else a0
             a1 = x1 if x1 < a1 else a1
-            j += 2
-        if j < k:
-            c0 = r[snk[j]]
-            Ci[j] = c0
+            j += np.uint64(2)
+        if j < uk:
+            c0 = rf[rb + np.uint64(snk[j])]
+            C[cb + j] = c0
             b0 = abs(c0)
             s0 = b0 if b0 > s0 else s0
-            x0 = c0 - v[j]
+            x0 = c0 - pot[um + j]
             a0 = x0 if x0 < a0 else a0
         s0 = s1 if s1 > s0 else s0
         a0 = a1 if a1 < a0 else a0
         scale = s0 if s0 > scale else scale
-        x = a0 - pot[i]
+        x = a0 - pot[ui]
         mn = x if x < mn else mn
     return scale, mn
 
@@ -1172,21 +1185,23 @@ def solve_pairs(
 @njit(cache=True, nogil=True)
 def plan_values_pairs(ks, sup_off, sup_idx, nsrc, arc_off, par, flow, rho, out):
     """``<zeta_q, rho> = sum_v flow[v] rho[arc(v)]`` of the stored plan of each pair in ``ks`` (summed
-    in the same order as :func:`solve_pairs`, so an unchanged optimal plan gives the same bits)."""
+    in the same order as :func:`solve_pairs`, so an unchanged optimal plan gives the same bits).
+
+    Node ``v`` of pair q is the state ``sup_idx[sup_off[q] + v]`` (sources, then sinks). Unsigned
+    index arithmetic (no negative-index wraparound) makes this evaluation loop about twice faster."""
+    S = np.uint64(rho.shape[1])
+    rf = rho.ravel()
     for t in range(len(ks)):
-        q = ks[t]
-        o = sup_off[q]
-        m = nsrc[q]
-        N = sup_off[q + 1] - o
-        ao = arc_off[q]
-        na = arc_off[q + 1] - ao
-        src = sup_idx[o : o + m]
-        snk = sup_idx[o + m : o + N]
-        qpar = par[ao : ao + na]
-        qflow = flow[ao : ao + na]
+        q = np.uint64(ks[t])
+        o = np.uint64(sup_off[q])
+        m = np.uint64(nsrc[q])
+        ao = np.uint64(arc_off[q])
+        na = np.uint64(arc_off[q + np.uint64(1)]) - ao
         val = 0.0
-        for v in range(min(m, na)):  # arcs above sources: source v -> sink parent - m
-            val += qflow[v] * rho[src[v], snk[qpar[v] - m]]
-        for v in range(m, na):  # arcs above sinks: source parent -> sink v - m
-            val += qflow[v] * rho[src[qpar[v]], snk[v - m]]
+        for v in range(min(m, na)):  # arcs above sources: source v -> sink parent
+            e = ao + np.uint64(v)
+            val += flow[e] * rf[np.uint64(sup_idx[o + np.uint64(v)]) * S + np.uint64(sup_idx[o + np.uint64(par[e])])]
+        for v in range(m, na):  # arcs above sinks: source parent -> sink v
+            e = ao + np.uint64(v)
+            val += flow[e] * rf[np.uint64(sup_idx[o + np.uint64(par[e])]) * S + np.uint64(sup_idx[o + np.uint64(v)])]
         out[t] = val
