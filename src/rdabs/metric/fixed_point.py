@@ -21,18 +21,20 @@ Solvers for ``iteration="rho"``:
 * ``"policy_iteration"`` (stochastic exact-OT path only): policy iteration over couplings. With
   one optimal transport plan ``zeta_xy`` fixed per distribution pair, ``T_zeta(rho) =
   G(|r(x)-r(y)| + gamma <zeta_xy, rho>)`` is a monotone ``gamma``-contraction and
-  ``T = min_zeta T_zeta``. Evaluate the fixed point of ``T_zeta`` (compiled sweeps, no LP), re-solve
-  all transports at the new ``rho``, replace only plans that strictly improve, repeat; when no plan
-  improves, ``rho = T_zeta(rho) = T(rho)`` is the fixed point of ``T`` (an exactness certificate up
-  to floating point). ``final_change`` is then the measured residual ``||T(rho) - rho||_inf``,
-  evaluated with freshly solved exact transports.
+  ``T = min_zeta T_zeta``. The plans are the optimal transport bases the pair solver keeps.
+  Evaluate the fixed point of ``T_zeta`` (compiled sweeps, no LP), re-solve all transports at the
+  new ``rho`` warm from their plans (a plan still optimal costs one pricing pass), count the plans
+  that strictly improve, repeat; when none improves, ``rho = T_zeta(rho) = T(rho)`` is the fixed
+  point of ``T`` (an exactness certificate up to floating point). ``final_change`` is then the
+  measured residual ``||T(rho) - rho||_inf``, evaluated with the freshly solved exact transports.
 * ``"auto"``: policy iteration when the exact-OT path is used and the cap cannot bind (``max_iter``
   is at least the number of Picard updates the contraction bound needs to reach ``tol``); otherwise
   Picard (truncation semantics, e.g. SysAdmin's 40 iterates).
 
 Wasserstein evaluation (``wasserstein=``): ``"deterministic"`` (successor lookup), ``"four_rooms_exact"``
 (exact uniform-reset + sparse structure), ``"four_rooms_published"`` (the published defect, spec 3.6),
-``"exact_ot"`` (network simplex on every distinct distribution pair, one per symmetry orbit) and
+``"exact_ot"`` (the compiled network simplex of :mod:`rdabs.metric.transport` on every distinct
+distribution pair, one per symmetry orbit, each pair's basis kept from one iteration to the next) and
 ``"auto"`` (deterministic rows -> successor lookup; every row uniform + <= 2 atoms -> exact structured
 formula; otherwise exact OT).
 """
