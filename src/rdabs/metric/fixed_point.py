@@ -53,7 +53,9 @@ from rdabs.metric.deterministic import certify_deterministic, deterministic_succ
 from rdabs.metric.four_rooms import StructuredW, uniform_sparse_structure
 from rdabs.metric.ground import (
     _update_from_table,
+    _update_from_table_rows,
     _update_hausdorff_compact,
+    _update_hausdorff_compact_rows,
     compact_actions,
     ground_cost_code,
     pair_metric_from_table,
@@ -107,19 +109,24 @@ def _max_abs_diff_sub(T1, T2, used):
     return m
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
+def _fill_table_rows(vals, inv, D, i_lo, i_hi, T):
+    """Rows ``i_lo <= i < i_hi`` of :func:`_fill_table` (each pair i < j written by the chunk owning i)."""
+    for i in range(i_lo, i_hi):
+        T[i, i] = 0.0
+        k = i * D - (i * (i + 1)) // 2  # pairs (i', j) with i' < i come first
+        for j in range(i + 1, D):
+            v = vals[inv[k]]
+            T[i, j] = v
+            T[j, i] = v
+            k += 1
+
+
+@njit(cache=True, nogil=True)
 def _fill_table(vals, inv, D):
     """(D, D) symmetric table from orbit values; ``inv`` enumerates the pairs i < j row by row."""
     T = np.empty((D, D))
-    k = 0
-    for i in range(D):
-        T[i, i] = 0.0
-        for j in range(i + 1, D):
-            T[i, j] = vals[inv[k]]
-            k += 1
-    for i in range(D):
-        for j in range(i + 1, D):
-            T[j, i] = T[i, j]
+    _fill_table_rows(vals, inv, D, 0, D, T)
     return T
 
 
@@ -212,7 +219,14 @@ class _OTBackend:
             )
 
     def fill(self, vals_all):
-        return _fill_table(vals_all, self.inv, self.D)
+        pool = self.solver.pool
+        if pool.threads == 1:
+            return _fill_table(vals_all, self.inv, self.D)
+        D = self.D
+        T = np.empty((D, D))
+        bounds = pool.bounds(D, weights=np.arange(D - 1, -1, -1))
+        pool.run(_fill_table_rows, bounds, lambda lo, hi: (vals_all, self.inv, D, lo, hi, T))
+        return T
 
     def solve(self, rho, sub, phase, return_before=False):
         """Exact W at ``rho`` for the orbit pairs ``sub``, warm from their stored bases; the call's
@@ -277,13 +291,42 @@ def _picard_bound_iterations(R, gamma, tol):
     return int(math.ceil(math.log(tol / span) / math.log(gamma))) + 2
 
 
-def _make_update(idx, R, gamma, code):
-    """``T -> G(d_T)`` for the table convention (hausdorff merges duplicate per-state options)."""
+def _make_update(idx, R, gamma, code, pool=None):
+    """``T -> G(d_T)`` for the table convention (hausdorff merges duplicate per-state options).
+
+    ``pool`` (a :class:`rdabs.metric.wasserstein.ThreadChunks`) spreads the state rows over its
+    threads; every entry is computed as in the serial update, so the result is the same."""
+    S = R.shape[0]
+    threaded = pool is not None and pool.threads > 1
+    bounds = pool.bounds(S, weights=np.arange(S - 1, -1, -1)) if threaded else None
     if code == 2:
         cnt, oidx, orew = compact_actions(idx, R)
         if int(cnt.max(initial=0)) < R.shape[1]:
-            return lambda T: _update_hausdorff_compact(T, cnt, oidx, orew, gamma)
-    return lambda T: _update_from_table(T, idx, R, gamma, code)
+            if not threaded:
+                return lambda T: _update_hausdorff_compact(T, cnt, oidx, orew, gamma)
+
+            def update_compact(T):
+                out = np.empty((S, S))
+                pool.run(
+                    _update_hausdorff_compact_rows, bounds, lambda lo, hi: (T, cnt, oidx, orew, gamma, lo, hi, out)
+                )
+                return out
+
+            return update_compact
+    if not threaded:
+        return lambda T: _update_from_table(T, idx, R, gamma, code)
+
+    def update(T):
+        out = np.empty((S, S))
+        pool.run(_update_from_table_rows, bounds, lambda lo, hi: (T, idx, R, gamma, code, lo, hi, out))
+        return out
+
+    return update
+
+
+def _pool(backend):
+    """The exact-OT back end's thread pool (None for the other back ends, which need none)."""
+    return backend.solver.pool if backend.kind == "exact_ot" else None
 
 
 class _Logger:
@@ -435,7 +478,7 @@ def _picard_rho(backend, R, gamma, code, tol, max_iter, lg, certify=False):
     S = R.shape[0]
     rho = np.zeros((S, S))
     changes = []
-    update = _make_update(backend.idx, R, gamma, code)
+    update = _make_update(backend.idx, R, gamma, code, pool=_pool(backend))
     ot = backend.kind == "exact_ot"
     for k in range(max_iter):
         T = backend.table(rho, "iter", phase=f"iteration {k}") if ot else backend.table(rho, "iter")
@@ -477,7 +520,7 @@ def _picard_joint(backend, R, gamma, code, tol, max_iter, lg):
     r = R.ravel()
     dr = float(r.max() - r.min()) if r.size else 0.0
     T = None
-    update = _make_update(backend.idx, R, gamma, code)
+    update = _make_update(backend.idx, R, gamma, code, pool=_pool(backend))
     ot = backend.kind == "exact_ot"
     for k in range(max_iter):
         rho_ground = rho
@@ -511,7 +554,7 @@ def _policy_iteration(backend, R, gamma, code, tol, max_rounds, lg, max_sweeps=1
     sub = backend.iter_subset
     solver = backend.solver
     # rho_1 = G(|r(x) - r(y)|): the first Picard iterate (W_0 = 0 needs no transport)
-    update = _make_update(backend.idx, R, gamma, code)
+    update = _make_update(backend.idx, R, gamma, code, pool=_pool(backend))
     rho = update(np.zeros((backend.D, backend.D)))
     changes, sweeps_per_round, improved_per_round = [], [], []
     eval_tol = max(1e-15, min(tol, 1e-6) * (1.0 - gamma) * 1e-3)

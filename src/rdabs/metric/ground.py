@@ -174,17 +174,20 @@ def _update_from_d(d, S, A, code):
     return out
 
 
-@njit(cache=True)
-def _update_from_table(T, idx, R, gamma, code):
+@njit(cache=True, nogil=True)
+def _update_from_table_rows(T, idx, R, gamma, code, s_lo, s_hi, out):
+    """Rows ``s_lo <= s < s_hi`` of :func:`_update_from_table` into ``out`` (both triangles): each
+    state pair (s, u), s < u, is computed by the chunk that owns s, so chunks never write the same
+    entry and the result does not depend on how the rows are split."""
     S, A = R.shape
-    out = np.zeros((S, S))
     B = np.empty((A, A))
     vals = np.empty(A * A)
     matchL = np.empty(A, np.int64)
     matchR = np.empty(A, np.int64)
     prevR = np.empty(A, np.int64)
     queue = np.empty(A + 1, np.int64)
-    for s in range(S):
+    for s in range(s_lo, s_hi):
+        out[s, s] = 0.0
         for u in range(s + 1, S):
             if code == 0:
                 v = 0.0
@@ -201,21 +204,24 @@ def _update_from_table(T, idx, R, gamma, code):
                 v = _reduce_block(B, A, code, vals, matchL, matchR, prevR, queue)
             out[s, u] = v
             out[u, s] = v
+
+
+@njit(cache=True, nogil=True)
+def _update_from_table(T, idx, R, gamma, code):
+    S = R.shape[0]
+    out = np.zeros((S, S))
+    _update_from_table_rows(T, idx, R, gamma, code, 0, S, out)
     return out
 
 
-@njit(cache=True)
-def _update_hausdorff_compact(T, cnt, oidx, orew, gamma):
-    """Hausdorff update on per-state *distinct* options ``(r(s,a), idx[s,a])``.
-
-    ``D_H`` only depends on the set ``{d((s,a), .)}_a``, so actions of a state with the same reward
-    and the same next-state law (e.g. blocked moves, illegal pickups) are merged beforehand.
-    """
+@njit(cache=True, nogil=True)
+def _update_hausdorff_compact_rows(T, cnt, oidx, orew, gamma, s_lo, s_hi, out):
+    """Rows ``s_lo <= s < s_hi`` of :func:`_update_hausdorff_compact` into ``out`` (both triangles)."""
     S = len(cnt)
     A = oidx.shape[1]
-    out = np.zeros((S, S))
     B = np.empty((A, A))
-    for s in range(S):
+    for s in range(s_lo, s_hi):
+        out[s, s] = 0.0
         ns = cnt[s]
         for u in range(s + 1, S):
             nu = cnt[u]
@@ -240,9 +246,19 @@ def _update_hausdorff_compact(T, cnt, oidx, orew, gamma):
                 if m > v:
                     v = m
             out[s, u] = v
-    for s in range(S):
-        for u in range(s + 1, S):
-            out[u, s] = out[s, u]
+            out[u, s] = v
+
+
+@njit(cache=True, nogil=True)
+def _update_hausdorff_compact(T, cnt, oidx, orew, gamma):
+    """Hausdorff update on per-state *distinct* options ``(r(s,a), idx[s,a])``.
+
+    ``D_H`` only depends on the set ``{d((s,a), .)}_a``, so actions of a state with the same reward
+    and the same next-state law (e.g. blocked moves, illegal pickups) are merged beforehand.
+    """
+    S = len(cnt)
+    out = np.zeros((S, S))
+    _update_hausdorff_compact_rows(T, cnt, oidx, orew, gamma, 0, S, out)
     return out
 
 

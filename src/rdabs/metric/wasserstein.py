@@ -106,6 +106,51 @@ def is_pseudometric(rho, atol: float = 1e-12) -> bool:
     return bool(_is_pseudometric(rho, float(atol) * max(1.0, float(np.max(np.abs(rho), initial=0.0)))))
 
 
+class ThreadChunks:
+    """Run a ``nogil`` kernel over fixed contiguous chunks of ``0..n-1`` on ``threads`` threads.
+
+    Each chunk writes only its own part of the outputs and every item is computed by the same
+    deterministic sequence of operations whichever thread runs it, so results are identical for any
+    thread count. ``threads=1`` runs in the calling thread (no pool)."""
+
+    def __init__(self, threads: int = 1):
+        self.threads = _check_threads(threads)
+        self._pool = None
+
+    def bounds(self, n, weights=None):
+        """Chunk boundaries (several chunks per thread, for load balance); ``weights`` (n,) balances
+        the chunks by total weight instead of by count."""
+        n_chunks = 1 if self.threads == 1 else max(1, min(n, 16 * self.threads))
+        if weights is None or n_chunks == 1:
+            return np.linspace(0, n, n_chunks + 1).astype(np.int64)
+        cum = np.concatenate([[0.0], np.cumsum(np.asarray(weights, dtype=np.float64))])
+        cuts = np.searchsorted(cum, np.linspace(0.0, cum[-1], n_chunks + 1)[1:-1])
+        return np.unique(np.concatenate([[0], cuts, [n]])).astype(np.int64)
+
+    def run(self, fn, bounds, make_args):
+        """``fn(*make_args(lo, hi))`` for every chunk ``[lo, hi)``."""
+        pairs = list(zip(bounds[:-1], bounds[1:]))
+        if self.threads == 1 or len(pairs) < 2:
+            for lo, hi in pairs:
+                fn(*make_args(int(lo), int(hi)))
+            return
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(max_workers=self.threads)
+        futs = [self._pool.submit(fn, *make_args(int(lo), int(hi))) for lo, hi in pairs]
+        for f in futs:
+            f.result()
+
+    def close(self):
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
+
+    def __del__(self):
+        pool = getattr(self, "_pool", None)
+        if pool is not None:
+            pool.shutdown(wait=False)
+
+
 class PairSolver:
     """Batch exact ``W_rho(rows[pi[q]], rows[pj[q]])`` for a fixed list of distribution pairs, with
     each pair's optimal basis kept between calls (incremental metric iterations).
@@ -135,7 +180,8 @@ class PairSolver:
             min(self.pi.min(), self.pj.min()) < 0 or max(self.pi.max(), self.pj.max()) >= len(self.rows)
         ):
             raise ValueError(f"pair indices must lie in 0..{len(self.rows) - 1}")
-        self.threads = _check_threads(threads)
+        self.pool = ThreadChunks(threads)
+        self.threads = self.pool.threads
         self.reduce = bool(reduce)
         self.m = len(self.pi)
         self.nsrc, self.sup_off, self.sup_idx = pair_supports(
@@ -157,7 +203,6 @@ class PairSolver:
         self._lp = (self.nsrc >= 2) & (nsnk >= 2)  # pairs that need the simplex (no closed form)
         self.n_lp = 0  # simplex solves performed (cold or warm; closed forms not counted)
         self.last: dict = {}
-        self._pool = None
 
     # -- storage ------------------------------------------------------------------------------
     @property
@@ -167,32 +212,11 @@ class PairSolver:
         return int(sum(a.nbytes for a in arrs))
 
     # -- threads ------------------------------------------------------------------------------
-    def _chunks(self, n):
-        """Fixed contiguous chunks of 0..n-1 (several per thread, for load balance)."""
-        n_chunks = 1 if self.threads == 1 else min(n, 16 * self.threads)
-        return np.linspace(0, n, max(n_chunks, 1) + 1).astype(np.int64)
-
     def _run(self, fn, n, make_args):
-        bounds = self._chunks(n)
-        if self.threads == 1 or n < 2:
-            for lo, hi in zip(bounds[:-1], bounds[1:]):
-                fn(*make_args(lo, hi))
-            return
-        if self._pool is None:
-            self._pool = ThreadPoolExecutor(max_workers=self.threads)
-        futs = [self._pool.submit(fn, *make_args(lo, hi)) for lo, hi in zip(bounds[:-1], bounds[1:])]
-        for f in futs:
-            f.result()
+        self.pool.run(fn, self.pool.bounds(n), make_args)
 
     def close(self):
-        if self._pool is not None:
-            self._pool.shutdown()
-            self._pool = None
-
-    def __del__(self):
-        pool = getattr(self, "_pool", None)
-        if pool is not None:
-            pool.shutdown(wait=False)
+        self.pool.close()
 
     # -- solves -------------------------------------------------------------------------------
     def _subset(self, subset):
