@@ -168,6 +168,11 @@ class PairSolver:
     solve is cold (crash + simplex); later solves re-price the stored tree under the new ``rho`` and
     pivot only if it is no longer optimal (:mod:`rdabs.metric.transport`). The stored plans are the
     couplings of policy iteration (:meth:`plan_values`).
+
+    Memory (:attr:`nbytes`): 2 bytes per support state and 10 bytes per tree arc (int16 parent,
+    float64 flow) when the indices fit in int16 (4 and 12 bytes otherwise), plus 26 bytes per pair.
+    SysAdmin N = 8: 101,333 orbit pairs with supports of about 127 + 125 states, 294 MiB; N = 9:
+    438,799 pairs with supports of about 255 + 252 states (222 million tree arcs), about 2.5 GiB.
     """
 
     def __init__(self, rows, pi, pj, *, reduce: bool = True, threads: int = 1):
