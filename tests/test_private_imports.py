@@ -54,19 +54,9 @@ def test_private_import_detector_catches_every_form():
     ]
 
 
-#: Private imports inside rdabs.metric that are still to be made public there; the test fails on any
-#: other (an entry may disappear, the set may only shrink).
-KNOWN_IN_METRIC = {
-    "rdabs.metric.fixed_point: from rdabs.metric.ground import _update_from_table",
-    "rdabs.metric.fixed_point: from rdabs.metric.ground import _update_hausdorff_compact",
-    "rdabs.metric.one_step: from rdabs.metric.fixed_point import _OTBackend",
-}
-
-
 def test_no_module_imports_a_private_name_of_another_module():
     bad = []
     for path in sorted(SRC.rglob("*.py")):
         module = _module_name(path)
         bad += private_imports(ast.parse(path.read_text(), str(path)), module, path.name == "__init__.py")
-    new = [b for b in bad if b not in KNOWN_IN_METRIC]
-    assert not new, "private names imported across modules:\n  " + "\n  ".join(new)
+    assert not bad, "private names imported across modules:\n  " + "\n  ".join(bad)

@@ -32,6 +32,12 @@ properties:
       SysAdmin ring sizes. Numbers of machines N; each gives a domain sysadmin_n<N> with 2^N states and
       N + 1 actions. The published sweep is N = 2..7. May be empty only if domains does not list
       `sysadmin`.
+  metric_threads:
+    type: integer
+    minimum: 1
+    description: >-
+      Threads per metric job for the exact optimal-transport solves (Snakemake caps it at --cores).
+      The metric artifacts are byte-identical for any value, so it is not a parameter of any job.
   defaults:
     $ref: "#/$defs/variant"
     description: >-

@@ -82,9 +82,9 @@ def one_step_metric(
                 sw = StructuredW(st, S)
                 T, idx = sw.table(rho), sw.remap[idx]
             else:
-                from rdabs.metric.fixed_point import _OTBackend
+                from rdabs.metric.fixed_point import OTBackend
 
-                be = _OTBackend(P, R, rows, idx, "hausdorff", symmetry, reduce=metric, state_metric=rho)
+                be = OTBackend(P, R, rows, idx, "hausdorff", symmetry, reduce=metric, state_metric=rho)
                 T = be.table(rho, "all")
     else:
         raise ValueError(f"kind must be 'tv' or 'lipschitz', got {kind!r}")

@@ -10,6 +10,7 @@ recorded provenance. The stages themselves are listed once, in :mod:`rdabs.stage
 from __future__ import annotations
 
 import importlib
+import inspect
 
 from rdabs.stages.registry import STAGES, stage
 
@@ -24,11 +25,16 @@ def run_from_snakemake(smk, runner) -> None:
 
     Calls ``runner(inputs, outputs, params, variant=, domain=, log=, results_root=)`` inside a
     :class:`~rdabs.stages.common.StageLog` on the job's log; the stage named in the log is the
-    runner's module (``rdabs.stages.<stage>``) and function."""
+    runner's module (``rdabs.stages.<stage>``) and function. A runner that takes ``threads`` gets the
+    job's thread count (``snakemake.threads``); it is not a parameter of the artifact, whose bytes
+    must not depend on it."""
     from rdabs.stages.common import StageLog, snakemake_io
 
     inputs, outputs, params = snakemake_io(smk)
     label = runner.__module__.rpartition(".")[2] + ("" if runner.__name__ == "run" else f".{runner.__name__}")
+    extra = {}
+    if "threads" in inspect.signature(runner).parameters:
+        extra["threads"] = max(1, int(getattr(smk, "threads", 1) or 1))
     with StageLog(smk.log[0] if len(smk.log) else None, stage=label) as log:
         runner(
             inputs,
@@ -38,6 +44,7 @@ def run_from_snakemake(smk, runner) -> None:
             domain=smk.wildcards.get("domain", params.get("domain", "")),
             log=log,
             results_root=smk.params.get("root", "results"),
+            **extra,
         )
 
 
