@@ -82,7 +82,11 @@ def test_input_hashes_recorded(tmp_path):
     a = _write(tmp_path / "results" / "paper" / "toy" / "mdp.h5")
     b = _write(tmp_path / "results" / "paper" / "toy" / "mdp2.h5", inputs={"mdp": str(a)})
     rec = read_artifact(b).inputs
-    assert rec == {"mdp": {"artifact": "paper/toy/mdp.h5", "sha256": file_sha256(a)}}
+    # the input was written outside the workflow: its recipe is empty
+    assert rec == {"mdp": {"artifact": "paper/toy/mdp.h5", "recipe": "", "sha256": file_sha256(a)}}
+    c = _write(tmp_path / "results" / "paper" / "toy" / "mdp3.h5", recipe="r" * 64)
+    d = _write(tmp_path / "results" / "paper" / "toy" / "mdp4.h5", inputs={"mdp": [str(c)]})
+    assert read_artifact(d).inputs["mdp"][0]["recipe"] == "r" * 64 and read_artifact(c).recipe == "r" * 64
 
 
 def test_byte_identical_rewrites(tmp_path):

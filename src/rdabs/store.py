@@ -4,9 +4,10 @@ Every artifact is one HDF5 file whose root attributes carry its provenance:
 
 ``stage``, ``variant``, ``domain``, ``artifact_id`` (the path relative to the results root),
 ``schema_version``, ``params_json`` / ``params_hash`` (the parameters that made it),
-``package_version``, ``source_hash`` (hash of the package source that computed it),
-``inputs_json`` (role -> artifact id and sha256 of each input file) and ``content_sha256`` (a hash
-of every dataset and attribute, checked on read so corruption is detected).
+``package_version``, ``source_hash`` (hash of the package source that computed it), ``recipe``
+(the hash that identifies what the artifact is made of, :func:`rdabs.pipeline.recipe_hash`),
+``inputs_json`` (role -> artifact id, recipe and sha256 of each input file) and ``content_sha256``
+(a hash of every dataset and attribute, checked on read so corruption is detected).
 
 Nothing that varies between identical runs is stored (no timestamps, hostnames or absolute paths),
 so the same inputs give byte-identical files. Writes are atomic: a temporary file in the same
@@ -29,7 +30,9 @@ import numpy as np
 import rdabs
 from rdabs.stages.registry import STAGES
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+"""2: provenance gained ``recipe`` (and each input record its recipe).
+"""
 
 # Per stage that writes artifacts: required datasets (name -> ndim), optional datasets (checked
 # where present) and required attributes, from the stage registry.
@@ -49,13 +52,26 @@ PROVENANCE_ATTRS = (
     "params_hash",
     "package_version",
     "source_hash",
+    "recipe",
     "inputs_json",
     "content_sha256",
 )
 
+RECOVERY = "python -m rdabs check results --fix"
+"""The recovery command every :class:`ArtifactError` names (docs/pipeline.md#check)."""
+
 
 class ArtifactError(RuntimeError):
-    """An artifact is missing, unreadable, corrupt, or not what the caller expected."""
+    """An artifact is missing, unreadable, corrupt, or not what the caller expected.
+
+    The message ends with the recovery command (:data:`RECOVERY`): it removes corrupt, misplaced,
+    stale and orphaned artifacts so that the next ``snakemake`` run rebuilds them and their dependants.
+    """
+
+    def __init__(self, message: str):
+        if RECOVERY not in message:
+            message = f"{message}\n  to recover: `{RECOVERY}` (with the run's --configfile), then run snakemake again"
+        super().__init__(message)
 
 
 def canonical_json(obj: Any) -> str:
@@ -154,13 +170,62 @@ def _artifact_id(path, results_root) -> str:
 
 
 def input_record(inputs: Mapping[str, Any], results_root) -> dict:
-    """Provenance of input artifacts: role -> {artifact id, sha256 of the file}."""
+    """Provenance of input artifacts: role -> {artifact id, recipe, sha256 of the file}."""
     rec = {}
     for role, p in sorted(inputs.items()):
         paths = [p] if isinstance(p, (str, os.PathLike)) else list(p)
-        entries = [{"artifact": _artifact_id(q, results_root), "sha256": file_sha256(q)} for q in paths]
+        entries = [
+            {"artifact": _artifact_id(q, results_root), "recipe": _recorded_recipe(q), "sha256": file_sha256(q)}
+            for q in paths
+        ]
         rec[role] = entries[0] if isinstance(p, (str, os.PathLike)) else entries
     return rec
+
+
+def _recorded_recipe(path) -> str:
+    try:
+        return str(read_identity(path).get("recipe", ""))
+    except ArtifactError:
+        return ""
+
+
+IDENTITY_ATTRS = ("stage", "variant", "domain", "artifact_id", "recipe", "params_json", "content_sha256")
+
+
+def read_identity(path) -> dict:
+    """The identity attributes (:data:`IDENTITY_ATTRS`, those present) of an artifact, without reading
+    its datasets or checking its content hash (cheap: one open and a few attributes)."""
+    path = Path(path)
+    if not path.exists():
+        raise ArtifactError(f"artifact {path}: file does not exist")
+    try:
+        with h5py.File(path, "r") as f:
+            return {k: _decode_attr(f.attrs[k]) for k in IDENTITY_ATTRS if k in f.attrs}
+    except OSError as e:
+        raise ArtifactError(f"artifact {path}: not a readable HDF5 file (truncated or corrupt): {e}") from None
+
+
+def check_identity(path, expected: Mapping[str, str]) -> None:
+    """Raise :class:`ArtifactError` unless the artifact at ``path`` is the one ``expected`` names:
+    ``{"id": artifact id, "stage": stage, "recipe": recipe}`` (as :meth:`rdabs.pipeline.Artifact.expect`
+    gives them). The recipe covers the variant's choices, the domain, beta and family, the code and the
+    inputs, so a fit copied from another variant, beta or domain is caught even when its id was edited."""
+    found = read_identity(path)
+    wrong = [
+        k
+        for k, attr in (("id", "artifact_id"), ("stage", "stage"), ("recipe", "recipe"))
+        if k in expected and str(found.get(attr, "")) != str(expected[k])
+    ]
+    if wrong:
+        exp = ", ".join(f"{k} {expected[k]}" for k in ("id", "stage", "recipe") if k in expected)
+        got = ", ".join(
+            f"{k} {found.get(attr, '<none>') or '<none>'}"
+            for k, attr in (("id", "artifact_id"), ("stage", "stage"), ("recipe", "recipe"))
+        )
+        raise ArtifactError(
+            f"artifact {path}: not the artifact this job expects ({', '.join(wrong)} differ): "
+            f"expected {exp}; found {got}"
+        )
 
 
 def write_artifact(
@@ -176,6 +241,7 @@ def write_artifact(
     source_hash: str,
     results_root=None,
     artifact_id: str | None = None,
+    recipe: str = "",
 ) -> Path:
     """Write one artifact atomically and return its path.
 
@@ -185,6 +251,7 @@ def write_artifact(
     ``results_root`` defaults to the folder three levels above ``results/<variant>/...``: it is
     the folder that artifact ids are relative to. ``artifact_id`` overrides the id derived from
     the path (``python -m rdabs verify`` writes a recomputation elsewhere under the original id).
+    ``recipe`` is the artifact's recipe as the workflow computed it (``""`` when written outside it).
     """
     path = Path(path)
     if stage not in STAGE_SCHEMAS:
@@ -206,6 +273,7 @@ def write_artifact(
             "params_hash": params_hash(params),
             "package_version": rdabs.__version__,
             "source_hash": source_hash,
+            "recipe": recipe,
             "inputs_json": canonical_json(input_record(inputs or {}, results_root)),
         }
     )
@@ -260,6 +328,10 @@ class Artifact:
     def inputs(self) -> dict:
         return json.loads(self.attrs["inputs_json"])
 
+    @property
+    def recipe(self) -> str:
+        return self.attrs["recipe"]
+
     def __getitem__(self, name):
         return self.datasets[name]
 
@@ -279,12 +351,13 @@ def _decode_attr(v):
     return v
 
 
-def read_artifact(path, stage: str | None = None, *, check_content: bool = True) -> Artifact:
+def read_artifact(path, stage: str | None = None, *, check_content: bool = True, any_schema: bool = False) -> Artifact:
     """Read an artifact, checking that it is complete, uncorrupted and (optionally) of ``stage``.
 
     Raises :class:`ArtifactError` naming the file and what is wrong (missing, not HDF5 / truncated,
     no provenance, wrong stage, wrong schema version, missing dataset or attribute, wrong ndim,
-    content hash mismatch).
+    content hash mismatch). ``any_schema`` also accepts artifacts of an earlier schema version
+    (to compare values across versions, :func:`compare_artifacts`); the stages never do.
     """
     path = Path(path)
     if not path.exists():
@@ -296,12 +369,13 @@ def read_artifact(path, stage: str | None = None, *, check_content: bool = True)
     try:
         with f:
             attrs = {k: _decode_attr(f.attrs[k]) for k in f.attrs.keys()}
-            missing = [k for k in PROVENANCE_ATTRS if k not in attrs]
+            older = any_schema and int(attrs.get("schema_version", SCHEMA_VERSION)) < SCHEMA_VERSION
+            missing = [k for k in PROVENANCE_ATTRS if k not in attrs and not (older and k == "recipe")]
             if missing:
                 raise ArtifactError(f"artifact {path}: missing provenance attributes {missing}: not an rdabs artifact")
             if stage is not None and attrs["stage"] != stage:
                 raise ArtifactError(f"artifact {path}: is a {attrs['stage']!r} artifact, expected {stage!r}")
-            if int(attrs["schema_version"]) != SCHEMA_VERSION:
+            if int(attrs["schema_version"]) != SCHEMA_VERSION and not older:
                 raise ArtifactError(
                     f"artifact {path}: schema version {attrs['schema_version']} != supported {SCHEMA_VERSION}; rebuild it"
                 )
@@ -492,7 +566,7 @@ def compare_artifacts(
     """
     if file_sha256(path_a) == file_sha256(path_b):
         return Comparison("bytes", rtol)
-    a, b = read_artifact(path_a), read_artifact(path_b)
+    a, b = read_artifact(path_a, any_schema=True), read_artifact(path_b, any_schema=True)
     out = Comparison("within", rtol)
     renames = dict(renames or {})
     names_a = {renames.get(k, k): k for k in a.datasets}

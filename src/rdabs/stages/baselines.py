@@ -7,7 +7,7 @@ from rdabs.provenance import source_hash
 from rdabs.store import load_mdp, read_artifact, write_artifact
 
 
-def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None):
+def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None, recipe=""):
     mdp = load_mdp(inputs["mdp"])
     D = read_artifact(inputs["metric"], "metric")["d"]
     labels = state_bisimulation(mdp.P, mdp.R, decimals=params["bisimulation_decimals"], log=log)
@@ -33,4 +33,5 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
         source_hash=source_hash("baselines"),
         results_root=results_root,
         artifact_id=artifact_id,
+        recipe=recipe,
     )

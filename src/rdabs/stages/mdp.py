@@ -7,7 +7,7 @@ from rdabs.provenance import source_hash
 from rdabs.store import write_artifact
 
 
-def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None):
+def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None, recipe=""):
     """params: ``{"kind": "sysadmin", "build": {...builder kwargs incl. gamma and n...}}``."""
     log(f"building {params['kind']} with {params['build']}")
     mdp = build(params["kind"], **params["build"])
@@ -30,4 +30,5 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
         source_hash=source_hash("mdp"),
         results_root=results_root,
         artifact_id=artifact_id,
+        recipe=recipe,
     )

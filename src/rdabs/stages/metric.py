@@ -11,7 +11,7 @@ from rdabs.stages.common import deterministic
 from rdabs.store import load_mdp, write_artifact
 
 
-def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None):
+def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None, recipe=""):
     mdp = load_mdp(inputs["mdp"])
     log(f"{domain}: |S|={mdp.n_states} |A|={mdp.n_actions} n={mdp.n_pairs}; metric {params}")
     res = compute_metric(
@@ -57,4 +57,5 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
         source_hash=source_hash("metric"),
         results_root=results_root,
         artifact_id=artifact_id,
+        recipe=recipe,
     )

@@ -21,7 +21,7 @@ def load_stage(path, *, merge_duplicates: bool = False) -> Stage:
     return Stage(beta=float(fit.attrs["beta"]), encoder=enc, decoder=dec, error=float(fit.attrs["distortion"]))
 
 
-def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None):
+def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None, recipe=""):
     mdp = load_mdp(inputs["mdp"])
     met = read_artifact(inputs["metric"], "metric")
     P, R, gamma = mdp.P, mdp.R, mdp.gamma
@@ -76,4 +76,5 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
         source_hash=source_hash("plan"),
         results_root=results_root,
         artifact_id=artifact_id,
+        recipe=recipe,
     )

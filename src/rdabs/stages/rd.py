@@ -26,7 +26,7 @@ DIAGNOSTIC_ATTRS = (
 )
 
 
-def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None):
+def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None, recipe=""):
     mdp_art = read_artifact(inputs["mdp"], "mdp")
     S, A = int(mdp_art.attrs["n_states"]), int(mdp_art.attrs["n_actions"])
     D = read_artifact(inputs["metric"], "metric")["d"]
@@ -92,4 +92,5 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
         source_hash=source_hash("rd"),
         results_root=results_root,
         artifact_id=artifact_id,
+        recipe=recipe,
     )
