@@ -13,15 +13,31 @@ def test_path_pattern_and_parse_round_trip():
         "rd",
         {"variant": "paper", "domain": "taxi", "family": "fixed", "beta": "0.08"},
     )
-    for name in paths.ARTIFACTS:
-        values = {w: ("0.5" if w == "beta" else ("fixed" if w == "family" else f"x{w}")) for w in paths.wildcards(name)}
-        rel = paths.path(name, root="r", **values)[2:]
-        assert paths.parse(rel) == (name, values)
+    special = {"beta": "0.5", "family": "fixed"}
+    for subset in ("", "subsets/domains=taxi/"):
+        for name in paths.ARTIFACTS:
+            values = {w: special.get(w, subset if w == "subset" else f"x{w}") for w in paths.wildcards(name)}
+            rel = paths.path(name, root="r", **values)[2:]
+            assert paths.parse(rel) == (name, values)
+
+
+def test_aggregates_name_their_subset():
+    """An aggregate over the paper's full domain set keeps its plain path; a subset's names it."""
+    assert paths.path("table1", variant="paper") == "results/paper/tables/table1.csv"
+    assert paths.path("comparison") == "results/comparison.md"
+    sub = "subsets/domains=taxi/"
+    assert paths.path("table1", variant="paper", subset=sub) == "results/paper/tables/subsets/domains=taxi/table1.csv"
+    assert paths.parse("subsets/domains=taxi,variants=paper+exact+ablate_warm/comparison.md") == (
+        "comparison",
+        {"subset": "subsets/domains=taxi,variants=paper+exact+ablate_warm/"},
+    )
+    with pytest.raises(paths.PathError):
+        paths.parse("paper/tables/other/table1.csv")  # a subset folder is always subsets/<tag>/
 
 
 def test_side_files_mirror_the_primary_output():
     assert paths.log_pattern("rd") == "logs/{variant}/{domain}/rd/{family}/beta={beta}.log"
-    assert paths.benchmark_pattern("comparison") == "benchmarks/comparison.tsv"
+    assert paths.benchmark_pattern("comparison") == "benchmarks/{subset}comparison.tsv"
 
 
 def test_errors_name_the_problem():

@@ -29,27 +29,33 @@ ARTIFACTS: dict[str, str] = {
     "plan_fixed": "{variant}/{domain}/plan/fixed/beta={beta}.h5",
     "plan_adaptive": "{variant}/{domain}/plan/adaptive.h5",
     "baselines": "{variant}/{domain}/baselines.h5",
-    # per variant (tables and figures)
-    "table1": "{variant}/tables/table1.csv",
-    "table1_md": "{variant}/tables/table1.md",
-    "sysadmin_scaling": "{variant}/tables/sysadmin_scaling.csv",
-    "sysadmin_scaling_md": "{variant}/tables/sysadmin_scaling.md",
-    "sysadmin_frontier": "{variant}/tables/sysadmin_frontier.csv",
-    "table2": "{variant}/tables/table2_factor_probes.csv",
-    "table2_summary": "{variant}/tables/table2_summary.csv",
-    "table2_md": "{variant}/tables/table2.md",
-    "certificate_summary": "{variant}/tables/certificate_summary.csv",
-    "figure1": "{variant}/figures/figure1.pdf",
-    "figure1_png": "{variant}/figures/figure1.png",
-    "figure2": "{variant}/figures/figure2.pdf",
-    "figure2_png": "{variant}/figures/figure2.png",
-    # across variants
-    "comparison": "comparison.md",
-    "comparison_csv": "comparison.csv",
+    # per variant (tables and figures); {subset} is "" for the paper's full domain set, else
+    # "subsets/<tag>/" naming the domains covered (rdabs.pipeline.subset_dir)
+    "table1": "{variant}/tables/{subset}table1.csv",
+    "table1_md": "{variant}/tables/{subset}table1.md",
+    "sysadmin_scaling": "{variant}/tables/{subset}sysadmin_scaling.csv",
+    "sysadmin_scaling_md": "{variant}/tables/{subset}sysadmin_scaling.md",
+    "sysadmin_frontier": "{variant}/tables/{subset}sysadmin_frontier.csv",
+    "table2": "{variant}/tables/{subset}table2_factor_probes.csv",
+    "table2_summary": "{variant}/tables/{subset}table2_summary.csv",
+    "table2_md": "{variant}/tables/{subset}table2.md",
+    "certificate_summary": "{variant}/tables/{subset}certificate_summary.csv",
+    "figure1": "{variant}/figures/{subset}figure1.pdf",
+    "figure1_png": "{variant}/figures/{subset}figure1.png",
+    "figure2": "{variant}/figures/{subset}figure2.pdf",
+    "figure2_png": "{variant}/figures/{subset}figure2.png",
+    # across variants (the comparison's subset also names its variants when not paper and exact)
+    "comparison": "{subset}comparison.md",
+    "comparison_csv": "{subset}comparison.csv",
 }
 """Artifact name -> path pattern relative to the results root (Snakemake wildcard syntax)."""
 
 _WILDCARD = re.compile(r"\{(\w+)\}")
+
+SUBSET_REGEX = r"(?:subsets/[^/]+/)?"
+"""Values of the ``{subset}`` wildcard: empty, or ``subsets/<tag>/``."""
+WILDCARD_REGEX = {"subset": SUBSET_REGEX}
+"""Wildcards whose values are not one path component (``[^/]+``); also Snakemake's constraints."""
 
 
 class PathError(ValueError):
@@ -87,8 +93,11 @@ def pattern(name: str, root: str = RESULTS) -> str:
 
 
 def path(name: str, root: str = RESULTS, **values) -> str:
-    """The concrete path of artifact ``name``; ``beta`` is written with :func:`format_beta`."""
+    """The concrete path of artifact ``name``; ``beta`` is written with :func:`format_beta`.
+    ``subset`` defaults to ``""`` (the paper's full domain set)."""
     need = wildcards(name)
+    if "subset" in need and "subset" not in values:
+        values = {**values, "subset": ""}
     missing = [w for w in need if w not in values]
     extra = sorted(set(values) - set(need))
     if missing or extra:
@@ -117,7 +126,7 @@ def _regex(name: str) -> re.Pattern:
     out = []
     for p in parts:
         m = _WILDCARD.fullmatch(p)
-        out.append(f"(?P<{m.group(1)}>[^/]+)" if m else re.escape(p))
+        out.append(f"(?P<{m.group(1)}>{WILDCARD_REGEX.get(m.group(1), '[^/]+')})" if m else re.escape(p))
     return re.compile("".join(out) + r"\Z")
 
 
