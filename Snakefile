@@ -19,6 +19,7 @@ include: "workflow/rules/baselines.smk"
 include: "workflow/rules/tables.smk"
 include: "workflow/rules/figures.smk"
 include: "workflow/rules/comparison.smk"
+include: "workflow/rules/aliases.smk"
 
 
 # Light jobs (well under a second of work) run on the submitting host under a cluster executor.
@@ -37,5 +38,5 @@ localrules:
 
 rule all:
     input:
-        all_targets(),
+        PLAN.targets(),
     default_target: True

@@ -7,6 +7,11 @@ variants: [paper, exact]
 domains: [four_rooms, taxi, doorkey, sysadmin]
 sysadmin_n: [2, 3, 4, 5, 6, 7]
 
+# --- how many artifacts one job makes (no effect on any number; docs/pipeline.md#batching): SysAdmin's
+# fits and fixed-beta plans take milliseconds each, so one job per ladder; the toy domains one per job
+batch:
+  sysadmin: {rd: ladder, plan_fixed: ladder}
+
 # --- the `paper` variant: the choices that produced the published numbers (docs/method.md#choices)
 defaults:
   gamma: 0.95

@@ -4,8 +4,7 @@
 
 rule baselines:
     input:
-        mdp=lambda w: mdp_path(w.variant, w.domain),
-        metric=lambda w: metric_path(w.variant, w.domain),
+        unpack(job_inputs("baselines")),
     output:
         h5=paths.pattern("baselines"),
     log:
@@ -13,15 +12,10 @@ rule baselines:
     benchmark:
         paths.benchmark_pattern("baselines")
     params:
-        p=lambda w: dict(resolved(w.variant)["baselines"]),
+        **job_params("baselines"),
         root=RESULTS,
-        code=source_hash("baselines"),
     threads: 1
     resources:
-        mem_mb=mem_mb("baselines"),
-        runtime=runtime("baselines"),
+        **job_resources("baselines"),
     script:
         "../scripts/baselines.py"
-
-
-register_targets(lambda v: [paths.path("baselines", variant=v, domain=d) for d in DOMAINS])

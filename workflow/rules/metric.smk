@@ -3,7 +3,7 @@
 
 rule metric:
     input:
-        mdp=lambda w: mdp_path(w.variant, w.domain),
+        unpack(job_inputs("metric")),
     output:
         h5=paths.pattern("metric"),
     log:
@@ -11,15 +11,10 @@ rule metric:
     benchmark:
         paths.benchmark_pattern("metric")
     params:
-        p=lambda w: dict(dblock(w.variant, w.domain)["metric"]),
+        **job_params("metric"),
         root=RESULTS,
-        code=source_hash("metric"),
     threads: 1
     resources:
-        mem_mb=mem_mb("metric"),
-        runtime=runtime("metric"),
+        **job_resources("metric"),
     script:
         "../scripts/metric.py"
-
-
-register_targets(lambda v: [metric_path(v, d) for d in DOMAINS])

@@ -1,35 +1,12 @@
 # Tables: Table 1 (toy domains), the SysAdmin scaling table + RD frontier rows, Table 2 (factor
-# probes). Inputs are lists of artifacts; the runners group them by their recorded domain/kind.
-
-
-def toy_table_inputs(w):
-    doms = toy_domains()
-    return {
-        "mdp": [mdp_path(w.variant, d) for d in doms],
-        "baselines": [paths.path("baselines", variant=w.variant, domain=d) for d in doms],
-        "adaptive": [plan_path(w.variant, d, "adaptive") for d in doms],
-        "fits": sorted({p for d in doms for f in ("fixed", "adaptive") for p in family_fit_paths(w.variant, d, f)}),
-    }
-
-
-def sysadmin_table_inputs(w):
-    doms = sysadmin_domains()
-    return {
-        "mdp": [mdp_path(w.variant, d) for d in doms],
-        "metric": [metric_path(w.variant, d) for d in doms],
-        "base": [plan_path(w.variant, d, "base") for d in doms],
-        "adaptive": [plan_path(w.variant, d, "adaptive") for d in doms],
-        "fits": sorted({p for d in doms for f in ("fixed", "adaptive") for p in family_fit_paths(w.variant, d, f)}),
-    }
-
-
-def selection_params(w):
-    return dict(resolved(w.variant)["selection"])
+# probes), the Theorem 1 certificate summary. Inputs are lists of artifacts; the runners group them by
+# their recorded domain/kind. {subset} names the domains covered when they are not the paper's full
+# set (docs/pipeline.md#subsets), so a subset run never overwrites tables built from more.
 
 
 rule table1:
     input:
-        unpack(toy_table_inputs),
+        unpack(job_inputs("table1")),
     output:
         csv=paths.pattern("table1"),
         md=report(paths.pattern("table1_md"), caption="../report/table1.rst", category="Tables",
@@ -39,20 +16,18 @@ rule table1:
     benchmark:
         paths.benchmark_pattern("table1")
     params:
-        p=selection_params,
+        **job_params("table1"),
         root=RESULTS,
-        code=source_hash("tables"),
     threads: 1
     resources:
-        mem_mb=mem_mb("tables"),
-        runtime=runtime("tables"),
+        **job_resources("table1"),
     script:
         "../scripts/table1.py"
 
 
 rule sysadmin_scaling:
     input:
-        unpack(sysadmin_table_inputs),
+        unpack(job_inputs("sysadmin_scaling")),
     output:
         csv=paths.pattern("sysadmin_scaling"),
         md=report(paths.pattern("sysadmin_scaling_md"), caption="../report/sysadmin_scaling.rst",
@@ -63,20 +38,18 @@ rule sysadmin_scaling:
     benchmark:
         paths.benchmark_pattern("sysadmin_scaling")
     params:
-        p=selection_params,
+        **job_params("sysadmin_scaling"),
         root=RESULTS,
-        code=source_hash("tables"),
     threads: 1
     resources:
-        mem_mb=mem_mb("tables"),
-        runtime=runtime("tables"),
+        **job_resources("sysadmin_scaling"),
     script:
         "../scripts/sysadmin_scaling.py"
 
 
 rule table2:
     input:
-        unpack(sysadmin_table_inputs),
+        unpack(job_inputs("table2")),
     output:
         csv=paths.pattern("table2"),
         summary=paths.pattern("table2_summary"),
@@ -87,24 +60,30 @@ rule table2:
     benchmark:
         paths.benchmark_pattern("table2_md")
     params:
-        p=selection_params,
+        **job_params("table2"),
         root=RESULTS,
-        code=source_hash("tables"),
     threads: 1
     resources:
-        mem_mb=mem_mb("tables"),
-        runtime=runtime("tables"),
+        **job_resources("table2"),
     script:
         "../scripts/table2.py"
 
 
-def table_targets(v):
-    out = []
-    if toy_domains():
-        out += [paths.path("table1", variant=v), paths.path("table1_md", variant=v)]
-    if sysadmin_domains():
-        out += [paths.path("sysadmin_scaling", variant=v), paths.path("table2", variant=v)]
-    return out
-
-
-register_targets(table_targets)
+rule certificate_summary:
+    input:
+        unpack(job_inputs("certificate_summary")),
+    output:
+        csv=report(paths.pattern("certificate_summary"), caption="../report/certificates.rst",
+                   category="Tables", subcategory="{variant}"),
+    log:
+        paths.log_pattern("certificate_summary"),
+    benchmark:
+        paths.benchmark_pattern("certificate_summary")
+    params:
+        **job_params("certificate_summary"),
+        root=RESULTS,
+    threads: 1
+    resources:
+        **job_resources("certificate_summary"),
+    script:
+        "../scripts/certificate_summary.py"

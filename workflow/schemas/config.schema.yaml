@@ -16,12 +16,29 @@ properties:
   sysadmin_n:
     type: array
     items: {type: integer, minimum: 2, maximum: 12}
+  batch:
+    type: object
+    description: >-
+      artifacts per job, per domain kind: `rd` fits and `plan_fixed` plans of one ladder chunk are
+      made by one job (an integer >= 1, or `ladder` for the whole ladder; default 1). Changes no number
+      and enters no recipe (docs/pipeline.md#batching).
+    propertyNames: {enum: [four_rooms, taxi, doorkey, sysadmin]}
+    additionalProperties:
+      type: object
+      additionalProperties: false
+      properties:
+        rd: {$ref: "#/$defs/batch_size"}
+        plan_fixed: {$ref: "#/$defs/batch_size"}
   defaults: {$ref: "#/$defs/variant"}
   variant_overrides:
     type: object
     additionalProperties: {type: object}
     description: per-variant overrides of `defaults` (validated after merging)
 $defs:
+  batch_size:
+    oneOf:
+      - {type: integer, minimum: 1}
+      - {const: ladder}
   ladder:
     oneOf:
       - type: array

@@ -19,26 +19,123 @@ def get_stage(name: str):
     return importlib.import_module(stage(name).runner)
 
 
+def check_inputs(inputs: dict, expect: dict) -> int:
+    """Check each HDF5 input's recorded id, stage and recipe against what the job expects
+    (``expect``: role -> identity or list of identities, :meth:`rdabs.pipeline.Artifact.expect`)
+    before any runner reads it; :class:`rdabs.store.ArtifactError` names the first mismatch.
+    Returns the number of inputs checked."""
+    from rdabs.store import ArtifactError, check_identity
+
+    n = 0
+    for role, exp in expect.items():
+        if role not in inputs:
+            raise ArtifactError(f"job input {role!r}: expected {exp} but the job has no such input")
+        got = inputs[role]
+        got_list = [got] if isinstance(got, str) else list(got)
+        exp_list = [exp] if isinstance(exp, dict) else list(exp)
+        if len(got_list) != len(exp_list):
+            raise ArtifactError(f"job input {role!r}: {len(got_list)} files given, {len(exp_list)} expected")
+        for path, e in zip(got_list, exp_list):
+            check_identity(path, e)
+            n += 1
+    return n
+
+
+def _keep_reason(item: dict, sha_cache: dict) -> str | None:
+    """None when the existing file of batch ``item`` can be kept (its recipe and id are the expected
+    ones, its content hash is right and the input files are those it was made from); else why not."""
+    import os
+
+    from rdabs.store import ArtifactError, file_sha256, read_artifact
+
+    out = item["output"]
+    if not os.path.lexists(out):
+        return "missing"
+    if os.path.islink(out):
+        return "a symlink, not the owner's file"
+    try:
+        art = read_artifact(out)
+    except ArtifactError as e:
+        return f"unreadable: {str(e).splitlines()[0]}"
+    if art.attrs.get("recipe") != item["recipe"]:
+        return "recipe differs"
+    if art.attrs.get("artifact_id") != item["id"]:
+        return f"recorded id {art.attrs.get('artifact_id')} differs"
+
+    def sha(p):
+        if p not in sha_cache:
+            sha_cache[p] = file_sha256(p)
+        return sha_cache[p]
+
+    recorded = art.inputs
+    for role, paths in item["inputs"].items():
+        rec = recorded.get(role)
+        given = [paths] if isinstance(paths, str) else list(paths)
+        recs = [rec] if isinstance(rec, dict) else list(rec or [])
+        if len(recs) != len(given) or any(r["sha256"] != sha(p) for r, p in zip(recs, given)):
+            return f"input {role!r} changed since it was made"
+    return None
+
+
+def run_batch(items: list, runner, *, variant, domain, log, results_root) -> tuple[int, int]:
+    """Run ``runner`` for each item of a batch job (docs/pipeline.md#batching), in order.
+
+    An item is ``{output, id, recipe, params, inputs, expect}``. An existing output whose recipe, id,
+    content hash and input files are right is kept untouched (the outputs are flagged ``update()`` so
+    Snakemake does not delete them first); every other item is computed after its inputs' identities
+    are checked. Returns ``(computed, kept)``."""
+    sha_cache: dict = {}
+    made = kept = 0
+    for it in items:
+        why = _keep_reason(it, sha_cache)
+        if why is None:
+            log(f"{it['id']}: kept (recipe, content hash and inputs as recorded)")
+            kept += 1
+            continue
+        log(f"{it['id']}: computing ({why})")
+        check_inputs(it["inputs"], it["expect"])
+        runner(
+            it["inputs"],
+            {"h5": it["output"]},
+            it["params"],
+            variant=variant,
+            domain=domain,
+            log=log,
+            results_root=results_root,
+            recipe=it["recipe"],
+        )
+        sha_cache.pop(it["output"], None)
+        made += 1
+    log(f"batch of {len(items)}: {made} computed, {kept} kept")
+    return made, kept
+
+
 def run_from_snakemake(smk, runner) -> None:
     """Entry point of every workflow script: ``run_from_snakemake(snakemake, run)``.
 
     Calls ``runner(inputs, outputs, params, variant=, domain=, log=, results_root=)`` inside a
-    :class:`~rdabs.stages.common.StageLog` on the job's log; the stage named in the log is the
-    runner's module (``rdabs.stages.<stage>``) and function."""
+    :class:`~rdabs.stages.common.StageLog` on the job's log, after checking every HDF5 input's
+    identity (:func:`check_inputs` with the job's ``expect`` param); a job with an output recipe
+    passes it on (``recipe=``). A batch job (param ``items``) runs :func:`run_batch`. The stage named
+    in the log is the runner's module (``rdabs.stages.<stage>``) and function."""
     from rdabs.stages.common import StageLog, snakemake_io
 
     inputs, outputs, params = snakemake_io(smk)
+    sp = smk.params
+    variant = sp.get("variant") or smk.wildcards.get("variant", params.get("variant"))
+    domain = sp.get("domain") or smk.wildcards.get("domain", params.get("domain", ""))
+    root = sp.get("root", "results")
     label = runner.__module__.rpartition(".")[2] + ("" if runner.__name__ == "run" else f".{runner.__name__}")
     with StageLog(smk.log[0] if len(smk.log) else None, stage=label) as log:
-        runner(
-            inputs,
-            outputs,
-            params,
-            variant=smk.wildcards.get("variant", params.get("variant")),
-            domain=smk.wildcards.get("domain", params.get("domain", "")),
-            log=log,
-            results_root=smk.params.get("root", "results"),
-        )
+        items = sp.get("batch")
+        if items is not None:
+            run_batch(list(items), runner, variant=variant, domain=domain, log=log, results_root=root)
+            return
+        n = check_inputs(inputs, dict(sp.get("expect") or {}))
+        if n:
+            log(f"{n} input artifacts have the expected id, stage and recipe")
+        extra = {"recipe": sp.get("recipe")} if sp.get("recipe") else {}
+        runner(inputs, outputs, params, variant=variant, domain=domain, log=log, results_root=root, **extra)
 
 
-__all__ = ["STAGES", "get_stage", "run_from_snakemake", "stage"]
+__all__ = ["STAGES", "check_inputs", "get_stage", "run_batch", "run_from_snakemake", "stage"]

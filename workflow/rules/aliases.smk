@@ -1,0 +1,27 @@
+# Aliases (docs/pipeline.md#aliases): a variant whose artifact has the same recipe as an earlier
+# variant's gets a relative symlink at its own id, made by one cheap job per owner job it shares.
+# Consumers read the owner's file; the aliases make every variant's tree complete. An alias rule
+# takes precedence over the pattern rule that would compute the same path.
+
+for _job in generated("alias"):
+
+    rule:
+        name:
+            _job.rule
+        input:
+            _job.inputs["owners"],
+        output:
+            _job.output_list,
+        params:
+            links=_job.params["links"],
+            cmd=_job.shell,
+        localrule: True
+        resources:
+            mem_mb=_job.mem_mb,
+            runtime=_job.runtime,
+        shell:
+            # the command comes through params: a shell directive is evaluated again when the job runs
+            "{params.cmd}"
+
+    if _job.overrides:
+        workflow.ruleorder(_job.rule, _job.overrides)
