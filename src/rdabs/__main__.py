@@ -1,10 +1,14 @@
-"""Command line: ``python -m rdabs show PATH`` and ``python -m rdabs verify PATH``.
+"""Command line: ``python -m rdabs show|verify PATH`` and ``python -m rdabs check [RESULTS]``.
 
-* ``show`` prints an artifact's provenance (stage, variant, domain, parameters, code and input
-  hashes) and a summary of its contents.
-* ``verify`` recomputes an artifact from its recorded provenance (same stage runner, same
-  parameters, the recorded inputs - whose hashes are checked first) in a temporary folder and
-  reports whether the bytes match. Exit status 0 when they match, 1 otherwise.
+* ``show`` prints an artifact's provenance (stage, variant, domain, recipe, parameters, code and
+  input hashes) and a summary of its contents.
+* ``verify`` checks that the artifact is where its recorded id says (symlinks resolved) and that its
+  recorded params agree with the path's wildcards, then recomputes it from its recorded provenance
+  (same stage runner, same parameters, the recorded inputs - whose hashes are checked first) in a
+  temporary folder and reports whether the bytes match. Exit status 0 when they match, 1 otherwise.
+* ``check`` scans a results tree for corrupt, misplaced, stale and orphaned artifacts under the
+  config (``--configfile``, as given to snakemake) and with ``--fix`` removes them
+  (:mod:`rdabs.check`). Exit status 0 when nothing is (left) wrong, 1 otherwise.
 """
 
 from __future__ import annotations
@@ -39,6 +43,7 @@ def show(path) -> int:
     a = art.attrs
     print(f"artifact   {path}")
     print(f"id         {a['artifact_id']}")
+    print(f"recipe     {a.get('recipe') or '<none>'}")
     print(f"stage      {a['stage']}   variant {a['variant']}   domain {a['domain']}")
     print(f"package    rdabs {a['package_version']}   source hash {a['source_hash']}")
     print(f"params     hash {a['params_hash']}")
@@ -69,6 +74,7 @@ def show(path) -> int:
 
 
 def verify(path, results_root=None, keep: bool = False) -> int:
+    from rdabs.check import location_problems
     from rdabs.provenance import source_hash
     from rdabs.stages import get_stage
     from rdabs.stages.common import StageLog
@@ -76,7 +82,13 @@ def verify(path, results_root=None, keep: bool = False) -> int:
     path = Path(path)
     art = read_artifact(path)
     a = art.attrs
-    root = Path(results_root) if results_root else find_results_root(path, a["variant"])
+    root = Path(results_root) if results_root else find_results_root(path.resolve(), a["variant"])
+    where = location_problems(path, a, root)
+    if where:
+        for w in where:
+            print(f"misplaced: {path} {w}")
+        print(f"DIFFER: {path} is not the artifact its location names; `python -m rdabs check {root} --fix` removes it")
+        return 1
     ok = True
     inputs = {}
     for role, rec in art.inputs.items():
@@ -134,10 +146,23 @@ def main(argv=None) -> int:
     v.add_argument("path")
     v.add_argument("--results-root", default=None, help="folder that artifact ids are relative to")
     v.add_argument("--keep", action="store_true", help="keep the recomputed file next to the original")
+    c = sub.add_parser("check", help="report (and with --fix remove) corrupt, misplaced, stale and orphaned artifacts")
+    c.add_argument("results", nargs="?", default="results", help="the results folder (default: results)")
+    c.add_argument(
+        "--configfile",
+        nargs="+",
+        default=["config.yaml"],
+        help="config files as given to snakemake (later ones update earlier ones; default: config.yaml)",
+    )
+    c.add_argument("--fix", action="store_true", help="remove every reported file so that snakemake rebuilds it")
     args = ap.parse_args(argv)
     try:
         if args.cmd == "show":
             return show(args.path)
+        if args.cmd == "check":
+            from rdabs.check import main as check_main
+
+            return check_main(args.results, args.configfile, args.fix)
         return verify(args.path, args.results_root, args.keep)
     except ArtifactError as e:
         print(f"error: {e}", file=sys.stderr)
