@@ -9,6 +9,10 @@
 # from there. Command-line flags beat both, e.g. SITE: `--latency-wait 60` on a slow shared file
 # system. `--workflow-profile none` drops profiles/default.
 executor: slurm
+# Reruns follow content, as in profiles/default (docs/pipeline.md#triggers); repeated here so that the
+# cluster profile keeps them under `--workflow-profile none`.
+rerun-triggers: [mtime, params, input, software-env]
+max-checksum-file-size: 1TB
 jobs: 50                   # SITE: SLURM jobs in flight at once (more wait in the SLURM queue, not here)
 cores: 2                   # local rules (`all`) and the CPU cap of any group job (see docs/cluster.md#traps)
 retries: 1                 # resubmit a failed job once (node trouble); a real error still fails the run
