@@ -83,7 +83,8 @@ defaults:
     frontier_rate: raw         # raw | projected (docs/method.md#choice-frontier-rate)
     max_sweep: 30
 
-# --- variants: small overrides of `defaults`
+# --- variants: small overrides of `defaults`. Where variants share an artifact (same recipe), it is
+# computed once, under the first of them in this order (docs/pipeline.md#owners): add new variants at the end.
 variant_overrides:
   paper: {}
   exact:   # the principled choices the paper's mathematics asks for

@@ -242,7 +242,11 @@ say "SLURM run done in $(secs "$t2" "$t3") s ($(grep -o '[0-9]* of [0-9]* steps'
 [ "$n_sub" -gt 0 ] || { tail -40 "$DIR/cluster.log"; die "the SLURM run submitted no job to SLURM"; }
 
 # ---------------------------------------------------------------- byte-for-byte comparison
-sha_list() { (cd "$1" && find results -type f -print0 2>/dev/null | LC_ALL=C sort -z | xargs -0 -r sha256sum); }
+# files by sha256, then the aliases (relative symlinks to the owner variant's file) by target
+sha_list() {
+  (cd "$1" && find results -type f -print0 2>/dev/null | LC_ALL=C sort -z | xargs -0 -r sha256sum)
+  (cd "$1" && find results -type l -printf '%p -> %l\n' 2>/dev/null | LC_ALL=C sort)
+}
 sha_list "$LOCAL" >"$DIR/local.sha256"
 sha_list "$CLUSTER" >"$DIR/cluster.sha256"
 n_files="$(wc -l <"$DIR/local.sha256")"

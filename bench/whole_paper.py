@@ -2,6 +2,7 @@
 
     python bench/whole_paper.py                 # paper variant, then both variants
     python bench/whole_paper.py --only paper    # one run
+    python bench/whole_paper.py --variants paper,exact,ablate_warm --keep /tmp/run   # any variants, kept
 
 Each run happens in a fresh copy of the workflow (so the repository's own results/ are untouched),
 and its figures are written to bench/results/whole_paper.json under "runs": total wall seconds,
@@ -16,6 +17,7 @@ import csv
 import json
 import os
 import platform
+import re
 import resource
 import shutil
 import subprocess
@@ -29,12 +31,13 @@ OUT = ROOT / "bench" / "results" / "whole_paper.json"
 
 
 def stage_of(rel: Path) -> str:
-    """Stage name from a benchmark path benchmarks/<variant>/<domain>/<stage>[/...]."""
+    """Stage name from a benchmark path benchmarks/<variant>/<domain>/<stage>[/...] (tables, figures
+    and the comparison possibly under subsets/<tag>/; batches as .../batch-<k>.tsv)."""
     parts = rel.parts
-    if parts[0] == "comparison.tsv":
+    if parts[-1] == "comparison.tsv":
         return "comparison"
     if parts[1] == "tables" or parts[1] == "figures":
-        return Path(parts[2]).stem
+        return Path(parts[-1]).stem
     stage = Path(parts[2]).stem
     if stage == "plan":
         return "plan_" + Path(parts[3]).stem if parts[3] in ("base.tsv", "adaptive.tsv") else "plan_fixed"
@@ -96,7 +99,9 @@ def run(variants, cores, keep=None, scheduler_patch=True):
         cpu = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)
         if proc.returncode != 0:
             raise SystemExit(f"snakemake failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}")
+        steps = re.findall(r"(\d+) of (\d+) steps \(100%\) done", proc.stdout + proc.stderr)
         return {
+            "snakemake_jobs": int(steps[-1][1]) if steps else None,
             "total_wall_s": round(wall, 1),
             "cpu_s": round(cpu, 1),
             "variant": "+".join(variants),
@@ -115,14 +120,24 @@ def main():
         action="store_true",
         help="run without workflow/scheduler_patch.py (stored under <key>_unpatched)",
     )
+    ap.add_argument("--keep", default=None, help="run in this folder and keep it (results, logs, benchmarks)")
+    ap.add_argument(
+        "--variants", default=None, help="comma-separated variants (stored under the key 'variants=<list>')"
+    )
     args = ap.parse_args()
     plans = {"paper": ["paper"], "both": ["paper", "exact"]}
+    if args.variants:
+        key = "variants=" + args.variants
+        plans[key] = args.variants.split(",")
+        args.only = key
     todo = [args.only] if args.only else ["paper", "both"]
     data = json.loads(OUT.read_text()) if OUT.exists() else {}
     data.setdefault("runs", {})
     for key in todo:
-        res = run(plans[key], args.cores, scheduler_patch=not args.no_scheduler_patch)
+        res = run(plans[key], args.cores, keep=args.keep, scheduler_patch=not args.no_scheduler_patch)
         res["machine"] = f"{platform.machine()}, {os.cpu_count()} cpus"
+        res["date"] = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+        res["load_average_after"] = [round(x, 2) for x in os.getloadavg()]  # a shared machine: other load
         data["runs"][key + ("_unpatched" if args.no_scheduler_patch else "")] = res
         print(json.dumps(res, indent=2))
         OUT.write_text(json.dumps(data, indent=2) + "\n")

@@ -272,3 +272,80 @@ def test_floats_close_nan_inf_and_scale():
     # a tiny entry is compared at the array's scale, not its own
     assert floats_close(np.array([1.0, 1e-300]), np.array([1.0, 2e-300]), 1e-12)[0]
     assert not floats_close(np.array([1.0, 0.5]), np.array([1.0, 0.5 + 1e-9]), 1e-10)[0]
+
+
+def test_identity_check_names_file_expected_found_and_recovery(tmp_path):
+    from rdabs.store import RECOVERY, check_identity, read_identity
+
+    p = _write(tmp_path / "results" / "paper" / "toy" / "mdp.h5", recipe="a" * 64)
+    assert read_identity(p)["recipe"] == "a" * 64 and read_identity(p)["artifact_id"] == "paper/toy/mdp.h5"
+    check_identity(p, {"id": "paper/toy/mdp.h5", "stage": "mdp", "recipe": "a" * 64})
+    for wrong in ({"id": "exact/toy/mdp.h5"}, {"stage": "metric"}, {"recipe": "b" * 64}):
+        exp = {"id": "paper/toy/mdp.h5", "stage": "mdp", "recipe": "a" * 64, **wrong}
+        with pytest.raises(ArtifactError) as e:
+            check_identity(p, exp)
+        msg = str(e.value)
+        assert str(p) in msg and f"expected id {exp['id']}" in msg and "found id paper/toy/mdp.h5" in msg
+        assert RECOVERY in msg
+    with pytest.raises(ArtifactError, match="does not exist"):
+        check_identity(tmp_path / "nope.h5", {"id": "x"})
+
+
+def test_every_artifact_error_names_the_recovery_command(tmp_path):
+    from rdabs.store import RECOVERY
+
+    bad = tmp_path / "bad.h5"
+    bad.write_bytes(b"not hdf5")
+    with pytest.raises(ArtifactError, match="rdabs check results --fix"):
+        read_artifact(bad)
+    assert str(ArtifactError(f"x; {RECOVERY}")).count(RECOVERY) == 1  # named once
+
+
+def test_batch_keeps_what_is_right_and_computes_the_rest(tmp_path):
+    """rdabs.stages.run_batch: an existing output is kept iff its recipe, id, content hash and input
+    files are the recorded ones; everything else is recomputed (by the stage runner)."""
+    from rdabs.stages import run_batch
+
+    root = tmp_path / "results"
+    src = _write(root / "paper" / "toy" / "mdp.h5", recipe="m" * 64)
+    calls = []
+
+    def runner(inputs, outputs, params, *, variant, domain, log, results_root, recipe):
+        calls.append(outputs["h5"])
+        _write(outputs["h5"], params=params, inputs=inputs, recipe=recipe, results_root=results_root)
+
+    def items():
+        return [
+            {
+                "output": str(root / "paper" / "toy" / f"f{i}.h5"),
+                "id": f"paper/toy/f{i}.h5",
+                "recipe": f"{i}" * 64,
+                "params": {"i": i},
+                "inputs": {"mdp": str(src)},
+                "expect": {"mdp": {"id": "paper/toy/mdp.h5", "stage": "mdp", "recipe": "m" * 64}},
+            }
+            for i in range(4)
+        ]
+
+    kw = dict(variant="paper", domain="toy", log=lambda m: None, results_root=str(root))
+    assert run_batch(items(), runner, **kw) == (4, 0)
+    before = {it["output"]: open(it["output"], "rb").read() for it in items()}
+    calls.clear()
+    assert run_batch(items(), runner, **kw) == (0, 4) and not calls
+    it = items()
+    it[1]["recipe"] = "x" * 64  # the config changed for this one
+    os.remove(it[2]["output"])  # missing
+    raw = bytearray(open(it[3]["output"], "rb").read())  # corrupt
+    raw[len(raw) // 2] ^= 0xFF
+    open(it[3]["output"], "wb").write(bytes(raw))
+    assert run_batch(it, runner, **kw) == (3, 1) and calls == [it[1]["output"], it[2]["output"], it[3]["output"]]
+    assert open(it[0]["output"], "rb").read() == before[it[0]["output"]]
+    # an input whose bytes changed: nothing is kept; and a wrong input identity is refused
+    _write(src, recipe="m" * 64, attrs={"gamma": 0.8, "n_states": 2, "n_actions": 1})
+    calls.clear()
+    assert run_batch(items(), runner, **kw) == (4, 0)
+    bad = items()
+    bad[0]["expect"]["mdp"]["recipe"] = "z" * 64
+    os.remove(bad[0]["output"])
+    with pytest.raises(ArtifactError, match="not the artifact this job expects"):
+        run_batch(bad, runner, **kw)

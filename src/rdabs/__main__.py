@@ -124,6 +124,7 @@ def verify(path, results_root=None, keep: bool = False) -> int:
                 log=log,
                 results_root=str(root),
                 artifact_id=a["artifact_id"],
+                recipe=a.get("recipe", ""),
             )
         same = file_sha256(out) == file_sha256(path)
         if keep:

@@ -28,10 +28,13 @@ Snakemake by ``python -m rdabs check``, by the tests and by the benchmarks. Desi
 from __future__ import annotations
 
 import hashlib
+import json
 import math
 import os
 import re
+import shlex
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 from rdabs import paths
@@ -90,7 +93,14 @@ class PlanError(ValueError):
 
 
 def _sha(obj) -> str:
-    return hashlib.sha256(canonical_json(obj).encode()).hexdigest()
+    """sha256 of the canonical JSON of ``obj`` (as :func:`rdabs.store.canonical_json`: sorted keys, no
+    whitespace; config values are JSON-native, so no conversion pass is needed)."""
+    text = json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=True, default=_json_default)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _json_default(obj):
+    return json.loads(canonical_json(obj))
 
 
 def recipe_hash(name: str, at: dict, stage: str, params: dict, code: str, inputs: dict, files: dict) -> str:
@@ -268,21 +278,21 @@ class Artifact:
     def _path(self, variant: str) -> str:
         return paths.path(self.name, root=self.root, variant=variant, domain=self.domain, **self.where)
 
-    @property
+    @cached_property
     def path(self) -> str:
         """This variant's path (a symlink to the owner's file when the variant does not own it)."""
         return self._path(self.variant)
 
-    @property
+    @cached_property
     def owner_path(self) -> str:
         """Where the file is: the owner variant's path."""
-        return self._path(self.owner)
+        return self._path(self.owner) if self.owner != self.variant else self.path
 
-    @property
+    @cached_property
     def id(self) -> str:
         return self.path[len(self.root) + 1 :]
 
-    @property
+    @cached_property
     def owner_id(self) -> str:
         return self.owner_path[len(self.root) + 1 :]
 
@@ -441,20 +451,32 @@ class Plan:
         except ConfigError as e:
             raise PlanError(str(e)) from None
 
+    def ladders(self, variant: str, domain: str) -> dict[str, list[float]]:
+        """``{"fixed": [...], "adaptive": [...]}`` of ``variant`` in ``domain`` (cached)."""
+        key = ("ladders", variant, domain)
+        if key not in self._jobs:
+            self._check(variant, domain)
+            self._jobs[key] = ladders(self.resolved[variant], domain)
+        return self._jobs[key]
+
     def ladder(self, variant: str, domain: str, family: str) -> list[float]:
-        self._check(variant, domain)
-        return ladders(self.resolved[variant], domain)[family]
+        return self.ladders(variant, domain)[family]
 
     def fit_key(self, variant: str, domain: str, family: str, beta: float) -> Key:
         """The artifact holding rung ``beta`` of ``family``: adaptive rungs reuse the fixed fit when the
         ladders coincide (docs/method.md#ladders), and in cold mode whenever the fixed ladder has the same
         beta (independent cold fits are deterministic, so the refit would be identical)."""
+        ck = ("fit", variant, domain, family, beta)
+        if ck in self._jobs:
+            return self._jobs[ck]
+        fam = family
         if family == "adaptive":
-            lad = ladders(self.resolved[variant], domain)
+            lad = self.ladders(variant, domain)
             cold = not self.resolved[variant]["rd"]["warm_start"]
             if set(lad["fixed"]) == set(lad["adaptive"]) or (cold and float(beta) in lad["fixed"]):
-                family = "fixed"
-        return _key("rd", family=family, beta=format_beta(beta))
+                fam = "fixed"
+        self._jobs[ck] = key = ("rd", (("beta", format_beta(beta)), ("family", fam)))
+        return key
 
     def nodes(self, variant: str, domain: str) -> dict[Key, Node]:
         """The artifacts of ``variant`` in ``domain`` (key -> :class:`Node`), inputs before consumers."""
@@ -487,7 +509,7 @@ class Plan:
         add("baselines", dict(r["baselines"]), dict(common))
 
         rd, dom_rd = r["rd"], block["rd"]
-        lad = ladders(r, domain)
+        lad = self.ladders(variant, domain)
         for family in ("fixed", "adaptive"):
             prev = None
             for b in lad[family]:
@@ -624,6 +646,13 @@ class Plan:
     def _single_job(self, rule: str, variant: str, domain: str) -> Job:
         key = _key(rule)
         art = self.artifacts(variant, domain)[key]
+        if not art.is_owner and (variant not in self.variants or domain not in self.domains):
+            # for a selected variant and domain the alias rule takes precedence; otherwise there is none
+            raise PlanError(
+                f"{art.path} is an alias of {art.owner_path} (same recipe), and its variant or domain is not "
+                f"selected: select them (--config variants=... domains=...) to make the alias, or ask for "
+                f"{art.owner_path}"
+            )
         stage = art.stage
         script = stage
         mem, rt = resources(rule, domain)
@@ -756,12 +785,13 @@ class Plan:
             if art.is_owner:
                 continue
             prod = self.producer(art)
-            groups.setdefault(prod.rule if prod.rule not in SINGLE_RULES else f"{prod.rule}__{art.owner}", (prod, []))
-            groups[prod.rule if prod.rule not in SINGLE_RULES else f"{prod.rule}__{art.owner}"][1].append(art)
+            # a pattern rule's job is named by its rule and owner (the domain is the alias's own)
+            gid = f"{prod.rule}__{art.owner}" if prod.rule in SINGLE_RULES else prod.rule
+            groups.setdefault(gid, (prod, []))[1].append(art)
         jobs = []
         for gid, (prod, arts) in groups.items():
             links = [os.path.relpath(a.owner_path, os.path.dirname(a.path)) for a in arts]
-            cmd = " && ".join(f"ln -sfn {_shq(t)} {_shq(a.path)}" for t, a in zip(links, arts))
+            cmd = " && ".join(f"ln -sfn {shlex.quote(t)} {shlex.quote(a.path)}" for t, a in zip(links, arts))
             jobs.append(
                 Job(
                     rule=_rule_id("alias", variant, domain, gid),
@@ -783,28 +813,18 @@ class Plan:
         return jobs
 
     def generated_jobs(self) -> list[Job]:
-        """Every job that needs a rule of its own (explicit outputs): the batches of every owner the
-        selection needs, and the aliases of every selected variant, for the selected domains."""
+        """Every job that needs a rule of its own (explicit outputs), for the selected domains: the
+        aliases of each selected variant, and the batches of each variant that owns an artifact a
+        selected variant needs (an owner need not be selected). Only jobs that ``rule all`` (or a
+        requested file) needs ever run."""
         if self._generated is not None:
             return self._generated
-        out, seen = [], set()
+        out = []
         for d in self.domains:
-            owners = []
-            for v in self.variants:
-                for a in self.artifacts(v, d).values():
-                    if a.name in BATCHED and a.owner not in owners:
-                        owners.append(a.owner)
-            for u in [u for u in self.defined if u in owners]:
-                for job in self.batch_jobs(u, d):
-                    needed = any(
-                        self.artifacts(v, d).get(_key(a.name, **a.where)) is not None
-                        and self.artifacts(v, d)[_key(a.name, **a.where)].owner == u
-                        for a in job.artifacts
-                        for v in self.variants
-                    )
-                    if needed and job.rule not in seen:
-                        seen.add(job.rule)
-                        out.append(job)
+            owners = {a.owner for v in self.variants for a in self.artifacts(v, d).values() if a.name in BATCHED}
+            for u in self.defined:
+                if u in owners:
+                    out += self.batch_jobs(u, d)
             for v in self.variants:
                 out += self.alias_jobs(v, d)
         self._generated = out
@@ -1006,12 +1026,6 @@ class Plan:
                 out += [a.path for a in self.artifacts(v, d).values()]
             out += self.aggregate_targets(v)
         return out + self.comparison_targets()
-
-
-def _shq(s: str) -> str:
-    import shlex
-
-    return shlex.quote(s)
 
 
 def distinct_artifacts(plan: Plan) -> set[str]:

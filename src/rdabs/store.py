@@ -201,7 +201,7 @@ def read_identity(path) -> dict:
     try:
         with h5py.File(path, "r") as f:
             return {k: _decode_attr(f.attrs[k]) for k in IDENTITY_ATTRS if k in f.attrs}
-    except OSError as e:
+    except (OSError, RuntimeError, KeyError, ValueError) as e:
         raise ArtifactError(f"artifact {path}: not a readable HDF5 file (truncated or corrupt): {e}") from None
 
 

@@ -28,3 +28,14 @@ def workdir(tmp_path):
     shutil.copy(ROOT / "config.yaml", tmp_path / "config.yaml")
     shutil.copy(ROOT / "config.quick.yaml", tmp_path / "config.quick.yaml")
     return tmp_path
+
+
+@pytest.fixture(scope="session")
+def quick(tmp_path_factory):
+    """A private copy of the repository after one run of the quick config (shared by the workflow
+    tests; tests that change files work on copies, or restore what they change)."""
+    from test_pipeline import copy_repo, smk
+
+    repo = copy_repo(tmp_path_factory.mktemp("repo"))
+    smk(repo)
+    return repo

@@ -21,3 +21,10 @@ def test_wrong_value_stops_before_any_job(workdir, snakemake_run):
     assert proc.returncode != 0
     assert "sysadmin_n[0]: 1 is less than the minimum of 2" in proc.stderr + proc.stdout
     assert not (workdir / "results").exists()
+
+
+def test_empty_selection_stops_before_any_job(workdir, snakemake_run):
+    proc = snakemake_run(workdir, "--config", "domains=[sysadmin]", "sysadmin_n=[]", check=False)
+    assert proc.returncode != 0
+    assert "selection is empty" in proc.stderr + proc.stdout
+    assert not (workdir / "results").exists()

@@ -1,15 +1,19 @@
 """Faults: a job killed with SIGKILL leaves no artifact and is redone; a corrupt artifact is
-detected on read with a message naming it (and by `python -m rdabs show`)."""
+detected on read with a message naming it (and by `python -m rdabs show`); an artifact copied to
+the wrong place is refused by its readers, by `verify` and by `check`; and after every kind of fault
+at once, `check --fix` and a rerun restore a tree identical to a clean run."""
 
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
-from test_pipeline import copy_repo, env_for, smk
+from test_pipeline import copy_repo, copy_results, env_for, smk
 
 pytestmark = pytest.mark.workflow
 
@@ -53,7 +57,7 @@ def test_sigkill_mid_run_leaves_no_artifact_and_next_run_redoes_it(tmp_path, vic
     assert proc.returncode != 0
     assert not (repo / SLOW).exists(), "a killed job left an artifact at its final path"
     # the input computed before the kill is intact; the next run redoes the killed job and nothing before it
-    assert (repo / "results/exact/four_rooms/mdp.h5").exists()
+    assert (repo / "results/paper/four_rooms/mdp.h5").exists()  # exact's MDP is paper's (same recipe)
     if victim == "whole_run":  # a killed Snakemake leaves its lock: the documented recovery is --unlock
         subprocess.run(["snakemake", "--unlock"], cwd=repo, env=env_for(repo), capture_output=True, check=True)
     p = subprocess.run(
@@ -76,7 +80,7 @@ def test_corrupt_artifact_is_detected_with_its_name(tmp_path):
     data[len(data) // 2 : len(data) // 2 + 64] = bytes(64)  # zero a block inside the file
     metric.write_bytes(bytes(data))
     p = smk(repo, TARGET, "--forcerun", TARGET, check=False)
-    log = (repo / "logs/paper/sysadmin_n2/rd/fixed/beta=2.log").read_text()
+    log = (repo / "logs/paper/sysadmin_n2/rd/fixed/batch-0.log").read_text()
     assert p.returncode != 0
     assert "metric.h5" in log and ("content hash mismatch" in log or "truncated or corrupt" in log), log
     show = subprocess.run(
@@ -87,3 +91,121 @@ def test_corrupt_artifact_is_detected_with_its_name(tmp_path):
         text=True,
     )
     assert show.returncode == 2 and "metric.h5" in show.stderr
+
+
+def rdabs_cli(repo, *args):
+    return subprocess.run(
+        [sys.executable, "-m", "rdabs", *args], cwd=repo, env=env_for(repo), capture_output=True, text=True
+    )
+
+
+CHECK = ("check", "results", "--configfile", "config.yaml", "config.quick.yaml")
+
+# (what is copied, where to, the reader whose job then runs, that job's log)
+MISPLACED = {
+    "another_variant": (
+        "results/exact/doorkey/rd/fixed/beta=8.h5",
+        "results/paper/doorkey/rd/fixed/beta=8.h5",
+        "results/paper/doorkey/plan/fixed/beta=8.h5",
+        "logs/paper/doorkey/plan/fixed/beta=8.log",
+    ),
+    "another_beta": (
+        "results/paper/sysadmin_n2/rd/fixed/beta=4.h5",
+        "results/paper/sysadmin_n2/rd/fixed/beta=2.h5",
+        "results/paper/sysadmin_n2/plan/fixed/beta=2.h5",
+        "logs/paper/sysadmin_n2/plan/fixed/batch-0.log",
+    ),
+    "another_domain": (
+        "results/paper/sysadmin_n3/rd/fixed/beta=0.h5",
+        "results/paper/sysadmin_n2/rd/fixed/beta=0.h5",
+        "results/paper/sysadmin_n2/plan/fixed/beta=0.h5",
+        "logs/paper/sysadmin_n2/plan/fixed/batch-0.log",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(MISPLACED))
+def test_a_misplaced_fit_is_refused_by_its_reader_verify_and_check(quick, tmp_path, case):
+    src, dst, reader, log = MISPLACED[case]
+    repo = copy_results(quick, tmp_path)
+    shutil.copy(repo / src, repo / dst)
+    p = smk(repo, reader, check=False)
+    assert p.returncode != 0
+    text = (repo / log).read_text()
+    assert f"artifact {dst}: not the artifact this job expects" in text, text[-3000:]
+    assert f"expected id {dst.removeprefix('results/')}" in text and f"found id {src.removeprefix('results/')}" in text
+    assert "python -m rdabs check results --fix" in text
+    ver = rdabs_cli(repo, "verify", dst)
+    assert ver.returncode == 1 and "DIFFER" in ver.stdout and "misplaced" in ver.stdout, ver.stdout
+    chk = rdabs_cli(repo, *CHECK)
+    assert chk.returncode == 1 and f"misplaced {dst}: records id {src.removeprefix('results/')}" in chk.stdout, (
+        chk.stdout
+    )
+
+
+def _zero_block(path: Path):
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2 : len(data) // 2 + 64] = bytes(64)
+    path.write_bytes(bytes(data))
+
+
+def _tree(root: Path) -> dict[str, bytes]:
+    return {
+        p.relative_to(root).as_posix(): p.read_bytes()
+        for p in root.rglob("*")
+        if p.is_file() and p.suffix in (".h5", ".csv", ".md")
+    }
+
+
+@pytest.mark.slow
+def test_every_fault_at_once_then_check_fix_and_rerun_restore_a_clean_tree(quick, tmp_path):
+    """Copy, misplace, corrupt and truncate artifacts, replace an alias by a file, leave an orphan and
+    a temporary file, kill a job mid-run, run a subset; `check --fix` and one rerun then give every
+    file of a clean run byte for byte (tables included), and nothing else but the subset's own ids."""
+    repo = copy_results(quick, tmp_path)
+    res = repo / "results"
+    for src, dst, _, _ in MISPLACED.values():
+        shutil.copy(repo / src, repo / dst)
+    _zero_block(res / "exact/sysadmin_n3/metric.h5")
+    plan = res / "paper/doorkey/plan/base.h5"
+    plan.write_bytes(plan.read_bytes()[:2000])  # truncated
+    link = res / "exact/sysadmin_n2/mdp.h5"
+    link.unlink()
+    shutil.copy(res / "paper/sysadmin_n2/mdp.h5", link)  # a file where the alias belongs
+    shutil.copy(res / "paper/sysadmin_n2/rd/fixed/beta=4.h5", res / "paper/sysadmin_n2/rd/fixed/beta=9.h5")
+    (res / "paper/sysadmin_n3/.metric.h5.tmp4242").write_bytes(b"partial")
+
+    # a run that hits the faults stops with an error naming the recovery command
+    p = smk(repo, check=False)
+    assert p.returncode != 0
+    assert "python -m rdabs check results --fix" in "".join(f.read_text() for f in (repo / "logs").rglob("*.log"))
+    # a job killed mid-run (a long metric outside the quick selection) leaves no file
+    proc = _start(repo, SLOW)
+    os.kill(_wait_for_job_pid(proc, repo, SLOW_LOG), signal.SIGKILL)
+    proc.wait(timeout=120)
+    assert proc.returncode != 0 and not (repo / SLOW).exists()
+    # a subset run (its own aggregate ids)
+    smk(repo, "--config", "variants=[exact]", "domains=[sysadmin]", "sysadmin_n=[2]", check=False)
+
+    chk = rdabs_cli(repo, *CHECK)
+    assert chk.returncode == 1
+    for kind in ("corrupt", "misplaced", "orphaned"):
+        assert f"\n{kind} " in "\n" + chk.stdout, chk.stdout
+    fixed = rdabs_cli(repo, *CHECK, "--fix")
+    assert fixed.returncode == 0 and "removed" in fixed.stdout
+    smk(repo)
+    assert rdabs_cli(repo, *CHECK).returncode == 0
+    clean, now = _tree(quick / "results"), _tree(res)
+    differ = sorted(k for k in clean if now.get(k) != clean[k])
+    assert not differ, differ
+    extra = sorted(set(now) - set(clean))
+    assert all("subsets/domains=sysadmin_n2/" in k or k.startswith("paper/four_rooms/") for k in extra), extra
+    assert os.readlink(link) == "../../paper/sysadmin_n2/mdp.h5"
+    for target in (
+        "results/paper/doorkey/plan/base.h5",
+        "results/exact/sysadmin_n3/metric.h5",
+        "results/paper/sysadmin_n2/rd/fixed/beta=2.h5",
+        "results/exact/sysadmin_n2/mdp.h5",
+    ):
+        ver = rdabs_cli(repo, "verify", target)
+        assert ver.returncode == 0 and "MATCH" in ver.stdout, ver.stdout + ver.stderr

@@ -22,9 +22,13 @@ def test_n8_overlay_extends_the_sysadmin_sweep_for_both_variants(workdir, snakem
         for n in range(2, 9):
             assert f"results/{variant}/sysadmin_n{n}/metric.h5" in outputs
             assert f"results/{variant}/sysadmin_n{n}/plan/adaptive.h5" in outputs
-        for table in ("sysadmin_scaling.csv", "table2_factor_probes.csv"):
-            assert f"results/{variant}/tables/{table}" in outputs
-        assert f"results/{variant}/figures/figure2.pdf" in outputs
+        # N = 2..8 is not the paper's N = 2..7: the aggregates name it, so no later run overwrites them
+        sub = "subsets/domains=sysadmin_n2-8/"
+        for table in ("sysadmin_scaling.csv", "table2_factor_probes.csv", "certificate_summary.csv"):
+            assert f"results/{variant}/tables/{sub}{table}" in outputs
+            assert f"results/{variant}/tables/{table}" not in outputs
+        assert f"results/{variant}/figures/{sub}figure2.pdf" in outputs
+    assert "results/subsets/domains=sysadmin_n2-8/comparison.md" in outputs
     assert not [o for o in outputs if re.search(r"/(taxi|doorkey|four_rooms)/", o)]
     # the N = 8 metric jobs ask a cluster for more than they were measured to need (bench/results/n8.json)
     measured = json.loads((ROOT / "bench" / "results" / "n8.json").read_text())["runs"]

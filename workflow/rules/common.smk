@@ -25,6 +25,16 @@ except ConfigError as _e:
 
 RESULTS = paths.RESULTS
 
+# Results restored without .snakemake/: Snakemake then decides reruns by modification times alone and
+# compares no params (docs/pipeline.md#restoring); say so once.
+_meta = Path(".snakemake") / "metadata"
+if Path(RESULTS).is_dir() and (not _meta.is_dir() or next(os.scandir(_meta), None) is None):
+    sys.stderr.write(
+        f"note: {RESULTS}/ exists but .snakemake/metadata is empty: reruns follow modification times only and "
+        f"config changes are not seen; `python -m rdabs check {RESULTS}` compares every artifact's recipe with "
+        "the config (docs/pipeline.md#restoring)\n"
+    )
+
 wildcard_constraints:
     variant="|".join(sorted(PLAN.defined)),
     domain=r"four_rooms|taxi|doorkey|sysadmin_n\d+",

@@ -279,7 +279,9 @@ def certificate_rows(plan_arts) -> pd.DataFrame:
 
 
 def certificate_summary(inputs, outputs, params, *, variant, domain, log, results_root):
-    arts = [read_artifact(p, "plan") for p in _as_list(inputs["plans"])]
+    arts = [read_artifact(p, "plan") for p in _as_list(inputs.get("plans", []))]
+    if not arts:
+        raise ValueError(f"certificate summary of {variant}: no plan artifacts given (an empty domain selection?)")
     df = certificate_rows(arts)
     for _, r in df[df["kind"] == "all_abstract"].iterrows():
         log(
