@@ -20,6 +20,7 @@ include: "workflow/rules/tables.smk"
 include: "workflow/rules/figures.smk"
 include: "workflow/rules/comparison.smk"
 include: "workflow/rules/aliases.smk"
+include: "workflow/rules/investigations.smk"  # not in `all`: snakemake investigations
 
 
 # Light jobs (well under a second of work) run on the submitting host under a cluster executor.
@@ -34,6 +35,7 @@ localrules:
     figure1,
     figure2,
     comparison,
+    investigations,
 
 
 rule all:

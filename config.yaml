@@ -15,7 +15,6 @@ batch:
 # --- the `paper` variant: the choices that produced the published numbers (docs/method.md#choices)
 defaults:
   gamma: 0.95
-  seed: 0
   domains:
     four_rooms:
       mdp: {slip: 0.1}

@@ -47,6 +47,10 @@ ARTIFACTS: dict[str, str] = {
     # across variants (the comparison's subset also names its variants when not paper and exact)
     "comparison": "{subset}comparison.md",
     "comparison_csv": "{subset}comparison.csv",
+    "comparison_png": "{subset}comparison.png",
+    "comparison_pdf": "{subset}comparison.pdf",
+    # research analyses of a finished run (not in `rule all`)
+    "investigation": "investigations/{investigation}.md",
 }
 """Artifact name -> path pattern relative to the results root (Snakemake wildcard syntax)."""
 

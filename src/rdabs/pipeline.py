@@ -80,7 +80,12 @@ AGGREGATES = {
     "certificate_summary": ("tables", "certificate_summary", {"csv": "certificate_summary"}, "all"),
     "figure1": ("figures", "figure1", {"pdf": "figure1", "png": "figure1_png"}, "toy"),
     "figure2": ("figures", "figure2", {"pdf": "figure2", "png": "figure2_png"}, "sysadmin"),
-    "comparison": ("comparison", "comparison", {"md": "comparison", "csv": "comparison_csv"}, "all"),
+    "comparison": (
+        "comparison",
+        "comparison",
+        {"md": "comparison", "csv": "comparison_csv", "png": "comparison_png", "pdf": "comparison_pdf"},
+        "all",
+    ),
 }
 """Aggregate rules: stage (code hash), script, named outputs and the domains they cover."""
 
@@ -417,7 +422,7 @@ class Plan:
     script reruns its jobs.
     """
 
-    def __init__(self, config: dict, *, root: str = paths.RESULTS, workflow_dir=None):
+    def __init__(self, config: dict, *, root: str = paths.RESULTS, workflow_dir=None, schema_path=None):
         self.config = config
         self.root = root
         self.defined = list(config["variant_overrides"])
@@ -436,6 +441,7 @@ class Plan:
         self.resolved = {v: resolve_variant(config, v) for v in self.defined}
         self.batch = {k: dict(v) for k, v in (config.get("batch") or {}).items()}
         self.workflow_dir = Path(workflow_dir) if workflow_dir is not None else None
+        self.schema_path = schema_path  # None: the repository's workflow/schemas/config.schema.yaml
         self._nodes: dict = {}
         self._artifacts: dict = {}
         self._jobs: dict = {}
@@ -848,6 +854,16 @@ class Plan:
 
     # -- aggregates ---------------------------------------------------------------------------
 
+    def choice_names(self) -> dict:
+        """The choices' short names for the comparison: the first sentence of each option's description
+        in the config schema (``rdabs.analysis.comparison.choice_names``)."""
+        if "choice_names" not in self._jobs:
+            from rdabs.analysis.comparison import choice_names
+            from rdabs.config import load_schema
+
+            self._jobs["choice_names"] = choice_names(load_schema(self.schema_path))
+        return self._jobs["choice_names"]
+
     def compared_variants(self) -> list[str]:
         """paper, exact, then every other selected variant: the ablations whose single switches
         attribute each paper-vs-exact difference (rdabs.comparison)."""
@@ -932,6 +948,7 @@ class Plan:
             params = {
                 "variants": variants,
                 "resolved": {v: self.resolved[v] for v in variants},
+                "names": self.choice_names(),
                 # only for the "not attributed: run with ..." hint when no ablation is in the run
                 "defined_ablations": []
                 if len(variants) > 2

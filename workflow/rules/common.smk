@@ -16,9 +16,10 @@ import scheduler_patch  # noqa: E402  (Snakemake 9 scheduler spin; see workflow/
 
 scheduler_patch.apply()
 
+SCHEMA = Path(workflow.basedir) / "workflow" / "schemas" / "config.schema.yaml"
 try:
-    config = validate_config(config, load_schema(Path(workflow.basedir) / "workflow" / "schemas" / "config.schema.yaml"))
-    PLAN = Plan(config, workflow_dir=workflow.basedir)
+    config = validate_config(config, load_schema(SCHEMA))
+    PLAN = Plan(config, workflow_dir=workflow.basedir, schema_path=SCHEMA)
 except ConfigError as _e:
     sys.stderr.write(f"\n{_e}\n\n")
     raise SystemExit(1)

@@ -1,6 +1,6 @@
-# results/comparison.{md,csv}: every published number under the `paper` and the `exact` variant, side
-# by side, with the measured cause of each difference when single-choice ablation variants are in the
-# run, e.g.
+# results/comparison.{md,csv,png,pdf}: every published number under the `paper` and the `exact`
+# variant, side by side, with the choices behind each difference and its measured cause when
+# single-choice ablation variants are in the run, e.g.
 #   snakemake --config variants=[paper,exact,ablate_ground_cost,ablate_convergence,ablate_four_rooms_w,ablate_selection,ablate_warm]
 # A comparison of other variants or a domain subset goes to results/subsets/<tag>/ (docs/pipeline.md#subsets).
 
@@ -11,6 +11,8 @@ rule comparison:
     output:
         md=report(paths.pattern("comparison"), caption="../report/comparison.rst", category="Comparison"),
         csv=paths.pattern("comparison_csv"),
+        png=report(paths.pattern("comparison_png"), caption="../report/comparison_figure.rst", category="Comparison"),
+        pdf=paths.pattern("comparison_pdf"),
     log:
         paths.log_pattern("comparison"),
     benchmark:

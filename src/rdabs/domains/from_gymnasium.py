@@ -43,8 +43,8 @@ import warnings
 import numpy as np
 
 from rdabs.conventions import STOCHASTIC_ATOL
-from rdabs.domains._spec import fail, spec_problems
 from rdabs.domains.labels import grid_token
+from rdabs.domains.source_spec import fail, spec_problems
 
 SOURCE = "gymnasium"
 DEFAULTS = {"kwargs": {}}
