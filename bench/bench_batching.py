@@ -62,7 +62,9 @@ def rd_targets(work: Path, env: dict) -> list[str]:
 def snakemake(work: Path, env: dict, targets: list[str]) -> tuple[float, float, str]:
     ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    p = subprocess.run(["snakemake", "--cores", "2", *targets, *SELECT], cwd=work, env=env, capture_output=True, text=True)
+    p = subprocess.run(
+        ["snakemake", "--cores", "2", *targets, *SELECT], cwd=work, env=env, capture_output=True, text=True
+    )
     wall = time.perf_counter() - t0
     ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     if p.returncode != 0:

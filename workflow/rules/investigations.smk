@@ -50,7 +50,8 @@ def _table2_params(w):
     paper = PLAN.resolved["paper"]
     return {"variants": ["paper", "exact"], "sysadmin_n": [int(d[len("sysadmin_n"):]) for d in doms],
             "sysadmin_fraction": paper["selection"]["sysadmin_fraction"], "rd": dict(paper["rd"]),
-            "sysadmin": _rd_ladders("paper", doms[:1])[doms[0]] if doms else {}}
+            "sysadmin": _rd_ladders("paper", doms[:1])[doms[0]] if doms else {},
+            "tables": {"paper": {"table2_factor_probes.csv": PLAN.aggregate_path("table2", "paper")}}}
 
 
 INVESTIGATION_INPUTS = {
@@ -62,7 +63,10 @@ INVESTIGATION_INPUTS = {
     + [p for v in ("paper", "exact") for d in SYSADMIN_DOMAINS for p in _domain_artifacts(v, d)],
 }
 INVESTIGATION_PARAMS = {
-    "certificate_failures": lambda w: {"variants": ["paper", "exact"]},
+    "certificate_failures": lambda w: {
+        "variants": ["paper", "exact"],
+        "tables": {v: {"certificate_summary.csv": PLAN.aggregate_path("certificate_summary", v)} for v in ("paper", "exact")},
+    },
     "table1_split_ties": _split_params,
     "table1_warm_mode": _split_params,
     "table2_readings": _table2_params,

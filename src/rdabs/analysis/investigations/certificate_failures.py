@@ -83,6 +83,5 @@ def certificate_failures(arts: RunArtifacts, variants=("paper", "exact"), *, log
 
 def run(inputs, outputs, params, *, variant, domain, log, results_root):
     """Snakemake entry (workflow/rules/investigations.smk): ``params['variants']``, output ``md``."""
-    certificate_failures(RunArtifacts(results_root), params.get("variants", ("paper", "exact")), log=log).save(
-        outputs["md"]
-    )
+    arts = RunArtifacts(results_root, tables=params.get("tables"))
+    certificate_failures(arts, params.get("variants", ("paper", "exact")), log=log).save(outputs["md"])

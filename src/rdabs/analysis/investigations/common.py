@@ -25,8 +25,12 @@ __all__ = ["RunArtifacts", "identical_column_classes", "relabel", "Report", "REL
 class RunArtifacts:
     """Read-only access to the artifacts of a finished run under ``results_root``."""
 
-    def __init__(self, results_root):
+    def __init__(self, results_root, tables: dict | None = None):
+        """``tables``: ``{variant: {file name: path}}`` of tables that do not sit at the plain
+        ``<variant>/tables/<name>`` (a run over a subset of the domains writes them under
+        ``<variant>/tables/subsets/<tag>/``, docs/pipeline.md#subsets)."""
         self.root = Path(results_root)
+        self.tables = {v: dict(t) for v, t in (tables or {}).items()}
         if not self.root.is_dir():
             raise FileNotFoundError(f"results root {str(self.root)!r} does not exist (run the pipeline first)")
 
@@ -62,7 +66,8 @@ class RunArtifacts:
         return [self.root / r["artifact"] for r in plan.inputs["fits"]]
 
     def table(self, variant: str, name: str) -> pd.DataFrame:
-        return pd.read_csv(self.root / variant / "tables" / name)
+        path = self.tables.get(variant, {}).get(name)
+        return pd.read_csv(path if path is not None else self.root / variant / "tables" / name)
 
 
 def identical_column_classes(D) -> np.ndarray:

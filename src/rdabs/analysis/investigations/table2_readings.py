@@ -417,4 +417,4 @@ def table2_readings(arts: RunArtifacts, params: dict, *, log=None) -> Report:
 
 def run(inputs, outputs, params, *, variant, domain, log, results_root):
     """Snakemake entry (workflow/rules/investigations.smk): output ``md``."""
-    table2_readings(RunArtifacts(results_root), params, log=log).save(outputs["md"])
+    table2_readings(RunArtifacts(results_root, tables=params.get("tables")), params, log=log).save(outputs["md"])
