@@ -65,7 +65,7 @@ ARTIFACT_STAGE = {
 
 SINGLE_RULES = ("mdp", "metric", "baselines", "plan_base", "plan_adaptive")
 """Artifacts made by one pattern rule each (one job per artifact); ``rd`` and ``plan_fixed`` are batched."""
-BATCHED = {"rd": "rd", "plan_fixed": "plan_fixed"}
+BATCHED = ("rd", "plan_fixed")
 
 AGGREGATES = {
     # rule: (stage, runner script, outputs {name: artifact}, domain family)
