@@ -396,7 +396,7 @@ def read_artifact(path, stage: str | None = None, *, check_content: bool = True,
         if _content_hash(datasets, raw_attrs) != attrs["content_sha256"]:
             raise ArtifactError(f"artifact {path}: content hash mismatch (the file is corrupt or was modified)")
     schema = STAGE_SCHEMAS.get(attrs["stage"])
-    if schema is not None:
+    if schema is not None and not older:  # an older schema's datasets may have other names
         _check_schema(path, attrs["stage"], datasets, attrs, schema, writing=False)
     return Artifact(path, datasets, attrs)
 
