@@ -14,41 +14,59 @@
 # the artifacts they read, so a missing or outdated artifact is rebuilt first. The findings they
 # support are summarised in docs/findings.md.
 
+from rdabs.config import domain_block
+from rdabs.provenance import source_hash
+
+DOMAINS = PLAN.domains
 INVESTIGATED_SPLITS = [d for d in ("taxi", "doorkey") if d in DOMAINS]  # Table 1 rows whose split differs
+SYSADMIN_DOMAINS = [d for d in DOMAINS if d.startswith("sysadmin")]
 
 
 def _domain_artifacts(v, d):
-    fits = {p for f in ("fixed", "adaptive") for p in family_fit_paths(v, d, f)}
-    return [mdp_path(v, d), metric_path(v, d), plan_path(v, d, "base"), plan_path(v, d, "adaptive"), *sorted(fits)]
+    """The variant's own ids (aliases of shared files included) of the MDP, metric, base and adaptive plans and fits."""
+    names = ("mdp", "metric", "plan_base", "plan_adaptive", "rd")
+    return [a.path for a in PLAN.artifacts(v, d).values() if a.name in names]
+
+
+def _plans(v, d):
+    arts = PLAN.artifacts(v, d).values()
+    return [a.path for kind in ("plan_base", "plan_adaptive", "plan_fixed") for a in arts if a.name == kind]
 
 
 def _rd_ladders(v, domains):
-    return {d: {**{k: dblock(v, d)["rd"][k] for k in ("max_outer", "max_inner")},
-                "fixed_betas": ladder(v, d, "fixed"), "adaptive_betas": ladder(v, d, "adaptive")} for d in domains}
+    return {d: {**{k: domain_block(PLAN.resolved[v], d)["rd"][k] for k in ("max_outer", "max_inner")},
+                "fixed_betas": PLAN.ladder(v, d, "fixed"), "adaptive_betas": PLAN.ladder(v, d, "adaptive")}
+            for d in domains}
 
 
 def _split_params(w):
-    return {"variant": "paper", "rd": dict(resolved("paper")["rd"]), "domains": _rd_ladders("paper", INVESTIGATED_SPLITS),
-            "table1_tol": resolved("paper")["selection"]["table1_tol"]}
+    paper = PLAN.resolved["paper"]
+    return {"variant": "paper", "rd": dict(paper["rd"]), "domains": _rd_ladders("paper", INVESTIGATED_SPLITS),
+            "table1_tol": paper["selection"]["table1_tol"]}
 
 
 def _table2_params(w):
-    doms = sysadmin_domains()
+    doms = SYSADMIN_DOMAINS
+    paper = PLAN.resolved["paper"]
     return {"variants": ["paper", "exact"], "sysadmin_n": [int(d[len("sysadmin_n"):]) for d in doms],
-            "sysadmin_fraction": resolved("paper")["selection"]["sysadmin_fraction"], "rd": dict(resolved("paper")["rd"]),
-            "sysadmin": _rd_ladders("paper", doms[:1])[doms[0]] if doms else {}}
+            "sysadmin_fraction": paper["selection"]["sysadmin_fraction"], "rd": dict(paper["rd"]),
+            "sysadmin": _rd_ladders("paper", doms[:1])[doms[0]] if doms else {},
+            "tables": {"paper": {"table2_factor_probes.csv": PLAN.aggregate_path("table2", "paper")}}}
 
 
 INVESTIGATION_INPUTS = {
-    "certificate_failures": lambda w: [paths.path("certificate_summary", variant=v) for v in ("paper", "exact")]
-    + [p for v in ("paper", "exact") for d in DOMAINS for p in plan_targets_for(v, d)],
+    "certificate_failures": lambda w: [PLAN.aggregate_path("certificate_summary", v) for v in ("paper", "exact")]
+    + [p for v in ("paper", "exact") for d in DOMAINS for p in _plans(v, d)],
     "table1_split_ties": lambda w: [p for d in INVESTIGATED_SPLITS for p in _domain_artifacts("paper", d)],
     "table1_warm_mode": lambda w: [p for d in INVESTIGATED_SPLITS for p in _domain_artifacts("paper", d)],
-    "table2_readings": lambda w: [paths.path("table2", variant="paper")]
-    + [p for v in ("paper", "exact") for d in sysadmin_domains() for p in _domain_artifacts(v, d)],
+    "table2_readings": lambda w: [PLAN.aggregate_path("table2", "paper")]
+    + [p for v in ("paper", "exact") for d in SYSADMIN_DOMAINS for p in _domain_artifacts(v, d)],
 }
 INVESTIGATION_PARAMS = {
-    "certificate_failures": lambda w: {"variants": ["paper", "exact"]},
+    "certificate_failures": lambda w: {
+        "variants": ["paper", "exact"],
+        "tables": {v: {"certificate_summary.csv": PLAN.aggregate_path("certificate_summary", v)} for v in ("paper", "exact")},
+    },
     "table1_split_ties": _split_params,
     "table1_warm_mode": _split_params,
     "table2_readings": _table2_params,

@@ -32,6 +32,18 @@ properties:
       SysAdmin ring sizes. Numbers of machines N; each gives a domain sysadmin_n<N> with 2^N states and
       N + 1 actions. The published sweep is N = 2..7. May be empty only if domains does not list
       `sysadmin`.
+  batch:
+    type: object
+    additionalProperties: false
+    description: >-
+      Artifacts per job. How the RD fits and the fixed-beta plans of one ladder are grouped into jobs,
+      per domain kind (docs/pipeline.md#batching): a SysAdmin fit takes milliseconds, a job about 0.2 s
+      of start-up. Changes no number and enters no recipe.
+    properties:
+      four_rooms: {$ref: "#/$defs/batch_domain"}
+      taxi: {$ref: "#/$defs/batch_domain"}
+      doorkey: {$ref: "#/$defs/batch_domain"}
+      sysadmin: {$ref: "#/$defs/batch_domain"}
   defaults:
     $ref: "#/$defs/variant"
     description: >-
@@ -44,6 +56,26 @@ properties:
       Per-variant overrides. For each variant name, the keys that differ from `defaults` (mappings merge
       key by key, lists and scalars replace); the merged result is validated like `defaults`.
 $defs:
+  batch_domain:
+    type: object
+    additionalProperties: false
+    description: "Artifacts per job of one domain kind."
+    properties:
+      rd:
+        $ref: "#/$defs/batch_size"
+        description: >-
+          Fits per job. The RD fits of one ladder of an owner variant that one job makes, in ladder
+          order: an integer >= 1, or `ladder` for the whole ladder. Default 1.
+      plan_fixed:
+        $ref: "#/$defs/batch_size"
+        description: >-
+          Fixed-beta plans per job. The fixed-beta plan traces of one owner variant that one job makes:
+          an integer >= 1, or `ladder` for the whole fixed ladder. Default 1.
+  batch_size:
+    description: "A number of artifacts per job: an integer >= 1, or `ladder` (all of one ladder)."
+    oneOf:
+      - {type: integer, minimum: 1}
+      - {const: ladder}
   ladder:
     description: >-
       A beta ladder. Either a list of inverse temperatures beta >= 0 (in the raw units of the metric d,
