@@ -19,6 +19,7 @@ include: "workflow/rules/baselines.smk"
 include: "workflow/rules/tables.smk"
 include: "workflow/rules/figures.smk"
 include: "workflow/rules/comparison.smk"
+include: "workflow/rules/aliases.smk"
 include: "workflow/rules/investigations.smk"  # not in `all`: snakemake investigations
 
 
@@ -39,5 +40,5 @@ localrules:
 
 rule all:
     input:
-        all_targets(),
+        PLAN.targets(),
     default_target: True

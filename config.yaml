@@ -9,6 +9,11 @@ sysadmin_n: [2, 3, 4, 5, 6, 7]
 # threads per metric job for the exact transport solves (capped by --cores; never changes a result)
 metric_threads: 2
 
+# --- how many artifacts one job makes (no effect on any number; docs/pipeline.md#batching): SysAdmin's
+# fits and fixed-beta plans take milliseconds each, so one job per ladder; the toy domains one per job
+batch:
+  sysadmin: {rd: ladder, plan_fixed: ladder}
+
 # --- the `paper` variant: the choices that produced the published numbers (docs/method.md#choices)
 defaults:
   gamma: 0.95
@@ -80,7 +85,8 @@ defaults:
     frontier_rate: raw         # raw | projected (docs/method.md#choice-frontier-rate)
     max_sweep: 30
 
-# --- variants: small overrides of `defaults`
+# --- variants: small overrides of `defaults`. Where variants share an artifact (same recipe), it is
+# computed once, under the first of them in this order (docs/pipeline.md#owners): add new variants at the end.
 variant_overrides:
   paper: {}
   exact:   # the principled choices the paper's mathematics asks for

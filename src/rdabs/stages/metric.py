@@ -11,7 +11,7 @@ from rdabs.stages.common import deterministic
 from rdabs.store import load_mdp, write_artifact
 
 
-def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None, threads: int = 1):
+def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None, recipe="", threads: int = 1):
     """``threads``: threads for the exact-OT pair solves (the job's, from Snakemake; not a parameter:
     the artifact is byte-identical for any thread count)."""
     mdp = load_mdp(inputs["mdp"])
@@ -60,4 +60,5 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
         source_hash=source_hash("metric"),
         results_root=results_root,
         artifact_id=artifact_id,
+        recipe=recipe,
     )
