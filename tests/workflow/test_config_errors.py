@@ -6,7 +6,7 @@ import yaml
 def test_wrong_key_stops_before_any_job(workdir, snakemake_run):
     cfg = yaml.safe_load(open(workdir / "config.yaml"))
     cfg["defaults"]["domains"]["taxi"]["metric"]["tolerance"] = 1e-3
-    yaml.safe_dump(cfg, open(workdir / "config.yaml", "w"))
+    yaml.safe_dump(cfg, open(workdir / "config.yaml", "w"), sort_keys=False)
     proc = snakemake_run(workdir, "--config", "domains=[taxi]", check=False)
     assert proc.returncode != 0
     assert "defaults.domains.taxi.metric: unknown key 'tolerance'" in proc.stderr + proc.stdout
@@ -26,5 +26,5 @@ def test_wrong_value_stops_before_any_job(workdir, snakemake_run):
 def test_empty_selection_stops_before_any_job(workdir, snakemake_run):
     proc = snakemake_run(workdir, "--config", "domains=[sysadmin]", "sysadmin_n=[]", check=False)
     assert proc.returncode != 0
-    assert "selection is empty" in proc.stderr + proc.stdout
+    assert "sysadmin_n: is empty" in proc.stderr + proc.stdout
     assert not (workdir / "results").exists()

@@ -36,7 +36,9 @@ def _write_bad_config(workdir: Path, mutate) -> None:
     cfg = yaml.safe_load(open(ROOT / "config.yaml"))
     mutate(cfg)
     with open(workdir / "config.yaml", "w") as fh:
-        yaml.safe_dump(cfg, fh)  # NaN and infinities are written as .nan / .inf
+        yaml.safe_dump(
+            cfg, fh, sort_keys=False
+        )  # variant order decides the owners; NaN and infinities are written as .nan / .inf
 
 
 def test_every_bad_value_stops_snakemake_dry_run(tmp_path):
@@ -77,7 +79,7 @@ def test_bad_value_leaves_existing_artifacts_untouched(tmp_path):
     """Real (not dry) runs with a bad value of a parameter that the existing artifacts were made
     with: Snakemake would rerun them (deleting the outputs first) if validation let it through."""
     with open(tmp_path / "config.yaml", "w") as fh:
-        yaml.safe_dump(yaml.safe_load(open(ROOT / "config.yaml")), fh)
+        yaml.safe_dump(yaml.safe_load(open(ROOT / "config.yaml")), fh, sort_keys=False)
     targets = ["results/paper/four_rooms/mdp.h5", "results/paper/sysadmin_n2/mdp.h5"]
     proc = _snakemake(tmp_path, *targets, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
