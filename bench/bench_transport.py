@@ -231,11 +231,8 @@ def part_metric(args, mdp_kw, blocks):
     for n in args.metric_n:
         for variant in ("paper", "exact"):
             case = {}
-            impls = [
-                ("old", Path(args.old_src), None),
-                ("new_threads1", ROOT / "src", 1),
-                ("new_threads2", ROOT / "src", 2),
-            ]
+            impls = [("old", Path(args.old_src), None)] if args.old_src else []
+            impls += [("new_threads1", ROOT / "src", 1), ("new_threads2", ROOT / "src", 2)]
             for label, src, threads in impls:
                 runs = 1 if (label == "old" and n >= 8) else args.runs
                 res = []
@@ -246,15 +243,15 @@ def part_metric(args, mdp_kw, blocks):
                     print(f"metric N={n} {variant} {label} run {r + 1}/{runs}", flush=True)
                     res.append(_run(_WORKER, spec, src))
                 case[label] = _summary(res)
-            d_old = np.load(SCRATCH / f"d_n{n}_{variant}_old.npy")
-            for label in ("new_threads1", "new_threads2"):
-                d_new = np.load(SCRATCH / f"d_n{n}_{variant}_{label}.npy")
-                case[label]["max_abs_diff_d_vs_old"] = float(np.max(np.abs(d_new - d_old)))
+            if args.old_src:
+                d_old = np.load(SCRATCH / f"d_n{n}_{variant}_old.npy")
+                for label in ("new_threads1", "new_threads2"):
+                    d_new = np.load(SCRATCH / f"d_n{n}_{variant}_{label}.npy")
+                    case[label]["max_abs_diff_d_vs_old"] = float(np.max(np.abs(d_new - d_old)))
+                    case[f"speedup_{label}_vs_old"] = case["old"]["median_wall_s"] / case[label]["median_wall_s"]
             d1 = np.load(SCRATCH / f"d_n{n}_{variant}_new_threads1.npy")
             d2 = np.load(SCRATCH / f"d_n{n}_{variant}_new_threads2.npy")
             case["threads_1_vs_2_d_identical_bytes"] = d1.tobytes() == d2.tobytes()
-            for label in ("new_threads1", "new_threads2"):
-                case[f"speedup_{label}_vs_old"] = case["old"]["median_wall_s"] / case[label]["median_wall_s"]
             out[f"n{n}_{variant}"] = case
     return out
 
@@ -314,7 +311,11 @@ def main():
     ap.add_argument("--random-runs", type=int, default=3)
     ap.add_argument("--metric-n", default="7,8")
     ap.add_argument("--solves-n", default="7,8")
-    ap.add_argument("--old-src", default="/tmp/base/src", help="src/ of the previous code (POT inside)")
+    ap.add_argument(
+        "--old-src",
+        default=None,
+        help="src/ of a checkout of the previous code (POT inside, e.g. commit a4fa0a3) to time beside the new engine",
+    )
     ap.add_argument("--n9-timeout", type=float, default=3600.0)
     ap.add_argument("--out", default=str(HERE / "results" / "transport.json"))
     args = ap.parse_args()

@@ -45,16 +45,20 @@ def stage_of(rel: Path) -> str:
 
 
 def copy_workflow(work: Path) -> dict:
-    """Copy the workflow and a snapshot of the package into ``work``; the environment to run it with.
+    """Copy the workflow and a snapshot of the package (without compiled caches) into ``work``; the
+    environment to run it with.
 
     The run imports this snapshot of the package (``PYTHONPATH``), so editing ``src/`` meanwhile
     cannot affect it, and the repository's own ``results/`` are untouched.
     """
     work.mkdir(parents=True, exist_ok=True)
-    for name in ("Snakefile", "config.yaml", "config.quick.yaml", "config.n8.yaml"):
-        shutil.copy(ROOT / name, work / name)
-    for name in ("workflow", "profiles", "src"):
-        shutil.copytree(ROOT / name, work / name, dirs_exist_ok=True, ignore=shutil.ignore_patterns("*.egg-info"))
+    for p in [ROOT / "Snakefile", *sorted(ROOT.glob("config*.yaml"))]:
+        shutil.copy(p, work / p.name)
+    for name in ("workflow", "profiles", "src", "examples"):
+        if (ROOT / name).exists():  # no __pycache__: numba's compiled kernels are rebuilt as in a fresh clone
+            shutil.copytree(
+                ROOT / name, work / name, dirs_exist_ok=True, ignore=shutil.ignore_patterns("*.egg-info", "__pycache__")
+            )
     return dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONPATH=str(work / "src"))
 
 

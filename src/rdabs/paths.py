@@ -49,6 +49,7 @@ ARTIFACTS: dict[str, str] = {
     "comparison_csv": "{subset}comparison.csv",
     "comparison_png": "{subset}comparison.png",
     "comparison_pdf": "{subset}comparison.pdf",
+    "results_summary": "{subset}results.md",
     # research analyses of a finished run (not in `rule all`)
     "investigation": "investigations/{investigation}.md",
 }

@@ -83,7 +83,13 @@ AGGREGATES = {
     "comparison": (
         "comparison",
         "comparison",
-        {"md": "comparison", "csv": "comparison_csv", "png": "comparison_png", "pdf": "comparison_pdf"},
+        {
+            "md": "comparison",
+            "csv": "comparison_csv",
+            "png": "comparison_png",
+            "pdf": "comparison_pdf",
+            "summary": "results_summary",
+        },
         "all",
     ),
 }

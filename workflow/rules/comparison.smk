@@ -1,4 +1,4 @@
-# results/comparison.{md,csv,png,pdf}: every published number under the `paper` and the `exact`
+# results/comparison.{md,csv,png,pdf} and results/results.md (the headline tables of the run): every published number under the `paper` and the `exact`
 # variant, side by side, with the choices behind each difference and its measured cause when
 # single-choice ablation variants are in the run, e.g.
 #   snakemake --config variants=[paper,exact,ablate_ground_cost,ablate_convergence,ablate_four_rooms_w,ablate_selection,ablate_warm]
@@ -13,6 +13,7 @@ rule comparison:
         csv=paths.pattern("comparison_csv"),
         png=report(paths.pattern("comparison_png"), caption="../report/comparison_figure.rst", category="Comparison"),
         pdf=paths.pattern("comparison_pdf"),
+        summary=report(paths.pattern("results_summary"), caption="../report/results_summary.rst", category="Comparison"),
     log:
         paths.log_pattern("comparison"),
     benchmark:

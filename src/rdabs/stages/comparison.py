@@ -9,6 +9,7 @@ from pathlib import Path
 import pandas as pd
 
 from rdabs.analysis.comparison import choice_names, comparison_report
+from rdabs.analysis.results_summary import results_markdown
 from rdabs.figures import comparison_figure, save_figure
 from rdabs.outputs import write_csv, write_text
 
@@ -29,7 +30,8 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root):
     """``params``: ``variants`` (paper, exact, then the ablations), ``resolved`` (their resolved
     configurations), optionally ``names`` (the choices' short names; default: read from the config
     schema) and ``defined_ablations`` (for the hint when none is in the run). Outputs ``md``,
-    ``csv`` and, if given, ``png`` / ``pdf`` (the comparison figure)."""
+    ``csv`` and, if given, ``png`` / ``pdf`` (the comparison figure) and ``summary`` (the results
+    page of :mod:`rdabs.analysis.results_summary`)."""
     variants = list(params["variants"])
     tables = {v: {} for v in variants}
     for key, path in inputs.items():
@@ -43,6 +45,8 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root):
     )
     write_csv(df, outputs["csv"])
     write_text(outputs["md"], md)
+    if "summary" in outputs:
+        write_text(outputs["summary"], results_markdown(tables, variants))
     if "png" in outputs or "pdf" in outputs:
         stem = Path(outputs.get("png") or outputs["pdf"]).with_suffix("")
         formats = [f for f in ("pdf", "png") if f in outputs]
