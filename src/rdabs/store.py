@@ -349,13 +349,13 @@ def _check_schema(path, stage, datasets, attrs, schema, *, writing: bool):
 
 
 def load_mdp(path):
-    """Read an ``mdp`` artifact and return a validated :class:`rdabs.domains.MDP`.
+    """Read an ``mdp`` artifact and return a validated :class:`rdabs.model.MDP`.
 
     The optional ``enabled`` dataset ((S, A), stored as uint8) becomes ``MDP.enabled``; an artifact
     without it (written before the mask existed) enables every action.
     """
     from rdabs.conventions import MDPValidationError, validate_mdp
-    from rdabs.domains import MDP
+    from rdabs.model import MDP
 
     art = read_artifact(path, "mdp")
     try:

@@ -1,7 +1,8 @@
-"""MDP builders for the paper's domains (docs/method.md#mdps).
+"""MDP builders for the paper's domains (docs/method.md#mdps) and the outside MDP sources.
 
-Each builder returns an :class:`MDP` following :mod:`rdabs.conventions`. Use :func:`build` with a
-domain name (``four_rooms``, ``taxi``, ``doorkey``, ``sysadmin``) and its keyword parameters.
+Each builder returns an :class:`rdabs.model.MDP` following :mod:`rdabs.conventions`. Use
+:func:`build` with the name of one of the paper's kinds and its keyword parameters. Every kind,
+the paper's and the sources, is declared once in :mod:`rdabs.domains.registry`.
 
 Outside MDPs come from three sources, each with ``check(spec)`` and ``build(spec, *, name,
 gamma)``: :mod:`rdabs.domains.from_gymnasium` (toy-text environments),
@@ -11,86 +12,25 @@ gamma)``: :mod:`rdabs.domains.from_gymnasium` (toy-text environments),
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
-import numpy as np
-
-from rdabs.conventions import validate_mdp
-
-
-@dataclass(frozen=True)
-class MDP:
-    """A finite MDP ``(S, A, P, r, gamma)`` with human-readable labels.
-
-    ``P`` is ``(S, A, S)``, ``R`` is ``(S, A)`` (expected reward); pair index ``x = s * A + a``.
-    ``enabled`` is an optional ``(S, A)`` bool mask of the actions the source model enables in each
-    state (default: all True). A source whose states enable different action sets (a PRISM model)
-    still gives every pair ``(s, a)`` a row of ``P`` and ``R`` (see
-    :mod:`rdabs.domains.from_prism` for how a disabled action is represented); the mask records
-    which pairs were filled in. Every state enables at least one action.
-    """
-
-    name: str
-    P: np.ndarray
-    R: np.ndarray
-    gamma: float
-    state_labels: tuple[str, ...]
-    action_names: tuple[str, ...]
-    meta: dict = field(default_factory=dict)
-    enabled: np.ndarray | None = None
-
-    def __post_init__(self):
-        validate_mdp(self.P, self.R, self.gamma, where=f"MDP {self.name!r}")
-        if len(self.state_labels) != self.n_states:
-            raise ValueError(f"MDP {self.name!r}: {len(self.state_labels)} state labels for {self.n_states} states")
-        if len(self.action_names) != self.n_actions:
-            raise ValueError(f"MDP {self.name!r}: {len(self.action_names)} action names for {self.n_actions} actions")
-        if self.enabled is None:
-            enabled = np.ones((self.n_states, self.n_actions), dtype=bool)
-        else:
-            enabled = np.asarray(self.enabled)
-            if enabled.dtype != bool:
-                raise ValueError(f"MDP {self.name!r}: enabled must be a bool array, got dtype {enabled.dtype}")
-            if enabled.shape != (self.n_states, self.n_actions):
-                raise ValueError(
-                    f"MDP {self.name!r}: enabled must have shape (S, A) = {(self.n_states, self.n_actions)}, "
-                    f"got {enabled.shape}"
-                )
-            none = np.flatnonzero(~enabled.any(axis=1))
-            if none.size:
-                s = int(none[0])
-                raise ValueError(
-                    f"MDP {self.name!r}: state {s} ({self.state_labels[s]!r}) enables no action "
-                    f"({none.size} such states)"
-                )
-        object.__setattr__(self, "enabled", enabled)
-
-    @property
-    def n_states(self) -> int:
-        return self.P.shape[0]
-
-    @property
-    def n_actions(self) -> int:
-        return self.P.shape[1]
-
-    @property
-    def n_pairs(self) -> int:
-        return self.n_states * self.n_actions
+from rdabs.model import MDP
 
 
 def build(name: str, **params) -> MDP:
-    """Build domain ``name`` with its parameters (see each module's ``build``)."""
-    from rdabs.domains import doorkey, four_rooms, sysadmin, taxi
+    """Build an MDP of the paper's kind ``name`` with its keyword parameters (see each module's
+    ``build``; ``gamma`` and a sweep's size, e.g. ``n`` for SysAdmin, included)."""
+    from rdabs.domains.registry import KINDS
 
-    builders = {
-        "four_rooms": four_rooms.build,
-        "taxi": taxi.build,
-        "doorkey": doorkey.build,
-        "sysadmin": sysadmin.build,
-    }
-    if name not in builders:
-        raise ValueError(f"unknown domain {name!r}; known domains: {sorted(builders)}")
-    return builders[name](**params)
+    k = KINDS.get(name)
+    if k is None or k.source:
+        known = sorted(n for n, kk in KINDS.items() if not kk.source)
+        raise ValueError(
+            f"unknown domain {name!r}; known domains: {known} (outside sources: rdabs.domains.from_<source>.build)"
+        )
+    gamma = params.pop("gamma", None)
+    size = params.pop(k.sweep.param, None) if k.sweep is not None else None
+    if k.sweep is not None and size is None:
+        raise ValueError(f"domain {name!r} needs its size {k.sweep.param!r}")
+    return k.build(params, name=name, gamma=gamma, size=size)
 
 
 __all__ = ["MDP", "build"]

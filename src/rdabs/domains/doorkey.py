@@ -48,7 +48,7 @@ def enumerate_states(reachable_only: bool = False):
 
 def build(gamma: float = 0.95, reachable_only: bool = False):
     """Build DoorKey. ``reachable_only=True`` drops the closed-door right-room states (docs/method.md#choice-doorkey-states)."""
-    from rdabs.domains import MDP
+    from rdabs.model import MDP
 
     states = enumerate_states(reachable_only)
     index = {st: i for i, st in enumerate(states)}

@@ -35,7 +35,7 @@ def cells() -> list[tuple[int, int]]:
 
 
 def build(slip: float = 0.1, gamma: float = 0.95):
-    from rdabs.domains import MDP
+    from rdabs.model import MDP
 
     if not 0.0 <= slip <= 1.0:
         raise ValueError(f"four_rooms: slip must be in [0, 1], got {slip!r}")

@@ -88,8 +88,14 @@ def _layout_problems(names: list[str]) -> list[str]:
     return out
 
 
+def resolve_path(path) -> Path:
+    """The file that ``path`` names (``~`` expanded; relative paths stay relative to the working
+    directory)."""
+    return Path(os.path.expanduser(str(path)))
+
+
 def _resolve(spec: dict) -> Path:
-    return Path(os.path.expanduser(str(spec["path"])))
+    return resolve_path(spec["path"])
 
 
 def check(spec: dict) -> list[str]:
@@ -111,6 +117,39 @@ def check(spec: dict) -> list[str]:
     except Exception as e:  # zipfile.BadZipFile, OSError from h5py, ...
         return [f"file {str(path)!r}: unreadable (truncated or corrupt): {type(e).__name__}: {e}"]
     return [f"file {str(path)!r}: {p}" for p in _layout_problems(names)]
+
+
+def shape(spec: dict) -> tuple[int, int] | None:
+    """``(S, A)`` of the file's MDP read from array headers only (no transition is loaded): the
+    shape of dense ``P``, or the scalars ``n_states`` and ``n_actions``. ``None`` when the file
+    cannot be read or the header does not give both (:func:`check` and :func:`build` name the
+    problem)."""
+    if spec_problems(spec, SOURCE):
+        return None
+    path = _resolve(spec)
+    try:
+        if _suffix(path) == ".npz":
+            with zipfile.ZipFile(path) as z:
+                names = set(z.namelist())
+                if "P.npy" in names:
+                    with z.open("P.npy") as fh:
+                        major, _ = np.lib.format.read_magic(fh)
+                        read = (
+                            np.lib.format.read_array_header_1_0 if major == 1 else np.lib.format.read_array_header_2_0
+                        )
+                        dims = read(fh)[0]
+                    return (int(dims[0]), int(dims[1])) if len(dims) == 3 else None
+                with np.load(path, allow_pickle=False) as arrays:
+                    return int(arrays["n_states"].reshape(-1)[0]), int(arrays["n_actions"].reshape(-1)[0])
+        import h5py
+
+        with h5py.File(path, "r") as f:
+            if "P" in f:
+                dims = f["P"].shape
+                return (int(dims[0]), int(dims[1])) if len(dims) == 3 else None
+            return int(np.reshape(f["n_states"][()], -1)[0]), int(np.reshape(f["n_actions"][()], -1)[0])
+    except Exception:  # malformed headers: left to build(), which names the problem
+        return None
 
 
 def _read(path: Path, name: str) -> tuple[dict[str, np.ndarray], float | None]:
@@ -243,7 +282,7 @@ def build(spec: dict, *, name: str, gamma: float | None):
     ``gamma`` overrides the file's ``gamma`` when not ``None``. Raises ``ValueError`` naming the
     domain, the file and the problem.
     """
-    from rdabs.domains import MDP
+    from rdabs.model import MDP
     from rdabs.store import file_sha256
 
     problems = check(spec)
@@ -432,7 +471,7 @@ def random_sparse_mdp(
     probabilities from a flat Dirichlet (``rng.dirichlet(ones(n_successors))``). The stream is that
     of NumPy's ``Generator`` (version recorded in ``meta``).
     """
-    from rdabs.domains import MDP
+    from rdabs.model import MDP
 
     for key, v in (("n_states", n_states), ("n_actions", n_actions), ("n_successors", n_successors)):
         if int(v) != v or v < 1:

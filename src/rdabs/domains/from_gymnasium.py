@@ -100,6 +100,25 @@ def check(spec: dict) -> list[str]:
     return [f"gymnasium id {spec['id']!r}: {problem}"] if problem else []
 
 
+def shape(spec: dict) -> tuple[int, int] | None:
+    """``(S, A)`` of the MDP that :func:`build` makes, from the environment's table without
+    converting it: ``len(P)`` states plus one absorbing state if any entry terminates, and the
+    number of actions. ``None`` when the environment cannot be made or has no regular table
+    (:func:`check` and :func:`build` name the problem)."""
+    if spec_problems(spec, SOURCE):
+        return None
+    spec = {**DEFAULTS, **spec}
+    try:
+        env = _make(spec["id"], spec["kwargs"])
+        if _table_problem(env):
+            return None
+        table = env.P
+        terminates = any(bool(e[3]) for s in range(len(table)) for row in table[s].values() for e in row)
+    except (AttributeError, IndexError, KeyError, TypeError):  # an irregular table: build() names it
+        return None
+    return len(table) + int(terminates), int(env.action_space.n)
+
+
 def _make_error(spec, e) -> str:
     import gymnasium
 
@@ -146,7 +165,7 @@ def build(spec: dict, *, name: str, gamma: float | None):
     """
     import gymnasium
 
-    from rdabs.domains import MDP
+    from rdabs.model import MDP
 
     problems = spec_problems(spec, SOURCE)
     if problems:

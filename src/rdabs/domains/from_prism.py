@@ -1,6 +1,6 @@
 """MDPs from PRISM models (``.nm``), built with stormpy.
 
-A source ``spec = {"path": "model.nm", "constants": {"N": 3}, "reward": "cost",
+A source ``spec = {"path": "model.nm", "constants": {"N": 3}, "reward": "cost", "sense": "cost",
 "disabled_actions": "self_loop_min_reward", "deadlocks": "absorb"}`` (schema:
 ``from_prism.schema.yaml`` next to this module). ``path`` may start with ``stormpy-examples:`` to
 name a model shipped with stormpy, resolved against ``stormpy/examples/files/mdp/`` of the
@@ -41,7 +41,9 @@ the expected reward of a choice ``c`` of state ``s`` is
     R(s, c) = r_state(s) + r_action(c) + sum_s2 P(s2 | c) r_trans(c, s2)
 
 (stormpy's convention for MDPs: a state reward is collected on leaving the state, whichever
-choice is taken). Each term is computed exactly, rounded once, and the (at most three) floats are
+choice is taken). With ``sense: cost`` the structure is read as a cost to minimise (PRISM models
+often count steps or coin flips) and ``R(s, a)`` is its negation, so that maximising the reward
+minimises the cost; negation is exact. Each term is computed exactly, rounded once, and the (at most three) floats are
 added left to right. A model written with ``(1/N) sum_i x_i`` as a state reward and ``-c`` as an
 action reward therefore gives ``fl(fl(k/N) + fl(-c))``, the value a float64 program computes as
 ``k/N - c``; a single rational reward ``k/N - c`` rounded once can differ from that in the last
@@ -92,7 +94,13 @@ from rdabs.domains.labels import grid_token
 from rdabs.domains.source_spec import fail, spec_problems
 
 SOURCE = "prism"
-DEFAULTS = {"constants": {}, "reward": None, "disabled_actions": "self_loop_min_reward", "deadlocks": "absorb"}
+DEFAULTS = {
+    "constants": {},
+    "reward": None,
+    "sense": "reward",
+    "disabled_actions": "self_loop_min_reward",
+    "deadlocks": "absorb",
+}
 EXAMPLES_PREFIX = "stormpy-examples:"
 UNLABELLED = "[]"
 
@@ -278,7 +286,7 @@ def build(spec: dict, *, name: str, gamma: float | None):
     """The MDP of the PRISM model ``spec`` (conversion: module docstring). ``gamma`` is required."""
     import stormpy
 
-    from rdabs.domains import MDP
+    from rdabs.model import MDP
     from rdabs.store import file_sha256
 
     prog, reward, path, problems = _prepare(spec)
@@ -360,6 +368,7 @@ def build(spec: dict, *, name: str, gamma: float | None):
         raise fail(name, "no state has an enabled command (every state is a deadlock)", file=file)
     col = {a: i for i, a in enumerate(actions)}
 
+    sign = -1.0 if spec["sense"] == "cost" else 1.0  # negation is exact in floating point
     rm = model.get_reward_model(reward)
     r_state = [_frac(v) for v in rm.state_rewards] if rm.has_state_rewards else None
     r_action = [_frac(v) for v in rm.state_action_rewards] if rm.has_state_action_rewards else None
@@ -378,7 +387,7 @@ def build(spec: dict, *, name: str, gamma: float | None):
             if r_trans is not None:
                 rt = {e.column: _frac(e.value) for e in r_trans.get_row(c)}
                 trans = [(_frac(p), rt.get(s2, Fraction(0))) for s2, p in entries]
-            R[s, a] = expected_reward(
+            R[s, a] = sign * expected_reward(
                 None if r_state is None else r_state[s], None if r_action is None else r_action[c], trans
             )
             enabled[s, a] = True
@@ -406,8 +415,11 @@ def build(spec: dict, *, name: str, gamma: float | None):
         "sha256": file_sha256(path),
         "constants": spec["constants"],
         "reward": reward,
-        "reward_rule": "R(s, a) = r_state(s) + r_action(s, a) + sum_s2 P(s2 | s, a) r_trans(s, a, s2); each term exact, "
-        "rounded once, added left to right",
+        "sense": spec["sense"],
+        "reward_rule": ("R(s, a) = -(" if spec["sense"] == "cost" else "R(s, a) = (")
+        + "r_state(s) + r_action(s, a) + sum_s2 P(s2 | s, a) r_trans(s, a, s2)); each term exact, "
+        "rounded once, added left to right"
+        + ("; the structure is a cost, so the reward is its negation" if spec["sense"] == "cost" else ""),
         "arithmetic": "exact rationals (stormpy.Rational), each value rounded once to float64",
         "state_order": "stormpy's exploration order of the states reachable from the initial states",
         "initial_states": [int(s) for s in model.initial_states],

@@ -26,6 +26,13 @@ properties:
     description: >-
       name of the reward structure that gives R(s, a) (state + action + expected transition
       reward); null uses the model's only reward structure (an error if it has none or several)
+  sense:
+    enum: [reward, cost]
+    default: reward
+    description: >-
+      whether the reward structure is a reward to maximise (reward: R is its expected value) or a
+      cost to minimise (cost: R is the negated expected value), e.g. cost for a structure that
+      counts steps
   disabled_actions:
     enum: [self_loop_min_reward, error]
     default: self_loop_min_reward

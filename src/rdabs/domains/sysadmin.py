@@ -44,7 +44,7 @@ def build(
     p_reboot: float = 0.95,
     c_reboot: float = 0.2,
 ):
-    from rdabs.domains import MDP
+    from rdabs.model import MDP
 
     if int(n) != n or n < 2:
         raise ValueError(f"sysadmin: n must be an integer >= 2, got {n!r}")

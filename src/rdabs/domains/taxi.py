@@ -74,7 +74,7 @@ def step(s: int, a: int) -> tuple[int, float]:
 
 
 def build(gamma: float = 0.95):
-    from rdabs.domains import MDP
+    from rdabs.model import MDP
 
     S, A = 501, len(ACTIONS)
     P = np.zeros((S, A, S))

@@ -1,0 +1,585 @@
+"""The domain registry: every kind of MDP the pipeline can build, declared once.
+
+A *kind* is a way of making an MDP: one of the paper's builders (``four_rooms``, ``taxi``,
+``doorkey``, ``sysadmin``) or one of the outside sources (``gymnasium``, ``file``, ``prism``).
+Each :class:`DomainKind` gives its builder, the JSON-schema fragment of its parameters (the
+``mdp`` block of a config entry; ``<module>.schema.yaml`` next to the builder, a ``description``
+per key), its display name, whether it is a size sweep (and its size key), a cheap ``(S, A)``
+estimate from the parameters (for the size guard, :mod:`rdabs.sizing`), the outside files its
+build reads, and the aggregate outputs it takes part in (:data:`OUTPUTS`).
+
+A *domain* is one MDP of a run, with an artifact id (``results/<variant>/<domain>/...``). The
+config declares *entries* under ``defaults.domains``: an entry is named by the user, names its kind
+with ``source`` (default: the entry's own name, so the entry ``taxi`` is of kind ``taxi``) and
+gives the kind's parameters under ``mdp``. An entry of a sweep kind stands for one domain per size
+listed under the sweep's config key (``sysadmin`` with ``sysadmin_n: [2, 3]`` gives the domains
+``sysadmin_n2`` and ``sysadmin_n3``); any other entry is one domain whose id is the entry's name.
+:func:`defined_domains` lists every domain the config defines, :func:`selected_domains` those of
+its ``domains`` selection, in the registry's order (:func:`order_key`).
+
+Everything else that needs to know about domain kinds (the config schema and its validation, the
+wildcard constraints, the domain lists of the workflow, titles, orders, the tables and figures)
+asks this module; no other module names a kind.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from functools import cache
+from pathlib import Path
+
+import jsonschema
+import yaml
+
+HERE = Path(__file__).resolve().parent
+
+OUTPUTS = ("table1", "figure1", "sysadmin_scaling", "table2", "figure2", "domain_report")
+"""Outputs a kind can take part in: the paper's Table 1 and Figure 1 (one row / column per
+domain), the SysAdmin scaling table with its RD frontier, Table 2 (factor probes) and Figure 2
+(over the sizes of a sweep), and the per-domain report (a Table-1-style row, the frontier, the
+planning traces and, on a grid, the map of the abstract states; ``results/<variant>/<domain>/report/``)."""
+
+ENTRY_PATTERN = "^[A-Za-z][A-Za-z0-9_]*$"
+"""What a config entry name (and so a domain id) may look like: it is a path segment."""
+
+RESERVED_NAMES = frozenset({"tables", "figures", "report"})
+"""Entry names that would collide with the folders of ``results/<variant>/``."""
+
+ID_REGEX = r"[A-Za-z][A-Za-z0-9_]*"
+"""The ``domain`` wildcard constraint: any possible id. An id that the config does not define is
+refused by :func:`find_domain`, with a message, when a job for it is requested."""
+
+
+class DomainError(ValueError):
+    """A domain id or a config entry that the registry cannot resolve; the message names it."""
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A kind whose config entry stands for one domain per size.
+
+    ``param``: the builder keyword that receives the size; ``config_key``: the top-level config key
+    listing the sizes; the domain id is ``<entry><infix><size>``; sizes are integers
+    ``>= minimum``.
+    """
+
+    param: str
+    config_key: str
+    infix: str
+    minimum: int
+    description: str
+
+    def domain_id(self, entry: str, size: int) -> str:
+        return f"{entry}{self.infix}{int(size)}"
+
+    def parse(self, entry: str, domain_id: str) -> int | None:
+        """The size in ``domain_id`` if it is an id of this sweep for ``entry``, else ``None``."""
+        m = re.fullmatch(re.escape(entry + self.infix) + r"(\d+)", domain_id)
+        return int(m.group(1)) if m else None
+
+
+@dataclass(frozen=True)
+class DomainKind:
+    """One kind of MDP (see the module docstring).
+
+    ``module``: the builder's module, whose ``<module>.schema.yaml`` is the parameter schema.
+    ``source``: an outside source, built with ``build(spec, *, name, gamma)``; otherwise one of the
+    paper's builders, called with its parameters as keywords. ``outputs``: entries of
+    :data:`OUTPUTS`. ``wasserstein``: metric ``wasserstein`` modes that only this kind may use
+    (formulas written for its structure). ``schematic``: name of its drawer in
+    :mod:`rdabs.figures.schematics` (row 1 of Figure 1), if any.
+    """
+
+    name: str
+    display_name: str
+    module: str
+    source: bool
+    outputs: tuple[str, ...]
+    sweep: Sweep | None = None
+    wasserstein: tuple[str, ...] = ()
+    schematic: str | None = None
+    order: int = 0
+    _build: Callable | None = field(default=None, repr=False, compare=False)
+    _check: Callable | None = field(default=None, repr=False, compare=False)
+    _shape: Callable | None = field(default=None, repr=False, compare=False)
+    _files: Callable | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def schema_file(self) -> Path:
+        return HERE / f"{self.module.rpartition('.')[2]}.schema.yaml"
+
+    def schema(self) -> dict:
+        """The JSON-schema fragment of the kind's parameters (the entry's ``mdp`` block)."""
+        return _fragment(self.schema_file)
+
+    def defaults(self) -> dict:
+        """The ``default`` of every parameter that has one."""
+        return {k: v["default"] for k, v in self.schema().get("properties", {}).items() if "default" in v}
+
+    def problems(self, params, where: str) -> list[str]:
+        """Schema violations of ``params``, each message starting with ``where`` (a config key)."""
+        if not isinstance(params, Mapping):
+            return [f"config key {where}: must be a mapping, got {type(params).__name__} {params!r}"]
+        out = []
+        validator = jsonschema.Draft202012Validator(self.schema())
+        for e in sorted(
+            validator.iter_errors(dict(params)), key=lambda e: (list(map(str, e.absolute_path)), e.message)
+        ):
+            key = ".".join([where, *map(str, e.absolute_path)])
+            if e.validator == "additionalProperties" and isinstance(e.instance, Mapping):
+                allowed = sorted((e.schema.get("properties") or {}).keys())
+                extra = sorted(set(e.instance) - set(allowed))
+                out.append(
+                    f"config key {key}: unknown key {', '.join(map(repr, extra))} for a {self.name} domain; "
+                    f"allowed keys: {allowed}"
+                )
+            elif e.validator == "enum":
+                out.append(f"config key {key}: {e.instance!r} is not allowed; allowed values: {e.validator_value}")
+            else:
+                out.append(f"config key {key}: {e.message}")
+        return out
+
+    def check(self, params) -> list[str]:
+        """Problems found without building: the schema, then (sources) the source's own
+        ``check`` (a missing file, an unknown Gymnasium id, a PRISM syntax error, ...)."""
+        problems = self.problems(params, "mdp")
+        if problems or self._check is None:
+            return problems
+        return list(self._check(dict(params)))
+
+    def shape(self, params, size: int | None = None) -> tuple[int, int] | None:
+        """A cheap ``(S, A)`` of the MDP (no transition table is built), or ``None`` when it is
+        known only after building (a PRISM model)."""
+        if self._shape is None:
+            return None
+        return self._shape(dict(params), size)
+
+    def files(self, params) -> list[str]:
+        """The outside files the build reads (a source's model or array file), resolved."""
+        return [] if self._files is None else [str(p) for p in self._files(dict(params))]
+
+    def build(self, params, *, name: str, gamma: float | None, size: int | None = None):
+        """The :class:`rdabs.model.MDP` of the parameters ``params`` (the entry's ``mdp`` block)."""
+        if self.sweep is not None and size is None:
+            raise DomainError(f"kind {self.name!r} is a sweep over {self.sweep.param!r}: give the size")
+        return self._build(dict(params), name=name, gamma=gamma, size=size)
+
+    def takes_part_in(self, output: str) -> bool:
+        if output not in OUTPUTS:
+            raise DomainError(f"unknown output {output!r}; known outputs: {list(OUTPUTS)}")
+        return output in self.outputs
+
+
+@cache
+def _fragment(path: Path) -> dict:
+    with open(path) as fh:
+        return yaml.safe_load(fh)
+
+
+# ----------------------------------------------------------------------------------------------
+# the kinds
+# ----------------------------------------------------------------------------------------------
+# Builders import their module inside the function, so that importing the registry (the config,
+# the workflow) loads no builder and no outside library (Gymnasium, stormpy). The imports are
+# ordinary import statements, so rdabs.provenance sees every builder in the mdp stage's closure.
+
+
+def _builder_call(module_build, params, gamma, size_param=None, size=None):
+    kw = dict(params)
+    if size_param is not None:
+        kw[size_param] = size
+    if gamma is not None:
+        kw["gamma"] = gamma
+    return module_build(**kw)
+
+
+def _build_four_rooms(params, *, name, gamma, size):
+    from rdabs.domains import four_rooms
+
+    return _builder_call(four_rooms.build, params, gamma)
+
+
+def _shape_four_rooms(params, size):
+    from rdabs.domains import four_rooms
+
+    return len(four_rooms.cells()) * len(four_rooms.GOAL_CENTRES), len(four_rooms.ACTIONS)
+
+
+def _build_taxi(params, *, name, gamma, size):
+    from rdabs.domains import taxi
+
+    return _builder_call(taxi.build, params, gamma)
+
+
+def _shape_taxi(params, size):
+    from rdabs.domains import taxi
+
+    return taxi.TERMINAL + 1, len(taxi.ACTIONS)
+
+
+def _build_doorkey(params, *, name, gamma, size):
+    from rdabs.domains import doorkey
+
+    return _builder_call(doorkey.build, params, gamma)
+
+
+def _shape_doorkey(params, size):
+    from rdabs.domains import doorkey
+
+    return len(doorkey.enumerate_states(bool(params.get("reachable_only", False)))) + 1, len(doorkey.ACTIONS)
+
+
+def _build_sysadmin(params, *, name, gamma, size):
+    from rdabs.domains import sysadmin
+
+    return _builder_call(sysadmin.build, params, gamma, "n", size)
+
+
+def _shape_sysadmin(params, size):
+    return 2 ** int(size), int(size) + 1
+
+
+def _build_gymnasium(params, *, name, gamma, size):
+    from rdabs.domains import from_gymnasium
+
+    return from_gymnasium.build(params, name=name, gamma=gamma)
+
+
+def _check_gymnasium(params):
+    from rdabs.domains import from_gymnasium
+
+    return from_gymnasium.check(params)
+
+
+def _shape_gymnasium(params, size):
+    from rdabs.domains import from_gymnasium
+
+    return from_gymnasium.shape(params)
+
+
+def _build_file(params, *, name, gamma, size):
+    from rdabs.domains import from_file
+
+    return from_file.build(params, name=name, gamma=gamma)
+
+
+def _check_file(params):
+    from rdabs.domains import from_file
+
+    return from_file.check(params)
+
+
+def _shape_file(params, size):
+    from rdabs.domains import from_file
+
+    return from_file.shape(params)
+
+
+def _files_file(params):
+    from rdabs.domains import from_file
+
+    return [from_file.resolve_path(params["path"])]
+
+
+def _build_prism(params, *, name, gamma, size):
+    from rdabs.domains import from_prism
+
+    return from_prism.build(params, name=name, gamma=gamma)
+
+
+def _check_prism(params):
+    from rdabs.domains import from_prism
+
+    return from_prism.check(params)
+
+
+def _files_prism(params):
+    from rdabs.domains import from_prism
+
+    return [from_prism.resolve_path(params["path"])]
+
+
+_PAPER_GRID = ("table1", "figure1")
+_PAPER_SWEEP = ("sysadmin_scaling", "table2", "figure2")
+_OWN = ("domain_report",)
+
+KINDS: dict[str, DomainKind] = {
+    k.name: k
+    for k in (
+        DomainKind(
+            "four_rooms",
+            "Four Rooms",
+            "rdabs.domains.four_rooms",
+            source=False,
+            outputs=_PAPER_GRID,
+            wasserstein=("four_rooms_exact", "four_rooms_published"),
+            schematic="draw_four_rooms",
+            order=0,
+            _build=_build_four_rooms,
+            _shape=_shape_four_rooms,
+        ),
+        DomainKind(
+            "taxi",
+            "Taxi",
+            "rdabs.domains.taxi",
+            source=False,
+            outputs=_PAPER_GRID,
+            schematic="draw_taxi",
+            order=1,
+            _build=_build_taxi,
+            _shape=_shape_taxi,
+        ),
+        DomainKind(
+            "doorkey",
+            "DoorKey",
+            "rdabs.domains.doorkey",
+            source=False,
+            outputs=_PAPER_GRID,
+            schematic="draw_doorkey",
+            order=2,
+            _build=_build_doorkey,
+            _shape=_shape_doorkey,
+        ),
+        DomainKind(
+            "sysadmin",
+            "SysAdmin",
+            "rdabs.domains.sysadmin",
+            source=False,
+            outputs=_PAPER_SWEEP,
+            sweep=Sweep(
+                param="n",
+                config_key="sysadmin_n",
+                infix="_n",
+                minimum=2,
+                description=(
+                    "SysAdmin ring sizes. Numbers of machines N; each gives a domain sysadmin_n<N> with 2^N "
+                    "states and N + 1 actions (the size guard, limits.max_job_memory_mb, refuses rings too "
+                    "large to compute). The published sweep is N = 2..7."
+                ),
+            ),
+            order=3,
+            _build=_build_sysadmin,
+            _shape=_shape_sysadmin,
+        ),
+        DomainKind(
+            "gymnasium",
+            "Gymnasium",
+            "rdabs.domains.from_gymnasium",
+            source=True,
+            outputs=_OWN,
+            order=4,
+            _build=_build_gymnasium,
+            _check=_check_gymnasium,
+            _shape=_shape_gymnasium,
+        ),
+        DomainKind(
+            "file",
+            "MDP file",
+            "rdabs.domains.from_file",
+            source=True,
+            outputs=_OWN,
+            order=5,
+            _build=_build_file,
+            _check=_check_file,
+            _shape=_shape_file,
+            _files=_files_file,
+        ),
+        DomainKind(
+            "prism",
+            "PRISM model",
+            "rdabs.domains.from_prism",
+            source=True,
+            outputs=_OWN,
+            order=6,
+            _build=_build_prism,
+            _check=_check_prism,
+            _files=_files_prism,
+        ),
+    )
+}
+"""Kind name -> :class:`DomainKind`, in the registry's order (the order of tables and figures)."""
+
+
+def kind(name: str) -> DomainKind:
+    """The registered kind ``name``; :class:`DomainError` naming the known kinds otherwise."""
+    try:
+        return KINDS[name]
+    except KeyError:
+        raise DomainError(f"unknown domain source {name!r}; known sources: {list(KINDS)}") from None
+
+
+def sweeps() -> dict[str, DomainKind]:
+    """Sweep config key -> its kind (``{"sysadmin_n": <sysadmin>}``)."""
+    return {k.sweep.config_key: k for k in KINDS.values() if k.sweep is not None}
+
+
+def restricted_wasserstein() -> dict[str, str]:
+    """Wasserstein mode -> the one kind that may use it."""
+    return {mode: k.name for k in KINDS.values() for mode in k.wasserstein}
+
+
+# ----------------------------------------------------------------------------------------------
+# domains of a config
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Domain:
+    """One MDP of a run: its artifact ``id``, the config ``entry`` it comes from, its ``kind``,
+    its sweep ``size`` (or ``None``) and its ``title`` (display name)."""
+
+    id: str
+    entry: str
+    kind: DomainKind
+    size: int | None
+    title: str
+
+    def takes_part_in(self, output: str) -> bool:
+        return self.kind.takes_part_in(output)
+
+
+def entry_kind_name(entry: str, block: Mapping) -> str:
+    """The kind of config entry ``entry``: its ``source``, or the entry's own name."""
+    return str(block.get("source", entry)) if isinstance(block, Mapping) else entry
+
+
+def entry_kind(entry: str, block: Mapping) -> DomainKind:
+    return kind(entry_kind_name(entry, block))
+
+
+def _title(entry: str, block: Mapping, k: DomainKind, size: int | None) -> str:
+    if isinstance(block, Mapping) and block.get("title"):
+        base = str(block["title"])
+    elif k.source:
+        base = entry
+    else:
+        base = k.display_name
+    return base if size is None else f"{base} N = {size}"
+
+
+def _entries(config: Mapping) -> Mapping:
+    return (config.get("defaults") or {}).get("domains") or {}
+
+
+def sizes(config: Mapping, k: DomainKind) -> list[int]:
+    """The sizes the config lists for sweep kind ``k`` (its top-level config key)."""
+    return [int(n) for n in (config.get(k.sweep.config_key) or [])]
+
+
+def entry_domains(config: Mapping, entry: str) -> list[Domain]:
+    """The domains of config entry ``entry`` (one, or one per size of a sweep)."""
+    block = _entries(config)[entry]
+    k = entry_kind(entry, block)
+    if k.sweep is None:
+        return [Domain(entry, entry, k, None, _title(entry, block, k, None))]
+    return [Domain(k.sweep.domain_id(entry, n), entry, k, n, _title(entry, block, k, n)) for n in sizes(config, k)]
+
+
+def order_key(domain: Domain, selection: Sequence[str] = ()) -> tuple:
+    """Sort key of the registry's order: kind order, then the entry's place in ``selection`` (the
+    config's ``domains`` list; entries not in it after, by name), then the size."""
+    pos = list(selection).index(domain.entry) if domain.entry in selection else len(selection)
+    return (domain.kind.order, pos, domain.entry, -1 if domain.size is None else domain.size)
+
+
+def defined_domains(config: Mapping) -> list[Domain]:
+    """Every domain the config defines (all entries, every listed size), in the registry's order."""
+    out = [d for entry in _entries(config) for d in entry_domains(config, entry)]
+    return sorted(out, key=lambda d: order_key(d, config.get("domains") or ()))
+
+
+def selected_domains(config: Mapping) -> list[Domain]:
+    """The domains of the config's ``domains`` selection, in the registry's order."""
+    selection = list(config.get("domains") or ())
+    out = [d for entry in dict.fromkeys(selection) for d in entry_domains(config, entry)]
+    return sorted(out, key=lambda d: order_key(d, selection))
+
+
+def find_domain(config: Mapping, domain_id: str) -> Domain:
+    """The domain with artifact id ``domain_id`` that the config defines.
+
+    Raises :class:`DomainError` naming the id and what the config defines instead, e.g. for
+    ``sysadmin_n30`` when ``sysadmin_n`` lists 2..7.
+    """
+    entries = _entries(config)
+    for d in defined_domains(config):
+        if d.id == domain_id:
+            return d
+    for entry, block in entries.items():
+        k = entry_kind(entry, block)
+        if k.sweep is not None and (n := k.sweep.parse(entry, domain_id)) is not None:
+            raise DomainError(
+                f"domain {domain_id!r} is not in the config: {k.sweep.config_key} lists {sizes(config, k)}; "
+                f"add {n} to {k.sweep.config_key} to build it"
+            )
+    ids = [d.id for d in defined_domains(config)]
+    raise DomainError(
+        f"domain {domain_id!r} is not in the config: the config defines the domains {ids} "
+        "(entries under defaults.domains)"
+    )
+
+
+def domains_taking_part(domains: Sequence[Domain], output: str) -> list[Domain]:
+    """The domains of ``domains`` that take part in ``output`` (order kept)."""
+    return [d for d in domains if d.takes_part_in(output)]
+
+
+def mdp_params(config_entry: Mapping, domain: Domain, gamma: float | None) -> dict:
+    """What the ``mdp`` stage receives for ``domain``: ``{"kind", "build": {...}}`` with the
+    entry's ``mdp`` parameters, the sweep size under the sweep's parameter name and ``gamma``
+    (for the paper's builders the keywords of their ``build``), or ``{"kind", "spec", "gamma"}``
+    for a source."""
+    params = dict(config_entry.get("mdp") or {})
+    k = domain.kind
+    if k.source:
+        return {"kind": k.name, "spec": params, "gamma": gamma}
+    if k.sweep is not None:
+        params[k.sweep.param] = domain.size
+    return {"kind": k.name, "build": {**params, "gamma": gamma}}
+
+
+def build_from_params(params: Mapping, *, name: str):
+    """Build the MDP described by :func:`mdp_params`' output (the ``mdp`` stage's params)."""
+    k = kind(params["kind"])
+    if k.source:
+        return k.build(params["spec"], name=name, gamma=params["gamma"])
+    kw = dict(params["build"])
+    gamma = kw.pop("gamma", None)
+    size = kw.pop(k.sweep.param) if k.sweep is not None else None
+    return k.build(kw, name=name, gamma=gamma, size=size)
+
+
+def size_of(params: Mapping) -> int | None:
+    """The sweep size recorded in an ``mdp`` stage's params (``None`` for a kind without sweep)."""
+    k = kind(params["kind"])
+    return None if k.sweep is None or k.source else int(params["build"][k.sweep.param])
+
+
+__all__ = [
+    "OUTPUTS",
+    "ID_REGEX",
+    "ENTRY_PATTERN",
+    "RESERVED_NAMES",
+    "KINDS",
+    "Domain",
+    "DomainError",
+    "DomainKind",
+    "Sweep",
+    "build_from_params",
+    "defined_domains",
+    "domains_taking_part",
+    "entry_domains",
+    "entry_kind",
+    "entry_kind_name",
+    "find_domain",
+    "kind",
+    "mdp_params",
+    "order_key",
+    "restricted_wasserstein",
+    "selected_domains",
+    "size_of",
+    "sizes",
+    "sweeps",
+]
