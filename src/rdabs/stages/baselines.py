@@ -9,11 +9,13 @@ from rdabs.analysis.baselines import (
     state_bisimulation_rate,
 )
 from rdabs.provenance import source_hash
+from rdabs.stages.common import guard_size
 from rdabs.store import load_mdp, read_artifact, write_artifact
 
 
 def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None):
     mdp = load_mdp(inputs["mdp"])
+    guard_size(domain, mdp.n_states, mdp.n_actions, stage="baselines", log=log)
     D = read_artifact(inputs["metric"], "metric")["d"]
     labels = state_bisimulation(mdp.P, mdp.R, decimals=params["bisimulation_decimals"], log=log)
     blocks = int(labels.max()) + 1

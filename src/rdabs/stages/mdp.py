@@ -1,17 +1,27 @@
-"""The ``mdp`` stage: build a domain's MDP and write ``results/<variant>/<domain>/mdp.h5``."""
+"""The ``mdp`` stage: build a domain's MDP and write ``results/<variant>/<domain>/mdp.h5``.
+
+The domain's kind (one of the paper's builders or an outside source) comes from the domain registry
+(:mod:`rdabs.domains.registry`); a source records how it converted its input in the MDP's ``meta``,
+written as the attribute ``meta_json``. The size guard (:mod:`rdabs.sizing`) refuses an MDP too large
+for the memory limit before anything is written.
+"""
 
 from __future__ import annotations
 
-from rdabs.domains import build
+from rdabs.domains.registry import build_from_params
 from rdabs.provenance import source_hash
+from rdabs.stages.common import guard_size
 from rdabs.store import write_artifact
 
 
 def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None):
-    """params: ``{"kind": "sysadmin", "build": {...builder kwargs incl. gamma and n...}}``."""
-    log(f"building {params['kind']} with {params['build']}")
-    mdp = build(params["kind"], **params["build"])
+    """params (:func:`rdabs.domains.registry.mdp_params`): ``{"kind": "sysadmin", "build": {...builder
+    keywords incl. gamma and n...}}`` for the paper's kinds, ``{"kind": "gymnasium", "spec": {...},
+    "gamma": 0.95}`` for a source."""
+    log(f"building {params['kind']} with {params.get('build', params.get('spec'))}")
+    mdp = build_from_params(params, name=domain)
     log(f"|S| = {mdp.n_states}, |A| = {mdp.n_actions}, n = {mdp.n_pairs}")
+    guard_size(domain, mdp.n_states, mdp.n_actions, log=log)
     return write_artifact(
         outputs["h5"],
         stage="mdp",

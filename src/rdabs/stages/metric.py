@@ -7,13 +7,16 @@ import numpy as np
 
 from rdabs.metric import compute_metric, hausdorff_state_distance
 from rdabs.provenance import source_hash
-from rdabs.stages.common import deterministic
+from rdabs.sizing import ot_laws
+from rdabs.stages.common import deterministic, guard_size
 from rdabs.store import load_mdp, write_artifact
 
 
 def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None):
     mdp = load_mdp(inputs["mdp"])
     log(f"{domain}: |S|={mdp.n_states} |A|={mdp.n_actions} n={mdp.n_pairs}; metric {params}")
+    laws = ot_laws(mdp.P, params["wasserstein"])
+    guard_size(domain, mdp.n_states, mdp.n_actions, stage="metric", ot_laws=laws, log=log)
     res = compute_metric(
         mdp.P,
         mdp.R,

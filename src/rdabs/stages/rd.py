@@ -7,6 +7,7 @@ import numpy as np
 
 from rdabs.provenance import source_hash
 from rdabs.rd import fit_flat, information_diagnostics, warm_start_init
+from rdabs.stages.common import guard_size
 from rdabs.store import read_artifact, write_artifact
 
 DIAGNOSTIC_ATTRS = (
@@ -29,6 +30,7 @@ DIAGNOSTIC_ATTRS = (
 def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None):
     mdp_art = read_artifact(inputs["mdp"], "mdp")
     S, A = int(mdp_art.attrs["n_states"]), int(mdp_art.attrs["n_actions"])
+    guard_size(domain, S, A, stage="rd", log=log)
     D = read_artifact(inputs["metric"], "metric")["d"]
     init = None
     if "previous" in inputs:

@@ -1,0 +1,211 @@
+"""The size guard: how much memory a job of each stage needs, and refusing domains that exceed a limit.
+
+A job's peak memory is estimated from the domain's size (``S`` states, ``A`` actions, ``n = S A``
+pairs) by a model of the arrays it holds at once. The coefficients were measured on this package
+(peak RSS of each stage runner in a fresh process on random MDPs with n = 2000, 2400 and 4000; the
+growth with n gives the coefficients) and rounded up: on those MDPs the estimate is 1.2 to 1.6
+times the measured peak (``tests/test_sizing.py`` checks that it stays within 1 to 2.5 times):
+
+* every job: the interpreter with numpy, numba (and the memory of its compilation), h5py and the
+  package, :data:`BASE_MB`;
+* ``n x n`` float64 arrays (8 n^2 bytes each): the metric ``d`` and its working copies (metric
+  stage 4, the homomorphism components 3), the Blahut-Arimoto kernel ``exp(-beta d)`` with the
+  distortion matrix, the posterior and their temporaries (rd stage 8), ``d`` with the certificate's
+  distances and the abstract operators (plan stage 3), and for the adaptive trace one ``(n, K)``
+  encoder per rung with ``K <= n`` (measured on SysAdmin N = 7 with 101 rungs: 788 MB, about 0.6 of
+  an ``n x n`` array per rung; counted as a whole one);
+* ``(S, A, S)`` float64 arrays (8 S^2 A bytes): ``P`` and its copies (2 in the mdp stage, 1 in the
+  metric and plan stages);
+* for a metric on the exact optimal-transport path (paper App. C; docs/method.md#exact-ot), every
+  pair of distinct next-state laws is a transport problem whose plan and bookkeeping cost up to
+  :data:`OT_BYTES_PER_PAIR` (measured: 1.4 kB per pair on random laws with 3 successors, n = 1200;
+  1.8 kB on SysAdmin N = 8, 1792 laws with supports of about 126 states, peak 3.3 GB). With ``L``
+  distinct laws there are ``L (L - 1) / 2`` pairs; before the MDP is built ``L`` is bounded by
+  ``n``, from the MDP it is counted exactly (:func:`ot_laws`).
+
+The estimate guards against the quadratic growth (SysAdmin N = 12: ``d`` alone needs 22.7 GB); it
+is not an exact prediction. :func:`check_domain` refuses a domain whose largest stage estimate
+exceeds the configured limit (``limits.max_job_memory_mb``), naming the domain, ``n``, the stage
+and the estimate; it runs at config validation (from the registry's cheap ``(S, A)``) and in every
+job (from the ``mdp`` artifact). :func:`job_mem_mb` is the ``mem_mb`` resource of a rule.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+MB = 10**6
+"""Bytes in a megabyte (Snakemake's ``mem_mb`` and ``limits.max_job_memory_mb`` count 10^6 bytes)."""
+
+BASE_MB = 300
+"""Memory of a job before it allocates anything domain-sized (interpreter and imports), in MB."""
+
+N2_ARRAYS = {"mdp": 0, "metric": 4, "rd": 8, "plan": 3, "baselines": 3, "ladder": 2, "report": 2}
+"""Stage -> number of (n, n) float64 arrays held at the peak (measured, rounded up)."""
+
+P_ARRAYS = {"mdp": 2, "metric": 1, "rd": 0, "plan": 1, "baselines": 1, "ladder": 0, "report": 0}
+"""Stage -> number of (S, A, S) float64 arrays held at the peak."""
+
+OT_BYTES_PER_PAIR = 2048
+"""Memory of one transport problem of the exact-OT metric path (plan and bookkeeping), in bytes."""
+
+STAGES = tuple(N2_ARRAYS)
+
+DEFAULT_LIMIT_MB = 16000
+"""The default of ``limits.max_job_memory_mb``."""
+
+LIMIT_ENV = "RDABS_MAX_JOB_MEMORY_MB"
+"""Environment variable through which the workflow hands the configured limit to its jobs (so
+that changing the limit reruns nothing)."""
+
+MEM_MB_FACTOR = 1.5
+"""``mem_mb`` of a rule = this factor times the estimate, rounded up to 100 MB (headroom for the
+error of the model, so a cluster does not kill a job at the estimate)."""
+
+
+class SizeError(ValueError):
+    """A domain is too large for the configured memory limit; the message names it."""
+
+
+def _pos(v, what) -> int:
+    if isinstance(v, bool) or int(v) != v or v < 1:
+        raise ValueError(f"{what} must be a positive integer, got {v!r}")
+    return int(v)
+
+
+def estimate_bytes(stage: str, n_states: int, n_actions: int, *, ot_laws: int = 0, rungs: int = 0) -> int:
+    """Estimated peak memory of a job of ``stage`` on a domain with ``n_states`` x ``n_actions``
+    (model: module docstring). ``ot_laws``: number of distinct next-state laws on the exact-OT
+    path of the metric (0 when the metric does not solve transport problems); it enters the metric
+    stage only. ``rungs``: the adaptive ladder's length; it enters the plan stage only (0 for the
+    base and fixed traces)."""
+    if stage not in N2_ARRAYS:
+        raise ValueError(f"unknown stage {stage!r}; known stages: {list(STAGES)}")
+    S = _pos(n_states, "n_states")
+    A = _pos(n_actions, "n_actions")
+    n = S * A
+    total = BASE_MB * MB + 8 * (N2_ARRAYS[stage] * n * n + P_ARRAYS[stage] * S * S * A)
+    if stage == "metric" and ot_laws:
+        L = int(ot_laws)
+        total += OT_BYTES_PER_PAIR * L * (L - 1) // 2
+    if stage == "plan" and rungs:
+        total += 8 * int(rungs) * n * n
+    return int(total)
+
+
+def estimate_mb(stage: str, n_states: int, n_actions: int, *, ot_laws: int = 0, rungs: int = 0) -> float:
+    """:func:`estimate_bytes` in MB (10^6 bytes, Snakemake's unit of ``mem_mb``)."""
+    return estimate_bytes(stage, n_states, n_actions, ot_laws=ot_laws, rungs=rungs) / MB
+
+
+def largest(n_states: int, n_actions: int, *, ot_laws: int = 0, rungs: int = 0, stages=STAGES) -> tuple[str, float]:
+    """``(stage, MB)`` of the stage with the largest estimate."""
+    est = {s: estimate_mb(s, n_states, n_actions, ot_laws=ot_laws, rungs=rungs) for s in stages}
+    stage = max(est, key=lambda s: (est[s], -list(stages).index(s)))
+    return stage, est[stage]
+
+
+def job_mem_mb(stage: str, n_states: int, n_actions: int, *, ot_laws: int = 0, rungs: int = 0) -> int:
+    """The ``mem_mb`` resource of a ``stage`` job: :data:`MEM_MB_FACTOR` times the estimate,
+    rounded up to a multiple of 100 MB."""
+    mb = MEM_MB_FACTOR * estimate_mb(stage, n_states, n_actions, ot_laws=ot_laws, rungs=rungs)
+    return int(100 * math.ceil(mb / 100))
+
+
+def _fmt(mb: float) -> str:
+    return f"{mb / 1000:.1f} GB" if mb >= 1000 else f"{mb:.0f} MB"
+
+
+def problem(
+    domain: str,
+    n_states: int,
+    n_actions: int,
+    limit_mb: float,
+    *,
+    ot_laws: int = 0,
+    rungs: int = 0,
+    stages=STAGES,
+    where: str = "",
+) -> str | None:
+    """The message refusing ``domain`` if some stage's estimate exceeds ``limit_mb``, else None."""
+    stage, mb = largest(n_states, n_actions, ot_laws=ot_laws, rungs=rungs, stages=stages)
+    if mb <= limit_mb:
+        return None
+    n = n_states * n_actions
+    d_mb = 8 * n * n / MB
+    ot = f", counting {ot_laws} next-state laws for exact transport" if ot_laws and stage == "metric" else ""
+    ot += f", {rungs} adaptive rungs" if rungs and stage == "plan" else ""
+    return (
+        f"domain {domain!r} is too large{where}: |S| = {n_states}, |A| = {n_actions}, n = {n} pairs{ot}; "
+        f"its {stage} stage needs an estimated {_fmt(mb)} (the n x n pair metric d alone is {_fmt(d_mb)}), "
+        f"above limits.max_job_memory_mb = {limit_mb:g} MB (raise the limit or choose a smaller domain)"
+    )
+
+
+def check_domain(
+    domain, n_states, n_actions, limit_mb, *, ot_laws: int = 0, rungs: int = 0, stages=STAGES, where: str = ""
+):
+    """Raise :class:`SizeError` with :func:`problem`'s message when ``domain`` is too large."""
+    msg = problem(domain, n_states, n_actions, limit_mb, ot_laws=ot_laws, rungs=rungs, stages=stages, where=where)
+    if msg:
+        raise SizeError(msg)
+
+
+def ot_laws(P, wasserstein: str) -> int:
+    """Distinct next-state laws the metric solves transport problems between (0 if none).
+
+    ``wasserstein`` is the metric's mode: ``deterministic`` and the structured Four Rooms formulas
+    solve none; ``exact_ot`` and ``auto`` solve them unless every row of ``P`` is a point mass (then
+    ``auto`` takes the successor lookup). Rows are compared exactly (as the metric's de-duplication
+    does)."""
+    import numpy as np
+
+    if wasserstein in ("deterministic", "four_rooms_exact", "four_rooms_published"):
+        return 0
+    P = np.asarray(P)
+    rows = np.round(P.reshape(-1, P.shape[-1]), 12) + 0.0  # grouped as the metric groups them (12 decimals)
+    if wasserstein == "auto" and bool((rows.max(axis=1) == 1.0).all()):
+        return 0
+    return int(np.unique(rows, axis=0).shape[0])
+
+
+def ot_laws_bound(n_pairs: int, wasserstein: str) -> int:
+    """Before the MDP exists: ``n`` laws on a path that may solve transport problems, else 0."""
+    return 0 if wasserstein in ("deterministic", "four_rooms_exact", "four_rooms_published") else int(n_pairs)
+
+
+def limit_mb() -> float:
+    """The memory limit handed to a job (:data:`LIMIT_ENV`), or :data:`DEFAULT_LIMIT_MB`."""
+    raw = os.environ.get(LIMIT_ENV)
+    if raw is None or raw == "":
+        return float(DEFAULT_LIMIT_MB)
+    try:
+        v = float(raw)
+    except ValueError:
+        raise SizeError(f"environment variable {LIMIT_ENV}={raw!r} is not a number of MB") from None
+    if not v > 0:
+        raise SizeError(f"environment variable {LIMIT_ENV}={raw!r} must be positive")
+    return v
+
+
+__all__ = [
+    "BASE_MB",
+    "DEFAULT_LIMIT_MB",
+    "LIMIT_ENV",
+    "MEM_MB_FACTOR",
+    "N2_ARRAYS",
+    "OT_BYTES_PER_PAIR",
+    "P_ARRAYS",
+    "STAGES",
+    "SizeError",
+    "check_domain",
+    "estimate_bytes",
+    "estimate_mb",
+    "job_mem_mb",
+    "largest",
+    "limit_mb",
+    "ot_laws",
+    "ot_laws_bound",
+    "problem",
+]
