@@ -24,6 +24,7 @@ ARTIFACTS: dict[str, str] = {
     # per variant and domain (HDF5 artifacts, rdabs.store)
     "mdp": "{variant}/{domain}/mdp.h5",
     "metric": "{variant}/{domain}/metric.h5",
+    "ladder": "{variant}/{domain}/ladder.h5",
     "rd": "{variant}/{domain}/rd/{family}/beta={beta}.h5",
     "plan_base": "{variant}/{domain}/plan/base.h5",
     "plan_fixed": "{variant}/{domain}/plan/fixed/beta={beta}.h5",

@@ -10,7 +10,8 @@ Pure functions on arrays (no I/O):
   :func:`medoid_tie_range` (sensitivity of the split to medoid ties) and the individual rate
   functions (bits, mu uniform); the generic :func:`entropy_bits`, :func:`mutual_information_bits`,
   :func:`conditional_mutual_information_bits` and :func:`plogp_bits` (:mod:`rdabs.rd.entropy`).
-* :func:`dense_ladder` - the beta-ladder rule.
+* :func:`dense_ladder` - the beta-ladder rule; :func:`auto_beta_max`, :func:`auto_ladder` - the auto ladder
+  rule (docs/method.md#auto-ladder).
 """
 
 from rdabs.rd.entropy import conditional_mutual_information_bits, entropy_bits, mutual_information_bits, plogp_bits
@@ -25,7 +26,7 @@ from rdabs.rd.info import (
     projected_split_bits,
     raw_rate_bits,
 )
-from rdabs.rd.ladder import dense_ladder
+from rdabs.rd.ladder import auto_beta_max, auto_ladder, dense_ladder, soft_distortion
 from rdabs.rd.structured import StructuredFit, fit_structured, structured_objective
 
 __all__ = [
@@ -33,9 +34,12 @@ __all__ = [
     "FlatFit",
     "StructuredFit",
     "cold_start",
+    "auto_beta_max",
+    "auto_ladder",
     "conditional_mutual_information_bits",
     "dense_ladder",
     "entropy_bits",
+    "soft_distortion",
     "fit_flat",
     "fit_structured",
     "information_diagnostics",

@@ -26,3 +26,94 @@ def dense_ladder(beta_min: float, beta_max: float, step: float) -> list[float]:
         b += step
     out.append(float(beta_max))
     return sorted(set(out))
+
+
+def soft_distortion(d, beta: float, *, chunk: int = 1024) -> float:
+    """The mu-average distortion of the soft assignment with every pair as a code under a uniform
+    marginal (docs/method.md#auto-ladder):
+
+    ``D_soft(beta) = (1/n) sum_x sum_z q(z|x) d(x, z)`` with ``q(z|x) ∝ exp(-beta d(x, z))``.
+
+    It is the distortion of the Blahut-Arimoto encoder update (paper App. F, Algorithm 2) from the
+    uniform marginal over all pairs. ``D_soft(0)`` is the mean of ``d``; ``D_soft`` decreases in
+    ``beta`` (its derivative is minus the mean conditional variance of ``d``) and tends to 0.
+    ``d`` is ``(n, n)``, non-negative with zero diagonal; rows are processed ``chunk`` at a time.
+    """
+    import numpy as np
+
+    d = np.asarray(d, dtype=np.float64)
+    if d.ndim != 2 or d.shape[0] != d.shape[1] or d.shape[0] == 0:
+        raise ValueError(f"soft_distortion: d must be a non-empty square (n, n) array, got shape {d.shape}")
+    if not math.isfinite(beta) or beta < 0:
+        raise ValueError(f"soft_distortion: beta must be finite and >= 0, got {beta!r}")
+    n = d.shape[0]
+    total = 0.0
+    for i in range(0, n, chunk):
+        x = d[i : i + chunk]
+        shift = x.min(axis=1, keepdims=True)  # 0 for a metric (zero diagonal); keeps exp in range
+        w = np.exp(-beta * (x - shift))
+        total += float(((w * x).sum(axis=1) / w.sum(axis=1)).sum())
+    return total / n
+
+
+AUTO_BISECTION_RTOL = 1e-7
+"""Relative width at which the bisection for beta* stops (docs/method.md#auto-ladder)."""
+
+
+def _ceil_two_digits(x: float) -> float:
+    """The smallest number with two significant decimal digits that is >= ``x * (1 - 1e-6)``
+    (so that a beta* a hair below such a number, within the bisection's tolerance, rounds to it)."""
+    x = x * (1.0 - 1e-6)
+    e = math.floor(math.log10(x)) - 1
+    m = math.ceil(round(x / 10.0**e, 9))
+    if m >= 100:
+        m, e = 10, e + 1
+    return float(f"{m}e{e}")
+
+
+def auto_beta_max(d, distortion_fraction: float = 0.01) -> tuple[float, dict]:
+    """beta_max of the auto ladder rule (docs/method.md#auto-ladder) and what it was derived from.
+
+    ``beta* = min {beta : D_soft(beta) <= f D_soft(0)}`` (``f = distortion_fraction``; unique
+    since ``D_soft`` is continuous and decreasing) is bracketed by doubling from ``1 / mean(d)``
+    and bisected to a relative width of :data:`AUTO_BISECTION_RTOL`; ``beta_max`` is the upper end
+    of the final bracket rounded up to two significant digits (:func:`_ceil_two_digits`). It scales
+    as ``1 / scale`` of ``d`` (up to that rounding). Returns ``(beta_max, info)``; ``beta_max = 0``
+    when ``d`` is identically 0 (every pair at distance 0: one code suffices at any beta).
+    """
+    import numpy as np
+
+    if not (0.0 < distortion_fraction < 1.0):
+        raise ValueError(f"auto_beta_max: distortion_fraction must be in (0, 1), got {distortion_fraction!r}")
+    d = np.asarray(d, dtype=np.float64)
+    d0 = soft_distortion(d, 0.0)
+    info = {"mean_d": d0, "max_d": float(d.max()), "distortion_fraction": float(distortion_fraction)}
+    if d0 <= 0.0:
+        return 0.0, {**info, "beta_star": 0.0, "soft_distortion_at_beta_max": 0.0}
+    target = distortion_fraction * d0
+    hi = 1.0 / d0
+    while soft_distortion(d, hi) > target:
+        hi *= 2.0
+    lo = hi / 2.0 if hi > 1.0 / d0 else 0.0
+    while hi - lo > AUTO_BISECTION_RTOL * hi:
+        mid = 0.5 * (lo + hi)
+        if soft_distortion(d, mid) > target:
+            lo = mid
+        else:
+            hi = mid
+    beta_max = _ceil_two_digits(hi)
+    return beta_max, {**info, "beta_star": hi, "soft_distortion_at_beta_max": soft_distortion(d, beta_max)}
+
+
+def auto_ladder(beta_max: float, points: int) -> list[float]:
+    """``points`` evenly spaced betas from 0 to ``beta_max``: ``round(k * beta_max / (points - 1),
+    12)`` for ``k = 0 .. points - 1`` (``[0.0]`` when ``beta_max = 0``). With ``(p_a - 1)`` a
+    multiple of ``(p_f - 1)`` every beta of the ``p_f``-point ladder is on the ``p_a``-point one."""
+    if int(points) != points or points < 2:
+        raise ValueError(f"auto_ladder: points must be an integer >= 2, got {points!r}")
+    if not math.isfinite(beta_max) or beta_max < 0:
+        raise ValueError(f"auto_ladder: beta_max must be finite and >= 0, got {beta_max!r}")
+    if beta_max == 0.0:
+        return [0.0]
+    m = int(points) - 1
+    return sorted({round(k * beta_max / m, 12) for k in range(m + 1)})

@@ -70,6 +70,12 @@ STAGES: dict[str, PipelineStage] = {
             ("ground_cost", "iterations", "final_change", "converged", "max_d"),
         ),
         PipelineStage(
+            "ladder",
+            "rdabs.stages.ladder",
+            {"fixed_betas": 1, "adaptive_betas": 1},
+            ("beta_max", "beta_star", "mean_d", "distortion_fraction"),
+        ),
+        PipelineStage(
             "rd",
             "rdabs.stages.rd",
             {"encoder": 2, "decoder": 1, "marginal": 1, "decoder_full": 1},
