@@ -4,8 +4,9 @@
 
 # --- what `snakemake` builds (override on the command line, e.g. --config variants=[paper] domains=[taxi])
 variants: [paper, exact]
-domains: [four_rooms, taxi, doorkey, sysadmin]
+domains: [four_rooms, taxi, doorkey, sysadmin]   # entries of defaults.domains (your own too, see README)
 sysadmin_n: [2, 3, 4, 5, 6, 7]
+limits: {max_job_memory_mb: 16000}   # the size guard: a domain whose job would need more is refused
 
 # --- the `paper` variant: the choices that produced the published numbers (docs/method.md#choices)
 defaults:
@@ -58,6 +59,7 @@ defaults:
     outer_stop: decoder        # decoder | objective (Algorithm 2's "objective changes by at most eps")
     objective_eps: 1.0e-6
     merge_duplicates: false    # docs/method.md#choice-duplicates
+    auto_ladder: {fixed_points: 11, adaptive_points: 21, distortion_fraction: 0.01}  # ladders written `auto` (docs/method.md#auto-ladder)
   plan:
     residual: grounded         # grounded | abstract (docs/method.md#choice-residual)
     switch_error: mu_average   # mu_average | worst_case (docs/method.md#choice-switching-error)

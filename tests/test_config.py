@@ -8,11 +8,17 @@ import yaml
 
 from rdabs.config import (
     ConfigError,
+    check_config_files,
+    deep_merge,
+    domain_gamma,
     domain_ids,
+    duplicate_keys,
     expand_ladder,
     format_beta,
+    ladder_specs,
     ladders,
     load_schema,
+    preflight,
     resolve_variant,
     validate_config,
 )
@@ -92,7 +98,9 @@ def test_unknown_variant_and_top_level(cfg, schema):
         validate_config(bad, schema)
     bad = copy.deepcopy(cfg)
     bad["domains"] = ["taxi", "chess"]
-    with pytest.raises(ConfigError, match=r"domains\[1\]: 'chess' is not allowed"):
+    with pytest.raises(
+        ConfigError, match=r"domains\[1\]: unknown domain 'chess'; the config defines \['doorkey', 'four_rooms'"
+    ):
         validate_config(bad, schema)
 
 
@@ -156,3 +164,191 @@ def test_every_config_key_has_a_description(cfg, schema):
         path = f"defaults.domains.taxi.{key}" if key.startswith("metric.") else f"defaults.{key}"
         assert "Published:" in desc[path], path
         assert len(short_name(desc[path])) < 70, path
+
+
+# ----------------------------------------------------------------------------------------------
+# user domains (entries with a source), the selection, the pre-flight checks
+
+
+def _with_examples(cfg):
+    return deep_merge(cfg, yaml.safe_load(open(ROOT / "config.examples.yaml")))
+
+
+def _user(cfg, name, source, mdp, **extra):
+    c = copy.deepcopy(cfg)
+    block = copy.deepcopy(c["defaults"]["domains"]["taxi"])
+    block["metric"]["wasserstein"] = "auto"
+    block.update({"source": source, "mdp": mdp, **extra})
+    c["defaults"]["domains"][name] = block
+    c["domains"] = [name]
+    return c
+
+
+def test_the_examples_overlay_is_valid_and_passes_the_preflight(cfg, schema, monkeypatch):
+    monkeypatch.chdir(ROOT)  # relative paths of the overlay are relative to the working directory
+    c = validate_config(_with_examples(cfg), schema)
+    preflight(c)
+    assert domain_ids(c) == ["frozenlake8", "cliffwalking", "random_sparse", "die_selection", "maze", "sysadmin_ring"]
+    exact = resolve_variant(c, "exact")
+    assert domain_gamma(exact, "random_sparse") is None and domain_gamma(exact, "maze") == 0.95
+    assert ladder_specs(exact, "maze") == {"fixed": "auto", "adaptive": "auto"}
+
+
+def test_described_keys_of_the_paper_domains_come_from_the_registry(schema):
+    frag = schema["$defs"]["mdp_four_rooms"]
+    assert frag["properties"]["slip"]["description"].startswith("Four Rooms slip probability")
+    assert schema["properties"]["sysadmin_n"]["description"].startswith("SysAdmin ring sizes")
+    assert set(schema["$defs"]["domain"]["properties"]["source"]["enum"]) == {
+        "four_rooms", "taxi", "doorkey", "sysadmin", "gymnasium", "file", "prism"
+    }  # fmt: skip
+
+
+BAD_CONFIG = {
+    # name: (change, expected message)
+    "unknown source": (
+        lambda c: _user(c, "mine", "gymnasiun", {"id": "Taxi-v4"}),
+        r"defaults\.domains\.mine\.source: 'gymnasiun' is not allowed; allowed values: \['four_rooms', 'taxi'",
+    ),
+    "unknown source key": (
+        lambda c: _user(c, "mine", "gymnasium", {"id": "Taxi-v4", "kwarg": {}}),
+        r"defaults\.domains\.mine\.mdp: unknown key 'kwarg' for a gymnasium domain; allowed keys: \['id', 'kwargs'\]",
+    ),
+    "unknown domain in domains": (
+        lambda c: {**c, "domains": ["taxi", "lake"]},
+        r"domains\[1\]: unknown domain 'lake'; the config defines",
+    ),
+    "duplicate domain in domains": (
+        lambda c: {**c, "domains": ["taxi", "doorkey", "taxi"]},
+        r"domains\[2\]: duplicate domain 'taxi'",
+    ),
+    "domain id made twice": (
+        lambda c: {**_user(c, "sysadmin_n3", "file", {"path": "x.npz"}), "domains": ["sysadmin"]},
+        r"domain id 'sysadmin_n3' is also made by the entry 'sysadmin'",
+    ),
+    "reserved name": (
+        lambda c: _user(c, "tables", "file", {"path": "x.npz"}),
+        r"defaults\.domains\.tables: 'tables' is reserved",
+    ),
+    "bad entry name": (
+        lambda c: _user(c, "my lake", "file", {"path": "x.npz"}),
+        r"defaults\.domains: 'my lake' does not match",
+    ),
+    "entry named like a kind with another source": (
+        lambda c: _user(c, "taxi", "gymnasium", {"id": "Taxi-v4"}),
+        r"defaults\.domains\.taxi\.source: the entry 'taxi' names a kind, so its source must be 'taxi' \(got 'gymnasium'\)",
+    ),
+    "restricted wasserstein": (
+        lambda c: _user(
+            c,
+            "mine",
+            "file",
+            {"path": "x.npz"},
+            metric={**c["defaults"]["domains"]["taxi"]["metric"], "wasserstein": "four_rooms_exact"},
+        ),
+        r"mine\.metric\.wasserstein: 'four_rooms_exact' only applies to four_rooms domains \(this is a file domain\)",
+    ),
+    "gamma null outside files": (
+        lambda c: _user(c, "mine", "gymnasium", {"id": "Taxi-v4"}, gamma=None),
+        r"mine\.gamma: null \(gamma from the file\) is only allowed for a file source",
+    ),
+    "empty sweep": (
+        lambda c: {**c, "domains": ["sysadmin"], "sysadmin_n": []},
+        r"config key sysadmin_n: empty, but domains selects the 'sysadmin' sweep",
+    ),
+    "bad auto ladder": (
+        lambda c: deep_merge(c, {"defaults": {"domains": {"taxi": {"rd": {"fixed_betas": "automatic"}}}}}),
+        r"taxi\.rd\.fixed_betas: 'automatic' is not a valid ladder",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_CONFIG))
+def test_bad_domain_config_is_named(cfg, schema, case):
+    change, message = BAD_CONFIG[case]
+    with pytest.raises(ConfigError, match=message):
+        validate_config(change(copy.deepcopy(cfg)), schema)
+
+
+def test_a_variant_cannot_change_a_source(cfg, schema):
+    c = _user(cfg, "mine", "file", {"path": "x.npz"})
+    c["variant_overrides"]["exact"] = deep_merge(
+        c["variant_overrides"]["exact"], {"domains": {"mine": {"source": "prism"}}}
+    )
+    with pytest.raises(
+        ConfigError, match=r"variant_overrides\.exact\.domains\.mine\.source: 'prism' differs from defaults"
+    ):
+        validate_config(c, schema)
+
+
+def test_a_variant_overrides_a_user_domain_like_any_other(cfg, schema):
+    c = _user(cfg, "mine", "gymnasium", {"id": "FrozenLake-v1", "kwargs": {"map_name": "4x4"}})
+    c["variant_overrides"]["exact"] = deep_merge(
+        c["variant_overrides"]["exact"], {"domains": {"mine": {"mdp": {"kwargs": {"is_slippery": False}}}}}
+    )
+    c = validate_config(c, schema)
+    assert resolve_variant(c, "exact")["domains"]["mine"]["mdp"]["kwargs"] == {"map_name": "4x4", "is_slippery": False}
+    assert resolve_variant(c, "paper")["domains"]["mine"]["mdp"]["kwargs"] == {"map_name": "4x4"}
+
+
+PREFLIGHT = {
+    "unknown gymnasium id": (
+        lambda c: _user(c, "mine", "gymnasium", {"id": "NoSuchEnv-v0"}),
+        r"domain 'mine' \(gymnasium source, config key defaults\.domains\.mine\.mdp\): unknown or deprecated gymnasium id 'NoSuchEnv-v0'",
+    ),
+    "environment without a transition table": (
+        lambda c: _user(c, "mine", "gymnasium", {"id": "CartPole-v1"}),
+        r"domain 'mine' .*gymnasium id 'CartPole-v1': CartPoleEnv has no toy-text transition table",
+    ),
+    "missing file": (
+        lambda c: _user(c, "mine", "file", {"path": "no/such/file.npz"}),
+        r"domain 'mine' \(file source, .*file 'no/such/file\.npz': does not exist",
+    ),
+    "missing prism file": (
+        lambda c: _user(c, "mine", "prism", {"path": "no/such/model.nm"}),
+        r"domain 'mine' \(prism source, .*file 'no/such/model\.nm': does not exist",
+    ),
+    "missing constant": (
+        lambda c: _user(c, "mine", "prism", {"path": "stormpy-examples:coin2.nm"}),
+        r"domain 'mine' \(prism source, .*undefined constant\(s\) \['K'\] must be given under 'constants'",
+    ),
+    "too large": (
+        lambda c: {**c, "domains": ["sysadmin"], "sysadmin_n": [3, 12]},
+        r"domain 'sysadmin_n12' is too large \(variant paper\): \|S\| = 4096, \|A\| = 13, n = 53248 pairs.*"
+        r"the n x n pair metric d alone is 22\.7 GB\), above limits\.max_job_memory_mb = 16000 MB",
+    ),
+    "too large for a lower limit": (
+        lambda c: {**c, "domains": ["taxi"], "limits": {"max_job_memory_mb": 500}},
+        r"domain 'taxi' is too large .*n = 3006 pairs.*; its \w+ stage needs an estimated \d+ MB .* above limits\.max_job_memory_mb = 500 MB",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(PREFLIGHT))
+def test_preflight_names_the_domain_and_the_problem(cfg, schema, case):
+    change, message = PREFLIGHT[case]
+    c = validate_config(change(copy.deepcopy(cfg)), schema)
+    with pytest.raises(ConfigError, match=message):
+        preflight(c)
+
+
+def test_preflight_checks_each_distinct_source_block_once(cfg, schema, monkeypatch):
+    from rdabs.domains import from_gymnasium
+
+    calls = []
+    monkeypatch.setattr(from_gymnasium, "check", lambda spec: calls.append(spec) or [])
+    c = validate_config(_user(cfg, "mine", "gymnasium", {"id": "FrozenLake-v1"}), schema)
+    preflight(c)  # both variants resolve to the same block
+    assert calls == [{"id": "FrozenLake-v1"}]
+    assert len(c["variants"]) == 2
+
+
+def test_duplicate_yaml_keys_are_named(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text("defaults:\n  domains:\n    lake: {source: file}\n    taxi: {}\n    lake: {source: prism}\n")
+    assert duplicate_keys(path) == [
+        f"config file {str(path)!r} line 5: key 'lake' given twice in one mapping (first on line 3); "
+        "YAML keeps only the last, so rename one (a domain name must be unique)"
+    ]
+    with pytest.raises(ConfigError, match="key 'lake' given twice"):
+        check_config_files([path])
+    assert duplicate_keys(ROOT / "config.yaml") == [] and duplicate_keys(ROOT / "config.examples.yaml") == []

@@ -13,10 +13,13 @@ from pathlib import Path
 import jsonschema
 import yaml
 
+from rdabs.domains import registry
 from rdabs.paths import format_beta
 from rdabs.rd.ladder import dense_ladder
 
-TOY_DOMAINS = ("four_rooms", "taxi", "doorkey")
+AUTO = "auto"
+"""A ladder given as ``auto``: spread from beta = 0 by the rule of docs/method.md#auto-ladder, which
+needs the domain's metric (:func:`rdabs.rd.ladder.auto_ladder`)."""
 REPO_ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_SCHEMA = REPO_ROOT / "workflow" / "schemas" / "config.schema.yaml"
 
@@ -51,8 +54,10 @@ def coerce_command_line(config: dict) -> dict:
     for key in ("variants", "domains"):
         if key in config:
             config[key] = _as_list(config[key])
-    if "sysadmin_n" in config:
-        vals = _as_list(config["sysadmin_n"])
+    for key in registry.sweeps():
+        if key not in config:
+            continue
+        vals = _as_list(config[key])
         if isinstance(vals, list):
             out = []
             for v in vals:
@@ -60,7 +65,7 @@ def coerce_command_line(config: dict) -> dict:
                     out.append(int(v))
                 except (TypeError, ValueError):
                     out.append(v)  # left for the schema to reject with a named error
-            config["sysadmin_n"] = out
+            config[key] = out
     return config
 
 
@@ -105,19 +110,60 @@ def _errors(instance, schema, prefix="") -> list[str]:
 
 
 def load_schema(path=None) -> dict:
+    """The config schema: ``workflow/schemas/config.schema.yaml`` (or ``path``) completed from the
+    domain registry (:func:`extend_schema`)."""
     path = Path(path) if path is not None else DEFAULT_SCHEMA
     with open(path) as fh:
-        return yaml.safe_load(fh)
+        return extend_schema(yaml.safe_load(fh))
+
+
+def extend_schema(schema: dict) -> dict:
+    """Add what the domain registry declares to the config schema (a new dict):
+
+    * a top-level key per sweep (``sysadmin_n``: the sizes, integers >= the sweep's minimum);
+    * the registered kinds as the values of an entry's ``source``;
+    * for each of the paper's kinds an entry of that name whose ``mdp`` block follows the kind's
+      parameter schema (so that ``defaults.domains.four_rooms.mdp.slip`` is validated and
+      described). Entries of other names are checked against their kind's schema by
+      :func:`validate_config`.
+    """
+    schema = copy.deepcopy(schema)
+    props = schema.setdefault("properties", {})
+    for key, k in registry.sweeps().items():
+        props[key] = {
+            "type": "array",
+            "items": {"type": "integer", "minimum": k.sweep.minimum},
+            "default": [],
+            "description": k.sweep.description,
+        }
+    defs = schema.setdefault("$defs", {})
+    source = defs["domain"]["properties"]["source"]
+    source["enum"] = list(registry.KINDS)
+    doms = defs["variant"]["properties"]["domains"]
+    doms["propertyNames"] = {"pattern": registry.ENTRY_PATTERN}
+    doms.setdefault("properties", {})
+    for name, k in registry.KINDS.items():
+        if k.source:
+            continue
+        frag = {key: v for key, v in k.schema().items() if key != "$schema"}
+        defs[f"mdp_{name}"] = frag
+        doms["properties"][name] = {
+            "allOf": [{"$ref": "#/$defs/domain"}, {"properties": {"mdp": {"$ref": f"#/$defs/mdp_{name}"}}}],
+            "description": frag.get("description"),
+        }
+    return schema
 
 
 def validate_config(config: dict, schema: dict | None = None) -> dict:
-    """Validate the whole config (top level, then every requested variant after merging).
+    """Validate the whole config (top level, then every variant after merging, then the domain
+    entries and the selection against the domain registry).
 
     Returns the (command-line-coerced) config. Raises :class:`ConfigError` listing every problem.
+    Checks that need a source library or a file (:func:`preflight`) are separate.
     """
     schema = schema if schema is not None else load_schema()
     config = coerce_command_line(config)
-    problems = _errors(config, schema)
+    problems = _errors(config, schema) + _kind_name_clashes(config)
     if not problems:
         overrides = config["variant_overrides"]
         for name in config["variants"]:
@@ -125,35 +171,229 @@ def validate_config(config: dict, schema: dict | None = None) -> dict:
                 problems.append(f"config key variants: unknown variant {name!r}; defined variants: {sorted(overrides)}")
         variant_schema = dict(schema["$defs"]["variant"])
         variant_schema["$defs"] = schema["$defs"]
+        in_defaults = _semantic_checks(config["defaults"], "defaults", config["defaults"])
+        problems += in_defaults
         for name, override in overrides.items():
             merged = deep_merge(config["defaults"], override or {})
-            for msg in _errors(merged, variant_schema, prefix=f"variant_overrides.{name}"):
-                problems.append(msg + " (after merging the override into `defaults`)")
-            if not problems:
-                problems += _semantic_checks(merged, f"variant_overrides.{name}")
-        if len(set(config["sysadmin_n"])) != len(config["sysadmin_n"]):
-            problems.append(f"config key sysadmin_n: duplicate values in {config['sysadmin_n']}")
+            prefix = f"variant_overrides.{name}"
+            found = [
+                m + " (after merging the override into `defaults`)" for m in _errors(merged, variant_schema, prefix)
+            ]
+            if not found:
+                # only what the override itself introduces (the defaults' problems are listed once)
+                found = [
+                    m
+                    for m in _semantic_checks(merged, prefix, config["defaults"])
+                    if m.replace(f"config key {prefix}.", "config key defaults.", 1) not in in_defaults
+                ]
+            problems += found
+        for key in registry.sweeps():
+            vals = config.get(key) or []
+            if len(set(vals)) != len(vals):
+                problems.append(f"config key {key}: duplicate values in {vals}")
+        if not problems:
+            problems += _selection_checks(config)
     if problems:
         raise ConfigError("invalid configuration:\n  " + "\n  ".join(problems))
     return config
 
 
-def _semantic_checks(resolved: dict, prefix: str) -> list[str]:
+def _kind_name_clashes(config) -> list[str]:
+    """An entry named like a kind must be of that kind (its mdp block follows that kind's schema)."""
+    entries = (config.get("defaults") or {}).get("domains") if isinstance(config.get("defaults"), dict) else None
     out = []
-    for dom, block in resolved["domains"].items():
+    for entry, block in (entries or {}).items() if isinstance(entries, dict) else ():
+        name = registry.entry_kind_name(entry, block)
+        if entry in registry.KINDS and name != entry:
+            out.append(
+                f"config key defaults.domains.{entry}.source: the entry {entry!r} names a kind, so its source must "
+                f"be {entry!r} (got {name!r}); give the domain another name"
+            )
+    return out
+
+
+def _semantic_checks(resolved: dict, prefix: str, defaults: dict) -> list[str]:
+    out = []
+    for entry, block in resolved["domains"].items():
+        where = f"{prefix}.domains.{entry}"
+        name = registry.entry_kind_name(entry, block)
+        if name not in registry.KINDS:
+            out.append(f"config key {where}.source: unknown source {name!r}; known sources: {list(registry.KINDS)}")
+            continue
+        k = registry.KINDS[name]
+        if entry in registry.RESERVED_NAMES:
+            out.append(f"config key {where}: {entry!r} is reserved (a folder of results/<variant>/); rename the domain")
+        default_block = (defaults.get("domains") or {}).get(entry, {})
+        if registry.entry_kind_name(entry, default_block) != name:
+            out.append(
+                f"config key {where}.source: {name!r} differs from defaults.domains.{entry}.source "
+                f"{registry.entry_kind_name(entry, default_block)!r}; a variant cannot change a domain's source"
+            )
+        if k.source or entry not in registry.KINDS:
+            out += k.problems(block.get("mdp") or {}, f"{where}.mdp")
+        if block.get("gamma", 0.0) is None and name != "file":
+            out.append(f"config key {where}.gamma: null (gamma from the file) is only allowed for a file source")
         for fam in ("fixed_betas", "adaptive_betas"):
             spec = block["rd"][fam]
+            if is_auto(spec):
+                continue
             if isinstance(spec, dict) and spec["max"] < spec["min"]:
-                out.append(f"config key {prefix}.domains.{dom}.rd.{fam}: max {spec['max']} < min {spec['min']}")
+                out.append(f"config key {where}.rd.{fam}: max {spec['max']} < min {spec['min']}")
                 continue
             betas = expand_ladder(spec)
             names = [format_beta(b) for b in betas]
             if len(set(names)) != len(names):
-                out.append(f"config key {prefix}.domains.{dom}.rd.{fam}: betas {betas} alias in file names {names}")
+                out.append(f"config key {where}.rd.{fam}: betas {betas} alias in file names {names}")
         wass = block["metric"]["wasserstein"]
-        if wass.startswith("four_rooms") and dom != "four_rooms":
-            out.append(f"config key {prefix}.domains.{dom}.metric.wasserstein: {wass!r} only applies to four_rooms")
+        owner = registry.restricted_wasserstein().get(wass)
+        if owner is not None and owner != name:
+            out.append(
+                f"config key {where}.metric.wasserstein: {wass!r} only applies to {owner} domains "
+                f"(this is a {name} domain); use 'auto' or 'exact_ot'"
+            )
     return out
+
+
+def _selection_checks(config: dict) -> list[str]:
+    """The ``domains`` selection names defined entries, once each; sweeps have sizes; no two
+    entries give the same domain id."""
+    out = []
+    entries = config["defaults"]["domains"]
+    seen = set()
+    for i, name in enumerate(config["domains"]):
+        if name in seen:
+            out.append(f"config key domains[{i}]: duplicate domain {name!r}")
+        seen.add(name)
+        if name not in entries:
+            out.append(
+                f"config key domains[{i}]: unknown domain {name!r}; the config defines {sorted(entries)} "
+                "(add an entry under defaults.domains)"
+            )
+            continue
+        k = registry.entry_kind(name, entries[name])
+        if k.sweep is not None and not config.get(k.sweep.config_key):
+            out.append(
+                f"config key {k.sweep.config_key}: empty, but domains selects the {name!r} sweep; list its sizes"
+            )
+    ids: dict[str, str] = {}
+    for entry in entries:
+        if registry.entry_kind_name(entry, entries[entry]) not in registry.KINDS:
+            continue
+        for d in registry.entry_domains(config, entry):
+            if d.id in ids:
+                out.append(
+                    f"config key defaults.domains.{entry}: domain id {d.id!r} is also made by the entry "
+                    f"{ids[d.id]!r}; rename one of them"
+                )
+            ids[d.id] = entry
+    return out
+
+
+def memory_limit_mb(config: dict) -> float:
+    """``limits.max_job_memory_mb`` of the config (its schema default when absent)."""
+    from rdabs.sizing import DEFAULT_LIMIT_MB
+
+    return float((config.get("limits") or {}).get("max_job_memory_mb", DEFAULT_LIMIT_MB))
+
+
+def domain_gamma(resolved: dict, domain_id: str) -> float | None:
+    """The discount of a domain: its entry's ``gamma`` if given (``None``: from a file), else the
+    variant's."""
+    block = domain_block(resolved, domain_id)
+    return block["gamma"] if "gamma" in block else resolved["gamma"]
+
+
+def preflight(config: dict, variants=None) -> None:
+    """Checks of the selected domains that need more than the schema, before any job starts:
+
+    * each source's own ``check`` (unknown Gymnasium id or an environment without a transition
+      table, a missing or unreadable file, a PRISM syntax error, a missing constant or reward
+      structure, ...), once per distinct ``mdp`` block;
+    * the size guard (:mod:`rdabs.sizing`): the registry's cheap ``(S, A)`` estimate of the domain
+      against ``limits.max_job_memory_mb`` (the exact-OT term bounded with ``n`` laws when the
+      metric may solve transport problems). Domains whose size is known only after building (a
+      PRISM model) are checked by their jobs.
+
+    ``variants``: the variants to check (default: the config's ``variants``). Raises
+    :class:`ConfigError` listing every problem, each naming the domain and the config key.
+    """
+    from rdabs.sizing import ot_laws_bound, problem
+
+    limit = memory_limit_mb(config)
+    problems: list[str] = []
+    seen: set = set()
+    too_large: set = set()
+    for v in variants if variants is not None else config["variants"]:
+        resolved = resolve_variant(config, v)
+        for d in registry.selected_domains(config):
+            block = domain_block(resolved, d.id)
+            params = block.get("mdp") or {}
+            where = f"defaults.domains.{d.entry}.mdp" + ("" if v == config["variants"][0] else f" (variant {v})")
+            key = (d.kind.name, canonical(params))
+            if key not in seen:
+                seen.add(key)
+                for msg in d.kind.check(params):
+                    problems.append(f"domain {d.id!r} ({d.kind.name} source, config key {where}): {msg}")
+            shape = None if problems else d.kind.shape(params, d.size)
+            if shape is None:
+                continue
+            S, A = shape
+            wass = block["metric"]["wasserstein"]
+            spec = block["rd"]["adaptive_betas"]
+            rungs = resolved["rd"]["auto_ladder"]["adaptive_points"] if is_auto(spec) else len(expand_ladder(spec))
+            msg = problem(d.id, S, A, limit, ot_laws=ot_laws_bound(S * A, wass), rungs=rungs, where=f" (variant {v})")
+            if msg and d.id not in too_large:
+                too_large.add(d.id)
+                problems.append(msg)
+    if problems:
+        raise ConfigError("the selected domains cannot be built:\n  " + "\n  ".join(problems))
+
+
+def canonical(obj) -> str:
+    """Deterministic JSON of a config block (sorted keys), to compare blocks."""
+    import json
+
+    return json.dumps(obj, sort_keys=True, default=str)
+
+
+class _DuplicateKeyLoader(yaml.SafeLoader):
+    """A YAML loader that records every mapping key given twice (PyYAML keeps the last silently)."""
+
+    def __init__(self, stream):
+        super().__init__(stream)
+        self.duplicates: list[tuple[str, int, str]] = []
+
+    def construct_mapping(self, node, deep=False):
+        seen = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if isinstance(key, str) and key in seen:
+                self.duplicates.append((key, key_node.start_mark.line + 1, seen[key]))
+            elif isinstance(key, str):
+                seen[key] = str(key_node.start_mark.line + 1)
+        return super().construct_mapping(node, deep=deep)
+
+
+def duplicate_keys(path) -> list[str]:
+    """Messages for every key that a YAML config file gives twice in one mapping (a domain entry
+    declared twice under ``defaults.domains``, a key repeated in a block), with file and lines."""
+    loader = _DuplicateKeyLoader(Path(path).read_text())
+    try:
+        loader.get_single_data()
+    finally:
+        loader.dispose()
+    return [
+        f"config file {str(path)!r} line {line}: key {key!r} given twice in one mapping (first on line {first}); "
+        "YAML keeps only the last, so rename one (a domain name must be unique)"
+        for key, line, first in loader.duplicates
+    ]
+
+
+def check_config_files(paths) -> None:
+    """Raise :class:`ConfigError` if a config file repeats a key (:func:`duplicate_keys`)."""
+    problems = [m for p in paths for m in duplicate_keys(p)]
+    if problems:
+        raise ConfigError("invalid configuration:\n  " + "\n  ".join(problems))
 
 
 def resolve_variant(config: dict, variant: str) -> dict:
@@ -163,36 +403,47 @@ def resolve_variant(config: dict, variant: str) -> dict:
     return deep_merge(config["defaults"], config["variant_overrides"][variant] or {})
 
 
+def domains(config: dict) -> list[registry.Domain]:
+    """The selected domains (:func:`rdabs.domains.registry.selected_domains`)."""
+    return registry.selected_domains(config)
+
+
 def domain_ids(config: dict) -> list[str]:
-    """Artifact domain ids: four_rooms, taxi, doorkey, sysadmin_n<N>... in config order."""
-    out = []
-    for d in config["domains"]:
-        if d == "sysadmin":
-            out += [f"sysadmin_n{n}" for n in config["sysadmin_n"]]
-        else:
-            out.append(d)
-    return out
+    """Artifact domain ids of the selection, in the registry's order (four_rooms, taxi, doorkey,
+    sysadmin_n<N>..., then the outside sources)."""
+    return [d.id for d in registry.selected_domains(config)]
 
 
-def domain_kind(domain_id: str) -> tuple[str, dict]:
-    """``('sysadmin', {'n': 5})`` for ``sysadmin_n5``; ``(name, {})`` otherwise."""
-    if domain_id.startswith("sysadmin_n"):
-        try:
-            return "sysadmin", {"n": int(domain_id[len("sysadmin_n") :])}
-        except ValueError:
-            raise ConfigError(f"bad sysadmin domain id {domain_id!r} (expected sysadmin_n<N>)") from None
-    if domain_id in TOY_DOMAINS:
-        return domain_id, {}
-    raise ConfigError(f"unknown domain id {domain_id!r}")
+def domain_entry(resolved: dict, domain_id: str) -> str:
+    """The config entry (key of ``domains``) that gives the domain ``domain_id``: the id itself,
+    or the sweep entry whose ids it matches (``sysadmin`` for ``sysadmin_n5``)."""
+    entries = resolved["domains"]
+    if domain_id in entries:
+        return domain_id
+    for entry, block in entries.items():
+        k = registry.KINDS.get(registry.entry_kind_name(entry, block))
+        if k is not None and k.sweep is not None and k.sweep.parse(entry, domain_id) is not None:
+            return entry
+    raise ConfigError(f"unknown domain id {domain_id!r}; the config's entries are {sorted(entries)}")
 
 
 def domain_block(resolved: dict, domain_id: str) -> dict:
-    kind, _ = domain_kind(domain_id)
-    return resolved["domains"][kind]
+    """The config block (``mdp``, ``metric``, ``rd``, ``plan``, ...) of domain ``domain_id``."""
+    return resolved["domains"][domain_entry(resolved, domain_id)]
+
+
+def is_auto(spec) -> bool:
+    """Whether a ladder spec is ``auto`` (docs/method.md#auto-ladder)."""
+    return isinstance(spec, str) and spec == AUTO
 
 
 def expand_ladder(spec) -> list[float]:
-    """A beta ladder from a list or a ``{min, max, step}`` dense-ladder rule (docs/method.md#ladders)."""
+    """A beta ladder from a list or a ``{min, max, step}`` dense-ladder rule (docs/method.md#ladders).
+
+    An ``auto`` ladder depends on the metric and cannot be expanded here (:class:`ConfigError`);
+    see :func:`rdabs.rd.ladder.auto_ladder`."""
+    if is_auto(spec):
+        raise ConfigError("an 'auto' ladder is derived from the domain's metric (docs/method.md#auto-ladder)")
     if isinstance(spec, dict):
         try:
             return dense_ladder(float(spec["min"]), float(spec["max"]), float(spec["step"]))
@@ -201,9 +452,15 @@ def expand_ladder(spec) -> list[float]:
     return sorted({float(b) for b in spec})
 
 
-def ladders(resolved: dict, domain_id: str) -> dict[str, list[float]]:
+def ladder_specs(resolved: dict, domain_id: str) -> dict:
+    """The two ladder specs of a domain as written in the config (lists, ranges or ``auto``)."""
     rd = domain_block(resolved, domain_id)["rd"]
-    return {"fixed": expand_ladder(rd["fixed_betas"]), "adaptive": expand_ladder(rd["adaptive_betas"])}
+    return {"fixed": rd["fixed_betas"], "adaptive": rd["adaptive_betas"]}
+
+
+def ladders(resolved: dict, domain_id: str) -> dict[str, list[float]]:
+    """Both ladders of a domain, expanded (:class:`ConfigError` for an ``auto`` one)."""
+    return {fam: expand_ladder(spec) for fam, spec in ladder_specs(resolved, domain_id).items()}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -264,18 +521,27 @@ def short_name(description: str) -> str:
 
 
 __all__ = [
+    "AUTO",
     "ConfigError",
+    "check_config_files",
     "deep_merge",
-    "validate_config",
-    "resolve_variant",
-    "domain_ids",
-    "domain_kind",
+    "duplicate_keys",
+    "domain_gamma",
+    "memory_limit_mb",
+    "preflight",
     "domain_block",
+    "domain_entry",
+    "domain_ids",
+    "domains",
     "expand_ladder",
+    "extend_schema",
     "format_beta",
+    "is_auto",
+    "ladder_specs",
     "ladders",
     "load_schema",
     "key_descriptions",
+    "resolve_variant",
     "short_name",
-    "TOY_DOMAINS",
+    "validate_config",
 ]

@@ -6,9 +6,10 @@ from pathlib import Path
 # Two BLAS threads make small matrix products ~100x slower on 2-core machines; jobs inherit this.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from rdabs import paths
-from rdabs.config import (ConfigError, domain_block, domain_ids, domain_kind, ladders, load_schema, resolve_variant,
-                          validate_config)
+from rdabs import paths, sizing
+from rdabs.config import (ConfigError, check_config_files, domain_block, domain_gamma, domain_ids, ladders, load_schema,
+                          memory_limit_mb, preflight, resolve_variant, validate_config)
+from rdabs.domains import registry
 from rdabs.paths import format_beta
 from rdabs.provenance import source_hash
 
@@ -18,10 +19,15 @@ import scheduler_patch  # noqa: E402  (Snakemake 9 scheduler spin; see workflow/
 scheduler_patch.apply()
 
 try:
+    check_config_files(dict.fromkeys(str(Path(p).resolve()) for p in workflow.configfiles))
     config = validate_config(config, load_schema(Path(workflow.basedir) / "workflow" / "schemas" / "config.schema.yaml"))
+    preflight(config)
 except ConfigError as _e:
     sys.stderr.write(f"\n{_e}\n\n")
     raise SystemExit(1)
+
+# the size guard's limit reaches every job through the environment (so changing it reruns nothing)
+os.environ[sizing.LIMIT_ENV] = str(memory_limit_mb(config))
 
 RESULTS = paths.RESULTS
 VARIANTS = list(config["variants"])
@@ -30,7 +36,7 @@ RESOLVED = {v: resolve_variant(config, v) for v in config["variant_overrides"]}
 
 wildcard_constraints:
     variant="|".join(sorted(config["variant_overrides"])),
-    domain=r"four_rooms|taxi|doorkey|sysadmin_n\d+",
+    domain=registry.ID_REGEX,
     beta=r"[0-9][0-9.e+-]*",
     family="fixed|adaptive",
 
@@ -107,12 +113,25 @@ def plan_path(variant, domain, kind, beta=None):
     return paths.path(f"plan_{kind}", variant=variant, domain=domain)
 
 
+SELECTED = registry.selected_domains(config)
+
+
+def domains_for(output):
+    """The selected domains that take part in aggregate output `output` (rdabs.domains.registry.OUTPUTS)."""
+    return [d.id for d in registry.domains_taking_part(SELECTED, output)]
+
+
 def toy_domains():
-    return [d for d in DOMAINS if not d.startswith("sysadmin")]
+    return domains_for("table1")
 
 
 def sysadmin_domains():
-    return [d for d in DOMAINS if d.startswith("sysadmin")]
+    return domains_for("sysadmin_scaling")
+
+
+def domain_of(domain_id):
+    """The config's domain with id `domain_id`; refuses an id the config does not define (named)."""
+    return registry.find_domain(config, domain_id)
 
 
 # Per-job resources for cluster schedulers, sized from measured runs (benchmarks/*.tsv, 2-core x86_64):

@@ -2,11 +2,19 @@
 
 
 def mdp_params(variant, domain):
-    kind, extra = domain_kind(domain)
-    return {"kind": kind, "build": {**dblock(variant, domain)["mdp"], **extra, "gamma": resolved(variant)["gamma"]}}
+    d = domain_of(domain)
+    return registry.mdp_params(dblock(variant, domain), d, domain_gamma(resolved(variant), domain))
+
+
+def mdp_inputs(w):
+    """The outside files a source reads (so that a changed file reruns the domain)."""
+    d = domain_of(w.domain)
+    return {"files": d.kind.files(dblock(w.variant, w.domain).get("mdp") or {})}
 
 
 rule mdp:
+    input:
+        unpack(mdp_inputs),
     output:
         h5=paths.pattern("mdp"),
     log:

@@ -6,7 +6,10 @@ description: >-
   choices behind a paper-vs-exact difference (rdabs.analysis.comparison).
 type: object
 additionalProperties: false
-required: [variants, domains, sysadmin_n, defaults, variant_overrides]
+# The domain registry (rdabs.domains.registry) adds to this schema when it is loaded
+# (rdabs.config.load_schema): the sweep size keys (sysadmin_n), the known sources and the `mdp`
+# block of each of the paper's domains.
+required: [variants, domains, defaults, variant_overrides]
 properties:
   variants:
     type: array
@@ -19,16 +22,29 @@ properties:
   domains:
     type: array
     minItems: 1
-    items: {enum: [four_rooms, taxi, doorkey, sysadmin]}
+    items: {type: string}
     description: >-
-      Domains to build. `four_rooms`, `taxi` and `doorkey` enter Table 1 and Figure 1; `sysadmin`
-      stands for one ring per entry of sysadmin_n (the scaling table, Figure 2 and Table 2).
-  sysadmin_n:
-    type: array
-    items: {type: integer, minimum: 2, maximum: 12}
-    description: >-
-      SysAdmin ring sizes. Numbers of machines N; each gives a domain sysadmin_n<N> with 2^N states and
-      N + 1 actions. The published sweep is N = 2..7.
+      Domains to build. Names of entries under defaults.domains: the paper's `four_rooms`, `taxi` and
+      `doorkey` (Table 1 and Figure 1) and `sysadmin`, which stands for one ring per entry of
+      sysadmin_n (the scaling table, Figure 2 and Table 2), or entries of your own (each with its
+      per-domain report).
+  limits:
+    type: object
+    additionalProperties: false
+    default: {max_job_memory_mb: 16000}
+    description: Resource limits. Checked before any job starts and again inside each job.
+    properties:
+      max_job_memory_mb:
+        type: integer
+        minimum: 1
+        default: 16000
+        description: >-
+          Memory limit of one job, in MB (10^6 bytes). A domain whose estimated memory for some stage
+          (the metric's n x n pair matrix and its working copies, the Blahut-Arimoto kernel, the
+          planning arrays, exact-transport pairs; rdabs.sizing) exceeds it is refused, naming the
+          domain, n and the estimate: at config validation from the domain's cheap size estimate,
+          and in each job from the size of its mdp artifact. Each rule's mem_mb comes from the same
+          estimate.
   defaults:
     $ref: "#/$defs/variant"
     description: >-
@@ -44,8 +60,11 @@ $defs:
   ladder:
     description: >-
       A beta ladder. Either a list of inverse temperatures beta >= 0 (in the raw units of the metric d,
-      which is never normalised), or an evenly spaced range {min, max, step}, both ends included.
+      which is never normalised), an evenly spaced range {min, max, step}, both ends included, or
+      `auto`: spread from beta = 0 to where the distortion is near 0, derived from the domain's metric
+      (docs/method.md#auto-ladder, parameters rd.auto_ladder).
     oneOf:
+      - const: auto
       - type: array
         minItems: 1
         items: {type: number, minimum: 0}
@@ -157,9 +176,34 @@ $defs:
     type: object
     additionalProperties: false
     required: [mdp, metric, rd, plan]
-    description: "Everything domain-specific: the MDP builder's parameters, the metric, the fits and the plan."
+    description: "Everything domain-specific: its kind, the kind's parameters, the metric, the fits and the plan."
     properties:
-      mdp: {type: object, description: "Parameters of the domain's MDP builder (rdabs.domains)."}
+      source:
+        type: string
+        description: >-
+          Domain kind. How the MDP is made: one of the paper's builders (four_rooms, taxi, doorkey,
+          sysadmin) or an outside source (gymnasium: a Gymnasium toy-text environment; file: a
+          .npz/.h5 file of arrays; prism: a PRISM model built with stormpy). Default: the entry's own
+          name (rdabs.domains.registry).
+      title:
+        type: string
+        description: >-
+          Display name. The domain's name in tables and figures (default: the entry's name, or the
+          kind's name for the paper's domains).
+      gamma:
+        type: [number, "null"]
+        minimum: 0
+        exclusiveMaximum: 1
+        description: >-
+          Discount of this domain. Overrides the variant's gamma; null (sources that store one: file)
+          takes the source's gamma.
+      mdp:
+        type: object
+        description: >-
+          Parameters of the domain's kind. The schema fragment next to the kind's module in
+          src/rdabs/domains/ (four_rooms.schema.yaml, ..., from_gymnasium.schema.yaml {id, kwargs},
+          from_file.schema.yaml {path}, from_prism.schema.yaml {path, constants, reward, sense,
+          disabled_actions, deadlocks}).
       metric: {$ref: "#/$defs/metric"}
       rd: {$ref: "#/$defs/rd_domain"}
       plan: {$ref: "#/$defs/plan_domain"}
@@ -176,94 +220,15 @@ $defs:
         description: "Discount factor. gamma of every domain's MDP, of the metric and of planning. Published: 0.95."
       domains:
         type: object
-        additionalProperties: false
-        required: [four_rooms, taxi, doorkey, sysadmin]
-        description: "Per-domain blocks (mdp, metric, rd, plan); the sysadmin block applies to every N."
-        properties:
-          four_rooms:
-            description: "Four Rooms: the 4-room grid world with a slippery move (paper App. G, \"Four Rooms\")."
-            allOf:
-              - {$ref: "#/$defs/domain"}
-              - properties:
-                  mdp:
-                    type: object
-                    additionalProperties: false
-                    properties:
-                      slip:
-                        type: number
-                        minimum: 0
-                        maximum: 1
-                        description: >-
-                          Four Rooms slip probability. With probability 1 - slip the chosen move is
-                          executed, otherwise the agent stays. Published: 0.1.
-          taxi:
-            description: "Taxi: the 5x5 taxi task (paper App. G, \"Taxi\"); its MDP has no parameters."
-            allOf:
-              - {$ref: "#/$defs/domain"}
-              - properties:
-                  mdp: {type: object, additionalProperties: false, properties: {}}
-          doorkey:
-            description: "DoorKey: the fully observable key-door-goal grid (paper App. G, \"DoorKey\")."
-            allOf:
-              - {$ref: "#/$defs/domain"}
-              - properties:
-                  mdp:
-                    type: object
-                    additionalProperties: false
-                    properties:
-                      reachable_only:
-                        type: boolean
-                        description: >-
-                          DoorKey reachable states only. false keeps the right-room states of the
-                          closed-door phases, which cannot be reached (233 states); they enter the
-                          metric, the rates and the returns. Published: false.
-          sysadmin:
-            description: "SysAdmin: the ring of N machines, one block for every N of sysadmin_n (paper App. G, \"SysAdmin\")."
-            allOf:
-              - {$ref: "#/$defs/domain"}
-              - properties:
-                  mdp:
-                    type: object
-                    additionalProperties: false
-                    required: [p_base, rho, p_recover, p_reboot, c_reboot]
-                    properties:
-                      p_base:
-                        type: number
-                        minimum: 0
-                        maximum: 1
-                        description: >-
-                          SysAdmin base survival probability. An up machine that is not rebooted stays
-                          up with probability clip(p_base - rho k, 0, 1), k its number of down ring
-                          neighbours (paper App. G, "SysAdmin"). Published: 0.95.
-                      rho:
-                        type: number
-                        minimum: 0
-                        description: >-
-                          SysAdmin neighbour penalty. The drop of the survival probability per down ring
-                          neighbour (raw count, not degree-normalised). Published: 0.15.
-                      p_recover:
-                        type: number
-                        minimum: 0
-                        maximum: 1
-                        description: >-
-                          SysAdmin recovery probability. A down machine that is not rebooted comes up
-                          with this probability. Published: 0.05.
-                      p_reboot:
-                        type: number
-                        minimum: 0
-                        maximum: 1
-                        description: >-
-                          SysAdmin reboot success probability. The rebooted machine is up next step with
-                          this probability, whatever its state. Published: 0.95.
-                      c_reboot:
-                        type: number
-                        description: >-
-                          SysAdmin reboot cost. Subtracted from the reward (1/N) sum_i x_i whenever the
-                          action is a reboot. Published: 0.2.
+        additionalProperties: {$ref: "#/$defs/domain"}
+        description: >-
+          Per-domain blocks by entry name (mdp, metric, rd, plan; a sweep's block applies to every size):
+          the paper's four_rooms, taxi, doorkey and sysadmin, whose mdp blocks follow their kinds'
+          schemas (added by the registry), and entries of your own with a source.
       rd:
         type: object
         additionalProperties: false
-        required: [tol, prune_threshold, q_floor, tie_rtol, warm_start, outer_stop, objective_eps, merge_duplicates]
+        required: [tol, prune_threshold, q_floor, tie_rtol, warm_start, outer_stop, objective_eps, merge_duplicates, auto_ladder]
         description: "The flat Blahut-Arimoto solver (paper App. F, Algorithm 2), common to all domains."
         properties:
           tol:
@@ -315,6 +280,31 @@ $defs:
               Duplicate representatives merged. true: codes that share a representative are merged (their
               encoder columns added) before planning and cost accounting; false: they count separately in
               |Z| and in the planning cost. Published: false.
+          auto_ladder:
+            type: object
+            additionalProperties: false
+            required: [fixed_points, adaptive_points, distortion_fraction]
+            description: >-
+              Auto ladder rule. The parameters of every ladder written `auto` (docs/method.md#auto-ladder).
+              Not used by the paper's ladders.
+            properties:
+              fixed_points:
+                type: integer
+                minimum: 2
+                description: Auto fixed ladder length. Number of betas, evenly spaced from 0 to beta_max.
+              adaptive_points:
+                type: integer
+                minimum: 2
+                description: >-
+                  Auto adaptive ladder length. Number of rungs, evenly spaced from 0 to beta_max; with
+                  adaptive_points - 1 a multiple of fixed_points - 1 the fixed betas are rungs of it.
+              distortion_fraction:
+                type: number
+                exclusiveMinimum: 0
+                exclusiveMaximum: 1
+                description: >-
+                  Auto ladder end point. beta_max is where the soft-assignment distortion falls to this
+                  fraction of its value at beta = 0.
       plan:
         type: object
         additionalProperties: false

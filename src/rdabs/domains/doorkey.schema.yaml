@@ -1,14 +1,12 @@
 # JSON-schema fragment (draft 2020-12) of the `mdp` block of a DoorKey domain (rdabs.domains.doorkey).
-$schema: "https://json-schema.org/draft/2020-12/schema"
-description: >-
-  DoorKey (paper App. G): a fully observable 5x5 grid with a wall, a locked door, a key and a
-  goal; the agent turns, moves forward, picks up the key and toggles the door.
+$schema: https://json-schema.org/draft/2020-12/schema
+description: 'DoorKey: the fully observable key-door-goal grid (paper App. G, "DoorKey").'
 type: object
 additionalProperties: false
 properties:
   reachable_only:
     type: boolean
     default: false
-    description: >-
-      Reachable states only. true drops the closed-door states of the right room, which no
-      trajectory from the left room reaches; false keeps them. Published: false (233 states).
+    description: 'DoorKey reachable states only. false keeps the right-room states of the closed-door
+      phases, which cannot be reached (233 states); they enter the metric, the rates and the returns.
+      Published: false.'

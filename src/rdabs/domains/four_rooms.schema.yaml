@@ -1,8 +1,6 @@
 # JSON-schema fragment (draft 2020-12) of the `mdp` block of a Four Rooms domain (rdabs.domains.four_rooms).
-$schema: "https://json-schema.org/draft/2020-12/schema"
-description: >-
-  Four Rooms (paper App. G): an 11x11 grid of four rooms joined by hallways, four goals, uniform
-  reset over all states on reaching the current goal.
+$schema: https://json-schema.org/draft/2020-12/schema
+description: 'Four Rooms: the 4-room grid world with a slippery move (paper App. G, "Four Rooms").'
 type: object
 additionalProperties: false
 properties:
@@ -11,5 +9,5 @@ properties:
     minimum: 0
     maximum: 1
     default: 0.1
-    description: >-
-      Slip probability. With this probability a move leaves the agent in place. Published: 0.1.
+    description: 'Four Rooms slip probability. With probability 1 - slip the chosen move is executed,
+      otherwise the agent stays. Published: 0.1.'

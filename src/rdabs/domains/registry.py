@@ -356,7 +356,7 @@ KINDS: dict[str, DomainKind] = {
                 description=(
                     "SysAdmin ring sizes. Numbers of machines N; each gives a domain sysadmin_n<N> with 2^N "
                     "states and N + 1 actions (the size guard, limits.max_job_memory_mb, refuses rings too "
-                    "large to compute). The published sweep is N = 2..7."
+                    "large for the memory limit). The published sweep is N = 2..7."
                 ),
             ),
             order=3,

@@ -19,7 +19,7 @@ from rdabs.analysis.table1 import (
     table1_paper_layout,
     table1_row,
 )
-from rdabs.config import domain_kind
+from rdabs.domains.registry import size_of
 from rdabs.outputs import to_markdown, write_csv, write_text
 from rdabs.plan import trace_to_dataframe
 from rdabs.rd import projected_joint
@@ -124,7 +124,7 @@ def _sysadmin_inputs(inputs):
     metric = {d: arts[0].attrs for d, arts in _by_domain(inputs["metric"], "metric").items()}
     base = _by_domain(inputs["base"], "plan")
     adapt = _by_domain(inputs["adaptive"], "plan")
-    doms = sorted(mdps, key=lambda d: domain_kind(d)[1]["n"])
+    doms = sorted(mdps, key=lambda d: size_of(mdps[d][0].params))
     return doms, mdps, metric, base, adapt
 
 
@@ -134,7 +134,7 @@ def sysadmin_scaling(inputs, outputs, params, *, variant, domain, log, results_r
     doms, mdps, metric, base, adapt = _sysadmin_inputs(inputs)
     rows, frontier = [], []
     for dom in doms:
-        N = domain_kind(dom)[1]["n"]
+        N = size_of(mdps[dom][0].params)
         a = adapt[dom][0]
         fixed_rd = _fixed_frame(rd_df, dom)
         row = scaling.sysadmin_scaling_row(
@@ -176,7 +176,7 @@ def table2(inputs, outputs, params, *, variant, domain, log, results_root):
     doms, mdps, metric, base, adapt = _sysadmin_inputs(inputs)
     per_N = []
     for dom in doms:
-        N = domain_kind(dom)[1]["n"]
+        N = size_of(mdps[dom][0].params)
         a = adapt[dom][0]
         trace = trace_to_dataframe(a.group("trace"))
         ref = selection.reference_return(trace_to_dataframe(base[dom][0].group("trace")))
