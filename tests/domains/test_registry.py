@@ -180,3 +180,48 @@ def test_reading_artifacts_loads_no_builder_and_no_outside_library():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+GRID_PRISM = (
+    "mdp\nmodule g\n  row : [{lo}..1] init 0;\n  col : [0..2] init 0;\n"
+    "  [right] col<2 -> (col'=col+1);\n  [down] row<1 -> (row'=row+1);\n"
+    "  [reset] row=1 & col=2 -> (row'=0) & (col'=0);\nendmodule\nrewards\n  [right] true : 1;\nendrewards\n"
+)
+
+
+def _grid_cases(tmp_path):
+    from rdabs.domains.labels import grid_token
+
+    m = from_file.random_sparse_mdp(6, 2, n_successors=2, seed=0)
+    labelled = from_file.write_mdp_file(
+        tmp_path / "grid.npz", m.P, m.R, 0.9, state_labels=[grid_token(s // 3, s % 3) for s in range(6)]
+    )
+    plain = from_file.write_mdp_file(tmp_path / "plain.h5", m.P, m.R, 0.9, sparse=True)
+    (tmp_path / "grid.nm").write_text(GRID_PRISM.format(lo=0))
+    (tmp_path / "neg.nm").write_text(GRID_PRISM.format(lo=-1))
+    return [
+        ("gymnasium", {"id": "FrozenLake-v1"}),
+        ("gymnasium", {"id": "CliffWalking-v1"}),
+        ("file", {"path": str(labelled)}),
+        ("file", {"path": str(plain)}),
+        ("prism", {"path": str(tmp_path / "grid.nm")}),
+        ("prism", {"path": str(tmp_path / "neg.nm")}),  # declared from -1: no tokens (though reachable >= 0)
+        ("prism", {"path": "examples/prism/sysadmin_ring_n3.nm"}),
+        ("prism", {"path": "stormpy-examples:maze_2.nm"}),
+    ]
+
+
+def test_grid_prediction_agrees_with_the_built_labels(tmp_path, monkeypatch):
+    from rdabs.domains.labels import grid_cell
+
+    monkeypatch.chdir(ROOT)
+    seen = set()
+    for name, params in _grid_cases(tmp_path):
+        k = KINDS[name]
+        m = k.build(params, name="x", gamma=0.9)
+        built = any(grid_cell(lab) is not None for lab in m.state_labels)
+        assert k.grid(params) == built, (name, params)
+        seen.add(built)
+    assert seen == {True, False}
+    assert KINDS["four_rooms"].grid({}) and not KINDS["doorkey"].grid({})
+    assert not KINDS["gymnasium"].grid({"id": "NoSuchEnv-v0"})

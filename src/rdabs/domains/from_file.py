@@ -152,6 +152,30 @@ def shape(spec: dict) -> tuple[int, int] | None:
         return None
 
 
+def has_grid(spec: dict) -> bool:
+    """Whether the file's ``state_labels`` carry grid tokens (:mod:`rdabs.domains.labels`); reads
+    that array only. False without labels or when the file cannot be read."""
+    from rdabs.domains.labels import grid_cell
+
+    if spec_problems(spec, SOURCE):
+        return False
+    path = _resolve(spec)
+    try:
+        if _suffix(path) == ".npz":
+            with np.load(path, allow_pickle=False) as arrays:
+                labels = arrays["state_labels"] if "state_labels" in arrays.files else None
+        else:
+            import h5py
+
+            with h5py.File(path, "r") as f:
+                labels = f["state_labels"][()] if "state_labels" in f else None
+        if labels is None:
+            return False
+        return any(grid_cell(v.decode() if isinstance(v, bytes) else str(v)) is not None for v in labels)
+    except Exception:  # check() and build() name the problem
+        return False
+
+
 def _read(path: Path, name: str) -> tuple[dict[str, np.ndarray], float | None]:
     """All arrays of the file, and gamma from an h5 root attribute (or ``None``)."""
     if _suffix(path) == ".npz":

@@ -119,6 +119,22 @@ def shape(spec: dict) -> tuple[int, int] | None:
     return len(table) + int(terminates), int(env.action_space.n)
 
 
+GRID_ENVS = ("FrozenLakeEnv", "CliffWalkingEnv", "TaxiEnv")
+"""Environment classes whose state labels carry grid tokens (:func:`_labels`)."""
+
+
+def has_grid(spec: dict) -> bool:
+    """Whether the MDP's state labels carry grid tokens (:mod:`rdabs.domains.labels`), known from
+    the environment's class without converting its table; False when it cannot be made."""
+    if spec_problems(spec, SOURCE):
+        return False
+    spec = {**DEFAULTS, **spec}
+    try:
+        return type(_make(spec["id"], spec["kwargs"])).__name__ in GRID_ENVS
+    except Exception:  # check() and build() name the problem
+        return False
+
+
 def _make_error(spec, e) -> str:
     import gymnasium
 

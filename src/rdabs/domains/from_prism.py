@@ -21,8 +21,9 @@ accepted.
 States are stormpy's (its exploration order from the initial states; ``meta["initial_states"]``).
 The state label is the valuation ``x=1,y=2,b=true`` with the variables in stormpy's order
 (Boolean variables, then integer variables, each in declaration order, globals first; variables
-stormpy removes as constant do not appear). If the model has integer variables named ``row`` and
-``col`` with non-negative values, the label starts with the grid token of
+stormpy removes as constant do not appear). If the program declares integer variables named ``row``
+and ``col`` whose lower bounds are constants >= 0 (:func:`grid_variables`, decided from the program
+alone so that :func:`has_grid` knows it before building), the label starts with the grid token of
 :mod:`rdabs.domains.labels` (``(r1,c2)/row=1,col=2,d=0``) and ``meta["grid_shape"]`` is the
 smallest grid holding every reachable cell.
 
@@ -216,6 +217,42 @@ def check(spec: dict) -> list[str]:
     return _prepare(spec)[3]
 
 
+def grid_variables(prog) -> bool:
+    """Whether program ``prog`` (constants defined) declares integer variables ``row`` and ``col``
+    whose lower bounds are constants >= 0: then every state label carries a grid token."""
+    variables = list(prog.global_integer_variables) + [v for m in prog.modules for v in m.integer_variables]
+    bounds = {}
+    for v in variables:
+        try:
+            bounds[v.name] = v.lower_bound_expression.evaluate_as_int()
+        except RuntimeError:  # a bound that depends on an undefined constant
+            bounds[v.name] = None
+    return all(bounds.get(k) is not None and bounds[k] >= 0 for k in ("row", "col"))
+
+
+def has_grid(spec: dict) -> bool:
+    """Whether the state labels will carry grid tokens (:func:`grid_variables`), found by parsing
+    the program (constants from ``spec``) without building. False when it cannot be parsed."""
+    import stormpy
+
+    prog, _, _, problems = _prepare(spec)
+    if problems:
+        return False
+    spec = {**DEFAULTS, **spec}
+    given = _given_constants(prog, spec["constants"])
+    try:
+        if given:
+            prog, _ = stormpy.instantiate_constants(prog, given)
+    except (RuntimeError, stormpy.exceptions.StormError):
+        return False
+    return grid_variables(prog)
+
+
+def _given_constants(prog, constants: dict) -> dict:
+    consts = {c.name: str(c.type) for c in prog.constants}
+    return {k: (float(v) if consts[k] not in ("int", "bool") else v) for k, v in constants.items()}
+
+
 def _frac(v) -> Fraction:
     return Fraction(str(v))
 
@@ -227,7 +264,7 @@ def _float(v) -> float:
     return int(num) / int(den) if den else float(int(num))
 
 
-def _valuation_labels(model) -> tuple[list[str], dict]:
+def _valuation_labels(model, grid: bool) -> tuple[list[str], dict]:
     sv = model.state_valuations
     variables = sorted(sv.get_all_variables(), key=lambda v: v.index)
     values = [[sv.get_value(s, v) for v in variables] for s in range(model.nr_states)]
@@ -238,12 +275,11 @@ def _valuation_labels(model) -> tuple[list[str], dict]:
 
     labels = [",".join(f"{n}={text(x)}" for n, x in zip(names, row)) for row in values]
     meta = {"variables": names, "grid_shape": None}
-    if "row" in names and "col" in names:
+    if grid and "row" in names and "col" in names:
         i, j = names.index("row"), names.index("col")
         cells = [(row[i], row[j]) for row in values]
-        if all(isinstance(r, int) and not isinstance(r, bool) and r >= 0 for cell in cells for r in cell):
-            labels = [f"{grid_token(r, c)}/{lab}" for (r, c), lab in zip(cells, labels)]
-            meta["grid_shape"] = [max(r for r, _ in cells) + 1, max(c for _, c in cells) + 1]
+        labels = [f"{grid_token(r, c)}/{lab}" for (r, c), lab in zip(cells, labels)]
+        meta["grid_shape"] = [max(r for r, _ in cells) + 1, max(c for _, c in cells) + 1]
     return labels, meta
 
 
@@ -296,8 +332,7 @@ def build(spec: dict, *, name: str, gamma: float | None):
     spec = {**DEFAULTS, **spec}
     if gamma is None:
         raise fail(name, "gamma is required: a PRISM MDP has no discount", file=file)
-    consts = {c.name: str(c.type) for c in prog.constants}
-    given = {k: (float(v) if consts[k] not in ("int", "bool") else v) for k, v in spec["constants"].items()}
+    given = _given_constants(prog, spec["constants"])
     try:
         if given:
             prog, _ = stormpy.instantiate_constants(prog, given)
@@ -312,7 +347,7 @@ def build(spec: dict, *, name: str, gamma: float | None):
     except (RuntimeError, stormpy.exceptions.StormError) as e:
         raise fail(name, f"stormpy could not build the model: {_storm_message(e)}", file=file) from None
 
-    labels, label_meta = _valuation_labels(model)
+    labels, label_meta = _valuation_labels(model, grid_variables(prog))
     S = model.nr_states
     starts = list(model.nondeterministic_choice_indices)
     choice_labeling = model.choice_labeling

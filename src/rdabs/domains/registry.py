@@ -105,6 +105,7 @@ class DomainKind:
     _check: Callable | None = field(default=None, repr=False, compare=False)
     _shape: Callable | None = field(default=None, repr=False, compare=False)
     _files: Callable | None = field(default=None, repr=False, compare=False)
+    _grid: Callable | bool = field(default=False, repr=False, compare=False)
 
     @property
     def schema_file(self) -> Path:
@@ -155,6 +156,11 @@ class DomainKind:
         if self._shape is None:
             return None
         return self._shape(dict(params), size)
+
+    def grid(self, params) -> bool:
+        """Whether the MDP's state labels carry grid tokens (:mod:`rdabs.domains.labels`), known
+        without building it (so the workflow knows before the build whether a grid map is made)."""
+        return bool(self._grid(dict(params))) if callable(self._grid) else bool(self._grid)
 
     def files(self, params) -> list[str]:
         """The outside files the build reads (a source's model or array file), resolved."""
@@ -241,6 +247,12 @@ def _shape_sysadmin(params, size):
     return 2 ** int(size), int(size) + 1
 
 
+def _grid_gymnasium(params):
+    from rdabs.domains import from_gymnasium
+
+    return from_gymnasium.has_grid(params)
+
+
 def _build_gymnasium(params, *, name, gamma, size):
     from rdabs.domains import from_gymnasium
 
@@ -257,6 +269,12 @@ def _shape_gymnasium(params, size):
     from rdabs.domains import from_gymnasium
 
     return from_gymnasium.shape(params)
+
+
+def _grid_file(params):
+    from rdabs.domains import from_file
+
+    return from_file.has_grid(params)
 
 
 def _build_file(params, *, name, gamma, size):
@@ -281,6 +299,12 @@ def _files_file(params):
     from rdabs.domains import from_file
 
     return [from_file.resolve_path(params["path"])]
+
+
+def _grid_prism(params):
+    from rdabs.domains import from_prism
+
+    return from_prism.has_grid(params)
 
 
 def _build_prism(params, *, name, gamma, size):
@@ -317,6 +341,7 @@ KINDS: dict[str, DomainKind] = {
             wasserstein=("four_rooms_exact", "four_rooms_published"),
             schematic="draw_four_rooms",
             order=0,
+            _grid=True,
             _build=_build_four_rooms,
             _shape=_shape_four_rooms,
         ),
@@ -328,6 +353,7 @@ KINDS: dict[str, DomainKind] = {
             outputs=_PAPER_GRID,
             schematic="draw_taxi",
             order=1,
+            _grid=True,
             _build=_build_taxi,
             _shape=_shape_taxi,
         ),
@@ -373,6 +399,7 @@ KINDS: dict[str, DomainKind] = {
             _build=_build_gymnasium,
             _check=_check_gymnasium,
             _shape=_shape_gymnasium,
+            _grid=_grid_gymnasium,
         ),
         DomainKind(
             "file",
@@ -385,6 +412,7 @@ KINDS: dict[str, DomainKind] = {
             _check=_check_file,
             _shape=_shape_file,
             _files=_files_file,
+            _grid=_grid_file,
         ),
         DomainKind(
             "prism",
@@ -396,6 +424,7 @@ KINDS: dict[str, DomainKind] = {
             _build=_build_prism,
             _check=_check_prism,
             _files=_files_prism,
+            _grid=_grid_prism,
         ),
     )
 }
