@@ -249,7 +249,7 @@ BAD_CONFIG = {
     ),
     "gamma null outside files": (
         lambda c: _user(c, "mine", "gymnasium", {"id": "Taxi-v4"}, gamma=None),
-        r"mine\.gamma: null \(gamma from the file\) is only allowed for a file source",
+        r"mine\.gamma: null \(the discount from the source\) is only allowed for a source that stores one \(file\); this is a gymnasium domain",
     ),
     "empty sweep": (
         lambda c: {**c, "domains": ["sysadmin"], "sysadmin_n": []},

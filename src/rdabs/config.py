@@ -231,8 +231,12 @@ def _semantic_checks(resolved: dict, prefix: str, defaults: dict) -> list[str]:
             )
         if k.source or entry not in registry.KINDS:
             out += k.problems(block.get("mdp") or {}, f"{where}.mdp")
-        if block.get("gamma", 0.0) is None and name != "file":
-            out.append(f"config key {where}.gamma: null (gamma from the file) is only allowed for a file source")
+        if block.get("gamma", 0.0) is None and not k.gamma_from_source:
+            allowed = [n for n, kk in registry.KINDS.items() if kk.gamma_from_source]
+            out.append(
+                f"config key {where}.gamma: null (the discount from the source) is only allowed for a source "
+                f"that stores one ({', '.join(allowed)}); this is a {name} domain"
+            )
         for fam in ("fixed_betas", "adaptive_betas"):
             spec = block["rd"][fam]
             if is_auto(spec):

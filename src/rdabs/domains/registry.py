@@ -89,7 +89,8 @@ class DomainKind:
     paper's builders, called with its parameters as keywords. ``outputs``: entries of
     :data:`OUTPUTS`. ``wasserstein``: metric ``wasserstein`` modes that only this kind may use
     (formulas written for its structure). ``schematic``: name of its drawer in
-    :mod:`rdabs.figures.schematics` (row 1 of Figure 1), if any.
+    :mod:`rdabs.figures.schematics` (row 1 of Figure 1), if any. ``gamma_from_source``: the source
+    can supply the discount itself (an entry's ``gamma: null``).
     """
 
     name: str
@@ -101,6 +102,7 @@ class DomainKind:
     wasserstein: tuple[str, ...] = ()
     schematic: str | None = None
     order: int = 0
+    gamma_from_source: bool = False
     _build: Callable | None = field(default=None, repr=False, compare=False)
     _check: Callable | None = field(default=None, repr=False, compare=False)
     _shape: Callable | None = field(default=None, repr=False, compare=False)
@@ -408,6 +410,7 @@ KINDS: dict[str, DomainKind] = {
             source=True,
             outputs=_OWN,
             order=5,
+            gamma_from_source=True,
             _build=_build_file,
             _check=_check_file,
             _shape=_shape_file,
