@@ -27,9 +27,26 @@ def all_modules() -> list[str]:
     return out
 
 
+class _Finder(ModuleFinder):
+    """modulefinder, except that a relative import is not skipped because an absolute import of the
+    same name failed before (``from .io import ...`` in rdabs.figures after a module's ``import io``:
+    with only the package on the path, the standard library's ``io`` is "bad", and modulefinder's
+    ``_safe_import_hook`` skips every later import named ``io``)."""
+
+    def _safe_import_hook(self, name, caller, fromlist, level=-1):
+        if level > 0 and name in self.badmodules:
+            bad = self.badmodules.pop(name)
+            try:
+                super()._safe_import_hook(name, caller, fromlist, level)
+            finally:
+                self.badmodules.setdefault(name, {}).update(bad)
+            return
+        super()._safe_import_hook(name, caller, fromlist, level)
+
+
 def bytecode_closure(module: str) -> set[str]:
     """Package modules reachable from ``module`` according to modulefinder (bytecode scan)."""
-    mf = ModuleFinder(path=[str(SRC)])  # only the package is searchable: third-party imports are skipped
+    mf = _Finder(path=[str(SRC)])  # only the package is searchable: third-party imports are skipped
     mf.import_hook(module, fromlist=["*"])
     return {m for m in mf.modules if m == "rdabs" or m.startswith("rdabs.")}
 

@@ -17,7 +17,7 @@ from rdabs.sizing import SizeError
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# One stage runner in a fresh process; prints its peak RSS (kB) after the run.
+# One stage runner in a fresh process; prints its peak resident memory (kB) after the run.
 CHILD = r"""
 import json, resource, sys
 stage, root = sys.argv[1], sys.argv[2]
@@ -39,7 +39,10 @@ elif stage == "plan":
 elif stage == "baselines":
     baselines.run(inp, {"h5": f"{base}/baselines.h5"}, {"bisimulation_decimals": 9, "homomorphism_rel_tol": 1e-8},
                   variant="v", domain="d", log=log, results_root=root)
-print(json.dumps(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss))
+# VmHWM is the peak of this process's own memory map; ru_maxrss would include the RSS of the parent
+# at fork time (Linux keeps it across execve), e.g. that of a long pytest run
+hwm = [l for l in open("/proc/self/status") if l.startswith("VmHWM:")]
+print(json.dumps(int(hwm[0].split()[1]) if hwm else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss))
 """
 
 

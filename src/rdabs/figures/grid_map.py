@@ -26,7 +26,7 @@ from matplotlib.colors import to_rgba
 
 from rdabs.domains.labels import grid_cell
 
-from ._common import C_WALL, FS_ANNOT, FS_LABEL, FS_LEGEND, FS_TITLE, fmt_beta, new_figure
+from .common import C_WALL, FS_ANNOT, FS_LABEL, FS_LEGEND, FS_TITLE, fmt_beta, new_figure
 
 __all__ = ["TIE_RTOL", "abstract_states", "grid_cells", "cell_map", "grid_map_figure"]
 
