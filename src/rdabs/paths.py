@@ -30,6 +30,14 @@ ARTIFACTS: dict[str, str] = {
     "plan_fixed": "{variant}/{domain}/plan/fixed/beta={beta}.h5",
     "plan_adaptive": "{variant}/{domain}/plan/adaptive.h5",
     "baselines": "{variant}/{domain}/baselines.h5",
+    # per variant and domain: the report of a domain outside the paper's tables (rdabs.stages.report)
+    "domain_row": "{variant}/{domain}/report/row.csv",
+    "domain_row_md": "{variant}/{domain}/report/row.md",
+    "domain_frontier": "{variant}/{domain}/report/frontier.csv",
+    "domain_traces": "{variant}/{domain}/report/traces.pdf",
+    "domain_traces_png": "{variant}/{domain}/report/traces.png",
+    "domain_grid_map": "{variant}/{domain}/report/grid_map.pdf",
+    "domain_grid_map_png": "{variant}/{domain}/report/grid_map.png",
     # per variant (tables and figures)
     "table1": "{variant}/tables/table1.csv",
     "table1_md": "{variant}/tables/table1.md",

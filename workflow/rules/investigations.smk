@@ -14,7 +14,9 @@
 # the artifacts they read, so a missing or outdated artifact is rebuilt first. The findings they
 # support are summarised in docs/findings.md.
 
-INVESTIGATED_SPLITS = [d for d in ("taxi", "doorkey") if d in DOMAINS]  # Table 1 rows whose split differs
+from rdabs.analysis.paper_values import TABLE1_SPLIT_DIFFERS
+
+INVESTIGATED_SPLITS = [d for d in TABLE1_SPLIT_DIFFERS if d in DOMAINS]  # Table 1 rows whose split differs
 
 
 def _domain_artifacts(v, d):
@@ -34,9 +36,9 @@ def _split_params(w):
 
 def _table2_params(w):
     doms = sysadmin_domains()
-    return {"variants": ["paper", "exact"], "sysadmin_n": [int(d[len("sysadmin_n"):]) for d in doms],
+    return {"variants": ["paper", "exact"], "domains": [[domain_of(d).size, d] for d in doms],
             "sysadmin_fraction": resolved("paper")["selection"]["sysadmin_fraction"], "rd": dict(resolved("paper")["rd"]),
-            "sysadmin": _rd_ladders("paper", doms[:1])[doms[0]] if doms else {}}
+            "ladders": _rd_ladders("paper", doms[:1])[doms[0]] if doms else {}}
 
 
 INVESTIGATION_INPUTS = {

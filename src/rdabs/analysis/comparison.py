@@ -38,7 +38,8 @@ import pandas as pd
 
 from rdabs.analysis.paper_values import PAPER_TABLE1, SYSADMIN_MAX_D, table2_entries
 from rdabs.analysis.scaling import STAR_QUANTITIES
-from rdabs.config import key_descriptions, short_name
+from rdabs.config import domain_entry, key_descriptions, short_name
+from rdabs.domains import registry
 from rdabs.outputs import markdown_table, to_markdown
 
 __all__ = [
@@ -315,8 +316,18 @@ def _lookup(df, col, key, q):
     return m.iloc[0][q] if not m.empty else float("nan")
 
 
-def _numbers(tables: dict, variants):
-    """(section, item, quantity, kind, table, published, {variant: value}) of every compared number.
+def _sweep_entry(resolved: dict, output: str) -> str | None:
+    """The config entry whose domains make up ``output`` (the SysAdmin sweep of the scaling table)."""
+    for entry, block in resolved["domains"].items():
+        if registry.entry_kind(entry, block).takes_part_in(output):
+            return entry
+    return None
+
+
+def _numbers(tables: dict, variants, resolved: dict):
+    """(section, item, quantity, kind, table, published, {variant: value}) of every compared number;
+    ``kind`` is the config entry the number's domain comes from (``resolved``: the first variant's
+    resolved configuration).
 
     SysAdmin ``star_<q>`` is the scaling table's ``star_<q>`` column: the selected number under each
     variant's own ``selection.sysadmin_star`` rule (applied once, by the scaling table)."""
@@ -328,13 +339,14 @@ def _numbers(tables: dict, variants):
             for q in _TABLE1_QUANTITIES:
                 vals = {v: _lookup(tables[v].get("table1"), "domain", dom, q) for v in variants}
                 yield ("Table 1", dom, q, dom, "table1", pub.get(q, float("nan")), vals)
+    sweep = _sweep_entry(resolved, "sysadmin_scaling")
     sc = tables[va].get("scaling")
     if sc is not None and tables[variants[1]].get("scaling") is not None:
         for N in sc["N"]:
             for q in _SCALING_QUANTITIES + tuple(f"star_{s}" for s in STAR_QUANTITIES):
                 pub = SYSADMIN_MAX_D.get(int(N), float("nan")) if q == "max_d" else float("nan")
                 vals = {v: _lookup(tables[v].get("scaling"), "N", N, q) for v in variants}
-                yield ("SysAdmin scaling", f"N={int(N)}", q, "sysadmin", "scaling", pub, vals)
+                yield ("SysAdmin scaling", f"N={int(N)}", q, sweep, "scaling", pub, vals)
     t2 = tables[va].get("table2")
     if t2 is not None and tables[variants[1]].get("table2") is not None:
         pub = {(side, i): p for side in ("state", "action") for i, p in enumerate(table2_entries(side), 1)}
@@ -347,11 +359,11 @@ def _numbers(tables: dict, variants):
                     if q == "factor":
                         vals = {v: ("" if _missing(x) else x) for v, x in vals.items()}
                     published = p[pi] if p else ("" if q == "factor" else float("nan"))
-                    yield ("Table 2", f"{side} #{rank}", q, "sysadmin", "table2", published, vals)
+                    yield ("Table 2", f"{side} #{rank}", q, sweep, "table2", published, vals)
     ca = tables[va].get("certificates")
     if ca is not None and tables[variants[1]].get("certificates") is not None:
         for dom in ca[ca["kind"] == "all_abstract"]["domain"]:
-            kind = "sysadmin" if str(dom).startswith("sysadmin") else dom
+            kind = domain_entry(resolved, str(dom))
             for q in ("max_ratio", "violations", "hypothesis_share"):
                 vals = {}
                 for v in variants:
@@ -360,17 +372,23 @@ def _numbers(tables: dict, variants):
                 yield ("Theorem 1 certificate", dom, q, kind, "certificate", float("nan"), vals)
 
 
-def domain_kinds(tables: dict, variant: str = "paper") -> list[str]:
-    """Domain kinds whose numbers the tables of ``variant`` hold (order: four_rooms, taxi, doorkey, sysadmin)."""
+def domain_kinds(tables: dict, variant: str, resolved: dict) -> list[str]:
+    """The config entries whose numbers the tables of ``variant`` hold (``resolved``: that
+    variant's resolved configuration), in the registry's order (four_rooms, taxi, doorkey,
+    sysadmin, then any other)."""
     t = tables.get(variant, {})
     have = set()
     if t.get("table1") is not None:
-        have |= set(t["table1"]["domain"])
+        have |= {domain_entry(resolved, str(d)) for d in t["table1"]["domain"]}
     if t.get("scaling") is not None or t.get("table2") is not None:
-        have.add("sysadmin")
+        have.add(_sweep_entry(resolved, "sysadmin_scaling"))
     if t.get("certificates") is not None:
-        have |= {"sysadmin" if str(d).startswith("sysadmin") else d for d in t["certificates"]["domain"]}
-    return [k for k in ("four_rooms", "taxi", "doorkey", "sysadmin") if k in have]
+        have |= {domain_entry(resolved, str(d)) for d in t["certificates"]["domain"]}
+    entries = list(resolved["domains"])
+    return sorted(
+        (e for e in have if e is not None),
+        key=lambda e: (registry.entry_kind(e, resolved["domains"][e]).order, entries.index(e)),
+    )
 
 
 def _describe(switched) -> str:
@@ -451,11 +469,11 @@ def compare(
     names = choice_names() if names is None else names
     va, vb = PRIMARY
     ablations = variants[2:]
-    kinds = domain_kinds(tables, va)
+    kinds = domain_kinds(tables, va, resolved[va])
     infos = {n: classify_ablation(resolved, n, kinds) for n in ablations}
     candidates = [n for n in ablations if infos[n]["role"] == "candidate"]
     rows = []
-    for section, item, q, kind, table, pub, vals in _numbers(tables, variants):
+    for section, item, q, kind, table, pub, vals in _numbers(tables, variants, resolved[va]):
         a, b = vals[va], vals[vb]
         pa, pb = _num(a), _num(b)
         row = {
@@ -694,7 +712,7 @@ def comparison_report(
     variants = list(variants)
     names = choice_names() if names is None else names
     df = compare(tables, resolved, variants, names=names, atol=atol, rel=rel)
-    kinds = domain_kinds(tables, variants[0])
+    kinds = domain_kinds(tables, variants[0], resolved[variants[0]])
     abl = ablation_table(resolved, variants, kinds, names) if len(variants) > 2 else None
     unc = uncovered_choices(resolved, variants, kinds, names)
     md = comparison_markdown(

@@ -4,6 +4,7 @@
   number of state-action pairs, the state-bisimulation and MDP-homomorphism rates and the adaptive
   rate with its state and action factors (``0.318 = 0.368 x 0.864``), all normalised as in the
   table's caption.
+* :data:`PAPER_TABLE1_LABELS` - the domain names as that table prints them.
 * :data:`PAPER_TABLE2` - the paper's Table 2 ("Representative SysAdmin factor probes", Sec. 6.2):
   the four state and four action representatives with their mean raw mutual information (bits) and
   mean relevance over N = 2..7, in the paper's order.
@@ -18,7 +19,14 @@ here.
 
 from __future__ import annotations
 
-__all__ = ["PAPER_TABLE1", "PAPER_TABLE2", "SYSADMIN_MAX_D", "table2_entries"]
+__all__ = [
+    "PAPER_TABLE1",
+    "PAPER_TABLE1_LABELS",
+    "PAPER_TABLE2",
+    "SYSADMIN_MAX_D",
+    "TABLE1_SPLIT_DIFFERS",
+    "table2_entries",
+]
 
 #: The paper's Table 1 (Sec. 6.1), keyed by domain id.
 PAPER_TABLE1: dict[str, dict[str, float]] = {
@@ -47,6 +55,13 @@ PAPER_TABLE1: dict[str, dict[str, float]] = {
         adaptive_action_rate=0.357,
     ),
 }
+
+#: Domain names as the paper's Table 1 prints them, keyed by domain id.
+PAPER_TABLE1_LABELS: dict[str, str] = {"four_rooms": "FourRooms", "taxi": "Taxi", "doorkey": "DoorKey"}
+
+#: The rows of the published Table 1 whose adaptive state/action split the `paper` variant does not
+#: reproduce (docs/findings.md; studied by the investigations table1_split_ties and table1_warm_mode).
+TABLE1_SPLIT_DIFFERS: tuple[str, ...] = ("taxi", "doorkey")
 
 #: The paper's Table 2 (Sec. 6.2): ``(side, factor id, label, bits, relevance)`` in the paper's
 #: order (rank 1..4 per side). Factor ids are those of :data:`rdabs.analysis.factor_probes.FACTOR_SPECS`.

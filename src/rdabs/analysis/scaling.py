@@ -95,6 +95,8 @@ def _check_max_d(max_d) -> float:
 def sysadmin_scaling_row(
     N: int,
     *,
+    n_states: int,
+    n_actions: int,
     adaptive_trace: pd.DataFrame,
     fixed_rd: pd.DataFrame,
     adaptive_rd: pd.DataFrame | None,
@@ -107,7 +109,8 @@ def sysadmin_scaling_row(
 ) -> dict:
     """One row of ``sysadmin_scaling.csv`` (module docstring).
 
-    The reference is ``reference_return`` or, if not given, the final base checkpoint's return
+    ``n_states``, ``n_actions``: the ring's size as its ``mdp`` artifact records it (never recomputed
+    from ``N``). The reference is ``reference_return`` or, if not given, the final base checkpoint's return
     (:func:`rdabs.analysis.selection.reference_return`). ``adaptive_rd`` holds the RD rows of the
     adaptive ladder (None: the ``in_use_*`` columns are NaN, and ``star='in_use'`` is refused).
 
@@ -123,7 +126,7 @@ def sysadmin_scaling_row(
         raise ValueError(f"star must be one of {list(STAR_RULES)}, got {star!r}")
     if star == "in_use" and adaptive_rd is None:
         raise ValueError("star='in_use' needs adaptive_rd (the RD rows of the adaptive ladder)")
-    S, A = 2**N, N + 1
+    S, A = positive_int(n_states, "n_states"), positive_int(n_actions, "n_actions")
     max_d = _check_max_d(max_d)
     if reference_return is None:
         if base_trace is None:
@@ -223,19 +226,18 @@ def rd_frontier_rows(
     fixed_rd: pd.DataFrame,
     max_d: float,
     *,
+    n_states: int,
+    n_actions: int,
     selected_fixed_beta: float | None = None,
-    n_states: int | None = None,
-    n_actions: int | None = None,
 ) -> pd.DataFrame:
     """Full RD frontier of the fixed family for one N (Figure 2B): one row per beta with ``N, beta,
     distortion, normalised_distortion, projected_bits, rate_bits, state_bits, action_bits,
     effective_size (= 2^projected_bits), total_rate, state_rate, action_rate, n_active, selected``
     (True on the row at ``selected_fixed_beta``, the nearest fixed row of the selected checkpoint)
-    and ``max_d``.
-    ``n_states``/``n_actions`` default to the SysAdmin sizes."""
+    and ``max_d``. ``n_states``, ``n_actions``: the ring's size from its ``mdp`` artifact."""
     N = positive_int(N, "N")
-    S = 2**N if n_states is None else positive_int(n_states, "n_states")
-    A = N + 1 if n_actions is None else positive_int(n_actions, "n_actions")
+    S = positive_int(n_states, "n_states")
+    A = positive_int(n_actions, "n_actions")
     max_d = _check_max_d(max_d)
     sel.require_columns(fixed_rd, ["beta", "distortion", "state_bits_projected", "action_bits_projected"], "fixed_rd")
     rows = []

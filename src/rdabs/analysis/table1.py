@@ -22,14 +22,13 @@ import numpy as np
 import pandas as pd
 
 from rdabs.analysis import selection as sel
-from rdabs.analysis.paper_values import PAPER_TABLE1
+from rdabs.analysis.paper_values import PAPER_TABLE1, PAPER_TABLE1_LABELS
 from rdabs.analysis.rates import positive_int, projected_rates
 from rdabs.outputs import format_number
 
 __all__ = [
     "TABLE1_COLUMNS",
     "TABLE1_RULES",
-    "DOMAIN_LABEL",
     "table1_row",
     "table1_frame",
     "table1_paper_layout",
@@ -203,10 +202,6 @@ def table1_frame(rows: Iterable[Mapping]) -> pd.DataFrame:
     return df[list(TABLE1_COLUMNS) + rest].reset_index(drop=True)
 
 
-#: Domain names as the paper's Table 1 prints them.
-DOMAIN_LABEL = {"four_rooms": "FourRooms", "taxi": "Taxi", "doorkey": "DoorKey"}
-
-
 def table1_paper_layout(df: pd.DataFrame, digits: int = 3) -> pd.DataFrame:
     """Table 1 in the paper's layout (strings): Domain, |S|x|A|, State bisimulation, MDP homomorphism,
     Adaptive (state x action) as ``"0.318 = 0.368 x 0.864"``."""
@@ -214,7 +209,7 @@ def table1_paper_layout(df: pd.DataFrame, digits: int = 3) -> pd.DataFrame:
     for _, r in df.iterrows():
         out.append(
             {
-                "Domain": DOMAIN_LABEL.get(r["domain"], str(r["domain"])),
+                "Domain": PAPER_TABLE1_LABELS.get(r["domain"], str(r["domain"])),
                 "|S|x|A|": str(int(r["n_pairs"])),
                 "State bisimulation": format_number(r["state_bisimulation_rate"], digits),
                 "MDP homomorphism": format_number(r["homomorphism_rate"], digits),

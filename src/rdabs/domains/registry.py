@@ -583,6 +583,29 @@ def build_from_params(params: Mapping, *, name: str):
     return k.build(kw, name=name, gamma=gamma, size=size)
 
 
+def kind_of(params: Mapping) -> DomainKind:
+    """The kind recorded in an ``mdp`` stage's params (:func:`mdp_params`)."""
+    return kind(params["kind"])
+
+
+def default_title(params: Mapping, domain_id: str) -> str:
+    """A display name from an ``mdp`` artifact's params alone: the kind's display name for the
+    paper's kinds (with ``N = <size>`` for a sweep), the domain id for a source (whose title the
+    config may set; tables and figures prefer the one the workflow passes)."""
+    k = kind_of(params)
+    if k.source:
+        return domain_id
+    n = size_of(params)
+    return k.display_name if n is None else f"{k.display_name} N = {n}"
+
+
+def order_domains(params_by_domain: Mapping[str, Mapping]) -> list[str]:
+    """Domain ids in the registry's order (kind order, then the given order), from the ``mdp``
+    params of each (``{domain id: params}``, e.g. read from the artifacts a table is made of)."""
+    ids = list(params_by_domain)
+    return sorted(ids, key=lambda d: (kind_of(params_by_domain[d]).order, ids.index(d)))
+
+
 def size_of(params: Mapping) -> int | None:
     """The sweep size recorded in an ``mdp`` stage's params (``None`` for a kind without sweep)."""
     k = kind(params["kind"])
@@ -600,6 +623,9 @@ __all__ = [
     "DomainKind",
     "Sweep",
     "build_from_params",
+    "default_title",
+    "kind_of",
+    "order_domains",
     "defined_domains",
     "domains_taking_part",
     "entry_domains",

@@ -16,6 +16,8 @@ import numpy as np
 import pandas as pd
 from matplotlib.lines import Line2D
 
+from rdabs.analysis.paper_values import PAPER_TABLE1_LABELS
+
 from .common import FS_LABEL, FS_LEGEND, FS_TICK, FS_TITLE, check_df, new_figure, no_data, style_axes
 
 __all__ = ["comparison_figure", "published_rows", "PANELS"]
@@ -47,7 +49,6 @@ _SHORT = {
     "relevance": "rel.",
     "max_d": "max d",
 }
-_DOMAIN = {"four_rooms": "FourRooms", "taxi": "Taxi", "doorkey": "DoorKey"}
 _COLS = ["section", "item", "quantity", "published", "paper", "exact"]
 C_PAPER = "#1f77b4"
 C_EXACT = "#d95f02"
@@ -74,7 +75,8 @@ def published_rows(df: pd.DataFrame, section: str, quantities) -> pd.DataFrame:
         r["item"]: r["published"] for _, r in df[(df["section"] == section) & (df["quantity"] == "factor")].iterrows()
     }
     g["label"] = [
-        f"{factor.get(i) or _DOMAIN.get(str(i), str(i))} {_SHORT.get(q, q)}" for i, q in zip(g["item"], g["quantity"])
+        f"{factor.get(i) or PAPER_TABLE1_LABELS.get(str(i), str(i))} {_SHORT.get(q, q)}"
+        for i, q in zip(g["item"], g["quantity"])
     ]
     return g.reset_index(drop=True)
 

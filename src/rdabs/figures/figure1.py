@@ -44,12 +44,9 @@ from .common import (
     place_point_labels,
     style_axes,
 )
-from .schematics import draw_domain
+from .schematics import DRAWERS, draw_schematic
 
-__all__ = ["figure1", "frontier_xy", "trace_xy", "DOMAIN_ORDER", "DISPLAY_NAMES"]
-
-DOMAIN_ORDER = ("four_rooms", "taxi", "doorkey")
-DISPLAY_NAMES = {"four_rooms": "Four Rooms", "taxi": "Taxi", "doorkey": "DoorKey"}
+__all__ = ["figure1", "frontier_xy", "trace_xy"]
 COMPUTE_AXES = ("updates", "equivalent_sweeps")
 FRONTIER_RATES = ("raw", "projected")
 _FRONTIER_COLS = {"raw": "rate_bits", "projected": "projected_bits"}
@@ -109,12 +106,37 @@ def _n_pairs(panel) -> float | None:
     return None
 
 
-def _validate_panel(i, panel):
+def _kind(name):
+    from rdabs.domains.registry import KINDS
+
+    return KINDS.get(name)
+
+
+def _schematic_of(panel) -> str | None:
+    """The panel's drawer: its ``schematic``, else that of the kind the panel is named after."""
+    if "schematic" in panel:
+        return panel["schematic"]
+    k = _kind(panel.get("name"))
+    return k.schematic if k is not None else None
+
+
+def _title_of(panel) -> str:
+    k = _kind(panel["name"])
+    return panel.get("title") or (k.display_name if k is not None else str(panel["name"]))
+
+
+def _validate_panel(i, panel, schematic: bool):
     if not isinstance(panel, Mapping):
         raise ValueError(f"panels[{i}] must be a dict, got {type(panel).__name__}")
     name = panel.get("name")
-    if name not in DOMAIN_ORDER:
-        raise ValueError(f"panels[{i}]['name'] must be one of {DOMAIN_ORDER}, got {name!r}")
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"panels[{i}]['name'] must be a non-empty domain id, got {name!r}")
+    drawer = _schematic_of(panel)
+    if schematic and drawer not in DRAWERS:
+        raise ValueError(
+            f"panels[{i}]['name'] {name!r}: no schematic to draw (panels[{i}]['schematic'] = {drawer!r}; "
+            f"known: {sorted(DRAWERS)}); draw the figure with schematic=False"
+        )
     traces = panel.get("traces") or {}
     if not isinstance(traces, Mapping):
         raise ValueError(f"panels[{i}]['traces'] must be a dict, got {type(traces).__name__}")
@@ -143,16 +165,21 @@ def figure1(
     frontier_rate: str = "raw",
     max_sweep: float = 30,
     width: float = 7.0,
+    schematic: bool = True,
 ):
     """Build Figure 1 (see the module docstring) and return the :class:`matplotlib.figure.Figure`.
 
-    ``panels``: one dict per domain column, plotted in the given order, with keys ``name``
-    (four_rooms | taxi | doorkey), ``title`` (optional display name), ``mdp`` (an
+    ``panels``: one dict per domain column, plotted in the given order, with keys ``name`` (the
+    domain id), ``title`` (optional display name; default the kind's display name when ``name`` is
+    a kind), ``schematic`` (optional: the drawer of :data:`rdabs.figures.schematics.DRAWERS`; default
+    the registry's for the kind ``name``), ``mdp`` (an
     :class:`rdabs.domains.MDP`; its ``meta`` gives the schematic and ``n_pairs`` the compute axis),
     ``frontier`` (DataFrame: beta, distortion, rate_bits, projected_bits, n_pairs), ``traces``
     (``{"base": df, "fixed": {beta: df}, "adaptive": df}``, columns sweep, beta, cost, policy_return),
     ``optimal_return`` (float), optional ``return_ylim`` ((lo, hi) for the return axis, e.g. to zoom
     on the approach to the optimum). Missing or empty items are drawn as "no data" / skipped.
+    ``schematic=False`` leaves out row 1: the lower three panels of each column (the per-domain
+    planning-trace figure of a domain without a schematic).
 
     Axes carry labels ``schematic:<name>``, ``frontier:<name>``, ``beta:<name>``, ``returns:<name>`` and
     the data artists gids (``frontier_points``, ``base``, ``fixed:<beta>``, ``adaptive``, ``optimal``,
@@ -168,16 +195,21 @@ def figure1(
     if not panels:
         raise ValueError("panels is empty: give at least one domain")
     for i, p in enumerate(panels):
-        _validate_panel(i, p)
+        _validate_panel(i, p, schematic)
 
     ncol = len(panels)
     col_w = width / 3.0
-    fig = new_figure(max(col_w * ncol, 2.6), 7.0)
-    gs = fig.add_gridspec(4, ncol, height_ratios=[1.12, 1.0, 0.36, 1.0])
+    if schematic:
+        fig = new_figure(max(col_w * ncol, 2.6), 7.0)
+        gs = fig.add_gridspec(4, ncol, height_ratios=[1.12, 1.0, 0.36, 1.0])
+    else:
+        fig = new_figure(max(col_w * ncol, 2.6), 5.0)
+        gs = fig.add_gridspec(3, ncol, height_ratios=[1.0, 0.36, 1.0])
+    r0 = 1 if schematic else 0  # grid row of the frontier
     frontier_axes = []
     for j, panel in enumerate(panels):
         name = panel["name"]
-        title = panel.get("title") or DISPLAY_NAMES[name]
+        title = _title_of(panel)
         mdp = panel.get("mdp")
         n = _n_pairs(panel)
         traces = panel.get("traces") or {}
@@ -188,23 +220,25 @@ def figure1(
             betas += list(frontier["beta"].to_numpy(float))
         colours = beta_colours(betas) if betas else {}
 
+        sub = f"|S|={mdp.n_states}, |A|={mdp.n_actions}, n={mdp.n_pairs}" if mdp is not None else ""
         # ---- row 1: schematic
-        ax0 = fig.add_subplot(gs[0, j], label=f"schematic:{name}")
-        if mdp is not None:
-            draw_domain(ax0, name, mdp)
-            sub = f"|S|={mdp.n_states}, |A|={mdp.n_actions}, n={mdp.n_pairs}"
-        else:
-            ax0.set_xticks([]), ax0.set_yticks([])
-            no_data(ax0, "no MDP")
-            sub = ""
-        ax0.set_title(title, fontsize=FS_TITLE, fontweight="bold", pad=9 if sub else 3)
-        if sub:
-            ax0.text(
-                0.5, 1.01, sub, transform=ax0.transAxes, ha="center", va="bottom", fontsize=FS_LEGEND, color="0.25"
-            )
-
+        if schematic:
+            ax0 = fig.add_subplot(gs[0, j], label=f"schematic:{name}")
+            if mdp is not None:
+                draw_schematic(ax0, _schematic_of(panel), mdp)
+            else:
+                ax0.set_xticks([]), ax0.set_yticks([])
+                no_data(ax0, "no MDP")
+            head = ax0
         # ---- row 2: frontier
-        ax1 = fig.add_subplot(gs[1, j], label=f"frontier:{name}")
+        ax1 = fig.add_subplot(gs[r0, j], label=f"frontier:{name}")
+        if not schematic:
+            head = ax1
+        head.set_title(title, fontsize=FS_TITLE, fontweight="bold", pad=9 if sub else 3)
+        if sub:
+            head.text(
+                0.5, 1.01, sub, transform=head.transAxes, ha="center", va="bottom", fontsize=FS_LEGEND, color="0.25"
+            )
         style_axes(ax1)
         ax1.set_xlabel("abstraction error $\\varepsilon$ (raw metric units)", fontsize=FS_LABEL, labelpad=1.5)
         if j == 0:
@@ -242,8 +276,8 @@ def figure1(
             )
 
         # ---- rows 3-4: beta schedule and returns
-        axb = fig.add_subplot(gs[2, j], label=f"beta:{name}")
-        axr = fig.add_subplot(gs[3, j], sharex=axb, label=f"returns:{name}")
+        axb = fig.add_subplot(gs[r0 + 1, j], label=f"beta:{name}")
+        axr = fig.add_subplot(gs[r0 + 2, j], sharex=axb, label=f"returns:{name}")
         style_axes(axb)
         style_axes(axr)
         axb.tick_params(labelbottom=False)

@@ -27,7 +27,9 @@ from matplotlib.patches import Circle, FancyArrowPatch, FancyBboxPatch, Patch, R
 from .common import C_FLOOR, C_GRID, C_WALL, FS_ANNOT, FS_LABEL, FS_LEGEND
 
 __all__ = [
+    "DRAWERS",
     "draw_domain",
+    "draw_schematic",
     "draw_four_rooms",
     "draw_taxi",
     "draw_doorkey",
@@ -267,14 +269,28 @@ def draw_doorkey(ax, mdp, *, legend: bool = True) -> None:
         )
 
 
-_DRAWERS = {"four_rooms": draw_four_rooms, "taxi": draw_taxi, "doorkey": draw_doorkey}
+DRAWERS = {f.__name__: f for f in (draw_four_rooms, draw_taxi, draw_doorkey)}
+"""The schematics of row 1 of Figure 1, by name; a domain kind names its drawer in the domain
+registry (:attr:`rdabs.domains.registry.DomainKind.schematic`)."""
 
 
-def draw_domain(ax, name: str, mdp, *, legend: bool = True) -> None:
-    """Dispatch on the domain name (``four_rooms``, ``taxi``, ``doorkey``)."""
-    if name not in _DRAWERS:
-        raise ValueError(f"no schematic for domain {name!r}; known: {sorted(_DRAWERS)}")
-    _DRAWERS[name](ax, mdp, legend=legend)
+def draw_schematic(ax, drawer: str, mdp, *, legend: bool = True) -> None:
+    """Draw ``mdp`` with the drawer named ``drawer`` (a key of :data:`DRAWERS`)."""
+    if drawer not in DRAWERS:
+        raise ValueError(f"no schematic drawer {drawer!r}; known: {sorted(DRAWERS)}")
+    DRAWERS[drawer](ax, mdp, legend=legend)
+
+
+def draw_domain(ax, kind: str, mdp, *, legend: bool = True) -> None:
+    """Draw ``mdp`` with the schematic the domain registry gives its kind ``kind``."""
+    from rdabs.domains.registry import KINDS
+
+    drawer = KINDS[kind].schematic if kind in KINDS else None
+    if drawer is None:
+        raise ValueError(
+            f"no schematic for domain kind {kind!r}; kinds with one: {sorted(k for k, v in KINDS.items() if v.schematic)}"
+        )
+    draw_schematic(ax, drawer, mdp, legend=legend)
 
 
 # --------------------------------------------------------------------------- SysAdmin ring

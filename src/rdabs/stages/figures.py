@@ -7,6 +7,7 @@ from pathlib import Path
 import pandas as pd
 
 from rdabs.analysis.scaling import STAR_QUANTITIES
+from rdabs.domains.registry import default_title, kind_of, order_domains
 from rdabs.figures import figure1 as make_figure1
 from rdabs.figures import figure2 as make_figure2
 from rdabs.figures import save_figure
@@ -15,15 +16,18 @@ from rdabs.stages.common import as_path_list
 from rdabs.stages.tables import rd_rows
 from rdabs.store import load_mdp, read_artifact
 
-TITLES = {"four_rooms": "Four Rooms", "taxi": "Taxi", "doorkey": "DoorKey"}
-
 
 def figure1(inputs, outputs, params, *, variant, domain, log, results_root):
+    """Figure 1, one column per domain in the registry's order; titles from ``params["titles"]``
+    (domain id -> display name, given by the workflow) or the kind's display name, schematics from
+    the kind's drawer (:mod:`rdabs.domains.registry`)."""
     rd_df = rd_rows(inputs["fixed_fits"])
-    mdps = {}
+    mdps, mdp_params = {}, {}
     for p in as_path_list(inputs["mdp"]):
         m = load_mdp(p)
-        mdps[read_artifact(p, "mdp").attrs["domain"]] = m
+        art = read_artifact(p, "mdp")
+        mdps[art.attrs["domain"]] = m
+        mdp_params[art.attrs["domain"]] = art.params
     traces = {d: {"fixed": {}} for d in mdps}
     optimal = {}
     for p in as_path_list(inputs["plans"]):
@@ -36,14 +40,16 @@ def figure1(inputs, outputs, params, *, variant, domain, log, results_root):
         else:
             traces[dom][kind] = df
     panels = []
-    for dom in [d for d in ("four_rooms", "taxi", "doorkey") if d in mdps]:
+    titles = params.get("titles") or {}
+    for dom in order_domains(mdp_params):
         fr = rd_df[rd_df["domain"] == dom].sort_values("beta").reset_index(drop=True).copy()
         fr["projected_bits"] = fr["state_bits_projected"] + fr["action_bits_projected"]
         fr["n_pairs"] = mdps[dom].n_pairs
         panels.append(
             {
                 "name": dom,
-                "title": TITLES[dom],
+                "title": titles.get(dom) or default_title(mdp_params[dom], dom),
+                "schematic": kind_of(mdp_params[dom]).schematic,
                 "mdp": mdps[dom],
                 "frontier": fr,
                 "traces": traces[dom],
@@ -66,7 +72,9 @@ def figure2(inputs, outputs, params, *, variant, domain, log, results_root):
     once, by :func:`rdabs.analysis.scaling.sysadmin_scaling_row`)."""
     scaling_df = pd.read_csv(inputs["scaling"])
     frontier = pd.read_csv(inputs["frontier"])
-    frontier["n_pairs"] = [(2 ** int(N)) * (int(N) + 1) for N in frontier["N"]]
+    # sizes as the mdp artifacts give them (the scaling table's n_pairs), never recomputed
+    pairs = dict(zip(scaling_df["N"].astype(int), scaling_df["n_pairs"].astype(int)))
+    frontier["n_pairs"] = [pairs[int(N)] for N in frontier["N"]]
     N = scaling_df["N"].astype(int)
     selected = pd.DataFrame({"N": N, "x": scaling_df["star_normalised_distortion"], "y": scaling_df["star_total_rate"]})
     sc = pd.DataFrame({"N": N, **{q: scaling_df[f"star_{q}"] for q in STAR_QUANTITIES}})

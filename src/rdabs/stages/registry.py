@@ -107,6 +107,7 @@ STAGES: dict[str, PipelineStage] = {
         ),
         PipelineStage("tables", "rdabs.stages.tables"),
         PipelineStage("figures", "rdabs.stages.figures"),
+        PipelineStage("report", "rdabs.stages.report"),
         PipelineStage("comparison", "rdabs.stages.comparison"),
         # research analyses of a finished run (workflow/rules/investigations.smk)
         *(

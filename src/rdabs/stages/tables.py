@@ -19,7 +19,7 @@ from rdabs.analysis.table1 import (
     table1_paper_layout,
     table1_row,
 )
-from rdabs.domains.registry import size_of
+from rdabs.domains.registry import order_domains, size_of
 from rdabs.outputs import to_markdown, write_csv, write_text
 from rdabs.plan import trace_to_dataframe
 from rdabs.rd import projected_joint
@@ -48,7 +48,8 @@ def rd_rows(paths) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def _by_domain(paths, stage):
+def by_domain(paths, stage):
+    """Artifacts of ``stage`` read from ``paths``, grouped by their recorded domain (input order kept)."""
     out = {}
     for p in as_path_list(paths):
         art = read_artifact(p, stage)
@@ -56,18 +57,20 @@ def _by_domain(paths, stage):
     return out
 
 
-def _rung_fits(plan_art, root) -> list[str]:
+def rung_fit_paths(plan_art, root) -> list[str]:
     """The rd artifacts of the rungs of an adaptive plan, in ladder order (from its recorded provenance)."""
     return [str(Path(root) / r["artifact"]) for r in plan_art.inputs["fits"]]
 
 
-def _family_frame(rd_df, paths):
+def family_frame(rd_df, paths):
+    """The rows of :func:`rd_rows` ``rd_df`` of the fits at ``paths``, in that order (a ladder)."""
     want = [str(p) for p in paths]
     idx = {p: i for i, p in enumerate(rd_df["path"])}
     return rd_df.iloc[[idx[p] for p in want]].reset_index(drop=True)
 
 
-def _fixed_frame(rd_df, domain):
+def fixed_frame(rd_df, domain):
+    """The fixed-ladder rows of ``domain`` in :func:`rd_rows` ``rd_df``, by beta."""
     f = rd_df[(rd_df["domain"] == domain) & (rd_df["family"] == "fixed")]
     return f.sort_values("beta").reset_index(drop=True)
 
@@ -75,14 +78,14 @@ def _fixed_frame(rd_df, domain):
 def table1(inputs, outputs, params, *, variant, domain, log, results_root):
     """Table 1 (docs/method.md#table1-selection): baselines and the first adaptive checkpoint reaching the optimum."""
     rd_df = rd_rows(inputs["fits"])
-    mdps = _by_domain(inputs["mdp"], "mdp")
-    base = _by_domain(inputs["baselines"], "baselines")
-    adapt = _by_domain(inputs["adaptive"], "plan")
+    mdps = by_domain(inputs["mdp"], "mdp")
+    base = by_domain(inputs["baselines"], "baselines")
+    adapt = by_domain(inputs["adaptive"], "plan")
     rows = []
-    for dom in [d for d in ("four_rooms", "taxi", "doorkey") if d in mdps]:
+    for dom in order_domains({d: arts[0].params for d, arts in mdps.items()}):
         m, b, a = mdps[dom][0], base[dom][0], adapt[dom][0]
         trace = trace_to_dataframe(a.group("trace"))
-        adaptive_rd = _family_frame(rd_df, _rung_fits(a, results_root))
+        adaptive_rd = family_frame(rd_df, rung_fit_paths(a, results_root))
         rows.append(
             table1_row(
                 dom,
@@ -93,7 +96,7 @@ def table1(inputs, outputs, params, *, variant, domain, log, results_root):
                 adaptive_trace=trace,
                 optimal_return=float(a.attrs["optimal_return"]),
                 adaptive_rd=adaptive_rd,
-                fixed_rd=_fixed_frame(rd_df, dom),
+                fixed_rd=fixed_frame(rd_df, dom),
                 rule=params["table1_rule"],
                 nearest_fixed=params["table1_nearest_fixed"],
                 tol=params["table1_tol"],
@@ -120,10 +123,10 @@ def table1(inputs, outputs, params, *, variant, domain, log, results_root):
 
 
 def _sysadmin_inputs(inputs):
-    mdps = _by_domain(inputs["mdp"], "mdp")
-    metric = {d: arts[0].attrs for d, arts in _by_domain(inputs["metric"], "metric").items()}
-    base = _by_domain(inputs["base"], "plan")
-    adapt = _by_domain(inputs["adaptive"], "plan")
+    mdps = by_domain(inputs["mdp"], "mdp")
+    metric = {d: arts[0].attrs for d, arts in by_domain(inputs["metric"], "metric").items()}
+    base = by_domain(inputs["base"], "plan")
+    adapt = by_domain(inputs["adaptive"], "plan")
     doms = sorted(mdps, key=lambda d: size_of(mdps[d][0].params))
     return doms, mdps, metric, base, adapt
 
@@ -136,12 +139,15 @@ def sysadmin_scaling(inputs, outputs, params, *, variant, domain, log, results_r
     for dom in doms:
         N = size_of(mdps[dom][0].params)
         a = adapt[dom][0]
-        fixed_rd = _fixed_frame(rd_df, dom)
+        fixed_rd = fixed_frame(rd_df, dom)
+        S, A = int(mdps[dom][0].attrs["n_states"]), int(mdps[dom][0].attrs["n_actions"])
         row = scaling.sysadmin_scaling_row(
             N,
+            n_states=S,
+            n_actions=A,
             adaptive_trace=trace_to_dataframe(a.group("trace")),
             fixed_rd=fixed_rd,
-            adaptive_rd=_family_frame(rd_df, _rung_fits(a, results_root)),
+            adaptive_rd=family_frame(rd_df, rung_fit_paths(a, results_root)),
             max_d=float(metric[dom]["max_d"]),
             base_trace=trace_to_dataframe(base[dom][0].group("trace")),
             fraction=params["sysadmin_fraction"],
@@ -150,7 +156,9 @@ def sysadmin_scaling(inputs, outputs, params, *, variant, domain, log, results_r
         )
         rows.append(row)
         frontier.append(
-            scaling.rd_frontier_rows(N, fixed_rd, float(metric[dom]["max_d"]), selected_fixed_beta=row["fixed_beta"])
+            scaling.rd_frontier_rows(
+                N, fixed_rd, float(metric[dom]["max_d"]), n_states=S, n_actions=A, selected_fixed_beta=row["fixed_beta"]
+            )
         )
     df = scaling.sysadmin_scaling_table(rows)
     write_csv(df, outputs["csv"])
@@ -184,7 +192,7 @@ def table2(inputs, outputs, params, *, variant, domain, log, results_root):
         if pick is None:
             log(f"N={N}: no adaptive checkpoint reaches {params['sysadmin_fraction']} x reference; skipped")
             continue
-        fits = _rung_fits(a, results_root)
+        fits = rung_fit_paths(a, results_root)
         fit = read_artifact(fits[int(pick["rung"])], "rd")
         if abs(float(fit.attrs["beta"]) - float(pick["beta"])) > selection.BETA_ATOL:
             raise ValueError(

@@ -40,7 +40,7 @@ def _paper(dom):
 def table1_warm_mode(arts: RunArtifacts, params: dict, *, variant: str = "paper", log=None) -> Report:
     """The report (module docstring). ``params`` as for
     :func:`rdabs.analysis.investigations.table1_split_ties.table1_split_ties`;
-    ``params['converged_domain']`` (default taxi) gets the second table."""
+    ``params['converged_domain']`` (default: the first of ``params['domains']``) gets the second table."""
     rd = params["rd"]
     fit_kw = {k: rd[k] for k in ("tol", "outer_stop", "objective_eps", "prune_threshold", "q_floor", "tie_rtol")}
     rep = Report("Table 1 split: sequential warm fits vs the stored cold fits")
@@ -83,7 +83,7 @@ def table1_warm_mode(arts: RunArtifacts, params: dict, *, variant: str = "paper"
                     }
                 )
     rep.table(pd.DataFrame(rows), digits=3)
-    dom = params.get("converged_domain", "taxi")
+    dom = params.get("converged_domain", next(iter(params["domains"]), None))
     if dom in selected and np.isfinite(selected[dom][0]):
         sel, S, A, D, block = selected[dom]
         conv, prev = [], None

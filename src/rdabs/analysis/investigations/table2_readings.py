@@ -123,11 +123,10 @@ def factor_quantities(J, N, factors):
 # sources
 
 
-def source_fits(arts: RunArtifacts, variant: str, Ns, fixed_ladder, fraction: float):
-    """N -> {source name: rd artifact} plus the selection facts."""
+def source_fits(arts: RunArtifacts, variant: str, domains: dict, fixed_ladder, fraction: float):
+    """N -> {source name: rd artifact} plus the selection facts (``domains``: N -> domain id)."""
     out, facts = {}, []
-    for N in Ns:
-        dom = f"sysadmin_n{N}"
+    for N, dom in domains.items():
         trace, plan = arts.trace(variant, dom)
         base, _ = arts.trace(variant, dom, "base")
         ref = selection.reference_return(base)
@@ -213,16 +212,18 @@ def score(vals):
 
 
 def table2_readings(arts: RunArtifacts, params: dict, *, log=None) -> Report:
-    """The report (module docstring). ``params``: ``sysadmin_n`` (the Ns), ``sysadmin_fraction``,
-    ``rd`` (the paper variant's global rd block), ``sysadmin`` (its SysAdmin rd block with the ladders
-    expanded to lists), ``variants`` (the variant read and the one shown for context)."""
-    NS = [int(n) for n in params["sysadmin_n"]]
+    """The report (module docstring). ``params``: ``domains`` (the SysAdmin rings: ``[N, domain id]``
+    pairs), ``sysadmin_fraction``,
+    ``rd`` (the paper variant's global rd block), ``ladders`` (the rd block of the rings' config entry
+    with the ladders expanded to lists), ``variants`` (the variant read and the one shown for context)."""
+    domains = {int(N): str(dom) for N, dom in params["domains"]}
+    NS = sorted(domains)
     paper_v, context_v = params.get("variants", ("paper", "exact"))
-    block, rd = params["sysadmin"], params["rd"]
+    block, rd = params["ladders"], params["rd"]
     fit_kw = {k: rd[k] for k in ("tol", "outer_stop", "objective_eps", "prune_threshold", "q_floor", "tie_rtol")}
     rep = Report("Table 2 under the readings of the factor-probe protocol")
-    fits, facts = source_fits(arts, paper_v, NS, block["fixed_betas"], params["sysadmin_fraction"])
-    fits_exact, _ = source_fits(arts, context_v, NS, block["fixed_betas"], params["sysadmin_fraction"])
+    fits, facts = source_fits(arts, paper_v, domains, block["fixed_betas"], params["sysadmin_fraction"])
+    fits_exact, _ = source_fits(arts, context_v, domains, block["fixed_betas"], params["sysadmin_fraction"])
     rep.add(f"Source abstractions per N ({paper_v} variant; in_use = the rung in use at the selected checkpoint):")
     rep.add("")
     piv = facts.pivot_table(index="N", columns="source", values="beta")
@@ -232,8 +233,9 @@ def table2_readings(arts: RunArtifacts, params: dict, *, log=None) -> Report:
     Q = {}
     tie_rules = ["lowest", "highest", "random_rep", "random_code"]
     for N in NS:
-        dom = f"sysadmin_n{N}"
-        S, A = 2**N, N + 1
+        dom = domains[N]
+        mdp = arts.mdp(paper_v, dom).attrs
+        S, A = int(mdp["n_states"]), int(mdp["n_actions"])
         factors = factor_probes.sysadmin_factors(N)
         D = arts.metric(paper_v, dom)["d"][()]
         cls = identical_column_classes(D)
