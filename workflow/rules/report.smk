@@ -21,61 +21,70 @@ def report_params(w):
     return {"title": domain_of(w.domain).title, "selection": dict(r["selection"]), "figures": dict(r["figures"])}
 
 
-def _report_rule_outputs(grid):
-    outs = {
-        "row_csv": paths.pattern("domain_row"),
-        "row_md": report(paths.pattern("domain_row_md"), caption="../report/domain_row.rst", category="Domains",
-                         subcategory="{domain}"),
-        "frontier": report(paths.pattern("domain_frontier"), caption="../report/domain_frontier.rst",
-                           category="Domains", subcategory="{domain}"),
-        "traces_pdf": paths.pattern("domain_traces"),
-        "traces_png": report(paths.pattern("domain_traces_png"), caption="../report/domain_traces.rst",
-                             category="Domains", subcategory="{domain}"),
+rule domain_report:
+    input:
+        unpack(report_inputs),
+    output:
+        row_csv=paths.pattern("domain_row"),
+        row_md=report(paths.pattern("domain_row_md"), caption="../report/domain_row.rst", category="Domains",
+                      subcategory="{domain}"),
+        frontier=report(paths.pattern("domain_frontier"), caption="../report/domain_frontier.rst",
+                        category="Domains", subcategory="{domain}"),
+        traces_pdf=paths.pattern("domain_traces"),
+        traces_png=report(paths.pattern("domain_traces_png"), caption="../report/domain_traces.rst",
+                          category="Domains", subcategory="{domain}"),
+    log:
+        paths.log_pattern("domain_row"),
+    benchmark:
+        paths.benchmark_pattern("domain_row")
+    params:
+        p=report_params,
+        root=RESULTS,
+        code=source_hash("report"),
+    threads: 1
+    resources:
+        mem_mb=mem_mb("figures"),
+        runtime=runtime("figures"),
+    script:
+        "../scripts/domain_report.py"
+
+
+def grid_map_inputs(w):
+    v, d = w.variant, w.domain
+    return {
+        "mdp": mdp_path(v, d),
+        "row": paths.path("domain_row", variant=v, domain=d),
+        "adaptive": plan_path(v, d, "adaptive"),
+        "fits": sorted({p for f in ("fixed", "adaptive") for p in family_fit_paths(v, d, f)}),
     }
-    if grid:
-        outs["grid_pdf"] = paths.pattern("domain_grid_map")
-        outs["grid_png"] = report(paths.pattern("domain_grid_map_png"), caption="../report/domain_grid_map.rst",
-                                  category="Domains", subcategory="{domain}")
-    return outs
+
+
+rule domain_grid_map:
+    input:
+        unpack(grid_map_inputs),
+    output:
+        pdf=paths.pattern("domain_grid_map"),
+        png=report(paths.pattern("domain_grid_map_png"), caption="../report/domain_grid_map.rst",
+                   category="Domains", subcategory="{domain}"),
+    log:
+        paths.log_pattern("domain_grid_map"),
+    benchmark:
+        paths.benchmark_pattern("domain_grid_map")
+    params:
+        p=lambda w: {"title": domain_of(w.domain).title},
+        root=RESULTS,
+        code=source_hash("report"),
+    threads: 1
+    resources:
+        mem_mb=mem_mb("figures"),
+        runtime=runtime("figures"),
+    script:
+        "../scripts/grid_map.py"
 
 
 def has_grid(domain):
     d = domain_of(domain)
     return d.kind.grid(dblock(VARIANTS[0], domain).get("mdp") or {})
-
-
-def _only(grid):
-    """Input function that keeps a report rule to the domains with (or without) a grid map."""
-    def check(w):
-        if has_grid(w.domain) != grid:
-            raise ValueError(f"{w.domain}: its report is made by the rule {'with' if not grid else 'without'} a grid map")
-        return []
-    return check
-
-
-for _grid in (False, True):
-    rule:
-        name:
-            "domain_report_grid" if _grid else "domain_report"
-        input:
-            _only(_grid),
-            unpack(report_inputs),
-        output:
-            **_report_rule_outputs(_grid),
-        log:
-            paths.log_pattern("domain_row"),
-        benchmark:
-            paths.benchmark_pattern("domain_row")
-        params:
-            p=report_params,
-            root=RESULTS,
-            code=source_hash("report"),
-        threads: 1
-        resources:
-            mem_mb=mem_mb("figures"),
-            runtime=runtime("figures"),
-        script:
-            "../scripts/domain_report.py"
 
 
 def report_targets(v):

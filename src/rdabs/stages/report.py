@@ -4,8 +4,8 @@ paper's tables (:mod:`rdabs.analysis.domain_report`).
 Writes ``row.csv`` / ``row.md`` (the Table-1-style row and the frontier), ``frontier.csv``,
 ``traces.pdf`` / ``.png`` (the lower three panels of a Figure 1 column: the fixed ladder's
 frontier, the adaptive beta schedule and the exact returns) and, when the job is asked for them
-(the domain's state labels carry grid tokens), ``grid_map.pdf`` / ``.png``: the abstract states at
-the selected beta over the grid.
+(:func:`grid_map`, for a domain whose state labels carry grid tokens) ``grid_map.pdf`` / ``.png``:
+the abstract states at the selected beta over the grid.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ def domain_report(inputs, outputs, params, *, variant, domain, log, results_root
     """inputs: ``mdp``, ``metric``, ``baselines``, ``base``, ``adaptive`` (plans), ``fixed_plans``
     (list), ``fits`` (every rd artifact of both ladders). params: ``title``, ``selection`` (the
     variant's block), ``figures`` (the variant's block). outputs: ``row_csv``, ``row_md``,
-    ``frontier``, ``traces_pdf``, ``traces_png`` and optionally ``grid_pdf``, ``grid_png``."""
+    ``frontier``, ``traces_pdf``, ``traces_png``."""
     mdp = load_mdp(inputs["mdp"])
     met = read_artifact(inputs["metric"], "metric").attrs
     base_art = read_artifact(inputs["baselines"], "baselines").attrs
@@ -55,7 +55,7 @@ def domain_report(inputs, outputs, params, *, variant, domain, log, results_root
         tol=choice["table1_tol"],
         log=log,
     )
-    fit_row, beta, note = selected_fit(row, adaptive_rd, fixed_rd, trace)
+    _, _, note = selected_fit(row, adaptive_rd, fixed_rd, trace)
     frontier = frontier_frame(
         fixed_rd,
         n_states=mdp.n_states,
@@ -93,15 +93,32 @@ def domain_report(inputs, outputs, params, *, variant, domain, log, results_root
     save_figure(traces, str(Path(outputs["traces_pdf"]).with_suffix("")))
     log(f"{domain}: row, frontier ({len(frontier)} betas) and traces written")
 
-    if "grid_pdf" in outputs:
-        fit = read_artifact(fit_row["path"], "rd")
-        abstract = abstract_states(fit["encoder"], fit["decoder"], mdp.n_states, mdp.n_actions)
-        gmap = grid_map_figure(
-            list(mdp.state_labels),
-            abstract,
-            grid_shape=mdp.meta.get("grid_shape"),
-            title=f"{params['title']}: abstract states",
-            beta=beta,
-        )
-        save_figure(gmap, str(Path(outputs["grid_pdf"]).with_suffix("")))
-        log(f"{domain}: grid map at beta = {beta:g} ({len(set(abstract.tolist()))} abstract states)")
+
+def grid_map(inputs, outputs, params, *, variant, domain, log, results_root):
+    """The abstract states of ``domain`` on its grid at the beta its report row's adaptive numbers
+    come from (``row.csv``: ``source_family``, ``source_beta``; the final rung when no checkpoint
+    reaches the optimum). inputs: ``mdp``, ``row``, ``adaptive`` (plan), ``fits``; params:
+    ``title``; outputs: ``pdf``, ``png``."""
+    import pandas as pd
+
+    mdp = load_mdp(inputs["mdp"])
+    row = pd.read_csv(inputs["row"]).iloc[0].to_dict()
+    adaptive = read_artifact(inputs["adaptive"], "plan")
+    rd_df = rd_rows(inputs["fits"])
+    adaptive_rd = family_frame(rd_df, rung_fit_paths(adaptive, results_root))
+    fit_row, beta, note = selected_fit(
+        row, adaptive_rd, fixed_frame(rd_df, domain), trace_to_dataframe(adaptive.group("trace"))
+    )
+    fit = read_artifact(fit_row["path"], "rd")
+    abstract = abstract_states(fit["encoder"], fit["decoder"], mdp.n_states, mdp.n_actions)
+    fig = grid_map_figure(
+        list(mdp.state_labels),
+        abstract,
+        grid_shape=mdp.meta.get("grid_shape"),
+        title=f"{params['title']}: abstract states",
+        beta=beta,
+    )
+    save_figure(fig, str(Path(outputs["pdf"]).with_suffix("")))
+    log(
+        f"{domain}: grid map at beta = {beta:g} ({len(set(abstract.tolist()))} abstract states){'; ' + note if note else ''}"
+    )
