@@ -7,6 +7,13 @@ variants: [paper, exact]
 domains: [four_rooms, taxi, doorkey, sysadmin]   # entries of defaults.domains (your own too, see README)
 sysadmin_n: [2, 3, 4, 5, 6, 7]
 limits: {max_job_memory_mb: 16000}   # the size guard: a domain whose job would need more is refused
+# threads per metric job for the exact transport solves (capped by --cores; never changes a result)
+metric_threads: 2
+
+# --- how many artifacts one job makes (no effect on any number; docs/pipeline.md#batching): SysAdmin's
+# fits and fixed-beta plans take milliseconds each, so one job per ladder; the toy domains one per job
+batch:
+  sysadmin: {rd: ladder, plan_fixed: ladder}
 
 # --- the `paper` variant: the choices that produced the published numbers (docs/method.md#choices)
 defaults:
@@ -63,6 +70,7 @@ defaults:
   plan:
     residual: grounded         # grounded | abstract (docs/method.md#choice-residual)
     switch_error: mu_average   # mu_average | worst_case (docs/method.md#choice-switching-error)
+    tie_rtol: 1.0e-9           # greedy ties: lowest action within 1e-9 * max(1, ||Q||_inf) of the max; 0 = plain argmax (docs/method.md#greedy-ties)
     value_iteration_tol: 1.0e-12
     value_iteration_max_iter: 20000
   baselines:
@@ -79,7 +87,8 @@ defaults:
     frontier_rate: raw         # raw | projected (docs/method.md#choice-frontier-rate)
     max_sweep: 30
 
-# --- variants: small overrides of `defaults`
+# --- variants: small overrides of `defaults`. Where variants share an artifact (same recipe), it is
+# computed once, under the first of them in this order (docs/pipeline.md#owners): add new variants at the end.
 variant_overrides:
   paper: {}
   exact:   # the principled choices the paper's mathematics asks for

@@ -8,6 +8,8 @@ the offending key (as a dotted path) and, where the schema lists them, the allow
 from __future__ import annotations
 
 import copy
+import math
+import reprlib
 from pathlib import Path
 
 import jsonschema
@@ -15,7 +17,7 @@ import yaml
 
 from rdabs.domains import registry
 from rdabs.paths import format_beta
-from rdabs.rd.ladder import dense_ladder
+from rdabs.rd.ladder import MAX_RUNGS, dense_ladder
 
 AUTO = "auto"
 """A ladder given as ``auto``: spread from beta = 0 by the rule of docs/method.md#auto-ladder, which
@@ -66,6 +68,11 @@ def coerce_command_line(config: dict) -> dict:
                 except (TypeError, ValueError):
                     out.append(v)  # left for the schema to reject with a named error
             config[key] = out
+    if isinstance(config.get("metric_threads"), str):
+        try:
+            config["metric_threads"] = int(config["metric_threads"])
+        except ValueError:
+            pass  # left for the schema to reject with a named error
     return config
 
 
@@ -89,11 +96,28 @@ def _describe(error: jsonschema.ValidationError, prefix: str) -> str:
     if v == "required":
         return f"config key {where}: {error.message}"
     if v == "oneOf":
+        why = _oneof_reason(error)
         return (
-            f"config key {where}: {error.instance!r} is not a valid ladder: give a list of betas, "
+            f"config key {where}: {reprlib.repr(error.instance)} is not a valid ladder{why}: give a list of betas, "
             f"e.g. [0, 5, 10], or {{min: 0, max: 10, step: 0.5}}"
         )
     return f"config key {where}: {error.message}"
+
+
+def _oneof_reason(error: jsonschema.ValidationError) -> str:
+    """`` (<key>: <problem>)`` from the ``oneOf`` member whose type matches the instance (a list
+    ladder's bad item or length, a range's bad bound), or ``""``."""
+    kind = "array" if isinstance(error.instance, list) else "object" if isinstance(error.instance, dict) else None
+    for sub in error.context or ():
+        if kind is not None and not (sub.validator == "type" and not sub.relative_path):
+            member = error.validator_value[sub.relative_schema_path[0]]
+            if member.get("type") == kind:
+                rel = _path(list(sub.relative_path)) if sub.relative_path else ""
+                msg = sub.message if len(sub.message) < 200 else f"{sub.validator} {sub.validator_value!r} violated"
+                if sub.validator == "maxItems":
+                    msg = f"{len(sub.instance)} betas, more than the limit of {sub.validator_value}"
+                return f" ({rel + ': ' if rel else ''}{msg})"
+    return ""
 
 
 def _errors(instance, schema, prefix="") -> list[str]:
@@ -121,6 +145,7 @@ def extend_schema(schema: dict) -> dict:
     """Add what the domain registry declares to the config schema (a new dict):
 
     * a top-level key per sweep (``sysadmin_n``: the sizes, integers >= the sweep's minimum);
+    * a ``batch`` key per registered kind (artifacts per job, docs/pipeline.md#batching);
     * the registered kinds as the values of an entry's ``source``;
     * for each of the paper's kinds an entry of that name whose ``mdp`` block follows the kind's
       parameter schema (so that ``defaults.domains.four_rooms.mdp.slip`` is validated and
@@ -136,6 +161,11 @@ def extend_schema(schema: dict) -> dict:
             "default": [],
             "description": k.sweep.description,
         }
+    batch = props.get("batch")
+    if isinstance(batch, dict):
+        batch.setdefault("properties", {})
+        for name in registry.KINDS:
+            batch["properties"][name] = {"$ref": "#/$defs/batch_domain"}
     defs = schema.setdefault("$defs", {})
     source = defs["domain"]["properties"]["source"]
     source["enum"] = list(registry.KINDS)
@@ -163,8 +193,19 @@ def validate_config(config: dict, schema: dict | None = None) -> dict:
     """
     schema = schema if schema is not None else load_schema()
     config = coerce_command_line(config)
-    problems = _errors(config, schema) + _kind_name_clashes(config)
+    problems = non_finite_numbers(config) + _errors(config, schema)
     if not problems:
+        problems += _kind_name_clashes(config)
+    if not problems:
+        entries = config["defaults"].get("domains") or {}
+        for entry in dict.fromkeys(config["domains"]):
+            k = registry.KINDS.get(registry.entry_kind_name(entry, entries.get(entry) or {}))
+            if k is not None and k.sweep is not None and not config.get(k.sweep.config_key):
+                key = k.sweep.config_key
+                problems.append(
+                    f"config key {key}: is empty, but domains lists {entry!r}; give at least one size "
+                    f"(e.g. {key}=[2,3]) or leave {entry!r} out of domains"
+                )
         overrides = config["variant_overrides"]
         for name in config["variants"]:
             if name not in overrides:
@@ -196,6 +237,24 @@ def validate_config(config: dict, schema: dict | None = None) -> dict:
     if problems:
         raise ConfigError("invalid configuration:\n  " + "\n  ".join(problems))
     return config
+
+
+def non_finite_numbers(config, prefix: str = "") -> list[str]:
+    """One message per NaN or infinite number anywhere in ``config`` (nested mappings and lists),
+    naming its dotted key (``defaults.domains.taxi.rd.fixed_betas[1]``). No config value may be
+    NaN or infinite: the JSON schema's bounds cannot refuse NaN (every comparison with it is false)."""
+    out = []
+    if isinstance(config, dict):
+        for k, v in config.items():
+            out += non_finite_numbers(v, f"{prefix}.{k}" if prefix else str(k))
+    elif isinstance(config, (list, tuple)):
+        for i, v in enumerate(config):
+            out += non_finite_numbers(v, f"{prefix}[{i}]")
+    elif isinstance(config, float) and not math.isfinite(config):
+        out.append(
+            f"config key {prefix or '<top level>'}: {config!r} is not a finite number (NaN and infinities are not allowed)"
+        )
+    return out
 
 
 def _kind_name_clashes(config) -> list[str]:
@@ -241,10 +300,15 @@ def _semantic_checks(resolved: dict, prefix: str, defaults: dict) -> list[str]:
             spec = block["rd"][fam]
             if is_auto(spec):
                 continue
+            key = f"{where}.rd.{fam}"
             if isinstance(spec, dict) and spec["max"] < spec["min"]:
-                out.append(f"config key {where}.rd.{fam}: max {spec['max']} < min {spec['min']}")
+                out.append(f"config key {key}: max {spec['max']} < min {spec['min']}")
                 continue
-            betas = expand_ladder(spec)
+            try:
+                betas = expand_ladder(spec)
+            except ConfigError as e:
+                out.append(f"config key {key}: {e}")
+                continue
             names = [format_beta(b) for b in betas]
             if len(set(names)) != len(names):
                 out.append(f"config key {where}.rd.{fam}: betas {betas} alias in file names {names}")
@@ -445,7 +509,8 @@ def expand_ladder(spec) -> list[float]:
     """A beta ladder from a list or a ``{min, max, step}`` dense-ladder rule (docs/method.md#ladders).
 
     An ``auto`` ladder depends on the metric and cannot be expanded here (:class:`ConfigError`);
-    see :func:`rdabs.rd.ladder.auto_ladder`."""
+    see :func:`rdabs.rd.ladder.auto_ladder`. At most :data:`rdabs.rd.ladder.MAX_RUNGS` rungs, every
+    beta finite and >= 0 (``ConfigError`` otherwise; a dense ladder is refused before it is generated)."""
     if is_auto(spec):
         raise ConfigError("an 'auto' ladder is derived from the domain's metric (docs/method.md#auto-ladder)")
     if isinstance(spec, dict):
@@ -453,7 +518,13 @@ def expand_ladder(spec) -> list[float]:
             return dense_ladder(float(spec["min"]), float(spec["max"]), float(spec["step"]))
         except ValueError as e:
             raise ConfigError(f"bad ladder {spec}: {e}") from None
-    return sorted({float(b) for b in spec})
+    betas = sorted({float(b) for b in spec})
+    bad = [b for b in betas if not (math.isfinite(b) and b >= 0)]
+    if bad:
+        raise ConfigError(f"bad ladder {list(spec)}: betas must be finite and >= 0, got {bad}")
+    if len(betas) > MAX_RUNGS:
+        raise ConfigError(f"bad ladder: {len(betas)} betas, more than the limit of {MAX_RUNGS}")
+    return betas
 
 
 def ladder_specs(resolved: dict, domain_id: str) -> dict:
@@ -532,6 +603,7 @@ __all__ = [
     "duplicate_keys",
     "domain_gamma",
     "memory_limit_mb",
+    "non_finite_numbers",
     "preflight",
     "domain_block",
     "domain_entry",

@@ -1,6 +1,6 @@
 """Helpers of the investigations (rdabs.analysis.investigations.common): the classes of exactly tied
 medoid candidates and the relabelling inside them. The investigations themselves run end to end on
-the quick workflow run (tests/workflow/test_pipeline.py)."""
+the quick workflow run (tests/workflow/test_quick_run.py)."""
 
 import numpy as np
 import pytest

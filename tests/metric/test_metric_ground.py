@@ -10,7 +10,7 @@ from hypothesis.extra.numpy import arrays
 from metric_reference import ground_ref
 
 from rdabs.metric import bottleneck_assignment, hausdorff_state_distance, state_update
-from rdabs.metric.ground import _update_hausdorff_compact, compact_actions, state_update_table
+from rdabs.metric.ground import compact_actions, state_update_table, update_hausdorff_compact
 
 
 def _random_pair_metric(S, A, seed, ties=False):
@@ -83,7 +83,7 @@ def test_table_update_and_compact_hausdorff(seed):
     cnt, oidx, orew = compact_actions(idx, R)
     assert cnt.max() < A
     np.testing.assert_allclose(
-        _update_hausdorff_compact(T, cnt, oidx, orew, 0.9), state_update(d, S, A, "hausdorff"), atol=1e-15
+        update_hausdorff_compact(T, cnt, oidx, orew, 0.9), state_update(d, S, A, "hausdorff"), atol=1e-15
     )
     assert n == d.shape[0]
 
@@ -96,5 +96,5 @@ def test_ground_errors():
         state_update(d, 4, 2, "hausdorff")
     bad = d.copy()
     bad[0, 1] = np.nan
-    with pytest.raises(ValueError, match="non-finite"):
+    with pytest.raises(ValueError, match=r"d\[0, 1\] is not finite: nan"):
         hausdorff_state_distance(bad, 3, 2)

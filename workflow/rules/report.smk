@@ -1,29 +1,12 @@
 # Per-domain reports: every domain that takes part in the registry's `domain_report` output (the
 # outside sources) gets results/<variant>/<domain>/report/: its Table-1-style row, the frontier, the
-# planning traces and, when its state labels carry grid tokens, the map of its abstract states.
-
-
-def report_inputs(w):
-    v, d = w.variant, w.domain
-    return {
-        "mdp": mdp_path(v, d),
-        "metric": metric_path(v, d),
-        "baselines": paths.path("baselines", variant=v, domain=d),
-        "base": plan_path(v, d, "base"),
-        "adaptive": plan_path(v, d, "adaptive"),
-        "fixed_plans": [plan_path(v, d, "fixed", b) for b in ladder(v, d, "fixed")],
-        "fits": sorted({p for f in ("fixed", "adaptive") for p in family_fit_paths(v, d, f)}),
-    }
-
-
-def report_params(w):
-    r = resolved(w.variant)
-    return {"title": domain_of(w.domain).title, "selection": dict(r["selection"]), "figures": dict(r["figures"])}
+# planning traces and, when its state labels carry grid tokens, the map of its abstract states. Inputs,
+# params and targets come from the plan (rdabs.pipeline.Plan, REPORT_RULES, report_targets).
 
 
 rule domain_report:
     input:
-        unpack(report_inputs),
+        unpack(job_inputs("domain_report")),
     output:
         row_csv=paths.pattern("domain_row"),
         row_md=report(paths.pattern("domain_row_md"), caption="../report/domain_row.rst", category="Domains",
@@ -38,30 +21,18 @@ rule domain_report:
     benchmark:
         paths.benchmark_pattern("domain_row")
     params:
-        p=report_params,
+        **job_params("domain_report"),
         root=RESULTS,
-        code=source_hash("report"),
     threads: 1
     resources:
-        mem_mb=mem_mb("figures"),
-        runtime=runtime("figures"),
+        **job_resources("domain_report"),
     script:
         "../scripts/domain_report.py"
 
 
-def grid_map_inputs(w):
-    v, d = w.variant, w.domain
-    return {
-        "mdp": mdp_path(v, d),
-        "row": paths.path("domain_row", variant=v, domain=d),
-        "adaptive": plan_path(v, d, "adaptive"),
-        "fits": sorted({p for f in ("fixed", "adaptive") for p in family_fit_paths(v, d, f)}),
-    }
-
-
 rule domain_grid_map:
     input:
-        unpack(grid_map_inputs),
+        unpack(job_inputs("domain_grid_map")),
     output:
         pdf=paths.pattern("domain_grid_map"),
         png=report(paths.pattern("domain_grid_map_png"), caption="../report/domain_grid_map.rst",
@@ -71,29 +42,10 @@ rule domain_grid_map:
     benchmark:
         paths.benchmark_pattern("domain_grid_map")
     params:
-        p=lambda w: {"title": domain_of(w.domain).title},
+        **job_params("domain_grid_map"),
         root=RESULTS,
-        code=source_hash("report"),
     threads: 1
     resources:
-        mem_mb=mem_mb("figures"),
-        runtime=runtime("figures"),
+        **job_resources("domain_grid_map"),
     script:
         "../scripts/grid_map.py"
-
-
-def has_grid(domain):
-    d = domain_of(domain)
-    return d.kind.grid(dblock(VARIANTS[0], domain).get("mdp") or {})
-
-
-def report_targets(v):
-    out = []
-    for d in domains_for("domain_report"):
-        out += [paths.path("domain_row", variant=v, domain=d), paths.path("domain_traces", variant=v, domain=d)]
-        if has_grid(d):
-            out.append(paths.path("domain_grid_map", variant=v, domain=d))
-    return out
-
-
-register_targets(report_targets)

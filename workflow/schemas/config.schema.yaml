@@ -3,7 +3,9 @@ description: >-
   Configuration of the rdabs reproduction pipeline (config.yaml). Every key has a description: what it
   controls, its unit, and for a method choice which option produced the published numbers. The first
   sentence of a description is the key's short name, which results/comparison.md uses when it names the
-  choices behind a paper-vs-exact difference (rdabs.analysis.comparison).
+  choices behind a paper-vs-exact difference (rdabs.analysis.comparison). Every number anywhere in the
+  config must be finite: NaN and infinities are refused before any job starts, naming the key
+  (rdabs.config.non_finite_numbers).
 type: object
 additionalProperties: false
 # The domain registry (rdabs.domains.registry) adds to this schema when it is loaded
@@ -45,6 +47,21 @@ properties:
           domain, n and the estimate: at config validation from the domain's cheap size estimate,
           and in each job from the size of its mdp artifact. Each rule's mem_mb comes from the same
           estimate.
+  metric_threads:
+    type: integer
+    minimum: 1
+    description: >-
+      Threads per metric job for the exact optimal-transport solves (Snakemake caps it at --cores).
+      The metric artifacts are byte-identical for any value, so it is not a parameter of any job.
+  batch:
+    type: object
+    additionalProperties: false
+    description: >-
+      Artifacts per job. How the RD fits and the fixed-beta plans of one ladder are grouped into jobs,
+      per domain kind (docs/pipeline.md#batching; the domain registry adds one key per kind): a SysAdmin
+      fit takes milliseconds, a job about 0.2 s of start-up. Changes no number and enters no recipe.
+      Domains with an `auto` ladder run one artifact per job.
+    properties: {}
   defaults:
     $ref: "#/$defs/variant"
     description: >-
@@ -57,16 +74,39 @@ properties:
       Per-variant overrides. For each variant name, the keys that differ from `defaults` (mappings merge
       key by key, lists and scalars replace); the merged result is validated like `defaults`.
 $defs:
+  batch_domain:
+    type: object
+    additionalProperties: false
+    description: "Artifacts per job of one domain kind."
+    properties:
+      rd:
+        $ref: "#/$defs/batch_size"
+        description: >-
+          Fits per job. The RD fits of one ladder of an owner variant that one job makes, in ladder
+          order: an integer >= 1, or `ladder` for the whole ladder. Default 1.
+      plan_fixed:
+        $ref: "#/$defs/batch_size"
+        description: >-
+          Fixed-beta plans per job. The fixed-beta plan traces of one owner variant that one job makes:
+          an integer >= 1, or `ladder` for the whole fixed ladder. Default 1.
+  batch_size:
+    description: "A number of artifacts per job: an integer >= 1, or `ladder` (all of one ladder)."
+    oneOf:
+      - {type: integer, minimum: 1}
+      - {const: ladder}
   ladder:
     description: >-
       A beta ladder. Either a list of inverse temperatures beta >= 0 (in the raw units of the metric d,
       which is never normalised), an evenly spaced range {min, max, step}, both ends included, or
       `auto`: spread from beta = 0 to where the distortion is near 0, derived from the domain's metric
-      (docs/method.md#auto-ladder, parameters rd.auto_ladder).
+      (docs/method.md#auto-ladder, parameters rd.auto_ladder). At most 10,000 rungs
+      (rdabs.rd.ladder.MAX_RUNGS): a range with more, or whose step does not advance max in floating
+      point (max + step == max), is refused before any rung is generated.
     oneOf:
       - const: auto
       - type: array
         minItems: 1
+        maxItems: 10000
         items: {type: number, minimum: 0}
       - type: object
         additionalProperties: false
@@ -245,10 +285,11 @@ $defs:
               dropped and the encoder rows renormalised (absolute probability). Published: 1e-4.
           q_floor:
             type: number
-            minimum: 0
+            exclusiveMinimum: 0
+            exclusiveMaximum: 1
             description: >-
-              Code marginal floor. Entrywise lower bound of q inside the solver (probability). Published:
-              1e-15.
+              Code marginal floor. Entrywise lower bound of q inside the solver (a probability in
+              (0, 1)). Published: 1e-15.
           tie_rtol:
             type: number
             minimum: 0
@@ -308,7 +349,7 @@ $defs:
       plan:
         type: object
         additionalProperties: false
-        required: [residual, switch_error, value_iteration_tol, value_iteration_max_iter]
+        required: [residual, switch_error, tie_rtol, value_iteration_tol, value_iteration_max_iter]
         description: "Planning and the adaptive controller (paper Sec. 4.2, App. G, 'Planning and grounding')."
         properties:
           residual:
@@ -323,6 +364,14 @@ $defs:
               Switching error. The threshold eps_i of the adaptive rule: `mu_average` the mu-average
               decoder distortion of the rung, `worst_case` the worst-case abstraction error Delta_H of
               Def. 4. Published: `mu_average`.
+          tie_rtol:
+            type: number
+            minimum: 0
+            description: >-
+              Greedy tie tolerance. The greedy policy of a checkpoint takes the lowest action index among
+              the actions within tie_rtol * max(1, max |Q|) of the state's maximum (relative to the sup
+              norm of Q), so that actions tied in exact arithmetic are not decided by rounding; 0 is the
+              plain argmax. Default: 1e-9 (the published runs used the plain argmax).
           value_iteration_tol:
             type: number
             exclusiveMinimum: 0

@@ -108,7 +108,15 @@ REPORT_QUANTITIES = {
     ),
     "SysAdmin scaling": ("selected_beta",) + tuple(f"star_{q}" for q in STAR_QUANTITIES) + ("max_d",),
     "Table 2": ("factor", "bits", "relevance"),
-    "Theorem 1 certificate": ("max_ratio", "violations", "hypothesis_share"),
+    "Theorem 1 certificate": (
+        "max_ratio",
+        "violations",
+        "hypothesis_share",
+        "lipschitz_share",
+        "informative_share",
+        "pair_violations",
+        "pair_informative_share",
+    ),
 }
 
 _TABLE1_QUANTITIES = REPORT_QUANTITIES["Table 1"] + ("adaptive_beta", "adaptive_sweep")
@@ -364,7 +372,7 @@ def _numbers(tables: dict, variants, resolved: dict):
     if ca is not None and tables[variants[1]].get("certificates") is not None:
         for dom in ca[ca["kind"] == "all_abstract"]["domain"]:
             kind = domain_entry(resolved, str(dom))
-            for q in ("max_ratio", "violations", "hypothesis_share"):
+            for q in REPORT_QUANTITIES["Theorem 1 certificate"]:
                 vals = {}
                 for v in variants:
                     c = tables[v].get("certificates")

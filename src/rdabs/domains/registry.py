@@ -62,7 +62,8 @@ class Sweep:
 
     ``param``: the builder keyword that receives the size; ``config_key``: the top-level config key
     listing the sizes; the domain id is ``<entry><infix><size>``; sizes are integers
-    ``>= minimum``.
+    ``>= minimum``; ``published``: the sizes of the paper's sweep (the aggregates over exactly
+    these keep their plain paths, :data:`rdabs.pipeline.PAPER_DOMAINS`).
     """
 
     param: str
@@ -70,6 +71,7 @@ class Sweep:
     infix: str
     minimum: int
     description: str
+    published: tuple[int, ...] = ()
 
     def domain_id(self, entry: str, size: int) -> str:
         return f"{entry}{self.infix}{int(size)}"
@@ -386,6 +388,7 @@ KINDS: dict[str, DomainKind] = {
                     "states and N + 1 actions (the size guard, limits.max_job_memory_mb, refuses rings too "
                     "large for the memory limit). The published sweep is N = 2..7."
                 ),
+                published=(2, 3, 4, 5, 6, 7),
             ),
             order=3,
             _build=_build_sysadmin,
@@ -553,6 +556,46 @@ def find_domain(config: Mapping, domain_id: str) -> Domain:
     )
 
 
+def paper_domains() -> list[Domain]:
+    """The domains of the paper's experiments, each an entry named like its kind: every builder kind
+    without sweep, and a sweep kind's published sizes (Table 1 / Figure 1 and the SysAdmin sweep)."""
+    out = []
+    for k in KINDS.values():
+        if k.source:
+            continue
+        if k.sweep is None:
+            out.append(Domain(k.name, k.name, k, None, k.display_name))
+        else:
+            out += [
+                Domain(k.sweep.domain_id(k.name, n), k.name, k, n, _title(k.name, {}, k, n)) for n in k.sweep.published
+            ]
+    return out
+
+
+def paper_domain(domain_id: str) -> Domain | None:
+    """The domain ``domain_id`` read as one of the paper's kinds in an entry named like the kind
+    (``taxi``; a sweep's id of any size, ``sysadmin_n9``), or ``None``. For reading ids without a
+    config (subset tags, artifact ids found on disk)."""
+    for k in KINDS.values():
+        if k.source:
+            continue
+        if k.sweep is None and domain_id == k.name:
+            return Domain(k.name, k.name, k, None, k.display_name)
+        if k.sweep is not None and (n := k.sweep.parse(k.name, domain_id)) is not None:
+            return Domain(domain_id, k.name, k, n, _title(k.name, {}, k, n))
+    return None
+
+
+def sweep_domain(config: Mapping, domain_id: str) -> Domain | None:
+    """``domain_id`` as a size of a sweep entry of the config, listed or not (``sysadmin_n30`` with
+    ``sysadmin_n: [2, 3]``), or ``None``; for looking up artifacts, never for building."""
+    for entry, block in _entries(config).items():
+        k = KINDS.get(entry_kind_name(entry, block))
+        if k is not None and k.sweep is not None and (n := k.sweep.parse(entry, domain_id)) is not None:
+            return Domain(domain_id, entry, k, n, _title(entry, block, k, n))
+    return None
+
+
 def domains_taking_part(domains: Sequence[Domain], output: str) -> list[Domain]:
     """The domains of ``domains`` that take part in ``output`` (order kept)."""
     return [d for d in domains if d.takes_part_in(output)]
@@ -635,9 +678,12 @@ __all__ = [
     "kind",
     "mdp_params",
     "order_key",
+    "paper_domain",
+    "paper_domains",
     "restricted_wasserstein",
     "selected_domains",
     "size_of",
     "sizes",
+    "sweep_domain",
     "sweeps",
 ]

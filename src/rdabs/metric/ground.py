@@ -31,6 +31,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from rdabs import checks
+
 GROUND_COSTS = ("same_action", "matching", "hausdorff")
 _CODES = {"same_action": 0, "matching": 1, "hausdorff": 2}
 
@@ -174,17 +176,20 @@ def _update_from_d(d, S, A, code):
     return out
 
 
-@njit(cache=True)
-def _update_from_table(T, idx, R, gamma, code):
+@njit(cache=True, nogil=True)
+def update_from_table_rows(T, idx, R, gamma, code, s_lo, s_hi, out):
+    """Rows ``s_lo <= s < s_hi`` of :func:`update_from_table` into ``out`` (both triangles): each
+    state pair (s, u), s < u, is computed by the chunk that owns s, so chunks never write the same
+    entry and the result does not depend on how the rows are split."""
     S, A = R.shape
-    out = np.zeros((S, S))
     B = np.empty((A, A))
     vals = np.empty(A * A)
     matchL = np.empty(A, np.int64)
     matchR = np.empty(A, np.int64)
     prevR = np.empty(A, np.int64)
     queue = np.empty(A + 1, np.int64)
-    for s in range(S):
+    for s in range(s_lo, s_hi):
+        out[s, s] = 0.0
         for u in range(s + 1, S):
             if code == 0:
                 v = 0.0
@@ -201,21 +206,24 @@ def _update_from_table(T, idx, R, gamma, code):
                 v = _reduce_block(B, A, code, vals, matchL, matchR, prevR, queue)
             out[s, u] = v
             out[u, s] = v
+
+
+@njit(cache=True, nogil=True)
+def update_from_table(T, idx, R, gamma, code):
+    S = R.shape[0]
+    out = np.zeros((S, S))
+    update_from_table_rows(T, idx, R, gamma, code, 0, S, out)
     return out
 
 
-@njit(cache=True)
-def _update_hausdorff_compact(T, cnt, oidx, orew, gamma):
-    """Hausdorff update on per-state *distinct* options ``(r(s,a), idx[s,a])``.
-
-    ``D_H`` only depends on the set ``{d((s,a), .)}_a``, so actions of a state with the same reward
-    and the same next-state law (e.g. blocked moves, illegal pickups) are merged beforehand.
-    """
+@njit(cache=True, nogil=True)
+def update_hausdorff_compact_rows(T, cnt, oidx, orew, gamma, s_lo, s_hi, out):
+    """Rows ``s_lo <= s < s_hi`` of :func:`update_hausdorff_compact` into ``out`` (both triangles)."""
     S = len(cnt)
     A = oidx.shape[1]
-    out = np.zeros((S, S))
     B = np.empty((A, A))
-    for s in range(S):
+    for s in range(s_lo, s_hi):
+        out[s, s] = 0.0
         ns = cnt[s]
         for u in range(s + 1, S):
             nu = cnt[u]
@@ -240,9 +248,19 @@ def _update_hausdorff_compact(T, cnt, oidx, orew, gamma):
                 if m > v:
                     v = m
             out[s, u] = v
-    for s in range(S):
-        for u in range(s + 1, S):
-            out[u, s] = out[s, u]
+            out[u, s] = v
+
+
+@njit(cache=True, nogil=True)
+def update_hausdorff_compact(T, cnt, oidx, orew, gamma):
+    """Hausdorff update on per-state *distinct* options ``(r(s,a), idx[s,a])``.
+
+    ``D_H`` only depends on the set ``{d((s,a), .)}_a``, so actions of a state with the same reward
+    and the same next-state law (e.g. blocked moves, illegal pickups) are merged beforehand.
+    """
+    S = len(cnt)
+    out = np.zeros((S, S))
+    update_hausdorff_compact_rows(T, cnt, oidx, orew, gamma, 0, S, out)
     return out
 
 
@@ -287,15 +305,23 @@ def _pair_metric_from_table(T, idx, R, gamma):
 
 
 def _check_pair_metric(d, n_states, n_actions):
-    d = np.ascontiguousarray(d, dtype=np.float64)
-    S, A = int(n_states), int(n_actions)
-    if S < 1 or A < 1:
-        raise ValueError(f"n_states and n_actions must be >= 1, got {n_states!r}, {n_actions!r}")
+    S = checks.count("n_states", n_states)
+    A = checks.count("n_actions", n_actions)
+    d = checks.array("d", d)
     if d.shape != (S * A, S * A):
         raise ValueError(f"d must have shape (n, n) = {(S * A, S * A)} for S={S}, A={A}, got {d.shape}")
-    if not np.isfinite(d).all():
-        raise ValueError("d contains non-finite entries")
     return d, S, A
+
+
+def _check_table(T, idx, R, gamma):
+    """``T`` (D, D) finite, ``idx`` (S, A) indices into T, ``R`` (S, A) finite, ``gamma`` finite >= 0."""
+    T = checks.array("T", T, ndim=2)
+    if T.shape[0] != T.shape[1]:
+        raise ValueError(f"T must be a square (D, D) table, got shape {T.shape}")
+    R = checks.array("R", R, ndim=2, allow_empty=False)
+    idx = checks.index_array("idx", idx, T.shape[0], shape=R.shape, kind="row of T")
+    gamma = checks.real("gamma", gamma, minimum=0.0)
+    return T, idx, R, gamma
 
 
 def hausdorff_state_distance(d, n_states: int, n_actions: int) -> np.ndarray:
@@ -326,26 +352,19 @@ def state_update_table(T, idx, R, gamma: float, ground_cost: str) -> np.ndarray:
 
     ``T`` is a ``(D, D)`` table (Wasserstein distances between the ``D`` distinct next-state
     distributions, or the state metric itself for deterministic MDPs with ``idx`` = successor),
-    ``idx`` is ``(S, A)`` int64, ``R`` is ``(S, A)``. Returns ``(S, S)``.
+    ``idx`` is ``(S, A)`` int64, ``R`` is ``(S, A)``; ``T`` and ``R`` finite (``T`` is used as given: a
+    Wasserstein table is non-negative up to rounding), ``gamma`` finite and >= 0 (a scale factor
+    here, e.g. ``gamma * C``). Returns ``(S, S)``.
     """
     code = ground_cost_code(ground_cost)
-    return _update_from_table(
-        np.ascontiguousarray(T, dtype=np.float64),
-        np.ascontiguousarray(idx, dtype=np.int64),
-        np.ascontiguousarray(R, dtype=np.float64),
-        float(gamma),
-        code,
-    )
+    return update_from_table(*_check_table(T, idx, R, gamma), code)
 
 
 def pair_metric_from_table(T, idx, R, gamma: float) -> np.ndarray:
-    """``d[x, y] = |r(x) - r(y)| + gamma * T[idx[x], idx[y]]`` for all pairs, zero diagonal; ``(n, n)``."""
-    return _pair_metric_from_table(
-        np.ascontiguousarray(T, dtype=np.float64),
-        np.ascontiguousarray(idx, dtype=np.int64),
-        np.ascontiguousarray(R, dtype=np.float64),
-        float(gamma),
-    )
+    """``d[x, y] = |r(x) - r(y)| + gamma * T[idx[x], idx[y]]`` for all pairs, zero diagonal; ``(n, n)``.
+
+    Arguments as in :func:`state_update_table` (checked the same way)."""
+    return _pair_metric_from_table(*_check_table(T, idx, R, gamma))
 
 
 def bottleneck_assignment(B) -> float:

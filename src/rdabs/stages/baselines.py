@@ -13,7 +13,7 @@ from rdabs.stages.common import guard_size
 from rdabs.store import load_mdp, read_artifact, write_artifact
 
 
-def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None):
+def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None, recipe=""):
     mdp = load_mdp(inputs["mdp"])
     guard_size(domain, mdp.n_states, mdp.n_actions, stage="baselines", log=log)
     D = read_artifact(inputs["metric"], "metric")["d"]
@@ -40,4 +40,5 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
         source_hash=source_hash("baselines"),
         results_root=results_root,
         artifact_id=artifact_id,
+        recipe=recipe,
     )

@@ -29,7 +29,7 @@ def expand(spec, beta_max: float, points: int) -> list[float]:
     return sorted({float(b) for b in spec})
 
 
-def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None):
+def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None, recipe=""):
     """params: ``{"fixed": <spec>, "adaptive": <spec>, "fixed_points", "adaptive_points",
     "distortion_fraction"}`` (the domain's two ladder specs and ``rd.auto_ladder``)."""
     met = read_artifact(inputs["metric"], "metric")
@@ -64,6 +64,7 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
         source_hash=source_hash("ladder"),
         results_root=results_root,
         artifact_id=artifact_id,
+        recipe=recipe,
     )
 
 

@@ -14,7 +14,7 @@ from rdabs.stages.common import guard_size
 from rdabs.store import write_artifact
 
 
-def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None):
+def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None, recipe=""):
     """params (:func:`rdabs.domains.registry.mdp_params`): ``{"kind": "sysadmin", "build": {...builder
     keywords incl. gamma and n...}}`` for the paper's kinds, ``{"kind": "gymnasium", "spec": {...},
     "gamma": 0.95}`` for a source."""
@@ -40,4 +40,5 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
         source_hash=source_hash("mdp"),
         results_root=results_root,
         artifact_id=artifact_id,
+        recipe=recipe,
     )

@@ -12,9 +12,11 @@ from rdabs.stages.common import deterministic, guard_size
 from rdabs.store import load_mdp, write_artifact
 
 
-def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None):
+def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None, recipe="", threads: int = 1):
+    """``threads``: threads for the exact-OT pair solves (the job's, from Snakemake; not a parameter:
+    the artifact is byte-identical for any thread count)."""
     mdp = load_mdp(inputs["mdp"])
-    log(f"{domain}: |S|={mdp.n_states} |A|={mdp.n_actions} n={mdp.n_pairs}; metric {params}")
+    log(f"{domain}: |S|={mdp.n_states} |A|={mdp.n_actions} n={mdp.n_pairs}; metric {params}; threads {threads}")
     laws = ot_laws(mdp.P, params["wasserstein"])
     guard_size(domain, mdp.n_states, mdp.n_actions, stage="metric", ot_laws=laws, log=log)
     res = compute_metric(
@@ -27,6 +29,7 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
         tol=params["tol"],
         max_iter=params["max_iter"],
         certify=params["certify"],
+        threads=threads,
         log=log,
     )
     log(
@@ -60,4 +63,5 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
         source_hash=source_hash("metric"),
         results_root=results_root,
         artifact_id=artifact_id,
+        recipe=recipe,
     )
