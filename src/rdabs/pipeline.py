@@ -750,7 +750,7 @@ class Plan:
         if "beta" in where:
             where["beta"] = format_beta(where["beta"])
         key = _key(name, **where)
-        arts = self.artifacts(variant, domain)
+        arts = self.artifacts(variant, domain, partial=name not in AFTER_LADDER)
         if key not in arts:
             raise PlanError(
                 f"{paths.path(name, root=self.root, variant=variant, domain=domain, **where)} is not an artifact "
@@ -797,12 +797,23 @@ class Plan:
         """:func:`resources` with the domain's cheap size (the size guard's estimate for ``mem_mb``)."""
         dom = self.domain(domain)
         rungs = 0
-        if rule == "plan_adaptive":
-            try:
-                rungs = len(self.ladder(variant, domain, "adaptive"))
-            except LadderPending:
+        if rule == "plan_adaptive":  # an auto ladder's length is bounded by its points (never read here)
+            if self.has_auto_ladder(variant, domain):
                 rungs = self.resolved[variant]["rd"]["auto_ladder"]["adaptive_points"]
+            else:
+                rungs = len(self.ladder(variant, domain, "adaptive"))
         return resources(rule, domain, items, dom=dom, shape=self.shape(variant, domain), rungs=rungs)
+
+    def job_resources(self, rule: str, wildcards) -> tuple[int, int]:
+        """``(mem_mb, runtime)`` of the job of pattern rule ``rule`` for ``wildcards``, without
+        reading any ladder (so that a job after a ladder checkpoint is sized before it is known)."""
+        items = wildcards.items() if hasattr(wildcards, "items") else wildcards
+        wc = {k: str(v) for k, v in items}
+        if rule in AGGREGATES:
+            return resources(AGGREGATES[rule][0])
+        self.require(wc["domain"])
+        name = "report" if rule in REPORT_RULES else AUTO_RULES.get(rule, rule)
+        return self._resources(name, wc["variant"], wc["domain"])
 
     def _single_job(self, rule: str, variant: str, domain: str, **where) -> Job:
         """The job writing one artifact: ``rule`` is a :data:`SINGLE_RULES` artifact or an
@@ -1054,7 +1065,9 @@ class Plan:
 
     def producer(self, art: Artifact) -> Job:
         """The job that writes ``art``'s file (the owner's job)."""
-        owner_art = self.artifacts(art.owner, art.domain)[_key(art.name, **art.where)]
+        owner_art = self.artifacts(art.owner, art.domain, partial=art.name not in AFTER_LADDER)[
+            _key(art.name, **art.where)
+        ]
         if art.name in SINGLE_RULES:
             return self.job(art.name, {"variant": art.owner, "domain": art.domain})
         for job in self.batch_jobs(art.owner, art.domain):

@@ -65,7 +65,7 @@ def job_params(rule):
 
 
 def job_resources(rule):
-    return {"mem_mb": lambda w: PLAN.job(rule, w).mem_mb, "runtime": lambda w: PLAN.job(rule, w).runtime}
+    return {"mem_mb": lambda w: PLAN.job_resources(rule, w)[0], "runtime": lambda w: PLAN.job_resources(rule, w)[1]}
 
 
 def generated(kind):

@@ -52,7 +52,7 @@ def snakemake_io(smk):
     """``(inputs, outputs, params)`` dicts from a Snakemake script object (named entries only)."""
     inputs = {k: (list(v) if not isinstance(v, str) else v) for k, v in smk.input.items()}
     outputs = {k: v for k, v in smk.output.items()}
-    params = dict(smk.params.get("p", {}))
+    params = dict(smk.params.get("p") or {})
     return inputs, outputs, params
 
 
