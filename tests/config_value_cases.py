@@ -87,7 +87,7 @@ BAD_VALUES = [
     (
         "ladder-step-stalls",
         _set("defaults.domains.doorkey.rd.adaptive_betas", {"min": 0, "max": 1, "step": 1.0e-300}),
-        r"variant_overrides\.\w+\.domains\.doorkey\.rd\.adaptive_betas: .*step 1e-300 does not advance",
+        r"(defaults|variant_overrides\.\w+)\.domains\.doorkey\.rd\.adaptive_betas: .*step 1e-300 does not advance",
     ),
     (
         "ladder-too-many-rungs",
@@ -102,7 +102,7 @@ BAD_VALUES = [
     (
         "sysadmin-n-empty",
         lambda c: c.update(domains=["taxi", "sysadmin"], sysadmin_n=[]),
-        r"config key sysadmin_n: is empty, but domains lists 'sysadmin'",
+        r"config key sysadmin_n: empty, but domains selects the 'sysadmin' sweep",
     ),
 ]
 

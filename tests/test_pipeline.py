@@ -19,7 +19,6 @@ from rdabs.pipeline import (
     chunks,
     distinct_artifacts,
     domains_tag,
-    outside_files,
     parse_domains_tag,
     parse_subset_dir,
     recipe_hash,
@@ -201,17 +200,28 @@ def test_recipe_is_the_hash_of_its_definition(default_plan):
     assert len(set(recipes)) == len(recipes) == 748
 
 
+def _file_domain_config(path) -> dict:
+    """The default config with one file domain reading ``path`` (the committed random sparse MDP)."""
+    ex = yaml.safe_load((ROOT / "config.examples.yaml").read_text())
+    entry = {**ex["defaults"]["domains"]["random_sparse"], "mdp": {"path": str(path)}}
+    return load({"defaults": {"domains": {"mine": entry}}}, domains=["taxi", "mine"], variants=["paper"])
+
+
 def test_recipe_covers_domain_and_outside_files(tmp_path):
     args = dict(name="mdp", stage="mdp", params={"kind": "x"}, code="c", inputs={})
     assert recipe_hash(at={"domain": "a"}, files={}, **args) != recipe_hash(at={"domain": "b"}, files={}, **args)
     f = tmp_path / "mine.npz"
-    f.write_bytes(b"one")
-    p = {"kind": "file", "build": {"spec": {"path": str(f)}}}
-    h1 = recipe_hash(at={"domain": "a"}, files=outside_files(p), **args)
-    f.write_bytes(b"two")
-    assert recipe_hash(at={"domain": "a"}, files=outside_files(p), **args) != h1
-    with pytest.raises(PlanError, match="does not exist"):
-        outside_files({"path": str(tmp_path / "missing.npz")})
+    f.write_bytes((ROOT / "examples/mdps/random_sparse_s40_a3_k4_seed0.npz").read_bytes())
+    cfg = _file_domain_config(f)
+    h1 = Plan(cfg).artifact("paper", "mdp", "mine").recipe
+    job = Plan(cfg).job("mdp", {"variant": "paper", "domain": "mine"})
+    assert job.inputs == {"files": [str(f)]}  # the file is an input of the mdp job (reruns follow it)
+    assert Plan(cfg).artifact("paper", "mdp", "mine").recipe == h1  # deterministic
+    f.write_bytes(f.read_bytes() + b"\0")
+    assert Plan(cfg).artifact("paper", "mdp", "mine").recipe != h1
+    f.unlink()
+    with pytest.raises(PlanError, match="mine.*does not exist"):
+        Plan(cfg).artifact("paper", "mdp", "mine")
 
 
 def test_batches(default_plan):
@@ -259,7 +269,7 @@ def test_subset_ids_name_what_an_aggregate_covers():
     assert subset_dir(PAPER_DOMAINS, "toy") == "" and subset_dir(PAPER_DOMAINS, "all", ["paper", "exact"]) == ""
     assert subset_dir(["taxi"], "toy") == "subsets/domains=taxi/"
     assert subset_dir(list(PAPER_DOMAINS) + ["sysadmin_n8"], "toy") == ""  # Table 1 is unchanged by N = 8
-    assert subset_dir(list(PAPER_DOMAINS) + ["sysadmin_n8"], "sysadmin") == "subsets/domains=sysadmin_n2-8/"
+    assert subset_dir(list(PAPER_DOMAINS) + ["sysadmin_n8"], "sweep") == "subsets/domains=sysadmin_n2-8/"
     assert subset_dir(PAPER_DOMAINS, "all", SEVEN) == "subsets/variants=" + "+".join(SEVEN) + "/"
     for doms in (["taxi"], ["doorkey", "sysadmin_n2", "sysadmin_n3", "sysadmin_n5"], ["sysadmin_n9"]):
         assert parse_domains_tag(domains_tag(doms)) == doms
@@ -295,7 +305,7 @@ def test_aggregate_paths_of_runs(default_plan):
 
 
 def test_empty_selection_is_refused():
-    with pytest.raises(ConfigError, match="sysadmin_n: is empty"):
+    with pytest.raises(ConfigError, match="sysadmin_n: empty"):
         Plan(load(domains=["sysadmin"], sysadmin_n=[]))
 
 

@@ -193,19 +193,8 @@ def validate_config(config: dict, schema: dict | None = None) -> dict:
     """
     schema = schema if schema is not None else load_schema()
     config = coerce_command_line(config)
-    problems = non_finite_numbers(config) + _errors(config, schema)
+    problems = non_finite_numbers(config) + _errors(config, schema) + _kind_name_clashes(config)
     if not problems:
-        problems += _kind_name_clashes(config)
-    if not problems:
-        entries = config["defaults"].get("domains") or {}
-        for entry in dict.fromkeys(config["domains"]):
-            k = registry.KINDS.get(registry.entry_kind_name(entry, entries.get(entry) or {}))
-            if k is not None and k.sweep is not None and not config.get(k.sweep.config_key):
-                key = k.sweep.config_key
-                problems.append(
-                    f"config key {key}: is empty, but domains lists {entry!r}; give at least one size "
-                    f"(e.g. {key}=[2,3]) or leave {entry!r} out of domains"
-                )
         overrides = config["variant_overrides"]
         for name in config["variants"]:
             if name not in overrides:

@@ -107,12 +107,12 @@ AGGREGATES = {
         "tables",
         "sysadmin_scaling",
         {"csv": "sysadmin_scaling", "md": "sysadmin_scaling_md", "frontier": "sysadmin_frontier"},
-        "sysadmin",
+        "sweep",
     ),
-    "table2": ("tables", "table2", {"csv": "table2", "summary": "table2_summary", "md": "table2_md"}, "sysadmin"),
+    "table2": ("tables", "table2", {"csv": "table2", "summary": "table2_summary", "md": "table2_md"}, "sweep"),
     "certificate_summary": ("tables", "certificate_summary", {"csv": "certificate_summary"}, "all"),
     "figure1": ("figures", "figure1", {"pdf": "figure1", "png": "figure1_png"}, "toy"),
-    "figure2": ("figures", "figure2", {"pdf": "figure2", "png": "figure2_png"}, "sysadmin"),
+    "figure2": ("figures", "figure2", {"pdf": "figure2", "png": "figure2_png"}, "sweep"),
     "comparison": (
         "comparison",
         "comparison",
@@ -185,13 +185,13 @@ def canonical_domains(domains, known: Known | None = None) -> list[str]:
     return sorted(dict.fromkeys(domains), key=key)
 
 
-FAMILIES = {"toy": "table1", "sysadmin": "sysadmin_scaling"}
+FAMILIES = {"toy": "table1", "sweep": "sysadmin_scaling"}
 """Aggregate domain family -> the registry output (:data:`rdabs.domains.registry.OUTPUTS`) whose
 domains it covers; the family ``all`` covers every domain."""
 
 
 def family_of(domain: str, known: Known | None = None) -> str:
-    """``toy`` (Table 1 / Figure 1), ``sysadmin`` (the sweep's tables and Figure 2) or ``own`` (a
+    """``toy`` (Table 1 / Figure 1), ``sweep`` (the SysAdmin sweep's tables and Figure 2) or ``own`` (a
     domain with its own report only), from the registry's outputs of the domain's kind."""
     dom = _domain(domain, known)
     for fam, output in FAMILIES.items():
@@ -201,7 +201,7 @@ def family_of(domain: str, known: Known | None = None) -> str:
 
 
 def covered(domains, family: str, known: Known | None = None) -> list[str]:
-    """The domains of ``domains`` an aggregate of ``family`` (toy, sysadmin, all) covers."""
+    """The domains of ``domains`` an aggregate of ``family`` (toy, sweep, all) covers."""
     return canonical_domains((d for d in domains if family == "all" or family_of(d, known) == family), known)
 
 
@@ -482,9 +482,10 @@ class Plan:
         if not self.variants:
             raise ConfigError("config key variants: the selection is empty; name at least one variant")
         if not self.domains:
+            sweeps = ", ".join(f"{k}={list(config.get(k) or [])}" for k in registry.sweeps())
             raise ConfigError(
-                f"config keys domains / sysadmin_n: the selection is empty (domains={list(config['domains'])}, "
-                f"sysadmin_n={list(config.get('sysadmin_n', []))}); select at least one domain"
+                f"config keys domains / {' / '.join(registry.sweeps())}: the selection is empty "
+                f"(domains={list(config['domains'])}, {sweeps}); select at least one domain"
             )
         self.resolved = {v: resolve_variant(config, v) for v in self.defined}
         self.batch = {k: dict(v) for k, v in (config.get("batch") or {}).items()}
@@ -1276,8 +1277,8 @@ class Plan:
                 "frontier": paths.path("sysadmin_frontier", root=self.root, variant=variant, subset=subset),
             }
         if rule == "comparison":
-            sub_of = {fam: subset_dir(doms, fam, known=self.known) for fam in ("toy", "sysadmin", "all")}
-            toy, sys_ = covered(doms, "toy", self.known), covered(doms, "sysadmin", self.known)
+            sub_of = {fam: subset_dir(doms, fam, known=self.known) for fam in ("toy", "sweep", "all")}
+            toy, sys_ = covered(doms, "toy", self.known), covered(doms, "sweep", self.known)
             for v in variants:
                 files[f"certificates_{v}"] = paths.path(
                     "certificate_summary", root=self.root, variant=v, subset=sub_of["all"]
@@ -1286,10 +1287,10 @@ class Plan:
                     files[f"table1_{v}"] = paths.path("table1", root=self.root, variant=v, subset=sub_of["toy"])
                 if sys_:
                     files[f"scaling_{v}"] = paths.path(
-                        "sysadmin_scaling", root=self.root, variant=v, subset=sub_of["sysadmin"]
+                        "sysadmin_scaling", root=self.root, variant=v, subset=sub_of["sweep"]
                     )
                     files[f"table2_{v}"] = paths.path(
-                        "table2_summary", root=self.root, variant=v, subset=sub_of["sysadmin"]
+                        "table2_summary", root=self.root, variant=v, subset=sub_of["sweep"]
                     )
         wc = {"subset": subset} if rule == "comparison" else {"variant": variant, "subset": subset}
         out_paths = {k: paths.path(a, root=self.root, **wc) for k, a in outs.items()}
@@ -1320,7 +1321,7 @@ class Plan:
 
     def aggregate_targets(self, variant: str) -> list[str]:
         toy = covered(self.domains, "toy", self.known)
-        sys_ = covered(self.domains, "sysadmin", self.known)
+        sys_ = covered(self.domains, "sweep", self.known)
         out = [self.aggregate_path("certificate_summary", variant)]
         if toy:
             out += [
