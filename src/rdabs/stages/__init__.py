@@ -124,14 +124,27 @@ def make_link(output: str, target: str, *, log) -> None:
     log(f"{output} -> {target} (same recipe as the owner's artifact)")
 
 
+def make_link_from_snakemake(smk) -> bool:
+    """For a link job (param ``link``): make the alias (:func:`make_link`, logged to the job's log)
+    and return True; False for any other job. Loads no stage runner."""
+    target = smk.params.get("link")
+    if not target:
+        return False
+    from rdabs.stages.common import StageLog
+
+    with StageLog(smk.log[0] if len(smk.log) else None, stage="alias") as log:
+        make_link(smk.output[0], target, log=log)
+    return True
+
+
 def run_from_snakemake(smk, runner) -> None:
     """Entry point of every workflow script: ``run_from_snakemake(snakemake, run)``.
 
     Calls ``runner(inputs, outputs, params, variant=, domain=, log=, results_root=)`` inside a
     :class:`~rdabs.stages.common.StageLog` on the job's log, after checking every HDF5 input's
     identity (:func:`check_inputs` with the job's ``expect`` param); a job with an output recipe
-    passes it on (``recipe=``). A batch job (param ``batch``) runs :func:`run_batch`; a link job (param
-    ``link``) makes the alias (:func:`make_link`). The stage named
+    passes it on (``recipe=``). A batch job (param ``batch``) runs :func:`run_batch` (a link job is
+    :func:`make_link_from_snakemake`'s). The stage named
     in the log is the runner's module (``rdabs.stages.<stage>``) and function. A runner that takes
     ``threads`` gets the job's thread count (``snakemake.threads``); it is not a parameter of the
     artifact, whose bytes must not depend on it."""
@@ -147,9 +160,6 @@ def run_from_snakemake(smk, runner) -> None:
     if "threads" in inspect.signature(runner).parameters:
         extra["threads"] = max(1, int(getattr(smk, "threads", 1) or 1))
     with StageLog(smk.log[0] if len(smk.log) else None, stage=label) as log:
-        if sp.get("link"):
-            make_link(outputs["h5"], sp.get("link"), log=log)
-            return
         items = sp.get("batch")
         if items is not None:
             run_batch(list(items), runner, variant=variant, domain=domain, log=log, results_root=root)
@@ -162,4 +172,13 @@ def run_from_snakemake(smk, runner) -> None:
         runner(inputs, outputs, params, variant=variant, domain=domain, log=log, results_root=root, **extra)
 
 
-__all__ = ["STAGES", "check_inputs", "get_stage", "make_link", "run_batch", "run_from_snakemake", "stage"]
+__all__ = [
+    "STAGES",
+    "check_inputs",
+    "get_stage",
+    "make_link",
+    "make_link_from_snakemake",
+    "run_batch",
+    "run_from_snakemake",
+    "stage",
+]
