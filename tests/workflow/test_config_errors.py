@@ -26,5 +26,5 @@ def test_wrong_value_stops_before_any_job(workdir, snakemake_run):
 def test_empty_selection_stops_before_any_job(workdir, snakemake_run):
     proc = snakemake_run(workdir, "--config", "domains=[sysadmin]", "sysadmin_n=[]", check=False)
     assert proc.returncode != 0
-    assert "sysadmin_n: is empty" in proc.stderr + proc.stdout
+    assert "sysadmin_n: empty, but domains selects" in proc.stderr + proc.stdout
     assert not (workdir / "results").exists()
