@@ -181,3 +181,11 @@ def test_bad_arrays_stop_at_the_mdp_job_touching_nothing_else(workdir, snakemake
     assert "domain 'bad', file 'bad.npz'" in log and message in log
     assert not (workdir / "results/paper/bad/mdp.h5").exists()
     assert good.read_bytes() == before
+
+
+def test_a_target_outside_the_config_is_refused(workdir, snakemake_run):
+    proc = snakemake_run(workdir, "-n", "results/paper/sysadmin_n30/mdp.h5", check=False)
+    text = proc.stdout + proc.stderr
+    assert proc.returncode != 0
+    assert "'sysadmin_n30' is not in the config: sysadmin_n lists [2, 3, 4, 5, 6, 7]; add 30" in text, text[-3000:]
+    assert not (workdir / "results").exists()
