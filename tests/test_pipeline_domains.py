@@ -11,7 +11,6 @@ import yaml
 
 from rdabs import sizing
 from rdabs.config import deep_merge, validate_config
-from rdabs.domains import registry
 from rdabs.paths import format_beta
 from rdabs.pipeline import (
     AFTER_LADDER,
@@ -123,11 +122,21 @@ def test_a_target_outside_the_config_is_refused():
 
 
 def test_mem_mb_is_at_least_the_size_guard_estimate():
-    plan = Plan(load())
+    block = {
+        "source": "gymnasium",
+        "mdp": {"id": "Taxi-v4"},
+        "metric": {"ground_cost": "hausdorff", "wasserstein": "auto", "iteration": "rho", "tol": 1e-9},
+        "rd": {"fixed_betas": [0, 1], "adaptive_betas": [0, 1], "max_outer": 20, "max_inner": 20},
+        "plan": {"budget": 10},
+    }
+    block["metric"].update(max_iter=1000, certify=False)
+    plan = Plan(load({"defaults": {"domains": {"cab": block}}}, domains=["taxi", "cab"], variants=["paper"]))
+    S, A = plan.shape("paper", "cab")
+    assert S * A >= 3000  # large enough that the estimate exceeds every measured default
     for d in plan.domains:
-        dom = registry.find_domain(plan.config, d)
-        S, A = dom.kind.shape(plan.resolved["paper"]["domains"][dom.entry]["mdp"], dom.size)
+        S, A = plan.shape("paper", d)
         for rule, stage in (("metric", "metric"), ("plan_base", "plan"), ("baselines", "baselines")):
             assert plan.job(rule, {"variant": "paper", "domain": d}).mem_mb >= sizing.job_mem_mb(stage, S, A)
-    rd_jobs = [j for j in plan.generated_jobs() if j.kind == "rd" and j.domain == "taxi"]
-    assert rd_jobs and all(j.mem_mb >= sizing.job_mem_mb("rd", 501, 6) for j in rd_jobs)
+        rd_jobs = [j for j in plan.generated_jobs() if j.kind == "rd" and j.domain == d]
+        assert rd_jobs and all(j.mem_mb >= sizing.job_mem_mb("rd", S, A) for j in rd_jobs)
+    assert plan.job("plan_base", {"variant": "paper", "domain": "cab"}).mem_mb > 1000  # the measured default
