@@ -139,4 +139,5 @@ def test_mem_mb_is_at_least_the_size_guard_estimate():
             assert plan.job(rule, {"variant": "paper", "domain": d}).mem_mb >= sizing.job_mem_mb(stage, S, A)
         rd_jobs = [j for j in plan.generated_jobs() if j.kind == "rd" and j.domain == d]
         assert rd_jobs and all(j.mem_mb >= sizing.job_mem_mb("rd", S, A) for j in rd_jobs)
-    assert plan.job("plan_base", {"variant": "paper", "domain": "cab"}).mem_mb > 1000  # the measured default
+    cab_rd = [j.mem_mb for j in plan.generated_jobs() if j.kind == "rd" and j.domain == "cab"]
+    assert min(cab_rd) > 500  # above the measured default of an rd job
