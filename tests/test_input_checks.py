@@ -326,6 +326,14 @@ TABLE = [
     ),
     E("rdabs.rd.projected_joint", lambda encoder, decoder: rd.projected_joint(encoder, decoder, S, A), ENC, DEC),
     E("rdabs.rd.mean_distortion", rd.mean_distortion, ENC, DEC, DIST),
+    E("rdabs.rd.soft_distortion", rd.soft_distortion, Arg("d", "nonneg"), Arg("beta", "nonneg_s", 1.0)),
+    E(
+        "rdabs.rd.auto_beta_max",
+        rd.auto_beta_max,
+        Arg("d", "nonneg"),
+        Arg("distortion_fraction", "unit_open", 0.01),
+    ),
+    E("rdabs.rd.auto_ladder", rd.auto_ladder, Arg("beta_max", "nonneg_s", 2.0), Arg("points", "count", 5)),
     E("rdabs.rd.merge_duplicate_codes", rd.merge_duplicate_codes, Arg("encoder", "nonneg"), DEC),
     E("rdabs.rd.medoid_tie_range", rd.medoid_tie_range, Arg("encoder", "nonneg"), DIST, Arg("rtol", "nonneg_s")),
     E(

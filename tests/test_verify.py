@@ -36,10 +36,10 @@ def _make(tmp_path):
 
 
 def _perturbed_build(factor):
-    real = mdp_stage.build
+    real = mdp_stage.build_from_params
 
-    def build(kind, **kw):
-        m = real(kind, **kw)
+    def build(params, **kw):
+        m = real(params, **kw)
         return MDP(m.name, m.P, m.R * factor, m.gamma, m.state_labels, m.action_names, m.meta, enabled=m.enabled)
 
     return build
@@ -50,12 +50,12 @@ def test_verify_reports_bytes_within_and_differ(tmp_path, monkeypatch, capsys):
     assert verify(path) == 0
     assert "MATCH (bytes)" in capsys.readouterr().out
     # a recomputation that differs in the last bits (another BLAS, another summation order)
-    monkeypatch.setattr(mdp_stage, "build", _perturbed_build(1 + 1e-13))
+    monkeypatch.setattr(mdp_stage, "build_from_params", _perturbed_build(1 + 1e-13))
     assert verify(path) == 0
     out = capsys.readouterr().out
     assert "MATCH (within 1e-10; max difference" in out
     # a real difference names the first differing dataset
-    monkeypatch.setattr(mdp_stage, "build", _perturbed_build(1 + 1e-6))
+    monkeypatch.setattr(mdp_stage, "build_from_params", _perturbed_build(1 + 1e-6))
     assert verify(path) == 1
     out = capsys.readouterr().out
     assert out.startswith("DIFFER (dataset R: floats differ"), out

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+from rdabs import checks
+
 #: Largest number of rungs a ladder may have (a dense ladder is refused before it is generated,
 #: so a tiny step cannot exhaust memory; the config schema states the same limit).
 MAX_RUNGS = 10_000
@@ -64,11 +66,9 @@ def soft_distortion(d, beta: float, *, chunk: int = 1024) -> float:
     """
     import numpy as np
 
-    d = np.asarray(d, dtype=np.float64)
-    if d.ndim != 2 or d.shape[0] != d.shape[1] or d.shape[0] == 0:
-        raise ValueError(f"soft_distortion: d must be a non-empty square (n, n) array, got shape {d.shape}")
-    if not math.isfinite(beta) or beta < 0:
-        raise ValueError(f"soft_distortion: beta must be finite and >= 0, got {beta!r}")
+    d = _distance_matrix("soft_distortion: d", d)
+    beta = checks.real("soft_distortion: beta", beta, minimum=0.0)
+    chunk = checks.count("soft_distortion: chunk", chunk)
     n = d.shape[0]
     total = 0.0
     for i in range(0, n, chunk):
@@ -77,6 +77,14 @@ def soft_distortion(d, beta: float, *, chunk: int = 1024) -> float:
         w = np.exp(-beta * (x - shift))
         total += float(((w * x).sum(axis=1) / w.sum(axis=1)).sum())
     return total / n
+
+
+def _distance_matrix(name: str, d):
+    """``d`` as a non-empty square ``(n, n)`` float64 array of finite, non-negative distances."""
+    d = checks.array(name, d, ndim=2, nonnegative=True, allow_empty=False)
+    if d.shape[0] != d.shape[1]:
+        raise ValueError(f"{name} must be a square (n, n) array, got shape {d.shape}")
+    return d
 
 
 AUTO_BISECTION_RTOL = 1e-7
@@ -104,11 +112,15 @@ def auto_beta_max(d, distortion_fraction: float = 0.01) -> tuple[float, dict]:
     as ``1 / scale`` of ``d`` (up to that rounding). Returns ``(beta_max, info)``; ``beta_max = 0``
     when ``d`` is identically 0 (every pair at distance 0: one code suffices at any beta).
     """
-    import numpy as np
-
-    if not (0.0 < distortion_fraction < 1.0):
-        raise ValueError(f"auto_beta_max: distortion_fraction must be in (0, 1), got {distortion_fraction!r}")
-    d = np.asarray(d, dtype=np.float64)
+    distortion_fraction = checks.real(
+        "auto_beta_max: distortion_fraction",
+        distortion_fraction,
+        minimum=0.0,
+        maximum=1.0,
+        exclusive_minimum=True,
+        exclusive_maximum=True,
+    )
+    d = _distance_matrix("auto_beta_max: d", d)
     d0 = soft_distortion(d, 0.0)
     info = {"mean_d": d0, "max_d": float(d.max()), "distortion_fraction": float(distortion_fraction)}
     if d0 <= 0.0:
@@ -132,10 +144,8 @@ def auto_ladder(beta_max: float, points: int) -> list[float]:
     """``points`` evenly spaced betas from 0 to ``beta_max``: ``round(k * beta_max / (points - 1),
     12)`` for ``k = 0 .. points - 1`` (``[0.0]`` when ``beta_max = 0``). With ``(p_a - 1)`` a
     multiple of ``(p_f - 1)`` every beta of the ``p_f``-point ladder is on the ``p_a``-point one."""
-    if int(points) != points or points < 2:
-        raise ValueError(f"auto_ladder: points must be an integer >= 2, got {points!r}")
-    if not math.isfinite(beta_max) or beta_max < 0:
-        raise ValueError(f"auto_ladder: beta_max must be finite and >= 0, got {beta_max!r}")
+    points = checks.count("auto_ladder: points", points, minimum=2)
+    beta_max = checks.real("auto_ladder: beta_max", beta_max, minimum=0.0)
     if beta_max == 0.0:
         return [0.0]
     m = int(points) - 1
