@@ -123,3 +123,30 @@ def test_explicit_ladders_never_go_through_the_checkpoint(frozen):
     quick = run_snakemake(w, "-n", "--configfile", str(w / "config.yaml"), str(w / "config.quick.yaml")).stdout
     assert "rule " in quick and "checkpoint ladder" not in quick and "ladder.h5" not in quick
     assert "rd_auto" not in quick and "plan_fixed_auto" not in quick
+
+
+def test_check_finds_the_tree_clean_and_a_wrong_ladder_misplaced(frozen):
+    import os
+    import subprocess
+    import sys
+
+    w, _, _ = frozen
+    files = ["config.yaml", "config.quick.yaml", "frozen.yaml"]
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+
+    def check():
+        cmd = [sys.executable, "-m", "rdabs", "check", "results", "--configfile", *files]
+        return subprocess.run(cmd, cwd=w, env=env, capture_output=True, text=True, timeout=300)
+
+    proc = check()
+    assert proc.returncode == 0 and "every artifact is where it belongs" in proc.stdout, proc.stdout + proc.stderr
+    # a ladder artifact of other parameters: the check names it (its recipe is not the config's)
+    over = yaml.safe_load((w / "frozen.yaml").read_text())
+    over["defaults"]["rd"]["auto_ladder"]["fixed_points"] = 4
+    (w / "frozen.yaml").write_text(yaml.safe_dump(over, sort_keys=False))
+    try:
+        proc = check()
+        assert proc.returncode == 1 and "misplaced results/paper/frozenlake4/ladder.h5" in proc.stdout, proc.stdout
+    finally:
+        over["defaults"]["rd"]["auto_ladder"]["fixed_points"] = POINTS["fixed_points"]
+        (w / "frozen.yaml").write_text(yaml.safe_dump(over, sort_keys=False))
