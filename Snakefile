@@ -19,6 +19,8 @@ include: "workflow/rules/baselines.smk"
 include: "workflow/rules/tables.smk"
 include: "workflow/rules/figures.smk"
 include: "workflow/rules/comparison.smk"
+include: "workflow/rules/ladder.smk"
+include: "workflow/rules/report.smk"
 include: "workflow/rules/aliases.smk"
 include: "workflow/rules/investigations.smk"  # not in `all`: snakemake investigations
 
@@ -35,10 +37,14 @@ localrules:
     figure1,
     figure2,
     comparison,
+    domain_report,
+    domain_grid_map,
     investigations,
 
 
 rule all:
     input:
         PLAN.targets(),
+        # the fits and plans of domains with an `auto` ladder are known after their ladder checkpoint
+        (lambda w: PLAN.after_ladder_targets()) if AUTO_DOMAINS else [],
     default_target: True

@@ -24,11 +24,20 @@ ARTIFACTS: dict[str, str] = {
     # per variant and domain (HDF5 artifacts, rdabs.store)
     "mdp": "{variant}/{domain}/mdp.h5",
     "metric": "{variant}/{domain}/metric.h5",
+    "ladder": "{variant}/{domain}/ladder.h5",
     "rd": "{variant}/{domain}/rd/{family}/beta={beta}.h5",
     "plan_base": "{variant}/{domain}/plan/base.h5",
     "plan_fixed": "{variant}/{domain}/plan/fixed/beta={beta}.h5",
     "plan_adaptive": "{variant}/{domain}/plan/adaptive.h5",
     "baselines": "{variant}/{domain}/baselines.h5",
+    # per variant and domain: the report of one domain (rdabs.stages.report)
+    "domain_row": "{variant}/{domain}/report/row.csv",
+    "domain_row_md": "{variant}/{domain}/report/row.md",
+    "domain_frontier": "{variant}/{domain}/report/frontier.csv",
+    "domain_traces": "{variant}/{domain}/report/traces.pdf",
+    "domain_traces_png": "{variant}/{domain}/report/traces.png",
+    "domain_grid_map": "{variant}/{domain}/report/grid_map.pdf",
+    "domain_grid_map_png": "{variant}/{domain}/report/grid_map.png",
     # per variant (tables and figures); {subset} is "" for the paper's full domain set, else
     # "subsets/<tag>/" naming the domains covered (rdabs.pipeline.subset_dir)
     "table1": "{variant}/tables/{subset}table1.csv",

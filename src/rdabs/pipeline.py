@@ -37,16 +37,27 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 
-from rdabs import paths
-from rdabs.config import TOY_DOMAINS, ConfigError, domain_block, domain_ids, domain_kind, ladders, resolve_variant
+from rdabs import paths, sizing
+from rdabs.config import (
+    ConfigError,
+    domain_block,
+    domain_gamma,
+    domain_ids,
+    expand_ladder,
+    is_auto,
+    ladder_specs,
+    resolve_variant,
+)
+from rdabs.domains import registry
+from rdabs.domains.measured import BEYOND_MEASURED, MEASURED
 from rdabs.paths import format_beta
 from rdabs.provenance import source_hash
 from rdabs.store import canonical_json, file_sha256
 
-SYSADMIN_PAPER_N = (2, 3, 4, 5, 6, 7)
-PAPER_DOMAINS: tuple[str, ...] = TOY_DOMAINS + tuple(f"sysadmin_n{n}" for n in SYSADMIN_PAPER_N)
-"""The domains of the paper's experiments: Table 1 and Figure 1 (the three toy domains), the SysAdmin
-scaling table, Table 2 and Figure 2 (N = 2..7). Aggregates over exactly these keep the plain paths."""
+PAPER_DOMAINS: tuple[str, ...] = tuple(d.id for d in registry.paper_domains())
+"""The domains of the paper's experiments (:func:`rdabs.domains.registry.paper_domains`): Table 1 and
+Figure 1 (the three toy domains), the SysAdmin scaling table, Table 2 and Figure 2 (N = 2..7).
+Aggregates over exactly these keep the plain paths."""
 
 COMPARED = ("paper", "exact")
 """The two variants every comparison puts side by side; further variants in a run are ablations."""
@@ -55,6 +66,7 @@ ABLATION_PREFIX = "ablate_"
 ARTIFACT_STAGE = {
     "mdp": "mdp",
     "metric": "metric",
+    "ladder": "ladder",
     "rd": "rd",
     "plan_base": "plan",
     "plan_fixed": "plan",
@@ -63,9 +75,30 @@ ARTIFACT_STAGE = {
 }
 """HDF5 artifact name (:data:`rdabs.paths.ARTIFACTS`) -> the stage whose runner writes it."""
 
-SINGLE_RULES = ("mdp", "metric", "baselines", "plan_base", "plan_adaptive")
-"""Artifacts made by one pattern rule each (one job per artifact); ``rd`` and ``plan_fixed`` are batched."""
+SINGLE_RULES = ("mdp", "metric", "ladder", "baselines", "plan_base", "plan_adaptive")
+"""Artifacts made by one pattern rule each (one job per artifact); ``rd`` and ``plan_fixed`` are batched
+(for a domain with an ``auto`` ladder: one job per artifact, the rules of :data:`AUTO_RULES`)."""
 BATCHED = ("rd", "plan_fixed")
+AFTER_LADDER = ("rd", "plan_fixed", "plan_adaptive")
+"""Artifacts that depend on the ladders: for a domain with an ``auto`` ladder they are known only
+after its ``ladder`` job (a Snakemake checkpoint; docs/pipeline.md#auto-ladders)."""
+AUTO_RULES = {"rd_auto": "rd", "plan_fixed_auto": "plan_fixed"}
+"""Pattern rules of the batched artifacts of domains with an ``auto`` ladder -> artifact name."""
+REPORT_RULES = {
+    # rule: (outputs {name: artifact}, script)
+    "domain_report": (
+        {
+            "row_csv": "domain_row",
+            "row_md": "domain_row_md",
+            "frontier": "domain_frontier",
+            "traces_pdf": "domain_traces",
+            "traces_png": "domain_traces_png",
+        },
+        "domain_report",
+    ),
+    "domain_grid_map": ({"pdf": "domain_grid_map", "png": "domain_grid_map_png"}, "grid_map"),
+}
+"""Per-domain report rules (registry output ``domain_report``; rdabs.stages.report)."""
 
 AGGREGATES = {
     # rule: (stage, runner script, outputs {name: artifact}, domain family)
@@ -74,12 +107,12 @@ AGGREGATES = {
         "tables",
         "sysadmin_scaling",
         {"csv": "sysadmin_scaling", "md": "sysadmin_scaling_md", "frontier": "sysadmin_frontier"},
-        "sysadmin",
+        "sweep",
     ),
-    "table2": ("tables", "table2", {"csv": "table2", "summary": "table2_summary", "md": "table2_md"}, "sysadmin"),
+    "table2": ("tables", "table2", {"csv": "table2", "summary": "table2_summary", "md": "table2_md"}, "sweep"),
     "certificate_summary": ("tables", "certificate_summary", {"csv": "certificate_summary"}, "all"),
     "figure1": ("figures", "figure1", {"pdf": "figure1", "png": "figure1_png"}, "toy"),
-    "figure2": ("figures", "figure2", {"pdf": "figure2", "png": "figure2_png"}, "sysadmin"),
+    "figure2": ("figures", "figure2", {"pdf": "figure2", "png": "figure2_png"}, "sweep"),
     "comparison": (
         "comparison",
         "comparison",
@@ -96,11 +129,16 @@ AGGREGATES = {
 """Aggregate rules: stage (code hash), script, named outputs and the domains they cover."""
 
 SUBSET_ROOT = "subsets"
-_SUBSET_TOKEN = re.compile(r"sysadmin_n(\d+)(?:-(\d+))?\Z")
+_RANGE_TOKEN = re.compile(r"(.+?)(\d+)-(\d+)\Z")
 
 
 class PlanError(ValueError):
     """A request the plan cannot answer (unknown variant, domain, artifact or subset)."""
+
+
+class LadderPending(PlanError):
+    """The ladders of a domain with an ``auto`` ladder are asked for before its ``ladder`` artifact
+    exists (the workflow runs the ladder checkpoint first; docs/pipeline.md#auto-ladders)."""
 
 
 def _sha(obj) -> str:
@@ -124,108 +162,116 @@ def recipe_hash(name: str, at: dict, stage: str, params: dict, code: str, inputs
     )
 
 
-def outside_files(params: dict) -> dict[str, str]:
-    """Outside input files named by an MDP's build parameters (a user's ``.npz``/``.h5``/PRISM file:
-    any string value under a ``path`` key) -> their sha256, so that a changed file changes the
-    recipe. A missing file is an error naming it."""
-    out = {}
-
-    def visit(obj):
-        if isinstance(obj, dict):
-            for k, v in obj.items():
-                if k == "path" and isinstance(v, str):
-                    p = Path(v)
-                    if not p.is_file():
-                        raise PlanError(f"outside input file {v!r} (mdp parameter 'path') does not exist")
-                    out[v] = file_sha256(p)
-                else:
-                    visit(v)
-        elif isinstance(obj, list):
-            for v in obj:
-                visit(v)
-
-    visit(params)
-    return out
-
-
 # ----------------------------------------------------------------------------------------------
 # subsets: aggregate ids that name the domains (and variants) they cover
 # ----------------------------------------------------------------------------------------------
 
 
-def _sysadmin_n(domain: str) -> int | None:
-    m = _SUBSET_TOKEN.fullmatch(domain)
-    return int(m.group(1)) if m and m.group(2) is None else None
+Known = dict  # domain id -> rdabs.domains.registry.Domain (a config's domains)
 
 
-def canonical_domains(domains) -> list[str]:
-    """Domains in canonical order: the toy domains in paper order, then SysAdmin by N."""
-    doms = list(dict.fromkeys(domains))
-    toys = [d for d in TOY_DOMAINS if d in doms]
-    sys_ = sorted((d for d in doms if _sysadmin_n(d) is not None), key=_sysadmin_n)
-    rest = [d for d in doms if d not in toys and d not in sys_]
-    return toys + sys_ + sorted(rest)
+def _domain(domain: str, known: Known | None = None):
+    """The registry domain of id ``domain``: from ``known`` (a plan's domains), else read as one of
+    the paper's kinds (:func:`rdabs.domains.registry.paper_domain`); ``None`` when neither knows it."""
+    if known and domain in known:
+        return known[domain]
+    return registry.paper_domain(domain)
 
 
-def family_of(domain: str) -> str:
-    return "sysadmin" if _sysadmin_n(domain) is not None else "toy"
+def canonical_domains(domains, known: Known | None = None) -> list[str]:
+    """Domains in the registry's order: kind order (the toy domains in paper order, then SysAdmin),
+    then size, then id; ids no registry kind knows last, by id."""
+
+    def key(d):
+        dom = _domain(d, known)
+        if dom is None:
+            return (len(registry.KINDS), -1, d)
+        return (dom.kind.order, -1 if dom.size is None else dom.size, d)
+
+    return sorted(dict.fromkeys(domains), key=key)
 
 
-def covered(domains, family: str) -> list[str]:
-    """The domains of ``domains`` an aggregate of ``family`` (toy, sysadmin, all) covers."""
-    return canonical_domains(d for d in domains if family == "all" or family_of(d) == family)
+FAMILIES = {"toy": "table1", "sweep": "sysadmin_scaling"}
+"""Aggregate domain family -> the registry output (:data:`rdabs.domains.registry.OUTPUTS`) whose
+domains it covers; the family ``all`` covers every domain."""
 
 
-def domains_tag(domains) -> str:
-    """``four_rooms+taxi``, ``sysadmin_n2-8``, ``doorkey+sysadmin_n2-3+sysadmin_n5`` (runs of N compressed)."""
-    doms = canonical_domains(domains)
-    tokens, run = [], []
-    for d in doms + [None]:
-        n = _sysadmin_n(d) if d is not None else None
-        if n is not None and run and n == run[-1] + 1:
-            run.append(n)
-            continue
+def family_of(domain: str, known: Known | None = None) -> str:
+    """``toy`` (Table 1 / Figure 1), ``sweep`` (the SysAdmin sweep's tables and Figure 2) or ``own`` (a
+    domain with its own report only), from the registry's outputs of the domain's kind."""
+    dom = _domain(domain, known)
+    for fam, output in FAMILIES.items():
+        if dom is not None and dom.takes_part_in(output):
+            return fam
+    return "own"
+
+
+def covered(domains, family: str, known: Known | None = None) -> list[str]:
+    """The domains of ``domains`` an aggregate of ``family`` (toy, sweep, all) covers."""
+    return canonical_domains((d for d in domains if family == "all" or family_of(d, known) == family), known)
+
+
+def domains_tag(domains, known: Known | None = None) -> str:
+    """``four_rooms+taxi``, ``sysadmin_n2-8``, ``doorkey+sysadmin_n2-3+sysadmin_n5`` (runs of a sweep's
+    sizes compressed)."""
+    doms = canonical_domains(domains, known)
+    tokens, run, run_entry = [], [], None
+
+    def flush():
         if run:
-            tokens.append(f"sysadmin_n{run[0]}" + (f"-{run[-1]}" if len(run) > 1 else ""))
-            run = []
-        if n is not None:
-            run = [n]
-        elif d is not None:
+            d0 = _domain(run[0], known)
+            tokens.append(run[0] + (f"-{d0.size + len(run) - 1}" if len(run) > 1 else ""))
+
+    for d in doms:
+        dom = _domain(d, known)
+        sized = dom is not None and dom.size is not None
+        if sized and run and dom.entry == run_entry and dom.size == _domain(run[-1], known).size + 1:
+            run.append(d)
+            continue
+        flush()
+        run, run_entry = ([d], dom.entry) if sized else ([], None)
+        if not sized:
             tokens.append(d)
+    flush()
     return "+".join(tokens)
 
 
-def parse_domains_tag(tag: str) -> list[str]:
+def parse_domains_tag(tag: str, known: Known | None = None) -> list[str]:
     """Inverse of :func:`domains_tag`."""
     out = []
     for tok in tag.split("+"):
-        m = _SUBSET_TOKEN.fullmatch(tok)
-        if m:
-            a, b = int(m.group(1)), int(m.group(2) or m.group(1))
+        if _domain(tok, known) is not None:
+            out.append(tok)
+            continue
+        m = _RANGE_TOKEN.fullmatch(tok)
+        first = _domain(m.group(1) + m.group(2), known) if m else None
+        if first is not None and first.size is not None and first.size == int(m.group(2)):
+            a, b = int(m.group(2)), int(m.group(3))
             if b < a:
                 raise PlanError(f"subset token {tok!r}: empty range")
-            out += [f"sysadmin_n{n}" for n in range(a, b + 1)]
-        elif tok in TOY_DOMAINS:
-            out.append(tok)
-        else:
-            raise PlanError(f"subset token {tok!r} names no domain (known: {list(TOY_DOMAINS)}, sysadmin_n<N>[-<M>])")
+            ids = [first.kind.sweep.domain_id(first.entry, n) for n in range(a, b + 1)]
+            if all(_domain(i, known) is not None for i in ids):
+                out += ids
+                continue
+        known_ids = sorted(set(PAPER_DOMAINS) | set(known or {}))
+        raise PlanError(f"subset token {tok!r} names no domain (known: {known_ids}; a sweep's range <id>-<M>)")
     return out
 
 
-def subset_dir(domains, family: str, variants=None) -> str:
+def subset_dir(domains, family: str, variants=None, known: Known | None = None) -> str:
     """The ``{subset}`` wildcard value of an aggregate over ``domains`` (and, for the comparison, its
     ``variants``): ``""`` for the paper's full set and ``paper, exact``, else ``subsets/<tag>/`` with
     ``<tag>`` = ``domains=<domains_tag>`` and/or ``variants=<v1>+<v2>...`` joined by a comma."""
-    doms = covered(domains, family)
+    doms = covered(domains, family, known)
     parts = []
     if doms != covered(PAPER_DOMAINS, family):
-        parts.append(f"domains={domains_tag(doms)}")
+        parts.append(f"domains={domains_tag(doms, known)}")
     if variants is not None and list(variants) != list(COMPARED):
         parts.append("variants=" + "+".join(variants))
     return f"{SUBSET_ROOT}/{','.join(parts)}/" if parts else ""
 
 
-def parse_subset_dir(subset: str, family: str) -> tuple[list[str], list[str] | None]:
+def parse_subset_dir(subset: str, family: str, known: Known | None = None) -> tuple[list[str], list[str] | None]:
     """Inverse of :func:`subset_dir`: ``(domains, variants or None)``."""
     if subset == "":
         return covered(PAPER_DOMAINS, family), None
@@ -236,7 +282,7 @@ def parse_subset_dir(subset: str, family: str) -> tuple[list[str], list[str] | N
     for part in m.group(1).split(","):
         key, _, value = part.partition("=")
         if key == "domains" and value:
-            doms = covered(parse_domains_tag(value), family)
+            doms = covered(parse_domains_tag(value, known), family, known)
         elif key == "variants" and value:
             variants = value.split("+")
         else:
@@ -350,49 +396,41 @@ class Job:
         return list(self.outputs.values()) if isinstance(self.outputs, dict) else list(self.outputs)
 
 
-# Per-job resources for cluster schedulers, sized from measured runs (benchmarks/*.tsv, 2-core x86_64):
-# the default config (2026-12-13) and, for sysadmin_n8, config.n8.yaml (bench/results/n8.json). mem_mb is
-# ~2.5x the largest max_rss seen for that rule and domain, runtime (minutes) >= 5x the longest wall time of
-# a one-artifact job. A batch of k artifacts gets the one-artifact runtime x ceil(k / 10): SysAdmin jobs
-# are mostly start-up, so ten artifacts per one-artifact runtime keep a margin of >= 5x (measured: 90
-# N = 7 fits in one job took 31 s). SysAdmin beyond N = 8 is not measured: its metric gets the N = 8
-# runtime scaled by the ~20x cost growth per added machine (4x orbit pairs x 5x per transport solve),
-# every other rule generous sizes.
-_MEASURED = {  # rule: (default mem_mb, default runtime, {domain: (mem_mb, runtime)})
-    "mdp": (500, 2, {}),
-    "metric": (
-        1000,
-        3,
-        {
-            "four_rooms": (1000, 5),
-            "taxi": (1000, 5),
-            "sysadmin_n6": (1000, 5),
-            "sysadmin_n7": (2000, 10),
-            "sysadmin_n8": (8000, 180),
-        },
-    ),
-    "rd": (500, 3, {"taxi": (1500, 5), "four_rooms": (1000, 5), "sysadmin_n8": (1000, 3)}),
-    "plan_base": (1000, 3, {}),
-    "plan_fixed": (1000, 3, {"taxi": (1000, 5)}),
-    "plan_adaptive": (1000, 3, {"sysadmin_n7": (2500, 5), "taxi": (1500, 5), "sysadmin_n8": (6000, 5)}),
-    "baselines": (1000, 2, {}),
-    "tables": (1000, 3, {}),
-    "figures": (1000, 3, {}),
-    "comparison": (500, 2, {}),
-    "alias": (100, 1, {}),
+SIZING_STAGE = {
+    "mdp": "mdp",
+    "metric": "metric",
+    "ladder": "ladder",
+    "rd": "rd",
+    "plan_base": "plan",
+    "plan_fixed": "plan",
+    "plan_adaptive": "plan",
+    "baselines": "baselines",
+    "report": "report",
 }
-_BEYOND_N8 = {"metric": (32000, 3600)}  # rule: (mem_mb, runtime) for SysAdmin N >= 9
-_BEYOND_N8_DEFAULT = (16000, 240)
+"""Rule (resource class) -> the stage of the size guard's memory model (:mod:`rdabs.sizing`)."""
 
 
-def resources(rule: str, domain: str = "", items: int = 1) -> tuple[int, int]:
-    """``(mem_mb, runtime minutes)`` of a job of ``rule`` for ``domain`` with ``items`` outputs."""
-    base_mem, base_rt, per = _MEASURED[rule]
-    n = _sysadmin_n(domain)
-    if n is not None and n >= 9 and rule != "alias":
-        mem, rt = _BEYOND_N8.get(rule, _BEYOND_N8_DEFAULT)
+def resources(rule: str, domain: str = "", items: int = 1, *, dom=None, shape=None, rungs: int = 0) -> tuple[int, int]:
+    """``(mem_mb, runtime minutes)`` of a job of ``rule`` for ``domain`` with ``items`` outputs.
+
+    Runtime and a floor of ``mem_mb`` come from the measured table
+    (:data:`rdabs.domains.measured.MEASURED`; a sweep's sizes above the largest measured one get
+    :data:`~rdabs.domains.measured.BEYOND_MEASURED`); ``mem_mb`` is at least the size guard's job
+    estimate (:func:`rdabs.sizing.job_mem_mb`) when the domain's ``shape`` ``(S, A)`` is known before
+    building (the registry's cheap estimate; ``rungs``: the adaptive ladder's length). A batch of k
+    artifacts gets the one-artifact runtime x ceil(k / 10): SysAdmin jobs are mostly start-up, so ten
+    artifacts per one-artifact runtime keep a margin of >= 5x (measured: 90 N = 7 fits in one job took
+    31 s)."""
+    base_mem, base_rt, per = MEASURED[rule]
+    dom = dom if dom is not None else registry.paper_domain(domain)
+    beyond = BEYOND_MEASURED.get(dom.kind.name) if dom is not None and dom.size is not None else None
+    if beyond is not None and dom.size > beyond[0] and rule != "alias":
+        mem, rt = beyond[1].get(rule, beyond[2])
     else:
         mem, rt = per.get(domain, (base_mem, base_rt))
+    if shape is not None and rule in SIZING_STAGE:
+        stage = SIZING_STAGE[rule]
+        mem = max(mem, sizing.job_mem_mb(stage, *shape, rungs=rungs if rule == "plan_adaptive" else 0))
     return mem, rt * max(1, math.ceil(items / 10))
 
 
@@ -426,23 +464,34 @@ class Plan:
     defined variant and any valid domain id, selected or not. ``workflow_dir`` (the folder holding
     ``workflow/scripts``) adds each script's hash to the jobs' ``code`` params, so that editing a
     script reruns its jobs.
+
+    Domains come from the domain registry (:func:`rdabs.domains.registry.defined_domains`); a domain
+    whose config writes a ladder as ``auto`` learns its betas from its ``ladder`` artifact, read by
+    ``ladder_reader(artifact) -> {"fixed": [...], "adaptive": [...]}`` (default: the artifact's file;
+    the workflow's reader goes through the ladder checkpoint). Until then only its artifacts before
+    the ladders (:data:`AFTER_LADDER`) are known (:class:`LadderPending` otherwise).
     """
 
-    def __init__(self, config: dict, *, root: str = paths.RESULTS, workflow_dir=None, schema_path=None):
+    def __init__(
+        self, config: dict, *, root: str = paths.RESULTS, workflow_dir=None, schema_path=None, ladder_reader=None
+    ):
         self.config = config
         self.root = root
         self.defined = list(config["variant_overrides"])
         self.variants = list(config["variants"])
         self.domains = domain_ids(config)
+        self.known = {d.id: d for d in registry.defined_domains(config)}
+        self.ladder_reader = ladder_reader
         unknown = [v for v in self.variants if v not in self.defined]
         if unknown:
             raise ConfigError(f"config key variants: unknown variants {unknown}; defined variants: {self.defined}")
         if not self.variants:
             raise ConfigError("config key variants: the selection is empty; name at least one variant")
         if not self.domains:
+            sweeps = ", ".join(f"{k}={list(config.get(k) or [])}" for k in registry.sweeps())
             raise ConfigError(
-                f"config keys domains / sysadmin_n: the selection is empty (domains={list(config['domains'])}, "
-                f"sysadmin_n={list(config.get('sysadmin_n', []))}); select at least one domain"
+                f"config keys domains / {' / '.join(registry.sweeps())}: the selection is empty "
+                f"(domains={list(config['domains'])}, {sweeps}); select at least one domain"
             )
         self.resolved = {v: resolve_variant(config, v) for v in self.defined}
         self.batch = {k: dict(v) for k, v in (config.get("batch") or {}).items()}
@@ -455,21 +504,68 @@ class Plan:
 
     # -- per variant and domain ---------------------------------------------------------------
 
+    def domain(self, domain: str):
+        """The registry domain of id ``domain``: one the config defines, or a size of a sweep entry
+        that the config does not list (for looking up artifacts; a job for it is refused,
+        :meth:`require`)."""
+        d = self.known.get(domain) or registry.sweep_domain(self.config, domain)
+        if d is None:
+            self.require(domain)
+        return d
+
+    def require(self, domain: str):
+        """The domain ``domain`` if the config defines it; :class:`PlanError` naming the id and what
+        the config lists otherwise (an explicit target outside the config, ``sysadmin_n30``)."""
+        try:
+            return registry.find_domain(self.config, domain)
+        except registry.DomainError as e:
+            raise PlanError(str(e)) from None
+
     def _check(self, variant: str, domain: str) -> None:
         if variant not in self.resolved:
             raise PlanError(f"unknown variant {variant!r}; defined variants: {self.defined}")
-        try:
-            domain_kind(domain)
-        except ConfigError as e:
-            raise PlanError(str(e)) from None
+        self.domain(domain)
+
+    def has_auto_ladder(self, variant: str, domain: str) -> bool:
+        """Whether ``variant`` writes a ladder of ``domain`` as ``auto`` (docs/method.md#auto-ladder)."""
+        self._check(variant, domain)
+        return any(is_auto(spec) for spec in ladder_specs(self.resolved[variant], domain).values())
+
+    def auto_domains(self) -> list[str]:
+        """The selected domains with an ``auto`` ladder in some defined variant."""
+        return [d for d in self.domains if any(self.has_auto_ladder(v, d) for v in self.defined)]
+
+    def ladder_params(self, variant: str, domain: str) -> dict:
+        """What the ``ladder`` stage receives: both ladder specs and ``rd.auto_ladder``."""
+        specs = ladder_specs(self.resolved[variant], domain)
+        return {**specs, **self.resolved[variant]["rd"]["auto_ladder"]}
 
     def ladders(self, variant: str, domain: str) -> dict[str, list[float]]:
-        """``{"fixed": [...], "adaptive": [...]}`` of ``variant`` in ``domain`` (cached)."""
+        """``{"fixed": [...], "adaptive": [...]}`` of ``variant`` in ``domain`` (cached): expanded from
+        the config, or read from the ``ladder`` artifact for an ``auto`` ladder (:class:`LadderPending`
+        while it does not exist)."""
         key = ("ladders", variant, domain)
         if key not in self._jobs:
             self._check(variant, domain)
-            self._jobs[key] = ladders(self.resolved[variant], domain)
+            if not self.has_auto_ladder(variant, domain):
+                specs = ladder_specs(self.resolved[variant], domain)
+                self._jobs[key] = {fam: expand_ladder(spec) for fam, spec in specs.items()}
+            else:
+                art = self.artifacts(variant, domain, partial=True)[_key("ladder")]
+                self._jobs[key] = self._read_ladder(art)
         return self._jobs[key]
+
+    def _read_ladder(self, art) -> dict[str, list[float]]:
+        if self.ladder_reader is not None:
+            return self.ladder_reader(art)
+        if not os.path.isfile(art.owner_path):
+            raise LadderPending(
+                f"the ladders of {art.domain!r} (variant {art.variant!r}) are 'auto': they are read from "
+                f"{art.owner_path}, which does not exist yet (its ladder job makes it)"
+            )
+        from rdabs.stages.ladder import read_ladders
+
+        return read_ladders(art.owner_path)
 
     def ladder(self, variant: str, domain: str, family: str) -> list[float]:
         return self.ladders(variant, domain)[family]
@@ -490,15 +586,21 @@ class Plan:
         self._jobs[ck] = key = ("rd", (("beta", format_beta(beta)), ("family", fam)))
         return key
 
-    def nodes(self, variant: str, domain: str) -> dict[Key, Node]:
-        """The artifacts of ``variant`` in ``domain`` (key -> :class:`Node`), inputs before consumers."""
+    def nodes(self, variant: str, domain: str, partial: bool = False) -> dict[Key, Node]:
+        """The artifacts of ``variant`` in ``domain`` (key -> :class:`Node`), inputs before consumers.
+
+        ``partial``: for a domain with an ``auto`` ladder, the artifacts before the ladders only (never
+        reads the ladders); otherwise all, after reading the ladders (:class:`LadderPending`, or the
+        reader's exception, while the ladder artifact does not exist)."""
         cache_key = (variant, domain)
         if cache_key in self._nodes:
             return self._nodes[cache_key]
+        if partial and ("partial",) + cache_key in self._nodes:
+            return self._nodes[("partial",) + cache_key]
         self._check(variant, domain)
         r = self.resolved[variant]
         block = domain_block(r, domain)
-        kind, extra = domain_kind(domain)
+        dom = self.domain(domain)
         out: dict[Key, Node] = {}
 
         def add(name, params, inputs=None, files=None, **where):
@@ -514,14 +616,36 @@ class Plan:
             out[key] = Node(name, domain, key[1], stage, params, inputs, rec)
             return key
 
-        mdp_p = {"kind": kind, "build": {**block["mdp"], **extra, "gamma": r["gamma"]}}
-        mdp = add("mdp", mdp_p, files=outside_files(mdp_p))
+        mdp_p = registry.mdp_params(block, dom, domain_gamma(r, domain))
+        mdp = add("mdp", mdp_p, files=self.mdp_files(variant, domain))
         metric = add("metric", dict(block["metric"]), {"mdp": mdp})
         common = {"mdp": mdp, "metric": metric}
         add("baselines", dict(r["baselines"]), dict(common))
-
         rd, dom_rd = r["rd"], block["rd"]
-        lad = self.ladders(variant, domain)
+        pl = r["plan"]
+
+        def plan_params(kind_, **extra_):
+            return {
+                "kind": kind_,
+                "budget": block["plan"]["budget"],
+                "residual": pl["residual"],
+                "switch_error": pl["switch_error"],
+                "tie_rtol": pl["tie_rtol"],
+                "value_iteration_tol": pl["value_iteration_tol"],
+                "value_iteration_max_iter": pl["value_iteration_max_iter"],
+                "merge_duplicates": rd["merge_duplicates"],
+                **extra_,
+            }
+
+        add("plan_base", plan_params("base"), dict(common))
+        if self.has_auto_ladder(variant, domain):
+            add("ladder", self.ladder_params(variant, domain), dict(common))
+            self._nodes[("partial",) + cache_key] = dict(out)
+            if partial:
+                return self._nodes[("partial",) + cache_key]
+            lad = self.ladders(variant, domain)
+        else:
+            lad = self.ladders(variant, domain)
         for family in ("fixed", "adaptive"):
             prev = None
             for b in lad[family]:
@@ -549,22 +673,6 @@ class Plan:
                     inputs["previous"] = prev
                 prev = add("rd", params, inputs, family=family, beta=beta)
 
-        pl = r["plan"]
-
-        def plan_params(kind_, **extra_):
-            return {
-                "kind": kind_,
-                "budget": block["plan"]["budget"],
-                "residual": pl["residual"],
-                "switch_error": pl["switch_error"],
-                "tie_rtol": pl["tie_rtol"],
-                "value_iteration_tol": pl["value_iteration_tol"],
-                "value_iteration_max_iter": pl["value_iteration_max_iter"],
-                "merge_duplicates": rd["merge_duplicates"],
-                **extra_,
-            }
-
-        add("plan_base", plan_params("base"), dict(common))
         for b in lad["fixed"]:
             beta = format_beta(b)
             fit = self.fit_key(variant, domain, "fixed", b)
@@ -574,22 +682,58 @@ class Plan:
         self._nodes[cache_key] = out
         return out
 
+    def mdp_files(self, variant: str, domain: str) -> dict[str, str]:
+        """The outside files the ``mdp`` job of ``domain`` reads (a source's model or array file,
+        :meth:`rdabs.domains.registry.DomainKind.files`) -> their sha256, so that a changed file
+        changes the recipe. A missing file is an error naming it and the domain."""
+        block = domain_block(self.resolved[variant], domain)
+        out = {}
+        for f in self.domain(domain).kind.files(block.get("mdp") or {}):
+            if not Path(f).is_file():
+                raise PlanError(f"domain {domain!r}: outside input file {f!r} (mdp parameter 'path') does not exist")
+            out[f] = file_sha256(f)
+        return out
+
+    def shape(self, variant: str, domain: str) -> tuple[int, int] | None:
+        """The registry's cheap ``(S, A)`` of ``domain`` (``None`` when known only after building)."""
+        key = ("shape", variant, domain)
+        if key not in self._jobs:
+            dom = self.domain(domain)
+            block = domain_block(self.resolved[variant], domain)
+            try:
+                self._jobs[key] = dom.kind.shape(block.get("mdp") or {}, dom.size)
+            except Exception:  # a source the preflight refuses; its mdp job names the problem
+                self._jobs[key] = None
+        return self._jobs[key]
+
+    def has_grid(self, variant: str, domain: str) -> bool:
+        """Whether ``domain``'s state labels carry grid tokens (known before building; its report then
+        has a grid map of the abstract states)."""
+        block = domain_block(self.resolved[variant], domain)
+        return self.domain(domain).kind.grid(block.get("mdp") or {})
+
     def owner(self, variant: str, domain: str, key: Key) -> str:
         """The first defined variant whose artifact at ``key`` has the same recipe as ``variant``'s."""
-        rec = self.nodes(variant, domain)[key].recipe
+        partial = key[0] not in AFTER_LADDER
+        rec = self.nodes(variant, domain, partial)[key].recipe
         for u in self.defined:
-            n = self.nodes(u, domain).get(key)
+            n = self.nodes(u, domain, partial).get(key)
             if n is not None and n.recipe == rec:
                 return u
         raise AssertionError("unreachable: a variant owns its own recipe")
 
-    def artifacts(self, variant: str, domain: str) -> dict[Key, Artifact]:
-        """The artifacts of ``variant`` in ``domain`` with owners and input artifacts resolved."""
+    def artifacts(self, variant: str, domain: str, partial: bool = False) -> dict[Key, Artifact]:
+        """The artifacts of ``variant`` in ``domain`` with owners and input artifacts resolved
+        (``partial``: as :meth:`nodes`)."""
         cache_key = (variant, domain)
         if cache_key in self._artifacts:
             return self._artifacts[cache_key]
+        nodes = self.nodes(variant, domain, partial)
+        complete = self._nodes.get(cache_key) is nodes
+        if not complete and ("partial",) + cache_key in self._artifacts:
+            return self._artifacts[("partial",) + cache_key]
         out: dict[Key, Artifact] = {}
-        for key, n in self.nodes(variant, domain).items():
+        for key, n in nodes.items():
             inputs = {
                 role: ([out[k] for k in ks] if isinstance(ks, list) else out[ks]) for role, ks in n.inputs.items()
             }
@@ -605,7 +749,7 @@ class Plan:
                 inputs,
                 self.root,
             )
-        self._artifacts[cache_key] = out
+        self._artifacts[cache_key if complete else ("partial",) + cache_key] = out
         return out
 
     def artifact(self, variant: str, name: str, domain: str, **where) -> Artifact:
@@ -613,7 +757,7 @@ class Plan:
         if "beta" in where:
             where["beta"] = format_beta(where["beta"])
         key = _key(name, **where)
-        arts = self.artifacts(variant, domain)
+        arts = self.artifacts(variant, domain, partial=name not in AFTER_LADDER)
         if key not in arts:
             raise PlanError(
                 f"{paths.path(name, root=self.root, variant=variant, domain=domain, **where)} is not an artifact "
@@ -656,10 +800,41 @@ class Plan:
     def _expect(inputs: dict) -> dict:
         return {role: ([a.expect() for a in v] if isinstance(v, list) else v.expect()) for role, v in inputs.items()}
 
-    def _single_job(self, rule: str, variant: str, domain: str) -> Job:
-        key = _key(rule)
-        art = self.artifacts(variant, domain)[key]
-        if not art.is_owner and (variant not in self.variants or domain not in self.domains):
+    def _resources(self, rule: str, variant: str, domain: str, items: int = 1) -> tuple[int, int]:
+        """:func:`resources` with the domain's cheap size (the size guard's estimate for ``mem_mb``)."""
+        dom = self.domain(domain)
+        rungs = 0
+        if rule == "plan_adaptive":  # an auto ladder's length is bounded by its points (never read here)
+            if self.has_auto_ladder(variant, domain):
+                rungs = self.resolved[variant]["rd"]["auto_ladder"]["adaptive_points"]
+            else:
+                rungs = len(self.ladder(variant, domain, "adaptive"))
+        return resources(rule, domain, items, dom=dom, shape=self.shape(variant, domain), rungs=rungs)
+
+    def job_resources(self, rule: str, wildcards) -> tuple[int, int]:
+        """``(mem_mb, runtime)`` of the job of pattern rule ``rule`` for ``wildcards``, without
+        reading any ladder (so that a job after a ladder checkpoint is sized before it is known)."""
+        items = wildcards.items() if hasattr(wildcards, "items") else wildcards
+        wc = {k: str(v) for k, v in items}
+        if rule in AGGREGATES:
+            return resources(AGGREGATES[rule][0])
+        self.require(wc["domain"])
+        name = "report" if rule in REPORT_RULES else AUTO_RULES.get(rule, rule)
+        return self._resources(name, wc["variant"], wc["domain"])
+
+    def _single_job(self, rule: str, variant: str, domain: str, **where) -> Job:
+        """The job writing one artifact: ``rule`` is a :data:`SINGLE_RULES` artifact or an
+        :data:`AUTO_RULES` rule (then ``where`` gives its family and beta). A variant that does not own
+        the artifact gets a link job (param ``link``: the relative symlink to the owner's file) where no
+        alias rule exists (the artifacts after an ``auto`` ladder; for a selected variant and domain the
+        other aliases are generated rules that take precedence)."""
+        self.require(domain)
+        name = AUTO_RULES.get(rule, rule)
+        if rule in AUTO_RULES and not self.has_auto_ladder(variant, domain):
+            raise PlanError(f"{rule}: domain {domain!r} has explicit ladders in variant {variant!r}")
+        art = self.artifact(variant, name, domain, **where)
+        after_auto = name in AFTER_LADDER and self.has_auto_ladder(variant, domain)
+        if not art.is_owner and not after_auto and (variant not in self.variants or domain not in self.domains):
             # for a selected variant and domain the alias rule takes precedence; otherwise there is none
             raise PlanError(
                 f"{art.path} is an alias of {art.owner_path} (same recipe), and its variant or domain is not "
@@ -668,25 +843,61 @@ class Plan:
             )
         stage = art.stage
         script = stage
-        mem, rt = resources(rule, domain)
+        mem, rt = self._resources(name, variant, domain)
+        log = paths.log_pattern(name).format(**art.wildcards)
+        bench = paths.benchmark_pattern(name).format(**art.wildcards)
+        if not art.is_owner:
+            link = os.path.relpath(art.owner_path, os.path.dirname(art.path))
+            return Job(
+                rule=rule,
+                kind="alias",
+                variant=variant,
+                domain=domain,
+                outputs={"h5": art.path},
+                inputs={"owner": art.owner_path},
+                params={"link": link, "variant": variant, "domain": domain, "root": self.root},
+                log=log,
+                benchmark=bench,
+                script=script,
+                mem_mb=resources("alias")[0],
+                runtime=resources("alias")[1],
+                local=True,
+                artifacts=[art],
+            )
+        inputs = self._input_paths(art.inputs)
+        if name == "mdp":
+            files = list(self.mdp_files(variant, domain))
+            if files:
+                inputs["files"] = files
+        params = {
+            "p": art.params,
+            "recipe": art.recipe,
+            "expect": self._expect(art.inputs),
+            "variant": variant,
+            "domain": domain,
+            "root": self.root,
+            "code": self._code(stage, script),
+        }
+        if rule in AUTO_RULES:  # a batch of one (the batched stages' runners take items)
+            item = {
+                "output": art.path,
+                "id": art.id,
+                "recipe": art.recipe,
+                "params": art.params,
+                "inputs": inputs,
+                "expect": params["expect"],
+            }
+            params = {"batch": [item], **{k: params[k] for k in ("variant", "domain", "root", "code")}}
         return Job(
             rule=rule,
-            kind=rule,
+            kind=name,
             variant=variant,
             domain=domain,
             outputs={"h5": art.path},
-            inputs=self._input_paths(art.inputs),
-            params={
-                "p": art.params,
-                "recipe": art.recipe,
-                "expect": self._expect(art.inputs),
-                "variant": variant,
-                "domain": domain,
-                "root": self.root,
-                "code": self._code(stage, script),
-            },
-            log=paths.log_pattern(rule).format(**art.wildcards),
-            benchmark=paths.benchmark_pattern(rule).format(**art.wildcards),
+            inputs=inputs,
+            params=params,
+            log=log,
+            benchmark=bench,
             script=script,
             mem_mb=mem,
             runtime=rt,
@@ -694,12 +905,99 @@ class Plan:
         )
 
     def batch_size(self, domain: str, name: str):
-        kind = domain_kind(domain)[0]
-        return self.batch.get(kind, {}).get(name, 1)
+        return self.batch.get(self.domain(domain).kind.name, {}).get(name, 1)
+
+    def _report_job(self, rule: str, variant: str, domain: str) -> Job:
+        """The per-domain report of ``domain`` (registry output ``domain_report``): its
+        Table-1-style row, frontier and planning traces, or (``domain_grid_map``) the map of its
+        abstract states at the selected beta (rdabs.stages.report)."""
+        dom = self.require(domain)
+        self._check(variant, domain)
+        if not dom.takes_part_in("domain_report"):
+            raise PlanError(f"{rule}: domain {domain!r} ({dom.kind.name}) has no per-domain report")
+        if rule == "domain_grid_map" and not self.has_grid(variant, domain):
+            raise PlanError(f"{rule}: the state labels of domain {domain!r} carry no grid tokens")
+        outs, script = REPORT_RULES[rule]
+        arts = self.artifacts(variant, domain)
+
+        def get(name, **where):
+            return arts[_key(name, **where)]
+
+        keys = {
+            self.fit_key(variant, domain, f, b) for f in ("fixed", "adaptive") for b in self.ladder(variant, domain, f)
+        }
+        fits = sorted((arts[k] for k in keys), key=lambda a: a.owner_path)
+        r = self.resolved[variant]
+        if rule == "domain_report":
+            inputs = {
+                "mdp": get("mdp"),
+                "metric": get("metric"),
+                "baselines": get("baselines"),
+                "base": get("plan_base"),
+                "adaptive": get("plan_adaptive"),
+                "fixed_plans": [get("plan_fixed", beta=format_beta(b)) for b in self.ladder(variant, domain, "fixed")],
+                "fits": fits,
+            }
+            params = {"title": dom.title, "selection": dict(r["selection"]), "figures": dict(r["figures"])}
+        else:
+            inputs = {"mdp": get("mdp"), "adaptive": get("plan_adaptive"), "fits": fits}
+            params = {"title": dom.title}
+        files = self._input_paths(inputs)
+        if rule == "domain_grid_map":
+            files["row"] = paths.path("domain_row", root=self.root, variant=variant, domain=domain)
+        wc = {"variant": variant, "domain": domain}
+        out_paths = {k: paths.path(a, root=self.root, **wc) for k, a in outs.items()}
+        first = next(iter(outs.values()))
+        mem, rt = self._resources("report", variant, domain)
+        return Job(
+            rule=rule,
+            kind=rule,
+            variant=variant,
+            domain=domain,
+            outputs=out_paths,
+            inputs=files,
+            params={
+                "p": params,
+                "expect": self._expect(inputs),
+                "variant": variant,
+                "domain": domain,
+                "root": self.root,
+                "code": self._code("report", script),
+            },
+            log=paths.log_pattern(first).format(**wc),
+            benchmark=paths.benchmark_pattern(first).format(**wc),
+            script=script,
+            mem_mb=mem,
+            runtime=rt,
+            local=True,
+        )
+
+    def report_targets(self, variant: str) -> list[str]:
+        """The per-domain reports of ``variant``: row and traces of every selected domain that takes
+        part in ``domain_report``, and its grid map where the state labels carry grid tokens."""
+        out = []
+        for d in self.domains:
+            if not self.known[d].takes_part_in("domain_report"):
+                continue
+            out += [
+                self.report_path("domain_report", variant, d),
+                self.report_path("domain_report", variant, d, "traces_pdf"),
+            ]
+            if self.has_grid(variant, d):
+                out.append(self.report_path("domain_grid_map", variant, d))
+        return out
+
+    def report_path(self, rule: str, variant: str, domain: str, output=None) -> str:
+        outs = REPORT_RULES[rule][0]
+        name = outs[output] if output else next(iter(outs.values()))
+        return paths.path(name, root=self.root, variant=variant, domain=domain)
 
     def _batches(self, variant: str, domain: str) -> list[Job]:
         """The batch jobs (rd per family, fixed-beta plans) of owner ``variant`` in ``domain``: every
-        artifact ``variant`` owns there, in ladder order, in chunks of the configured size."""
+        artifact ``variant`` owns there, in ladder order, in chunks of the configured size. A domain
+        with an ``auto`` ladder has none (its :data:`AUTO_RULES` make one artifact per job)."""
+        if self.has_auto_ladder(variant, domain):
+            return []
         arts = self.artifacts(variant, domain)
         jobs = []
         groups = [("rd", "fixed"), ("rd", "adaptive"), ("plan_fixed", None)]
@@ -748,7 +1046,7 @@ class Plan:
             where["beta"] = f"batch-{k}"
             log = paths.log_pattern(name).format(**where).replace("beta=batch-", "batch-")
             bench = paths.benchmark_pattern(name).format(**where).replace("beta=batch-", "batch-")
-        mem, rt = resources(name, domain, len(chunk))
+        mem, rt = self._resources(name, variant, domain, len(chunk))
         return Job(
             rule=_rule_id(*rule_parts),
             kind=name,
@@ -774,7 +1072,9 @@ class Plan:
 
     def producer(self, art: Artifact) -> Job:
         """The job that writes ``art``'s file (the owner's job)."""
-        owner_art = self.artifacts(art.owner, art.domain)[_key(art.name, **art.where)]
+        owner_art = self.artifacts(art.owner, art.domain, partial=art.name not in AFTER_LADDER)[
+            _key(art.name, **art.where)
+        ]
         if art.name in SINGLE_RULES:
             return self.job(art.name, {"variant": art.owner, "domain": art.domain})
         for job in self.batch_jobs(art.owner, art.domain):
@@ -789,13 +1089,15 @@ class Plan:
         return self._jobs[key]
 
     def alias_jobs(self, variant: str, domain: str) -> list[Job]:
-        """One job per owner job whose artifacts ``variant`` shares: relative symlinks at its own ids."""
+        """One job per owner job whose artifacts ``variant`` shares: relative symlinks at its own ids
+        (for a domain with an ``auto`` ladder only the artifacts before the ladders; :meth:`_single_job`)."""
         key = ("aliases", variant, domain)
         if key in self._jobs:
             return self._jobs[key]
         groups: dict[str, tuple[Job, list[Artifact]]] = {}
-        for art in self.artifacts(variant, domain).values():
-            if art.is_owner:
+        auto = self.has_auto_ladder(variant, domain)
+        for art in self.artifacts(variant, domain, partial=auto).values():
+            if art.is_owner or (auto and art.name in AFTER_LADDER):  # those: link jobs of the pattern rules
                 continue
             prod = self.producer(art)
             # a pattern rule's job is named by its rule and owner (the domain is the alias's own)
@@ -834,7 +1136,13 @@ class Plan:
             return self._generated
         out = []
         for d in self.domains:
-            owners = {a.owner for v in self.variants for a in self.artifacts(v, d).values() if a.name in BATCHED}
+            owners = {
+                a.owner
+                for v in self.variants
+                if not self.has_auto_ladder(v, d)
+                for a in self.artifacts(v, d).values()
+                if a.name in BATCHED
+            }
             for u in self.defined:
                 if u in owners:
                     out += self.batch_jobs(u, d)
@@ -852,10 +1160,16 @@ class Plan:
             return self._jobs[key]
         if rule in SINGLE_RULES:
             job = self._single_job(rule, wc["variant"], wc["domain"])
+        elif rule in AUTO_RULES:
+            where = {"beta": wc["beta"]} | ({"family": wc["family"]} if "family" in wc else {})
+            job = self._single_job(rule, wc["variant"], wc["domain"], **where)
+        elif rule in REPORT_RULES:
+            job = self._report_job(rule, wc["variant"], wc["domain"])
         elif rule in AGGREGATES:
             job = self._aggregate_job(rule, wc.get("variant", ""), wc.get("subset", ""))
         else:
-            raise PlanError(f"no pattern rule {rule!r}; known: {list(SINGLE_RULES) + list(AGGREGATES)}")
+            known = list(SINGLE_RULES) + list(AUTO_RULES) + list(REPORT_RULES) + list(AGGREGATES)
+            raise PlanError(f"no pattern rule {rule!r}; known: {known}")
         self._jobs[key] = job
         return job
 
@@ -880,8 +1194,8 @@ class Plan:
         family = AGGREGATES[rule][3]
         doms = self.domains if domains is None else domains
         if rule == "comparison":
-            return subset_dir(doms, family, self.compared_variants() if variants is None else variants)
-        return subset_dir(doms, family)
+            return subset_dir(doms, family, self.compared_variants() if variants is None else variants, self.known)
+        return subset_dir(doms, family, known=self.known)
 
     def aggregate_path(self, rule: str, variant: str | None = None, subset: str | None = None, output=None) -> str:
         """The path of aggregate ``rule``'s output ``output`` (first output by default)."""
@@ -893,7 +1207,7 @@ class Plan:
 
     def _aggregate_job(self, rule: str, variant: str, subset: str) -> Job:
         stage, script, outs, family = AGGREGATES[rule]
-        doms, variants = parse_subset_dir(subset, family)
+        doms, variants = parse_subset_dir(subset, family, self.known)
         if rule != "comparison":
             if variants is not None:
                 raise PlanError(f"{rule}: subset {subset!r} names variants; only the comparison does")
@@ -969,8 +1283,8 @@ class Plan:
                 "frontier": paths.path("sysadmin_frontier", root=self.root, variant=variant, subset=subset),
             }
         if rule == "comparison":
-            sub_of = {fam: subset_dir(doms, fam) for fam in ("toy", "sysadmin", "all")}
-            toy, sys_ = covered(doms, "toy"), covered(doms, "sysadmin")
+            sub_of = {fam: subset_dir(doms, fam, known=self.known) for fam in ("toy", "sweep", "all")}
+            toy, sys_ = covered(doms, "toy", self.known), covered(doms, "sweep", self.known)
             for v in variants:
                 files[f"certificates_{v}"] = paths.path(
                     "certificate_summary", root=self.root, variant=v, subset=sub_of["all"]
@@ -979,10 +1293,10 @@ class Plan:
                     files[f"table1_{v}"] = paths.path("table1", root=self.root, variant=v, subset=sub_of["toy"])
                 if sys_:
                     files[f"scaling_{v}"] = paths.path(
-                        "sysadmin_scaling", root=self.root, variant=v, subset=sub_of["sysadmin"]
+                        "sysadmin_scaling", root=self.root, variant=v, subset=sub_of["sweep"]
                     )
                     files[f"table2_{v}"] = paths.path(
-                        "table2_summary", root=self.root, variant=v, subset=sub_of["sysadmin"]
+                        "table2_summary", root=self.root, variant=v, subset=sub_of["sweep"]
                     )
         wc = {"subset": subset} if rule == "comparison" else {"variant": variant, "subset": subset}
         out_paths = {k: paths.path(a, root=self.root, **wc) for k, a in outs.items()}
@@ -1012,8 +1326,8 @@ class Plan:
         )
 
     def aggregate_targets(self, variant: str) -> list[str]:
-        toy = covered(self.domains, "toy")
-        sys_ = covered(self.domains, "sysadmin")
+        toy = covered(self.domains, "toy", self.known)
+        sys_ = covered(self.domains, "sweep", self.known)
         out = [self.aggregate_path("certificate_summary", variant)]
         if toy:
             out += [
@@ -1043,13 +1357,29 @@ class Plan:
 
     def targets(self) -> list[str]:
         """Every file `rule all` asks for: each selected variant's artifact ids (the owner's files and
-        the aliases), its aggregates, and the comparisons (:meth:`comparison_targets`)."""
+        the aliases), its aggregates, its per-domain reports and the comparisons
+        (:meth:`comparison_targets`). For a domain with an ``auto`` ladder only the artifacts before the
+        ladders; the rest are :meth:`after_ladder_targets`."""
         out = []
         for v in self.variants:
             for d in self.domains:
-                out += [a.path for a in self.artifacts(v, d).values()]
+                auto = self.has_auto_ladder(v, d)
+                out += [
+                    a.path for a in self.artifacts(v, d, partial=auto).values() if not (auto and a.name in AFTER_LADDER)
+                ]
             out += self.aggregate_targets(v)
+            out += self.report_targets(v)
         return out + self.comparison_targets()
+
+    def after_ladder_targets(self) -> list[str]:
+        """The artifacts after the ladders of the selected domains with an ``auto`` ladder (their
+        ladder artifacts must exist: :class:`LadderPending` otherwise)."""
+        out = []
+        for v in self.variants:
+            for d in self.domains:
+                if self.has_auto_ladder(v, d):
+                    out += [a.path for a in self.artifacts(v, d).values() if a.name in AFTER_LADDER]
+        return out
 
 
 def distinct_artifacts(plan: Plan) -> set[str]:
@@ -1058,18 +1388,21 @@ def distinct_artifacts(plan: Plan) -> set[str]:
 
 
 __all__ = [
+    "AFTER_LADDER",
     "ARTIFACT_STAGE",
+    "AUTO_RULES",
     "Artifact",
     "COMPARED",
     "Job",
+    "LadderPending",
     "PAPER_DOMAINS",
     "Plan",
     "PlanError",
+    "REPORT_RULES",
     "canonical_domains",
     "chunks",
     "distinct_artifacts",
     "domains_tag",
-    "outside_files",
     "parse_domains_tag",
     "parse_subset_dir",
     "recipe_hash",

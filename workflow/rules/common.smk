@@ -9,8 +9,9 @@ from rdabs.threads import apply_thread_defaults
 
 apply_thread_defaults()
 
-from rdabs import paths
-from rdabs.config import ConfigError, load_schema, validate_config
+from rdabs import paths, sizing
+from rdabs.config import ConfigError, check_config_files, load_schema, memory_limit_mb, preflight, validate_config
+from rdabs.domains import registry
 from rdabs.pipeline import Plan
 
 sys.path.insert(0, str(Path(workflow.basedir) / "workflow"))
@@ -20,13 +21,19 @@ scheduler_patch.apply()
 
 SCHEMA = Path(workflow.basedir) / "workflow" / "schemas" / "config.schema.yaml"
 try:
+    check_config_files(dict.fromkeys(str(Path(p).resolve()) for p in workflow.configfiles))
     config = validate_config(config, load_schema(SCHEMA))
-    PLAN = Plan(config, workflow_dir=workflow.basedir, schema_path=SCHEMA)
+    preflight(config)
+    PLAN = Plan(config, workflow_dir=workflow.basedir, schema_path=SCHEMA, ladder_reader=lambda art: read_ladder(art))
 except ConfigError as _e:
     sys.stderr.write(f"\n{_e}\n\n")
     raise SystemExit(1)
 
+# the size guard's limit reaches every job through the environment (so changing it reruns nothing)
+os.environ[sizing.LIMIT_ENV] = str(memory_limit_mb(config))
+
 RESULTS = paths.RESULTS
+AUTO_DOMAINS = PLAN.auto_domains()  # domains whose ladders a `ladder` checkpoint learns (docs/pipeline.md#auto-ladders)
 
 # Results restored without .snakemake/: Snakemake then decides reruns by modification times alone and
 # compares no params (docs/pipeline.md#restoring); say so once.
@@ -40,7 +47,7 @@ if Path(RESULTS).is_dir() and (not _meta.is_dir() or next(os.scandir(_meta), Non
 
 wildcard_constraints:
     variant="|".join(sorted(PLAN.defined)),
-    domain=r"four_rooms|taxi|doorkey|sysadmin_n\d+",
+    domain=registry.ID_REGEX,
     subset=paths.SUBSET_REGEX,
 
 
@@ -51,13 +58,14 @@ def job_inputs(rule):
 
 def job_params(rule):
     """Params of pattern rule `rule`: runner params `p`, output `recipe`, input identities `expect`,
-    `variant`, `domain`, `code` (package and script hashes: code changes rerun through the params trigger)."""
-    keys = ("p", "recipe", "expect", "variant", "domain", "code")
+    `variant`, `domain`, `code` (package and script hashes: code changes rerun through the params trigger);
+    `batch` (a one-artifact batch after an `auto` ladder) or `link` (an alias made by the job) where set."""
+    keys = ("p", "recipe", "expect", "variant", "domain", "code", "batch", "link")
     return {k: (lambda w, k=k: PLAN.job(rule, w).params.get(k)) for k in keys}
 
 
 def job_resources(rule):
-    return {"mem_mb": lambda w: PLAN.job(rule, w).mem_mb, "runtime": lambda w: PLAN.job(rule, w).runtime}
+    return {"mem_mb": lambda w: PLAN.job_resources(rule, w)[0], "runtime": lambda w: PLAN.job_resources(rule, w)[1]}
 
 
 def generated(kind):
@@ -71,3 +79,11 @@ def batch_outputs(job):
 
 def batch_params(job):
     return {k: job.params[k] for k in ("batch", "variant", "domain", "code")}
+
+
+def read_ladder(art):
+    """The ladders of a domain with an `auto` ladder, after its ladder checkpoint (rdabs.pipeline.Plan)."""
+    checkpoints.ladder.get(variant=art.owner, domain=art.domain)
+    from rdabs.stages.ladder import read_ladders
+
+    return read_ladders(art.owner_path)

@@ -14,12 +14,13 @@
 # the artifacts they read, so a missing or outdated artifact is rebuilt first. The findings they
 # support are summarised in docs/findings.md.
 
+from rdabs.analysis.paper_values import TABLE1_SPLIT_DIFFERS
 from rdabs.config import domain_block
 from rdabs.provenance import source_hash
 
 DOMAINS = PLAN.domains
-INVESTIGATED_SPLITS = [d for d in ("taxi", "doorkey") if d in DOMAINS]  # Table 1 rows whose split differs
-SYSADMIN_DOMAINS = [d for d in DOMAINS if d.startswith("sysadmin")]
+INVESTIGATED_SPLITS = [d for d in TABLE1_SPLIT_DIFFERS if d in DOMAINS]  # Table 1 rows whose split differs
+SYSADMIN_DOMAINS = [d for d in DOMAINS if PLAN.known[d].takes_part_in("sysadmin_scaling")]
 
 
 def _domain_artifacts(v, d):
@@ -48,9 +49,9 @@ def _split_params(w):
 def _table2_params(w):
     doms = SYSADMIN_DOMAINS
     paper = PLAN.resolved["paper"]
-    return {"variants": ["paper", "exact"], "sysadmin_n": [int(d[len("sysadmin_n"):]) for d in doms],
+    return {"variants": ["paper", "exact"], "domains": [[PLAN.known[d].size, d] for d in doms],
             "sysadmin_fraction": paper["selection"]["sysadmin_fraction"], "rd": dict(paper["rd"]),
-            "sysadmin": _rd_ladders("paper", doms[:1])[doms[0]] if doms else {},
+            "ladders": _rd_ladders("paper", doms[:1])[doms[0]] if doms else {},
             "tables": {"paper": {"table2_factor_probes.csv": PLAN.aggregate_path("table2", "paper")}}}
 
 

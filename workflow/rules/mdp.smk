@@ -2,6 +2,8 @@
 
 
 rule mdp:
+    input:
+        unpack(job_inputs("mdp")),  # a source's outside file (a changed file reruns the domain)
     output:
         h5=paths.pattern("mdp"),
     log:

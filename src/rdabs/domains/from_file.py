@@ -88,8 +88,14 @@ def _layout_problems(names: list[str]) -> list[str]:
     return out
 
 
+def resolve_path(path) -> Path:
+    """The file that ``path`` names (``~`` expanded; relative paths stay relative to the working
+    directory)."""
+    return Path(os.path.expanduser(str(path)))
+
+
 def _resolve(spec: dict) -> Path:
-    return Path(os.path.expanduser(str(spec["path"])))
+    return resolve_path(spec["path"])
 
 
 def check(spec: dict) -> list[str]:
@@ -111,6 +117,63 @@ def check(spec: dict) -> list[str]:
     except Exception as e:  # zipfile.BadZipFile, OSError from h5py, ...
         return [f"file {str(path)!r}: unreadable (truncated or corrupt): {type(e).__name__}: {e}"]
     return [f"file {str(path)!r}: {p}" for p in _layout_problems(names)]
+
+
+def shape(spec: dict) -> tuple[int, int] | None:
+    """``(S, A)`` of the file's MDP read from array headers only (no transition is loaded): the
+    shape of dense ``P``, or the scalars ``n_states`` and ``n_actions``. ``None`` when the file
+    cannot be read or the header does not give both (:func:`check` and :func:`build` name the
+    problem)."""
+    if spec_problems(spec, SOURCE):
+        return None
+    path = _resolve(spec)
+    try:
+        if _suffix(path) == ".npz":
+            with zipfile.ZipFile(path) as z:
+                names = set(z.namelist())
+                if "P.npy" in names:
+                    with z.open("P.npy") as fh:
+                        major, _ = np.lib.format.read_magic(fh)
+                        read = (
+                            np.lib.format.read_array_header_1_0 if major == 1 else np.lib.format.read_array_header_2_0
+                        )
+                        dims = read(fh)[0]
+                    return (int(dims[0]), int(dims[1])) if len(dims) == 3 else None
+                with np.load(path, allow_pickle=False) as arrays:
+                    return int(arrays["n_states"].reshape(-1)[0]), int(arrays["n_actions"].reshape(-1)[0])
+        import h5py
+
+        with h5py.File(path, "r") as f:
+            if "P" in f:
+                dims = f["P"].shape
+                return (int(dims[0]), int(dims[1])) if len(dims) == 3 else None
+            return int(np.reshape(f["n_states"][()], -1)[0]), int(np.reshape(f["n_actions"][()], -1)[0])
+    except Exception:  # malformed headers: left to build(), which names the problem
+        return None
+
+
+def has_grid(spec: dict) -> bool:
+    """Whether the file's ``state_labels`` carry grid tokens (:mod:`rdabs.domains.labels`); reads
+    that array only. False without labels or when the file cannot be read."""
+    from rdabs.domains.labels import grid_cell
+
+    if spec_problems(spec, SOURCE):
+        return False
+    path = _resolve(spec)
+    try:
+        if _suffix(path) == ".npz":
+            with np.load(path, allow_pickle=False) as arrays:
+                labels = arrays["state_labels"] if "state_labels" in arrays.files else None
+        else:
+            import h5py
+
+            with h5py.File(path, "r") as f:
+                labels = f["state_labels"][()] if "state_labels" in f else None
+        if labels is None:
+            return False
+        return any(grid_cell(v.decode() if isinstance(v, bytes) else str(v)) is not None for v in labels)
+    except Exception:  # check() and build() name the problem
+        return False
 
 
 def _read(path: Path, name: str) -> tuple[dict[str, np.ndarray], float | None]:
@@ -243,7 +306,7 @@ def build(spec: dict, *, name: str, gamma: float | None):
     ``gamma`` overrides the file's ``gamma`` when not ``None``. Raises ``ValueError`` naming the
     domain, the file and the problem.
     """
-    from rdabs.domains import MDP
+    from rdabs.model import MDP
     from rdabs.store import file_sha256
 
     problems = check(spec)
@@ -432,7 +495,7 @@ def random_sparse_mdp(
     probabilities from a flat Dirichlet (``rng.dirichlet(ones(n_successors))``). The stream is that
     of NumPy's ``Generator`` (version recorded in ``meta``).
     """
-    from rdabs.domains import MDP
+    from rdabs.model import MDP
 
     for key, v in (("n_states", n_states), ("n_actions", n_actions), ("n_successors", n_successors)):
         if int(v) != v or v < 1:

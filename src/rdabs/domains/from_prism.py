@@ -1,6 +1,6 @@
 """MDPs from PRISM models (``.nm``), built with stormpy.
 
-A source ``spec = {"path": "model.nm", "constants": {"N": 3}, "reward": "cost",
+A source ``spec = {"path": "model.nm", "constants": {"N": 3}, "reward": "cost", "sense": "cost",
 "disabled_actions": "self_loop_min_reward", "deadlocks": "absorb"}`` (schema:
 ``from_prism.schema.yaml`` next to this module). ``path`` may start with ``stormpy-examples:`` to
 name a model shipped with stormpy, resolved against ``stormpy/examples/files/mdp/`` of the
@@ -21,8 +21,9 @@ accepted.
 States are stormpy's (its exploration order from the initial states; ``meta["initial_states"]``).
 The state label is the valuation ``x=1,y=2,b=true`` with the variables in stormpy's order
 (Boolean variables, then integer variables, each in declaration order, globals first; variables
-stormpy removes as constant do not appear). If the model has integer variables named ``row`` and
-``col`` with non-negative values, the label starts with the grid token of
+stormpy removes as constant do not appear). If the program declares integer variables named ``row``
+and ``col`` whose lower bounds are constants >= 0 (:func:`grid_variables`, decided from the program
+alone so that :func:`has_grid` knows it before building), the label starts with the grid token of
 :mod:`rdabs.domains.labels` (``(r1,c2)/row=1,col=2,d=0``) and ``meta["grid_shape"]`` is the
 smallest grid holding every reachable cell.
 
@@ -41,7 +42,9 @@ the expected reward of a choice ``c`` of state ``s`` is
     R(s, c) = r_state(s) + r_action(c) + sum_s2 P(s2 | c) r_trans(c, s2)
 
 (stormpy's convention for MDPs: a state reward is collected on leaving the state, whichever
-choice is taken). Each term is computed exactly, rounded once, and the (at most three) floats are
+choice is taken). With ``sense: cost`` the structure is read as a cost to minimise (PRISM models
+often count steps or coin flips) and ``R(s, a)`` is its negation, so that maximising the reward
+minimises the cost; negation is exact. Each term is computed exactly, rounded once, and the (at most three) floats are
 added left to right. A model written with ``(1/N) sum_i x_i`` as a state reward and ``-c`` as an
 action reward therefore gives ``fl(fl(k/N) + fl(-c))``, the value a float64 program computes as
 ``k/N - c``; a single rational reward ``k/N - c`` rounded once can differ from that in the last
@@ -92,7 +95,13 @@ from rdabs.domains.labels import grid_token
 from rdabs.domains.source_spec import fail, spec_problems
 
 SOURCE = "prism"
-DEFAULTS = {"constants": {}, "reward": None, "disabled_actions": "self_loop_min_reward", "deadlocks": "absorb"}
+DEFAULTS = {
+    "constants": {},
+    "reward": None,
+    "sense": "reward",
+    "disabled_actions": "self_loop_min_reward",
+    "deadlocks": "absorb",
+}
 EXAMPLES_PREFIX = "stormpy-examples:"
 UNLABELLED = "[]"
 
@@ -208,6 +217,42 @@ def check(spec: dict) -> list[str]:
     return _prepare(spec)[3]
 
 
+def grid_variables(prog) -> bool:
+    """Whether program ``prog`` (constants defined) declares integer variables ``row`` and ``col``
+    whose lower bounds are constants >= 0: then every state label carries a grid token."""
+    variables = list(prog.global_integer_variables) + [v for m in prog.modules for v in m.integer_variables]
+    bounds = {}
+    for v in variables:
+        try:
+            bounds[v.name] = v.lower_bound_expression.evaluate_as_int()
+        except RuntimeError:  # a bound that depends on an undefined constant
+            bounds[v.name] = None
+    return all(bounds.get(k) is not None and bounds[k] >= 0 for k in ("row", "col"))
+
+
+def has_grid(spec: dict) -> bool:
+    """Whether the state labels will carry grid tokens (:func:`grid_variables`), found by parsing
+    the program (constants from ``spec``) without building. False when it cannot be parsed."""
+    import stormpy
+
+    prog, _, _, problems = _prepare(spec)
+    if problems:
+        return False
+    spec = {**DEFAULTS, **spec}
+    given = _given_constants(prog, spec["constants"])
+    try:
+        if given:
+            prog, _ = stormpy.instantiate_constants(prog, given)
+    except (RuntimeError, stormpy.exceptions.StormError):
+        return False
+    return grid_variables(prog)
+
+
+def _given_constants(prog, constants: dict) -> dict:
+    consts = {c.name: str(c.type) for c in prog.constants}
+    return {k: (float(v) if consts[k] not in ("int", "bool") else v) for k, v in constants.items()}
+
+
 def _frac(v) -> Fraction:
     return Fraction(str(v))
 
@@ -219,7 +264,7 @@ def _float(v) -> float:
     return int(num) / int(den) if den else float(int(num))
 
 
-def _valuation_labels(model) -> tuple[list[str], dict]:
+def _valuation_labels(model, grid: bool) -> tuple[list[str], dict]:
     sv = model.state_valuations
     variables = sorted(sv.get_all_variables(), key=lambda v: v.index)
     values = [[sv.get_value(s, v) for v in variables] for s in range(model.nr_states)]
@@ -230,12 +275,11 @@ def _valuation_labels(model) -> tuple[list[str], dict]:
 
     labels = [",".join(f"{n}={text(x)}" for n, x in zip(names, row)) for row in values]
     meta = {"variables": names, "grid_shape": None}
-    if "row" in names and "col" in names:
+    if grid and "row" in names and "col" in names:
         i, j = names.index("row"), names.index("col")
         cells = [(row[i], row[j]) for row in values]
-        if all(isinstance(r, int) and not isinstance(r, bool) and r >= 0 for cell in cells for r in cell):
-            labels = [f"{grid_token(r, c)}/{lab}" for (r, c), lab in zip(cells, labels)]
-            meta["grid_shape"] = [max(r for r, _ in cells) + 1, max(c for _, c in cells) + 1]
+        labels = [f"{grid_token(r, c)}/{lab}" for (r, c), lab in zip(cells, labels)]
+        meta["grid_shape"] = [max(r for r, _ in cells) + 1, max(c for _, c in cells) + 1]
     return labels, meta
 
 
@@ -278,7 +322,7 @@ def build(spec: dict, *, name: str, gamma: float | None):
     """The MDP of the PRISM model ``spec`` (conversion: module docstring). ``gamma`` is required."""
     import stormpy
 
-    from rdabs.domains import MDP
+    from rdabs.model import MDP
     from rdabs.store import file_sha256
 
     prog, reward, path, problems = _prepare(spec)
@@ -288,8 +332,7 @@ def build(spec: dict, *, name: str, gamma: float | None):
     spec = {**DEFAULTS, **spec}
     if gamma is None:
         raise fail(name, "gamma is required: a PRISM MDP has no discount", file=file)
-    consts = {c.name: str(c.type) for c in prog.constants}
-    given = {k: (float(v) if consts[k] not in ("int", "bool") else v) for k, v in spec["constants"].items()}
+    given = _given_constants(prog, spec["constants"])
     try:
         if given:
             prog, _ = stormpy.instantiate_constants(prog, given)
@@ -304,7 +347,7 @@ def build(spec: dict, *, name: str, gamma: float | None):
     except (RuntimeError, stormpy.exceptions.StormError) as e:
         raise fail(name, f"stormpy could not build the model: {_storm_message(e)}", file=file) from None
 
-    labels, label_meta = _valuation_labels(model)
+    labels, label_meta = _valuation_labels(model, grid_variables(prog))
     S = model.nr_states
     starts = list(model.nondeterministic_choice_indices)
     choice_labeling = model.choice_labeling
@@ -360,6 +403,7 @@ def build(spec: dict, *, name: str, gamma: float | None):
         raise fail(name, "no state has an enabled command (every state is a deadlock)", file=file)
     col = {a: i for i, a in enumerate(actions)}
 
+    sign = -1.0 if spec["sense"] == "cost" else 1.0  # negation is exact in floating point
     rm = model.get_reward_model(reward)
     r_state = [_frac(v) for v in rm.state_rewards] if rm.has_state_rewards else None
     r_action = [_frac(v) for v in rm.state_action_rewards] if rm.has_state_action_rewards else None
@@ -378,7 +422,7 @@ def build(spec: dict, *, name: str, gamma: float | None):
             if r_trans is not None:
                 rt = {e.column: _frac(e.value) for e in r_trans.get_row(c)}
                 trans = [(_frac(p), rt.get(s2, Fraction(0))) for s2, p in entries]
-            R[s, a] = expected_reward(
+            R[s, a] = sign * expected_reward(
                 None if r_state is None else r_state[s], None if r_action is None else r_action[c], trans
             )
             enabled[s, a] = True
@@ -406,8 +450,11 @@ def build(spec: dict, *, name: str, gamma: float | None):
         "sha256": file_sha256(path),
         "constants": spec["constants"],
         "reward": reward,
-        "reward_rule": "R(s, a) = r_state(s) + r_action(s, a) + sum_s2 P(s2 | s, a) r_trans(s, a, s2); each term exact, "
-        "rounded once, added left to right",
+        "sense": spec["sense"],
+        "reward_rule": ("R(s, a) = -(" if spec["sense"] == "cost" else "R(s, a) = (")
+        + "r_state(s) + r_action(s, a) + sum_s2 P(s2 | s, a) r_trans(s, a, s2)); each term exact, "
+        "rounded once, added left to right"
+        + ("; the structure is a cost, so the reward is its negation" if spec["sense"] == "cost" else ""),
         "arithmetic": "exact rationals (stormpy.Rational), each value rounded once to float64",
         "state_order": "stormpy's exploration order of the states reachable from the initial states",
         "initial_states": [int(s) for s in model.initial_states],

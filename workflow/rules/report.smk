@@ -1,0 +1,51 @@
+# Per-domain reports: every domain that takes part in the registry's `domain_report` output (the
+# outside sources) gets results/<variant>/<domain>/report/: its Table-1-style row, the frontier, the
+# planning traces and, when its state labels carry grid tokens, the map of its abstract states. Inputs,
+# params and targets come from the plan (rdabs.pipeline.Plan, REPORT_RULES, report_targets).
+
+
+rule domain_report:
+    input:
+        unpack(job_inputs("domain_report")),
+    output:
+        row_csv=paths.pattern("domain_row"),
+        row_md=report(paths.pattern("domain_row_md"), caption="../report/domain_row.rst", category="Domains",
+                      subcategory="{domain}"),
+        frontier=report(paths.pattern("domain_frontier"), caption="../report/domain_frontier.rst",
+                        category="Domains", subcategory="{domain}"),
+        traces_pdf=paths.pattern("domain_traces"),
+        traces_png=report(paths.pattern("domain_traces_png"), caption="../report/domain_traces.rst",
+                          category="Domains", subcategory="{domain}"),
+    log:
+        paths.log_pattern("domain_row"),
+    benchmark:
+        paths.benchmark_pattern("domain_row")
+    params:
+        **job_params("domain_report"),
+        root=RESULTS,
+    threads: 1
+    resources:
+        **job_resources("domain_report"),
+    script:
+        "../scripts/domain_report.py"
+
+
+rule domain_grid_map:
+    input:
+        unpack(job_inputs("domain_grid_map")),
+    output:
+        pdf=paths.pattern("domain_grid_map"),
+        png=report(paths.pattern("domain_grid_map_png"), caption="../report/domain_grid_map.rst",
+                   category="Domains", subcategory="{domain}"),
+    log:
+        paths.log_pattern("domain_grid_map"),
+    benchmark:
+        paths.benchmark_pattern("domain_grid_map")
+    params:
+        **job_params("domain_grid_map"),
+        root=RESULTS,
+    threads: 1
+    resources:
+        **job_resources("domain_grid_map"),
+    script:
+        "../scripts/grid_map.py"
