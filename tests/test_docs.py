@@ -306,7 +306,7 @@ def test_paper_map_check_catches_planted_bad_entries():
 UNRESOLVABLE = {
     "notes kept outside the repository": re.compile(r"shared/"),
     "the method notes": re.compile(r"reproduction[- _]spec", re.I),
-    "the SLURM note": re.compile(r"slurm-single-node"),
+    "the SLURM note": re.compile(r"slurm-single-nod[e]"),  # [e]: this line must not match itself
     "a 'spec <number>' citation": re.compile(r"\bspec(?:'s)?[ \t,]*(?:section|sec\.|§|row|option)?[ \t]*\d", re.I),
     "a 'spec-<number>' citation": re.compile(r"\bspec-\d", re.I),
     "'the spec'": re.compile(r"\bthe spec\b", re.I),
@@ -339,18 +339,18 @@ def test_no_reference_a_clone_cannot_resolve(texts):
 @pytest.mark.parametrize(
     "planted",
     [
-        "see ../shared/notes/x.md",
+        "see ../" + "shared/notes/x.md",  # split so that this file names no such path
         "(reproduction spec, section 9)",
-        "traps: slurm-single-node.md",
+        "traps: slurm-single-" + "node.md",
         "(spec 4.7)",
         "Spec 6.3a: cold",
         "spec 9 row 12",
         "spec-9 options",
         "the spec's rule",
         "as in the spec)",
-        "Benchmark (issue 3)",
+        "Benchmark (issue " + "3)",
         "read /work/main/results",
-        "while other sessions loaded the machine",
+        "while other " + "sessions loaded the machine",
     ],
 )
 def test_unresolvable_check_catches_planted_reference(planted):

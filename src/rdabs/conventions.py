@@ -68,3 +68,25 @@ def validate_mdp(P, R, gamma, *, where: str = "MDP") -> None:
         raise MDPValidationError(f"{where}: gamma must be a number, got {gamma!r}") from None
     if not (0.0 <= g < 1.0) or not np.isfinite(g):
         raise MDPValidationError(f"{where}: gamma must be in [0, 1), got {gamma!r}")
+
+
+#: The columns every planning trace has, one value per checkpoint (group ``trace`` of a plan
+#: artifact; docs/method.md#planning). Traces may carry more (``rdabs.plan.EXTRA_COLUMNS``).
+TRACE_COLUMNS = (
+    "sweep",
+    "beta",
+    "rung",
+    "active_codes",
+    "cost",
+    "residual",
+    "abstraction_error",
+    "policy_return",
+    "q_error",
+    "value_error",
+    "switch",
+    "learning_term",
+    "abstraction_term",
+    "bound",
+    "true_error",
+    "hypothesis_holds",
+)

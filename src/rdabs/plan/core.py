@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from rdabs import checks
+from rdabs.conventions import TRACE_COLUMNS
 from rdabs.plan.certificate import (
     CERTIFICATE_COLUMNS,
     RungCertifier,
@@ -50,24 +51,6 @@ __all__ = [
     "fixed_sweeps",
 ]
 
-TRACE_COLUMNS = (
-    "sweep",
-    "beta",
-    "rung",
-    "active_codes",
-    "cost",
-    "residual",
-    "abstraction_error",
-    "policy_return",
-    "q_error",
-    "value_error",
-    "switch",
-    "learning_term",
-    "abstraction_term",
-    "bound",
-    "true_error",
-    "hypothesis_holds",
-)
 """Published trace columns, one entry per checkpoint (``rung`` is the index of the ladder rung in use;
 -1 for the base trace, 0 for a fixed trace)."""
 

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from rdabs.conventions import TRACE_COLUMNS
+
 
 @dataclass(frozen=True)
 class PipelineStage:
@@ -33,25 +35,6 @@ class PipelineStage:
     def writes_artifacts(self) -> bool:
         return bool(self.datasets)
 
-
-_TRACE = (
-    "sweep",
-    "beta",
-    "rung",
-    "active_codes",
-    "cost",
-    "residual",
-    "abstraction_error",
-    "policy_return",
-    "q_error",
-    "value_error",
-    "switch",
-    "learning_term",
-    "abstraction_term",
-    "bound",
-    "true_error",
-    "hypothesis_holds",
-)
 
 STAGES: dict[str, PipelineStage] = {
     s.name: s
@@ -96,7 +79,7 @@ STAGES: dict[str, PipelineStage] = {
         PipelineStage(
             "plan",
             "rdabs.stages.plan",
-            {f"trace/{c}": 1 for c in _TRACE},
+            {f"trace/{c}": 1 for c in TRACE_COLUMNS},
             ("optimal_return", "gamma", "kind"),
         ),
         PipelineStage(
