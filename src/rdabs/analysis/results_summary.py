@@ -15,20 +15,11 @@ from collections.abc import Mapping, Sequence
 
 import pandas as pd
 
+from rdabs.analysis.table1 import TABLE1_COLUMNS
 from rdabs.outputs import to_markdown
 
-#: Columns shown per table (those missing from a table are skipped, so older tables still render).
-TABLE1_COLUMNS = (
-    "domain",
-    "n_pairs",
-    "state_bisimulation_rate",
-    "homomorphism_rate",
-    "adaptive_rate",
-    "adaptive_state_rate",
-    "adaptive_action_rate",
-    "adaptive_beta",
-    "adaptive_sweep",
-)
+#: Columns shown per table (those missing from a table are skipped, so older tables still render);
+#: Table 1 shows the columns of its own Markdown table (:data:`rdabs.analysis.table1.TABLE1_COLUMNS`).
 SCALING_COLUMNS = (
     "N",
     "n_states",
