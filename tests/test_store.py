@@ -6,6 +6,7 @@ import h5py
 import numpy as np
 import pytest
 
+from rdabs.conventions import TRACE_COLUMNS
 from rdabs.store import ArtifactError, file_sha256, load_mdp, read_artifact, write_artifact
 
 
@@ -46,29 +47,7 @@ def test_groups_and_bools(tmp_path):
         variant="v",
         domain="d",
         params={},
-        datasets={
-            "trace": {
-                c: np.arange(3.0)
-                for c in (
-                    "sweep",
-                    "beta",
-                    "rung",
-                    "active_codes",
-                    "cost",
-                    "residual",
-                    "abstraction_error",
-                    "policy_return",
-                    "q_error",
-                    "value_error",
-                    "switch",
-                    "learning_term",
-                    "abstraction_term",
-                    "bound",
-                    "true_error",
-                    "hypothesis_holds",
-                )
-            }
-        },
+        datasets={"trace": {c: np.arange(3.0) for c in TRACE_COLUMNS}},
         attrs={"optimal_return": 1.0, "gamma": 0.9, "kind": "base", "flag": True},
         source_hash="s",
         results_root=tmp_path,

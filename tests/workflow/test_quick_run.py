@@ -335,7 +335,7 @@ def test_changed_upstream_content_reruns_its_readers(quick, tmp_path):
     """(c) An input whose bytes changed (same id and recipe, another content) reruns exactly its readers."""
     repo = copy_results(quick, tmp_path)
     sys.path.insert(0, str(repo / "src"))
-    from rdabs.store import read_artifact, write_artifact
+    from rdabs.store import PROVENANCE_ATTRS, read_artifact, write_artifact
 
     path = repo / "results/exact/sysadmin_n3/metric.h5"
     art = read_artifact(path)
@@ -349,25 +349,7 @@ def test_changed_upstream_content_reruns_its_readers(quick, tmp_path):
         domain=a["domain"],
         params=art.params,
         datasets=ds,
-        attrs={
-            k: a[k]
-            for k in a
-            if k
-            not in (
-                "stage",
-                "variant",
-                "domain",
-                "artifact_id",
-                "schema_version",
-                "params_json",
-                "params_hash",
-                "package_version",
-                "source_hash",
-                "recipe",
-                "inputs_json",
-                "content_sha256",
-            )
-        },
+        attrs={k: a[k] for k in a if k not in PROVENANCE_ATTRS},
         inputs={"mdp": str(repo / "results/paper/sysadmin_n3/mdp.h5")},
         source_hash=a["source_hash"],
         results_root=repo / "results",
