@@ -292,6 +292,43 @@ def fit_flat(
     FlatFit
     """
     t0 = time.perf_counter()
+    D, beta, opts = _check_flat_options(
+        D, beta, max_outer, max_inner, tol, outer_stop, objective_eps, q_floor, prune_threshold, tie_rtol, tie_break
+    )
+    n = D.shape[0]
+    mu = np.full(n, 1.0 / n)
+    nu0, g = _initial_point(n, init, n_codes)
+    if init is None:  # uniform encoder: I = 0, Delta = mean_x mean_z D[x, g(z)]
+        K = g.shape[0]
+        col_means = D.mean(axis=0)
+        objective_initial = beta * float(np.mean(col_means[g]))
+        q0 = np.full(K, 1.0 / K)
+    else:
+        objective_initial = _explicit_objective(nu0, g, D, mu, beta)
+        q0 = mu @ nu0
+    state = _outer_loop(D, beta, mu, nu0, g, q0, objective_initial, opts, log, t0)
+    return _flat_result(state, D, beta, objective_initial, opts.prune_threshold, log, t0)
+
+
+@dataclass(frozen=True)
+class _FlatOptions:
+    """The validated loop parameters of :func:`fit_flat` (docs/method.md#ba-loop)."""
+
+    max_outer: int
+    max_inner: int
+    tol: float
+    outer_stop: str
+    objective_eps: float
+    q_floor: float
+    prune_threshold: float
+    tie_rtol: float
+    tie_break: str
+
+
+def _check_flat_options(
+    D, beta, max_outer, max_inner, tol, outer_stop, objective_eps, q_floor, prune_threshold, tie_rtol, tie_break
+):
+    """Validated ``(D (n, n), beta, options)`` of :func:`fit_flat` (docs/method.md#ba-objective), checked in order."""
     D = check_distortion(D)
     beta = check_beta(beta)
     max_outer = check_positive_int("max_outer", max_outer)
@@ -305,9 +342,14 @@ def fit_flat(
     tie_rtol = checks.real("tie_rtol", tie_rtol, minimum=0.0)
     if tie_break not in TIE_BREAKS:
         raise ValueError(f"tie_break must be one of {list(TIE_BREAKS)}, got {tie_break!r}")
-    n = D.shape[0]
-    mu = np.full(n, 1.0 / n)
+    opts = _FlatOptions(
+        max_outer, max_inner, tol, outer_stop, objective_eps, q_floor, prune_threshold, tie_rtol, tie_break
+    )
+    return D, beta, opts
 
+
+def _initial_point(n, init, n_codes):
+    """The initial ``(nu (n, K), g (K,))``: cold or the given warm start (docs/method.md#ba-initialisation)."""
     if init is None:
         K0 = n if n_codes is None else check_positive_int("n_codes", n_codes)
         g = cold_start_decoder(n, K0)
@@ -320,17 +362,37 @@ def fit_flat(
             raise ValueError("init must be None or a pair (nu (n, K), g (K,))") from None
         nu0 = checks.stochastic_rows("init encoder", nu0, shape=(n, None))
         g = checks.index_array("init decoder", g, n, shape=(nu0.shape[1],), kind="pair index").copy()
+    return nu0, g
+
+
+def _make_kernel(use_gather, E, D, beta, gg, out, sh):
+    """Step 1 of docs/method.md#ba-loop: the kernel ``exp(-beta C)``, ``C[x, z] = D[x, g(z)]``, into ``out`` (n, K)."""
+    if use_gather:
+        kernels.gather_columns(E, gg, out)
+        sh[:] = 0.0
+    else:
+        kernels.shifted_kernel(D, gg, beta, out, sh)
+
+
+@dataclass
+class _FlatState:
+    """The end of the outer loop: the last encoder ``nu = a_prev[z] Kprev[x, z] b_prev[x]``, the decoder ``g``."""
+
+    Kprev: np.ndarray
+    a_prev: np.ndarray
+    b_prev: np.ndarray
+    g: np.ndarray
+    objective: list
+    inner_counts: list
+    total_inner: int
+    converged: bool
+
+
+def _outer_loop(D, beta, mu, nu0, g, q0, objective_initial, opts, log, t0):
+    """The outer iterations of docs/method.md#ba-loop (steps 1-4) from ``(nu0 (n, K), g (K,))``."""
+    n = D.shape[0]
     K = g.shape[0]
     ar = np.arange(K)
-
-    if init is None:  # uniform encoder: I = 0, Delta = mean_x mean_z D[x, g(z)]
-        col_means = D.mean(axis=0)
-        objective_initial = beta * float(np.mean(col_means[g]))
-        q0 = np.full(K, 1.0 / K)
-    else:
-        objective_initial = _explicit_objective(nu0, g, D, mu, beta)
-        q0 = mu @ nu0
-
     # kernel source
     use_gather = beta * float(D.max()) <= GATHER_EXPONENT_LIMIT
     E = np.exp(-beta * D) if use_gather else None
@@ -338,74 +400,26 @@ def fit_flat(
     Kold = np.empty((n, K))
     shift = np.zeros(n)
     shift_old = np.zeros(n)
-
-    def make_kernel(gg, out, sh):
-        if use_gather:
-            kernels.gather_columns(E, gg, out)
-            sh[:] = 0.0
-        else:
-            kernels.shifted_kernel(D, gg, beta, out, sh)
-
     # previous encoder, as (Kprev, a_prev, b_prev): nu_prev = a_prev[z] Kprev[x, z] b_prev[x]
     Kprev = nu0
     a_prev = np.ones(K)
     b_prev = np.ones(n)
     g_prev_rows = g.copy()  # rows at which the previous encoder is cheaply bounded from below
-    q = np.maximum(q0, q_floor)
-
+    q = np.maximum(q0, opts.q_floor)
     objective = []
     inner_counts = []
     total_inner = 0
     converged = False
     obj_last = objective_initial
-    qraw = q0
-
-    for outer in range(1, max_outer + 1):
-        make_kernel(g, Kmat, shift)
-        same_kernel = False  # first step compares with the previous decoder's (or init) encoder
-        n_inner = 0
-        for inner in range(1, max_inner + 1):
-            b, acc = kernels.ba_matvec(Kmat, q, mu)
-            qraw = q * acc
-            q_new = np.maximum(qraw, q_floor)
-            dq = float(np.abs(q_new - q).max())
-            stop = False
-            if dq < tol:
-                stop = _nu_change_below(tol, Kmat, q, b, Kprev, a_prev, b_prev, same_kernel, g, g_prev_rows, ar)
-            n_inner = inner
-            # adopt: nu = q * Kmat * b, q = q_new
-            a_prev = q
-            b_prev = b
-            Kprev = Kmat
-            g_prev_rows = g
-            q = q_new
-            same_kernel = True
-            if stop:
-                break
+    for outer in range(1, opts.max_outer + 1):
+        _make_kernel(use_gather, E, D, beta, g, Kmat, shift)
+        n_inner, dq, qraw, q, a_prev, b_prev, Kprev, g_prev_rows = _inner_loop(
+            Kmat, q, mu, Kprev, a_prev, b_prev, g, g_prev_rows, ar, opts
+        )
         total_inner += n_inner
         inner_counts.append(n_inner)
-
-        # objective of (nu, g) before the medoid step, O(n) (see module docstring)
-        pos = qraw > 0
-        obj_pre = float(np.sum(mu * (np.log(b_prev) + beta * shift))) + float(
-            np.sum(qraw[pos] * (np.log(a_prev[pos]) - np.log(qraw[pos])))
-        )
-
-        # medoid step
-        update = qraw > POSTERIOR_MASS_MIN * q
-        g_new = g.copy()
-        delta_change = 0.0
-        if update.any():
-            classes, inverse, cost = _medoid_costs(Kmat, b_prev, mu, D, g, update)
-            best = _medoid_tie_break(cost, tie_rtol, tie_break, classes)
-            codes = np.flatnonzero(update)
-            g_new[codes] = best[inverse]
-            changed_codes = codes[g_new[codes] != g[codes]]
-            if changed_codes.size:
-                cls = inverse[np.searchsorted(codes, changed_codes)]
-                delta_change = float(
-                    np.sum(qraw[changed_codes] * (cost[cls, g_new[changed_codes]] - cost[cls, g[changed_codes]]))
-                )
+        obj_pre = _objective_before_medoid(mu, b_prev, beta, shift, qraw, a_prev)
+        g_new, delta_change = _medoid_step(Kmat, b_prev, mu, D, g, qraw, q, opts)
         obj = obj_pre + beta * delta_change
         objective.append(obj)
         n_changed = int(np.count_nonzero(g_new != g))
@@ -421,27 +435,89 @@ def fit_flat(
         shift, shift_old = shift_old, shift
         g_old = g
         g = g_new
-        if outer_stop == "decoder":
+        if opts.outer_stop == "decoder":
             if n_changed == 0:
                 converged = True
                 break
         else:
-            if abs(obj - obj_last) <= objective_eps:
+            if abs(obj - obj_last) <= opts.objective_eps:
                 converged = True
                 break
         obj_last = obj
         g_prev_rows = g_old
+    return _FlatState(Kprev, a_prev, b_prev, g, objective, inner_counts, total_inner, converged)
 
+
+def _inner_loop(Kmat, q, mu, Kprev, a_prev, b_prev, g, g_prev_rows, ar, opts):
+    """Step 2 of docs/method.md#ba-loop: BA updates ``nu ∝ q(z) Kmat[x, z]``, ``q = max(mu nu, q_floor)`` until both changes < tol.
+
+    Returns ``(n_inner, dq, qraw, q, a_prev, b_prev, Kprev, g_prev_rows)`` after the last adoption."""
+    same_kernel = False  # first step compares with the previous decoder's (or init) encoder
+    n_inner = 0
+    for inner in range(1, opts.max_inner + 1):
+        b, acc = kernels.ba_matvec(Kmat, q, mu)
+        qraw = q * acc
+        q_new = np.maximum(qraw, opts.q_floor)
+        dq = float(np.abs(q_new - q).max())
+        stop = False
+        if dq < opts.tol:
+            stop = _nu_change_below(opts.tol, Kmat, q, b, Kprev, a_prev, b_prev, same_kernel, g, g_prev_rows, ar)
+        n_inner = inner
+        # adopt: nu = q * Kmat * b, q = q_new
+        a_prev = q
+        b_prev = b
+        Kprev = Kmat
+        g_prev_rows = g
+        q = q_new
+        same_kernel = True
+        if stop:
+            break
+    return n_inner, dq, qraw, q, a_prev, b_prev, Kprev, g_prev_rows
+
+
+def _objective_before_medoid(mu, b_prev, beta, shift, qraw, a_prev):
+    """``I(X;Z) + beta Delta`` [nats] of ``(nu, g)`` before the medoid step, O(n) (docs/method.md#ba-loop)."""
+    pos = qraw > 0
+    return float(np.sum(mu * (np.log(b_prev) + beta * shift))) + float(
+        np.sum(qraw[pos] * (np.log(a_prev[pos]) - np.log(qraw[pos])))
+    )
+
+
+def _medoid_step(Kmat, b_prev, mu, D, g, qraw, q, opts):
+    """Step 3 of docs/method.md#ba-loop: ``g(z) <- argmin_y sum_x w_z(x) D[x, y]`` (docs/method.md#medoid-ties).
+
+    Returns ``(g_new (K,), delta_change)``, the change of ``sum_z q(z) cost`` the new decoder makes."""
+    update = qraw > POSTERIOR_MASS_MIN * q
+    g_new = g.copy()
+    delta_change = 0.0
+    if update.any():
+        classes, inverse, cost = _medoid_costs(Kmat, b_prev, mu, D, g, update)
+        best = _medoid_tie_break(cost, opts.tie_rtol, opts.tie_break, classes)
+        codes = np.flatnonzero(update)
+        g_new[codes] = best[inverse]
+        changed_codes = codes[g_new[codes] != g[codes]]
+        if changed_codes.size:
+            cls = inverse[np.searchsorted(codes, changed_codes)]
+            delta_change = float(
+                np.sum(qraw[changed_codes] * (cost[cls, g_new[changed_codes]] - cost[cls, g[changed_codes]]))
+            )
+    return g_new, delta_change
+
+
+def _flat_result(state, D, beta, objective_initial, prune_threshold, log, t0):
+    """The explicit unpruned encoder, pruned (docs/method.md#pruning), as a :class:`FlatFit`."""
+    n, K = state.Kprev.shape[0], state.g.shape[0]
     # explicit unpruned encoder nu = a_prev * Kprev * b_prev (the kernel of the last inner loop)
     nu_full = np.empty((n, K))
-    kernels.form_encoder(Kprev, a_prev, b_prev, nu_full)
+    kernels.form_encoder(state.Kprev, state.a_prev, state.b_prev, nu_full)
     if not np.isfinite(nu_full).all():  # cannot happen for validated input; guard anyway
         raise FloatingPointError("fit_flat produced a non-finite encoder")
+    g = state.g
     encoder, decoder, marginal, kept = _prune(nu_full, g, prune_threshold, D)
     if log is not None:
         log(
-            f"rd.flat beta={beta:g} done: outer={len(objective)} inner={total_inner} converged={converged} "
-            f"active={kept.size} elapsed={time.perf_counter() - t0:.2f}s"
+            f"rd.flat beta={beta:g} done: outer={len(state.objective)} inner={state.total_inner} "
+            f"converged={state.converged} active={kept.size} elapsed={time.perf_counter() - t0:.2f}s"
         )
     return FlatFit(
         encoder=encoder,
@@ -449,13 +525,13 @@ def fit_flat(
         marginal=marginal,
         encoder_full=nu_full,
         decoder_full=g.copy(),
-        outer_iterations=len(objective),
-        inner_iterations=total_inner,
-        converged=converged,
-        objective=np.asarray(objective, dtype=np.float64),
+        outer_iterations=len(state.objective),
+        inner_iterations=state.total_inner,
+        converged=state.converged,
+        objective=np.asarray(state.objective, dtype=np.float64),
         beta=beta,
         objective_initial=objective_initial,
-        inner_per_outer=np.asarray(inner_counts, dtype=np.int64),
+        inner_per_outer=np.asarray(state.inner_counts, dtype=np.int64),
         kept=kept,
     )
 
