@@ -227,6 +227,64 @@ def fit_structured(
     log : optional callable receiving one line per iteration.
     """
     t0 = time.perf_counter()
+    D, beta, lam, S, A, Sb, Ab, max_iter, action_steps, tol, tie_rtol = _check_structured_args(
+        D,
+        n_states,
+        n_actions,
+        beta,
+        lam,
+        n_abstract_states,
+        n_abstract_actions,
+        max_iter,
+        action_steps,
+        decoder_slices,
+        tol,
+        tie_rtol,
+    )
+    n = S * A
+    nu_S, nu_A, g = _initial_encoders(init, seed, S, A, Sb, Ab, n)
+
+    def obj_of(nS, nA, gg):
+        return _structured_objective(nS, nA, gg, D, S, A, beta, lam)
+
+    history = [obj_of(nu_S, nu_A, g)["objective"]]
+    converged = False
+    it = 0
+    for it in range(1, max_iter + 1):
+        nu_S, GD = _state_step(nu_S, nu_A, g, D, S, A, beta, lam)  # 1. marginals, 2. state step
+        nu_A = _action_step(nu_S, nu_A, GD, S, A, beta, lam, action_steps, tie_rtol)  # 3.
+        # 4. decoder step
+        g = _decoder_step(nu_S, nu_A, g, D, S, A, decoder_slices, tie_rtol)
+        val = obj_of(nu_S, nu_A, g)
+        history.append(val["objective"])
+        if log is not None:
+            log(
+                f"rd.structured beta={beta:g} lam={lam:g} iter={it} objective={val['objective']:.9f} "
+                f"I_S={val['state_rate'] / LN2:.4f}b I_A={val['action_rate'] / LN2:.4f}b "
+                f"eps={val['distortion']:.5f} elapsed={time.perf_counter() - t0:.2f}s"
+            )
+        if abs(history[-1] - history[-2]) <= tol:
+            converged = True
+            break
+
+    return _structured_result(nu_S, nu_A, g, obj_of(nu_S, nu_A, g), history, it, converged, S, A, beta, lam)
+
+
+def _check_structured_args(
+    D,
+    n_states,
+    n_actions,
+    beta,
+    lam,
+    n_abstract_states,
+    n_abstract_actions,
+    max_iter,
+    action_steps,
+    decoder_slices,
+    tol,
+    tie_rtol,
+):
+    """Validated arguments of :func:`fit_structured` (docs/method.md#structured-ba), checked in order."""
     D = check_distortion(D)
     beta = check_beta(beta)
     lam = checks.real("lam", lam, minimum=0.0)
@@ -246,7 +304,11 @@ def fit_structured(
     d_max = float(D.max(initial=0.0))
     if not math.isfinite(beta * d_max):  # the objective I + beta * distortion would overflow
         raise ValueError(f"beta = {beta!r} times max D = {d_max!r} overflows; beta must be below {1.0e308 / d_max:.4g}")
+    return D, beta, lam, S, A, Sb, Ab, max_iter, action_steps, tol, tie_rtol
 
+
+def _initial_encoders(init, seed, S, A, Sb, Ab, n):
+    """Initial ``(nu_S (S, Sb), nu_A (n, Ab), g (Sb, Ab))``: the given ``init`` or seeded random encoders (docs/method.md#structured-ba)."""
     if init is not None:
         try:
             nu_S, nu_A, g = init
@@ -265,60 +327,55 @@ def fit_structured(
         nu_A /= nu_A.sum(axis=1, keepdims=True)
         u = (np.arange(Sb) * (S - 1)) // max(Sb - 1, 1)
         g = (u[:, None] * A + (np.arange(Ab)[None, :] % A)).astype(np.int64)
+    return nu_S, nu_A, g
 
-    def obj_of(nS, nA, gg):
-        return _structured_objective(nS, nA, gg, D, S, A, beta, lam)
 
-    history = [obj_of(nu_S, nu_A, g)["objective"]]
-    converged = False
-    it = 0
-    for it in range(1, max_iter + 1):
-        # 1. marginals
-        pi, M, m, nA_s = _marginals(nu_S, nu_A, S, A)
-        # 2. state step
-        GD = _gathered(D, g)  # (n, Sb, Ab)
-        T = np.einsum("xua,xa->xu", GD, nu_A)  # (n, Sb): E_{abar} d
-        dist_s = T.reshape(S, A, Sb).mean(axis=1)  # (S, Sb)
-        C = beta * dist_s
-        if lam > 0:
+def _state_step(nu_S, nu_A, g, D, S, A, beta, lam):
+    """Steps 1-2 of docs/method.md#structured-ba: ``nu_S(sbar|s) ∝ pi(sbar) exp(-C_S(s, sbar))``.
+
+    Returns ``(nu_S (S, Sb), GD (n, Sb, Ab))`` with ``GD[x, sbar, abar] = D[x, g(sbar, abar)]``."""
+    # 1. marginals
+    pi, M, m, nA_s = _marginals(nu_S, nu_A, S, A)
+    # 2. state step
+    GD = _gathered(D, g)  # (n, Sb, Ab)
+    T = np.einsum("xua,xa->xu", GD, nu_A)  # (n, Sb): E_{abar} d
+    Sb = g.shape[0]
+    dist_s = T.reshape(S, A, Sb).mean(axis=1)  # (S, Sb)
+    C = beta * dist_s
+    if lam > 0:
+        logm = np.log(np.maximum(m, M_FLOOR))
+        # lam * (E nu_A log nu_A - E nu_A log m); the first term is constant in sbar
+        C = C - lam * (nA_s @ logm.T)
+    with np.errstate(divide="ignore"):
+        logpi = np.log(pi)
+    return _softmax_rows(logpi[None, :] - C), GD
+
+
+def _action_step(nu_S, nu_A, GD, S, A, beta, lam, action_steps, tie_rtol):
+    """Step 3 of docs/method.md#structured-ba: the tied action encoder ``nu_A (n, Ab)`` (MM steps, or argmin for lam = 0)."""
+    n = S * A
+    Ab = nu_A.shape[1]
+    nuS_x = np.repeat(nu_S, A, axis=0)  # (n, Sb)
+    dist_a = np.einsum("xu,xua->xa", nuS_x, GD)  # (n, Ab): sum_sbar nu_S d
+    if lam > 0:
+        for _ in range(action_steps):
+            pi, M, m, nA_s = _marginals(nu_S, nu_A, S, A)
             logm = np.log(np.maximum(m, M_FLOOR))
-            # lam * (E nu_A log nu_A - E nu_A log m); the first term is constant in sbar
-            C = C - lam * (nA_s @ logm.T)
-        with np.errstate(divide="ignore"):
-            logpi = np.log(pi)
-        nu_S = _softmax_rows(logpi[None, :] - C)
-        # 3. action step
-        nuS_x = np.repeat(nu_S, A, axis=0)  # (n, Sb)
-        dist_a = np.einsum("xu,xua->xa", nuS_x, GD)  # (n, Ab): sum_sbar nu_S d
-        if lam > 0:
-            for _ in range(action_steps):
-                pi, M, m, nA_s = _marginals(nu_S, nu_A, S, A)
-                logm = np.log(np.maximum(m, M_FLOOR))
-                # (beta / lam) dist_a, shifted per row (a softmax ignores it) so that the row minimum
-                # stays finite when beta / lam overflows
-                shifted = dist_a - dist_a.min(axis=1, keepdims=True)
-                with np.errstate(over="ignore"):
-                    logits = nuS_x @ logm - (shifted * beta) / lam
-                nu_A = _softmax_rows(logits)
-        else:
-            best = _tolerant_argmin_last(dist_a, tie_rtol)
-            nu_A = np.zeros((n, Ab))
-            nu_A[np.arange(n), best] = 1.0
-        # 4. decoder step
-        g = _decoder_step(nu_S, nu_A, g, D, S, A, decoder_slices, tie_rtol)
-        val = obj_of(nu_S, nu_A, g)
-        history.append(val["objective"])
-        if log is not None:
-            log(
-                f"rd.structured beta={beta:g} lam={lam:g} iter={it} objective={val['objective']:.9f} "
-                f"I_S={val['state_rate'] / LN2:.4f}b I_A={val['action_rate'] / LN2:.4f}b "
-                f"eps={val['distortion']:.5f} elapsed={time.perf_counter() - t0:.2f}s"
-            )
-        if abs(history[-1] - history[-2]) <= tol:
-            converged = True
-            break
+            # (beta / lam) dist_a, shifted per row (a softmax ignores it) so that the row minimum
+            # stays finite when beta / lam overflows
+            shifted = dist_a - dist_a.min(axis=1, keepdims=True)
+            with np.errstate(over="ignore"):
+                logits = nuS_x @ logm - (shifted * beta) / lam
+            nu_A = _softmax_rows(logits)
+    else:
+        best = _tolerant_argmin_last(dist_a, tie_rtol)
+        nu_A = np.zeros((n, Ab))
+        nu_A[np.arange(n), best] = 1.0
+    return nu_A
 
-    val = obj_of(nu_S, nu_A, g)
+
+def _structured_result(nu_S, nu_A, g, val, history, it, converged, S, A, beta, lam):
+    """The fit as a :class:`StructuredFit`, rates in bits, marginals ``pi``, ``m`` of the final encoders (docs/method.md#structured-ba)."""
     pi, M, m, _ = _marginals(nu_S, nu_A, S, A)
     return StructuredFit(
         nu_S=nu_S,
