@@ -78,23 +78,7 @@ def adaptive_trace(
     them, so a long ladder whose encoders are lazy array-likes (h5py datasets) is never fully
     resident in memory.
     """
-    check_residual(residual)
-    if switch_error not in ("mu_average", "worst_case"):
-        raise ValueError(f"switch_error must be 'mu_average' or 'worst_case', got {switch_error!r}")
-    rungs = list(rungs)
-    if not rungs:
-        raise ValueError("rungs must be a non-empty list of rdabs.plan.Rung")
-    for idx, st in enumerate(rungs):
-        if not isinstance(st, Rung):
-            raise ValueError(f"rungs[{idx}] must be a rdabs.plan.Rung, got {type(st).__name__}")
-    # scalars of every rung up front; each rung's encoder and decoder when it is first used (lazily)
-    betas = [checks.real(f"rungs[{idx}].beta", st.beta, minimum=0.0, finite=False) for idx, st in enumerate(rungs)]
-    for idx, st in enumerate(rungs):
-        checks.real(f"rungs[{idx}].error", st.error, minimum=0.0)
-        if st.worst_case is not None:
-            checks.real(f"rungs[{idx}].worst_case", st.worst_case, minimum=0.0)
-    if any(b2 < b1 for b1, b2 in zip(betas, betas[1:])):
-        raise ValueError(f"rungs must be ordered by increasing beta, got {betas}")
+    rungs, betas = _check_ladder(rungs, residual, switch_error)
     ctx = PlanningContext(P, R, gamma, V_star, Q_star, certificate_inputs, evaluator, tie_rtol, row_groups=row_groups)
     if switch_error == "worst_case" and ctx.cert_inputs is None and any(st.worst_case is None for st in rungs):
         raise ValueError(
@@ -102,145 +86,10 @@ def adaptive_trace(
         )
     B = check_budget(budget)
     n = ctx.n
-    L = len(rungs)
     code_counts = [st.n_codes for st in rungs]
     max_sweeps = max_adaptive_sweeps(B, n, code_counts)
-    stop_cost = B * n - 1e-12
-
-    compiled: dict[int, CompiledRung] = {}
-
-    def get(j):
-        if j not in compiled:
-            compiled[j] = CompiledRung(ctx, rungs[j], name=f"rungs[{j}] (beta={rungs[j].beta})")
-        return compiled[j]
-
-    def release_below(i):
-        for j in [j for j in compiled if j < i]:
-            del compiled[j]
-
-    def threshold(comp: CompiledRung):
-        return comp.error if switch_error == "mu_average" else comp.worst_case
-
-    t0 = last_log = time.perf_counter()
-    rec = TraceRecorder()
-    events = []
-    i = 0
-    comp = get(0)
-    qc = np.zeros(comp.U)
-    Q_gr = comp.ground(qc)
-    V_gr = comp.values(Q_gr)
-    c = 0  # notional cost, integer sum of |Z_i|
-    cum_flops = 0
-
-    def row(sweep, metrics, e, switch):
-        rec.add(
-            metrics=metrics,
-            sweep=sweep,
-            beta=comp.beta,
-            rung=i,
-            active_codes=comp.K,
-            cost=float(c),
-            residual=e,
-            abstraction_error=threshold(comp),
-            switch=switch,
-            real_cost=cum_flops / ctx.pair_unit,
-            distinct_representatives=comp.U,
-        )
-
-    metrics = ctx.metrics(Q_gr, V_gr, comp.certifier, comp.ground(comp.update(V_gr)))
-    row(-1, metrics, np.nan, 0)
-    pending_switch = 0
-    frozen = None  # (metrics, e) once the last rung reaches an exact fixed point
-    rung_sequence = [0]
-    k = -1
-    for k in range(max_sweeps):
-        if frozen is None:
-            qc_plus = comp.update(V_gr)
-            Q_plus = comp.ground(qc_plus)
-            V_plus = comp.values(Q_plus)
-            e = checkpoint_residual(residual, V_plus, V_gr, qc_plus, qc)
-            metrics = ctx.metrics(Q_gr, V_gr, comp.certifier, Q_plus)
-        else:
-            metrics, e = frozen
-        row(k, metrics, e, pending_switch)
-        pending_switch = 0
-        K_update = comp.K
-        flops = comp.sweep_flops
-        thr = threshold(comp)
-        if frozen is None and i < L - 1 and e <= thr:
-            # ---- switch: probe finer rungs with the transferred Q ----
-            Q_T = Q_plus
-            probes = []
-            chosen = None
-            for j in range(i + 1, L):
-                cj = get(j)
-                qj = cj.lift(Q_T)
-                Qj = cj.ground(qj)
-                Vj = cj.values(Qj)
-                qj_plus = cj.update(Vj)
-                if residual == "grounded":
-                    ej = float(np.max(np.abs(cj.values(cj.ground(qj_plus)) - Vj)))
-                else:
-                    ej = float(np.max(np.abs(qj_plus - qj)))
-                flops += cj.probe_flops
-                tj = threshold(cj)
-                accepted = ej > tj
-                probes.append(
-                    {
-                        "rung": j,
-                        "beta": cj.beta,
-                        "residual": ej,
-                        "threshold": tj,
-                        "decision": "accepted" if accepted else "skipped",
-                    }
-                )
-                if accepted:
-                    chosen = (j, cj, qj, Qj, Vj)
-                    break
-            fallback = chosen is None
-            if fallback:  # go to the last rung with its lifted Q (the last probe)
-                chosen = (L - 1, cj, qj, Qj, Vj)
-            j, cj, qj, Qj, Vj = chosen
-            events.append(
-                {
-                    "sweep": k,
-                    "update": k + 1,
-                    "from_rung": i,
-                    "to_rung": j,
-                    "from_beta": comp.beta,
-                    "to_beta": cj.beta,
-                    "residual": e,
-                    "threshold": thr,
-                    "fallback": bool(fallback),
-                    "probes": probes,
-                    "cost_before": c,
-                }
-            )
-            if log is not None:
-                log(
-                    f"adaptive sweep {k}: residual {e:.4g} <= eps {thr:.4g}: switch rung {i} -> {j} "
-                    f"(beta {comp.beta:g} -> {cj.beta:g}){' [fallback]' if fallback else ''}; probes "
-                    + ", ".join(f"{p['beta']:g}:{p['residual']:.4g}/{p['threshold']:.4g}" for p in probes)
-                )
-            i, comp, qc, Q_gr, V_gr = j, cj, qj, Qj, Vj
-            release_below(i)
-            rung_sequence.append(i)
-            pending_switch = 1
-        elif frozen is None:
-            if i == L - 1 and np.array_equal(qc_plus, qc):
-                frozen = (metrics, e)
-            qc, Q_gr, V_gr = qc_plus, Q_plus, V_plus
-        c += K_update
-        cum_flops += flops
-        now = time.perf_counter()
-        if log is not None and now - last_log > 10.0:
-            last_log = now
-            log(
-                f"adaptive sweep {k}/{max_sweeps}: rung {i} beta {comp.beta:g} residual {e:.3e} "
-                f"cost {c / n:.2f}/{B:g} full sweeps ({now - t0:.1f}s)"
-            )
-        if c >= stop_cost:
-            break
+    run = _run_controller(ctx, _RungCache(ctx, rungs), residual, switch_error, B, max_sweeps, log)
+    rec, events, k, c, rung_sequence, t0 = run
     for ev in events:
         ev["recorded"] = ev["update"] <= k
     attrs = {
@@ -269,3 +118,196 @@ def adaptive_trace(
             f"switch updates {attrs['switch_updates']} ({attrs['elapsed_seconds']:.1f}s)"
         )
     return rec.finish(attrs, events)
+
+
+def _check_ladder(rungs, residual, switch_error):
+    """The validated ladder: ``(rungs, betas)``, rungs ordered by increasing beta (docs/method.md#adaptive-controller)."""
+    check_residual(residual)
+    if switch_error not in ("mu_average", "worst_case"):
+        raise ValueError(f"switch_error must be 'mu_average' or 'worst_case', got {switch_error!r}")
+    rungs = list(rungs)
+    if not rungs:
+        raise ValueError("rungs must be a non-empty list of rdabs.plan.Rung")
+    for idx, st in enumerate(rungs):
+        if not isinstance(st, Rung):
+            raise ValueError(f"rungs[{idx}] must be a rdabs.plan.Rung, got {type(st).__name__}")
+    # scalars of every rung up front; each rung's encoder and decoder when it is first used (lazily)
+    betas = [checks.real(f"rungs[{idx}].beta", st.beta, minimum=0.0, finite=False) for idx, st in enumerate(rungs)]
+    for idx, st in enumerate(rungs):
+        checks.real(f"rungs[{idx}].error", st.error, minimum=0.0)
+        if st.worst_case is not None:
+            checks.real(f"rungs[{idx}].worst_case", st.worst_case, minimum=0.0)
+    if any(b2 < b1 for b1, b2 in zip(betas, betas[1:])):
+        raise ValueError(f"rungs must be ordered by increasing beta, got {betas}")
+    return rungs, betas
+
+
+class _RungCache:
+    """Rungs compiled on first use and released once the controller has moved past them."""
+
+    def __init__(self, ctx, rungs):
+        self.ctx = ctx
+        self.rungs = rungs
+        self.compiled: dict[int, CompiledRung] = {}
+
+    def get(self, j):
+        """The compiled rung ``j`` (``Gamma_j``, ``Fbar_j``, ``L_j`` of docs/method.md#adaptive-controller)."""
+        compiled = self.compiled
+        if j not in compiled:
+            rungs = self.rungs
+            compiled[j] = CompiledRung(self.ctx, rungs[j], name=f"rungs[{j}] (beta={rungs[j].beta})")
+        return compiled[j]
+
+    def release_below(self, i):
+        """Drop the compiled rungs below ``i`` (the controller never returns to them)."""
+        compiled = self.compiled
+        for j in [j for j in compiled if j < i]:
+            del compiled[j]
+
+
+def _threshold(comp: CompiledRung, switch_error):
+    """The switching error ``eps_i`` of a rung (docs/method.md#choice-switching-error)."""
+    return comp.error if switch_error == "mu_average" else comp.worst_case
+
+
+def _run_controller(ctx, cache, residual, switch_error, B, max_sweeps, log):
+    """Sweeps ``k = 0, 1, ...`` of docs/method.md#adaptive-controller (steps 1-5) from ``(i, Qbar, c) = (0, 0, 0)``.
+
+    Returns ``(recorder, events, k, c, rung_sequence, t0)``: the last sweep index and the final cost."""
+    n = ctx.n
+    L = len(cache.rungs)
+    stop_cost = B * n - 1e-12
+    t0 = last_log = time.perf_counter()
+    rec = TraceRecorder()
+    events = []
+    i = 0
+    comp = cache.get(0)
+    qc = np.zeros(comp.U)
+    Q_gr = comp.ground(qc)
+    V_gr = comp.values(Q_gr)
+    c = 0  # notional cost, integer sum of |Z_i|
+    cum_flops = 0
+    metrics = ctx.metrics(Q_gr, V_gr, comp.certifier, comp.ground(comp.update(V_gr)))
+    _add_row(rec, ctx, comp, i, c, cum_flops, switch_error, -1, metrics, np.nan, 0)
+    pending_switch = 0
+    frozen = None  # (metrics, e) once the last rung reaches an exact fixed point
+    rung_sequence = [0]
+    k = -1
+    for k in range(max_sweeps):
+        if frozen is None:
+            qc_plus = comp.update(V_gr)
+            Q_plus = comp.ground(qc_plus)
+            V_plus = comp.values(Q_plus)
+            e = checkpoint_residual(residual, V_plus, V_gr, qc_plus, qc)
+            metrics = ctx.metrics(Q_gr, V_gr, comp.certifier, Q_plus)
+        else:
+            metrics, e = frozen
+        _add_row(rec, ctx, comp, i, c, cum_flops, switch_error, k, metrics, e, pending_switch)
+        pending_switch = 0
+        K_update = comp.K
+        flops = comp.sweep_flops
+        thr = _threshold(comp, switch_error)
+        if frozen is None and i < L - 1 and e <= thr:
+            # ---- switch: probe finer rungs with the transferred Q ----
+            chosen, probes, fallback, flops = _probe_finer(cache, i, Q_plus, residual, switch_error, flops)
+            j, cj, qj, Qj, Vj = chosen
+            events.append(_switch_event(k, i, j, comp, cj, e, thr, fallback, probes, c, log))
+            i, comp, qc, Q_gr, V_gr = j, cj, qj, Qj, Vj
+            cache.release_below(i)
+            rung_sequence.append(i)
+            pending_switch = 1
+        elif frozen is None:
+            if i == L - 1 and np.array_equal(qc_plus, qc):
+                frozen = (metrics, e)
+            qc, Q_gr, V_gr = qc_plus, Q_plus, V_plus
+        c += K_update
+        cum_flops += flops
+        now = time.perf_counter()
+        if log is not None and now - last_log > 10.0:
+            last_log = now
+            log(
+                f"adaptive sweep {k}/{max_sweeps}: rung {i} beta {comp.beta:g} residual {e:.3e} "
+                f"cost {c / n:.2f}/{B:g} full sweeps ({now - t0:.1f}s)"
+            )
+        if c >= stop_cost:
+            break
+    return rec, events, k, c, rung_sequence, t0
+
+
+def _add_row(rec, ctx, comp, i, c, cum_flops, switch_error, sweep, metrics, e, switch):
+    """One trace row: the pre-update Q of ``sweep`` at rung ``i``, cost ``c`` before the update (docs/method.md#adaptive-controller)."""
+    rec.add(
+        metrics=metrics,
+        sweep=sweep,
+        beta=comp.beta,
+        rung=i,
+        active_codes=comp.K,
+        cost=float(c),
+        residual=e,
+        abstraction_error=_threshold(comp, switch_error),
+        switch=switch,
+        real_cost=cum_flops / ctx.pair_unit,
+        distinct_representatives=comp.U,
+    )
+
+
+def _probe_finer(cache, i, Q_T, residual, switch_error, flops):
+    """Step 3 of docs/method.md#adaptive-controller: ``Qbar_j = L_j Q_T`` for ``j = i+1..L-1``, the first with ``e'_j > eps_j``.
+
+    Returns ``((j, rung, qbar_j, Q_j, V_j), probes, fallback, flops)``, ``flops`` plus the probes'."""
+    L = len(cache.rungs)
+    probes = []
+    chosen = None
+    for j in range(i + 1, L):
+        cj = cache.get(j)
+        qj = cj.lift(Q_T)
+        Qj = cj.ground(qj)
+        Vj = cj.values(Qj)
+        qj_plus = cj.update(Vj)
+        if residual == "grounded":
+            ej = float(np.max(np.abs(cj.values(cj.ground(qj_plus)) - Vj)))
+        else:
+            ej = float(np.max(np.abs(qj_plus - qj)))
+        flops += cj.probe_flops
+        tj = _threshold(cj, switch_error)
+        accepted = ej > tj
+        probes.append(
+            {
+                "rung": j,
+                "beta": cj.beta,
+                "residual": ej,
+                "threshold": tj,
+                "decision": "accepted" if accepted else "skipped",
+            }
+        )
+        if accepted:
+            chosen = (j, cj, qj, Qj, Vj)
+            break
+    fallback = chosen is None
+    if fallback:  # go to the last rung with its lifted Q (the last probe)
+        chosen = (L - 1, cj, qj, Qj, Vj)
+    return chosen, probes, fallback, flops
+
+
+def _switch_event(k, i, j, comp, cj, e, thr, fallback, probes, c, log):
+    """The event of a switch at sweep ``k`` from rung ``i`` to ``j`` (logged at update ``k+1``), with its log line."""
+    event = {
+        "sweep": k,
+        "update": k + 1,
+        "from_rung": i,
+        "to_rung": j,
+        "from_beta": comp.beta,
+        "to_beta": cj.beta,
+        "residual": e,
+        "threshold": thr,
+        "fallback": bool(fallback),
+        "probes": probes,
+        "cost_before": c,
+    }
+    if log is not None:
+        log(
+            f"adaptive sweep {k}: residual {e:.4g} <= eps {thr:.4g}: switch rung {i} -> {j} "
+            f"(beta {comp.beta:g} -> {cj.beta:g}){' [fallback]' if fallback else ''}; probes "
+            + ", ".join(f"{p['beta']:g}:{p['residual']:.4g}/{p['threshold']:.4g}" for p in probes)
+        )
+    return event
