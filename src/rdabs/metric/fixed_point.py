@@ -464,6 +464,52 @@ def compute_metric(
     its phase, the pairs solved, the simplex solves among them, the cold (first) solves, the pairs
     that needed at least one pivot and the pivots in all.
     """
+    P, R, gamma, rg, ca, code, tol, max_iter, threads = _check_metric_args(
+        P, R, gamma, row_groups, choice_action, ground_cost, tol, max_iter, iteration, solver, symmetry, threads
+    )
+    lg = _Logger(log)
+    t0 = time.perf_counter()
+    lab = label_set_ids(rg, ca)
+    mismatch = mismatch_distance(R, gamma)
+    lay = (rg, lab, mismatch)
+    Pd = cv.dense_transitions(P)  # the distinct laws and their transport supports are dense rows
+    backend = _select_backend(Pd, R, rg, ca, wasserstein, ground_cost, symmetry, log, threads=threads)
+    del Pd
+    use_pi = _use_policy_iteration(solver, backend, iteration, max_iter, R, gamma, tol, mismatch, rg, ca, ground_cost)
+    info = dict(backend.info)
+    if has_mismatch(rg, ca, ground_cost):
+        info["mismatch_distance"] = mismatch
+    info.update(
+        {
+            "ground_cost": ground_cost,
+            "iteration": iteration,
+            "tol": tol,
+            "max_iter": max_iter,
+            "solver": "policy_iteration" if use_pi else "picard",
+        }
+    )
+    if use_pi:
+        rho, d, its, final, changes, extra = _policy_iteration(backend, R, lay, gamma, code, tol, max_iter, lg)
+    elif iteration == "rho":
+        rho, d, its, final, changes, extra = _picard_rho(
+            backend, R, lay, gamma, code, tol, max_iter, lg, certify=bool(certify)
+        )
+    else:
+        rho, d, its, final, changes, extra = _picard_joint(backend, R, lay, gamma, code, tol, max_iter, lg)
+    rho_ground = extra.pop("rho_ground", None)
+    info.update(extra)
+    if backend.kind == "exact_ot":
+        _add_transport_info(info, backend)
+    info["seconds"] = time.perf_counter() - t0
+    return _metric_result(d, rho, its, final, changes, info, rho_ground, tol, use_pi, gamma, ground_cost, backend, lg)
+
+
+def _check_metric_args(
+    P, R, gamma, row_groups, choice_action, ground_cost, tol, max_iter, iteration, solver, symmetry, threads
+):
+    """Validated arguments of :func:`compute_metric` (docs/method.md#metric-choices), checked in order.
+
+    Returns ``(P canonical (n, S), R (n,), gamma, row_groups (S+1,), choice_action (n,), ground-cost code, tol, max_iter, threads)``."""
     ca = np.asarray(choice_action)
     A = int(ca.max()) + 1 if ca.size and np.issubdtype(ca.dtype, np.integer) else 1
     P = cv.canonical_transitions(P, where="compute_metric")
@@ -492,15 +538,11 @@ def compute_metric(
     if not (isinstance(symmetry, str) and symmetry in ("auto", "none")) and isinstance(symmetry, str):
         raise ValueError(f"symmetry must be 'auto', 'none' or a list of (sigma, tau), got {symmetry!r}")
     threads = check_threads(threads)
+    return P, R, gamma, rg, ca, code, tol, max_iter, threads
 
-    lg = _Logger(log)
-    t0 = time.perf_counter()
-    lab = label_set_ids(rg, ca)
-    mismatch = mismatch_distance(R, gamma)
-    lay = (rg, lab, mismatch)
-    Pd = cv.dense_transitions(P)  # the distinct laws and their transport supports are dense rows
-    backend = _select_backend(Pd, R, rg, ca, wasserstein, ground_cost, symmetry, log, threads=threads)
-    del Pd
+
+def _use_policy_iteration(solver, backend, iteration, max_iter, R, gamma, tol, mismatch, rg, ca, ground_cost):
+    """Whether the fixed point is found by policy iteration (docs/method.md#policy-iteration) rather than Picard."""
     use_pi = False
     if solver == "policy_iteration":
         if backend.kind != "exact_ot" or iteration != "rho":
@@ -516,36 +558,20 @@ def compute_metric(
             and max_iter
             >= _picard_bound_iterations(R, gamma, tol, mismatch if has_mismatch(rg, ca, ground_cost) else None)
         )
+    return use_pi
 
-    info = dict(backend.info)
-    if has_mismatch(rg, ca, ground_cost):
-        info["mismatch_distance"] = mismatch
-    info.update(
-        {
-            "ground_cost": ground_cost,
-            "iteration": iteration,
-            "tol": tol,
-            "max_iter": max_iter,
-            "solver": "policy_iteration" if use_pi else "picard",
-        }
-    )
-    if use_pi:
-        rho, d, its, final, changes, extra = _policy_iteration(backend, R, lay, gamma, code, tol, max_iter, lg)
-    elif iteration == "rho":
-        rho, d, its, final, changes, extra = _picard_rho(
-            backend, R, lay, gamma, code, tol, max_iter, lg, certify=bool(certify)
-        )
-    else:
-        rho, d, its, final, changes, extra = _picard_joint(backend, R, lay, gamma, code, tol, max_iter, lg)
-    rho_ground = extra.pop("rho_ground", None)
-    info.update(extra)
-    if backend.kind == "exact_ot":
-        info["lp_solves"] = int(backend.solver.n_lp)
-        info["transport_cold_solves"] = int(sum(h["cold"] for h in backend.history))
-        info["transport_pivots"] = int(sum(h["pivots"] for h in backend.history))
-        info["transport"] = backend.history
-        backend.solver.close()
-    info["seconds"] = time.perf_counter() - t0
+
+def _add_transport_info(info, backend):
+    """The exact-OT back end's solve counts into ``info`` (docs/method.md#exact-ot); closes its thread pool."""
+    info["lp_solves"] = int(backend.solver.n_lp)
+    info["transport_cold_solves"] = int(sum(h["cold"] for h in backend.history))
+    info["transport_pivots"] = int(sum(h["pivots"] for h in backend.history))
+    info["transport"] = backend.history
+    backend.solver.close()
+
+
+def _metric_result(d, rho, its, final, changes, info, rho_ground, tol, use_pi, gamma, ground_cost, backend, lg):
+    """The :class:`MetricResult`, with the distance bound to the fixed point (docs/method.md#fixed-point-error)."""
     converged = bool(final < tol)
     # distance to the true fixed point (contraction): a Picard change c = ||rho_k - rho_{k-1}|| gives
     # ||rho_k - rho*|| <= gamma c / (1 - gamma); a residual r = ||T(rho) - rho|| gives <= r / (1 - gamma)

@@ -155,11 +155,7 @@ def _structured_table(w, npts, pts, mass, block_end, sink_id, rho, defect, keys,
     one past the last row with the same ``w`` as row ``i``)."""
     D = len(w)
     S = rho.shape[0]
-    mvec = np.zeros(S)
-    for k in range(S):
-        for y in range(S):
-            mvec[y] += rho[k, y]
-    mvec /= S
+    mvec = _uniform_column_means(rho)
     er = np.empty(2, np.int64)
     em = np.empty(2)
     T = np.zeros((D, D))
@@ -225,6 +221,26 @@ def _structured_table(w, npts, pts, mass, block_end, sink_id, rho, defect, keys,
                     em[0], em[1] = em[1], em[0]
                 v += _fill_two_targets(s1, (a - b) / S, ne, er, em, keys[q], prefix[q], S)
             T[i, j] = v
+    _mirror_upper(T)
+    return T
+
+
+@njit(cache=True)
+def _uniform_column_means(rho):
+    """``mvec[y] = (1/S) sum_k rho[k, y]`` (S,): the transport cost of the uniform reset mass to ``y`` (docs/method.md#four-rooms-w)."""
+    S = rho.shape[0]
+    mvec = np.zeros(S)
+    for k in range(S):
+        for y in range(S):
+            mvec[y] += rho[k, y]
+    mvec /= S
+    return mvec
+
+
+@njit(cache=True)
+def _mirror_upper(T):
+    """``T[j, i] = T[i, j]`` for ``i < j`` (D, D): the symmetric W table from its upper triangle (docs/method.md#four-rooms-w)."""
+    D = T.shape[0]
     # mirror the upper triangle (blocked transpose keeps this cache friendly)
     B = 64
     for i0 in range(0, D, B):
@@ -232,7 +248,6 @@ def _structured_table(w, npts, pts, mass, block_end, sink_id, rho, defect, keys,
             for i in range(i0, min(i0 + B, D)):
                 for j in range(max(j0, i + 1), min(j0 + B, D)):
                     T[j, i] = T[i, j]
-    return T
 
 
 class StructuredW:

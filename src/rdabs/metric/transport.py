@@ -416,11 +416,9 @@ def _tree_from_arcs(m, k, arc_s, arc_t, arc_f, parent, flow, deg, adj_off, adj, 
     return tail == N
 
 
-@njit(cache=True, nogil=True)
-def _pivot(ei, ej, rc, m, k, parent, flow, depth, fchild, nsib, psib, pot, path, stack):
-    """Enter arc (ei -> ej) with reduced cost rc < 0; strongly feasible leaving rule. Returns theta."""
-    s = ei
-    t = m + ej
+@njit(cache=True, nogil=True, inline="always")
+def _apex(s, t, parent, depth):
+    """The apex (nearest common ancestor) of nodes ``s`` and ``t`` in the tree ``parent`` (docs/method.md#exact-ot)."""
     u = s
     w = t
     while depth[u] > depth[w]:
@@ -430,7 +428,14 @@ def _pivot(ei, ej, rc, m, k, parent, flow, depth, fchild, nsib, psib, pot, path,
     while u != w:
         u = parent[u]
         w = parent[w]
-    apex = u
+    return u
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _leaving_arc(s, t, apex, m, parent, flow):
+    """Ratio test with the strongly feasible leaving rule (docs/method.md#exact-ot): ``(theta, q, x, y)``.
+
+    ``q`` is the node above the leaving arc, ``x`` the end of the entering arc on its side, ``y`` the other."""
     # The cycle, oriented along the entering arc: apex -> ... -> s -> t -> ... -> apex. Flow decreases
     # on arcs traversed against their direction: the arc above a sink on t's side (traversed
     # upwards) and the arc above a source on s's side (traversed downwards). One pass per side:
@@ -454,31 +459,32 @@ def _pivot(ei, ej, rc, m, k, parent, flow, depth, fchild, nsib, psib, pot, path,
     # leaving arc: the last blocking arc of the oriented cycle - on t's side if one blocks there
     # (every t-side arc follows every s-side arc), else the lowest blocking arc on s's side
     if tmin <= smin:
-        theta = tmin
-        q = tq
-        x = t
-        y = s
-    else:
-        theta = smin
-        q = sq
-        x = s
-        y = t
-    if theta > 0.0:
-        w = t
-        while w != apex:
-            if w >= m:
-                flow[w] -= theta
-            else:
-                flow[w] += theta
-            w = parent[w]
-        w = s
-        while w != apex:
-            if w < m:
-                flow[w] -= theta
-            else:
-                flow[w] += theta
-            w = parent[w]
-    # drop the arc (q, parent[q]); re-hang the subtree of q below y through x, reversing x -> q
+        return tmin, tq, t, s
+    return smin, sq, s, t
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _augment(s, t, apex, m, theta, parent, flow):
+    """Push ``theta > 0`` around the cycle closed by the entering arc ``(s, t)`` (docs/method.md#exact-ot)."""
+    w = t
+    while w != apex:
+        if w >= m:
+            flow[w] -= theta
+        else:
+            flow[w] += theta
+        w = parent[w]
+    w = s
+    while w != apex:
+        if w < m:
+            flow[w] -= theta
+        else:
+            flow[w] += theta
+        w = parent[w]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _rehang(q, x, y, theta, parent, flow, fchild, nsib, psib, path):
+    """Drop the arc ``(q, parent[q])``; re-hang the subtree of ``q`` below ``y`` through ``x``, reversing ``x -> q`` (docs/method.md#exact-ot)."""
     _remove_child(parent[q], q, fchild, nsib, psib)
     L = 0
     w = x
@@ -497,7 +503,11 @@ def _pivot(ei, ej, rc, m, k, parent, flow, depth, fchild, nsib, psib, pot, path,
     parent[x] = y
     flow[x] = theta
     _add_child(y, x, fchild, nsib, psib)
-    # potentials and depths of the moved subtree: nodes on x's side shift by rc, the others by -rc
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _shift_subtree(x, y, m, rc, depth, fchild, nsib, pot, stack):
+    """Potentials and depths of the moved subtree of ``x``: nodes on ``x``'s side shift by ``rc``, the others by ``-rc`` (docs/method.md#exact-ot)."""
     x_src = x < m
     depth[x] = depth[y] + 1
     stack[0] = x
@@ -515,6 +525,22 @@ def _pivot(ei, ej, rc, m, k, parent, flow, depth, fchild, nsib, psib, pot, path,
             stack[sp] = c
             sp += 1
             c = nsib[c]
+
+
+@njit(cache=True, nogil=True)
+def _pivot(ei, ej, rc, m, k, parent, flow, depth, fchild, nsib, psib, pot, path, stack):
+    """Enter arc (ei -> ej) with reduced cost rc < 0; strongly feasible leaving rule. Returns theta.
+
+    The steps of one primal network simplex pivot (docs/method.md#exact-ot): apex of the cycle,
+    ratio test, augmentation, re-hanging of the subtree, its potentials and depths."""
+    s = ei
+    t = m + ej
+    apex = _apex(s, t, parent, depth)
+    theta, q, x, y = _leaving_arc(s, t, apex, m, parent, flow)
+    if theta > 0.0:
+        _augment(s, t, apex, m, theta, parent, flow)
+    _rehang(q, x, y, theta, parent, flow, fchild, nsib, psib, path)
+    _shift_subtree(x, y, m, rc, depth, fchild, nsib, pot, stack)
     return theta
 
 
@@ -1053,6 +1079,105 @@ def _gather_price(rho, src, snk, C, pot, m, k):
     return scale, mn
 
 
+#: Outcomes of one pair's simplex solve in :func:`solve_pairs` (besides the status).
+_SOLVED = 0  # the simplex ran: its value, pivots and status are reported, the tree stored if OK
+_STILL_OPTIMAL = 1  # warm: the stored tree is still optimal under the new costs (no pivot)
+_TREE_FAILED = 2  # the stored or crash basis is not a spanning tree (status ERR_TREE, nothing else set)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _star_value(rows, row_p, row_r, reduce, src, snk, m, k, qpar, qflow, warm, rho, a, b):
+    """``W`` of a pair with one source or one sink: the single feasible plan (the star, stored as the
+    crash makes it when ``warm`` is False), ``sum_v flow[v] rho[arc(v)]`` (docs/method.md#exact-ot)."""
+    N = m + k
+    if not warm:
+        _masses(rows, row_p, row_r, src, snk, m, k, reduce, a, b)
+        if m == 1:  # sinks 1..N-2 hang below the source, the source below the root
+            qpar[0] = N - 1
+            qflow[0] = b[k - 1]
+            for v in range(1, N - 1):
+                qpar[v] = 0
+                qflow[v] = b[v - 1]
+        else:  # every source below the root sink
+            for v in range(N - 1):
+                qpar[v] = N - 1
+                qflow[v] = a[v]
+    val = 0.0
+    for v in range(N - 1):
+        p = qpar[v]
+        if v < m:
+            val += qflow[v] * rho[src[v], snk[p - m]]
+        else:
+            val += qflow[v] * rho[src[p], snk[v - m]]
+    return val
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _warm_solve(Cq, m, k, qpar, qflow, src, snk, rho, rc_rtol, tpar, tflow, ws_i, ws_f):
+    """Warm re-solve from the stored tree (docs/method.md#exact-ot): its potentials under ``rho``, one
+    fused gather + pricing pass, and the simplex only if an arc prices below the tolerance.
+
+    Returns ``(outcome, value, value_before, pivots, status)``; the optimal tree is in ``ws_i[0:N]``,
+    ``ws_f[N:2N]`` when the outcome is ``_SOLVED``."""
+    N = m + k
+    wpar = ws_i[0:N]
+    pot = ws_f[0:N]
+    wflow = ws_f[N : 2 * N]
+    # potentials of the stored tree under rho, then one fused gather + pricing pass
+    for v in range(N - 1):
+        p = qpar[v]
+        tpar[v] = p
+        tflow[v] = qflow[v]
+        if v < m:
+            Cq[v * k + p - m] = rho[src[v], snk[p - m]]
+        else:
+            Cq[p * k + v - m] = rho[src[p], snk[v - m]]
+    tpar[N - 1] = -1
+    mark = ws_i[5 * N : 6 * N]
+    stack = ws_i[6 * N : 7 * N]
+    if not _potentials(Cq, m, k, tpar, pot, mark, stack):
+        return _TREE_FAILED, np.nan, np.nan, 0, ERR_TREE
+    scale, mn = _gather_price(rho, src, snk, Cq, pot, m, k)
+    before = _tree_value(Cq, m, k, tpar, tflow)
+    if mn >= -rc_rtol * scale:  # still optimal: no pivot
+        return _STILL_OPTIMAL, before, before, 0, OK
+    for v in range(N):
+        wpar[v] = tpar[v]
+        wflow[v] = tflow[v]
+    eps = rc_rtol * scale
+    val, _, piv, status = _solve_tree(Cq, m, k, wpar, wflow, False, eps, ws_i, pot, True, PIVOT_CAP * N * N)
+    return _SOLVED, val, before, piv, status
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _cold_solve(Cq, m, k, rows, row_p, row_r, reduce, src, snk, rho, rc_rtol, a, b, ws_i, ws_f):
+    """Cold solve (docs/method.md#exact-ot): costs gathered from ``rho``, masses, crash basis, simplex.
+
+    Returns ``(outcome, value, value_before, pivots, status)`` as :func:`_warm_solve`."""
+    N = m + k
+    wpar = ws_i[0:N]
+    pot = ws_f[0:N]
+    wflow = ws_f[N : 2 * N]
+    scale = _gather(rho, src, snk, Cq, m, k)
+    _masses(rows, row_p, row_r, src, snk, m, k, reduce, a, b)
+    if not _crash_tree(Cq, m, k, a, b, ws_i, ws_f):
+        return _TREE_FAILED, np.nan, np.nan, 0, ERR_TREE
+    val, before, piv, status = _solve_tree(
+        Cq, m, k, wpar, wflow, False, rc_rtol * scale, ws_i, pot, False, PIVOT_CAP * N * N
+    )
+    return _SOLVED, val, before, piv, status
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _store_tree(qpar, qflow, ws_i, ws_f, N):
+    """Store the optimal tree of the work arrays (parent ``ws_i[0:N]``, flows ``ws_f[N:2N]``) as the pair's basis (docs/method.md#exact-ot)."""
+    wpar = ws_i[0:N]
+    wflow = ws_f[N : 2 * N]
+    for v in range(N - 1):
+        qpar[v] = wpar[v]
+        qflow[v] = wflow[v]
+
+
 @njit(cache=True, nogil=True)
 def solve_pairs(
     ks,
@@ -1108,77 +1233,31 @@ def solve_pairs(
         qflow = flow[ao : ao + N - 1]
         warm = has_basis[q]
         if m == 1 or k == 1:  # a single feasible plan: the star (parent array as the crash makes it)
-            if not warm:
-                _masses(rows, pi[q], pj[q], src, snk, m, k, reduce, a, b)
-                if m == 1:  # sinks 1..N-2 hang below the source, the source below the root
-                    qpar[0] = N - 1
-                    qflow[0] = b[k - 1]
-                    for v in range(1, N - 1):
-                        qpar[v] = 0
-                        qflow[v] = b[v - 1]
-                else:  # every source below the root sink
-                    for v in range(N - 1):
-                        qpar[v] = N - 1
-                        qflow[v] = a[v]
-                has_basis[q] = True
-            val = 0.0
-            for v in range(N - 1):
-                p = qpar[v]
-                if v < m:
-                    val += qflow[v] * rho[src[v], snk[p - m]]
-                else:
-                    val += qflow[v] * rho[src[p], snk[v - m]]
+            val = _star_value(rows, pi[q], pj[q], reduce, src, snk, m, k, qpar, qflow, warm, rho, a, b)
+            has_basis[q] = True
             out_val[t] = val
             out_before[t] = val if warm else np.nan
             continue
         Cq = C[: m * k]
-        wpar = ws_i[0:N]
-        pot = ws_f[0:N]
-        wflow = ws_f[N : 2 * N]
         if warm:
-            # potentials of the stored tree under rho, then one fused gather + pricing pass
-            for v in range(N - 1):
-                p = qpar[v]
-                tpar[v] = p
-                tflow[v] = qflow[v]
-                if v < m:
-                    Cq[v * k + p - m] = rho[src[v], snk[p - m]]
-                else:
-                    Cq[p * k + v - m] = rho[src[p], snk[v - m]]
-            tpar[N - 1] = -1
-            mark = ws_i[5 * N : 6 * N]
-            stack = ws_i[6 * N : 7 * N]
-            if not _potentials(Cq, m, k, tpar, pot, mark, stack):
-                out_status[t] = ERR_TREE
-                continue
-            scale, mn = _gather_price(rho, src, snk, Cq, pot, m, k)
-            before = _tree_value(Cq, m, k, tpar, tflow)
-            if mn >= -rc_rtol * scale:  # still optimal: no pivot
-                out_val[t] = before
-                out_before[t] = before
-                continue
-            for v in range(N):
-                wpar[v] = tpar[v]
-                wflow[v] = tflow[v]
-            eps = rc_rtol * scale
-            val, _, piv, status = _solve_tree(Cq, m, k, wpar, wflow, False, eps, ws_i, pot, True, PIVOT_CAP * N * N)
-        else:
-            scale = _gather(rho, src, snk, Cq, m, k)
-            _masses(rows, pi[q], pj[q], src, snk, m, k, reduce, a, b)
-            if not _crash_tree(Cq, m, k, a, b, ws_i, ws_f):
-                out_status[t] = ERR_TREE
-                continue
-            val, before, piv, status = _solve_tree(
-                Cq, m, k, wpar, wflow, False, rc_rtol * scale, ws_i, pot, False, PIVOT_CAP * N * N
+            outcome, val, before, piv, status = _warm_solve(
+                Cq, m, k, qpar, qflow, src, snk, rho, rc_rtol, tpar, tflow, ws_i, ws_f
             )
+        else:
+            outcome, val, before, piv, status = _cold_solve(
+                Cq, m, k, rows, pi[q], pj[q], reduce, src, snk, rho, rc_rtol, a, b, ws_i, ws_f
+            )
+        if outcome == _TREE_FAILED:
+            out_status[t] = ERR_TREE
+            continue
         out_val[t] = val
         out_before[t] = before
+        if outcome == _STILL_OPTIMAL:
+            continue
         out_piv[t] = piv
         out_status[t] = status
         if status == OK:
-            for v in range(N - 1):
-                qpar[v] = wpar[v]
-                qflow[v] = wflow[v]
+            _store_tree(qpar, qflow, ws_i, ws_f, N)
             has_basis[q] = True
 
 

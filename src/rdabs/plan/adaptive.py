@@ -143,7 +143,7 @@ def _check_ladder(rungs, residual, switch_error):
 
 
 class _RungCache:
-    """Rungs compiled on first use and released once the controller has moved past them."""
+    """Rungs compiled on first use and released once the controller has moved past them (docs/method.md#adaptive-controller)."""
 
     def __init__(self, ctx, rungs):
         self.ctx = ctx
@@ -159,7 +159,7 @@ class _RungCache:
         return compiled[j]
 
     def release_below(self, i):
-        """Drop the compiled rungs below ``i`` (the controller never returns to them)."""
+        """Drop the compiled rungs below ``i`` (the controller never returns to them, docs/method.md#adaptive-controller)."""
         compiled = self.compiled
         for j in [j for j in compiled if j < i]:
             del compiled[j]
@@ -290,7 +290,7 @@ def _probe_finer(cache, i, Q_T, residual, switch_error, flops):
 
 
 def _switch_event(k, i, j, comp, cj, e, thr, fallback, probes, c, log):
-    """The event of a switch at sweep ``k`` from rung ``i`` to ``j`` (logged at update ``k+1``), with its log line."""
+    """The event of a switch at sweep ``k`` from rung ``i`` to ``j`` (logged at update ``k+1``, docs/method.md#adaptive-controller)."""
     event = {
         "sweep": k,
         "update": k + 1,
