@@ -257,3 +257,26 @@ def test_ladder_point_counts_are_those_of_any_ladder():
     schema_max = validate_config.__globals__["load_schema"]()["$defs"]["variant"]["properties"]["rd"]["properties"]
     auto = schema_max["auto_ladder"]["properties"]
     assert auto["fixed_points"]["maximum"] == auto["adaptive_points"]["maximum"] == MAX_RUNGS
+
+
+def test_a_limit_at_or_below_the_base_leaves_the_watchdog_its_minimum():
+    """At limits.max_job_memory_mb = 300 (the base itself) the block may still add WATCHDOG_MIN_MB:
+    in a child, 40 MB finish and 400 MB end the process (an allowance of zero stopped a test run at
+    stormpy's first allocation)."""
+    assert sizing.MemoryWatchdog.allowance_mb(sizing.BASE_MB + 400) == 400
+    assert sizing.MemoryWatchdog.allowance_mb(sizing.BASE_MB) == sizing.WATCHDOG_MIN_MB
+    assert sizing.MemoryWatchdog.allowance_mb(1) == sizing.WATCHDOG_MIN_MB
+    child = r"""
+import time
+import numpy as np
+from rdabs import sizing
+with sizing.MemoryWatchdog(sizing.BASE_MB, lambda rss: f"held {rss:.0f}"):
+    a = np.ones(5_000_000); time.sleep(0.3)  # 40 MB: below the minimum
+print("below ok", flush=True)
+with sizing.MemoryWatchdog(sizing.BASE_MB, lambda rss: f"held {rss:.0f}"):
+    b = [np.ones(10_000_000) for _ in range(5)]; time.sleep(1.0)  # 400 MB: above
+print("above finished", flush=True)
+"""
+    out = subprocess.run([sys.executable, "-c", child], capture_output=True, text=True, timeout=300)
+    assert "below ok" in out.stdout and "above finished" not in out.stdout
+    assert out.returncode == sizing.EXIT_TOO_LARGE and re.search(r"SizeError: held \d+", out.stderr), out.stderr

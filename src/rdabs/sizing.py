@@ -314,9 +314,9 @@ class MemoryWatchdog:
 
     For a computation inside compiled code that Python cannot interrupt (stormpy's exploration of a
     PRISM model, whose number of states is known only once it is done): a daemon thread reads the
-    resident set every ``interval`` seconds and, once it has grown by more than ``limit_mb -``
-    :data:`BASE_MB` since the block was entered (the estimates' share above the base a process holds,
-    so a process that already holds more than the base, a test run, is not stopped for it), writes
+    resident set every ``interval`` seconds and, once it has grown by more than
+    :meth:`allowance_mb` since the block was entered (the estimates' share above the base a process
+    holds, so a process that already holds more than the base, a test run, is not stopped for it), writes
     ``message(rss_mb)`` to standard error and ends the process with exit status
     :data:`EXIT_TOO_LARGE` (``os._exit``: no exception can reach a thread that is inside C++).
     Nothing is written by the stopped computation, so nothing already computed is touched
@@ -340,10 +340,18 @@ class MemoryWatchdog:
                 sys.stderr.flush()
                 os._exit(EXIT_TOO_LARGE)
 
+    @staticmethod
+    def allowance_mb(limit_mb: float) -> float:
+        """What the block may add: ``limit_mb -`` :data:`BASE_MB`, and at least
+        :data:`WATCHDOG_MIN_MB` (a limit at or below the base leaves the exploration no share; the
+        counts checked after it refuse the model instead, and an allowance of zero would stop the
+        process at its first allocation)."""
+        return max(float(limit_mb) - BASE_MB, WATCHDOG_MIN_MB)
+
     def __enter__(self):
         base = resident_mb()
         if base is not None:
-            self._ceiling = base + self.limit_mb - BASE_MB
+            self._ceiling = base + self.allowance_mb(self.limit_mb)
             self._thread.start()
         return self
 
@@ -356,6 +364,8 @@ class MemoryWatchdog:
 
 EXIT_TOO_LARGE = 3
 """Exit status of a process stopped by :class:`MemoryWatchdog`."""
+WATCHDOG_MIN_MB = 100.0
+"""The least a :class:`MemoryWatchdog` block may add (:meth:`MemoryWatchdog.allowance_mb`)."""
 
 
 def job_mem_mb(
@@ -483,6 +493,7 @@ def limit_mb() -> float:
 
 __all__ = [
     "BASE_MB",
+    "WATCHDOG_MIN_MB",
     "COUNT_BYTES",
     "DEFAULT_LIMIT_MB",
     "HISTORY_BYTES",
