@@ -97,75 +97,20 @@ class AggregatePlan:
         return paths.path(name, root=self.root, **wc)
 
     def aggregate_job(self, rule: str, variant: str, subset: str) -> Job:
+        """The job of aggregate ``rule`` of ``variant`` over the domains (and, for the comparison, the
+        variants) that ``subset`` names (docs/pipeline.md#subsets)."""
         stage, script, outs, family = AGGREGATES[rule]
         doms, variants = parse_subset_dir(subset, family, self.known)
         if rule != "comparison":
             if variants is not None:
                 raise PlanError(f"{rule}: subset {subset!r} names variants; only the comparison does")
             self.check(variant, doms[0])
-        r = self.resolved.get(variant)
-        arts = {d: self.artifacts(variant, d) for d in doms} if rule != "comparison" else {}
-
-        def get(d, name, **where):
-            return arts[d][artifact_key(name, **where)]
-
-        def fits(d):
-            keys = {self.fit_key(variant, d, f, b) for f in ("fixed", "adaptive") for b in self.ladder(variant, d, f)}
-            return sorted((arts[d][k] for k in keys), key=lambda a: a.owner_path)
-
-        def fixed_plans(d):
-            return [get(d, "plan_fixed", beta=format_beta(b)) for b in self.ladder(variant, d, "fixed")]
-
-        inputs: dict = {}
-        params: dict = {}
-        if rule == "table1":
-            inputs = {
-                "mdp": [get(d, "mdp") for d in doms],
-                "baselines": [get(d, "baselines") for d in doms],
-                "adaptive": [get(d, "plan_adaptive") for d in doms],
-                "fits": sorted({a.owner_path: a for d in doms for a in fits(d)}.values(), key=lambda a: a.owner_path),
-            }
-            params = dict(r["selection"])
-        elif rule in ("sysadmin_scaling", "table2"):
-            inputs = {
-                "mdp": [get(d, "mdp") for d in doms],
-                "metric": [get(d, "metric") for d in doms],
-                "base": [get(d, "plan_base") for d in doms],
-                "adaptive": [get(d, "plan_adaptive") for d in doms],
-                "fits": sorted({a.owner_path: a for d in doms for a in fits(d)}.values(), key=lambda a: a.owner_path),
-            }
-            params = dict(r["selection"])
-        elif rule == "certificate_summary":
-            inputs = {
-                "plans": [p for d in doms for p in [get(d, "plan_base"), get(d, "plan_adaptive"), *fixed_plans(d)]]
-            }
-            params = {}
-        elif rule == "figure1":
-            inputs = {
-                "mdp": [get(d, "mdp") for d in doms],
-                "fixed_fits": [
-                    arts[d][self.fit_key(variant, d, "fixed", b)]
-                    for d in doms
-                    for b in self.ladder(variant, d, "fixed")
-                ],
-                "plans": [p for d in doms for p in [get(d, "plan_base"), get(d, "plan_adaptive"), *fixed_plans(d)]],
-            }
-            params = dict(r["figures"])
-        elif rule == "figure2":  # drawn from the scaling table, which applies the variant's choices
-            params = {}
-        elif rule == "comparison":
+            inputs, params = self.aggregate_inputs(rule, variant, doms)
+        else:
             variants = list(COMPARED) if variants is None else variants
             for v in variants:
                 self.check(v, doms[0])
-            params = {
-                "variants": variants,
-                "resolved": {v: self.resolved[v] for v in variants},
-                "names": self.choice_names(),
-                # only for the "not attributed: run with ..." hint when no ablation is in the run
-                "defined_ablations": []
-                if len(variants) > 2
-                else sorted(v for v in self.defined if v.startswith(ABLATION_PREFIX)),
-            }
+            inputs, params = {}, self.comparison_params(variants)
         files = {role: self.input_paths({role: v})[role] for role, v in inputs.items()}
         expect = self.expectations(inputs)
         if rule == "figure2":
@@ -174,21 +119,7 @@ class AggregatePlan:
                 "frontier": paths.path("sysadmin_frontier", root=self.root, variant=variant, subset=subset),
             }
         if rule == "comparison":
-            sub_of = {fam: subset_dir(doms, fam, known=self.known) for fam in ("toy", "sweep", "all")}
-            toy, sys_ = covered(doms, "toy", self.known), covered(doms, "sweep", self.known)
-            for v in variants:
-                files[f"certificates_{v}"] = paths.path(
-                    "certificate_summary", root=self.root, variant=v, subset=sub_of["all"]
-                )
-                if toy:
-                    files[f"table1_{v}"] = paths.path("table1", root=self.root, variant=v, subset=sub_of["toy"])
-                if sys_:
-                    files[f"scaling_{v}"] = paths.path(
-                        "sysadmin_scaling", root=self.root, variant=v, subset=sub_of["sweep"]
-                    )
-                    files[f"table2_{v}"] = paths.path(
-                        "table2_summary", root=self.root, variant=v, subset=sub_of["sweep"]
-                    )
+            files.update(self.comparison_files(doms, variants))
         wc = {"subset": subset} if rule == "comparison" else {"variant": variant, "subset": subset}
         out_paths = {k: paths.path(a, root=self.root, **wc) for k, a in outs.items()}
         first = next(iter(outs.values()))
@@ -213,6 +144,91 @@ class AggregatePlan:
             mem_mb=mem,
             runtime=rt,
         )
+
+    def aggregate_inputs(self, rule: str, variant: str, doms: list[str]) -> tuple[dict, dict]:
+        """``(inputs, params)`` of table or figure ``rule`` of ``variant`` over ``doms``: role -> the
+        artifacts it reads (or a list of them), and what its runner receives."""
+        r = self.resolved.get(variant)
+        arts = {d: self.artifacts(variant, d) for d in doms}
+
+        def get(d, name, **where):
+            return arts[d][artifact_key(name, **where)]
+
+        def fits(d):
+            keys = {self.fit_key(variant, d, f, b) for f in ("fixed", "adaptive") for b in self.ladder(variant, d, f)}
+            return sorted((arts[d][k] for k in keys), key=lambda a: a.owner_path)
+
+        def fixed_plans(d):
+            return [get(d, "plan_fixed", beta=format_beta(b)) for b in self.ladder(variant, d, "fixed")]
+
+        def all_fits():
+            return sorted({a.owner_path: a for d in doms for a in fits(d)}.values(), key=lambda a: a.owner_path)
+
+        def plans():
+            return [p for d in doms for p in [get(d, "plan_base"), get(d, "plan_adaptive"), *fixed_plans(d)]]
+
+        if rule == "table1":
+            inputs = {
+                "mdp": [get(d, "mdp") for d in doms],
+                "baselines": [get(d, "baselines") for d in doms],
+                "adaptive": [get(d, "plan_adaptive") for d in doms],
+                "fits": all_fits(),
+            }
+            return inputs, dict(r["selection"])
+        if rule in ("sysadmin_scaling", "table2"):
+            inputs = {
+                "mdp": [get(d, "mdp") for d in doms],
+                "metric": [get(d, "metric") for d in doms],
+                "base": [get(d, "plan_base") for d in doms],
+                "adaptive": [get(d, "plan_adaptive") for d in doms],
+                "fits": all_fits(),
+            }
+            return inputs, dict(r["selection"])
+        if rule == "certificate_summary":
+            return {"plans": plans()}, {}
+        if rule == "figure1":
+            inputs = {
+                "mdp": [get(d, "mdp") for d in doms],
+                "fixed_fits": [
+                    arts[d][self.fit_key(variant, d, "fixed", b)]
+                    for d in doms
+                    for b in self.ladder(variant, d, "fixed")
+                ],
+                "plans": plans(),
+            }
+            return inputs, dict(r["figures"])
+        return {}, {}  # figure2: drawn from the scaling table, which applies the variant's choices
+
+    def comparison_params(self, variants: list[str]) -> dict:
+        """What the comparison of ``variants`` receives: their resolved configs and the choices' names."""
+        return {
+            "variants": variants,
+            "resolved": {v: self.resolved[v] for v in variants},
+            "names": self.choice_names(),
+            # only for the "not attributed: run with ..." hint when no ablation is in the run
+            "defined_ablations": []
+            if len(variants) > 2
+            else sorted(v for v in self.defined if v.startswith(ABLATION_PREFIX)),
+        }
+
+    def comparison_files(self, doms: list[str], variants: list[str]) -> dict[str, str]:
+        """The tables the comparison of ``variants`` over ``doms`` reads: each variant's certificate
+        summary, and its Table 1, scaling table and Table 2 summary where ``doms`` has such domains."""
+        files = {}
+        sub_of = {fam: subset_dir(doms, fam, known=self.known) for fam in ("toy", "sweep", "all")}
+        toy, sys_ = covered(doms, "toy", self.known), covered(doms, "sweep", self.known)
+        for v in variants:
+            files[f"certificates_{v}"] = paths.path(
+                "certificate_summary", root=self.root, variant=v, subset=sub_of["all"]
+            )
+            if toy:
+                files[f"table1_{v}"] = paths.path("table1", root=self.root, variant=v, subset=sub_of["toy"])
+            if sys_:
+                files[f"scaling_{v}"] = paths.path(
+                    "sysadmin_scaling", root=self.root, variant=v, subset=sub_of["sweep"]
+                )
+                files[f"table2_{v}"] = paths.path("table2_summary", root=self.root, variant=v, subset=sub_of["sweep"])
+        return files
 
     def aggregate_targets(self, variant: str) -> list[str]:
         toy = covered(self.domains, "toy", self.known)

@@ -150,6 +150,58 @@ def artifact_key(name: str, **where) -> Key:
     return (name, tuple(sorted((k, str(v)) for k, v in where.items())))
 
 
+def add_node(out: dict, domain: str, name: str, params: dict, inputs=None, files=None, **where) -> Key:
+    """Add the node of artifact ``name`` at ``where`` to ``out`` (its inputs, keys into ``out``, already
+    there) with its recipe (:func:`recipe_hash`); returns its key."""
+    key = artifact_key(name, **where)
+    inputs = inputs or {}
+    stage = ARTIFACT_STAGE[name]
+    in_recipes = {
+        role: ([out[k].recipe for k in ks] if isinstance(ks, list) else out[ks].recipe) for role, ks in inputs.items()
+    }
+    at = {"domain": domain, **dict(key[1])}
+    rec = recipe_hash(name, at, stage, params, source_hash(stage, params), in_recipes, files or {})
+    out[key] = Node(name, domain, key[1], stage, params, inputs, rec)
+    return key
+
+
+def plan_params(r: dict, block: dict, kind: str, **extra) -> dict:
+    """What the ``plan`` stage receives for a plan of ``kind`` (base, fixed, adaptive) under resolved
+    variant ``r`` and its domain block ``block``; ``extra``: the fixed beta or the adaptive ladder."""
+    pl = r["plan"]
+    return {
+        "kind": kind,
+        "budget": block["plan"]["budget"],
+        "residual": pl["residual"],
+        "switch_error": pl["switch_error"],
+        "tie_rtol": pl["tie_rtol"],
+        "value_iteration_tol": pl["value_iteration_tol"],
+        "value_iteration_max_iter": pl["value_iteration_max_iter"],
+        "merge_duplicates": r["rd"]["merge_duplicates"],
+        **extra,
+    }
+
+
+def rd_params(r: dict, block: dict, family: str, beta: str) -> dict:
+    """What the ``rd`` stage receives for the fit at ``beta`` (formatted, :func:`rdabs.paths.format_beta`)
+    of ``family`` under resolved variant ``r`` and its domain block ``block`` (docs/method.md#flat-ba)."""
+    rd, dom_rd = r["rd"], block["rd"]
+    return {
+        "family": family,
+        "beta": float(beta),
+        "max_outer": dom_rd["max_outer"],
+        "max_inner": dom_rd["max_inner"],
+        "tol": rd["tol"],
+        "prune_threshold": rd["prune_threshold"],
+        "q_floor": rd["q_floor"],
+        "tie_rtol": rd["tie_rtol"],
+        "outer_stop": rd["outer_stop"],
+        "objective_eps": rd["objective_eps"],
+        "warm_start": rd["warm_start"],
+        "store_full_encoder": rd["warm_start"],
+    }
+
+
 class ArtifactPlan:
     """Nodes, recipes, owners and artifacts of a :class:`rdabs.pipeline.Plan`."""
 
@@ -169,50 +221,30 @@ class ArtifactPlan:
         block = domain_block(r, domain)
         dom = self.domain(domain)
         out: dict[Key, Node] = {}
-
-        def add(name, params, inputs=None, files=None, **where):
-            key = artifact_key(name, **where)
-            inputs = inputs or {}
-            stage = ARTIFACT_STAGE[name]
-            in_recipes = {
-                role: ([out[k].recipe for k in ks] if isinstance(ks, list) else out[ks].recipe)
-                for role, ks in inputs.items()
-            }
-            at = {"domain": domain, **dict(key[1])}
-            rec = recipe_hash(name, at, stage, params, source_hash(stage, params), in_recipes, files or {})
-            out[key] = Node(name, domain, key[1], stage, params, inputs, rec)
-            return key
-
         mdp_p = registry.mdp_params(block, dom, domain_gamma(r, domain))
-        mdp = add("mdp", mdp_p, files=self.mdp_files(variant, domain))
-        metric = add("metric", dict(block["metric"]), {"mdp": mdp})
+        mdp = add_node(out, domain, "mdp", mdp_p, files=self.mdp_files(variant, domain))
+        metric = add_node(out, domain, "metric", dict(block["metric"]), {"mdp": mdp})
         common = {"mdp": mdp, "metric": metric}
-        add("baselines", dict(r["baselines"]), dict(common))
-        rd, dom_rd = r["rd"], block["rd"]
-        pl = r["plan"]
-
-        def plan_params(kind_, **extra_):
-            return {
-                "kind": kind_,
-                "budget": block["plan"]["budget"],
-                "residual": pl["residual"],
-                "switch_error": pl["switch_error"],
-                "tie_rtol": pl["tie_rtol"],
-                "value_iteration_tol": pl["value_iteration_tol"],
-                "value_iteration_max_iter": pl["value_iteration_max_iter"],
-                "merge_duplicates": rd["merge_duplicates"],
-                **extra_,
-            }
-
-        add("plan_base", plan_params("base"), dict(common))
+        add_node(out, domain, "baselines", dict(r["baselines"]), dict(common))
+        add_node(out, domain, "plan_base", plan_params(r, block, "base"), dict(common))
         if self.has_auto_ladder(variant, domain):
-            add("ladder", self.ladder_params(variant, domain), dict(common))
+            add_node(out, domain, "ladder", self.ladder_params(variant, domain), dict(common))
             self._nodes[("partial",) + cache_key] = dict(out)
             if partial:
                 return self._nodes[("partial",) + cache_key]
             lad = self.ladders(variant, domain)
         else:
             lad = self.ladders(variant, domain)
+        self.add_ladder_nodes(out, variant, domain, common, lad)
+        self._nodes[cache_key] = out
+        return out
+
+    def add_ladder_nodes(self, out: dict, variant: str, domain: str, common: dict, lad: dict) -> None:
+        """Add to ``out`` the nodes after the ladders ``lad``: one fit per rung of each family that does not
+        reuse the fixed fit (with warm starts each reads the previous rung's), one fixed-beta plan per
+        fixed rung, and the adaptive plan over the adaptive rungs (docs/method.md#ladders)."""
+        r = self.resolved[variant]
+        block = domain_block(r, domain)
         for family in ("fixed", "adaptive"):
             prev = None
             for b in lad[family]:
@@ -221,33 +253,24 @@ class ArtifactPlan:
                     prev = key
                     continue
                 beta = format_beta(b)
-                params = {
-                    "family": family,
-                    "beta": float(beta),
-                    "max_outer": dom_rd["max_outer"],
-                    "max_inner": dom_rd["max_inner"],
-                    "tol": rd["tol"],
-                    "prune_threshold": rd["prune_threshold"],
-                    "q_floor": rd["q_floor"],
-                    "tie_rtol": rd["tie_rtol"],
-                    "outer_stop": rd["outer_stop"],
-                    "objective_eps": rd["objective_eps"],
-                    "warm_start": rd["warm_start"],
-                    "store_full_encoder": rd["warm_start"],
-                }
                 inputs = dict(common)
-                if rd["warm_start"] and prev is not None:
+                if r["rd"]["warm_start"] and prev is not None:
                     inputs["previous"] = prev
-                prev = add("rd", params, inputs, family=family, beta=beta)
+                prev = add_node(out, domain, "rd", rd_params(r, block, family, beta), inputs, family=family, beta=beta)
 
         for b in lad["fixed"]:
             beta = format_beta(b)
             fit = self.fit_key(variant, domain, "fixed", b)
-            add("plan_fixed", plan_params("fixed", beta=float(beta)), {**common, "fit": fit}, beta=beta)
+            params = plan_params(r, block, "fixed", beta=float(beta))
+            add_node(out, domain, "plan_fixed", params, {**common, "fit": fit}, beta=beta)
         fits = [self.fit_key(variant, domain, "adaptive", b) for b in lad["adaptive"]]
-        add("plan_adaptive", plan_params("adaptive", betas=lad["adaptive"]), {**common, "fits": fits})
-        self._nodes[cache_key] = out
-        return out
+        add_node(
+            out,
+            domain,
+            "plan_adaptive",
+            plan_params(r, block, "adaptive", betas=lad["adaptive"]),
+            {**common, "fits": fits},
+        )
 
     def mdp_files(self, variant: str, domain: str) -> dict[str, str]:
         """The outside files the ``mdp`` job of ``domain`` reads (a source's model or array file,
