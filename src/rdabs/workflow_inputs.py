@@ -16,7 +16,7 @@ from rdabs.config import domain_block
 JOB_PARAM_KEYS = ("p", "recipe", "expect", "variant", "domain", "code", "batch", "link")
 """The params a pattern rule passes to its script: runner params ``p``, output ``recipe``, input
 identities ``expect``, ``variant``, ``domain``, ``code`` (package and script hashes: code changes
-rerun through the params trigger); ``batch`` (a one-artifact batch after an ``auto`` ladder) or
+rerun through the params trigger); ``batch`` (a one-artifact batch: a job of rule ``rd`` or ``plan_fixed``) or
 ``link`` (an alias made by the job) where set."""
 
 BATCH_PARAM_KEYS = ("batch", "variant", "domain", "code")
@@ -24,8 +24,108 @@ BATCH_PARAM_KEYS = ("batch", "variant", "domain", "code")
 
 
 def job_inputs(plan, rule: str) -> Callable:
-    """Input function of pattern rule ``rule``: the plan's named inputs of the job for these wildcards."""
+    """Input function of pattern rule ``rule``: the plan's named inputs of the job for these wildcards
+    (every one at once, for ``unpack``; the rule files name each input instead, through the functions
+    below, except the comparison's, which are named per compared variant)."""
     return lambda w: plan.job(rule, w).inputs
+
+
+def plan_input(plan, rule: str, role: str) -> Callable:
+    """Input function of pattern rule ``rule``: the file(s) of input ``role`` of the plan's job for these
+    wildcards, ``[]`` when the job has no such input (an optional input)."""
+    return lambda w: plan.job(rule, w).inputs.get(role, [])
+
+
+# -- named inputs: what each rule reads, by name (workflow/rules/*.smk) -------------------------------
+
+
+def mdp_of(plan, rule: str) -> Callable:
+    """The MDP artifact (or, for an aggregate, the list of MDPs) the job reads."""
+    return plan_input(plan, rule, "mdp")
+
+
+def metric_of(plan, rule: str) -> Callable:
+    """The bisimulation metric artifact(s) the job reads."""
+    return plan_input(plan, rule, "metric")
+
+
+def baselines_of(plan, rule: str) -> Callable:
+    """The baselines artifact(s) (exact bisimulation, MDP homomorphism) the job reads."""
+    return plan_input(plan, rule, "baselines")
+
+
+def fit_of(plan, rule: str) -> Callable:
+    """The RD fit a fixed-beta plan reads (its beta's fixed-ladder fit)."""
+    return plan_input(plan, rule, "fit")
+
+
+def fits_of(plan, rule: str) -> Callable:
+    """The RD fits the job reads: an adaptive plan's ladder, a report's or a table's every fit."""
+    return plan_input(plan, rule, "fits")
+
+
+def previous_fit_of(plan, rule: str) -> Callable:
+    """With warm starts, the previous rung's unpruned fit that a fit starts from; ``[]`` for cold fits
+    and the first rung."""
+    return plan_input(plan, rule, "previous")
+
+
+def fixed_fits_of(plan, rule: str) -> Callable:
+    """The fixed-ladder fits of every domain Figure 1 draws."""
+    return plan_input(plan, rule, "fixed_fits")
+
+
+def base_plan_of(plan, rule: str) -> Callable:
+    """The base (full-resolution) planning trace(s) the job reads."""
+    return plan_input(plan, rule, "base")
+
+
+def adaptive_plan_of(plan, rule: str) -> Callable:
+    """The adaptive planning trace(s) the job reads."""
+    return plan_input(plan, rule, "adaptive")
+
+
+def fixed_plans_of(plan, rule: str) -> Callable:
+    """The fixed-beta planning traces of a domain, in ladder order."""
+    return plan_input(plan, rule, "fixed_plans")
+
+
+def plans_of(plan, rule: str) -> Callable:
+    """Every planning trace (base, adaptive, fixed-beta) of the domains the job covers."""
+    return plan_input(plan, rule, "plans")
+
+
+def outside_files_of(plan, rule: str) -> Callable:
+    """The outside files an ``mdp`` job builds from (a source's model or array file); ``[]`` for a built-in
+    domain."""
+    return plan_input(plan, rule, "files")
+
+
+def owner_of(plan, rule: str) -> Callable:
+    """For a link job (a variant's alias of an artifact after an ``auto`` ladder), the owner's file it
+    links to; ``[]`` for the owner's own job."""
+    return plan_input(plan, rule, "owner")
+
+
+def report_row_of(plan, rule: str) -> Callable:
+    """The domain's Table-1-style row (the grid map draws the abstraction it selects)."""
+    return plan_input(plan, rule, "row")
+
+
+def scaling_table_of(plan, rule: str) -> Callable:
+    """The SysAdmin scaling table Figure 2 draws."""
+    return plan_input(plan, rule, "scaling")
+
+
+def frontier_of(plan, rule: str) -> Callable:
+    """The SysAdmin RD frontier rows Figure 2 draws."""
+    return plan_input(plan, rule, "frontier")
+
+
+def compared_tables_of(plan) -> Callable:
+    """The tables the comparison reads, named per compared variant ``v``: ``certificates_<v>``,
+    ``table1_<v>``, ``scaling_<v>``, ``table2_<v>`` (for ``unpack``: the names follow the variants)."""
+    return job_inputs(plan, "comparison")
 
 
 def job_params(plan, rule: str) -> dict:
@@ -39,7 +139,8 @@ def job_resources(plan, rule: str) -> dict:
 
 
 def generated(plan, kind: str) -> list:
-    """The plan's jobs of ``kind`` (``rd``, ``plan_fixed``, ``alias``) that need a rule of their own."""
+    """The plan's jobs of ``kind`` that need a rule of their own: batches of several fits (``rd``) or
+    fixed-beta plans (``plan_fixed``), and aliases (``alias``)."""
     return [j for j in plan.generated_jobs() if j.kind == kind]
 
 
@@ -167,6 +268,24 @@ def table2_readings_inputs(plan) -> list[str]:
 
 __all__ = [
     "BATCH_PARAM_KEYS",
+    "adaptive_plan_of",
+    "base_plan_of",
+    "baselines_of",
+    "compared_tables_of",
+    "fit_of",
+    "fits_of",
+    "fixed_fits_of",
+    "fixed_plans_of",
+    "frontier_of",
+    "mdp_of",
+    "metric_of",
+    "outside_files_of",
+    "owner_of",
+    "plan_input",
+    "plans_of",
+    "previous_fit_of",
+    "report_row_of",
+    "scaling_table_of",
     "DOMAIN_ARTIFACTS",
     "INVESTIGATED_VARIANTS",
     "JOB_PARAM_KEYS",

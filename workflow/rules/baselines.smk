@@ -4,7 +4,8 @@
 
 rule baselines:
     input:
-        unpack(job_inputs(PLAN, "baselines")),
+        mdp=mdp_of(PLAN, "baselines"),
+        metric=metric_of(PLAN, "baselines"),
     output:
         h5=paths.pattern("baselines"),
     log:

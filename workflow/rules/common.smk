@@ -31,13 +31,29 @@ from rdabs.config import (
 from rdabs.domains import registry
 from rdabs.pipeline import Plan
 from rdabs.workflow_inputs import (
+    adaptive_plan_of,
+    base_plan_of,
+    baselines_of,
     batch_outputs,
     batch_params,
+    compared_tables_of,
+    fit_of,
+    fits_of,
+    fixed_fits_of,
+    fixed_plans_of,
+    frontier_of,
     generated,
-    job_inputs,
     job_params,
     job_resources,
+    mdp_of,
+    metric_of,
+    outside_files_of,
+    owner_of,
+    plans_of,
+    previous_fit_of,
     read_ladder,
+    report_row_of,
+    scaling_table_of,
 )
 
 sys.path.insert(0, str(Path(workflow.basedir) / "workflow"))

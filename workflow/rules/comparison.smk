@@ -7,7 +7,8 @@
 
 rule comparison:
     input:
-        unpack(job_inputs(PLAN, "comparison")),
+        # certificates_<v>, table1_<v>, scaling_<v>, table2_<v> of each compared variant v
+        unpack(compared_tables_of(PLAN)),
     output:
         md=paths.pattern("comparison"),
         md_html=report(paths.pattern("comparison_html"), caption="../report/comparison.rst", category="Comparison"),

@@ -3,7 +3,9 @@
 
 rule figure1:
     input:
-        unpack(job_inputs(PLAN, "figure1")),
+        mdp=mdp_of(PLAN, "figure1"),
+        fixed_fits=fixed_fits_of(PLAN, "figure1"),
+        plans=plans_of(PLAN, "figure1"),
     output:
         pdf=paths.pattern("figure1"),
         png=report(paths.pattern("figure1_png"), caption="../report/figure1.rst", category="Figures",
@@ -23,7 +25,8 @@ rule figure1:
 
 rule figure2:
     input:
-        unpack(job_inputs(PLAN, "figure2")),
+        scaling=scaling_table_of(PLAN, "figure2"),
+        frontier=frontier_of(PLAN, "figure2"),
     output:
         pdf=paths.pattern("figure2"),
         png=report(paths.pattern("figure2_png"), caption="../report/figure2.rst", category="Figures",

@@ -3,7 +3,7 @@
 
 rule mdp:
     input:
-        unpack(job_inputs(PLAN, "mdp")),  # a source's outside file (a changed file reruns the domain)
+        files=outside_files_of(PLAN, "mdp"),  # a source's outside file (a changed file reruns the domain)
     output:
         h5=paths.pattern("mdp"),
     log:

@@ -3,7 +3,7 @@
 
 rule metric:
     input:
-        unpack(job_inputs(PLAN, "metric")),
+        mdp=mdp_of(PLAN, "metric"),
     output:
         h5=paths.pattern("metric"),
     log:

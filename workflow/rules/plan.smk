@@ -1,10 +1,12 @@
 # Stage `plan`: base (full-resolution), fixed-beta and adaptive traces with exact evaluation and
-# the Theorem 1 certificate at every checkpoint. Fixed-beta plans are batched like the fits.
+# the Theorem 1 certificate at every checkpoint. Fixed-beta plans are batched like the fits (rd.smk):
+# a chunk of one plan is a job of the pattern rule `plan_fixed`, a chunk of several a rule of its own.
 
 
 rule plan_base:
     input:
-        unpack(job_inputs(PLAN, "plan_base")),
+        mdp=mdp_of(PLAN, "plan_base"),
+        metric=metric_of(PLAN, "plan_base"),
     output:
         h5=paths.pattern("plan_base"),
     log:
@@ -22,7 +24,10 @@ rule plan_base:
 
 rule plan_adaptive:
     input:
-        unpack(job_inputs(PLAN, "plan_adaptive")),
+        mdp=mdp_of(PLAN, "plan_adaptive"),
+        metric=metric_of(PLAN, "plan_adaptive"),
+        fits=fits_of(PLAN, "plan_adaptive"),
+        owner=owner_of(PLAN, "plan_adaptive"),  # a link job after an auto ladder
     output:
         h5=paths.pattern("plan_adaptive"),
     log:
@@ -38,6 +43,28 @@ rule plan_adaptive:
         "../scripts/plan.py"
 
 
+rule plan_fixed:
+    input:
+        mdp=mdp_of(PLAN, "plan_fixed"),
+        metric=metric_of(PLAN, "plan_fixed"),
+        fit=fit_of(PLAN, "plan_fixed"),
+        owner=owner_of(PLAN, "plan_fixed"),  # a link job after an auto ladder
+    output:
+        h5=paths.pattern("plan_fixed"),
+    log:
+        paths.log_pattern("plan_fixed"),
+    benchmark:
+        paths.benchmark_pattern("plan_fixed")
+    params:
+        **job_params(PLAN, "plan_fixed"),
+    threads: 1
+    resources:
+        **job_resources(PLAN, "plan_fixed"),
+    script:
+        "../scripts/plan.py"
+
+
+# chunks of several fixed-beta plans: a rule each, taking precedence over `plan_fixed` (as in rd.smk)
 for _job in generated(PLAN, "plan_fixed"):
 
     rule:
@@ -59,3 +86,5 @@ for _job in generated(PLAN, "plan_fixed"):
             runtime=_job.runtime,
         script:
             "../scripts/plan.py"
+
+    workflow.ruleorder(_job.rule, _job.overrides)

@@ -1,7 +1,35 @@
-# Stage `rd`: Blahut-Arimoto fits, batched (docs/pipeline.md#batching): one job per chunk of an owner
-# variant's ladder (top-level config `batch`), one artifact per beta. Outputs of a chunk of several are
-# flagged update(): Snakemake keeps them and the job keeps every fit whose recipe, content hash and
-# inputs are right. With warm_start each rung reads the previous rung's unpruned fit (a chain).
+# Stage `rd`: Blahut-Arimoto fits, one artifact per beta, batched (docs/pipeline.md#batching): one job
+# per chunk of an owner variant's ladder (top-level config `batch`; a chunk of one by default). A chunk
+# of one fit is a job of the pattern rule `rd`, as is every fit after an `auto` ladder (a variant that
+# shares such a fit gets a link job of the same rule). A chunk of several fits is a rule of its own: a
+# rule's outputs are patterns over one set of wildcards, so k betas cannot be one pattern without
+# another artifact layout. Its outputs are flagged update(): Snakemake keeps them and the job keeps
+# every fit whose recipe, content hash and inputs are right; it takes precedence over `rd` (ruleorder),
+# as an alias rule does. With warm_start each rung reads the previous rung's unpruned fit (a chain).
+
+
+rule rd:
+    input:
+        mdp=mdp_of(PLAN, "rd"),
+        metric=metric_of(PLAN, "rd"),
+        previous=previous_fit_of(PLAN, "rd"),  # warm start: the previous rung's fit
+        owner=owner_of(PLAN, "rd"),  # a link job after an auto ladder
+    output:
+        h5=paths.pattern("rd"),
+    log:
+        paths.log_pattern("rd"),
+    benchmark:
+        paths.benchmark_pattern("rd")
+    params:
+        **job_params(PLAN, "rd"),
+    wildcard_constraints:
+        family="fixed|adaptive",
+    threads: 1
+    resources:
+        **job_resources(PLAN, "rd"),
+    script:
+        "../scripts/rd.py"
+
 
 for _job in generated(PLAN, "rd"):
 
@@ -24,3 +52,5 @@ for _job in generated(PLAN, "rd"):
             runtime=_job.runtime,
         script:
             "../scripts/rd.py"
+
+    workflow.ruleorder(_job.rule, _job.overrides)

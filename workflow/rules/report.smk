@@ -6,7 +6,13 @@
 
 rule domain_report:
     input:
-        unpack(job_inputs(PLAN, "domain_report")),
+        mdp=mdp_of(PLAN, "domain_report"),
+        metric=metric_of(PLAN, "domain_report"),
+        baselines=baselines_of(PLAN, "domain_report"),
+        base=base_plan_of(PLAN, "domain_report"),
+        adaptive=adaptive_plan_of(PLAN, "domain_report"),
+        fixed_plans=fixed_plans_of(PLAN, "domain_report"),
+        fits=fits_of(PLAN, "domain_report"),
     output:
         row_csv=paths.pattern("domain_row"),
         row_md=paths.pattern("domain_row_md"),
@@ -33,7 +39,10 @@ rule domain_report:
 
 rule domain_grid_map:
     input:
-        unpack(job_inputs(PLAN, "domain_grid_map")),
+        mdp=mdp_of(PLAN, "domain_grid_map"),
+        adaptive=adaptive_plan_of(PLAN, "domain_grid_map"),
+        fits=fits_of(PLAN, "domain_grid_map"),
+        row=report_row_of(PLAN, "domain_grid_map"),
     output:
         pdf=paths.pattern("domain_grid_map"),
         png=report(paths.pattern("domain_grid_map_png"), caption="../report/domain_grid_map.rst",

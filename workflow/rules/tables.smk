@@ -8,7 +8,10 @@
 
 rule table1:
     input:
-        unpack(job_inputs(PLAN, "table1")),
+        mdp=mdp_of(PLAN, "table1"),
+        baselines=baselines_of(PLAN, "table1"),
+        adaptive=adaptive_plan_of(PLAN, "table1"),
+        fits=fits_of(PLAN, "table1"),
     output:
         csv=paths.pattern("table1"),
         md=paths.pattern("table1_md"),
@@ -29,7 +32,11 @@ rule table1:
 
 rule sysadmin_scaling:
     input:
-        unpack(job_inputs(PLAN, "sysadmin_scaling")),
+        mdp=mdp_of(PLAN, "sysadmin_scaling"),
+        metric=metric_of(PLAN, "sysadmin_scaling"),
+        base=base_plan_of(PLAN, "sysadmin_scaling"),
+        adaptive=adaptive_plan_of(PLAN, "sysadmin_scaling"),
+        fits=fits_of(PLAN, "sysadmin_scaling"),
     output:
         csv=paths.pattern("sysadmin_scaling"),
         md=paths.pattern("sysadmin_scaling_md"),
@@ -51,7 +58,11 @@ rule sysadmin_scaling:
 
 rule table2:
     input:
-        unpack(job_inputs(PLAN, "table2")),
+        mdp=mdp_of(PLAN, "table2"),
+        metric=metric_of(PLAN, "table2"),
+        base=base_plan_of(PLAN, "table2"),
+        adaptive=adaptive_plan_of(PLAN, "table2"),
+        fits=fits_of(PLAN, "table2"),
     output:
         csv=paths.pattern("table2"),
         summary=paths.pattern("table2_summary"),
@@ -73,7 +84,7 @@ rule table2:
 
 rule certificate_summary:
     input:
-        unpack(job_inputs(PLAN, "certificate_summary")),
+        plans=plans_of(PLAN, "certificate_summary"),
     output:
         csv=paths.pattern("certificate_summary"),
         csv_html=report(paths.pattern("certificate_summary_html"), caption="../report/certificates.rst",

@@ -30,7 +30,6 @@ from rdabs.pipeline.aggregates import AGGREGATES
 from rdabs.pipeline.artifacts import (
     AFTER_LADDER,
     ARTIFACT_STAGE,
-    AUTO_RULES,
     BATCHED,
     SINGLE_RULES,
     Artifact,
@@ -64,7 +63,6 @@ __all__ = [
     "AFTER_LADDER",
     "AGGREGATES",
     "ARTIFACT_STAGE",
-    "AUTO_RULES",
     "Artifact",
     "BATCHED",
     "COMPARED",

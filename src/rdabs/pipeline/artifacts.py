@@ -50,14 +50,13 @@ ARTIFACT_STAGE = {
 """HDF5 artifact name (:data:`rdabs.paths.ARTIFACTS`) -> the stage whose runner writes it."""
 
 SINGLE_RULES = ("mdp", "metric", "ladder", "baselines", "plan_base", "plan_adaptive")
-"""Artifacts made by one pattern rule each (one job per artifact); ``rd`` and ``plan_fixed`` are batched
-(for a domain with an ``auto`` ladder: one job per artifact, the rules of :data:`AUTO_RULES`)."""
+"""Artifacts made by one pattern rule each (one job per artifact)."""
 BATCHED = ("rd", "plan_fixed")
+"""Artifacts made in batches (docs/pipeline.md#batching): a batch of one artifact is a job of the pattern
+rule of the same name, a batch of several a generated rule of its own."""
 AFTER_LADDER = ("rd", "plan_fixed", "plan_adaptive")
 """Artifacts that depend on the ladders: for a domain with an ``auto`` ladder they are known only
 after its ``ladder`` job (a Snakemake checkpoint; docs/pipeline.md#auto-ladders)."""
-AUTO_RULES = {"rd_auto": "rd", "plan_fixed_auto": "plan_fixed"}
-"""Pattern rules of the batched artifacts of domains with an ``auto`` ladder -> artifact name."""
 
 
 def _sha(obj) -> str:

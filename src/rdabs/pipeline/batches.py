@@ -42,7 +42,8 @@ class BatchPlan:
     def owned_batches(self, variant: str, domain: str) -> list[Job]:
         """The batch jobs (rd per family, fixed-beta plans) of owner ``variant`` in ``domain``: every
         artifact ``variant`` owns there, in ladder order, in chunks of the configured size. A domain
-        with an ``auto`` ladder has none (its :data:`AUTO_RULES` make one artifact per job)."""
+        with an ``auto`` ladder has none (the pattern rules ``rd`` and ``plan_fixed`` make one artifact
+        per job: :meth:`one_artifact_job`)."""
         if self.has_auto_ladder(variant, domain):
             return []
         arts = self.artifacts(variant, domain)
@@ -60,31 +61,15 @@ class BatchPlan:
         return jobs
 
     def batch_job(self, name, family, variant, domain, k, chunk: list[Artifact]) -> Job:
+        """The job writing ``chunk`` (chunk ``k`` of ``family``'s owned artifacts ``name``): a generated rule
+        of its own for several artifacts (outputs flagged update, docs/pipeline.md#batching), a job of
+        pattern rule ``name`` for one (``k`` None: no chunk of the owner's batching)."""
         stage = ARTIFACT_STAGE[name]
         script = stage
-        rule_parts = [name, variant, domain] + ([family] if family else []) + [k]
+        batch_id = None if k is None else rule_id(*([name, variant, domain] + ([family] if family else []) + [k]))
         outs = [a.path for a in chunk]
-        internal = set(outs)
-        items, inputs = [], {}
-        for a in chunk:
-            item_inputs = self.input_paths(a.inputs)
-            items.append(
-                {
-                    "output": a.path,
-                    "id": a.id,
-                    "recipe": a.recipe,
-                    "params": a.params,
-                    "inputs": item_inputs,
-                    "expect": self.expectations(a.inputs),
-                }
-            )
-            for role, p in item_inputs.items():
-                for q in p if isinstance(p, list) else [p]:
-                    if q not in internal:
-                        inputs.setdefault(role, [])
-                        if q not in inputs[role]:
-                            inputs[role].append(q)
-        inputs = {role: (v[0] if len(v) == 1 else v) for role, v in inputs.items()}
+        items = [self.batch_item(a) for a in chunk]
+        inputs = outside_inputs(items, set(outs))
         where = dict(chunk[0].wildcards)
         if len(chunk) == 1:
             log = paths.log_pattern(name).format(**where)
@@ -95,11 +80,11 @@ class BatchPlan:
             bench = paths.benchmark_pattern(name).format(**where).replace("beta=batch-", "batch-")
         mem, rt = self.sized_resources(name, variant, domain, len(chunk))
         return Job(
-            rule=rule_id(*rule_parts),
+            rule=batch_id if len(chunk) > 1 else name,
             kind=name,
             variant=variant,
             domain=domain,
-            outputs=outs,
+            outputs=outs if len(chunk) > 1 else {"h5": outs[0]},
             inputs=inputs,
             params={
                 "batch": items,
@@ -113,8 +98,20 @@ class BatchPlan:
             mem_mb=mem,
             runtime=rt,
             update=len(chunk) > 1,
+            overrides=name if len(chunk) > 1 else None,
+            batch_id=batch_id,
             artifacts=list(chunk),
         )
+
+    def one_artifact_job(self, art: Artifact) -> Job:
+        """The job of pattern rule ``rd`` or ``plan_fixed`` writing owned artifact ``art``: its owner's
+        batch when that batch holds ``art`` alone, else a batch of one (an ``auto`` ladder's artifact;
+        or one of a batch of several, whose generated rule takes precedence, so that this job never runs)."""
+        if not self.has_auto_ladder(art.variant, art.domain):
+            for job in self.batch_jobs(art.variant, art.domain):
+                if len(job.artifacts) == 1 and job.artifacts[0].path == art.path:
+                    return job
+        return self.batch_job(art.name, art.where.get("family"), art.variant, art.domain, None, [art])
 
     def producer(self, art: Artifact) -> Job:
         """The job that writes ``art``'s file (the owner's job)."""
@@ -123,6 +120,8 @@ class BatchPlan:
         ]
         if art.name in SINGLE_RULES:
             return self.job(art.name, {"variant": art.owner, "domain": art.domain})
+        if self.has_auto_ladder(art.owner, art.domain):
+            return self.one_artifact_job(owner_art)
         for job in self.batch_jobs(art.owner, art.domain):
             if owner_art in job.artifacts:
                 return job
@@ -146,8 +145,9 @@ class BatchPlan:
             if art.is_owner or (auto and art.name in AFTER_LADDER):  # those: link jobs of the pattern rules
                 continue
             prod = self.producer(art)
-            # a pattern rule's job is named by its rule and owner (the domain is the alias's own)
-            gid = f"{prod.rule}__{art.owner}" if prod.rule in SINGLE_RULES else prod.rule
+            # a pattern rule's job is named by its rule and owner (the domain is the alias's own), a batch's
+            # by its batch id
+            gid = f"{prod.rule}__{art.owner}" if prod.rule in SINGLE_RULES else prod.batch_id
             groups.setdefault(gid, (prod, []))[1].append(art)
         jobs = []
         for gid, (prod, arts) in groups.items():
@@ -168,7 +168,7 @@ class BatchPlan:
                     shell=cmd,
                     mem_mb=resources("alias")[0],
                     runtime=resources("alias")[1],
-                    overrides=prod.rule if prod.rule in SINGLE_RULES else None,
+                    overrides=prod.kind,  # the pattern rule that would make the same paths
                     artifacts=arts,
                 )
             )
@@ -177,9 +177,14 @@ class BatchPlan:
 
     def generated_jobs(self) -> list[Job]:
         """Every job that needs a rule of its own (explicit outputs), for the selected domains: the
-        aliases of each selected variant, and the batches of each variant that owns an artifact a
-        selected variant needs (an owner need not be selected). Only jobs that ``rule all`` (or a
-        requested file) needs ever run."""
+        aliases of each selected variant, and the batches of several artifacts of each variant that owns
+        an artifact a selected variant needs (an owner need not be selected). Only jobs that ``rule all``
+        (or a requested file) needs ever run."""
+        return [j for j in self.batch_and_alias_jobs() if j.rule not in BATCHED]
+
+    def batch_and_alias_jobs(self) -> list[Job]:
+        """:meth:`generated_jobs` and the one-artifact batches (jobs of the pattern rules ``rd`` and
+        ``plan_fixed``) among them, in order: per domain, the owners' batches, then the aliases."""
         if self._generated is not None:
             return self._generated
         out = []
@@ -198,3 +203,18 @@ class BatchPlan:
                 out += self.alias_jobs(v, d)
         self._generated = out
         return out
+
+
+def outside_inputs(items: list[dict], internal: set) -> dict:
+    """The inputs of a batch job with ``items`` (:meth:`~rdabs.pipeline.jobs.JobPlan.batch_item`): role
+    -> the paths its items read that no item writes (``internal``), each once in order; one path
+    alone, several as a list."""
+    inputs: dict = {}
+    for it in items:
+        for role, p in it["inputs"].items():
+            for q in p if isinstance(p, list) else [p]:
+                if q not in internal:
+                    inputs.setdefault(role, [])
+                    if q not in inputs[role]:
+                        inputs[role].append(q)
+    return {role: (v[0] if len(v) == 1 else v) for role, v in inputs.items()}

@@ -18,7 +18,7 @@ from rdabs.config import (
 )
 from rdabs.domains import registry
 from rdabs.domains.measured import BEYOND_MEASURED, MEASURED
-from rdabs.pipeline.artifacts import AFTER_LADDER, AUTO_RULES
+from rdabs.pipeline.artifacts import AFTER_LADDER, BATCHED
 from rdabs.pipeline.names import PlanError
 from rdabs.provenance import runner_function, source_hash
 from rdabs.store import file_sha256
@@ -28,11 +28,14 @@ from rdabs.store import file_sha256
 class Job:
     """One job of the workflow, with everything a Snakemake rule needs.
 
-    ``rule``: the rule name (a pattern rule for single-artifact stages and aggregates, a generated
-    rule for batches and aliases). ``outputs``: named outputs (pattern rules) or a list (generated
-    rules). ``params``: the Snakemake params; a single-artifact job has ``p`` (what the runner
-    receives), ``recipe`` (of its output) and ``expect`` (role -> identity of each HDF5 input); a
-    batch has ``items``, one such record per output. ``shell``: the command of an alias job.
+    ``rule``: the rule name (a pattern rule for single-artifact stages, one-artifact fits and fixed-beta
+    plans, and aggregates; a generated rule for batches of several artifacts and for aliases).
+    ``outputs``: named outputs (pattern rules) or a list (generated rules). ``params``: the Snakemake
+    params; a single-artifact job has ``p`` (what the runner receives), ``recipe`` (of its output) and
+    ``expect`` (role -> identity of each HDF5 input); a batch (of one or several artifacts) has
+    ``batch``, one such record per output. ``shell``: the command of an alias job. ``batch_id``: a
+    batch's name among the batches of its owner (``rd__<variant>__<domain>__<family>__<k>``, the rule
+    name of a batch of several), which names the alias jobs of its artifacts.
     """
 
     rule: str
@@ -48,7 +51,8 @@ class Job:
     mem_mb: int = 500
     runtime: int = 2
     update: bool = False
-    overrides: str | None = None  # the pattern rule an alias job takes precedence over
+    overrides: str | None = None  # the pattern rule an alias or batch rule takes precedence over
+    batch_id: str | None = None
     artifacts: list = field(default_factory=list)  # the artifacts a compute job writes
 
     @property
@@ -125,6 +129,18 @@ class JobPlan:
             role: ([a.owner_path for a in v] if isinstance(v, list) else v.owner_path) for role, v in inputs.items()
         }
 
+    def batch_item(self, art) -> dict:
+        """The record of artifact ``art`` in a batch job's ``batch`` param: output path, id, recipe, runner
+        params, input paths and their expected identities (rdabs.stages.run_batch)."""
+        return {
+            "output": art.path,
+            "id": art.id,
+            "recipe": art.recipe,
+            "params": art.params,
+            "inputs": self.input_paths(art.inputs),
+            "expect": self.expectations(art.inputs),
+        }
+
     @staticmethod
     def expectations(inputs: dict) -> dict:
         return {role: ([a.expect() for a in v] if isinstance(v, list) else v.expect()) for role, v in inputs.items()}
@@ -146,15 +162,14 @@ class JobPlan:
         return resources(rule, domain, items, dom=dom, shape=shape, rungs=rungs, ot_laws=ot_laws)
 
     def single_job(self, rule: str, variant: str, domain: str, **where) -> Job:
-        """The job writing one artifact: ``rule`` is a :data:`SINGLE_RULES` artifact or an
-        :data:`AUTO_RULES` rule (then ``where`` gives its family and beta). A variant that does not own
-        the artifact gets a link job (param ``link``: the relative symlink to the owner's file) where no
-        alias rule exists (the artifacts after an ``auto`` ladder; for a selected variant and domain the
-        other aliases are generated rules that take precedence)."""
+        """The job of pattern rule ``rule`` writing one artifact: ``rule`` is a :data:`SINGLE_RULES` or a
+        :data:`BATCHED` artifact (then ``where`` gives its beta, and for a fit its family; the job is a
+        batch of one, :meth:`one_artifact_job`). A variant that does not own the artifact gets a link job
+        (param ``link``: the relative symlink to the owner's file) where no alias rule exists (the
+        artifacts after an ``auto`` ladder; for a selected variant and domain the other aliases are
+        generated rules that take precedence)."""
         self.require(domain)
-        name = AUTO_RULES.get(rule, rule)
-        if rule in AUTO_RULES and not self.has_auto_ladder(variant, domain):
-            raise PlanError(f"{rule}: domain {domain!r} has explicit ladders in variant {variant!r}")
+        name = rule
         art = self.artifact(variant, name, domain, **where)
         after_auto = name in AFTER_LADDER and self.has_auto_ladder(variant, domain)
         if not art.is_owner and not after_auto and (variant not in self.variants or domain not in self.domains):
@@ -185,6 +200,8 @@ class JobPlan:
                 runtime=resources("alias")[1],
                 artifacts=[art],
             )
+        if name in BATCHED:
+            return self.one_artifact_job(art)
         inputs = self.input_paths(art.inputs)
         if name == "mdp":
             files = list(self.mdp_files(variant, domain))
@@ -199,16 +216,6 @@ class JobPlan:
             "root": self.root,
             "code": self.code_param(stage, script, params=[art.params]),
         }
-        if rule in AUTO_RULES:  # a batch of one (the batched stages' runners take items)
-            item = {
-                "output": art.path,
-                "id": art.id,
-                "recipe": art.recipe,
-                "params": art.params,
-                "inputs": inputs,
-                "expect": params["expect"],
-            }
-            params = {"batch": [item], **{k: params[k] for k in ("variant", "domain", "root", "code")}}
         return Job(
             rule=rule,
             kind=name,

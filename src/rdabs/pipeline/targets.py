@@ -33,9 +33,9 @@ class TargetPlan:
 
     def output_paths(self) -> list[str]:
         """Every file the jobs of the selection write (outputs, logs, benchmark files), in a stable order:
-        the owners' compute jobs, the batches and aliases, the aggregates and the per-domain reports (for
+        the batches and aliases, the owners' other compute jobs, the aggregates and the per-domain reports (for
         a domain with an ``auto`` ladder those before the ladders; the rest follow the same patterns)."""
-        jobs: list[Job] = list(self.generated_jobs())
+        jobs: list[Job] = list(self.batch_and_alias_jobs())
         side: list[tuple[dict, dict]] = []  # (named outputs, wildcards) of rules whose files need no ladder
         for v in self.variants:
             for d in self.domains:
