@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from rdabs import paths
 from rdabs.config import ConfigError, deep_merge, domain_block, expand_ladder, resolve_variant, validate_config
 from rdabs.paths import format_beta
 from rdabs.pipeline import (
@@ -155,7 +156,7 @@ def test_seven_variants_compute_each_distinct_artifact_once(seven_plan):
                 art = seven_plan.artifacts(v, d)[(name, ())]
                 if art.is_owner and art.owner_path in distinct:
                     written[art.owner_path] += 1
-    gen = seven_plan.generated_jobs()
+    gen = seven_plan.batch_and_alias_jobs()
     for job in gen:
         if job.kind != "alias":
             written.update(job.output_list)
@@ -226,7 +227,7 @@ def test_recipe_covers_domain_and_outside_files(tmp_path):
 
 def test_batches(default_plan):
     assert chunks(list(range(5)), 2) == [[0, 1], [2, 3], [4]] and chunks([1, 2], "ladder") == [[1, 2]]
-    gen = [j for j in default_plan.generated_jobs() if j.kind != "alias"]
+    gen = [j for j in default_plan.batch_and_alias_jobs() if j.kind != "alias"]
     by = Counter((j.kind, j.domain.startswith("sysadmin")) for j in gen)
     # SysAdmin: one job per (variant, N, family) of fits, one per (variant, N) of fixed-beta plans
     assert by[("rd", True)] == 2 * 6 * 2 and by[("plan_fixed", True)] == 2 * 6
@@ -244,7 +245,36 @@ def test_batches(default_plan):
     )
     assert [it["params"]["beta"] for it in job.params["batch"]][:3] == [0.1, 0.2, 0.3]
     assert job.log == "logs/paper/sysadmin_n2/rd/adaptive/batch-0.log"
-    assert not next(j for j in gen if j.rule == "rd__paper__taxi__fixed__0").update
+    # a batch of one is a job of the pattern rule, its log and benchmark those of the artifact
+    one = next(j for j in gen if j.batch_id == "rd__paper__taxi__fixed__0")
+    assert one.rule == "rd" and not one.update and len(one.output_list) == 1
+    assert one.log == one.output_list[0].replace("results/", "logs/", 1)[: -len(".h5")] + ".log"
+    assert one.benchmark == one.output_list[0].replace("results/", "benchmarks/", 1)[: -len(".h5")] + ".tsv"
+    # only the batches of several need a rule of their own, which takes precedence over the pattern rule
+    rules = [j for j in default_plan.generated_jobs() if j.kind != "alias"]
+    assert rules and all(len(j.output_list) > 1 and j.overrides == j.kind for j in rules)
+    assert len(rules) == by[("rd", True)] + by[("plan_fixed", True)]
+
+
+def test_a_pattern_rule_job_is_the_batch_of_one_or_the_same_item(default_plan):
+    """Whichever rule makes a fit or fixed-beta plan, the job's record of it (recipe, params, inputs) is
+    the same: the pattern rule's job is the owner's batch of one, or for an artifact of a batch of several
+    a batch of one with the batch's item (that job never runs: the batch's rule takes precedence)."""
+    n_one = n_several = 0
+    for v in default_plan.defined:
+        for d in ("taxi", "sysadmin_n3"):
+            for batch in default_plan.batch_jobs(v, d):
+                for art, item in zip(batch.artifacts, batch.params["batch"]):
+                    job = default_plan.job(art.name, art.wildcards)
+                    assert job.rule == art.name and job.output_list == [art.path] and job.params["batch"] == [item]
+                    assert job.log == paths.log_pattern(art.name).format(**art.wildcards)
+                    if len(batch.artifacts) == 1:
+                        assert job is batch
+                        n_one += 1
+                    else:
+                        assert job.inputs == item["inputs"] and job is not batch
+                        n_several += 1
+    assert n_one and n_several
 
 
 def test_warm_chains_read_the_previous_rung(seven_plan):

@@ -4,6 +4,7 @@ enumerated from the config independently."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -44,9 +45,57 @@ def test_batch_outputs_are_flagged_for_update_on_batches_of_several(plan):
         several = len(job.output_list) > 1
         assert out == ([("update", p) for p in job.output_list] if several else job.output_list), job.rule
         assert set(wi.batch_params(job)) == {"batch", "variant", "domain", "code"}
-    assert any(len(j.output_list) > 1 for j in rd) and any(len(j.output_list) == 1 for j in rd)
+    # a batch of one artifact is a job of the pattern rule `rd`, not a rule of its own
+    assert all(len(j.output_list) > 1 for j in rd)
+    one = next(j for j in plan.batch_and_alias_jobs() if j.kind == "rd" and len(j.output_list) == 1)
+    assert one.rule == "rd" and wi.batch_outputs(one, flag) == one.output_list
     aliases = wi.generated(plan, "alias")
     assert aliases and all(j.log.startswith(f"logs/{j.variant}/{j.domain}/aliases/") for j in aliases)
+
+
+NAMED_INPUT = re.compile(r"^\s+(?:(\w+)=(\w+)\(PLAN, \"(\w+)\"\)|unpack\((\w+)\(PLAN(?:, \"(\w+)\")?\)\))", re.M)
+
+
+def rule_inputs() -> dict:
+    """Rule -> {input name: lookup function name} of every pattern rule in workflow/rules/*.smk, read
+    from the rule files' ``input:`` sections (``None``: an unpacked lookup)."""
+    out: dict = {}
+    for f in sorted((ROOT / "workflow" / "rules").glob("*.smk")):
+        for m in re.finditer(
+            r"^\s*(?:rule|checkpoint) (\w+):\n\s+input:\n((?:\s{8,}.*\n)+?)\s+output:", f.read_text(), re.M
+        ):
+            rule, body = m.group(1), m.group(2)
+            for n in NAMED_INPUT.finditer(body):
+                name, fn, of = (n.group(1), n.group(2), n.group(3)) if n.group(1) else (None, n.group(4), n.group(5))
+                assert of in (None, rule), f"{f.name}: rule {rule} looks up the inputs of {of}"
+                out.setdefault(rule, {})[name or fn] = fn
+    return out
+
+
+def test_rule_files_name_every_input_of_the_plans_jobs(plan):
+    """Each rule reads by name what the plan's jobs read: every role of every job of the rule is one of the
+    rule's named inputs (or comes through its unpacked lookup), and each named lookup gives that role's files."""
+    declared = rule_inputs()
+    assert {"mdp", "metric", "rd", "plan_fixed", "plan_adaptive", "table1", "figure2", "domain_report"} <= set(declared)
+    assert all(fn != "job_inputs" for d in declared.values() for fn in d.values())
+    jobs = []
+    for v in plan.variants:
+        for d in plan.domains:
+            for a in plan.artifacts(v, d).values():
+                if a.name in declared:
+                    jobs.append((a.name, a.wildcards))
+    for rule in ("table1", "sysadmin_scaling", "table2", "certificate_summary", "figure1", "figure2"):
+        jobs.append((rule, {"variant": "paper", "subset": plan.subset(rule)}))
+    for rule, w in jobs:
+        job = plan.job(rule, w)
+        named = {k: getattr(wi, fn)(plan, rule)(w) for k, fn in declared[rule].items() if k != fn}
+        unpacked = {}
+        for k, fn in declared[rule].items():
+            if k == fn:
+                unpacked.update(getattr(wi, fn)(plan, rule)(w))
+        assert set(job.inputs) <= set(named) | set(unpacked), (rule, w)
+        for role, files in {**named, **unpacked}.items():
+            assert files == job.inputs.get(role, []), (rule, w, role)
 
 
 def test_investigation_inputs_from_the_config(plan):

@@ -66,7 +66,7 @@ def fits_of(plan, rule: str) -> Callable:
 
 def previous_fit_of(plan, rule: str) -> Callable:
     """With warm starts, the previous rung's unpruned fit that a fit starts from; ``[]`` for cold fits
-    and the first rung."""
+    and the first rung (a fit job is a batch of one, whose runner reads the inputs of its batch item)."""
     return plan_input(plan, rule, "previous")
 
 
@@ -95,16 +95,24 @@ def plans_of(plan, rule: str) -> Callable:
     return plan_input(plan, rule, "plans")
 
 
+def optional_inputs(plan, rule: str, role: str) -> Callable:
+    """Input function (for ``unpack``) of pattern rule ``rule``: ``{role: file(s)}`` when the plan's job
+    for these wildcards has input ``role``, else ``{}``. For the optional inputs a runner would record:
+    a one-artifact runner writes every named input into the artifact's provenance, so an absent input
+    must be no entry rather than an empty one."""
+    return lambda w: {k: v for k, v in plan.job(rule, w).inputs.items() if k == role}
+
+
 def outside_files_of(plan, rule: str) -> Callable:
-    """The outside files an ``mdp`` job builds from (a source's model or array file); ``[]`` for a built-in
-    domain."""
-    return plan_input(plan, rule, "files")
+    """``{"files": [...]}``: the outside files an ``mdp`` job builds from (a source's model or array
+    file); ``{}`` for a built-in domain (for ``unpack``)."""
+    return optional_inputs(plan, rule, "files")
 
 
-def owner_of(plan, rule: str) -> Callable:
-    """For a link job (a variant's alias of an artifact after an ``auto`` ladder), the owner's file it
-    links to; ``[]`` for the owner's own job."""
-    return plan_input(plan, rule, "owner")
+def link_owner_of(plan, rule: str) -> Callable:
+    """``{"owner": path}`` for a link job (a variant's alias of an artifact after an ``auto`` ladder): the
+    owner's file it links to; ``{}`` for the owner's own job (for ``unpack``)."""
+    return optional_inputs(plan, rule, "owner")
 
 
 def report_row_of(plan, rule: str) -> Callable:
@@ -279,8 +287,9 @@ __all__ = [
     "frontier_of",
     "mdp_of",
     "metric_of",
+    "link_owner_of",
+    "optional_inputs",
     "outside_files_of",
-    "owner_of",
     "plan_input",
     "plans_of",
     "previous_fit_of",

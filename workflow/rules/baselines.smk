@@ -4,6 +4,7 @@
 
 rule baselines:
     input:
+        unpack(link_owner_of(PLAN, "baselines")),  # a link job: the owner's file (an alias rule precedes it)
         mdp=mdp_of(PLAN, "baselines"),
         metric=metric_of(PLAN, "baselines"),
     output:

@@ -10,6 +10,7 @@ if AUTO_DOMAINS:
 
     checkpoint ladder:
         input:
+            unpack(link_owner_of(PLAN, "ladder")),  # a link job: the owner's file (an alias rule precedes it)
             mdp=mdp_of(PLAN, "ladder"),
             metric=metric_of(PLAN, "ladder"),
         output:

@@ -3,7 +3,8 @@
 
 rule mdp:
     input:
-        files=outside_files_of(PLAN, "mdp"),  # a source's outside file (a changed file reruns the domain)
+        unpack(link_owner_of(PLAN, "mdp")),  # a link job: the owner's file (an alias rule precedes it)
+        unpack(outside_files_of(PLAN, "mdp")),  # files: a source's outside file (a changed file reruns the domain)
     output:
         h5=paths.pattern("mdp"),
     log:

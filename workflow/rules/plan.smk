@@ -5,6 +5,7 @@
 
 rule plan_base:
     input:
+        unpack(link_owner_of(PLAN, "plan_base")),  # a link job: the owner's file (an alias rule precedes it)
         mdp=mdp_of(PLAN, "plan_base"),
         metric=metric_of(PLAN, "plan_base"),
     output:
@@ -24,10 +25,10 @@ rule plan_base:
 
 rule plan_adaptive:
     input:
+        unpack(link_owner_of(PLAN, "plan_adaptive")),  # a link job after an auto ladder: the owner's file
         mdp=mdp_of(PLAN, "plan_adaptive"),
         metric=metric_of(PLAN, "plan_adaptive"),
         fits=fits_of(PLAN, "plan_adaptive"),
-        owner=owner_of(PLAN, "plan_adaptive"),  # a link job after an auto ladder
     output:
         h5=paths.pattern("plan_adaptive"),
     log:
@@ -45,10 +46,10 @@ rule plan_adaptive:
 
 rule plan_fixed:
     input:
+        unpack(link_owner_of(PLAN, "plan_fixed")),  # a link job after an auto ladder: the owner's file
         mdp=mdp_of(PLAN, "plan_fixed"),
         metric=metric_of(PLAN, "plan_fixed"),
         fit=fit_of(PLAN, "plan_fixed"),
-        owner=owner_of(PLAN, "plan_fixed"),  # a link job after an auto ladder
     output:
         h5=paths.pattern("plan_fixed"),
     log:

@@ -10,10 +10,10 @@
 
 rule rd:
     input:
+        unpack(link_owner_of(PLAN, "rd")),  # a link job after an auto ladder: the owner's file
         mdp=mdp_of(PLAN, "rd"),
         metric=metric_of(PLAN, "rd"),
         previous=previous_fit_of(PLAN, "rd"),  # warm start: the previous rung's fit
-        owner=owner_of(PLAN, "rd"),  # a link job after an auto ladder
     output:
         h5=paths.pattern("rd"),
     log:

@@ -48,19 +48,9 @@ class StageLog:
         print(line, file=out, flush=True)
 
 
-OPTIONAL_INPUTS = ("files", "previous", "owner")
-"""Named inputs a rule declares for all its jobs though only some have them (rdabs.workflow_inputs:
-an mdp job's outside files, a warm fit's previous rung, a link job's owner); an empty one is absent."""
-
-
 def snakemake_io(smk):
-    """``(inputs, outputs, params)`` dicts from a Snakemake script object (named entries only; an empty
-    entry of :data:`OPTIONAL_INPUTS` is no input)."""
-    inputs = {
-        k: (list(v) if not isinstance(v, str) else v)
-        for k, v in smk.input.items()
-        if not (k in OPTIONAL_INPUTS and not isinstance(v, str) and len(v) == 0)
-    }
+    """``(inputs, outputs, params)`` dicts from a Snakemake script object (named entries only)."""
+    inputs = {k: (list(v) if not isinstance(v, str) else v) for k, v in smk.input.items()}
     outputs = {k: v for k, v in smk.output.items()}
     params = dict(smk.params.get("p") or {})
     return inputs, outputs, params
