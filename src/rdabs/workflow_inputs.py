@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from rdabs.config import domain_block
+from rdabs.domains import registry
 
 JOB_PARAM_KEYS = ("p", "recipe", "expect", "variant", "domain", "code", "batch", "link")
 """The params a pattern rule passes to its script: runner params ``p``, output ``recipe``, input
@@ -20,7 +21,8 @@ rerun through the params trigger); ``batch`` (a one-artifact batch: a job of rul
 ``link`` (an alias made by the job) where set."""
 
 BATCH_PARAM_KEYS = ("batch", "variant", "domain", "code")
-"""The params of a generated batch rule (docs/pipeline.md#batching)."""
+"""The params of a batch: a rule of a batch of several, or the pattern rules ``rd`` and ``plan_fixed``
+(docs/pipeline.md#batching)."""
 
 
 def job_inputs(plan, rule: str) -> Callable:
@@ -139,6 +141,24 @@ def compared_tables_of(plan) -> Callable:
 def job_params(plan, rule: str) -> dict:
     """Params of pattern rule ``rule``: one function per key of :data:`JOB_PARAM_KEYS`."""
     return {k: (lambda w, k=k: plan.job(rule, w).params.get(k)) for k in JOB_PARAM_KEYS}
+
+
+def batch_job_params(plan, rule: str) -> dict:
+    """Params of pattern rule ``rd`` or ``plan_fixed`` (a batch of one): one function per key of
+    :data:`BATCH_PARAM_KEYS`, the params a batch of one had as a rule of its own, so that no run reruns
+    for the rule it is made by (Snakemake's params trigger compares every param's value)."""
+    return {k: (lambda w, k=k: plan.job(rule, w).params[k]) for k in BATCH_PARAM_KEYS}
+
+
+def explicit_ladder_domains(plan) -> str:
+    """The ``domain`` wildcard constraint of ``rd`` and ``plan_fixed``: any domain id but the selected
+    domains with an ``auto`` ladder (:meth:`rdabs.pipeline.Plan.auto_domains`, whose fits and plans
+    ``rd_auto`` and ``plan_fixed_auto`` make: docs/pipeline.md#auto-ladders), so that no path matches
+    both rules. The domain is followed by ``/`` in every path of these rules."""
+    auto_domains = plan.auto_domains()
+    if not auto_domains:
+        return registry.ID_REGEX
+    return "(?!(?:" + "|".join(auto_domains) + ")/)" + registry.ID_REGEX
 
 
 def job_resources(plan, rule: str) -> dict:
@@ -277,6 +297,8 @@ def table2_readings_inputs(plan) -> list[str]:
 __all__ = [
     "BATCH_PARAM_KEYS",
     "adaptive_plan_of",
+    "batch_job_params",
+    "explicit_ladder_domains",
     "base_plan_of",
     "baselines_of",
     "compared_tables_of",

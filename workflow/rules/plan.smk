@@ -57,7 +57,9 @@ rule plan_fixed:
     benchmark:
         paths.benchmark_pattern("plan_fixed")
     params:
-        **job_params(PLAN, "plan_fixed"),
+        **batch_job_params(PLAN, "plan_fixed"),
+    wildcard_constraints:
+        domain=explicit_ladder_domains(PLAN),  # not those with an auto ladder: plan_fixed_auto (ladder.smk)
     threads: 1
     resources:
         **job_resources(PLAN, "plan_fixed"),

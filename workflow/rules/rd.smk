@@ -1,7 +1,7 @@
 # Stage `rd`: Blahut-Arimoto fits, one artifact per beta, batched (docs/pipeline.md#batching): one job
 # per chunk of an owner variant's ladder (top-level config `batch`; a chunk of one by default). A chunk
-# of one fit is a job of the pattern rule `rd`, as is every fit after an `auto` ladder (a variant that
-# shares such a fit gets a link job of the same rule). A chunk of several fits is a rule of its own: a
+# of one fit is a job of the pattern rule `rd` (the fits after an `auto` ladder: of `rd_auto`,
+# ladder.smk, which also makes link jobs). A chunk of several fits is a rule of its own: a
 # rule's outputs are patterns over one set of wildcards, so k betas cannot be one pattern without
 # another artifact layout. Its outputs are flagged update(): Snakemake keeps them and the job keeps
 # every fit whose recipe, content hash and inputs are right; it takes precedence over `rd` (ruleorder),
@@ -21,8 +21,9 @@ rule rd:
     benchmark:
         paths.benchmark_pattern("rd")
     params:
-        **job_params(PLAN, "rd"),
+        **batch_job_params(PLAN, "rd"),
     wildcard_constraints:
+        domain=explicit_ladder_domains(PLAN),  # not those with an auto ladder: rd_auto (ladder.smk)
         family="fixed|adaptive",
     threads: 1
     resources:

@@ -30,6 +30,7 @@ from rdabs.pipeline.aggregates import AGGREGATES
 from rdabs.pipeline.artifacts import (
     AFTER_LADDER,
     ARTIFACT_STAGE,
+    AUTO_RULES,
     BATCHED,
     SINGLE_RULES,
     Artifact,
@@ -63,6 +64,7 @@ __all__ = [
     "AFTER_LADDER",
     "AGGREGATES",
     "ARTIFACT_STAGE",
+    "AUTO_RULES",
     "Artifact",
     "BATCHED",
     "COMPARED",

@@ -54,6 +54,9 @@ SINGLE_RULES = ("mdp", "metric", "ladder", "baselines", "plan_base", "plan_adapt
 BATCHED = ("rd", "plan_fixed")
 """Artifacts made in batches (docs/pipeline.md#batching): a batch of one artifact is a job of the pattern
 rule of the same name, a batch of several a generated rule of its own."""
+AUTO_RULES = {"rd_auto": "rd", "plan_fixed_auto": "plan_fixed"}
+"""The pattern rules of the fits and fixed-beta plans of the domains with an ``auto`` ladder -> artifact
+name: the jobs of ``rd`` and ``plan_fixed`` there, with a link job's params too (workflow/rules/ladder.smk)."""
 AFTER_LADDER = ("rd", "plan_fixed", "plan_adaptive")
 """Artifacts that depend on the ladders: for a domain with an ``auto`` ladder they are known only
 after its ``ladder`` job (a Snakemake checkpoint; docs/pipeline.md#auto-ladders)."""

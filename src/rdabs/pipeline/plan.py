@@ -12,7 +12,7 @@ from rdabs.config import (
 )
 from rdabs.domains import registry
 from rdabs.pipeline.aggregates import AGGREGATES, AggregatePlan
-from rdabs.pipeline.artifacts import BATCHED, SINGLE_RULES, ArtifactPlan
+from rdabs.pipeline.artifacts import AUTO_RULES, BATCHED, SINGLE_RULES, ArtifactPlan
 from rdabs.pipeline.batches import BatchPlan
 from rdabs.pipeline.jobs import Job, JobPlan, resources
 from rdabs.pipeline.ladders import LadderPlan
@@ -82,7 +82,7 @@ class Plan(LadderPlan, ArtifactPlan, JobPlan, BatchPlan, ReportPlan, AggregatePl
         if rule in AGGREGATES:
             return resources(AGGREGATES[rule][0])
         self.require(wc["domain"])
-        name = "report" if rule in REPORT_RULES else rule
+        name = "report" if rule in REPORT_RULES else AUTO_RULES.get(rule, rule)
         return self.sized_resources(name, wc["variant"], wc["domain"])
 
     def job(self, rule: str, wildcards) -> Job:
@@ -94,15 +94,15 @@ class Plan(LadderPlan, ArtifactPlan, JobPlan, BatchPlan, ReportPlan, AggregatePl
             return self._jobs[key]
         if rule in SINGLE_RULES:
             job = self.single_job(rule, wc["variant"], wc["domain"])
-        elif rule in BATCHED:
+        elif rule in BATCHED or rule in AUTO_RULES:
             where = {"beta": wc["beta"]} | ({"family": wc["family"]} if "family" in wc else {})
-            job = self.single_job(rule, wc["variant"], wc["domain"], **where)
+            job = self.single_job(AUTO_RULES.get(rule, rule), wc["variant"], wc["domain"], **where)
         elif rule in REPORT_RULES:
             job = self.report_job(rule, wc["variant"], wc["domain"])
         elif rule in AGGREGATES:
             job = self.aggregate_job(rule, wc.get("variant", ""), wc.get("subset", ""))
         else:
-            known = list(SINGLE_RULES) + list(BATCHED) + list(REPORT_RULES) + list(AGGREGATES)
+            known = list(SINGLE_RULES) + list(BATCHED) + list(AUTO_RULES) + list(REPORT_RULES) + list(AGGREGATES)
             raise PlanError(f"no pattern rule {rule!r}; known: {known}")
         self._jobs[key] = job
         return job
