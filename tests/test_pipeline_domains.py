@@ -94,11 +94,11 @@ def test_auto_ladders_are_read_only_after_the_ladder_artifact(examples_cfg):
             exp -= {f"results/exact/{d}/rd/adaptive/beta={format_beta(b)}.h5" for b in (0.0, 2.5, 5.0)}
         assert got == exp, d
     # exact shares paper's artifacts here: its jobs after the ladder are links to the owner's files
-    job = plan.job("rd", {"variant": "exact", "domain": "maze", "family": "fixed", "beta": "2.5"})
+    job = plan.job("rd_auto", {"variant": "exact", "domain": "maze", "family": "fixed", "beta": "2.5"})
     art = plan.artifact("exact", "rd", "maze", family="fixed", beta=2.5)
     assert not art.is_owner and job.kind == "alias"
     assert os.path.normpath(os.path.join(os.path.dirname(art.path), job.params["link"])) == art.owner_path
-    own = plan.job("rd", {"variant": "paper", "domain": "maze", "family": "fixed", "beta": "2.5"})
+    own = plan.job("rd_auto", {"variant": "paper", "domain": "maze", "family": "fixed", "beta": "2.5"})
     assert own.kind == "rd" and [it["output"] for it in own.params["batch"]] == [art.owner_path]
 
 

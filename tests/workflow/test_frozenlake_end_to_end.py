@@ -122,6 +122,7 @@ def test_explicit_ladders_never_go_through_the_checkpoint(frozen):
     assert "checkpoint ladder" in proc.stdout + proc.stderr  # the auto domain did
     quick = run_snakemake(w, "-n", "--configfile", str(w / "config.yaml"), str(w / "config.quick.yaml")).stdout
     assert "rule " in quick and "checkpoint ladder" not in quick and "ladder.h5" not in quick
+    assert "rd_auto" not in quick and "plan_fixed_auto" not in quick
 
 
 def test_check_finds_the_tree_clean_and_a_wrong_ladder_misplaced(frozen):
