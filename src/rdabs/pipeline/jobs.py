@@ -1,4 +1,4 @@
-"""Jobs that write one artifact, and the resources of every job (docs/pipeline.md#resources).
+"""Jobs that write one artifact, and the resources of every job (docs/cluster.md#resources).
 
 :class:`Job` holds everything a Snakemake rule needs; :func:`resources` sizes a job from the measured
 table and the size guard; :class:`JobPlan` is the part of :class:`rdabs.pipeline.Plan` that makes the
