@@ -12,25 +12,153 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from rdabs.config import domain_block
+from rdabs.domains import registry
 
 JOB_PARAM_KEYS = ("p", "recipe", "expect", "variant", "domain", "code", "batch", "link")
 """The params a pattern rule passes to its script: runner params ``p``, output ``recipe``, input
 identities ``expect``, ``variant``, ``domain``, ``code`` (package and script hashes: code changes
-rerun through the params trigger); ``batch`` (a one-artifact batch after an ``auto`` ladder) or
+rerun through the params trigger); ``batch`` (a one-artifact batch: a job of rule ``rd`` or ``plan_fixed``) or
 ``link`` (an alias made by the job) where set."""
 
 BATCH_PARAM_KEYS = ("batch", "variant", "domain", "code")
-"""The params of a generated batch rule (docs/pipeline.md#batching)."""
+"""The params of a batch: a rule of a batch of several, or the pattern rules ``rd`` and ``plan_fixed``
+(docs/pipeline.md#batching)."""
 
 
 def job_inputs(plan, rule: str) -> Callable:
-    """Input function of pattern rule ``rule``: the plan's named inputs of the job for these wildcards."""
+    """Input function of pattern rule ``rule``: the plan's named inputs of the job for these wildcards
+    (every one at once, for ``unpack``; the rule files name each input instead, through the functions
+    below, except the comparison's, which are named per compared variant)."""
     return lambda w: plan.job(rule, w).inputs
+
+
+def plan_input(plan, rule: str, role: str) -> Callable:
+    """Input function of pattern rule ``rule``: the file(s) of input ``role`` of the plan's job for these
+    wildcards, ``[]`` when the job has no such input (an optional input)."""
+    return lambda w: plan.job(rule, w).inputs.get(role, [])
+
+
+# -- named inputs: what each rule reads, by name (workflow/rules/*.smk) -------------------------------
+
+
+def mdp_of(plan, rule: str) -> Callable:
+    """The MDP artifact (or, for an aggregate, the list of MDPs) the job reads."""
+    return plan_input(plan, rule, "mdp")
+
+
+def metric_of(plan, rule: str) -> Callable:
+    """The bisimulation metric artifact(s) the job reads."""
+    return plan_input(plan, rule, "metric")
+
+
+def baselines_of(plan, rule: str) -> Callable:
+    """The baselines artifact(s) (exact bisimulation, MDP homomorphism) the job reads."""
+    return plan_input(plan, rule, "baselines")
+
+
+def fit_of(plan, rule: str) -> Callable:
+    """The RD fit a fixed-beta plan reads (its beta's fixed-ladder fit)."""
+    return plan_input(plan, rule, "fit")
+
+
+def fits_of(plan, rule: str) -> Callable:
+    """The RD fits the job reads: an adaptive plan's ladder, a report's or a table's every fit."""
+    return plan_input(plan, rule, "fits")
+
+
+def previous_fit_of(plan, rule: str) -> Callable:
+    """With warm starts, the previous rung's unpruned fit that a fit starts from; ``[]`` for cold fits
+    and the first rung (a fit job is a batch of one, whose runner reads the inputs of its batch item)."""
+    return plan_input(plan, rule, "previous")
+
+
+def fixed_fits_of(plan, rule: str) -> Callable:
+    """The fixed-ladder fits of every domain Figure 1 draws."""
+    return plan_input(plan, rule, "fixed_fits")
+
+
+def base_plan_of(plan, rule: str) -> Callable:
+    """The base (full-resolution) planning trace(s) the job reads."""
+    return plan_input(plan, rule, "base")
+
+
+def adaptive_plan_of(plan, rule: str) -> Callable:
+    """The adaptive planning trace(s) the job reads."""
+    return plan_input(plan, rule, "adaptive")
+
+
+def fixed_plans_of(plan, rule: str) -> Callable:
+    """The fixed-beta planning traces of a domain, in ladder order."""
+    return plan_input(plan, rule, "fixed_plans")
+
+
+def plans_of(plan, rule: str) -> Callable:
+    """Every planning trace (base, adaptive, fixed-beta) of the domains the job covers."""
+    return plan_input(plan, rule, "plans")
+
+
+def optional_inputs(plan, rule: str, role: str) -> Callable:
+    """Input function (for ``unpack``) of pattern rule ``rule``: ``{role: file(s)}`` when the plan's job
+    for these wildcards has input ``role``, else ``{}``. For the optional inputs a runner would record:
+    a one-artifact runner writes every named input into the artifact's provenance, so an absent input
+    must be no entry rather than an empty one."""
+    return lambda w: {k: v for k, v in plan.job(rule, w).inputs.items() if k == role}
+
+
+def outside_files_of(plan, rule: str) -> Callable:
+    """``{"files": [...]}``: the outside files an ``mdp`` job builds from (a source's model or array
+    file); ``{}`` for a built-in domain (for ``unpack``)."""
+    return optional_inputs(plan, rule, "files")
+
+
+def link_owner_of(plan, rule: str) -> Callable:
+    """``{"owner": path}`` for a link job (a variant's alias of an artifact after an ``auto`` ladder): the
+    owner's file it links to; ``{}`` for the owner's own job (for ``unpack``)."""
+    return optional_inputs(plan, rule, "owner")
+
+
+def report_row_of(plan, rule: str) -> Callable:
+    """The domain's Table-1-style row (the grid map draws the abstraction it selects)."""
+    return plan_input(plan, rule, "row")
+
+
+def scaling_table_of(plan, rule: str) -> Callable:
+    """The SysAdmin scaling table Figure 2 draws."""
+    return plan_input(plan, rule, "scaling")
+
+
+def frontier_of(plan, rule: str) -> Callable:
+    """The SysAdmin RD frontier rows Figure 2 draws."""
+    return plan_input(plan, rule, "frontier")
+
+
+def compared_tables_of(plan) -> Callable:
+    """The tables the comparison reads, named per compared variant ``v``: ``certificates_<v>``,
+    ``table1_<v>``, ``scaling_<v>``, ``table2_<v>`` (for ``unpack``: the names follow the variants)."""
+    return job_inputs(plan, "comparison")
 
 
 def job_params(plan, rule: str) -> dict:
     """Params of pattern rule ``rule``: one function per key of :data:`JOB_PARAM_KEYS`."""
     return {k: (lambda w, k=k: plan.job(rule, w).params.get(k)) for k in JOB_PARAM_KEYS}
+
+
+def batch_job_params(plan, rule: str) -> dict:
+    """Params of pattern rule ``rd`` or ``plan_fixed`` (a batch of one): one function per key of
+    :data:`BATCH_PARAM_KEYS`, the params a batch of one had as a rule of its own, so that no run reruns
+    for the rule it is made by (Snakemake's params trigger compares every param's value)."""
+    return {k: (lambda w, k=k: plan.job(rule, w).params[k]) for k in BATCH_PARAM_KEYS}
+
+
+def explicit_ladder_domains(plan) -> str:
+    """The ``domain`` wildcard constraint of ``rd`` and ``plan_fixed``: any domain id but the selected
+    domains with an ``auto`` ladder (:meth:`rdabs.pipeline.Plan.auto_domains`, whose fits and plans
+    ``rd_auto`` and ``plan_fixed_auto`` make: docs/pipeline.md#auto-ladders), so that no path matches
+    both rules. The domain is followed by ``/`` in every path of these rules."""
+    auto_domains = plan.auto_domains()
+    if not auto_domains:
+        return registry.ID_REGEX
+    return "(?!(?:" + "|".join(auto_domains) + ")/)" + registry.ID_REGEX
 
 
 def job_resources(plan, rule: str) -> dict:
@@ -39,7 +167,8 @@ def job_resources(plan, rule: str) -> dict:
 
 
 def generated(plan, kind: str) -> list:
-    """The plan's jobs of ``kind`` (``rd``, ``plan_fixed``, ``alias``) that need a rule of their own."""
+    """The plan's jobs of ``kind`` that need a rule of their own: batches of several fits (``rd``) or
+    fixed-beta plans (``plan_fixed``), and aliases (``alias``)."""
     return [j for j in plan.generated_jobs() if j.kind == kind]
 
 
@@ -167,6 +296,27 @@ def table2_readings_inputs(plan) -> list[str]:
 
 __all__ = [
     "BATCH_PARAM_KEYS",
+    "adaptive_plan_of",
+    "batch_job_params",
+    "explicit_ladder_domains",
+    "base_plan_of",
+    "baselines_of",
+    "compared_tables_of",
+    "fit_of",
+    "fits_of",
+    "fixed_fits_of",
+    "fixed_plans_of",
+    "frontier_of",
+    "mdp_of",
+    "metric_of",
+    "link_owner_of",
+    "optional_inputs",
+    "outside_files_of",
+    "plan_input",
+    "plans_of",
+    "previous_fit_of",
+    "report_row_of",
+    "scaling_table_of",
     "DOMAIN_ARTIFACTS",
     "INVESTIGATED_VARIANTS",
     "JOB_PARAM_KEYS",

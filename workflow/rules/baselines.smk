@@ -4,7 +4,9 @@
 
 rule baselines:
     input:
-        unpack(job_inputs(PLAN, "baselines")),
+        unpack(link_owner_of(PLAN, "baselines")),  # a link job: the owner's file (an alias rule precedes it)
+        mdp=mdp_of(PLAN, "baselines"),
+        metric=metric_of(PLAN, "baselines"),
     output:
         h5=paths.pattern("baselines"),
     log:
