@@ -135,6 +135,36 @@ def sysadmin_scaling_row(
             raise ValueError("give reference_return or base_trace")
         reference_return = sel.reference_return(base_trace)
     ref = float(reference_return)
+    row = _empty_row(N, S, A, n, ref, max_d, star, fraction)
+    pick = sel.near_optimal_checkpoint(adaptive_trace, ref, fraction)
+    if pick is None:
+        best = pd.to_numeric(adaptive_trace["policy_return"], errors="coerce").max()
+        row["note"] = (
+            f"no adaptive checkpoint reaches {fraction:g} x reference = {fraction * ref:.9g} (best {best:.9g})"
+        )
+        if log is not None:
+            log(f"sysadmin N={N}: {row['note']}")
+        return row
+    beta = float(pick["beta"])
+    fb = sel.nearest_fixed_beta(beta, fixed_rd["beta"].to_numpy())
+    r = _nearest_fixed_columns(row, pick, beta, fb, fixed_rd, S, A, n, max_d)
+    if adaptive_rd is not None:
+        _in_use_columns(row, beta, adaptive_rd, S, A, n, max_d)
+    prefix = "in_use_" if star == "in_use" else ""
+    row["star_beta"] = row[f"{prefix}beta" if prefix else "fixed_beta"]
+    for q in STAR_QUANTITIES:
+        row[f"star_{q}"] = row[prefix + q]
+    if log is not None:
+        log(
+            f"sysadmin N={N}: selected sweep {int(pick['sweep'])} beta {beta:g} -> fixed beta {fb:g}, "
+            f"total {r['total_rate']:.3f} = {r['state_rate']:.3f} x {r['action_rate']:.3f}; "
+            f"star ({star}) at beta {row['star_beta']:g}"
+        )
+    return row
+
+
+def _empty_row(N: int, S: int, A: int, n: int, ref: float, max_d: float, star: str, fraction: float) -> dict:
+    """The row before selection: sizes, reference return and threshold ``fraction x ref``, the rest NaN."""
     row = {c: _NAN for c in SCALING_COLUMNS + IN_USE_COLUMNS + STAR_COLUMNS}
     row.update(N=N, n_states=S, n_actions=A, n_pairs=n, reference_return=ref, max_d=max_d, star=star)
     row.update(
@@ -151,17 +181,12 @@ def sysadmin_scaling_row(
         in_use_n_active=_NAN,
         note="",
     )
-    pick = sel.near_optimal_checkpoint(adaptive_trace, ref, fraction)
-    if pick is None:
-        best = pd.to_numeric(adaptive_trace["policy_return"], errors="coerce").max()
-        row["note"] = (
-            f"no adaptive checkpoint reaches {fraction:g} x reference = {fraction * ref:.9g} (best {best:.9g})"
-        )
-        if log is not None:
-            log(f"sysadmin N={N}: {row['note']}")
-        return row
-    beta = float(pick["beta"])
-    fb = sel.nearest_fixed_beta(beta, fixed_rd["beta"].to_numpy())
+    return row
+
+
+def _nearest_fixed_columns(row: dict, pick, beta: float, fb: float, fixed_rd, S: int, A: int, n: int, max_d: float):
+    """Fill the selected checkpoint ``pick`` and the fixed row at beta ``fb`` nearest its beta (the
+    published numbers: projected rates, eps / max D); returns that row's projected rates."""
     frow = sel.rd_row_for_beta(fixed_rd, fb, what="fixed_rd")
     r = projected_rates(frow, S, A, n)
     row.update(
@@ -182,33 +207,26 @@ def sysadmin_scaling_row(
         normalised_distortion=float(frow["distortion"]) / max_d,
         n_active=float(frow["n_active"]) if "n_active" in frow else _NAN,
     )
-    if adaptive_rd is not None:
-        arow = sel.rd_row_for_beta(adaptive_rd, beta, what="adaptive_rd")
-        q = projected_rates(arow, S, A, n)
-        row.update(
-            in_use_beta=beta,
-            in_use_projected_bits=q["projected_bits"],
-            in_use_state_bits=q["state_bits"],
-            in_use_action_bits=q["action_bits"],
-            in_use_total_rate=q["total_rate"],
-            in_use_state_rate=q["state_rate"],
-            in_use_action_rate=q["action_rate"],
-            in_use_rate_bits=q["rate_bits"],
-            in_use_distortion=float(arow["distortion"]),
-            in_use_normalised_distortion=float(arow["distortion"]) / max_d,
-            in_use_n_active=float(arow["n_active"]) if "n_active" in arow else _NAN,
-        )
-    prefix = "in_use_" if star == "in_use" else ""
-    row["star_beta"] = row[f"{prefix}beta" if prefix else "fixed_beta"]
-    for q in STAR_QUANTITIES:
-        row[f"star_{q}"] = row[prefix + q]
-    if log is not None:
-        log(
-            f"sysadmin N={N}: selected sweep {int(pick['sweep'])} beta {beta:g} -> fixed beta {fb:g}, "
-            f"total {r['total_rate']:.3f} = {r['state_rate']:.3f} x {r['action_rate']:.3f}; "
-            f"star ({star}) at beta {row['star_beta']:g}"
-        )
-    return row
+    return r
+
+
+def _in_use_columns(row: dict, beta: float, adaptive_rd, S: int, A: int, n: int, max_d: float) -> None:
+    """Fill the ``in_use_*`` columns from the adaptive rung at the selected beta."""
+    arow = sel.rd_row_for_beta(adaptive_rd, beta, what="adaptive_rd")
+    q = projected_rates(arow, S, A, n)
+    row.update(
+        in_use_beta=beta,
+        in_use_projected_bits=q["projected_bits"],
+        in_use_state_bits=q["state_bits"],
+        in_use_action_bits=q["action_bits"],
+        in_use_total_rate=q["total_rate"],
+        in_use_state_rate=q["state_rate"],
+        in_use_action_rate=q["action_rate"],
+        in_use_rate_bits=q["rate_bits"],
+        in_use_distortion=float(arow["distortion"]),
+        in_use_normalised_distortion=float(arow["distortion"]) / max_d,
+        in_use_n_active=float(arow["n_active"]) if "n_active" in arow else _NAN,
+    )
 
 
 def sysadmin_scaling_table(rows: Iterable[Mapping]) -> pd.DataFrame:

@@ -108,7 +108,25 @@ def table1_row(
         raise ValueError(f"rule must be one of {list(TABLE1_RULES)}, got {rule!r}")
     if not isinstance(nearest_fixed, (bool, np.bool_)):
         raise ValueError(f"nearest_fixed must be a bool, got {nearest_fixed!r}")
-    row = {
+    row = _empty_row(domain, S, A, n, nb, nh, optimal_return, rule)
+    if rule == "nearest_final_beta":
+        return _nearest_final_beta_row(row, adaptive_trace, fixed_rd, S, A, n, log)
+    pick = sel.first_optimal_checkpoint(adaptive_trace, optimal_return, tol)
+    if pick is None:
+        best = pd.to_numeric(adaptive_trace["policy_return"], errors="coerce").max()
+        row["note"] = (
+            f"no adaptive checkpoint reaches the optimal return {optimal_return:.9g} - {tol:g} (best {best:.9g})"
+        )
+        if log is not None:
+            log(f"table1 {domain}: {row['note']}")
+        return row
+    rd_row, src = _selected_rd_row(float(pick["beta"]), adaptive_rd, fixed_rd, nearest_fixed)
+    return _first_optimal_row(row, pick, rd_row, src, S, A, n, log)
+
+
+def _empty_row(domain: str, S: int, A: int, n: int, nb: int, nh: int, optimal_return, rule: str) -> dict:
+    """The row before selection: the baseline rates nb/|S| and nh/n, the adaptive columns NaN."""
+    return {
         "domain": domain,
         "n_pairs": n,
         "state_bisimulation_rate": nb / S,
@@ -130,45 +148,47 @@ def table1_row(
         "rule": rule,
         "note": "",
     }
-    if rule == "nearest_final_beta":
-        if fixed_rd is None:
-            raise ValueError("rule='nearest_final_beta' needs fixed_rd")
-        fb = sel.nearest_final_beta_rule(adaptive_trace, fixed_rd, log=log)
-        last = sel.final_checkpoint(adaptive_trace)
-        r = projected_rates(fb["rd_row"], S, A, n)
-        row.update(
-            adaptive_rate=r["raw_total_rate"],
-            adaptive_state_rate=r["state_rate"],
-            adaptive_action_rate=r["action_rate"],
-            adaptive_beta=fb["final_beta"],
-            adaptive_sweep=fb["final_sweep"],
-            source_beta=fb["fixed_beta"],
-            adaptive_rung=_opt(last, "rung"),
-            adaptive_cost=float(last["cost"]),
-            adaptive_return=float(last["policy_return"]),
-            note=f"final-beta rule: fixed row beta={fb['fixed_beta']:g}; total from raw I(X;Z)",
-        )
-        return row
-    pick = sel.first_optimal_checkpoint(adaptive_trace, optimal_return, tol)
-    if pick is None:
-        best = pd.to_numeric(adaptive_trace["policy_return"], errors="coerce").max()
-        row["note"] = (
-            f"no adaptive checkpoint reaches the optimal return {optimal_return:.9g} - {tol:g} (best {best:.9g})"
-        )
-        if log is not None:
-            log(f"table1 {domain}: {row['note']}")
-        return row
-    beta = float(pick["beta"])
+
+
+def _nearest_final_beta_row(row: dict, adaptive_trace, fixed_rd, S: int, A: int, n: int, log) -> dict:
+    """``rule='nearest_final_beta'``: the fixed row nearest the final beta, total 2^{I(X;Z)} / n."""
+    if fixed_rd is None:
+        raise ValueError("rule='nearest_final_beta' needs fixed_rd")
+    fb = sel.nearest_final_beta_rule(adaptive_trace, fixed_rd, log=log)
+    last = sel.final_checkpoint(adaptive_trace)
+    r = projected_rates(fb["rd_row"], S, A, n)
+    row.update(
+        adaptive_rate=r["raw_total_rate"],
+        adaptive_state_rate=r["state_rate"],
+        adaptive_action_rate=r["action_rate"],
+        adaptive_beta=fb["final_beta"],
+        adaptive_sweep=fb["final_sweep"],
+        source_beta=fb["fixed_beta"],
+        adaptive_rung=_opt(last, "rung"),
+        adaptive_cost=float(last["cost"]),
+        adaptive_return=float(last["policy_return"]),
+        note=f"final-beta rule: fixed row beta={fb['fixed_beta']:g}; total from raw I(X;Z)",
+    )
+    return row
+
+
+def _selected_rd_row(beta: float, adaptive_rd, fixed_rd, nearest_fixed) -> tuple:
+    """The RD row read at the selected rung's beta and its source beta: the rung's own adaptive fit,
+    or the fixed row nearest beta (ties to the lower) when ``nearest_fixed``."""
     if not nearest_fixed:
         if adaptive_rd is None:
             raise ValueError("nearest_fixed=False needs adaptive_rd")
-        rd_row = sel.rd_row_for_beta(adaptive_rd, beta, what="adaptive_rd")
-        src = beta
-    else:
-        if fixed_rd is None:
-            raise ValueError("nearest_fixed=True needs fixed_rd")
-        src = sel.nearest_fixed_beta(beta, fixed_rd["beta"].to_numpy())
-        rd_row = sel.rd_row_for_beta(fixed_rd, src, what="fixed_rd")
+        return sel.rd_row_for_beta(adaptive_rd, beta, what="adaptive_rd"), beta
+    if fixed_rd is None:
+        raise ValueError("nearest_fixed=True needs fixed_rd")
+    src = sel.nearest_fixed_beta(beta, fixed_rd["beta"].to_numpy())
+    return sel.rd_row_for_beta(fixed_rd, src, what="fixed_rd"), src
+
+
+def _first_optimal_row(row: dict, pick, rd_row, src: float, S: int, A: int, n: int, log) -> dict:
+    """``rule='first_optimal'``: the projected split of ``rd_row`` at the first optimal checkpoint
+    ``pick``, adaptive_rate = adaptive_state_rate x adaptive_action_rate."""
+    beta = float(pick["beta"])
     r = projected_rates(rd_row, S, A, n)
     row.update(
         adaptive_rate=r["total_rate"],
@@ -183,7 +203,7 @@ def table1_row(
     )
     if log is not None:
         log(
-            f"table1 {domain}: first optimal checkpoint sweep {int(pick['sweep'])} beta {beta:g} -> "
+            f"table1 {row['domain']}: first optimal checkpoint sweep {int(pick['sweep'])} beta {beta:g} -> "
             f"{r['total_rate']:.3f} = {r['state_rate']:.3f} x {r['action_rate']:.3f}"
         )
     return row
