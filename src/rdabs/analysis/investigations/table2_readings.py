@@ -232,57 +232,8 @@ def table2_readings(arts: RunArtifacts, params: dict, *, log=None) -> Report:
 
     # per-N quantities for every source and tie rule
     Q = {}
-    tie_rules = ["lowest", "highest", "random_rep", "random_code"]
     for N in NS:
-        dom = domains[N]
-        mdp = arts.mdp(paper_v, dom).attrs
-        S, A = int(mdp["n_states"]), int(mdp["n_actions"])
-        factors = factor_probes.sysadmin_factors(N)
-        D = arts.metric(paper_v, dom)["d"][()]
-        cls = identical_column_classes(D)
-        members = [np.flatnonzero(cls == c) for c in range(cls.max() + 1)]
-        for src, art in fits[N].items():
-            nu, g = art["encoder"], art["decoder"]
-            Q.setdefault((src, "stored"), []).append(
-                factor_quantities(projected_joint(nu, g, *full_layout(S, A), A), N, factors)
-            )
-            if src != "in_use":
-                continue
-            for how in tie_rules:
-                seeds = [0] if how in ("lowest", "highest") else TIE_SEEDS
-                for s in seeds:
-                    g2 = relabel(g, cls, members, how, np.random.default_rng(s))
-                    key = (src, how if how in ("lowest", "highest") else f"{how}:{s}")
-                    Q.setdefault(key, []).append(
-                        factor_quantities(projected_joint(nu, g2, *full_layout(S, A), A), N, factors)
-                    )
-        art = fits_exact[N]["in_use"]
-        Q.setdefault(("exact_in_use", "stored"), []).append(
-            factor_quantities(projected_joint(art["encoder"], art["decoder"], *full_layout(S, A), A), N, factors)
-        )
-        # sensitivity: the dense rung k steps (0.1 in beta) above/below the rung in use
-        paths = arts.rung_fit_paths(paper_v, dom)
-        st = int(facts[(facts["N"] == N) & (facts["source"] == "in_use")]["rung"].iloc[0])
-        for k in OFFSETS:
-            a = read_artifact(paths[min(max(st + k, 0), len(paths) - 1)], "rd")
-            Q.setdefault((f"offset{k:+d}", "stored"), []).append(
-                factor_quantities(projected_joint(a["encoder"], a["decoder"], *full_layout(S, A), A), N, factors)
-            )
-        # fit mode: sequential warm fits up the adaptive ladder to the rung in use (docs/method.md#warm-vs-cold, docs/method.md#choice-fitting-mode)
-        b_use = float(fits[N]["in_use"].attrs["beta"])
-        prev = None
-        for b in block["adaptive_betas"]:
-            init = None if prev is None else warm_start_init(prev.encoder_full, prev.decoder_full, D)
-            prev = fit_flat(
-                D, float(b), max_outer=block["max_outer"], max_inner=block["max_inner"], init=init, **fit_kw
-            )
-            if abs(b - b_use) <= selection.BETA_ATOL:
-                break
-        if log is not None:
-            log(f"N={N}: quantities of every source computed (warm chain to beta {b_use:g})")
-        Q.setdefault(("warm_in_use", "stored"), []).append(
-            factor_quantities(projected_joint(prev.encoder, prev.decoder, *full_layout(S, A), A), N, factors)
-        )
+        _ring_quantities(Q, arts, paper_v, N, domains[N], fits[N], fits_exact[N], facts, block, fit_kw, log)
     Q = {k: pd.concat(v, ignore_index=True) for k, v in Q.items()}
 
     # sanity: ours equals the pipeline's table2_factor_probes.csv
@@ -295,7 +246,69 @@ def table2_readings(arts: RunArtifacts, params: dict, *, log=None) -> Report:
     rep.add(f"Check: the 'ours' reading reproduces {paper_v}/tables/table2_factor_probes.csv (max |diff| = {dev:.2e}).")
     rep.add("")
 
-    readings = []  # (label, dimension, quantities key(s), aggregate kwargs)
+    rows, tops = _reading_rows(Q, _readings(NS, context_v))
+    _add_reading_tables(rep, rows, tops)
+    rep.section(
+        "Per N: Target 5-bit information by source, its entropies, and the triplet histogram",
+        _per_n_rows(Q, NS),
+        digits=3,
+    )
+    return rep
+
+
+def _ring_quantities(Q: dict, arts, paper_v, N: int, dom: str, fits_N, fits_exact_N, facts, block, fit_kw, log):
+    """Append to ``Q`` the per-factor quantities of ring N under every source, tie rule, rung offset
+    and the warm fit (:func:`factor_quantities` of each projected joint)."""
+    mdp = arts.mdp(paper_v, dom).attrs
+    S, A = int(mdp["n_states"]), int(mdp["n_actions"])
+    factors = factor_probes.sysadmin_factors(N)
+    D = arts.metric(paper_v, dom)["d"][()]
+    cls = identical_column_classes(D)
+    members = [np.flatnonzero(cls == c) for c in range(cls.max() + 1)]
+
+    def add(key, nu, g):
+        Q.setdefault(key, []).append(factor_quantities(projected_joint(nu, g, *full_layout(S, A), A), N, factors))
+
+    for src, art in fits_N.items():
+        nu, g = art["encoder"], art["decoder"]
+        add((src, "stored"), nu, g)
+        if src != "in_use":
+            continue
+        for how in ("lowest", "highest", "random_rep", "random_code"):
+            seeds = [0] if how in ("lowest", "highest") else TIE_SEEDS
+            for s in seeds:
+                g2 = relabel(g, cls, members, how, np.random.default_rng(s))
+                add((src, how if how in ("lowest", "highest") else f"{how}:{s}"), nu, g2)
+    art = fits_exact_N["in_use"]
+    add(("exact_in_use", "stored"), art["encoder"], art["decoder"])
+    # sensitivity: the dense rung k steps (0.1 in beta) above/below the rung in use
+    paths = arts.rung_fit_paths(paper_v, dom)
+    st = int(facts[(facts["N"] == N) & (facts["source"] == "in_use")]["rung"].iloc[0])
+    for k in OFFSETS:
+        a = read_artifact(paths[min(max(st + k, 0), len(paths) - 1)], "rd")
+        add((f"offset{k:+d}", "stored"), a["encoder"], a["decoder"])
+    b_use = float(fits_N["in_use"].attrs["beta"])
+    prev = _warm_fit(D, b_use, block, fit_kw)
+    if log is not None:
+        log(f"N={N}: quantities of every source computed (warm chain to beta {b_use:g})")
+    add(("warm_in_use", "stored"), prev.encoder, prev.decoder)
+
+
+def _warm_fit(D, b_use: float, block, fit_kw):
+    """Sequential warm fits up the adaptive ladder to the rung in use ``b_use`` (docs/method.md#warm-vs-cold,
+    docs/method.md#choice-fitting-mode); returns the fit of that rung."""
+    prev = None
+    for b in block["adaptive_betas"]:
+        init = None if prev is None else warm_start_init(prev.encoder_full, prev.decoder_full, D)
+        prev = fit_flat(D, float(b), max_outer=block["max_outer"], max_inner=block["max_inner"], init=init, **fit_kw)
+        if abs(b - b_use) <= selection.BETA_ATOL:
+            break
+    return prev
+
+
+def _readings(NS, context_v) -> list:
+    """Every reading: (label, dimension, quantities key(s), :func:`aggregate` kwargs)."""
+    readings = []
     readings.append(
         (
             f"ours: in_use, H(F), I(F;Abar|Sbar), N={NS[0]}..{NS[-1]} mean, lowest tie",
@@ -333,7 +346,12 @@ def table2_readings(arts: RunArtifacts, params: dict, *, log=None) -> Report:
     readings.append(
         ("tie = random per code (5 seeds, mean)", "tie rule", [("in_use", f"random_code:{s}") for s in TIE_SEEDS], {})
     )
-    # grid: source x denominator
+    return readings + _combination_readings()
+
+
+def _combination_readings() -> list:
+    """The source x denominator grid and the rung-offset sensitivity readings."""
+    readings = []
     for src in ("next_row_rung", "nearest_fixed", "final_rung"):
         for den, dl in (("H_given_Sbar", "H(F|Sbar)"), ("H_given_S", "H(F|S)")):
             readings.append(
@@ -350,6 +368,12 @@ def table2_readings(arts: RunArtifacts, params: dict, *, log=None) -> Report:
                     {"denominator": den},
                 )
             )
+    return readings
+
+
+def _reading_rows(Q: dict, readings: list):
+    """Per reading: the eight entries (mean over its keys), the ranking check and :func:`score`;
+    plus the top-4 of each reading whose groups are not ranked as the paper's."""
     rows, tops = [], []
     for label, dim, keys, kw in readings:
         vs = [aggregate(Q[k], **kw) for k in keys]
@@ -369,6 +393,12 @@ def table2_readings(arts: RunArtifacts, params: dict, *, log=None) -> Report:
                     "action top-4": ", ".join(t["action_factor"]),
                 }
             )
+    return rows, tops
+
+
+def _add_reading_tables(rep: Report, rows: list, tops: list) -> None:
+    """The eight published entries under each reading (after the paper's row), their scores and the
+    readings whose top-4 differs."""
     paper_row = {"reading": "PAPER", "dimension": "", "groups ranked as paper": True}
     for k in PAPER_ORDER:
         paper_row[LABEL[k[1]]] = f"{PAPER[k][0]:.3f}/{PAPER[k][1]:.3f}"
@@ -397,7 +427,10 @@ def table2_readings(arts: RunArtifacts, params: dict, *, log=None) -> Report:
         rep.add("")
         rep.table(pd.DataFrame(tops))
 
-    # per-N view of the action entries: where do the ~25% come from?
+
+def _per_n_rows(Q: dict, NS) -> list[dict]:
+    """Per N, the action entries' sources: Target 5-bit bits by source and its entropies H(F),
+    H(F|Sbar), H(F|S); the triplet histogram's bits and H(F)."""
     per = Q[("in_use", "stored")]
     pivot_rows = []
     for N in NS:
@@ -416,10 +449,7 @@ def table2_readings(arts: RunArtifacts, params: dict, *, log=None) -> Report:
         r["Trip bits next_row_rung"] = float(qn[(qn["N"] == N) & (qn["factor"] == "triplet_hist")]["bits"].iloc[0])
         r["Trip H(F)"] = sel["H"]
         pivot_rows.append(r)
-    rep.section(
-        "Per N: Target 5-bit information by source, its entropies, and the triplet histogram", pivot_rows, digits=3
-    )
-    return rep
+    return pivot_rows
 
 
 def run(inputs, outputs, params, *, variant, domain, log, results_root):
