@@ -112,11 +112,6 @@ def place_point_labels(
     r = 3.0 * px_per_pt  # marker half size in pixels
     taken = [(p[0] - r, p[1] - r, p[0] + r, p[1] + r) for p in marker_pts]
 
-    def overlap(b1, b2):
-        w = min(b1[2], b2[2]) - max(b1[0], b2[0])
-        h = min(b1[3], b2[3]) - max(b1[1], b2[1])
-        return max(w, 0.0) * max(h, 0.0)
-
     out = []
     for i, (p, lab) in enumerate(zip(pts, labels)):
         colour = colours[i] if colours is not None else "black"
@@ -125,33 +120,7 @@ def place_point_labels(
         t.remove()
         w, h = ext.width, ext.height
         g = pad_pt * px_per_pt
-        cands = [
-            (g, g),
-            (g, -g - h),
-            (-g - w, g),
-            (-g - w, -g - h),
-            (-w / 2, 1.6 * g),
-            (-w / 2, -1.6 * g - h),
-            (2 * g, -h / 2),
-            (-2 * g - w, -h / 2),
-            (3 * g, 3 * g),
-            (3 * g, -3 * g - h),
-            (-3 * g - w, 3 * g),
-            (-3 * g - w, -3 * g - h),
-        ]
-        best, best_cost = None, None
-        for ox, oy in cands:
-            box = (p[0] + ox, p[1] + oy, p[0] + ox + w, p[1] + oy + h)
-            cost = sum(overlap(box, tb) for tb in taken)
-            # leaving the axes is penalised strongly (text would hit spines or neighbours)
-            out_w = max(axbox.x0 - box[0], 0) + max(box[2] - axbox.x1, 0)
-            out_h = max(axbox.y0 - box[1], 0) + max(box[3] - axbox.y1, 0)
-            cost += 4.0 * (out_w * h + out_h * w)
-            if best_cost is None or cost < best_cost - 1e-9:
-                best, best_cost = (ox, oy, box), cost
-            if cost <= 0:
-                break
-        ox, oy, box = best
+        ox, oy, box = _best_label_offset(p, w, h, g, taken, axbox)
         taken.append(box)
         ann = ax.annotate(
             lab,
@@ -167,6 +136,45 @@ def place_point_labels(
         ann.set_in_layout(False)
         out.append(ann)
     return out
+
+
+def _box_overlap(b1, b2) -> float:
+    """Area shared by two boxes ``(x0, y0, x1, y1)`` (pixels)."""
+    w = min(b1[2], b2[2]) - max(b1[0], b2[0])
+    h = min(b1[3], b2[3]) - max(b1[1], b2[1])
+    return max(w, 0.0) * max(h, 0.0)
+
+
+def _best_label_offset(p, w: float, h: float, g: float, taken: list, axbox):
+    """The first candidate offset of a ``w`` x ``h`` label at pixel ``p`` with the least overlap with
+    the ``taken`` boxes plus 4 x its area outside ``axbox``: ``(ox, oy, box)`` in pixels."""
+    cands = [
+        (g, g),
+        (g, -g - h),
+        (-g - w, g),
+        (-g - w, -g - h),
+        (-w / 2, 1.6 * g),
+        (-w / 2, -1.6 * g - h),
+        (2 * g, -h / 2),
+        (-2 * g - w, -h / 2),
+        (3 * g, 3 * g),
+        (3 * g, -3 * g - h),
+        (-3 * g - w, 3 * g),
+        (-3 * g - w, -3 * g - h),
+    ]
+    best, best_cost = None, None
+    for ox, oy in cands:
+        box = (p[0] + ox, p[1] + oy, p[0] + ox + w, p[1] + oy + h)
+        cost = sum(_box_overlap(box, tb) for tb in taken)
+        # leaving the axes is penalised strongly (text would hit spines or neighbours)
+        out_w = max(axbox.x0 - box[0], 0) + max(box[2] - axbox.x1, 0)
+        out_h = max(axbox.y0 - box[1], 0) + max(box[3] - axbox.y1, 0)
+        cost += 4.0 * (out_w * h + out_h * w)
+        if best_cost is None or cost < best_cost - 1e-9:
+            best, best_cost = (ox, oy, box), cost
+        if cost <= 0:
+            break
+    return best
 
 
 def is_empty(df) -> bool:

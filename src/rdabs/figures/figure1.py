@@ -209,8 +209,6 @@ def figure1(
     frontier_axes = []
     for j, panel in enumerate(panels):
         name = panel["name"]
-        title = _title_of(panel)
-        mdp = panel.get("mdp")
         n = _n_pairs(panel)
         traces = panel.get("traces") or {}
         fixed = {float(b): df for b, df in (traces.get("fixed") or {}).items()}
@@ -219,140 +217,168 @@ def figure1(
         if not is_empty(frontier):
             betas += list(frontier["beta"].to_numpy(float))
         colours = beta_colours(betas) if betas else {}
-
-        sub = f"|S|={mdp.n_states}, |A|={mdp.n_actions}, n={mdp.n_pairs}" if mdp is not None else ""
-        # ---- row 1: schematic
-        if schematic:
-            ax0 = fig.add_subplot(gs[0, j], label=f"schematic:{name}")
-            if mdp is not None:
-                draw_schematic(ax0, _schematic_of(panel), mdp)
-            else:
-                ax0.set_xticks([]), ax0.set_yticks([])
-                no_data(ax0, "no MDP")
-            head = ax0
-        # ---- row 2: frontier
-        ax1 = fig.add_subplot(gs[r0, j], label=f"frontier:{name}")
-        if not schematic:
-            head = ax1
-        head.set_title(title, fontsize=FS_TITLE, fontweight="bold", pad=9 if sub else 3)
-        if sub:
-            head.text(
-                0.5, 1.01, sub, transform=head.transAxes, ha="center", va="bottom", fontsize=FS_LEGEND, color="0.25"
-            )
-        style_axes(ax1)
-        ax1.set_xlabel("abstraction error $\\varepsilon$ (raw metric units)", fontsize=FS_LABEL, labelpad=1.5)
-        if j == 0:
-            ylab = "effective pairs / n\n" + (
-                "$2^{I(X;Z)}/n$" if frontier_rate == "raw" else "$2^{I(S,A;\\bar S)+I(S,A;\\bar A|\\bar S)}/n$"
-            )
-            ax1.set_ylabel(ylab, fontsize=FS_LABEL, labelpad=2)
-        if is_empty(frontier):
-            no_data(ax1, "no frontier")
-        else:
-            fb, fx, fy = frontier_xy(frontier, frontier_rate)
-            ok = np.isfinite(fx) & np.isfinite(fy)
-            ax1.plot(fx[ok], fy[ok], color="0.7", linewidth=0.8, zorder=1, gid="frontier_line")
-            ax1.scatter(
-                fx[ok],
-                fy[ok],
-                s=18,
-                c=[colour_for(b, colours) for b in fb[ok]],
-                edgecolors="black",
-                linewidths=0.4,
-                zorder=3,
-                gid="frontier_points",
-            )
-            if ok.any():
-                xr = max(fx[ok].max() - fx[ok].min(), 1e-12)
-                ax1.set_xlim(fx[ok].min() - 0.08 * xr, fx[ok].max() + 0.14 * xr)
-                ax1.set_ylim(0, min(1.05, max(fy[ok].max() * 1.18, 0.05)))
-            frontier_axes.append(
-                (
-                    ax1,
-                    fx[ok],
-                    fy[ok],
-                    [f"$\\beta$={fmt_beta(b)}" if k == 0 else fmt_beta(b) for k, b in enumerate(fb[ok])],
-                )
-            )
-
+        ax1 = _draw_heading(fig, gs, j, r0, panel, schematic)
+        labelled = _draw_frontier(ax1, j, frontier, frontier_rate, colours)
+        if labelled is not None:
+            frontier_axes.append(labelled)
         # ---- rows 3-4: beta schedule and returns
         axb = fig.add_subplot(gs[r0 + 1, j], label=f"beta:{name}")
         axr = fig.add_subplot(gs[r0 + 2, j], sharex=axb, label=f"returns:{name}")
-        style_axes(axb)
-        style_axes(axr)
-        axb.tick_params(labelbottom=False)
-        if j == 0:
-            axb.set_ylabel("adaptive $\\beta$", fontsize=FS_LABEL, labelpad=2)
-            axr.set_ylabel("mean return $\\frac{1}{|S|}\\sum_s v^\\pi(s)$", fontsize=FS_LABEL, labelpad=2)
-        axr.set_xlabel(
-            "Bellman updates (sweeps)" if compute_axis == "updates" else "equivalent full sweeps (cost / n)",
-            fontsize=FS_LABEL,
-            labelpad=1.5,
-        )
-        handles = []
-        base = traces.get("base")
-        plotted = False
-        if not is_empty(base):
-            x, y = _clip(*trace_xy(base, compute_axis, n), max_sweep)
-            axr.plot(x, y, color=C_BASE, linewidth=1.2, zorder=2, gid="base")
-            handles.append(Line2D([], [], color=C_BASE, linewidth=1.2, label="base (no abstraction)"))
-            plotted = plotted or len(x) > 0
-        for b in sorted(fixed):
-            df = fixed[b]
-            if is_empty(df):
-                continue
-            c = colour_for(b, colours)
-            x, y = _clip(*trace_xy(df, compute_axis, n), max_sweep)
-            axr.plot(x, y, color=c, linewidth=0.9, zorder=3, gid=f"fixed:{fmt_beta(b)}")
-            handles.append(Line2D([], [], color=c, linewidth=0.9, label=f"fixed $\\beta$={fmt_beta(b)}"))
-            plotted = plotted or len(x) > 0
+        _style_trace_axes(axb, axr, j, compute_axis)
+        handles, plotted = _draw_fixed_returns(axr, traces.get("base"), fixed, colours, compute_axis, n, max_sweep)
         ada = traces.get("adaptive")
         if not is_empty(ada):
-            x, y = _clip(*trace_xy(ada, compute_axis, n), max_sweep)
-            axr.plot(x, y, color=C_ADAPTIVE, linewidth=2.0, zorder=5, gid="adaptive")
-            handles.append(Line2D([], [], color=C_ADAPTIVE, linewidth=2.0, label="adaptive"))
-            bx_all, by_all = trace_xy(ada, compute_axis, n, "beta", reduce="last")
-            bx, by = _clip(bx_all, by_all, max_sweep)
-            if len(bx):
-                if len(bx_all) > len(bx):  # the trace goes on: hold the last rung up to the right edge
-                    bx, by = np.append(bx, max_sweep), np.append(by, by[-1])
-                axb.plot(bx, by, drawstyle="steps-post", color=C_ADAPTIVE, linewidth=1.4, zorder=3, gid="beta_schedule")
-                for fbeta, fc in colours.items():  # the fixed ladder, dotted, in the fixed-trace colours
-                    axb.axhline(fbeta, color=fc, linewidth=0.6, linestyle=":", zorder=1)
-                all_b = np.array(list(colours) + list(by[np.isfinite(by)]), float)
-                if len(all_b):
-                    pad = max(0.08 * (all_b.max() - all_b.min()), 1e-3 + 0.05 * abs(all_b.max()))
-                    axb.set_ylim(all_b.min() - pad, all_b.max() + pad)
-            plotted = plotted or len(x) > 0
+            plotted = _draw_adaptive(axr, axb, ada, colours, compute_axis, n, max_sweep, handles) or plotted
         else:
             no_data(axb, "no adaptive trace")
-        opt = panel.get("optimal_return")
-        if opt is not None and np.isfinite(opt):
-            axr.axhline(float(opt), color=C_OPTIMAL, linestyle="--", linewidth=0.9, zorder=4, gid="optimal")
-            handles.append(Line2D([], [], color=C_OPTIMAL, linestyle="--", linewidth=0.9, label="optimal"))
-        if not plotted:
-            no_data(axr, "no traces")
-        axr.set_xlim(0, max_sweep)
-        if panel.get("return_ylim") is not None:
-            axr.set_ylim(*panel["return_ylim"])
-        axb.locator_params(axis="y", nbins=3)
-        if handles:
-            axr.legend(
-                handles=handles,
-                loc="upper center",
-                bbox_to_anchor=(0.5, -0.24),
-                ncol=2,
-                fontsize=FS_LEGEND,
-                frameon=False,
-                handlelength=1.6,
-                columnspacing=0.8,
-                handletextpad=0.4,
-                labelspacing=0.25,
-                borderaxespad=0.0,
-            )
+        _finish_returns(axr, axb, panel, handles, plotted, max_sweep)
 
     if frontier_axes:
         fig.draw_without_rendering()  # one layout pass, then place the beta labels in final pixel coordinates
     for ax, xs, ys, labels in frontier_axes:
         place_point_labels(fig, ax, xs, ys, labels, layout=False)
     return fig
+
+
+def _draw_heading(fig, gs, j: int, r0: int, panel, schematic: bool):
+    """Row 1 (the schematic, when drawn) and the frontier axes of column j, the column's title and
+    |S|, |A|, n on the top one; returns the frontier axes."""
+    name = panel["name"]
+    title = _title_of(panel)
+    mdp = panel.get("mdp")
+    sub = f"|S|={mdp.n_states}, |A|={mdp.n_actions}, n={mdp.n_pairs}" if mdp is not None else ""
+    if schematic:
+        ax0 = fig.add_subplot(gs[0, j], label=f"schematic:{name}")
+        if mdp is not None:
+            draw_schematic(ax0, _schematic_of(panel), mdp)
+        else:
+            ax0.set_xticks([]), ax0.set_yticks([])
+            no_data(ax0, "no MDP")
+        head = ax0
+    ax1 = fig.add_subplot(gs[r0, j], label=f"frontier:{name}")
+    if not schematic:
+        head = ax1
+    head.set_title(title, fontsize=FS_TITLE, fontweight="bold", pad=9 if sub else 3)
+    if sub:
+        head.text(0.5, 1.01, sub, transform=head.transAxes, ha="center", va="bottom", fontsize=FS_LEGEND, color="0.25")
+    return ax1
+
+
+def _draw_frontier(ax1, j: int, frontier, frontier_rate: str, colours: dict):
+    """Row 2: the fixed-family frontier (eps, 2^{bits} / n), one point per fixed beta; returns
+    ``(ax, x, y, labels)`` of the points to label, or None."""
+    style_axes(ax1)
+    ax1.set_xlabel("abstraction error $\\varepsilon$ (raw metric units)", fontsize=FS_LABEL, labelpad=1.5)
+    if j == 0:
+        ylab = "effective pairs / n\n" + (
+            "$2^{I(X;Z)}/n$" if frontier_rate == "raw" else "$2^{I(S,A;\\bar S)+I(S,A;\\bar A|\\bar S)}/n$"
+        )
+        ax1.set_ylabel(ylab, fontsize=FS_LABEL, labelpad=2)
+    if is_empty(frontier):
+        no_data(ax1, "no frontier")
+        return None
+    fb, fx, fy = frontier_xy(frontier, frontier_rate)
+    ok = np.isfinite(fx) & np.isfinite(fy)
+    ax1.plot(fx[ok], fy[ok], color="0.7", linewidth=0.8, zorder=1, gid="frontier_line")
+    ax1.scatter(
+        fx[ok],
+        fy[ok],
+        s=18,
+        c=[colour_for(b, colours) for b in fb[ok]],
+        edgecolors="black",
+        linewidths=0.4,
+        zorder=3,
+        gid="frontier_points",
+    )
+    if ok.any():
+        xr = max(fx[ok].max() - fx[ok].min(), 1e-12)
+        ax1.set_xlim(fx[ok].min() - 0.08 * xr, fx[ok].max() + 0.14 * xr)
+        ax1.set_ylim(0, min(1.05, max(fy[ok].max() * 1.18, 0.05)))
+    labels = [f"$\\beta$={fmt_beta(b)}" if k == 0 else fmt_beta(b) for k, b in enumerate(fb[ok])]
+    return ax1, fx[ok], fy[ok], labels
+
+
+def _style_trace_axes(axb, axr, j: int, compute_axis: str) -> None:
+    """Axes style and labels of rows 3-4 (the beta schedule above, the returns below on the compute axis)."""
+    style_axes(axb)
+    style_axes(axr)
+    axb.tick_params(labelbottom=False)
+    if j == 0:
+        axb.set_ylabel("adaptive $\\beta$", fontsize=FS_LABEL, labelpad=2)
+        axr.set_ylabel("mean return $\\frac{1}{|S|}\\sum_s v^\\pi(s)$", fontsize=FS_LABEL, labelpad=2)
+    axr.set_xlabel(
+        "Bellman updates (sweeps)" if compute_axis == "updates" else "equivalent full sweeps (cost / n)",
+        fontsize=FS_LABEL,
+        labelpad=1.5,
+    )
+
+
+def _draw_fixed_returns(axr, base, fixed: dict, colours: dict, compute_axis: str, n, max_sweep):
+    """Row 4: the base trace's and each fixed beta's returns (1/|S|) sum_s v^pi(s); returns the legend
+    handles and whether any point was drawn."""
+    handles = []
+    plotted = False
+    if not is_empty(base):
+        x, y = _clip(*trace_xy(base, compute_axis, n), max_sweep)
+        axr.plot(x, y, color=C_BASE, linewidth=1.2, zorder=2, gid="base")
+        handles.append(Line2D([], [], color=C_BASE, linewidth=1.2, label="base (no abstraction)"))
+        plotted = plotted or len(x) > 0
+    for b in sorted(fixed):
+        df = fixed[b]
+        if is_empty(df):
+            continue
+        c = colour_for(b, colours)
+        x, y = _clip(*trace_xy(df, compute_axis, n), max_sweep)
+        axr.plot(x, y, color=c, linewidth=0.9, zorder=3, gid=f"fixed:{fmt_beta(b)}")
+        handles.append(Line2D([], [], color=c, linewidth=0.9, label=f"fixed $\\beta$={fmt_beta(b)}"))
+        plotted = plotted or len(x) > 0
+    return handles, plotted
+
+
+def _draw_adaptive(axr, axb, ada, colours: dict, compute_axis: str, n, max_sweep, handles: list) -> bool:
+    """Rows 3-4 of the adaptive trace: its returns (bold) and the step plot of its rung's beta over
+    the fixed ladder (dotted); appends its legend handle, returns whether a return was drawn."""
+    x, y = _clip(*trace_xy(ada, compute_axis, n), max_sweep)
+    axr.plot(x, y, color=C_ADAPTIVE, linewidth=2.0, zorder=5, gid="adaptive")
+    handles.append(Line2D([], [], color=C_ADAPTIVE, linewidth=2.0, label="adaptive"))
+    bx_all, by_all = trace_xy(ada, compute_axis, n, "beta", reduce="last")
+    bx, by = _clip(bx_all, by_all, max_sweep)
+    if len(bx):
+        if len(bx_all) > len(bx):  # the trace goes on: hold the last rung up to the right edge
+            bx, by = np.append(bx, max_sweep), np.append(by, by[-1])
+        axb.plot(bx, by, drawstyle="steps-post", color=C_ADAPTIVE, linewidth=1.4, zorder=3, gid="beta_schedule")
+        for fbeta, fc in colours.items():  # the fixed ladder, dotted, in the fixed-trace colours
+            axb.axhline(fbeta, color=fc, linewidth=0.6, linestyle=":", zorder=1)
+        all_b = np.array(list(colours) + list(by[np.isfinite(by)]), float)
+        if len(all_b):
+            pad = max(0.08 * (all_b.max() - all_b.min()), 1e-3 + 0.05 * abs(all_b.max()))
+            axb.set_ylim(all_b.min() - pad, all_b.max() + pad)
+    return len(x) > 0
+
+
+def _finish_returns(axr, axb, panel, handles: list, plotted: bool, max_sweep) -> None:
+    """Row 4's dashed optimal line (1/|S|) sum_s V*(s), its limits and legend; row 3's y ticks."""
+    opt = panel.get("optimal_return")
+    if opt is not None and np.isfinite(opt):
+        axr.axhline(float(opt), color=C_OPTIMAL, linestyle="--", linewidth=0.9, zorder=4, gid="optimal")
+        handles.append(Line2D([], [], color=C_OPTIMAL, linestyle="--", linewidth=0.9, label="optimal"))
+    if not plotted:
+        no_data(axr, "no traces")
+    axr.set_xlim(0, max_sweep)
+    if panel.get("return_ylim") is not None:
+        axr.set_ylim(*panel["return_ylim"])
+    axb.locator_params(axis="y", nbins=3)
+    if handles:
+        axr.legend(
+            handles=handles,
+            loc="upper center",
+            bbox_to_anchor=(0.5, -0.24),
+            ncol=2,
+            fontsize=FS_LEGEND,
+            frameon=False,
+            handlelength=1.6,
+            columnspacing=0.8,
+            handletextpad=0.4,
+            labelspacing=0.25,
+            borderaxespad=0.0,
+        )

@@ -90,73 +90,14 @@ def figure2(
     axB.set_title("(B) RD frontiers (fixed $\\beta$)", fontsize=FS_TITLE, pad=3)
     axB.set_xlabel("normalised distortion $\\varepsilon / \\max D$", fontsize=FS_LABEL, labelpad=1.5)
     axB.set_ylabel("effective size / n  ($2^{I(S,A;\\bar S)+I(S,A;\\bar A|\\bar S)}/n$)", fontsize=FS_LABEL, labelpad=2)
-    ns = []
-    if not is_empty(frontier):
-        ns += list(frontier["N"].astype(int))
-    if not is_empty(selected):
-        ns += list(selected["N"].astype(int))
-    if not is_empty(scaling):
-        ns += list(scaling["N"].astype(int))
-    colours = n_colours(ns) if ns else {}
+    colours = _colours_of(frontier, selected, scaling)
     handles = []
     if is_empty(frontier):
         no_data(axB, "no frontier")
     else:
-        for N in sorted(set(frontier["N"].astype(int))):
-            _, x, y = sysadmin_frontier_xy(frontier, N)
-            ok = np.isfinite(x) & np.isfinite(y)
-            axB.plot(
-                x[ok],
-                y[ok],
-                "-o",
-                color=colours[N],
-                markersize=2.6,
-                linewidth=1.0,
-                markeredgewidth=0,
-                zorder=2,
-                gid=f"frontier:N={N}",
-            )
-            handles.append(
-                Line2D(
-                    [],
-                    [],
-                    color=colours[N],
-                    marker="o",
-                    markersize=2.6,
-                    linewidth=1.0,
-                    markeredgewidth=0,
-                    label=f"N = {N}",
-                )
-            )
+        handles += _draw_frontiers(axB, frontier, colours)
     if not is_empty(selected):
-        for _, row in selected.iterrows():
-            N = int(row["N"])
-            if np.isfinite(row["x"]) and np.isfinite(row["y"]):
-                axB.plot(
-                    [row["x"]],
-                    [row["y"]],
-                    marker="*",
-                    markersize=9,
-                    color=colours.get(N, "black"),
-                    markeredgecolor="black",
-                    markeredgewidth=0.5,
-                    linestyle="none",
-                    zorder=4,
-                    gid=f"star:N={N}",
-                )
-        handles.append(
-            Line2D(
-                [],
-                [],
-                marker="*",
-                markersize=8,
-                color="white",
-                markeredgecolor="black",
-                markeredgewidth=0.5,
-                linestyle="none",
-                label="near-optimal",
-            )
-        )
+        handles.append(_draw_stars(axB, selected, colours))
     axB.set_xlim(left=0)
     axB.set_ylim(0, 1.04)
     if handles:
@@ -183,68 +124,149 @@ def figure2(
     if is_empty(scaling):
         no_data(axC, "no scaling rows")
     else:
-        s = scaling.sort_values("N")
-        N = s["N"].to_numpy(int)
-        axC.plot(
-            N,
-            s["total_rate"],
-            linestyle="-",
-            color="black",
-            marker="D",
-            markersize=3.5,
-            linewidth=0.8,
-            label="total size / n",
-            zorder=4,
-            gid="total_rate",
-        )
-        axC.plot(
-            N,
-            s["state_rate"],
-            linestyle="--",
-            color="#1f77b4",
-            marker="o",
-            markersize=2.5,
-            linewidth=1.1,
-            label="state size / $2^N$",
-            zorder=3,
-            gid="state_rate",
-        )
-        axC.plot(
-            N,
-            s["action_rate"],
-            linestyle="--",
-            color="#2ca02c",
-            marker="s",
-            markersize=2.5,
-            linewidth=1.1,
-            label="action size / $(N+1)$",
-            zorder=3,
-            gid="action_rate",
-        )
-        axC.plot(
-            N,
-            s["normalised_distortion"],
-            linestyle="-",
-            color="#d62728",
-            marker="^",
-            markersize=3,
-            linewidth=1.1,
-            label="distortion $\\varepsilon / \\max D$",
-            zorder=3,
-            gid="normalised_distortion",
-        )
-        axC.set_xticks(N)
-        axC.set_ylim(0, 1.04)
-        axC.legend(
-            loc="upper center",
-            bbox_to_anchor=(0.5, -0.17),
-            ncol=2,
-            fontsize=FS_LEGEND,
-            frameon=False,
-            handlelength=1.8,
-            handletextpad=0.3,
-            labelspacing=0.3,
-            columnspacing=0.8,
-            borderaxespad=0.0,
-        )
+        _draw_scaling(axC, scaling)
     return fig
+
+
+def _colours_of(frontier, selected, scaling) -> dict:
+    """:func:`n_colours` of every N that any of the three tables holds ({} when all are empty)."""
+    ns = []
+    if not is_empty(frontier):
+        ns += list(frontier["N"].astype(int))
+    if not is_empty(selected):
+        ns += list(selected["N"].astype(int))
+    if not is_empty(scaling):
+        ns += list(scaling["N"].astype(int))
+    return n_colours(ns) if ns else {}
+
+
+def _draw_frontiers(axB, frontier: pd.DataFrame, colours: dict) -> list:
+    """Panel B: one fixed-family frontier per N, (eps / max D, 2^{projected bits} / n) in order of
+    effective size; returns their legend handles."""
+    handles = []
+    for N in sorted(set(frontier["N"].astype(int))):
+        _, x, y = sysadmin_frontier_xy(frontier, N)
+        ok = np.isfinite(x) & np.isfinite(y)
+        axB.plot(
+            x[ok],
+            y[ok],
+            "-o",
+            color=colours[N],
+            markersize=2.6,
+            linewidth=1.0,
+            markeredgewidth=0,
+            zorder=2,
+            gid=f"frontier:N={N}",
+        )
+        handles.append(
+            Line2D(
+                [],
+                [],
+                color=colours[N],
+                marker="o",
+                markersize=2.6,
+                linewidth=1.0,
+                markeredgewidth=0,
+                label=f"N = {N}",
+            )
+        )
+    return handles
+
+
+def _draw_stars(axB, selected: pd.DataFrame, colours: dict):
+    """Panel B: the star at the selected row of each N; returns the stars' legend handle."""
+    for _, row in selected.iterrows():
+        N = int(row["N"])
+        if np.isfinite(row["x"]) and np.isfinite(row["y"]):
+            axB.plot(
+                [row["x"]],
+                [row["y"]],
+                marker="*",
+                markersize=9,
+                color=colours.get(N, "black"),
+                markeredgecolor="black",
+                markeredgewidth=0.5,
+                linestyle="none",
+                zorder=4,
+                gid=f"star:N={N}",
+            )
+    return Line2D(
+        [],
+        [],
+        marker="*",
+        markersize=8,
+        color="white",
+        markeredgecolor="black",
+        markeredgewidth=0.5,
+        linestyle="none",
+        label="near-optimal",
+    )
+
+
+def _draw_scaling(axC, scaling: pd.DataFrame) -> None:
+    """Panel C against N: total 2^{projected bits}/n, state 2^{state bits}/2^N, action
+    2^{action bits}/(N+1) and eps / max D at the selected rows, with the legend."""
+    s = scaling.sort_values("N")
+    N = s["N"].to_numpy(int)
+    axC.plot(
+        N,
+        s["total_rate"],
+        linestyle="-",
+        color="black",
+        marker="D",
+        markersize=3.5,
+        linewidth=0.8,
+        label="total size / n",
+        zorder=4,
+        gid="total_rate",
+    )
+    axC.plot(
+        N,
+        s["state_rate"],
+        linestyle="--",
+        color="#1f77b4",
+        marker="o",
+        markersize=2.5,
+        linewidth=1.1,
+        label="state size / $2^N$",
+        zorder=3,
+        gid="state_rate",
+    )
+    axC.plot(
+        N,
+        s["action_rate"],
+        linestyle="--",
+        color="#2ca02c",
+        marker="s",
+        markersize=2.5,
+        linewidth=1.1,
+        label="action size / $(N+1)$",
+        zorder=3,
+        gid="action_rate",
+    )
+    axC.plot(
+        N,
+        s["normalised_distortion"],
+        linestyle="-",
+        color="#d62728",
+        marker="^",
+        markersize=3,
+        linewidth=1.1,
+        label="distortion $\\varepsilon / \\max D$",
+        zorder=3,
+        gid="normalised_distortion",
+    )
+    axC.set_xticks(N)
+    axC.set_ylim(0, 1.04)
+    axC.legend(
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.17),
+        ncol=2,
+        fontsize=FS_LEGEND,
+        frameon=False,
+        handlelength=1.8,
+        handletextpad=0.3,
+        labelspacing=0.3,
+        columnspacing=0.8,
+        borderaxespad=0.0,
+    )

@@ -309,6 +309,29 @@ def draw_sysadmin_ring(ax, ring_n: int = 6, down: Iterable[int] = (2, 5), *, leg
     ang = [math.pi / 2 - 2 * math.pi * i / ring_n for i in range(ring_n)]
     xy = np.array([[math.cos(a), math.sin(a)] for a in ang])
     rad = 0.27 if ring_n <= 8 else 1.6 / ring_n
+    _draw_ring_machines(ax, xy, rad, down)
+    _draw_ring_admin(ax, xy, rad, down)
+    ax.set_xlim(-1.45, 1.45)
+    ax.set_ylim(-1.45, 1.45)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    for s in ax.spines.values():
+        s.set_visible(False)
+    if legend:
+        _legend_below(
+            ax,
+            [
+                Patch(facecolor=C_UP, edgecolor="0.2", label="up"),
+                Patch(facecolor=C_DOWN, edgecolor="0.2", label="down"),
+                Line2D([], [], color="0.45", label="neighbours"),
+            ],
+        )
+
+
+def _draw_ring_machines(ax, xy, rad: float, down: list[int]) -> None:
+    """The ring's neighbour links and its machines M1..MN at ``xy`` (N, 2), the ``down`` ones failed."""
+    ring_n = len(xy)
     for i in range(ring_n):
         j = (i + 1) % ring_n
         if ring_n == 2 and i == 1:
@@ -339,7 +362,10 @@ def draw_sysadmin_ring(ax, ring_n: int = 6, down: Iterable[int] = (2, 5), *, leg
             color="black",
             zorder=3,
         )
-    # the administrator: centre node, reboot arrow to the first failed machine
+
+
+def _draw_ring_admin(ax, xy, rad: float, down: list[int]) -> None:
+    """The administrator in the centre and, if a machine is down, its reboot arrow to the first one."""
     ax.add_patch(Circle((0, 0), 0.26, facecolor="white", edgecolor="0.2", linewidth=0.7, zorder=2))
     ax.text(0, 0, "admin", ha="center", va="center", fontsize=FS_ANNOT, zorder=3)
     if down:
@@ -370,20 +396,4 @@ def draw_sysadmin_ring(ax, ring_n: int = 6, down: Iterable[int] = (2, 5), *, leg
             rotation=rot,
             rotation_mode="anchor",
             zorder=3,
-        )
-    ax.set_xlim(-1.45, 1.45)
-    ax.set_ylim(-1.45, 1.45)
-    ax.set_aspect("equal")
-    ax.set_xticks([])
-    ax.set_yticks([])
-    for s in ax.spines.values():
-        s.set_visible(False)
-    if legend:
-        _legend_below(
-            ax,
-            [
-                Patch(facecolor=C_UP, edgecolor="0.2", label="up"),
-                Patch(facecolor=C_DOWN, edgecolor="0.2", label="down"),
-                Line2D([], [], color="0.45", label="neighbours"),
-            ],
         )
