@@ -31,7 +31,7 @@ The hash of a job covers the package code its result can depend on, and nothing 
   never change a hash.
 
 :func:`code_hash` is the hash of a set of roots and a context, :func:`source_hash` that of a job of
-a registered stage (:data:`rdabs.stages.registry.STAGES`; its context from the job's params,
+a registered stage (:data:`rdabs.stage_table.STAGES`; its context from the job's params,
 ``PipelineStage.context``). ``tests/workflow/test_code_hashes.py`` checks the closures against the
 calls the quick run's jobs make (traced), and that a one-statement change to each traced function
 changes the hash of every job that called it.
@@ -562,7 +562,145 @@ class CodeIndex:
             out += [(t, node) for t in self.resolve(mod, chain, local)]
         return out, execs
 
-    def _runs_package_code(self, mod: str, stmt: ast.stmt) -> bool:
+    # -- closure -----------------------------------------------------------------------------------
+
+    def closure(self, roots: Iterable[str], context: Mapping | None = None) -> Closure:
+        """The closure of ``roots`` (``"module:name"``) under ``context`` (key -> values selecting
+        entries of dispatch tables; module docstring)."""
+        context = {k: tuple(sorted({str(x) for x in v})) for k, v in (context or {}).items()}
+        roots = sorted(set(roots))
+        forced: set = set()
+        while True:
+            result, misuse = self._closure(roots, context, forced)
+            if not misuse - forced:
+                return result
+            forced |= misuse
+
+    def _closure(self, roots, context, forced):
+        """One walk from ``roots``: ``(closure, set())``, or ``(None, tables)`` when some narrowed
+        tables are misused or undescribable (then counted whole, ``forced``)."""
+        walk = _ClosureWalk(self, roots, context, forced)
+        while True:
+            walk.drain()
+            misuse = _misuses(walk.uses, walk.narrowed)
+            if misuse - forced:
+                return None, misuse
+            bad = walk.select_entries()
+            if bad is not None:
+                return None, bad
+            if not walk.todo and not walk.exec_todo:
+                break
+        return walk.result(), set()
+
+    def describe_entry(self, tab, key) -> tuple[str, list]:
+        """The description text of entry ``key`` of dispatch table ``tab`` and the package code it refers to."""
+        mod = importlib.import_module(tab[0])
+        table = getattr(mod, tab[1])
+        if not isinstance(table, Mapping):
+            raise _Undescribable(tab)
+        if key not in table:
+            raise KeyError(f"{tab[0]}.{tab[1]} has no entry {key!r}; entries: {sorted(table)}")
+        refs: list = []
+        text = json.dumps(_describe(table[key], refs, self.pkg), sort_keys=True, separators=(",", ":"))
+        return text, refs
+
+
+def _misuses(uses, narrowed) -> set:
+    """The narrowed tables some used unit does more with than a lookup."""
+    bad = set()
+    for tab, node, rest in uses:
+        if tab in narrowed and _lookup_key(node, rest) is None:
+            bad.add(tab)
+    return bad
+
+
+def _constant_keys(uses, tab) -> set:
+    """The constant keys the used units look up in table ``tab``."""
+    out = set()
+    for t, node, rest in uses:
+        if t == tab:
+            k = _lookup_key(node, rest)
+            if isinstance(k, str) and k != "?":
+                out.add(k)
+    return out
+
+
+class _ClosureWalk:
+    """One walk of :meth:`CodeIndex.closure`: the units, whole modules, executed modules and
+    selected dispatch-table entries reached from the roots so far, and the work left to do."""
+
+    def __init__(self, index: CodeIndex, roots, context, forced):
+        self.index, self.context, self.forced = index, context, forced
+        self.units: set = set()
+        self.whole: set = set()
+        self.executed: set = set()
+        self.narrowed: dict = {}  # (m, n) -> set of keys
+        self.described: dict = {}  # (m, n, key) -> description text
+        self.uses: list = []  # (table, node, rest) of every use of a dispatch table
+        self.todo: list = []
+        self.exec_todo: list = []
+        for r in roots:
+            mod, _, name = r.partition(":")
+            if not index.has_unit(mod, name):
+                raise KeyError(f"code root {r!r}: module {mod} defines no {name!r}")
+            self.todo.append((mod, name))
+
+    def use_whole(self, m):
+        """Count module ``m`` whole: executed, and every unit of it."""
+        if m not in self.whole:
+            self.whole.add(m)
+            self.exec_todo.append(m)
+            self.todo.extend((m, n) for n in self.index.module(m).units)
+
+    def add_stmt(self, mod, stmt):
+        """Queue what statement ``stmt`` of module ``mod`` refers to and the modules it imports."""
+        targets, execs = self.index._stmt_targets(mod, stmt)
+        self.exec_todo.extend(execs)
+        for t, node in targets:
+            if t[0] == "module":
+                self.use_whole(t[1])
+                continue
+            _, m, n, rest = t
+            if n in self.index.module(m).keyed:
+                self.uses.append(((m, n), node, rest))
+            self.todo.append((m, n))
+
+    def execute(self, m):
+        """Module ``m`` runs at import: its parents, imports and import-time effects count."""
+        if m in self.executed or self.index.pkg.file(m) is None:
+            return
+        self.executed.add(m)
+        info = self.index.module(m)
+        self.exec_todo.extend(_parents(m))
+        self.exec_todo.extend(info.executes)
+        self.exec_todo.extend(info.stars)
+        if info.effects:
+            self.units.add((m, EFFECTS))
+            for stmt in info.effects:
+                self.add_stmt(m, stmt)
+        for stmt in info.maybe_effects:
+            if self.runs_package_code(m, stmt):
+                self.todo.extend((m, n) for n in _bound_names(stmt))
+
+    def visit(self, m, n):
+        """Unit ``n`` of module ``m``: counted with what it refers to, or, a dispatch table the
+        context narrows, by the selected entries only (and what building it calls)."""
+        if (m, n) in self.units or (m, n) in self.narrowed:
+            return
+        info = self.index.module(m)
+        self.exec_todo.append(m)
+        key = info.keyed.get(n)
+        if key is not None and key in self.context and (m, n) not in self.forced:
+            self.narrowed[(m, n)] = set(self.context[key])
+            # what building the table calls at import counts (the marker, constructors, ...)
+            for stmt in info.units[n]:
+                self.todo.extend(self.called_units(m, stmt))
+            return
+        self.units.add((m, n))
+        for stmt in info.units[n]:
+            self.add_stmt(m, stmt)
+
+    def runs_package_code(self, mod: str, stmt: ast.stmt) -> bool:
         """Whether a module-level statement runs package code at import: a definition with a
         package decorator, or an assignment whose value calls a package function or class."""
         definition = isinstance(stmt, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef))
@@ -583,7 +721,7 @@ class CodeIndex:
                     cur = cur.value
                 if not isinstance(cur, ast.Name):
                     continue
-                if self.resolve(mod, (cur.id, *reversed(chain)), {}):
+                if self.index.resolve(mod, (cur.id, *reversed(chain)), {}):
                     return True
         return False
 
@@ -598,153 +736,53 @@ class CodeIndex:
                 chain.append(cur.attr)
                 cur = cur.value
             if isinstance(cur, ast.Name):
-                out += [(t[1], t[2]) for t in self.resolve(mod, (cur.id, *reversed(chain)), {}) if t[0] == "unit"]
+                out += [(t[1], t[2]) for t in self.index.resolve(mod, (cur.id, *reversed(chain)), {}) if t[0] == "unit"]
         return out
 
-    # -- closure -----------------------------------------------------------------------------------
-
-    def closure(self, roots: Iterable[str], context: Mapping | None = None) -> Closure:
-        """The closure of ``roots`` (``"module:name"``) under ``context`` (key -> values selecting
-        entries of dispatch tables; module docstring)."""
-        context = {k: tuple(sorted({str(x) for x in v})) for k, v in (context or {}).items()}
-        roots = sorted(set(roots))
-        forced: set = set()
-        while True:
-            result, misuse = self._closure(roots, context, forced)
-            if not misuse - forced:
-                return result
-            forced |= misuse
-
-    def _closure(self, roots, context, forced):
-        units: set = set()
-        whole: set = set()
-        executed: set = set()
-        narrowed: dict = {}  # (m, n) -> set of keys
-        described: dict = {}  # (m, n, key) -> description text
-        uses: list = []  # (table, node, rest) of every use of a dispatch table
-        todo: list = []
-        exec_todo: list = []
-        for r in roots:
-            mod, _, name = r.partition(":")
-            if not self.has_unit(mod, name):
-                raise KeyError(f"code root {r!r}: module {mod} defines no {name!r}")
-            todo.append((mod, name))
-
-        def use_whole(m):
-            if m not in whole:
-                whole.add(m)
-                exec_todo.append(m)
-                todo.extend((m, n) for n in self.module(m).units)
-
-        def add_stmt(mod, stmt):
-            targets, execs = self._stmt_targets(mod, stmt)
-            exec_todo.extend(execs)
-            for t, node in targets:
-                if t[0] == "module":
-                    use_whole(t[1])
-                    continue
-                _, m, n, rest = t
-                if n in self.module(m).keyed:
-                    uses.append(((m, n), node, rest))
-                todo.append((m, n))
-
-        while True:
-            while todo or exec_todo:
-                while exec_todo:
-                    m = exec_todo.pop()
-                    if m in executed or self.pkg.file(m) is None:
-                        continue
-                    executed.add(m)
-                    info = self.module(m)
-                    exec_todo.extend(_parents(m))
-                    exec_todo.extend(info.executes)
-                    exec_todo.extend(info.stars)
-                    if info.effects:
-                        units.add((m, EFFECTS))
-                        for stmt in info.effects:
-                            add_stmt(m, stmt)
-                    for stmt in info.maybe_effects:
-                        if self._runs_package_code(m, stmt):
-                            todo.extend((m, n) for n in _bound_names(stmt))
-                if not todo:
-                    break
-                m, n = todo.pop()
-                if (m, n) in units or (m, n) in narrowed:
-                    continue
-                info = self.module(m)
-                exec_todo.append(m)
-                key = info.keyed.get(n)
-                if key is not None and key in context and (m, n) not in forced:
-                    narrowed[(m, n)] = set(context[key])
-                    # what building the table calls at import counts (the marker, constructors, ...)
-                    for stmt in info.units[n]:
-                        todo.extend(self.called_units(m, stmt))
-                    continue
-                units.add((m, n))
-                for stmt in info.units[n]:
-                    add_stmt(m, stmt)
-            misuse = self._misuses(uses, narrowed)
-            if misuse - forced:
-                return None, misuse
-            # the selected entries of the dispatch tables: their values, and their package code as roots
-            for tab, keys in narrowed.items():
-                keys |= self._constant_keys(uses, tab)
-                for k in sorted(keys):
-                    if (*tab, k) in described:
-                        continue
-                    try:
-                        text, refs = self._describe_entry(tab, k)
-                    except _Undescribable:
-                        return None, {tab}
-                    described[(*tab, k)] = text
-                    for rm, rn in refs:
-                        if rn == "*":
-                            use_whole(rm)
-                        else:
-                            todo.append((rm, rn))
-            if not todo and not exec_todo:
+    def drain(self):
+        """Execute and visit until nothing is queued."""
+        while self.todo or self.exec_todo:
+            while self.exec_todo:
+                self.execute(self.exec_todo.pop())
+            if not self.todo:
                 break
+            self.visit(*self.todo.pop())
 
+    def select_entries(self) -> set | None:
+        """Describe the selected entries of the narrowed tables and queue their package code as
+        roots; the table whose entry cannot be described (``{table}``), else None."""
+        for tab, keys in self.narrowed.items():
+            keys |= _constant_keys(self.uses, tab)
+            for k in sorted(keys):
+                if (*tab, k) in self.described:
+                    continue
+                try:
+                    text, refs = self.index.describe_entry(tab, k)
+                except _Undescribable:
+                    return {tab}
+                self.described[(*tab, k)] = text
+                for rm, rn in refs:
+                    if rn == "*":
+                        self.use_whole(rm)
+                    else:
+                        self.todo.append((rm, rn))
+        return None
+
+    def result(self) -> Closure:
+        """The :class:`Closure` walked, its digest over the units' normalised text and the entries' descriptions."""
+        index = self.index
         h = hashlib.sha256(SCHEME.encode() + b"\0")
-        for m, n in sorted(units):
+        for m, n in sorted(self.units):
             h.update(f"{m}:{n}\0".encode())
-            stmts = self.module(m).effects if n == EFFECTS else self.module(m).units[n]
+            stmts = index.module(m).effects if n == EFFECTS else index.module(m).units[n]
             for s in stmts:
-                h.update(self.dump(s).encode() + b"\0")
-        for m, n, k in sorted(described):
-            h.update(f"{m}:{n}[{k!r}]\0".encode() + described[(m, n, k)].encode() + b"\0")
-        tables = {tab: tuple(sorted(keys)) for tab, keys in narrowed.items()}
-        return Closure(frozenset(units), tables, frozenset(whole), frozenset(executed), h.hexdigest()[:16]), set()
-
-    @staticmethod
-    def _misuses(uses, narrowed) -> set:
-        """The narrowed tables some used unit does more with than a lookup."""
-        bad = set()
-        for tab, node, rest in uses:
-            if tab in narrowed and _lookup_key(node, rest) is None:
-                bad.add(tab)
-        return bad
-
-    @staticmethod
-    def _constant_keys(uses, tab) -> set:
-        out = set()
-        for t, node, rest in uses:
-            if t == tab:
-                k = _lookup_key(node, rest)
-                if isinstance(k, str) and k != "?":
-                    out.add(k)
-        return out
-
-    def _describe_entry(self, tab, key) -> tuple[str, list]:
-        mod = importlib.import_module(tab[0])
-        table = getattr(mod, tab[1])
-        if not isinstance(table, Mapping):
-            raise _Undescribable(tab)
-        if key not in table:
-            raise KeyError(f"{tab[0]}.{tab[1]} has no entry {key!r}; entries: {sorted(table)}")
-        refs: list = []
-        text = json.dumps(_describe(table[key], refs, self.pkg), sort_keys=True, separators=(",", ":"))
-        return text, refs
+                h.update(index.dump(s).encode() + b"\0")
+        for m, n, k in sorted(self.described):
+            h.update(f"{m}:{n}[{k!r}]\0".encode() + self.described[(m, n, k)].encode() + b"\0")
+        tables = {tab: tuple(sorted(keys)) for tab, keys in self.narrowed.items()}
+        return Closure(
+            frozenset(self.units), tables, frozenset(self.whole), frozenset(self.executed), h.hexdigest()[:16]
+        )
 
 
 def _lookup_key(node, rest):
@@ -862,7 +900,7 @@ def code_hash(roots: Iterable[str], context: Mapping | None = None) -> str:
 
 
 def _stage(stage: str):
-    from rdabs.stages.registry import stage as registered
+    from rdabs.stage_table import stage as registered
 
     return registered(stage)
 

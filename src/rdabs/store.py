@@ -29,7 +29,7 @@ import h5py
 import numpy as np
 
 import rdabs
-from rdabs.stages.registry import STAGES
+from rdabs.stage_table import STAGES
 
 SCHEMA_VERSION = 3
 """2: provenance gained ``recipe`` (and each input record its recipe). 3: models are on their enabled
