@@ -200,6 +200,225 @@ def _bracket(path, k, text: str, what: str) -> tuple[list[float] | None, str]:
     return vals, text[end + 1 :]
 
 
+class _DrnParse:
+    """The streaming state of :func:`read_drn`: the CSR parts of ``P``, the choice layout, the
+    reward vectors, labels and valuations of the lines read so far."""
+
+    def __init__(self, path, h, deadlocks):
+        self.path, self.deadlocks = path, deadlocks
+        self.S, self.mdp = h["nr_states"], h["type"] == "mdp"
+        self.names = h["reward_models"] or []
+        self.indptr, self.cols, self.vals = array("q", [0]), array("q"), array("d")
+        self.row_groups = array("q", [0])
+        self.choice_labels: list[str] = []
+        self.choice_lines = array("q")
+        self.state_rewards: list[list[float] | None] = []
+        self.choice_rewards: list[list[float] | None] = []
+        self.labels: dict[str, list[int]] = {}
+        self.state_names: list = []  # per state: its valuation items, or None
+        self.dead: list[int] = []
+        self.intern: dict[str, str] = {}
+        self.state = -1
+        self.in_choice = False
+        self.state_line = 0
+        self.targets: dict[int, int] = {}
+        self.n_rewards = len(self.names) if self.names else None
+        self.after_state = False
+
+    def close_state(self):
+        """End the current state: close its last choice; a state without a choice is a deadlock."""
+        if self.state < 0:
+            return
+        if self.in_choice:
+            self.indptr.append(len(self.cols))
+        if len(self.choice_labels) == self.row_groups[-1]:
+            if self.deadlocks == "error":
+                raise ModelFileError(
+                    self.path,
+                    self.state_line,
+                    f"state {self.state} has no choice (a deadlock; deadlocks='self_loop' gives it a self-loop)",
+                )
+            self.dead.append(self.state)
+            self.cols.append(self.state)
+            self.vals.append(1.0)
+            self.indptr.append(len(self.cols))
+            self.choice_labels.append("")
+            self.choice_lines.append(self.state_line)
+            self.choice_rewards.append(None)
+        self.row_groups.append(len(self.choice_labels))
+
+    def check_rewards(self, r, k, what):
+        """Every reward bracket has as many values as the first one (or as ``@reward_models`` names)."""
+        if r is None:
+            return
+        if self.n_rewards is None:
+            self.n_rewards = len(r)
+        if len(r) != self.n_rewards:
+            raise ModelFileError(
+                self.path,
+                k,
+                f"{what}: {len(r)} reward value(s), but "
+                + (f"@reward_models names {len(self.names)}" if self.names else f"earlier lines have {self.n_rewards}"),
+            )
+
+    def read(self, lines, k):
+        """Read the lines after ``@model`` (``k``: its line number); the last line number read."""
+        for k, raw in lines:
+            line = raw.strip()
+            if not line:
+                continue
+            if line.startswith("//"):
+                if self.after_state:
+                    items = storm_valuation_items(line[2:])
+                    if items is not None:
+                        self.state_names[-1] = items
+                self.after_state = False
+                continue
+            self.after_state = False
+            if line.startswith("state ") or line == "state":
+                self.read_state(k, line)
+            elif line.startswith("action ") or line == "action":
+                self.read_action(k, line)
+            else:
+                self.read_transition(k, line)
+        self.close_state()
+        return k
+
+    def read_state(self, k, line):
+        """A ``state <id> [state rewards] <labels>`` line."""
+        path = self.path
+        self.close_state()
+        self.in_choice = False
+        self.state += 1
+        state = self.state
+        if state >= self.S:
+            raise ModelFileError(path, k, f"more states than @nr_states = {self.S} declares")
+        rest = line[len("state") :].strip()
+        idx, _, rest = rest.partition(" ")
+        got = parse_index(idx, path, k, "state id")
+        if got != state:
+            raise ModelFileError(path, k, f"state ids must be 0, 1, 2, ... in order: expected {state}, got {got}")
+        if rest.lstrip().startswith(("!", "{")):
+            raise ModelFileError(path, k, f"state {state}: an exit rate or observation (a CTMC, MA or POMDP state)")
+        r, rest = _bracket(path, k, rest, f"state rewards of state {state}")
+        self.check_rewards(r, k, f"state {state}")
+        self.state_rewards.append(r)
+        for m in LABEL.finditer(rest):
+            lab = m.group(1) or m.group(2)
+            self.labels.setdefault(lab, []).append(state)
+        self.state_names.append(None)
+        self.state_line = k
+        self.after_state = True
+        self.targets = {}
+
+    def read_action(self, k, line):
+        """An ``action <label> [choice rewards]`` line: a new choice of the current state."""
+        path, state, choice_labels = self.path, self.state, self.choice_labels
+        if state < 0:
+            raise ModelFileError(path, k, "an action before the first state")
+        if not self.mdp and len(choice_labels) > self.row_groups[-1]:
+            raise ModelFileError(path, k, f"state {state}: a second action in a DTMC (one choice per state)")
+        if self.in_choice:
+            self.indptr.append(len(self.cols))
+        rest = line[len("action") :].strip()
+        label, _, rest = rest.partition(" ")
+        if not label:
+            raise ModelFileError(path, k, f"state {state}: an action without a name")
+        label = "" if label == NOLABEL else label
+        local = len(choice_labels) - self.row_groups[-1]
+        r, rest = _bracket(path, k, rest, f"choice rewards of state {state}, choice {local}")
+        if rest.strip():
+            raise ModelFileError(path, k, f"state {state}, choice {local}: unexpected text {rest.strip()[:30]!r}")
+        self.check_rewards(r, k, f"state {state}, choice {local}")
+        choice_labels.append(self.intern.setdefault(label, label))
+        self.choice_lines.append(k)
+        self.choice_rewards.append(r)
+        self.in_choice = True
+        self.targets = {}
+
+    def read_transition(self, k, line):
+        """A ``target : probability`` line of the current choice (a DTMC state's only choice may have no action line)."""
+        path, state, choice_labels = self.path, self.state, self.choice_labels
+        if state < 0:
+            raise ModelFileError(path, k, f"unexpected line {line[:40]!r} before the first state")
+        if not self.in_choice:
+            if self.mdp:
+                raise ModelFileError(path, k, f"state {state}: a transition before any action line")
+            if len(choice_labels) == self.row_groups[-1]:  # a DTMC state without an action line
+                choice_labels.append("")
+                self.choice_lines.append(k)
+                self.choice_rewards.append(None)
+                self.in_choice = True
+        tgt, colon, val = line.partition(":")
+        if not colon:
+            raise ModelFileError(path, k, f"a transition is 'target : probability'; got {line[:40]!r}")
+        local = len(choice_labels) - 1 - self.row_groups[-1]
+        j = parse_index(tgt.strip(), path, k, f"target state of state {state}, choice {local}", self.S)
+        targets = self.targets
+        if j in targets:
+            raise ModelFileError(
+                path,
+                k,
+                f"state {state}, choice {local}: a second transition to state {j} (first on line {targets[j]})",
+            )
+        targets[j] = k
+        p = parse_number(val.strip(), path, k, f"probability of state {state}, choice {local} to state {j}")
+        if p < 0:
+            raise ModelFileError(path, k, f"state {state}, choice {local}: probability of state {j} is negative")
+        if p > 0:
+            self.cols.append(j)
+            self.vals.append(p)
+
+
+def _drn_transition_matrix(parse: _DrnParse) -> sp.csr_array:
+    """``P`` (choices x states) from the CSR parts read, indices sorted."""
+    P = sp.csr_array(
+        (
+            np.frombuffer(parse.vals, dtype=np.float64).copy(),
+            np.frombuffer(parse.cols, dtype=np.int64).copy(),
+            np.frombuffer(parse.indptr, dtype=np.int64).copy(),
+        ),
+        shape=(len(parse.choice_labels), parse.S),
+    )
+    P.sort_indices()
+    return P
+
+
+def _drn_reward_structures(parse: _DrnParse) -> dict:
+    """The reward structures (``rew<i>`` where ``@reward_models`` names none): a state part if
+    some state line carries rewards, a choice part if some action line does."""
+    names, state_rewards, choice_rewards = parse.names, parse.state_rewards, parse.choice_rewards
+    R = parse.n_rewards or 0
+    rnames = [names[i] if i < len(names) and names[i] else f"rew{i}" for i in range(R)]
+    rewards = {}
+    for i, name in enumerate(rnames):
+        st = (
+            np.array([0.0 if r is None else r[i] for r in state_rewards])
+            if any(r is not None for r in state_rewards)
+            else None
+        )
+        ch = (
+            np.array([0.0 if r is None else r[i] for r in choice_rewards])
+            if any(r is not None for r in choice_rewards)
+            else None
+        )
+        rewards[name] = RewardStructure(state=st, choice=ch)
+    return rewards
+
+
+def _drn_label_sets(parse: _DrnParse) -> dict:
+    """Label -> Boolean state vector; the deadlock states (given self-loops) labelled ``deadlock``."""
+    S, dead = parse.S, parse.dead
+    label_sets = {}
+    for lab, states in parse.labels.items():
+        v = np.zeros(S, dtype=bool)
+        v[states] = True
+        label_sets[lab] = v
+    if dead:
+        label_sets.setdefault("deadlock", np.zeros(S, dtype=bool))[dead] = True
+    return label_sets
+
+
 def read_drn(
     path, *, max_bytes: int | None = None, deadlocks: str = "error", duplicate_labels: str = "error"
 ) -> LabelledModel:
@@ -228,152 +447,14 @@ def read_drn(
     path = check_file(path, max_bytes)
     h, lines, k_model = _header(path)
     S, n_declared, mdp = h["nr_states"], h["nr_choices"], h["type"] == "mdp"
-    names = h["reward_models"] or []
-    indptr, cols, vals = array("q", [0]), array("q"), array("d")
-    row_groups = array("q", [0])
-    choice_labels: list[str] = []
-    choice_lines = array("q")
-    state_rewards: list[list[float] | None] = []
-    choice_rewards: list[list[float] | None] = []
-    labels: dict[str, list[int]] = {}
-    state_names: list = []  # per state: its valuation items, or None
-    dead: list[int] = []
-    intern: dict[str, str] = {}
-    state = -1
-    in_choice = False
-    state_line = 0
-    targets: dict[int, int] = {}
-    n_rewards = len(names) if names else None
-    after_state = False
-
-    def close_state():
-        if state < 0:
-            return
-        if in_choice:
-            indptr.append(len(cols))
-        if len(choice_labels) == row_groups[-1]:
-            if deadlocks == "error":
-                raise ModelFileError(
-                    path,
-                    state_line,
-                    f"state {state} has no choice (a deadlock; deadlocks='self_loop' gives it a self-loop)",
-                )
-            dead.append(state)
-            cols.append(state)
-            vals.append(1.0)
-            indptr.append(len(cols))
-            choice_labels.append("")
-            choice_lines.append(state_line)
-            choice_rewards.append(None)
-        row_groups.append(len(choice_labels))
-
-    def check_rewards(r, k, what):
-        nonlocal n_rewards
-        if r is None:
-            return
-        if n_rewards is None:
-            n_rewards = len(r)
-        if len(r) != n_rewards:
-            raise ModelFileError(
-                path,
-                k,
-                f"{what}: {len(r)} reward value(s), but "
-                + (f"@reward_models names {len(names)}" if names else f"earlier lines have {n_rewards}"),
-            )
-
-    k = k_model
-    for k, raw in lines:
-        line = raw.strip()
-        if not line:
-            continue
-        if line.startswith("//"):
-            if after_state:
-                items = storm_valuation_items(line[2:])
-                if items is not None:
-                    state_names[-1] = items
-            after_state = False
-            continue
-        after_state = False
-        if line.startswith("state ") or line == "state":
-            close_state()
-            in_choice = False
-            state += 1
-            if state >= S:
-                raise ModelFileError(path, k, f"more states than @nr_states = {S} declares")
-            rest = line[len("state") :].strip()
-            idx, _, rest = rest.partition(" ")
-            got = parse_index(idx, path, k, "state id")
-            if got != state:
-                raise ModelFileError(path, k, f"state ids must be 0, 1, 2, ... in order: expected {state}, got {got}")
-            if rest.lstrip().startswith(("!", "{")):
-                raise ModelFileError(path, k, f"state {state}: an exit rate or observation (a CTMC, MA or POMDP state)")
-            r, rest = _bracket(path, k, rest, f"state rewards of state {state}")
-            check_rewards(r, k, f"state {state}")
-            state_rewards.append(r)
-            for m in LABEL.finditer(rest):
-                lab = m.group(1) or m.group(2)
-                labels.setdefault(lab, []).append(state)
-            state_names.append(None)
-            state_line = k
-            after_state = True
-            targets = {}
-        elif line.startswith("action ") or line == "action":
-            if state < 0:
-                raise ModelFileError(path, k, "an action before the first state")
-            if not mdp and len(choice_labels) > row_groups[-1]:
-                raise ModelFileError(path, k, f"state {state}: a second action in a DTMC (one choice per state)")
-            if in_choice:
-                indptr.append(len(cols))
-            rest = line[len("action") :].strip()
-            label, _, rest = rest.partition(" ")
-            if not label:
-                raise ModelFileError(path, k, f"state {state}: an action without a name")
-            label = "" if label == NOLABEL else label
-            local = len(choice_labels) - row_groups[-1]
-            r, rest = _bracket(path, k, rest, f"choice rewards of state {state}, choice {local}")
-            if rest.strip():
-                raise ModelFileError(path, k, f"state {state}, choice {local}: unexpected text {rest.strip()[:30]!r}")
-            check_rewards(r, k, f"state {state}, choice {local}")
-            choice_labels.append(intern.setdefault(label, label))
-            choice_lines.append(k)
-            choice_rewards.append(r)
-            in_choice = True
-            targets = {}
-        else:
-            if state < 0:
-                raise ModelFileError(path, k, f"unexpected line {line[:40]!r} before the first state")
-            if not in_choice:
-                if mdp:
-                    raise ModelFileError(path, k, f"state {state}: a transition before any action line")
-                if len(choice_labels) == row_groups[-1]:  # a DTMC state without an action line
-                    choice_labels.append("")
-                    choice_lines.append(k)
-                    choice_rewards.append(None)
-                    in_choice = True
-            tgt, colon, val = line.partition(":")
-            if not colon:
-                raise ModelFileError(path, k, f"a transition is 'target : probability'; got {line[:40]!r}")
-            local = len(choice_labels) - 1 - row_groups[-1]
-            j = parse_index(tgt.strip(), path, k, f"target state of state {state}, choice {local}", S)
-            if j in targets:
-                raise ModelFileError(
-                    path,
-                    k,
-                    f"state {state}, choice {local}: a second transition to state {j} (first on line {targets[j]})",
-                )
-            targets[j] = k
-            p = parse_number(val.strip(), path, k, f"probability of state {state}, choice {local} to state {j}")
-            if p < 0:
-                raise ModelFileError(path, k, f"state {state}, choice {local}: probability of state {j} is negative")
-            if p > 0:
-                cols.append(j)
-                vals.append(p)
-    close_state()
+    parse = _DrnParse(path, h, deadlocks)
+    k = parse.read(lines, k_model)
+    state, dead = parse.state, parse.dead
     if state + 1 != S:
         raise ModelFileError(
             path, k, f"@nr_states declares {S} states but the file has {state + 1} (a truncated file?)"
         )
-    n = len(choice_labels)
+    n = len(parse.choice_labels)
     if mdp and n_declared is not None and n - len(dead) != n_declared:
         raise ModelFileError(
             path,
@@ -381,39 +462,18 @@ def read_drn(
             f"@nr_choices declares {n_declared} choices but the file has {n - len(dead)}"
             + (" (a truncated file?)" if n - len(dead) < n_declared else ""),
         )
-    P = sp.csr_array(
-        (
-            np.frombuffer(vals, dtype=np.float64).copy(),
-            np.frombuffer(cols, dtype=np.int64).copy(),
-            np.frombuffer(indptr, dtype=np.int64).copy(),
-        ),
-        shape=(n, S),
-    )
-    P.sort_indices()
-    R = n_rewards or 0
-    rnames = [names[i] if i < len(names) and names[i] else f"rew{i}" for i in range(R)]
-    rewards = {}
-    for i, name in enumerate(rnames):
-        st = (
-            np.array([0.0 if r is None else r[i] for r in state_rewards])
-            if any(r is not None for r in state_rewards)
-            else None
-        )
-        ch = (
-            np.array([0.0 if r is None else r[i] for r in choice_rewards])
-            if any(r is not None for r in choice_rewards)
-            else None
-        )
-        rewards[name] = RewardStructure(state=st, choice=ch)
-    label_sets = {}
-    for lab, states in labels.items():
-        v = np.zeros(S, dtype=bool)
-        v[states] = True
-        label_sets[lab] = v
-    if dead:
-        label_sets.setdefault("deadlock", np.zeros(S, dtype=bool))[dead] = True
+    return _drn_model(path, h, parse, duplicate_labels)
+
+
+def _drn_model(path, h, parse: _DrnParse, duplicate_labels: str) -> LabelledModel:
+    """The :class:`~rdabs.formats.LabelledModel` of a parsed DRN file; a validation problem
+    becomes a :class:`~rdabs.formats.ModelFileError` naming the choice's line (with a hint)."""
+    P = _drn_transition_matrix(parse)
+    rewards = _drn_reward_structures(parse)
+    label_sets = _drn_label_sets(parse)
     init = label_sets.pop("init", None)
-    valuations = storm_valuations_to_names(state_names)
+    valuations = storm_valuations_to_names(parse.state_names)
+    row_groups, choice_labels, dead = parse.row_groups, parse.choice_labels, parse.dead
     rg_arr = np.frombuffer(row_groups, dtype=np.int64).copy()
     if duplicate_labels == "index":
         try:
@@ -441,7 +501,7 @@ def read_drn(
             },
         )
     except ModelValidationError as e:
-        line = int(choice_lines[e.choice]) if e.choice is not None else 0
+        line = int(parse.choice_lines[e.choice]) if e.choice is not None else 0
         hint = ""
         if "same action label" in e.problem:
             hint = " (duplicate_labels='index' renames such choices by their index in the state)"
