@@ -201,10 +201,27 @@ class _Transitions:
         self.deadlocks: list[int] = []
         self.zeros: set[tuple[int, int]] = set()  # (choice, target) listed with probability 0
 
+    def close_states(self, path: Path, deadlocks: str, frm: int, upto: int, line: int):
+        """States ``frm .. upto-1`` have no transition: deadlocks (an error, or one self-loop choice each)."""
+        for d in range(frm, upto):
+            if deadlocks == "error":
+                raise ModelFileError(
+                    path,
+                    line,
+                    f"state {d} has no transition (a deadlock; deadlocks='self_loop' gives it a self-loop)",
+                )
+            self.deadlocks.append(d)
+            self.cols.append(d)
+            self.vals.append(1.0)
+            self.indptr.append(len(self.cols))
+            self.labels.append("")
+            self.lines.append(0)
+            self.row_groups.append(len(self.labels))
 
-def _read_tra(path: Path, deadlocks: str):
-    """``(model_type, dialect, S, _Transitions)``."""
-    lines = numbered_lines(path)
+
+def _tra_dialect(path: Path, lines):
+    """``(line number, dialect, model_type, header counts or None, S or None)`` from the first data
+    line of a ``.tra`` file: PRISM's starts with the counts, Storm's names the model type."""
     k0, first = _first_data_line(path, lines)
     tokens = first.split()
     if INDEX.fullmatch(tokens[0]):
@@ -215,6 +232,62 @@ def _read_tra(path: Path, deadlocks: str):
         dialect = "storm"
         model_type = _hint_type(path, k0, tokens[0].lower(), tokens)
         counts, S = None, None
+    return k0, dialect, model_type, counts, S
+
+
+def _tra_fields(path: Path, k: int, line: str, tok: list, mdp: bool, dialect: str, S):
+    """``(source s, choice c, target j, probability text, action label)`` of one transition line
+    (``i k j x [a]`` of an MDP, ``i j x [a]`` of a DTMC, whose labels are not kept)."""
+    if tok[0] == "-":
+        raise ModelFileError(path, k, "an initial-state line '- ...' (a POMDP file): only DTMC and MDP files are read")
+    if mdp:
+        if len(tok) not in (4, 5):
+            raise ModelFileError(
+                path,
+                k,
+                f"an MDP transition line is 'i k j x' or 'i k j x a'; got {len(tok)} fields {line.strip()!r}",
+            )
+        s = parse_index(tok[0], path, k, "source state", S)
+        c = parse_index(tok[1], path, k, f"choice index of state {s}")
+        j = parse_index(tok[2], path, k, "target state", S)
+        xs, a = tok[3], (tok[4] if len(tok) == 5 else "")
+    else:
+        if len(tok) not in (3, 4):
+            raise ModelFileError(
+                path, k, f"a DTMC transition line is 'i j x' or 'i j x a'; got {len(tok)} fields {line.strip()!r}"
+            )
+        if len(tok) == 4 and DECIMAL.fullmatch(tok[3]):
+            raise ModelFileError(
+                path,
+                k,
+                f"{line.strip()!r} has a choice column ('i k j x' is an MDP line) but the file is a Markov chain "
+                + ("(its header has 2 counts)" if dialect == "prism" else "(its first line says dtmc)"),
+            )
+        s = parse_index(tok[0], path, k, "source state", S)
+        c = 0
+        j = parse_index(tok[1], path, k, "target state", S)
+        xs, a = tok[2], ""  # a DTMC's per-transition action labels are not kept
+    return s, c, j, xs, a
+
+
+def _check_tra_counts(path: Path, k0: int, counts, mdp: bool, n_lines: int, t: _Transitions):
+    """The choices and transitions a PRISM ``.tra`` header declares are those the file has."""
+    declared = {"transitions": counts[-1], "choices": counts[1] if mdp else None}
+    found = {"transitions": n_lines, "choices": len(t.labels) - len(t.deadlocks)}
+    for what in ("choices", "transitions") if mdp else ("transitions",):
+        if declared[what] != found[what]:
+            raise ModelFileError(
+                path,
+                k0,
+                f"the header declares {declared[what]} {what} but the file has {found[what]} "
+                + ("(a truncated file?)" if found[what] < declared[what] else ""),
+            )
+
+
+def _read_tra(path: Path, deadlocks: str):
+    """``(model_type, dialect, S, _Transitions)``."""
+    lines = numbered_lines(path)
+    k0, dialect, model_type, counts, S = _tra_dialect(path, lines)
     mdp = model_type == "mdp"
     t = _Transitions()
     intern: dict[str, str] = {}
@@ -223,60 +296,12 @@ def _read_tra(path: Path, deadlocks: str):
     label = None
     n_lines = 0
     top = -1  # largest state index seen (storm dialect: S = top + 1)
-
-    def close_states(frm: int, upto: int, line: int):
-        # states frm .. upto-1 have no transition: deadlocks
-        for d in range(frm, upto):
-            if deadlocks == "error":
-                raise ModelFileError(
-                    path,
-                    line,
-                    f"state {d} has no transition (a deadlock; deadlocks='self_loop' gives it a self-loop)",
-                )
-            t.deadlocks.append(d)
-            t.cols.append(d)
-            t.vals.append(1.0)
-            t.indptr.append(len(t.cols))
-            t.labels.append("")
-            t.lines.append(0)
-            t.row_groups.append(len(t.labels))
-
     for k, line in lines:
         tok = line.split()
         if not tok or _is_comment(line):
             continue
         n_lines += 1
-        if tok[0] == "-":
-            raise ModelFileError(
-                path, k, "an initial-state line '- ...' (a POMDP file): only DTMC and MDP files are read"
-            )
-        if mdp:
-            if len(tok) not in (4, 5):
-                raise ModelFileError(
-                    path,
-                    k,
-                    f"an MDP transition line is 'i k j x' or 'i k j x a'; got {len(tok)} fields {line.strip()!r}",
-                )
-            s = parse_index(tok[0], path, k, "source state", S)
-            c = parse_index(tok[1], path, k, f"choice index of state {s}")
-            j = parse_index(tok[2], path, k, "target state", S)
-            xs, a = tok[3], (tok[4] if len(tok) == 5 else "")
-        else:
-            if len(tok) not in (3, 4):
-                raise ModelFileError(
-                    path, k, f"a DTMC transition line is 'i j x' or 'i j x a'; got {len(tok)} fields {line.strip()!r}"
-                )
-            if len(tok) == 4 and DECIMAL.fullmatch(tok[3]):
-                raise ModelFileError(
-                    path,
-                    k,
-                    f"{line.strip()!r} has a choice column ('i k j x' is an MDP line) but the file is a Markov chain "
-                    + ("(its header has 2 counts)" if dialect == "prism" else "(its first line says dtmc)"),
-                )
-            s = parse_index(tok[0], path, k, "source state", S)
-            c = 0
-            j = parse_index(tok[1], path, k, "target state", S)
-            xs, a = tok[2], ""  # a DTMC's per-transition action labels are not kept
+        s, c, j, xs, a = _tra_fields(path, k, line, tok, mdp, dialect, S)
         if s < last_s:
             raise ModelFileError(path, k, f"source states out of order: state {s} after state {last_s}")
         new_choice = False
@@ -286,7 +311,7 @@ def _read_tra(path: Path, deadlocks: str):
             if last_s >= 0:
                 t.indptr.append(len(t.cols))  # close the last choice and state
                 t.row_groups.append(len(t.labels))
-            close_states(last_s + 1, s, k)
+            t.close_states(path, deadlocks, last_s + 1, s, k)
             last_s, last_k, new_choice = s, 0, True
         elif c != last_k:
             if c != last_k + 1:
@@ -330,18 +355,9 @@ def _read_tra(path: Path, deadlocks: str):
     end = k
     if dialect == "storm":
         S = top + 1
-    close_states(last_s + 1, S, end)
+    t.close_states(path, deadlocks, last_s + 1, S, end)
     if dialect == "prism":
-        declared = {"transitions": counts[-1], "choices": counts[1] if mdp else None}
-        found = {"transitions": n_lines, "choices": len(t.labels) - len(t.deadlocks)}
-        for what in ("choices", "transitions") if mdp else ("transitions",):
-            if declared[what] != found[what]:
-                raise ModelFileError(
-                    path,
-                    k0,
-                    f"the header declares {declared[what]} {what} but the file has {found[what]} "
-                    + ("(a truncated file?)" if found[what] < declared[what] else ""),
-                )
+        _check_tra_counts(path, k0, counts, mdp, n_lines, t)
     return model_type, dialect, S, t
 
 
@@ -738,51 +754,12 @@ def read_explicit(
         "trew": [check_file(p, max_bytes) for p in _as_list(trew)],
     }
     model_type, dialect, S, t = _read_tra(tra_path, deadlocks)
-    indptr = np.frombuffer(t.indptr, dtype=np.int64).copy()
-    P = sp.csr_array(
-        (np.frombuffer(t.vals, dtype=np.float64).copy(), np.frombuffer(t.cols, dtype=np.int64).copy(), indptr),
-        shape=(len(t.labels), S),
-    )
-    P.sort_indices()
+    P = _tra_matrix(t, S)
     row_groups = np.frombuffer(t.row_groups, dtype=np.int64).copy()
-    choice_labels = tuple(t.labels)
-    if paths["chlab"] is not None:
-        if any(choice_labels):
-            raise ModelFileError(paths["chlab"], 0, "the transitions file already labels its choices")
-        choice_labels = read_storm_choice_labels(paths["chlab"], row_groups)
-    if duplicate_labels == "index":
-        try:
-            choice_labels = rename_duplicate_labels(row_groups, choice_labels)
-        except ModelValidationError as e:
-            raise ModelFileError(tra_path, 0, e.problem) from None
-    labels, init = {}, None
-    if paths["lab"] is not None:
-        labels, init = _read_labels(paths["lab"], S)
-    if t.deadlocks:
-        dl = labels.setdefault("deadlock", np.zeros(S, dtype=bool))
-        dl[t.deadlocks] = True
+    choice_labels = _explicit_choice_labels(t, paths["chlab"], row_groups, tra_path, duplicate_labels)
+    labels, init = _explicit_labels(paths["lab"], S, t.deadlocks)
     state_names = None if paths["sta"] is None else _read_sta(paths["sta"], S)
-    parts: dict[str, dict] = {}
-    for kind, files in (("state", paths["srew"]), ("choice", paths["trew"])):
-        for p in files:
-            if kind == "state":
-                name, arr = _read_srew(p, dialect, S)
-            else:
-                name, arr = _read_trew(p, dialect, model_type, row_groups, P, t.zeros)
-            name = reward_name_from_file(p) if name is None else name
-            slot = parts.setdefault(name, {})
-            if kind in slot:
-                raise ModelFileError(
-                    p, 0, f"a second {kind} reward file for reward structure {name!r} ({slot[kind][0]})"
-                )
-            slot[kind] = (p, arr)
-    rewards = {
-        name: RewardStructure(
-            state=slot["state"][1] if "state" in slot else None,
-            choice=slot["choice"][1] if "choice" in slot else None,
-        )
-        for name, slot in parts.items()
-    }
+    rewards = _explicit_rewards(paths, dialect, model_type, S, row_groups, P, t.zeros)
     meta = {
         "format": "explicit",
         "dialect": dialect,
@@ -811,6 +788,70 @@ def read_explicit(
         if "same action label" in e.problem:
             hint = " (duplicate_labels='index' renames such choices by their index in the state)"
         raise ModelFileError(tra_path, line, e.problem + hint) from None
+
+
+def _explicit_labels(lab, S: int, deadlock_states: list) -> tuple[dict, np.ndarray | None]:
+    """``(labels, initial states or None)`` of the ``.lab`` file, the deadlock states labelled ``deadlock``."""
+    labels, init = {}, None
+    if lab is not None:
+        labels, init = _read_labels(lab, S)
+    if deadlock_states:
+        dl = labels.setdefault("deadlock", np.zeros(S, dtype=bool))
+        dl[deadlock_states] = True
+    return labels, init
+
+
+def _tra_matrix(t: _Transitions, S: int) -> sp.csr_array:
+    """``P`` (choices x states) from the transitions read, indices sorted."""
+    indptr = np.frombuffer(t.indptr, dtype=np.int64).copy()
+    P = sp.csr_array(
+        (np.frombuffer(t.vals, dtype=np.float64).copy(), np.frombuffer(t.cols, dtype=np.int64).copy(), indptr),
+        shape=(len(t.labels), S),
+    )
+    P.sort_indices()
+    return P
+
+
+def _explicit_choice_labels(t: _Transitions, chlab, row_groups, tra_path, duplicate_labels: str) -> tuple:
+    """The choice labels: the ``.tra`` file's, or a Storm choice-labelling file's; duplicates in a
+    state renamed by their index where ``duplicate_labels="index"``."""
+    choice_labels = tuple(t.labels)
+    if chlab is not None:
+        if any(choice_labels):
+            raise ModelFileError(chlab, 0, "the transitions file already labels its choices")
+        choice_labels = read_storm_choice_labels(chlab, row_groups)
+    if duplicate_labels == "index":
+        try:
+            choice_labels = rename_duplicate_labels(row_groups, choice_labels)
+        except ModelValidationError as e:
+            raise ModelFileError(tra_path, 0, e.problem) from None
+    return choice_labels
+
+
+def _explicit_rewards(paths: dict, dialect: str, model_type: str, S: int, row_groups, P, zeros) -> dict:
+    """The reward structures of the state and transition reward files, by name (one state and one
+    transition file at most per structure)."""
+    parts: dict[str, dict] = {}
+    for kind, files in (("state", paths["srew"]), ("choice", paths["trew"])):
+        for p in files:
+            if kind == "state":
+                name, arr = _read_srew(p, dialect, S)
+            else:
+                name, arr = _read_trew(p, dialect, model_type, row_groups, P, zeros)
+            name = reward_name_from_file(p) if name is None else name
+            slot = parts.setdefault(name, {})
+            if kind in slot:
+                raise ModelFileError(
+                    p, 0, f"a second {kind} reward file for reward structure {name!r} ({slot[kind][0]})"
+                )
+            slot[kind] = (p, arr)
+    return {
+        name: RewardStructure(
+            state=slot["state"][1] if "state" in slot else None,
+            choice=slot["choice"][1] if "choice" in slot else None,
+        )
+        for name, slot in parts.items()
+    }
 
 
 # ------------------------------------------------------------------------------------------------
@@ -863,11 +904,43 @@ def write_explicit(model: LabelledModel, stem, *, dialect: str = "prism") -> dic
     stem.parent.mkdir(parents=True, exist_ok=True)
     out = {"tra": Path(f"{stem}.tra"), "lab": Path(f"{stem}.lab"), "srew": [], "trew": [], "sta": None, "chlab": None}
     mdp = model.model_type == "mdp"
-    P, rg = model.P, model.row_groups
-    S, n = model.n_states, model.n_choices
+    rg = model.row_groups
+    n = model.n_choices
     local = np.arange(n) - np.repeat(rg[:-1], np.diff(rg))
-    cs = model.choice_state
-    with open(out["tra"], "w") as fh:
+    _write_tra(model, out["tra"], dialect, local)
+    _write_lab(model, out["lab"], dialect)
+    structures = list(model.rewards.items())
+    if dialect == "storm":
+        structures = structures[:1]
+    for i, (name, r) in enumerate(structures, 1):
+        suffix = "" if len(structures) == 1 else str(i)
+        srew, trew = (f"{stem}{suffix}.srew", f"{stem}{suffix}.trew")
+        if dialect == "storm":
+            srew, trew = (f"{stem}.{name}.state.rew", f"{stem}.{name}.trans.rew")
+        storm_skip = dialect == "storm"  # Storm cannot read an empty file: an all-zero part is not written
+        if r.state is not None and not (storm_skip and not r.state.any()):
+            out["srew"].append(_write_srew(model, Path(srew), dialect, name, r.state))
+        if r.choice is not None and not (storm_skip and not r.choice.any()):
+            out["trew"].append(_write_trew(model, Path(trew), dialect, name, r.choice, local))
+    if model.state_names is not None:
+        out["sta"] = Path(f"{stem}.sta")
+        vals = [parse_valuation(x) for x in model.state_names]
+        with open(out["sta"], "w") as fh:
+            fh.write("(" + ",".join(v for v, _ in vals[0]) + ")\n")
+            for s, v in enumerate(vals):
+                fh.write(f"{s}:(" + ",".join(x for _, x in v) + ")\n")
+    if dialect == "storm" and mdp and any(model.choice_labels):
+        out["chlab"] = Path(f"{stem}.chlab")
+        _write_chlab(model, out["chlab"], local)
+    return out
+
+
+def _write_tra(model: LabelledModel, path: Path, dialect: str, local):
+    """The ``.tra`` file: a counts header (PRISM) or the model type (Storm), then one line per
+    transition ``s [k] j p [a]`` (``local``: each choice's index within its state)."""
+    mdp = model.model_type == "mdp"
+    P, S, n, cs = model.P, model.n_states, model.n_choices, model.choice_state
+    with open(path, "w") as fh:
         if dialect == "prism":
             fh.write(f"{S} {n} {P.nnz}\n" if mdp else f"{S} {P.nnz}\n")
         else:
@@ -877,7 +950,12 @@ def write_explicit(model: LabelledModel, stem, *, dialect: str = "prism") -> dic
             tail = f" {model.choice_labels[x]}" if mdp and model.choice_labels[x] and dialect == "prism" else ""
             for k in range(P.indptr[x], P.indptr[x + 1]):
                 fh.write(f"{head}{P.indices[k]} {format_number(P.data[k])}{tail}\n")
-    with open(out["lab"], "w") as fh:
+
+
+def _write_lab(model: LabelledModel, path: Path, dialect: str):
+    """The ``.lab`` file: ``init`` and the labels, declared PRISM's way or Storm's (``#DECLARATION``)."""
+    S = model.n_states
+    with open(path, "w") as fh:
         names = ["init"] + list(model.labels)
         sets = [np.isin(np.arange(S), model.initial_states)] + [model.labels[k] for k in model.labels]
         if dialect == "prism":
@@ -892,54 +970,48 @@ def write_explicit(model: LabelledModel, stem, *, dialect: str = "prism") -> dic
                 labs = [nm for i, nm in enumerate(names) if sets[i][s]]
                 if labs:
                     fh.write(f"{s} {' '.join(labs)}\n")
-    structures = list(model.rewards.items())
-    if dialect == "storm":
-        structures = structures[:1]
-    for i, (name, r) in enumerate(structures, 1):
-        suffix = "" if len(structures) == 1 else str(i)
-        srew, trew = (f"{stem}{suffix}.srew", f"{stem}{suffix}.trew")
-        if dialect == "storm":
-            srew, trew = (f"{stem}.{name}.state.rew", f"{stem}.{name}.trans.rew")
-        storm_skip = dialect == "storm"  # Storm cannot read an empty file: an all-zero part is not written
-        if r.state is not None and not (storm_skip and not r.state.any()):
-            p = Path(srew)
-            nz = np.flatnonzero(r.state)
-            with open(p, "w") as fh:
-                if dialect == "prism":
-                    fh.write(f'# Reward structure "{name}"\n# State rewards\n{S} {nz.size}\n')
-                for s in nz:
-                    fh.write(f"{s} {format_number(r.state[s])}\n")
-            out["srew"].append(p)
-        if r.choice is not None and not (storm_skip and not r.choice.any()):
-            p = Path(trew)
-            nz = np.flatnonzero(r.choice)
-            m = int(np.diff(P.indptr)[nz].sum())
-            with open(p, "w") as fh:
-                if dialect == "prism":
-                    fh.write(f'# Reward structure "{name}"\n# Transition rewards\n')
-                    fh.write(f"{S} {n} {m}\n" if mdp else f"{S} {m}\n")
-                for x in nz:
-                    head = f"{cs[x]} {local[x]} " if mdp else f"{cs[x]} "
-                    v = format_number(r.choice[x])
-                    for k in range(P.indptr[x], P.indptr[x + 1]):
-                        fh.write(f"{head}{P.indices[k]} {v}\n")
-            out["trew"].append(p)
-    if model.state_names is not None:
-        out["sta"] = Path(f"{stem}.sta")
-        vals = [parse_valuation(x) for x in model.state_names]
-        with open(out["sta"], "w") as fh:
-            fh.write("(" + ",".join(v for v, _ in vals[0]) + ")\n")
-            for s, v in enumerate(vals):
-                fh.write(f"{s}:(" + ",".join(x for _, x in v) + ")\n")
-    if dialect == "storm" and mdp and any(model.choice_labels):
-        out["chlab"] = Path(f"{stem}.chlab")
-        used = list(dict.fromkeys(a for a in model.choice_labels if a))
-        with open(out["chlab"], "w") as fh:
-            fh.write("#DECLARATION\n" + " ".join(used) + "\n#END\n")
-            for x in range(n):
-                if model.choice_labels[x]:
-                    fh.write(f"{cs[x]} {local[x]} {model.choice_labels[x]}\n")
-    return out
+
+
+def _write_srew(model: LabelledModel, p: Path, dialect: str, name: str, state) -> Path:
+    """A state reward file of structure ``name`` (its nonzero entries); returns its path."""
+    S = model.n_states
+    nz = np.flatnonzero(state)
+    with open(p, "w") as fh:
+        if dialect == "prism":
+            fh.write(f'# Reward structure "{name}"\n# State rewards\n{S} {nz.size}\n')
+        for s in nz:
+            fh.write(f"{s} {format_number(state[s])}\n")
+    return p
+
+
+def _write_trew(model: LabelledModel, p: Path, dialect: str, name: str, choice, local) -> Path:
+    """A transition reward file of structure ``name``: each nonzero choice reward on every
+    transition of its choice (so that it reads back exactly); returns its path."""
+    mdp = model.model_type == "mdp"
+    P, S, n, cs = model.P, model.n_states, model.n_choices, model.choice_state
+    nz = np.flatnonzero(choice)
+    m = int(np.diff(P.indptr)[nz].sum())
+    with open(p, "w") as fh:
+        if dialect == "prism":
+            fh.write(f'# Reward structure "{name}"\n# Transition rewards\n')
+            fh.write(f"{S} {n} {m}\n" if mdp else f"{S} {m}\n")
+        for x in nz:
+            head = f"{cs[x]} {local[x]} " if mdp else f"{cs[x]} "
+            v = format_number(choice[x])
+            for k in range(P.indptr[x], P.indptr[x + 1]):
+                fh.write(f"{head}{P.indices[k]} {v}\n")
+    return p
+
+
+def _write_chlab(model: LabelledModel, path: Path, local):
+    """Storm's choice-labelling file: the labels used, then ``s k label`` per labelled choice."""
+    cs = model.choice_state
+    used = list(dict.fromkeys(a for a in model.choice_labels if a))
+    with open(path, "w") as fh:
+        fh.write("#DECLARATION\n" + " ".join(used) + "\n#END\n")
+        for x in range(model.n_choices):
+            if model.choice_labels[x]:
+                fh.write(f"{cs[x]} {local[x]} {model.choice_labels[x]}\n")
 
 
 def read_storm_choice_labels(path, row_groups: np.ndarray) -> tuple[str, ...]:
