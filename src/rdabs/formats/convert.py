@@ -201,6 +201,67 @@ def choice_rewards(model: LabelledModel, reward=None) -> tuple[np.ndarray, str]:
     return np.asarray(R, dtype=np.float64), rule
 
 
+def _kept_choices(model: LabelledModel, absorbed: np.ndarray):
+    """``(row_groups, owner, source, label)`` of the kept choices of each state, an absorbed state's
+    replaced by one self-loop (source -1, label "")."""
+    S, rg = model.n_states, model.row_groups
+    cs = model.choice_state
+    keep = ~absorbed[cs]
+    sizes = np.where(absorbed, 1, np.diff(rg))
+    new_rg = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    n = int(new_rg[-1])
+    source = np.full(n, -1, dtype=np.int64)
+    owner = np.repeat(np.arange(S), sizes)
+    kept_rows = np.flatnonzero(~absorbed[owner])
+    source[kept_rows] = np.flatnonzero(keep)
+    labels_src = np.asarray(model.choice_labels, dtype=object)
+    lab = np.where(source >= 0, labels_src[np.maximum(source, 0)], "")
+    return new_rg, owner, source, lab
+
+
+def _choice_actions(model: LabelledModel, lab, owner, n: int, unlabelled: str, action_order):
+    """``(choice_action, action_names, order)``: each choice's action index (the empty label
+    first, named ``unlabelled``), and the choice order by state, then action."""
+    if model.model_type == "dtmc":
+        action_names = (unlabelled,)
+        action = np.zeros(n, dtype=np.int64)
+        order = np.arange(n)
+        return action, action_names, order
+    used = list(dict.fromkeys(lab.tolist()))
+    if action_order is not None:
+        rank = {a: i for i, a in enumerate(action_order)}
+        used.sort(key=lambda a: rank.get(a, len(rank)))  # stable: unlisted labels by first appearance
+    if "" in used:
+        used.remove("")
+        used.insert(0, "")
+        if unlabelled in used:
+            raise ValueError(
+                f"an action is named {unlabelled!r}, the name given to unlabelled choices; pass another 'unlabelled'"
+            )
+    index = {a: i for i, a in enumerate(used)}
+    action = np.array([index[a] for a in lab.tolist()], dtype=np.int64)
+    action_names = tuple(unlabelled if a == "" else a for a in used)
+    order = np.lexsort((action, owner))  # by state, then action (unique within a state)
+    return action, action_names, order
+
+
+def _reordered_transitions(P_src: sp.csr_array, source, owner, n: int, S: int) -> sp.csr_array:
+    """``P`` of the new choices (``source``: the model's row, -1 for a self-loop on ``owner``), in their order."""
+    self_rows = np.flatnonzero(source < 0)
+    P_kept = P_src[source[source >= 0]] if (source >= 0).any() else sp.csr_array((0, S))
+    # assemble: kept rows then self-loops, then permute to the final order
+    loops = sp.csr_array(
+        (np.ones(self_rows.size), owner[self_rows], np.arange(self_rows.size + 1)), shape=(self_rows.size, S)
+    )
+    stacked = sp.vstack([P_kept, loops], format="csr")
+    pos = np.empty(n, dtype=np.int64)
+    pos[np.flatnonzero(source >= 0)] = np.arange(P_kept.shape[0])
+    pos[self_rows] = P_kept.shape[0] + np.arange(self_rows.size)
+    P = sp.csr_array(stacked[pos])
+    P.sort_indices()
+    return P
+
+
 def to_choice_arrays(
     model: LabelledModel, *, reward=None, absorbing=None, unlabelled: str = UNLABELLED, action_order=None
 ) -> ChoiceArrays:
@@ -213,60 +274,17 @@ def to_choice_arrays(
     if problems:
         raise ValueError("; ".join(problems))
     R0, rule = choice_rewards(model, reward)
-    S, rg = model.n_states, model.row_groups
+    S = model.n_states
     targets = _absorbing_list(absorbing)
     absorbed = np.zeros(S, dtype=bool)
     for t in targets:
         absorbed |= model.labels[t]
-    # step 2: the kept choices of each state, with absorbing self-loops (source -1)
-    cs = model.choice_state
-    keep = ~absorbed[cs]
-    sizes = np.where(absorbed, 1, np.diff(rg))
-    new_rg = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    new_rg, owner, source, lab = _kept_choices(model, absorbed)
     n = int(new_rg[-1])
-    source = np.full(n, -1, dtype=np.int64)
-    owner = np.repeat(np.arange(S), sizes)
-    kept_rows = np.flatnonzero(~absorbed[owner])
-    source[kept_rows] = np.flatnonzero(keep)
-    labels_src = np.asarray(model.choice_labels, dtype=object)
-    lab = np.where(source >= 0, labels_src[np.maximum(source, 0)], "")
-    # actions
-    if model.model_type == "dtmc":
-        action_names = (unlabelled,)
-        action = np.zeros(n, dtype=np.int64)
-        order = np.arange(n)
-    else:
-        used = list(dict.fromkeys(lab.tolist()))
-        if action_order is not None:
-            rank = {a: i for i, a in enumerate(action_order)}
-            used.sort(key=lambda a: rank.get(a, len(rank)))  # stable: unlisted labels by first appearance
-        if "" in used:
-            used.remove("")
-            used.insert(0, "")
-            if unlabelled in used:
-                raise ValueError(
-                    f"an action is named {unlabelled!r}, the name given to unlabelled choices; pass another 'unlabelled'"
-                )
-        index = {a: i for i, a in enumerate(used)}
-        action = np.array([index[a] for a in lab.tolist()], dtype=np.int64)
-        action_names = tuple(unlabelled if a == "" else a for a in used)
-        order = np.lexsort((action, owner))  # by state, then action (unique within a state)
+    action, action_names, order = _choice_actions(model, lab, owner, n, unlabelled, action_order)
     source = source[order]
     action = action[order]
-    # P and R rows in the new order
-    P_src = model.P
-    self_rows = np.flatnonzero(source < 0)
-    P_kept = P_src[source[source >= 0]] if (source >= 0).any() else sp.csr_array((0, S))
-    # assemble: kept rows then self-loops, then permute to the final order
-    loops = sp.csr_array(
-        (np.ones(self_rows.size), owner[order][self_rows], np.arange(self_rows.size + 1)), shape=(self_rows.size, S)
-    )
-    stacked = sp.vstack([P_kept, loops], format="csr")
-    pos = np.empty(n, dtype=np.int64)
-    pos[np.flatnonzero(source >= 0)] = np.arange(P_kept.shape[0])
-    pos[self_rows] = P_kept.shape[0] + np.arange(self_rows.size)
-    P = sp.csr_array(stacked[pos])
-    P.sort_indices()
+    P = _reordered_transitions(model.P, source, owner[order], n, S)
     R = np.where(source >= 0, R0[np.maximum(source, 0)], 0.0)
     names = model.state_names if model.state_names is not None else tuple(str(s) for s in range(S))
     constant = bool(n and R.max() == R.min())

@@ -135,102 +135,11 @@ class LabelledModel:
     # -- validation ----------------------------------------------------------------------------
     def validate(self) -> None:
         """Raise :class:`ModelValidationError` naming the first problem (class docstring)."""
-        if self.model_type not in MODEL_TYPES:
-            raise ModelValidationError(f"model_type must be one of {MODEL_TYPES}, got {self.model_type!r}")
-        rg = self.row_groups
-        if rg.ndim != 1 or rg.size < 2:
-            raise ModelValidationError(f"row_groups must have shape (S+1,) with S >= 1, got shape {rg.shape}")
-        if rg[0] != 0:
-            raise ModelValidationError(f"row_groups[0] must be 0, got {int(rg[0])}")
-        sizes = np.diff(rg)
-        if (sizes < 0).any():
-            s = int(np.flatnonzero(sizes < 0)[0])
-            raise ModelValidationError(f"row_groups decreases at state {s}", state=s)
-        if (sizes == 0).any():
-            bad = np.flatnonzero(sizes == 0)
-            s = int(bad[0])
-            raise ModelValidationError(
-                f"state {s} has no choice (a deadlock; {bad.size} such state(s))",
-                state=s,
-            )
-        S, n = self.n_states, self.n_choices
-        if self.model_type == "dtmc" and (sizes != 1).any():
-            s = int(np.flatnonzero(sizes != 1)[0])
-            raise ModelValidationError(f"a DTMC has one choice per state; state {s} has {int(sizes[s])}", state=s)
-        if self.P.shape != (n, S):
-            raise ModelValidationError(f"P must have shape (n, S) = {(n, S)}, got {self.P.shape}")
-        if len(self.choice_labels) != n:
-            raise ModelValidationError(f"{len(self.choice_labels)} choice labels for {n} choices")
-        data = self.P.data
-        bad = ~np.isfinite(data) | (data < 0)
-        if bad.any():
-            k = int(np.flatnonzero(bad)[0])
-            x = int(np.searchsorted(self.P.indptr, k, side="right") - 1)
-            kind = "not finite" if not np.isfinite(data[k]) else "negative"
-            raise ModelValidationError(
-                f"{self.choice_location(x)}: probability of successor {int(self.P.indices[k])} is {kind}: "
-                f"{float(data[k])!r}",
-                state=int(self.choice_state[x]),
-                choice=x,
-            )
-        sums = self.row_sums()
-        bad = np.abs(sums - 1.0) > ROW_SUM_ATOL
-        if bad.any():
-            x = int(np.flatnonzero(bad)[0])
-            raise ModelValidationError(
-                f"{self.choice_location(x)}: probabilities sum to {float(sums[x])!r}, not 1 "
-                f"(|sum - 1| > {ROW_SUM_ATOL:g}; {int(bad.sum())} such choice(s))",
-                state=int(self.choice_state[x]),
-                choice=x,
-            )
-        labels = np.asarray(self.choice_labels, dtype=object)
-        cs = self.choice_state
-        if n > S:  # a state with two choices can repeat a label
-            order = np.lexsort((labels.astype(str), cs))
-            same = (cs[order][1:] == cs[order][:-1]) & (labels[order][1:] == labels[order][:-1])
-            if same.any():
-                x = int(order[1:][np.flatnonzero(same)[0]])
-                s = int(cs[x])
-                raise ModelValidationError(
-                    f"state {s} has two choices with the same action label {labels[x]!r}", state=s, choice=x
-                )
-        for name, v in self.labels.items():
-            if v.dtype != bool or v.shape != (S,):
-                raise ModelValidationError(
-                    f"label {name!r} must be a bool array of shape (S,) = ({S},), got {v.dtype} {v.shape}"
-                )
-        for name, r in self.rewards.items():
-            if not isinstance(r, RewardStructure):
-                raise ModelValidationError(
-                    f"reward structure {name!r} must be a RewardStructure, got {type(r).__name__}"
-                )
-            for part, arr, size in (("state", r.state, S), ("choice", r.choice, n)):
-                if arr is None:
-                    continue
-                a = np.asarray(arr)
-                if a.shape != (size,) or not np.issubdtype(a.dtype, np.floating):
-                    raise ModelValidationError(
-                        f"reward structure {name!r}: {part} rewards must be float of shape ({size},), got {a.dtype} {a.shape}"
-                    )
-                if not np.isfinite(a).all():
-                    i = int(np.flatnonzero(~np.isfinite(a))[0])
-                    where = f"state {i}" if part == "state" else self.choice_location(i)
-                    raise ModelValidationError(
-                        f"reward structure {name!r}: {part} reward of {where} is not finite: {float(a[i])!r}",
-                        state=i if part == "state" else int(cs[i]),
-                        choice=None if part == "state" else i,
-                    )
-        init = self.initial_states
-        if init.size == 0:
-            raise ModelValidationError("the model has no initial state")
-        if init.min() < 0 or init.max() >= S:
-            raise ModelValidationError(
-                f"initial state {int(init[(init < 0) | (init >= S)][0])} is out of range (S = {S})"
-            )
-        if (np.diff(init) <= 0).any():
-            raise ModelValidationError(f"initial_states must be strictly increasing, got {init.tolist()[:10]}")
-        if self.state_names is not None and len(self.state_names) != S:
-            raise ModelValidationError(f"{len(self.state_names)} state names for {S} states")
+        _check_layout(self)
+        _check_probabilities(self)
+        _check_action_labels(self)
+        _check_labels_and_rewards(self)
+        _check_initial_states(self)
 
     def row_sums(self) -> np.ndarray:
         """float64 ``(n,)``: ``sum_s2 P[x, s2]`` for every choice."""
@@ -272,6 +181,123 @@ class LabelledModel:
         if self.state_names != other.state_names:
             out.append("state names differ")
         return out
+
+
+def _check_layout(m: LabelledModel) -> None:
+    """The model type and the choice layout: ``row_groups`` ``(S+1,)`` from 0, non-decreasing,
+    every state with a choice (one in a DTMC); ``P`` ``(n, S)``; ``n`` choice labels."""
+    if m.model_type not in MODEL_TYPES:
+        raise ModelValidationError(f"model_type must be one of {MODEL_TYPES}, got {m.model_type!r}")
+    rg = m.row_groups
+    if rg.ndim != 1 or rg.size < 2:
+        raise ModelValidationError(f"row_groups must have shape (S+1,) with S >= 1, got shape {rg.shape}")
+    if rg[0] != 0:
+        raise ModelValidationError(f"row_groups[0] must be 0, got {int(rg[0])}")
+    sizes = np.diff(rg)
+    if (sizes < 0).any():
+        s = int(np.flatnonzero(sizes < 0)[0])
+        raise ModelValidationError(f"row_groups decreases at state {s}", state=s)
+    if (sizes == 0).any():
+        bad = np.flatnonzero(sizes == 0)
+        s = int(bad[0])
+        raise ModelValidationError(
+            f"state {s} has no choice (a deadlock; {bad.size} such state(s))",
+            state=s,
+        )
+    S, n = m.n_states, m.n_choices
+    if m.model_type == "dtmc" and (sizes != 1).any():
+        s = int(np.flatnonzero(sizes != 1)[0])
+        raise ModelValidationError(f"a DTMC has one choice per state; state {s} has {int(sizes[s])}", state=s)
+    if m.P.shape != (n, S):
+        raise ModelValidationError(f"P must have shape (n, S) = {(n, S)}, got {m.P.shape}")
+    if len(m.choice_labels) != n:
+        raise ModelValidationError(f"{len(m.choice_labels)} choice labels for {n} choices")
+
+
+def _check_probabilities(m: LabelledModel) -> None:
+    """Every ``P[x, s2]`` finite and non-negative; every row sum ``sum_s2 P[x, s2]`` is 1 within
+    ``ROW_SUM_ATOL``."""
+    data = m.P.data
+    bad = ~np.isfinite(data) | (data < 0)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        x = int(np.searchsorted(m.P.indptr, k, side="right") - 1)
+        kind = "not finite" if not np.isfinite(data[k]) else "negative"
+        raise ModelValidationError(
+            f"{m.choice_location(x)}: probability of successor {int(m.P.indices[k])} is {kind}: {float(data[k])!r}",
+            state=int(m.choice_state[x]),
+            choice=x,
+        )
+    sums = m.row_sums()
+    bad = np.abs(sums - 1.0) > ROW_SUM_ATOL
+    if bad.any():
+        x = int(np.flatnonzero(bad)[0])
+        raise ModelValidationError(
+            f"{m.choice_location(x)}: probabilities sum to {float(sums[x])!r}, not 1 "
+            f"(|sum - 1| > {ROW_SUM_ATOL:g}; {int(bad.sum())} such choice(s))",
+            state=int(m.choice_state[x]),
+            choice=x,
+        )
+
+
+def _check_action_labels(m: LabelledModel) -> None:
+    """No state has two choices with the same action label."""
+    S, n = m.n_states, m.n_choices
+    labels = np.asarray(m.choice_labels, dtype=object)
+    cs = m.choice_state
+    if n > S:  # a state with two choices can repeat a label
+        order = np.lexsort((labels.astype(str), cs))
+        same = (cs[order][1:] == cs[order][:-1]) & (labels[order][1:] == labels[order][:-1])
+        if same.any():
+            x = int(order[1:][np.flatnonzero(same)[0]])
+            s = int(cs[x])
+            raise ModelValidationError(
+                f"state {s} has two choices with the same action label {labels[x]!r}", state=s, choice=x
+            )
+
+
+def _check_labels_and_rewards(m: LabelledModel) -> None:
+    """Label arrays bool ``(S,)``; reward parts finite float ``(S,)`` (state) and ``(n,)`` (choice)."""
+    S, n = m.n_states, m.n_choices
+    cs = m.choice_state
+    for name, v in m.labels.items():
+        if v.dtype != bool or v.shape != (S,):
+            raise ModelValidationError(
+                f"label {name!r} must be a bool array of shape (S,) = ({S},), got {v.dtype} {v.shape}"
+            )
+    for name, r in m.rewards.items():
+        if not isinstance(r, RewardStructure):
+            raise ModelValidationError(f"reward structure {name!r} must be a RewardStructure, got {type(r).__name__}")
+        for part, arr, size in (("state", r.state, S), ("choice", r.choice, n)):
+            if arr is None:
+                continue
+            a = np.asarray(arr)
+            if a.shape != (size,) or not np.issubdtype(a.dtype, np.floating):
+                raise ModelValidationError(
+                    f"reward structure {name!r}: {part} rewards must be float of shape ({size},), got {a.dtype} {a.shape}"
+                )
+            if not np.isfinite(a).all():
+                i = int(np.flatnonzero(~np.isfinite(a))[0])
+                where = f"state {i}" if part == "state" else m.choice_location(i)
+                raise ModelValidationError(
+                    f"reward structure {name!r}: {part} reward of {where} is not finite: {float(a[i])!r}",
+                    state=i if part == "state" else int(cs[i]),
+                    choice=None if part == "state" else i,
+                )
+
+
+def _check_initial_states(m: LabelledModel) -> None:
+    """Initial states in range and strictly increasing; ``S`` state names where there are names."""
+    S = m.n_states
+    init = m.initial_states
+    if init.size == 0:
+        raise ModelValidationError("the model has no initial state")
+    if init.min() < 0 or init.max() >= S:
+        raise ModelValidationError(f"initial state {int(init[(init < 0) | (init >= S)][0])} is out of range (S = {S})")
+    if (np.diff(init) <= 0).any():
+        raise ModelValidationError(f"initial_states must be strictly increasing, got {init.tolist()[:10]}")
+    if m.state_names is not None and len(m.state_names) != S:
+        raise ModelValidationError(f"{len(m.state_names)} state names for {S} states")
 
 
 def rename_duplicate_labels(row_groups: np.ndarray, labels) -> tuple[str, ...]:
