@@ -465,7 +465,6 @@ def build(spec: dict, *, name: str, gamma: float | None):
     ``gamma`` overrides the file's ``gamma`` when not ``None``. Raises ``ValueError`` naming the
     domain, the file and the problem.
     """
-    from rdabs.conventions import canonical_transitions, csr_from_parts, layout_from_mask
     from rdabs.model import MDP
     from rdabs.store import file_sha256
 
@@ -492,75 +491,9 @@ def build(spec: dict, *, name: str, gamma: float | None):
         reward_rule = "R(x) as given, one per choice"
         fmt = "choices"
     else:
-        if layout == "dense":
-            P3 = _dense_transitions(name, path, arrays)
-            S, A = P3.shape[0], P3.shape[1]
-        else:
-            S, A, pair_of, s2_of, p_of = _triplet_transitions(name, path, arrays)
-        enabled = _enabled(name, path, arrays, S, A)
-        rg, ca, pairs = layout_from_mask(enabled)
+        S, A, rg, ca, pairs, P = _pair_transitions(name, path, arrays, layout)
         n = pairs.size
-        if layout == "dense":
-            rows = P3.reshape(S * A, S)[pairs]  # the rows of the enabled pairs only
-            bad = ~np.isfinite(rows)
-            if bad.any():
-                x, s2 = (int(i) for i in np.argwhere(bad)[0])
-                v = int(pairs[x])
-                raise fail(name, f"P{[v // A, v % A, s2]} is not finite: {float(rows[x, s2])!r}", file=path)
-            bad = rows < 0
-            if bad.any():
-                x, s2 = (int(i) for i in np.argwhere(bad)[0])
-                v = int(pairs[x])
-                raise fail(name, f"negative probability P{[v // A, v % A, s2]} = {float(rows[x, s2])!r}", file=path)
-            sums = rows.sum(axis=1)
-            P = canonical_transitions(rows, S)
-            del rows
-        else:
-            on = enabled.reshape(-1)[pair_of]
-            if not on.all():
-                k = int(np.flatnonzero(~on)[0])
-                v = int(pair_of[k])
-                raise fail(
-                    name,
-                    f"a triplet of the disabled pair (s, a) = ({v // A}, {v % A}) (successor {int(s2_of[k])}): a disabled "
-                    f"pair has no transitions ({int((~on).sum())} such triplets)",
-                    file=path,
-                )
-            x_of = np.searchsorted(pairs, pair_of)  # triplets are sorted by (s, a, s2): rows in choice order
-            ptr = np.zeros(n + 1, dtype=np.int64)
-            np.cumsum(np.bincount(x_of, minlength=n), out=ptr[1:])
-            P = canonical_transitions(csr_from_parts(ptr, s2_of, p_of, S), S)  # drops explicit zeros
-            sums = None
-        if sums is None:
-            sums = np.bincount(np.repeat(np.arange(n, dtype=np.int64), np.diff(P.indptr)), weights=P.data, minlength=n)
-        bad = np.abs(sums - 1.0) > STOCHASTIC_ATOL
-        if bad.any():
-            x = int(np.flatnonzero(bad)[0])
-            v = int(pairs[x])
-            raise fail(
-                name,
-                f"row (s, a) = ({v // A}, {v % A}) of P sums to {float(sums[x])!r}, not 1 "
-                f"(tolerance {STOCHASTIC_ATOL:g} absolute; "
-                f"{int(bad.sum())} such rows; rows are not renormalised)",
-                file=path,
-            )
-        if R_in.shape not in ((S, A), (S, A, S)):
-            raise fail(
-                name,
-                f"array 'R' must have shape (S, A) = {(S, A)} or (S, A, S) = {(S, A, S)}, got {R_in.shape}",
-                file=path,
-            )
-        R_all = _real(name, path, "R", R_in, "(S, A) or (S, A, S)")
-        reward_rule = "R(s, a) as given"
-        if R_all.ndim == 3:
-            R3 = R_all.reshape(S * A, S)
-            R = np.empty(n)
-            for lo in range(0, n, 1024):  # dense rows in blocks: the sum of a dense row, as documented
-                block = P[lo : lo + 1024].toarray()
-                R[lo : lo + 1024] = (block * R3[pairs[lo : lo + 1024]]).sum(axis=1)
-            reward_rule = "R(s, a) = sum_s2 P(s2 | s, a) R(s, a, s2) from the file's (S, A, S) rewards"
-        else:
-            R = R_all.reshape(-1)[pairs]
+        R, reward_rule = _pair_rewards(name, path, R_in, P, pairs, S, A)
         choice_pairs = pairs
         fmt = "dense P" if layout == "dense" else "sparse triplets"
     bad = ~np.isfinite(R)
@@ -569,24 +502,7 @@ def build(spec: dict, *, name: str, gamma: float | None):
         v = int(choice_pairs[x])
         where = f"R[{x}]" if layout == "choices" else f"R{[v // A, v % A]}"
         raise fail(name, f"{where} is not finite: {float(R[x])!r}", file=path)
-    file_gamma = None
-    if "gamma" in arrays:
-        file_gamma = _scalar(name, path, "gamma", arrays["gamma"], "iuf", "a real scalar")
-    elif gamma_attr is not None:
-        file_gamma = _scalar(name, path, "gamma", np.asarray(gamma_attr), "iuf", "a real scalar (root attribute)")
-    if gamma is not None:
-        used, gamma_from = (
-            float(gamma),
-            "the gamma argument (config), overriding the file"
-            if file_gamma is not None
-            else "the gamma argument (config)",
-        )
-    elif file_gamma is not None:
-        used, gamma_from = float(file_gamma), "the file"
-    else:
-        raise fail(name, "no gamma: the file has none and none was given", file=path)
-    if not (np.isfinite(used) and 0.0 <= used < 1.0):
-        raise fail(name, f"gamma = {used!r} (from {gamma_from}) is outside [0, 1)", file=path)
+    used, gamma_from = _discount(name, path, arrays, gamma_attr, gamma)
     labels = (
         _strings(name, path, "state_labels", arrays["state_labels"], S, "one per state")
         if "state_labels" in arrays
@@ -621,6 +537,131 @@ def build(spec: dict, *, name: str, gamma: float | None):
         raise fail(name, str(e), file=path) from None
 
 
+def _pair_transitions(name: str, path: Path, arrays: dict, layout: str):
+    """``(S, A, row_groups, choice_action, pairs, P)`` of a dense or triplet file: the enabled pairs
+    ``v = s * A + a`` as choices, ``P`` on them; every row must sum to 1 within ``STOCHASTIC_ATOL``."""
+    from rdabs.conventions import layout_from_mask
+
+    if layout == "dense":
+        P3 = _dense_transitions(name, path, arrays)
+        S, A = P3.shape[0], P3.shape[1]
+    else:
+        S, A, pair_of, s2_of, p_of = _triplet_transitions(name, path, arrays)
+    enabled = _enabled(name, path, arrays, S, A)
+    rg, ca, pairs = layout_from_mask(enabled)
+    n = pairs.size
+    if layout == "dense":
+        P, sums = _dense_rows(name, path, P3, pairs, S, A)
+    else:
+        P = _triplet_rows(name, path, enabled, pairs, pair_of, s2_of, p_of, S, A)
+        sums = None
+    if sums is None:
+        sums = np.bincount(np.repeat(np.arange(n, dtype=np.int64), np.diff(P.indptr)), weights=P.data, minlength=n)
+    bad = np.abs(sums - 1.0) > STOCHASTIC_ATOL
+    if bad.any():
+        x = int(np.flatnonzero(bad)[0])
+        v = int(pairs[x])
+        raise fail(
+            name,
+            f"row (s, a) = ({v // A}, {v % A}) of P sums to {float(sums[x])!r}, not 1 "
+            f"(tolerance {STOCHASTIC_ATOL:g} absolute; "
+            f"{int(bad.sum())} such rows; rows are not renormalised)",
+            file=path,
+        )
+    return S, A, rg, ca, pairs, P
+
+
+def _dense_rows(name: str, path: Path, P3: np.ndarray, pairs: np.ndarray, S: int, A: int):
+    """``(P, row sums)`` of the enabled pairs' rows of a dense ``(S, A, S)`` array, each entry finite
+    and non-negative."""
+    from rdabs.conventions import canonical_transitions
+
+    rows = P3.reshape(S * A, S)[pairs]  # the rows of the enabled pairs only
+    bad = ~np.isfinite(rows)
+    if bad.any():
+        x, s2 = (int(i) for i in np.argwhere(bad)[0])
+        v = int(pairs[x])
+        raise fail(name, f"P{[v // A, v % A, s2]} is not finite: {float(rows[x, s2])!r}", file=path)
+    bad = rows < 0
+    if bad.any():
+        x, s2 = (int(i) for i in np.argwhere(bad)[0])
+        v = int(pairs[x])
+        raise fail(name, f"negative probability P{[v // A, v % A, s2]} = {float(rows[x, s2])!r}", file=path)
+    sums = rows.sum(axis=1)
+    P = canonical_transitions(rows, S)
+    del rows
+    return P, sums
+
+
+def _triplet_rows(name: str, path: Path, enabled, pairs, pair_of, s2_of, p_of, S: int, A: int):
+    """``P`` of the triplets ``(pair, s2, p)`` (sorted by ``(s, a, s2)``), each on an enabled pair;
+    explicit zeros dropped."""
+    from rdabs.conventions import canonical_transitions, csr_from_parts
+
+    n = pairs.size
+    on = enabled.reshape(-1)[pair_of]
+    if not on.all():
+        k = int(np.flatnonzero(~on)[0])
+        v = int(pair_of[k])
+        raise fail(
+            name,
+            f"a triplet of the disabled pair (s, a) = ({v // A}, {v % A}) (successor {int(s2_of[k])}): a disabled "
+            f"pair has no transitions ({int((~on).sum())} such triplets)",
+            file=path,
+        )
+    x_of = np.searchsorted(pairs, pair_of)  # triplets are sorted by (s, a, s2): rows in choice order
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(x_of, minlength=n), out=ptr[1:])
+    return canonical_transitions(csr_from_parts(ptr, s2_of, p_of, S), S)  # drops explicit zeros
+
+
+def _pair_rewards(name: str, path: Path, R_in: np.ndarray, P, pairs: np.ndarray, S: int, A: int):
+    """``(R, rule)``: the file's ``R(s, a)`` on the enabled pairs, or ``R(s, a) = sum_s2 P(s2 | s, a)
+    R(s, a, s2)`` from ``(S, A, S)`` rewards (dense rows in blocks)."""
+    n = pairs.size
+    if R_in.shape not in ((S, A), (S, A, S)):
+        raise fail(
+            name,
+            f"array 'R' must have shape (S, A) = {(S, A)} or (S, A, S) = {(S, A, S)}, got {R_in.shape}",
+            file=path,
+        )
+    R_all = _real(name, path, "R", R_in, "(S, A) or (S, A, S)")
+    reward_rule = "R(s, a) as given"
+    if R_all.ndim == 3:
+        R3 = R_all.reshape(S * A, S)
+        R = np.empty(n)
+        for lo in range(0, n, 1024):  # dense rows in blocks: the sum of a dense row, as documented
+            block = P[lo : lo + 1024].toarray()
+            R[lo : lo + 1024] = (block * R3[pairs[lo : lo + 1024]]).sum(axis=1)
+        reward_rule = "R(s, a) = sum_s2 P(s2 | s, a) R(s, a, s2) from the file's (S, A, S) rewards"
+    else:
+        R = R_all.reshape(-1)[pairs]
+    return R, reward_rule
+
+
+def _discount(name: str, path: Path, arrays: dict, gamma_attr, gamma: float | None):
+    """``(gamma, where it came from)``: the argument (config) over the file's, in ``[0, 1)``."""
+    file_gamma = None
+    if "gamma" in arrays:
+        file_gamma = _scalar(name, path, "gamma", arrays["gamma"], "iuf", "a real scalar")
+    elif gamma_attr is not None:
+        file_gamma = _scalar(name, path, "gamma", np.asarray(gamma_attr), "iuf", "a real scalar (root attribute)")
+    if gamma is not None:
+        used, gamma_from = (
+            float(gamma),
+            "the gamma argument (config), overriding the file"
+            if file_gamma is not None
+            else "the gamma argument (config)",
+        )
+    elif file_gamma is not None:
+        used, gamma_from = float(file_gamma), "the file"
+    else:
+        raise fail(name, "no gamma: the file has none and none was given", file=path)
+    if not (np.isfinite(used) and 0.0 <= used < 1.0):
+        raise fail(name, f"gamma = {used!r} (from {gamma_from}) is outside [0, 1)", file=path)
+    return used, gamma_from
+
+
 def _npy_bytes(arr: np.ndarray) -> bytes:
     buf = io.BytesIO()
     np.lib.format.write_array(buf, np.ascontiguousarray(arr), allow_pickle=False)
@@ -649,6 +690,19 @@ def write_mdp_file(path, mdp, *, layout: str = "choices", gamma: bool = True, la
         raise ValueError(f"write_mdp_file: mdp must be an rdabs MDP, got {type(mdp).__name__}")
     if layout not in LAYOUTS:
         raise ValueError(f"write_mdp_file: layout must be one of {list(LAYOUTS)}, got {layout!r}")
+    arrays = _file_arrays(mdp, layout, labels)
+    if gamma:
+        arrays["gamma"] = np.asarray(float(mdp.gamma))
+    if labels:
+        arrays["state_labels"] = np.array([str(v) for v in mdp.state_labels], dtype=str)
+        arrays["action_names"] = np.array([str(v) for v in mdp.action_names], dtype=str)
+    _write_arrays_atomic(path, arrays)
+    return path
+
+
+def _file_arrays(mdp, layout: str, labels: bool) -> dict[str, np.ndarray]:
+    """The arrays of ``mdp`` in ``layout``: the choice layout's CSR parts, or ``R`` ``(S, A)`` with
+    the triplets ``s, a, s2, p`` or the dense ``P`` ``(S, A, S)`` (and ``enabled`` where some pair is not)."""
     S, A, n = mdp.n_states, mdp.n_actions, mdp.n_choices
     arrays: dict[str, np.ndarray] = {}
     if layout == "choices":
@@ -662,32 +716,33 @@ def write_mdp_file(path, mdp, *, layout: str = "choices", gamma: bool = True, la
         )
         if not labels:
             arrays["n_actions"] = np.asarray(A, dtype=np.int64)
+        return arrays
+    pairs = mdp.choice_state * A + mdp.choice_action
+    R = np.zeros(S * A)
+    R[pairs] = mdp.R
+    arrays["R"] = R.reshape(S, A)
+    if layout == "triplets":
+        x = np.repeat(np.arange(n, dtype=np.int64), np.diff(mdp.P.indptr))
+        arrays.update(
+            s=mdp.choice_state[x].astype(np.int64),
+            a=mdp.choice_action[x].astype(np.int64),
+            s2=np.asarray(mdp.P.indices, dtype=np.int64),
+            p=np.asarray(mdp.P.data, dtype=np.float64),
+            n_states=np.asarray(S, dtype=np.int64),
+            n_actions=np.asarray(A, dtype=np.int64),
+        )
     else:
-        pairs = mdp.choice_state * A + mdp.choice_action
-        R = np.zeros(S * A)
-        R[pairs] = mdp.R
-        arrays["R"] = R.reshape(S, A)
-        if layout == "triplets":
-            x = np.repeat(np.arange(n, dtype=np.int64), np.diff(mdp.P.indptr))
-            arrays.update(
-                s=mdp.choice_state[x].astype(np.int64),
-                a=mdp.choice_action[x].astype(np.int64),
-                s2=np.asarray(mdp.P.indices, dtype=np.int64),
-                p=np.asarray(mdp.P.data, dtype=np.float64),
-                n_states=np.asarray(S, dtype=np.int64),
-                n_actions=np.asarray(A, dtype=np.int64),
-            )
-        else:
-            P = np.zeros((S * A, S))
-            P[pairs] = mdp.dense_P()
-            arrays["P"] = P.reshape(S, A, S)
-        if n < S * A:
-            arrays["enabled"] = mdp.enabled
-    if gamma:
-        arrays["gamma"] = np.asarray(float(mdp.gamma))
-    if labels:
-        arrays["state_labels"] = np.array([str(v) for v in mdp.state_labels], dtype=str)
-        arrays["action_names"] = np.array([str(v) for v in mdp.action_names], dtype=str)
+        P = np.zeros((S * A, S))
+        P[pairs] = mdp.dense_P()
+        arrays["P"] = P.reshape(S, A, S)
+    if n < S * A:
+        arrays["enabled"] = mdp.enabled
+    return arrays
+
+
+def _write_arrays_atomic(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    """Write ``arrays`` to ``path`` (``.npz``: stored zip with fixed timestamps; ``.h5``: no HDF5
+    times) through a temporary file and a rename: the same arrays give the same bytes."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     try:
@@ -710,7 +765,6 @@ def write_mdp_file(path, mdp, *, layout: str = "choices", gamma: bool = True, la
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
-    return path
 
 
 def random_sparse_mdp(

@@ -180,6 +180,76 @@ def _labels(env, S_env: int) -> tuple[list[str], dict]:
     return [f"s{s}" for s in range(S_env)], {"grid_shape": None}
 
 
+def _table_rows(table, S_env: int, A: int, name: str, where: str) -> tuple[dict, bool]:
+    """``({(s, a): [(p, s2, r, terminated), ...]}, whether some transition terminates)`` from the
+    environment's table ``P[s][a]``, every entry checked and every row a distribution within
+    ``STOCHASTIC_ATOL`` (``math.fsum``)."""
+    rows = {}
+    any_terminal = False
+    for s in range(S_env):
+        try:
+            per_action = table[s]
+        except (KeyError, IndexError):
+            raise fail(name, f"{where}: P has no entry for state {s} (table has {S_env} states)") from None
+        for a in range(A):
+            try:
+                entries = list(per_action[a])
+            except (KeyError, IndexError):
+                raise fail(name, f"{where}: P[{s}] has no entry for action {a} ({A} actions)") from None
+            if not entries:
+                raise fail(name, f"{where}: P[{s}][{a}] is empty")
+            parsed = _parsed_entries(entries, s, a, S_env, name, where)
+            any_terminal |= any(terminated for *_, terminated in parsed)
+            total = math.fsum(p for p, *_ in parsed)
+            if abs(total - 1.0) > STOCHASTIC_ATOL:
+                raise fail(
+                    name,
+                    f"{where}: P[{s}][{a}] is not a probability distribution: probabilities sum to {total!r} "
+                    f"(|sum - 1| > {STOCHASTIC_ATOL:g}; not renormalised)",
+                )
+            rows[s, a] = parsed
+    return rows, any_terminal
+
+
+def _parsed_entries(entries: list, s: int, a: int, S_env: int, name: str, where: str) -> list:
+    """The entries ``(p, s2, r, terminated)`` of ``P[s][a]`` as floats, ints and bools: ``p`` finite
+    and non-negative, ``r`` finite, ``s2`` a state."""
+    parsed = []
+    for k, entry in enumerate(entries):
+        try:
+            p, s2, r, terminated = entry
+            p, r, s2, terminated = float(p), float(r), int(s2), bool(terminated)
+        except (TypeError, ValueError):
+            raise fail(name, f"{where}: P[{s}][{a}][{k}] = {entry!r} is not (p, s2, r, terminated)") from None
+        if not math.isfinite(p) or p < 0:
+            raise fail(name, f"{where}: P[{s}][{a}][{k}] has probability {p!r} (must be finite and >= 0)")
+        if not math.isfinite(r):
+            raise fail(name, f"{where}: P[{s}][{a}][{k}] has reward {r!r} (must be finite)")
+        if not 0 <= s2 < S_env:
+            raise fail(name, f"{where}: P[{s}][{a}][{k}] has successor {s2} outside 0..{S_env - 1}")
+        parsed.append((p, s2, r, terminated))
+    return parsed
+
+
+def _absorbed_rows(rows: dict, any_terminal: bool, S_env: int, A: int):
+    """``(P rows, R (S, A), absorbing state or None)``: a terminating transition goes to the added
+    absorbing state (a self-loop for every action, reward 0); ``R(s, a) = sum p * r`` in entry order."""
+    from rdabs.domains.transitions import TransitionRows
+
+    absorbing = S_env if any_terminal else None
+    S = S_env + (1 if any_terminal else 0)
+    trans = TransitionRows(S)
+    R = np.zeros((S, A))
+    for (s, a), parsed in rows.items():  # state-major, action-minor: choice x = s * A + a
+        trans.add_entries((absorbing if terminated else s2, p) for p, s2, r, terminated in parsed)
+        for p, s2, r, terminated in parsed:
+            R[s, a] += p * r
+    if absorbing is not None:
+        for _ in range(A):
+            trans.add_point(absorbing)
+    return trans, R, absorbing
+
+
 def build(spec: dict, *, name: str, gamma: float | None):
     """The MDP of the Gymnasium environment ``spec`` (see the module docstring for the conversion).
 
@@ -188,7 +258,6 @@ def build(spec: dict, *, name: str, gamma: float | None):
     """
     import gymnasium
 
-    from rdabs.domains.transitions import TransitionRows
     from rdabs.model import MDP
 
     problems = spec_problems(spec, SOURCE)
@@ -207,54 +276,8 @@ def build(spec: dict, *, name: str, gamma: float | None):
     table = env.P
     S_env, A = len(table), int(env.action_space.n)
     where = f"gymnasium id {spec['id']!r}"
-    rows = {}
-    any_terminal = False
-    for s in range(S_env):
-        try:
-            per_action = table[s]
-        except (KeyError, IndexError):
-            raise fail(name, f"{where}: P has no entry for state {s} (table has {S_env} states)") from None
-        for a in range(A):
-            try:
-                entries = list(per_action[a])
-            except (KeyError, IndexError):
-                raise fail(name, f"{where}: P[{s}] has no entry for action {a} ({A} actions)") from None
-            if not entries:
-                raise fail(name, f"{where}: P[{s}][{a}] is empty")
-            parsed = []
-            for k, entry in enumerate(entries):
-                try:
-                    p, s2, r, terminated = entry
-                    p, r, s2, terminated = float(p), float(r), int(s2), bool(terminated)
-                except (TypeError, ValueError):
-                    raise fail(name, f"{where}: P[{s}][{a}][{k}] = {entry!r} is not (p, s2, r, terminated)") from None
-                if not math.isfinite(p) or p < 0:
-                    raise fail(name, f"{where}: P[{s}][{a}][{k}] has probability {p!r} (must be finite and >= 0)")
-                if not math.isfinite(r):
-                    raise fail(name, f"{where}: P[{s}][{a}][{k}] has reward {r!r} (must be finite)")
-                if not 0 <= s2 < S_env:
-                    raise fail(name, f"{where}: P[{s}][{a}][{k}] has successor {s2} outside 0..{S_env - 1}")
-                any_terminal |= terminated
-                parsed.append((p, s2, r, terminated))
-            total = math.fsum(p for p, *_ in parsed)
-            if abs(total - 1.0) > STOCHASTIC_ATOL:
-                raise fail(
-                    name,
-                    f"{where}: P[{s}][{a}] is not a probability distribution: probabilities sum to {total!r} "
-                    f"(|sum - 1| > {STOCHASTIC_ATOL:g}; not renormalised)",
-                )
-            rows[s, a] = parsed
-    absorbing = S_env if any_terminal else None
-    S = S_env + (1 if any_terminal else 0)
-    trans = TransitionRows(S)
-    R = np.zeros((S, A))
-    for (s, a), parsed in rows.items():  # state-major, action-minor: choice x = s * A + a
-        trans.add_entries((absorbing if terminated else s2, p) for p, s2, r, terminated in parsed)
-        for p, s2, r, terminated in parsed:
-            R[s, a] += p * r
-    if absorbing is not None:
-        for _ in range(A):
-            trans.add_point(absorbing)
+    rows, any_terminal = _table_rows(table, S_env, A, name, where)
+    trans, R, absorbing = _absorbed_rows(rows, any_terminal, S_env, A)
     labels, grid_meta = _labels(env, S_env)
     if absorbing is not None:
         labels.append(TERMINAL_LABEL)

@@ -429,11 +429,7 @@ def build(spec: dict, *, name: str, gamma: float | None, guard=None):
     ``guard``: optional callable ``guard(n_states, n_choices, n_transitions)`` called with stormpy's
     counts after stormpy has built the model and before it is converted (the size guard of the
     ``mdp`` job; it raises to refuse the model)."""
-    import stormpy
-
-    from rdabs.domains.transitions import TransitionRows
     from rdabs.model import MDP
-    from rdabs.store import file_sha256
 
     prog, reward, path, problems = _prepare(spec)
     file = path
@@ -446,6 +442,57 @@ def build(spec: dict, *, name: str, gamma: float | None, guard=None):
 
     limit = sizing.limit_mb()
     model_type = prog.model_type.name.lower()
+    prog, model = _explore(prog, spec, name, file, limit)
+    counts = int(model.nr_states), int(model.nr_choices), int(model.nr_transitions)
+    if guard is not None:
+        guard(*counts)
+    elif too_large := sizing.problem(name, *counts, limit):  # stormpy's counts, before conversion
+        raise fail(name, too_large, file=file)
+
+    labels, label_meta = _valuation_labels(model, grid_variables(prog))
+    chain = model_type == "dtmc"
+    deadlocks, choice_of = _state_choices(model, spec, labels, chain, name, file)
+    action_index = _action_index(prog)
+    used = {lab for rows in choice_of for lab in rows}
+    actions = sorted(used, key=lambda a: (action_index.get(a, math.inf), a))
+    col = {a: i for i, a in enumerate(actions)}
+
+    labelled = label_mode(spec)  # the sense is then applied by rdabs.formats.to_choice_arrays
+    sign = -1.0 if spec["sense"] == "cost" and not labelled else 1.0  # negation is exact in floating point
+    trans, R, choice_action, row_groups = _converted_rows(model, reward, choice_of, col, deadlocks, sign)
+    n = len(R)
+    per_state = np.diff(np.asarray(row_groups))
+    meta = _prism_meta(spec, path, model, model_type, reward, deadlocks, actions, per_state, label_meta)
+    if labelled:
+        return _label_mdp(
+            spec, model, trans.csr(), R, row_groups, choice_action, actions, labels, reward, meta, name, gamma, file
+        )
+    del model
+    try:
+        return MDP(
+            name,
+            trans.csr(),
+            np.asarray(R, dtype=np.float64),
+            float(gamma),
+            tuple(labels),
+            tuple(actions),
+            meta,
+            row_groups=np.asarray(row_groups, dtype=np.int64),
+            choice_action=np.asarray(choice_action, dtype=np.int64),
+        )
+    except ValueError as e:
+        raise fail(name, f"{e} ({n} choices)", file=file) from None
+
+
+def _explore(prog, spec: dict, name: str, file, limit: float):
+    """``(program, model)``: ``prog`` with the given constants and stormpy's exact
+    (``stormpy.Rational``) model of it, with state valuations, choice labels, all labels and reward
+    models; under the memory watchdog where the program's state bound does not rule out an
+    exploration above ``limit`` MB."""
+    import stormpy
+
+    from rdabs import sizing
+
     given = _given_constants(prog, spec["constants"])
     try:
         if given:
@@ -464,18 +511,26 @@ def build(spec: dict, *, name: str, gamma: float | None, guard=None):
         options.set_build_all_reward_models(True)
         options.set_exploration_checks(True)  # without it an out-of-bounds update is built silently
         with _storm_silenced(), watch:
-            model = stormpy.build_model[stormpy.Rational](prog, options=options)
+            return prog, stormpy.build_model[stormpy.Rational](prog, options=options)
     except (RuntimeError, stormpy.exceptions.StormError) as e:
         raise fail(name, f"stormpy could not build the model: {_storm_message(e)}", file=file) from None
-    counts = int(model.nr_states), int(model.nr_choices), int(model.nr_transitions)
-    if guard is not None:
-        guard(*counts)
-    elif too_large := sizing.problem(name, *counts, limit):  # stormpy's counts, before conversion
-        raise fail(name, too_large, file=file)
 
-    labels, label_meta = _valuation_labels(model, grid_variables(prog))
+
+def _action_index(prog) -> dict:
+    """Action label -> PRISM action index (first appearance in the program); the unlabelled action -1."""
+    action_index = {UNLABELLED: -1}
+    for module in prog.modules:
+        for command in module.commands:
+            if command.is_labeled:
+                action_index.setdefault(command.action_name, command.action_index)
+    return action_index
+
+
+def _state_choices(model, spec: dict, labels, chain: bool, name: str, file):
+    """``(deadlock states, per state {action label: stormpy choice})``: a deadlock state keeps
+    stormpy's self-loop choice; unlabelled nondeterminism, two choices with one label or a choice
+    with several labels raise (as do deadlocks under ``deadlocks: error``)."""
     S = model.nr_states
-    chain = model_type == "dtmc"
     if chain:
         starts = list(range(S + 1))
     else:
@@ -490,11 +545,6 @@ def build(spec: dict, *, name: str, gamma: float | None, guard=None):
             "(deadlocks: error; use 'absorb' to make them absorbing)",
             file=file,
         )
-    action_index = {UNLABELLED: -1}
-    for module in prog.modules:
-        for command in module.commands:
-            if command.is_labeled:
-                action_index.setdefault(command.action_name, command.action_index)
 
     def label_of(c):
         if choice_labeling is None:
@@ -535,12 +585,16 @@ def build(spec: dict, *, name: str, gamma: float | None, guard=None):
                     )
                 rows[lab] = c
         choice_of.append(rows)
-    used = {lab for rows in choice_of for lab in rows}
-    actions = sorted(used, key=lambda a: (action_index.get(a, math.inf), a))
-    col = {a: i for i, a in enumerate(actions)}
+    return deadlocks, choice_of
 
-    labelled = label_mode(spec)  # the sense is then applied by rdabs.formats.to_choice_arrays
-    sign = -1.0 if spec["sense"] == "cost" and not labelled else 1.0  # negation is exact in floating point
+
+def _converted_rows(model, reward, choice_of, col: dict, deadlocks, sign: float):
+    """``(P rows, R, choice_action, row_groups)``: each state's choices in action order, ``P(s2 | x)``
+    rounded once, ``R(x) = sign * (r_state(s) + r_action(x) + sum_s2 P(s2 | x) r_trans(x, s2))``
+    exact then rounded once (0 on a deadlock state's self-loop or without a reward)."""
+    from rdabs.domains.transitions import TransitionRows
+
+    S = model.nr_states
     rm = None if reward is None else model.get_reward_model(reward)
     r_state = [_frac(v) for v in rm.state_rewards] if rm is not None and rm.has_state_rewards else None
     r_action = [_frac(v) for v in rm.state_action_rewards] if rm is not None and rm.has_state_action_rewards else None
@@ -567,9 +621,18 @@ def build(spec: dict, *, name: str, gamma: float | None, guard=None):
                 )
             choice_action.append(col[lab])
         row_groups.append(len(R))
-    n = len(R)
-    per_state = np.diff(np.asarray(row_groups))
-    meta = {
+    return trans, R, choice_action, row_groups
+
+
+def _prism_meta(spec, path, model, model_type, reward, deadlocks, actions, per_state, label_meta) -> dict:
+    """The conversion's record: the source file and constants, the reward rule, the orders of
+    states, choices and actions, stormpy's counts, the deadlock states and the PRISM labels."""
+    import stormpy
+
+    from rdabs.store import file_sha256
+
+    chain = model_type == "dtmc"
+    return {
         "source": "prism",
         "path": str(spec["path"]),
         "sha256": file_sha256(path),
@@ -602,25 +665,6 @@ def build(spec: dict, *, name: str, gamma: float | None, guard=None):
         "stormpy_version": stormpy.__version__,
         **label_meta,
     }
-    if labelled:
-        return _label_mdp(
-            spec, model, trans.csr(), R, row_groups, choice_action, actions, labels, reward, meta, name, gamma, file
-        )
-    del model, matrix
-    try:
-        return MDP(
-            name,
-            trans.csr(),
-            np.asarray(R, dtype=np.float64),
-            float(gamma),
-            tuple(labels),
-            tuple(actions),
-            meta,
-            row_groups=np.asarray(row_groups, dtype=np.int64),
-            choice_action=np.asarray(choice_action, dtype=np.int64),
-        )
-    except ValueError as e:
-        raise fail(name, f"{e} ({n} choices)", file=file) from None
 
 
 def _label_mdp(spec, model, P, R, row_groups, choice_action, actions, state_labels, reward, meta, name, gamma, file):
