@@ -71,6 +71,25 @@ def check_layout(row_groups, choice_action, P, R, *, where: str = "model") -> La
 
     ``P`` may be any scipy sparse matrix or array, or a dense ``(n, S)`` array.
     """
+    rg = _checked_row_groups(row_groups, where)
+    n = int(rg[-1])
+    ca = _checked_choice_action(choice_action, rg, where)
+    Pm = _checked_P(P, rg, ca, where)
+    try:
+        Rv = np.ascontiguousarray(R, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{where}: R must be a numeric (n,) array: {e}") from None
+    if Rv.shape != (n,):
+        raise ValueError(f"{where}: R must have shape (n,) = ({n},), got {Rv.shape}")
+    bad = ~np.isfinite(Rv)
+    if bad.any():
+        x = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"{where}: R[{x}] is not finite: {float(Rv[x])!r}")
+    return Layout(rg, ca, Pm, Rv)
+
+
+def _checked_row_groups(row_groups, where: str) -> np.ndarray:
+    """``row_groups`` int64 ``(S+1,)`` from 0, every state owning at least one choice."""
     rg = _int_array("row_groups", row_groups, where)
     if rg.size < 2:
         raise ValueError(f"{where}: row_groups must have shape (S+1,) with S >= 1, got {rg.shape}")
@@ -84,7 +103,11 @@ def check_layout(row_groups, choice_action, P, R, *, where: str = "model") -> La
             f"{where}: state {s} owns no choice (row_groups[{s}] = {int(rg[s])}, row_groups[{s + 1}] = {int(rg[s + 1])}); "
             "every state needs at least one choice"
         )
-    S = rg.size - 1
+    return rg
+
+
+def _checked_choice_action(choice_action, rg: np.ndarray, where: str) -> np.ndarray:
+    """``choice_action`` int64 ``(n,)``, non-negative, strictly increasing within each state."""
     n = int(rg[-1])
     ca = _int_array("choice_action", choice_action, where)
     if ca.shape != (n,):
@@ -104,6 +127,14 @@ def check_layout(row_groups, choice_action, P, R, *, where: str = "model") -> La
                 f"(choice_action[{x}] = {int(ca[x])}, choice_action[{x + 1}] = {int(ca[x + 1])}); labels must be "
                 "strictly increasing within a state"
             )
+    return ca
+
+
+def _checked_P(P, rg: np.ndarray, ca: np.ndarray, where: str) -> sp.csr_array:
+    """``P`` as canonical csr ``(n, S)`` with int64 indices: entries finite and non-negative, every
+    row summing to 1 within ``STOCHASTIC_ATOL``."""
+    S = rg.size - 1
+    n = int(rg[-1])
     if sp.issparse(P):
         Pm = sp.csr_array(P, dtype=np.float64, copy=True)
     else:
@@ -141,17 +172,7 @@ def check_layout(row_groups, choice_action, P, R, *, where: str = "model") -> La
             f"{where}: row {x} of P (state {s}, action label {int(ca[x])}) sums to {float(sums[x])!r}, "
             f"not 1 (tolerance {STOCHASTIC_ATOL:g})"
         )
-    try:
-        Rv = np.ascontiguousarray(R, dtype=np.float64)
-    except (TypeError, ValueError) as e:
-        raise ValueError(f"{where}: R must be a numeric (n,) array: {e}") from None
-    if Rv.shape != (n,):
-        raise ValueError(f"{where}: R must have shape (n,) = ({n},), got {Rv.shape}")
-    bad = ~np.isfinite(Rv)
-    if bad.any():
-        x = int(np.flatnonzero(bad)[0])
-        raise ValueError(f"{where}: R[{x}] is not finite: {float(Rv[x])!r}")
-    return Layout(rg, ca, Pm, Rv)
+    return Pm
 
 
 def check_state_labels(labels, n_states: int, *, name: str = "initial", where: str = "model") -> np.ndarray:

@@ -117,11 +117,19 @@ def _new_group(prev, cur, mode, atol):
     return cur - prev > atol
 
 
+# The refinement's arrays travel as tuples (numba passes them by reference, unpacked by index):
+#   cpart = (c_elems, c_pos, c_blk, c_start, c_end, c_pending, c_stack): the choice partition
+#   spart = (s_elems, s_pos, s_blk, s_start, s_end, s_pending, s_stack): the state partition
+#   T = (T_ptr, T_row, T_val): the transposed P (the predecessors of each state)
+#   cwork = (w, touched, order, cnt, boff, tb, vals, keys, scratch), swork = (s_cnt, s_bnd, s_tb): scratch
+
+
 @njit(cache=True, nogil=True)
-def _split_states(
-    K, cs, c_elems, c_start, c_end, s_elems, s_pos, s_blk, s_start, s_end, s_pending, s_stack, s_cnt, s_bnd, s_tb, ctr
-):
+def _split_states(K, cs, cpart, spart, swork, ctr):
     """Split every state block into the states owning a choice of choice block ``K`` and the rest."""
+    c_elems, c_start, c_end = cpart[0], cpart[3], cpart[4]
+    s_elems, s_pos, s_blk, s_start, s_end, s_pending, s_stack = spart
+    s_cnt, s_bnd, s_tb = swork
     nb = 0
     for i in range(c_start[K], c_end[K]):
         s = cs[c_elems[i]]
@@ -166,36 +174,11 @@ def _split_states(
 
 
 @njit(cache=True, nogil=True)
-def _split_choices(
-    C,
-    T_ptr,
-    T_row,
-    T_val,
-    s_elems,
-    s_start,
-    s_end,
-    c_elems,
-    c_pos,
-    c_blk,
-    c_start,
-    c_end,
-    c_pending,
-    c_stack,
-    w,
-    touched,
-    order,
-    cnt,
-    boff,
-    tb,
-    vals,
-    keys,
-    scratch,
-    ctr,
-    mode,
-    atol,
-    scale,
-):
-    """Split every choice block by the mass ``P(C | x)`` on state block ``C`` (docs/method.md#quotient-equality)."""
+def _gather_mass(C, T, spart, w, touched, ctr):
+    """``w[x] = P(C | x)`` for every choice ``x`` with a successor in state block ``C``, from the
+    predecessors of ``C``'s states; returns the number ``t`` of such choices (listed in ``touched``)."""
+    T_ptr, T_row, T_val = T
+    s_elems, s_start, s_end = spart[0], spart[3], spart[4]
     t = 0
     edges = 0
     for i in range(s_start[C], s_end[C]):
@@ -208,7 +191,13 @@ def _split_choices(
             w[x] += T_val[e]
         edges += T_ptr[sp + 1] - T_ptr[sp]
     ctr[_WORK] += edges + t
-    # group the touched choices by choice block
+    return t
+
+
+@njit(cache=True, nogil=True)
+def _group_touched(t, touched, c_blk, cnt, boff, tb, order):
+    """Group the ``t`` touched choices by choice block: block ``tb[j]``'s in ``order[boff[K] : boff[K] + cnt[K]]``;
+    returns the number of touched blocks."""
     nb = 0
     for k in range(t):
         K = c_blk[touched[k]]
@@ -227,144 +216,137 @@ def _split_choices(
         K = c_blk[x]
         order[boff[K] + cnt[K]] = x
         cnt[K] += 1
+    return nb
+
+
+@njit(cache=True, nogil=True)
+def _sorted_nonzero(a, m, order, w, vals, keys, scratch, mode, atol, scale):
+    """Compact the ``m`` touched members ``order[a : a + m]`` to those with a nonzero mass (rounded /
+    above ``atol``) and sort them by mass (values in ``vals[:nz]``); returns ``nz``."""
+    nz = 0
+    for k in range(m):
+        x = order[a + k]
+        v = w[x]
+        if mode == MODE_ROUND:
+            q = np.rint(v * scale)
+            if q != 0.0:
+                order[a + nz] = x
+                keys[a + nz] = q
+                nz += 1
+        elif v > atol:
+            order[a + nz] = x
+            keys[a + nz] = v
+            nz += 1
+    if nz == 0:
+        return 0
+    # sort the nonzero members by value: members in order[a : a + nz], values in vals[:nz]
+    if nz > 1:
+        idx = np.argsort(keys[a : a + nz], kind="mergesort")  # O(t log t) in the worst case
+        for k in range(nz):
+            vals[k] = keys[a + idx[k]]
+            scratch[k] = order[a + idx[k]]
+        for k in range(nz):
+            order[a + k] = scratch[k]
+    else:
+        vals[0] = keys[a]
+    return nz
+
+
+@njit(cache=True, nogil=True)
+def _split_block(K, a, nz, rem, order, vals, cpart, ctr, mode, atol):
+    """Split choice block ``K`` into its untouched remainder (``rem`` choices) and one piece per
+    group of equal mass of its ``nz`` sorted members; queue the new splitters."""
+    c_elems, c_pos, c_blk, c_start, c_end, c_pending, c_stack = cpart
+    # move the nonzero members to the tail of K's segment, then write them there in sorted order
+    bnd = c_end[K]
+    for k in range(nz):
+        x = order[a + k]
+        bnd -= 1
+        p = c_pos[x]
+        u = c_elems[bnd]
+        c_elems[bnd] = x
+        c_pos[x] = bnd
+        c_elems[p] = u
+        c_pos[u] = p
+    for k in range(nz):
+        x = order[a + k]
+        c_elems[bnd + k] = x
+        c_pos[x] = bnd + k
+    ctr[_WORK] += nz
+    # pieces: K keeps the untouched remainder, or the first group if nothing is untouched
+    was_pending = c_pending[K]
+    first_new = ctr[_N_CBLOCKS]
+    largest = K
+    largest_size = rem
+    if rem > 0:
+        c_end[K] = bnd
+    g0 = 0
+    for k in range(1, nz + 1):
+        if k < nz and not _new_group(vals[k - 1], vals[k], mode, atol):
+            continue
+        lo = bnd + g0
+        hi = bnd + k
+        if rem == 0 and g0 == 0:
+            Bid = K
+            c_start[K] = lo
+            c_end[K] = hi
+        else:
+            Bid = ctr[_N_CBLOCKS]
+            ctr[_N_CBLOCKS] += 1
+            c_start[Bid] = lo
+            c_end[Bid] = hi
+            for i in range(lo, hi):
+                c_blk[c_elems[i]] = Bid
+        if hi - lo > largest_size:
+            largest_size = hi - lo
+            largest = Bid
+        g0 = k
+    # splitters: all new pieces if K was waiting, else every piece but the largest
+    if not was_pending and largest != K:
+        c_pending[K] = True
+        c_stack[ctr[_C_TOP]] = K
+        ctr[_C_TOP] += 1
+    for Bid in range(first_new, ctr[_N_CBLOCKS]):
+        if was_pending or Bid != largest:
+            c_pending[Bid] = True
+            c_stack[ctr[_C_TOP]] = Bid
+            ctr[_C_TOP] += 1
+
+
+@njit(cache=True, nogil=True)
+def _split_choices(C, T, spart, cpart, cwork, ctr, mode, atol, scale):
+    """Split every choice block by the mass ``P(C | x)`` on state block ``C`` (docs/method.md#quotient-equality)."""
+    c_blk, c_start, c_end = cpart[2], cpart[3], cpart[4]
+    w, touched, order, cnt, boff, tb, vals, keys, scratch = cwork
+    t = _gather_mass(C, T, spart, w, touched, ctr)
+    nb = _group_touched(t, touched, c_blk, cnt, boff, tb, order)
     for j in range(nb):
         K = tb[j]
         a = boff[K]
         m = cnt[K]
         cnt[K] = 0
-        # the touched choices with a nonzero mass (rounded / above atol), compacted in place
-        nz = 0
-        for k in range(m):
-            x = order[a + k]
-            v = w[x]
-            if mode == MODE_ROUND:
-                q = np.rint(v * scale)
-                if q != 0.0:
-                    order[a + nz] = x
-                    keys[a + nz] = q
-                    nz += 1
-            elif v > atol:
-                order[a + nz] = x
-                keys[a + nz] = v
-                nz += 1
+        nz = _sorted_nonzero(a, m, order, w, vals, keys, scratch, mode, atol, scale)
         if nz == 0:
             continue
         size = c_end[K] - c_start[K]
         rem = size - nz
-        # sort the nonzero members by value: members in order[a : a + nz], values in vals[:nz]
-        if nz > 1:
-            idx = np.argsort(keys[a : a + nz], kind="mergesort")  # O(t log t) in the worst case
-            for k in range(nz):
-                vals[k] = keys[a + idx[k]]
-                scratch[k] = order[a + idx[k]]
-            for k in range(nz):
-                order[a + k] = scratch[k]
-        else:
-            vals[0] = keys[a]
         ngroups = 1
         for k in range(1, nz):
             if _new_group(vals[k - 1], vals[k], mode, atol):
                 ngroups += 1
         if ngroups == 1 and rem == 0:
             continue
-        # move the nonzero members to the tail of K's segment, then write them there in sorted order
-        bnd = c_end[K]
-        for k in range(nz):
-            x = order[a + k]
-            bnd -= 1
-            p = c_pos[x]
-            u = c_elems[bnd]
-            c_elems[bnd] = x
-            c_pos[x] = bnd
-            c_elems[p] = u
-            c_pos[u] = p
-        for k in range(nz):
-            x = order[a + k]
-            c_elems[bnd + k] = x
-            c_pos[x] = bnd + k
-        ctr[_WORK] += nz
-        # pieces: K keeps the untouched remainder, or the first group if nothing is untouched
-        was_pending = c_pending[K]
-        first_new = ctr[_N_CBLOCKS]
-        largest = K
-        largest_size = rem
-        if rem > 0:
-            c_end[K] = bnd
-        g0 = 0
-        for k in range(1, nz + 1):
-            if k < nz and not _new_group(vals[k - 1], vals[k], mode, atol):
-                continue
-            lo = bnd + g0
-            hi = bnd + k
-            if rem == 0 and g0 == 0:
-                Bid = K
-                c_start[K] = lo
-                c_end[K] = hi
-            else:
-                Bid = ctr[_N_CBLOCKS]
-                ctr[_N_CBLOCKS] += 1
-                c_start[Bid] = lo
-                c_end[Bid] = hi
-                for i in range(lo, hi):
-                    c_blk[c_elems[i]] = Bid
-            if hi - lo > largest_size:
-                largest_size = hi - lo
-                largest = Bid
-            g0 = k
-        # splitters: all new pieces if K was waiting, else every piece but the largest
-        if not was_pending and largest != K:
-            c_pending[K] = True
-            c_stack[ctr[_C_TOP]] = K
-            ctr[_C_TOP] += 1
-        for Bid in range(first_new, ctr[_N_CBLOCKS]):
-            if was_pending or Bid != largest:
-                c_pending[Bid] = True
-                c_stack[ctr[_C_TOP]] = Bid
-                ctr[_C_TOP] += 1
+        _split_block(K, a, nz, rem, order, vals, cpart, ctr, mode, atol)
     for k in range(t):
         w[touched[k]] = 0.0
 
 
 @njit(cache=True, nogil=True)
-def _refine(
-    cs,
-    T_ptr,
-    T_row,
-    T_val,
-    c_elems,
-    c_pos,
-    c_blk,
-    c_start,
-    c_end,
-    c_pending,
-    c_stack,
-    s_elems,
-    s_pos,
-    s_blk,
-    s_start,
-    s_end,
-    s_pending,
-    s_stack,
-    w,
-    touched,
-    order,
-    cnt,
-    boff,
-    tb,
-    vals,
-    keys,
-    scratch,
-    s_cnt,
-    s_bnd,
-    s_tb,
-    ctr,
-    mode,
-    atol,
-    scale,
-    budget,
-):
+def _refine(cs, T, cpart, spart, cwork, swork, ctr, mode, atol, scale, budget):
     """Process waiting splitters (choice splitters first) until none is left (True) or ``budget``
     work units have been spent in this call (False)."""
+    c_pending, c_stack = cpart[5], cpart[6]
+    s_pending, s_stack = spart[5], spart[6]
     work0 = ctr[_WORK]
     while ctr[_C_TOP] > 0 or ctr[_S_TOP] > 0:
         if ctr[_WORK] - work0 >= budget:
@@ -374,58 +356,13 @@ def _refine(
             K = c_stack[ctr[_C_TOP]]
             c_pending[K] = False
             ctr[_N_CSPLIT] += 1
-            _split_states(
-                K,
-                cs,
-                c_elems,
-                c_start,
-                c_end,
-                s_elems,
-                s_pos,
-                s_blk,
-                s_start,
-                s_end,
-                s_pending,
-                s_stack,
-                s_cnt,
-                s_bnd,
-                s_tb,
-                ctr,
-            )
+            _split_states(K, cs, cpart, spart, swork, ctr)
         else:
             ctr[_S_TOP] -= 1
             C = s_stack[ctr[_S_TOP]]
             s_pending[C] = False
             ctr[_N_SSPLIT] += 1
-            _split_choices(
-                C,
-                T_ptr,
-                T_row,
-                T_val,
-                s_elems,
-                s_start,
-                s_end,
-                c_elems,
-                c_pos,
-                c_blk,
-                c_start,
-                c_end,
-                c_pending,
-                c_stack,
-                w,
-                touched,
-                order,
-                cnt,
-                boff,
-                tb,
-                vals,
-                keys,
-                scratch,
-                ctr,
-                mode,
-                atol,
-                scale,
-            )
+            _split_choices(C, T, spart, cpart, cwork, ctr, mode, atol, scale)
     return True
 
 
@@ -519,94 +456,22 @@ def bisimulation_partition(
         else check_state_labels(initial, S, where="bisimulation_partition")
     )
     cs = choice_state(lay.row_groups)
-
-    # initial choice blocks: (label, reward class); all wait as splitters
-    rcls = reward_classes(lay.R, mode, atol_v, decimals_v)
-    key = lay.choice_action * (int(rcls.max(initial=0)) + 1) + rcls  # < n * n: no overflow for n < 3e9
-    cb0 = np.unique(key, return_inverse=True)[1].reshape(-1)
-    c_elems, c_pos, c_blk, c_start, c_end, n_cb, _ = _segments(cb0, max(n, 1))
-    c_pending = np.zeros(max(n, 1), dtype=np.bool_)
-    c_pending[:n_cb] = True
-    c_stack = np.zeros(max(n, 1), dtype=np.int64)
-    c_stack[:n_cb] = np.arange(n_cb - 1, -1, -1)  # block 0 is processed first
-    # initial state blocks: the initial partition; every block but the largest waits
-    sb0 = np.unique(init, return_inverse=True)[1].reshape(-1)
-    s_elems, s_pos, s_blk, s_start, s_end, n_sb, s_counts = _segments(sb0, S)
-    s_pending = np.zeros(S, dtype=np.bool_)
-    s_stack = np.zeros(S, dtype=np.int64)
-    waiting = np.flatnonzero(np.arange(n_sb) != int(np.argmax(s_counts)))
-    s_pending[waiting] = True
-    s_stack[: waiting.size] = waiting[::-1]
-
-    # predecessors: the transposed P (state s2 -> the choices x with P(s2 | x) > 0)
-    T = lay.P.tocsc()
-    T.sort_indices()
-    T_ptr = T.indptr.astype(np.int64)
-    T_row = T.indices.astype(np.int64)
-    T_val = T.data.astype(np.float64)
-    del T
-
-    nn = max(n, 1)
-    w = np.zeros(nn)
-    touched = np.zeros(nn, dtype=np.int64)
-    order = np.zeros(nn, dtype=np.int64)
-    cnt = np.zeros(nn, dtype=np.int64)
-    boff = np.zeros(nn, dtype=np.int64)
-    tb = np.zeros(nn, dtype=np.int64)
-    vals = np.zeros(nn)
-    keys = np.zeros(nn)
-    scratch = np.zeros(nn, dtype=np.int64)
-    s_cnt = np.zeros(S, dtype=np.int64)
-    s_bnd = np.zeros(S, dtype=np.int64)
-    s_tb = np.zeros(S, dtype=np.int64)
+    cpart, n_cb = _initial_choice_blocks(lay, mode, atol_v, decimals_v)
+    spart, n_sb, n_waiting = _initial_state_blocks(init)
+    T = _predecessors(lay.P)
+    cwork, swork = _scratch(n, S)
     ctr = np.zeros(7, dtype=np.int64)
-    ctr[_N_CBLOCKS], ctr[_N_SBLOCKS], ctr[_C_TOP], ctr[_S_TOP] = n_cb, n_sb, n_cb, waiting.size
+    ctr[_N_CBLOCKS], ctr[_N_SBLOCKS], ctr[_C_TOP], ctr[_S_TOP] = n_cb, n_sb, n_cb, n_waiting
     scale = 10.0**decimals_v if mode == MODE_ROUND else 1.0
     if log is not None:
         log(
-            f"quotient: {S} states, {n} choices, {T_val.size} transitions; initial {n_sb} state blocks, "
+            f"quotient: {S} states, {n} choices, {T[2].size} transitions; initial {n_sb} state blocks, "
             f"{n_cb} choice blocks ({time.perf_counter() - t0:.2f}s)"
         )
     t_ref = time.perf_counter()
     done = False
     while not done:
-        done = _refine(
-            cs,
-            T_ptr,
-            T_row,
-            T_val,
-            c_elems,
-            c_pos,
-            c_blk,
-            c_start,
-            c_end,
-            c_pending,
-            c_stack,
-            s_elems,
-            s_pos,
-            s_blk,
-            s_start,
-            s_end,
-            s_pending,
-            s_stack,
-            w,
-            touched,
-            order,
-            cnt,
-            boff,
-            tb,
-            vals,
-            keys,
-            scratch,
-            s_cnt,
-            s_bnd,
-            s_tb,
-            ctr,
-            mode,
-            atol_v,
-            scale,
-            LOG_BUDGET,
-        )
+        done = _refine(cs, T, cpart, spart, cwork, swork, ctr, mode, atol_v, scale, LOG_BUDGET)
         if log is not None:
             log(
                 f"quotient: {int(ctr[_N_SSPLIT])} state / {int(ctr[_N_CSPLIT])} choice splitters, "
@@ -614,18 +479,11 @@ def bisimulation_partition(
                 f"{int(ctr[_S_TOP] + ctr[_C_TOP])} waiting, work {int(ctr[_WORK]):.3g} ({time.perf_counter() - t0:.2f}s)"
             )
     seconds = time.perf_counter() - t_ref
-    state_class = canonical_labels(s_blk)
-    rg = lay.row_groups
+    state_class = canonical_labels(spart[2])
     n_classes = int(ctr[_N_SBLOCKS])
-    # quotient choice of each choice: same position within the representative state's row group
-    first = np.full(n_classes, -1, dtype=np.int64)
-    first[state_class[::-1]] = np.arange(S - 1, -1, -1)  # first state of every class
-    counts_q = np.diff(rg)[first]
-    rgq = np.concatenate([[0], np.cumsum(counts_q)]).astype(np.int64)
-    choice_class = rgq[state_class[cs]] + (np.arange(n, dtype=np.int64) - rg[cs])
     return Partition(
         state_class=state_class,
-        choice_class=choice_class,
+        choice_class=_quotient_choices(state_class, lay.row_groups, cs, n_classes),
         n_classes=n_classes,
         n_choice_blocks=int(ctr[_N_CBLOCKS]),
         atol=atol_v if mode == MODE_GAP else None,
@@ -635,3 +493,67 @@ def bisimulation_partition(
         work=int(ctr[_WORK]),
         seconds=seconds,
     )
+
+
+def _scratch(n: int, S: int) -> tuple:
+    """``(cwork, swork)``: the kernel's scratch arrays over the choices and over the states, zeroed."""
+    nn = max(n, 1)
+    cwork = (
+        np.zeros(nn),  # w
+        np.zeros(nn, dtype=np.int64),  # touched
+        np.zeros(nn, dtype=np.int64),  # order
+        np.zeros(nn, dtype=np.int64),  # cnt
+        np.zeros(nn, dtype=np.int64),  # boff
+        np.zeros(nn, dtype=np.int64),  # tb
+        np.zeros(nn),  # vals
+        np.zeros(nn),  # keys
+        np.zeros(nn, dtype=np.int64),  # scratch
+    )
+    swork = (np.zeros(S, dtype=np.int64), np.zeros(S, dtype=np.int64), np.zeros(S, dtype=np.int64))
+    return cwork, swork
+
+
+def _initial_choice_blocks(lay, mode: int, atol_v: float, decimals_v: int | None):
+    """``(cpart, number of blocks)``: the choices grouped by (label, reward class); all wait as splitters."""
+    n = lay.n_choices
+    rcls = reward_classes(lay.R, mode, atol_v, decimals_v)
+    key = lay.choice_action * (int(rcls.max(initial=0)) + 1) + rcls  # < n * n: no overflow for n < 3e9
+    cb0 = np.unique(key, return_inverse=True)[1].reshape(-1)
+    c_elems, c_pos, c_blk, c_start, c_end, n_cb, _ = _segments(cb0, max(n, 1))
+    c_pending = np.zeros(max(n, 1), dtype=np.bool_)
+    c_pending[:n_cb] = True
+    c_stack = np.zeros(max(n, 1), dtype=np.int64)
+    c_stack[:n_cb] = np.arange(n_cb - 1, -1, -1)  # block 0 is processed first
+    return (c_elems, c_pos, c_blk, c_start, c_end, c_pending, c_stack), n_cb
+
+
+def _initial_state_blocks(init: np.ndarray):
+    """``(spart, number of blocks, number waiting)``: the initial partition's blocks; every block
+    but the largest waits as a splitter."""
+    S = init.size
+    sb0 = np.unique(init, return_inverse=True)[1].reshape(-1)
+    s_elems, s_pos, s_blk, s_start, s_end, n_sb, s_counts = _segments(sb0, S)
+    s_pending = np.zeros(S, dtype=np.bool_)
+    s_stack = np.zeros(S, dtype=np.int64)
+    waiting = np.flatnonzero(np.arange(n_sb) != int(np.argmax(s_counts)))
+    s_pending[waiting] = True
+    s_stack[: waiting.size] = waiting[::-1]
+    return (s_elems, s_pos, s_blk, s_start, s_end, s_pending, s_stack), n_sb, waiting.size
+
+
+def _predecessors(P) -> tuple:
+    """``(T_ptr, T_row, T_val)``: the transposed ``P`` (state ``s2`` -> the choices ``x`` with ``P(s2 | x) > 0``)."""
+    T = P.tocsc()
+    T.sort_indices()
+    return T.indptr.astype(np.int64), T.indices.astype(np.int64), T.data.astype(np.float64)
+
+
+def _quotient_choices(state_class: np.ndarray, rg: np.ndarray, cs: np.ndarray, n_classes: int) -> np.ndarray:
+    """The quotient choice of each choice: the same position within the row group of its class's
+    representative (first) state, numbered on the quotient's layout."""
+    S, n = rg.size - 1, int(rg[-1])
+    first = np.full(n_classes, -1, dtype=np.int64)
+    first[state_class[::-1]] = np.arange(S - 1, -1, -1)  # first state of every class
+    counts_q = np.diff(rg)[first]
+    rgq = np.concatenate([[0], np.cumsum(counts_q)]).astype(np.int64)
+    return rgq[state_class[cs]] + (np.arange(n, dtype=np.int64) - rg[cs])
