@@ -431,7 +431,7 @@ def export_path(
 
     ``fmt`` ``csv`` or ``npz``; ``threshold`` as in :func:`abstraction_tables`. Returns the paths written.
     """
-    from rdabs.store import load_mdp, read_artifact
+    from rdabs.store import read_artifact
 
     if fmt not in FORMATS:
         raise ValueError(f"export: --format must be one of {FORMATS}, got {fmt!r}")
@@ -452,24 +452,39 @@ def export_path(
     where = out / str(wc.get("variant", art.attrs["variant"])) / str(wc.get("domain", art.attrs["domain"]))
     say = log or (lambda _msg: None)
     if stage == "mdp":
-        mdp = load_mdp(path)
-        q = quotient_of(mdp)
-        extra = {
-            "quotient_mdp/row_groups": q.row_groups,
-            "quotient_mdp/choice_action": q.choice_action,
-            "quotient_mdp/P_indptr": q.P.indptr,
-            "quotient_mdp/P_indices": q.P.indices,
-            "quotient_mdp/P_data": q.P.data,
-            "quotient_mdp/R": q.R,
-        }
-        say(f"{path}: quotient {mdp.n_states} -> {q.n_states} states, {mdp.n_choices} -> {q.n_choices} choices")
-        return write_tables(quotient_tables(mdp, q), where / "quotient", fmt, extra=extra)
+        return _export_quotient(path, where, fmt, say)
     if stage == "metric":
         d = np.asarray(art["d"], dtype=np.float64)
         say(f"{path}: metric d ({d.shape[0]} x {d.shape[1]})")
         return _write_metric(d, where, metric_csv=metric_csv)
     if stage != "rd":
         raise ValueError(f"export: {path} is a {stage!r} artifact; export reads mdp, metric and rd artifacts")
+    return _export_rd(path, art, wc, where, fmt, threshold, say)
+
+
+def _export_quotient(path: Path, where: Path, fmt: str, say) -> list[str]:
+    """The quotient tables of an ``mdp`` artifact (``.npz`` adds the quotient MDP's arrays)."""
+    from rdabs.store import load_mdp
+
+    mdp = load_mdp(path)
+    q = quotient_of(mdp)
+    extra = {
+        "quotient_mdp/row_groups": q.row_groups,
+        "quotient_mdp/choice_action": q.choice_action,
+        "quotient_mdp/P_indptr": q.P.indptr,
+        "quotient_mdp/P_indices": q.P.indices,
+        "quotient_mdp/P_data": q.P.data,
+        "quotient_mdp/R": q.R,
+    }
+    say(f"{path}: quotient {mdp.n_states} -> {q.n_states} states, {mdp.n_choices} -> {q.n_choices} choices")
+    return write_tables(quotient_tables(mdp, q), where / "quotient", fmt, extra=extra)
+
+
+def _export_rd(path: Path, art, wc: dict, where: Path, fmt: str, threshold: float, say) -> list[str]:
+    """The abstraction of an ``rd`` artifact and its soft and hard abstract MDPs (tables, DRN and
+    PRISM explicit files) under ``rd/<family>/beta=<b>``."""
+    from rdabs.store import load_mdp
+
     mdp = load_mdp(_input_mdp(art, path))
     family = wc.get("family", str(art.attrs.get("family", "fit")))
     beta = wc.get("beta", repr(float(art.attrs["beta"])))
