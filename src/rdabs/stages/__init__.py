@@ -4,7 +4,8 @@ Each one-artifact stage module has ``run(inputs, outputs, params, *, variant, do
 results_root)``; the table, figure and comparison modules have one such function per output. The
 Snakemake scripts in ``workflow/scripts/`` import their runner function by name and hand it to
 :func:`run_from_snakemake`; ``python -m rdabs verify`` calls a stage's ``run`` from an artifact's
-recorded provenance. The stages themselves are listed once, in :mod:`rdabs.stages.registry`.
+recorded provenance. The stages themselves are listed once, in :mod:`rdabs.stage_table` (the table
+below the store and provenance; :mod:`rdabs.stages.registry` re-exports it).
 """
 
 from __future__ import annotations
