@@ -99,8 +99,11 @@ def _check_certificates(sol: TransportSolution, a, b, C):
         parent[ri] = rj
     x = sol.plan()
     scale = max(np.abs(C).max(), 1e-300)
-    np.testing.assert_allclose(x.sum(1), a, rtol=0, atol=1e-14)
-    np.testing.assert_allclose(x.sum(0), b, rtol=0, atol=1e-14)
+    # rounding of the flows: a tree's flows are sums of at most m + k masses and each pivot adds or
+    # subtracts its step once, each rounding by at most eps times the total mass
+    mass_atol = (m + k + sol.pivots) * np.finfo(float).eps * max(float(a.sum()), 1.0)
+    np.testing.assert_allclose(x.sum(1), a, rtol=0, atol=mass_atol)
+    np.testing.assert_allclose(x.sum(0), b, rtol=0, atol=mass_atol)
     rc = C - sol.u[:, None] - sol.v[None, :]
     assert rc.min() >= -(RC_RTOL + 1e-14) * scale  # dual feasible up to the stated tolerance
     assert np.all(np.abs(rc[sol.src, sol.snk]) <= 1e-13 * scale)  # tree arcs are tight
