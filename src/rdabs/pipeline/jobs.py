@@ -18,7 +18,7 @@ from rdabs.config import (
 )
 from rdabs.domains import registry
 from rdabs.domains.measured import BEYOND_MEASURED, MEASURED
-from rdabs.pipeline.artifacts import AFTER_LADDER, BATCHED
+from rdabs.pipeline.artifacts import AFTER_LADDER, ARTIFACT_STAGE, BATCHED
 from rdabs.pipeline.names import PlanError
 from rdabs.provenance import runner_function, source_hash
 from rdabs.store import file_sha256
@@ -60,18 +60,9 @@ class Job:
         return list(self.outputs.values()) if isinstance(self.outputs, dict) else list(self.outputs)
 
 
-SIZING_STAGE = {
-    "mdp": "mdp",
-    "metric": "metric",
-    "ladder": "ladder",
-    "rd": "rd",
-    "plan_base": "plan",
-    "plan_fixed": "plan",
-    "plan_adaptive": "plan",
-    "baselines": "baselines",
-    "report": "report",
-}
-"""Rule (resource class) -> the stage of the size guard's memory model (:mod:`rdabs.sizing`)."""
+SIZING_STAGE = {**ARTIFACT_STAGE, "report": "report"}
+"""Rule (resource class) -> the stage of the size guard's memory model (:mod:`rdabs.sizing`): the
+stage that writes each artifact, and the per-domain reports."""
 
 
 def resources(
