@@ -108,7 +108,10 @@ def child(fmt: str, stem: str, traced: bool) -> dict:
     return json.loads(r.stdout)
 
 
-def slope(x, y) -> float:
+def slope(x, y) -> float | None:
+    """Least-squares slope of log y against log x; None (JSON null) where a value is not positive."""
+    if min(y) <= 0:
+        return None
     return float(np.polyfit(np.log(np.asarray(x, float)), np.log(np.asarray(y, float)), 1)[0])
 
 

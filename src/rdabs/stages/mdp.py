@@ -42,7 +42,7 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
     guard_source_files(params, domain, log=log)
 
     def guard(S, n, m):  # a PRISM model: stormpy's counts; a model file: its header counts; before conversion
-        log(f"stormpy built |S| = {S}, {n} choices, {m} transitions")
+        log(f"{params['kind']} source: |S| = {S}, {n} choices, {m} transitions (before conversion)")
         guard_size(domain, S, n, m, log=log)
 
     mdp = build_from_params(params, name=domain, guard=guard)
