@@ -388,8 +388,12 @@ class _FlatState:
     converged: bool
 
 
-def _outer_loop(D, beta, mu, nu0, g, q0, objective_initial, opts, log, t0):
-    """The outer iterations of docs/method.md#ba-loop (steps 1-4) from ``(nu0 (n, K), g (K,))``."""
+def _outer_loop(D, beta, mu, nu0, g, q0, objective_initial, opts, log, t0, groups=None):
+    """The outer iterations of docs/method.md#ba-loop (steps 1-4) from ``(nu0 (n, K), g (K,))``.
+
+    ``groups`` None: one code per column. Otherwise a :class:`CodeGroupState`: column C stands for
+    ``groups.w[C]`` identical original codes, ``q`` is their summed marginal and ``a_prev`` the
+    marginal of one of them (docs/method.md#flat-ba-quotient)."""
     n = D.shape[0]
     K = g.shape[0]
     ar = np.arange(K)
@@ -405,7 +409,7 @@ def _outer_loop(D, beta, mu, nu0, g, q0, objective_initial, opts, log, t0):
     a_prev = np.ones(K)
     b_prev = np.ones(n)
     g_prev_rows = g.copy()  # rows at which the previous encoder is cheaply bounded from below
-    q = np.maximum(q0, opts.q_floor)
+    q = np.maximum(q0, opts.q_floor if groups is None else groups.floor)
     objective = []
     inner_counts = []
     total_inner = 0
@@ -414,15 +418,17 @@ def _outer_loop(D, beta, mu, nu0, g, q0, objective_initial, opts, log, t0):
     for outer in range(1, opts.max_outer + 1):
         _make_kernel(use_gather, E, D, beta, g, Kmat, shift)
         n_inner, dq, qraw, q, a_prev, b_prev, Kprev, g_prev_rows = _inner_loop(
-            Kmat, q, mu, Kprev, a_prev, b_prev, g, g_prev_rows, ar, opts
+            Kmat, q, mu, Kprev, a_prev, b_prev, g, g_prev_rows, ar, opts, groups
         )
         total_inner += n_inner
         inner_counts.append(n_inner)
-        obj_pre = _objective_before_medoid(mu, b_prev, beta, shift, qraw, a_prev)
-        g_new, delta_change = _medoid_step(Kmat, b_prev, mu, D, g, qraw, q, opts)
+        qraw_c, q_c = (qraw, q) if groups is None else (qraw / groups.w, q / groups.w)
+        obj_pre = _objective_before_medoid(mu, b_prev, beta, shift, qraw, a_prev, qraw_c)
+        update = qraw_c > POSTERIOR_MASS_MIN * q_c
+        g_new, delta_change = _medoid_step(Kmat, b_prev, mu, D, g, qraw, update, opts)
         obj = obj_pre + beta * delta_change
         objective.append(obj)
-        n_changed = int(np.count_nonzero(g_new != g))
+        n_changed = int(np.count_nonzero(g_new != g)) if groups is None else groups.record(g, g_new, update)
         if log is not None:
             log(
                 f"rd.flat beta={beta:g} outer={outer} inner={n_inner} dq={dq:.3g} "
@@ -448,23 +454,31 @@ def _outer_loop(D, beta, mu, nu0, g, q0, objective_initial, opts, log, t0):
     return _FlatState(Kprev, a_prev, b_prev, g, objective, inner_counts, total_inner, converged)
 
 
-def _inner_loop(Kmat, q, mu, Kprev, a_prev, b_prev, g, g_prev_rows, ar, opts):
+def _inner_loop(Kmat, q, mu, Kprev, a_prev, b_prev, g, g_prev_rows, ar, opts, groups=None):
     """Step 2 of docs/method.md#ba-loop: BA updates ``nu ∝ q(z) Kmat[x, z]``, ``q = max(mu nu, q_floor)`` until both changes < tol.
 
-    Returns ``(n_inner, dq, qraw, q, a_prev, b_prev, Kprev, g_prev_rows)`` after the last adoption."""
+    With ``groups`` the floor, ``max|Δq|`` and ``max|Δnu|`` are those of one original code
+    (docs/method.md#flat-ba-quotient). Returns ``(n_inner, dq, qraw, q, a_prev, b_prev, Kprev,
+    g_prev_rows)`` after the last adoption."""
     same_kernel = False  # first step compares with the previous decoder's (or init) encoder
     n_inner = 0
     for inner in range(1, opts.max_inner + 1):
         b, acc = kernels.ba_matvec(Kmat, q, mu)
         qraw = q * acc
-        q_new = np.maximum(qraw, opts.q_floor)
-        dq = float(np.abs(q_new - q).max())
+        if groups is None:
+            q_new = np.maximum(qraw, opts.q_floor)
+            dq = float(np.abs(q_new - q).max())
+            q_c = q
+        else:
+            q_new = np.maximum(qraw, groups.floor)
+            dq = float((np.abs(q_new - q) / groups.w).max())
+            q_c = q / groups.w
         stop = False
         if dq < opts.tol:
-            stop = _nu_change_below(opts.tol, Kmat, q, b, Kprev, a_prev, b_prev, same_kernel, g, g_prev_rows, ar)
+            stop = _nu_change_below(opts.tol, Kmat, q_c, b, Kprev, a_prev, b_prev, same_kernel, g, g_prev_rows, ar)
         n_inner = inner
-        # adopt: nu = q * Kmat * b, q = q_new
-        a_prev = q
+        # adopt: nu = q_c * Kmat * b, q = q_new
+        a_prev = q_c
         b_prev = b
         Kprev = Kmat
         g_prev_rows = g
@@ -475,19 +489,21 @@ def _inner_loop(Kmat, q, mu, Kprev, a_prev, b_prev, g, g_prev_rows, ar, opts):
     return n_inner, dq, qraw, q, a_prev, b_prev, Kprev, g_prev_rows
 
 
-def _objective_before_medoid(mu, b_prev, beta, shift, qraw, a_prev):
-    """``I(X;Z) + beta Delta`` [nats] of ``(nu, g)`` before the medoid step, O(n) (docs/method.md#ba-loop)."""
+def _objective_before_medoid(mu, b_prev, beta, shift, qraw, a_prev, qraw_c):
+    """``I(X;Z) + beta Delta`` [nats] of ``(nu, g)`` before the medoid step, O(n) (docs/method.md#ba-loop).
+
+    ``qraw`` is the (summed) marginal of each column, ``a_prev`` and ``qraw_c`` those of one original code."""
     pos = qraw > 0
     return float(np.sum(mu * (np.log(b_prev) + beta * shift))) + float(
-        np.sum(qraw[pos] * (np.log(a_prev[pos]) - np.log(qraw[pos])))
+        np.sum(qraw[pos] * (np.log(a_prev[pos]) - np.log(qraw_c[pos])))
     )
 
 
-def _medoid_step(Kmat, b_prev, mu, D, g, qraw, q, opts):
+def _medoid_step(Kmat, b_prev, mu, D, g, qraw, update, opts):
     """Step 3 of docs/method.md#ba-loop: ``g(z) <- argmin_y sum_x w_z(x) D[x, y]`` (docs/method.md#medoid-ties).
 
+    ``update`` (K,) bool: the codes whose posterior mass exceeds :data:`POSTERIOR_MASS_MIN`.
     Returns ``(g_new (K,), delta_change)``, the change of ``sum_z q(z) cost`` the new decoder makes."""
-    update = qraw > POSTERIOR_MASS_MIN * q
     g_new = g.copy()
     delta_change = 0.0
     if update.any():
@@ -554,6 +570,221 @@ def _nu_change_below(tol, Kmat, q, b, Kprev, a_prev, b_prev, same_kernel, g, g_p
         if lb >= tol:
             return False
     return kernels.max_abs_change(Kmat, q, b, Kprev, a_prev, b_prev, tol) < tol
+
+
+# --------------------------------------------------------------------------------------------
+# the fit on a quotient: weighted pairs, codes with multiplicities (docs/method.md#flat-ba-quotient)
+
+
+class CodeGroupState:
+    """Bookkeeping of grouped codes inside :func:`fit_flat_weighted` (docs/method.md#flat-ba-quotient).
+
+    Column C of the quotient problem stands for ``w[C]`` original codes with identical columns.
+    ``floor`` (K_q,) is ``q_floor * w`` (the floor of one original code, summed); ``at_rep[C]`` counts
+    the original codes of C whose pair is the representative of C's class; ``redecoded[C]`` is
+    whether C's codes have had a medoid step (otherwise each keeps its initial pair).
+    """
+
+    def __init__(self, w, q_floor, at_rep):
+        self.w = np.asarray(w, dtype=np.float64)
+        self.floor = q_floor * self.w
+        self.at_rep = np.asarray(at_rep, dtype=np.float64).copy()
+        self.redecoded = np.zeros(self.w.shape[0], dtype=bool)
+
+    def record(self, g, g_new, update) -> int:
+        """The number of original codes whose pair the medoid step changes; updates the bookkeeping.
+
+        An updated code moves to the representative of its new class: every original code of a
+        group whose class changes moves, and of a group whose class stays, those not yet at the
+        representative."""
+        moved = update & (g_new != g)
+        stayed = update & (g_new == g)
+        n_changed = int(round(float(self.w[moved].sum() + (self.w[stayed] - self.at_rep[stayed]).sum())))
+        self.at_rep[update] = self.w[update]
+        self.redecoded |= update
+        return n_changed
+
+
+@dataclass(frozen=True)
+class WeightedFit:
+    """Result of :func:`fit_flat_weighted`: the unpruned fit on the quotient (docs/method.md#flat-ba-quotient).
+
+    Attributes
+    ----------
+    encoder_q : (n_q, K_q) float64
+        ``nu(z | x)`` of ONE original code z of quotient code C at a pair x of quotient pair j
+        (rows satisfy ``sum_C w[C] encoder_q[j, C] = 1``).
+    decoder_q : (K_q,) int64
+        Quotient pair of each quotient code.
+    code_weights : (K_q,) int64
+        ``w[C]``, the number of original codes behind quotient code C.
+    redecoded : (K_q,) bool
+        The code has had a medoid step (its original codes sit at the representative pair).
+    code_class, code_pairs : (K,) int64
+        Quotient code and initial pair of every original code.
+    choice_class : (n,) int64
+        Quotient pair of every original pair.
+    outer_iterations, inner_iterations, converged, objective, beta, objective_initial, inner_per_outer
+        As in :class:`FlatFit` (the objective is that of the full problem).
+    prune_threshold : float
+        Applied by :func:`rdabs.rd.lift_weighted_fit` to the marginal of one original code.
+    """
+
+    encoder_q: np.ndarray
+    decoder_q: np.ndarray
+    code_weights: np.ndarray
+    redecoded: np.ndarray
+    code_class: np.ndarray
+    code_pairs: np.ndarray
+    choice_class: np.ndarray
+    outer_iterations: int
+    inner_iterations: int
+    converged: bool
+    objective: np.ndarray
+    beta: float
+    objective_initial: float
+    inner_per_outer: np.ndarray
+    prune_threshold: float
+
+    @property
+    def representatives(self) -> np.ndarray:
+        """(n_q,) the lowest original pair of every quotient pair."""
+        return representative_pairs(self.choice_class)
+
+    @property
+    def decoder_full(self) -> np.ndarray:
+        """(K,) the decoder of the full problem: the representative of the code's quotient pair, or
+        the code's initial pair if it was never re-decoded."""
+        rep = self.representatives[self.decoder_q[self.code_class]]
+        return np.where(self.redecoded[self.code_class], rep, self.code_pairs).astype(np.int64)
+
+
+def representative_pairs(choice_class) -> np.ndarray:
+    """(n_q,) the lowest original pair index of every quotient pair of ``choice_class`` (n,)."""
+    cc = np.asarray(choice_class, dtype=np.int64)
+    _, first = np.unique(cc, return_index=True)
+    return first.astype(np.int64)
+
+
+def check_choice_class(choice_class, n_q: int) -> np.ndarray:
+    """``choice_class`` (n,) as int64: every quotient pair of ``0..n_q-1`` has a member, and the
+    representatives (lowest members) increase with the quotient index (docs/method.md#flat-ba-quotient)."""
+    cc = checks.index_array("choice_class", choice_class, n_q, kind="quotient pair index")
+    cc = np.asarray(cc, dtype=np.int64)
+    if cc.ndim != 1:
+        raise ValueError(f"choice_class must be 1-D, got shape {cc.shape}")
+    counts = np.bincount(cc, minlength=n_q)
+    if (counts == 0).any():
+        raise ValueError(f"choice_class: quotient pair {int(np.flatnonzero(counts == 0)[0])} has no member")
+    if (np.diff(representative_pairs(cc)) <= 0).any():
+        raise ValueError("choice_class: the representatives (lowest members) must increase with the quotient index")
+    return cc
+
+
+def _code_groups(choice_class, code_class, code_pairs, n_q):
+    """Validated ``(code_class (K,), code_pairs (K,), w (K_q,), g_q (K_q,), at_rep (K_q,))``."""
+    n = choice_class.shape[0]
+    if code_class is None:
+        code_class, code_pairs = choice_class.copy(), np.arange(n, dtype=np.int64)
+    code_pairs = np.asarray(checks.index_array("code_pairs", code_pairs, n, kind="pair index"), dtype=np.int64)
+    K = code_pairs.shape[0]
+    code_class = checks.index_array("code_class", code_class, max(K, 1), shape=(K,), kind="quotient code index")
+    code_class = np.asarray(code_class, dtype=np.int64)
+    K_q = int(code_class.max()) + 1
+    w = np.bincount(code_class, minlength=K_q)
+    if (w == 0).any():
+        raise ValueError(f"code_class: quotient code {int(np.flatnonzero(w == 0)[0])} has no original code")
+    _, first = np.unique(code_class, return_index=True)
+    g_q = choice_class[code_pairs[first]]
+    if (choice_class[code_pairs] != g_q[code_class]).any():
+        raise ValueError("the original codes of one quotient code must decode to pairs of one quotient pair")
+    rep = representative_pairs(choice_class)
+    at_rep = np.bincount(code_class, weights=(code_pairs == rep[g_q[code_class]]), minlength=K_q)
+    return code_class, code_pairs, w, g_q.astype(np.int64), at_rep
+
+
+def fit_flat_weighted(
+    D_q,
+    beta,
+    *,
+    choice_class,
+    max_outer: int,
+    max_inner: int,
+    tol: float = 1e-6,
+    code_class=None,
+    code_pairs=None,
+    init_encoder=None,
+    outer_stop: str = "decoder",
+    objective_eps: float = 1e-6,
+    prune_threshold: float = 1e-4,
+    q_floor: float = 1e-15,
+    tie_rtol: float = 1e-9,
+    log: Callable[[str], None] | None = None,
+) -> WeightedFit:
+    """:func:`fit_flat` of the full problem ``D = D_q[choice_class][:, choice_class]``, run on the quotient
+    (docs/method.md#flat-ba-quotient).
+
+    ``D_q`` (n_q, n_q) the quotient distortion; ``choice_class`` (n,) the quotient pair of every
+    pair (:func:`check_choice_class`); the pair weights are ``mu_q = bincount(choice_class) / n``.
+    Codes: cold start (``code_class`` None: one code per pair, ``K = n``, grouped by the class of its
+    pair), or ``code_class`` (K,) and ``code_pairs`` (K,) (the quotient code and the initial pair of
+    every original code) with ``init_encoder`` (n_q, K_q), the encoder of one original code of each
+    quotient code (e.g. :func:`rdabs.rd.quotient_warm_start`). The tie rule is the lowest index
+    (the only one that maps to the quotient). The other options are those of :func:`fit_flat`;
+    lift the result with :func:`rdabs.rd.lift_weighted_fit`.
+    """
+    t0 = time.perf_counter()
+    D_q, beta, opts = _check_flat_options(
+        D_q, beta, max_outer, max_inner, tol, outer_stop, objective_eps, q_floor, prune_threshold, tie_rtol, "lowest"
+    )
+    n_q = D_q.shape[0]
+    cc = check_choice_class(choice_class, n_q)
+    n = cc.shape[0]
+    mu = np.bincount(cc, minlength=n_q) / n
+    if (code_class is None) != (init_encoder is None) or (code_class is None) != (code_pairs is None):
+        raise ValueError("code_class, code_pairs and init_encoder are given together (warm start) or not at all")
+    code_class, code_pairs, w, g, at_rep = _code_groups(cc, code_class, code_pairs, n_q)
+    K = code_pairs.shape[0]
+    groups = CodeGroupState(w, opts.q_floor, at_rep)
+    if init_encoder is None:
+        nu0 = np.broadcast_to(np.float64(1.0 / K), (n_q, w.shape[0]))
+        objective_initial = beta * float(np.sum(w * (mu @ D_q)[g]) / K)
+        q0 = w / K
+    else:
+        nu0 = _weighted_encoder(init_encoder, mu, w)
+        objective_initial = _weighted_objective(nu0, g, D_q, mu, w, beta)
+        q0 = (mu @ nu0) * w
+    state = _outer_loop(D_q, beta, mu, nu0, g, q0, objective_initial, opts, log, t0, groups)
+    nu_q = np.empty((n_q, w.shape[0]))
+    kernels.form_encoder(state.Kprev, state.a_prev, state.b_prev, nu_q)
+    if not np.isfinite(nu_q).all():  # cannot happen for validated input; guard anyway
+        raise FloatingPointError("fit_flat_weighted produced a non-finite encoder")
+    return WeightedFit(
+        nu_q, state.g.copy(), w.astype(np.int64), groups.redecoded.copy(), code_class, code_pairs, cc,
+        len(state.objective), state.total_inner, state.converged, np.asarray(state.objective, dtype=np.float64),
+        beta, objective_initial, np.asarray(state.inner_counts, dtype=np.int64), opts.prune_threshold,
+    )  # fmt: skip
+
+
+def _weighted_encoder(init_encoder, mu, w):
+    """The warm encoder of one original code per quotient code, validated: ``sum_C w[C] nu[j, C] = 1``."""
+    nu = checks.array("init_encoder", init_encoder, shape=(mu.shape[0], w.shape[0]), nonnegative=True)
+    rs = nu @ w
+    bad = np.abs(rs - 1.0) > checks.ROW_SUM_ATOL
+    if bad.any():
+        j = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"init_encoder row {j}: the weighted row sum is {rs[j]!r}, not 1")
+    return np.ascontiguousarray(nu, dtype=np.float64)
+
+
+def _weighted_objective(nu, g, D_q, mu, w, beta):
+    """:func:`_explicit_objective` of the full problem from one original code per quotient code."""
+    q = mu @ nu
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(nu > 0, nu / q[None, :], 1.0)
+        info = float(np.sum((mu[:, None] * nu * np.log(ratio)) * w[None, :]))
+    dist = float(np.sum((mu[:, None] * nu * D_q[:, g]) * w[None, :]))
+    return info + beta * dist
 
 
 def prune(nu_full, g_full, threshold: float = 1e-4, D=None):

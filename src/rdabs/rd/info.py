@@ -27,6 +27,7 @@ import numpy as np
 from rdabs import checks
 from rdabs import conventions as cv
 from rdabs.rd.entropy import plogp_bits
+from rdabs.rd.quotient_fit import lifted_distortion
 
 LOG_FLOOR = 1e-15
 
@@ -189,7 +190,7 @@ def _mean_distortion(nu, g, D) -> float:
     return float(np.sum(nu * D[:, g]) / nu.shape[0])
 
 
-def information_diagnostics(encoder, decoder, D, row_groups) -> dict:
+def information_diagnostics(encoder, decoder, D, row_groups, *, choice_class=None) -> dict:
     """Every information/compression diagnostic of one (pruned) abstraction, in bits (docs/method.md#information).
 
     Keys: ``rate_bits`` (raw I(X;Z)), ``state_bits_joint``, ``action_bits_joint`` (I(S;Z),
@@ -199,9 +200,15 @@ def information_diagnostics(encoder, decoder, D, row_groups) -> dict:
     ``state_fraction`` (2^state/|S|), ``action_fraction`` (2^action/(n/|S|), the mean number of
     choices per state), ``total_fraction`` (2^projected/n), ``raw_fraction`` (2^raw/n),
     ``distortion`` (mu-average), ``n_active`` (K), ``n_distinct_representatives``. ``row_groups``:
-    the choices of each state.
+    the choices of each state. With ``choice_class`` (n,), ``D`` is the quotient distortion
+    ``(n_q, n_q)`` and ``D[x, y] = D[choice_class[x], choice_class[y]]`` (docs/method.md#flat-ba-quotient).
     """
-    nu, g, D = _check(encoder, decoder, row_groups, D)
+    if choice_class is None:
+        nu, g, D = _check(encoder, decoder, row_groups, D)
+        distortion = _mean_distortion(nu, g, D)
+    else:
+        nu, g, _ = _check(encoder, decoder, row_groups)
+        distortion = lifted_distortion(nu, g, D, choice_class)
     n = nu.shape[0]
     rg = np.asarray(row_groups, dtype=np.int64)
     S = rg.size - 1
@@ -224,7 +231,7 @@ def information_diagnostics(encoder, decoder, D, row_groups) -> dict:
         "action_fraction": 2.0**a_proj / (n / S),
         "total_fraction": 2.0**proj / n,
         "raw_fraction": 2.0**rate / n,
-        "distortion": _mean_distortion(nu, g, D),
+        "distortion": distortion,
         "n_active": int(nu.shape[1]),
         "n_distinct_representatives": int(np.unique(g).size),
     }
