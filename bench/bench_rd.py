@@ -18,6 +18,14 @@ cached as .npy under ``$TMPDIR/rdabs_bench_rd`` (SysAdmin N = 7 takes minutes th
 
 Run:  OPENBLAS_NUM_THREADS=1 python bench/bench_rd.py [--repeats 3] [--quick]
 Writes bench/results/rd.json.
+
+Memory (``--memory [--sizes 2000,4000,8000] [--label after]``): the peak RSS of one cold fit
+(``fit_flat``, ``rdabs.stages.rd.compact_fit`` where it exists, then ``information_diagnostics`` with 4
+actions per state, as the rd stage runs them without ``store_full_encoder``) on a random Euclidean metric
+of n points in the unit cube, in a fresh process per size (``VmHWM`` of the child), less the RSS just
+before the fit (the metric and the interpreter). The extra peak divided by ``8 n^2`` bytes is the
+number of ``n x n`` float64 arrays the fit holds at its peak beyond ``D``. Updates the key ``memory``
+of bench/results/rd.json (one entry per ``--label``) and leaves the timings alone.
 """
 
 from __future__ import annotations
@@ -137,6 +145,70 @@ def process_overhead(repeats):
     return out
 
 
+MEMORY_CHILD = r"""
+import json, sys, time
+import numpy as np
+from rdabs.conventions import full_layout
+from rdabs.rd import fit_flat, information_diagnostics
+
+def status(key):
+    return int([ln for ln in open("/proc/self/status") if ln.startswith(key)][0].split()[1]) * 1024
+
+n, beta, mo, mi = int(sys.argv[1]), float(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
+pts = np.random.default_rng(0).random((n, 3))
+D = np.empty((n, n))
+for i in range(0, n, 256):  # row blocks: no n x n x 3 temporary
+    D[i:i + 256] = np.sqrt(((pts[i:i + 256, None, :] - pts[None, :, :]) ** 2).sum(axis=2))
+before = status("VmRSS:")
+t = time.perf_counter()
+fit = fit_flat(D, beta, max_outer=mo, max_inner=mi)
+try:  # what the rd stage does with the fit before the diagnostics (absent in older versions)
+    from rdabs.stages.rd import compact_fit
+    fit = compact_fit(fit, keep_full=False)
+except ImportError:
+    pass
+info = information_diagnostics(fit.encoder, fit.decoder, D, full_layout(n // 4, 4)[0])  # 4 actions per state
+print(json.dumps({"before": before, "peak": status("VmHWM:"), "seconds": time.perf_counter() - t,
+                  "outer": fit.outer_iterations, "inner": fit.inner_iterations, "n_active": fit.n_active,
+                  "objective_last": float(fit.objective[-1]), "distortion": info["distortion"]}))
+"""
+
+
+def memory(sizes, label, beta=20.0, max_outer=3, max_inner=20):
+    """Peak RSS of one fit per size (module docstring); updates ``memory[label]`` of rd.json."""
+    rows = []
+    load = os.getloadavg()
+    for n in sizes:
+        out = subprocess.run(
+            [sys.executable, "-c", MEMORY_CHILD, str(n), str(beta), str(max_outer), str(max_inner)],
+            check=True, capture_output=True, text=True, env=dict(os.environ, OPENBLAS_NUM_THREADS="1"),
+        )  # fmt: skip
+        r = json.loads(out.stdout.strip().splitlines()[-1])
+        extra = r["peak"] - r["before"]
+        r.update(n=n, extra_peak_mb=extra / 2**20, n_by_n_arrays_at_peak=extra / (8.0 * n * n))
+        rows.append(r)
+        print(
+            f"memory n={n}: extra peak {extra / 2**20:.0f} MB = {r['n_by_n_arrays_at_peak']:.2f} n x n arrays",
+            flush=True,
+        )
+    result = json.loads(OUT.read_text()) if OUT.exists() else {}
+    result.setdefault("memory", {})[label] = {
+        "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "machine": {
+            "node": platform.node(),
+            "cpus": os.cpu_count(),
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+        },  # fmt: skip
+        "loadavg_start": load,
+        "loadavg_end": os.getloadavg(),
+        "fit": {"beta": beta, "max_outer": max_outer, "max_inner": max_inner, "metric": "random Euclidean, unit cube"},
+        "rows": rows,
+    }
+    OUT.write_text(json.dumps(result, indent=1, default=float) + "\n")
+    print(f"wrote {OUT} (memory.{label})")
+
+
 def lpt(times, workers=2):
     loads = [0.0] * workers
     heapq.heapify(loads)
@@ -149,7 +221,13 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--quick", action="store_true", help="single fits only (no whole-stage sweep)")
+    ap.add_argument("--memory", action="store_true", help="peak RSS of one fit per size (module docstring)")
+    ap.add_argument("--sizes", default="2000,4000,8000")
+    ap.add_argument("--label", default="current")
     args = ap.parse_args()
+    if args.memory:
+        memory([int(v) for v in args.sizes.split(",")], args.label)
+        return
     reps = max(1, args.repeats)
     result = {
         "benchmark": "rd stage, paper variant (cold fits), flat solver",

@@ -31,7 +31,10 @@ __all__ = ["plogp_bits", "entropy_bits", "mutual_information_bits", "conditional
 def plogp_bits(p) -> float:
     """``sum p log2 p`` over the positive entries of ``p`` (any shape; ``0 log 0 = 0``)."""
     p = checks.array("p", p, nonnegative=True)
-    return float(np.sum(p * np.log2(np.where(p > 0, p, 1.0))))
+    t = np.where(p > 0, p, 1.0)  # one temporary of p's shape, transformed in place
+    np.log2(t, out=t)
+    t *= p
+    return float(np.sum(t))
 
 
 def entropy_bits(p) -> float:

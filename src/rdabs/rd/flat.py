@@ -56,6 +56,10 @@ from rdabs.rd.validation import check_beta, check_distortion, check_positive_int
 
 #: ``beta * max D`` up to which the kernel is gathered from one exp(-beta D) per fit.
 GATHER_EXPONENT_LIMIT = 600.0
+#: Kernels of at least this many bytes lend their buffer to the medoid cost matrix (and are formed
+#: again after the medoid step, the same numbers): one ``n x K`` array less at the peak, one more
+#: kernel formation per outer iteration. Below it (every paper domain) nothing changes.
+KERNEL_LEND_BYTES = 1 << 27
 #: Codes whose posterior mass ``sum_x w_z(x)`` is at most this are not re-decoded (docs/method.md#ba-loop step 3).
 POSTERIOR_MASS_MIN = 1e-14
 
@@ -167,20 +171,34 @@ def warm_start_init(nu_full, g_full, D, eps: float = 1e-3) -> tuple[np.ndarray, 
 # the solver
 
 
-def _medoid_costs(Kmat, b, mu, D, g, update):
+def _medoid_costs(Kmat, b, mu, D, g, update, scratch=None, cost_buffer=None):
     """Cost rows ``cost[r, y] = sum_x w(x) D[x, y]`` per distinct representative of the updated codes.
 
     Returns ``(classes, inverse, cost_normalised)`` where ``classes`` are the distinct
     representatives, ``inverse[i]`` the class of the i-th updated code, and the rows of the cost
-    are normalised so that the posterior weights sum to one.
+    are normalised so that the posterior weights sum to one. The posteriors ``W`` (n, m) are formed
+    in ``scratch`` (a free buffer of at least ``n * m`` float64 entries) when it is given, and the
+    cost in ``cost_buffer`` (another one, e.g. ``Kmat`` itself once ``W`` is formed) when given.
     """
     codes = np.flatnonzero(update)
     reps = g[codes]
     classes, first, inverse = np.unique(reps, return_index=True, return_inverse=True)
     cols = codes[first]
-    W = Kmat[:, cols] * (mu * b)[:, None]  # (n, m): w_z(x) up to a positive factor per column
+    n, m = Kmat.shape[0], cols.size
+    # W (n, m) in Fortran order (the layout of the column gather Kmat[:, cols], which fixes the
+    # summation order of its column sums and the BLAS call below), as the transpose of a C-ordered
+    # (m, n) view at the start of the free buffer, filled in blocks of columns
+    WT = np.empty((m, n)) if scratch is None else scratch.reshape(-1)[: n * m].reshape(m, n)
+    step = max(1, min(64, kernels.BLOCK_ELEMENTS // max(n, 1)))  # temporaries of at most n x 64
+    for i in range(0, m, step):
+        WT[i : i + step] = Kmat[:, cols[i : i + step]].T
+    W = WT.T
+    W *= (mu * b)[:, None]  # (n, m): w_z(x) up to a positive factor per column
     W /= W.sum(axis=0, keepdims=True)
-    cost = W.T @ D  # (m, n)
+    if cost_buffer is None:
+        cost = W.T @ D  # (m, n)
+    else:  # the same product, written into a C-ordered (m, n) view of the lent buffer
+        cost = np.matmul(W.T, D, out=cost_buffer.reshape(-1)[: m * n].reshape(m, n))
     return classes, inverse, cost
 
 
@@ -210,9 +228,14 @@ def medoid_tie_break(cost, rtol: float, rule: str = "lowest", current=None) -> n
 
 def _medoid_tie_break(cost, rtol, rule, current):
     mn = cost.min(axis=1)
+    if rule == "lowest":  # row blocks: the candidate mask is never (m, n) at once
+        out = np.empty(cost.shape[0], dtype=np.int64)
+        rows = max(1, kernels.BLOCK_ELEMENTS // max(cost.shape[1], 1))
+        for i in range(0, cost.shape[0], rows):
+            j = min(cost.shape[0], i + rows)
+            out[i:j] = np.argmax(cost[i:j] <= (mn[i:j] + rtol * np.abs(mn[i:j]))[:, None], axis=1)
+        return out
     cand = cost <= (mn + rtol * np.abs(mn))[:, None]
-    if rule == "lowest":
-        return np.argmax(cand, axis=1).astype(np.int64)
     if rule == "highest":
         return (cost.shape[1] - 1 - np.argmax(cand[:, ::-1], axis=1)).astype(np.int64)
     if rule == "sticky":
@@ -399,7 +422,10 @@ def _outer_loop(D, beta, mu, nu0, g, q0, objective_initial, opts, log, t0, group
     ar = np.arange(K)
     # kernel source
     use_gather = beta * float(D.max()) <= GATHER_EXPONENT_LIMIT
-    E = np.exp(-beta * D) if use_gather else None
+    E = None
+    if use_gather:  # exp(-beta D) formed in its own buffer (no second n x n temporary)
+        E = np.multiply(D, -beta)
+        np.exp(E, out=E)
     Kmat = np.empty((n, K))
     Kold = np.empty((n, K))
     shift = np.zeros(n)
@@ -425,7 +451,12 @@ def _outer_loop(D, beta, mu, nu0, g, q0, objective_initial, opts, log, t0, group
         qraw_c, q_c = (qraw, q) if groups is None else (qraw / groups.w, q / groups.w)
         obj_pre = _objective_before_medoid(mu, b_prev, beta, shift, qraw, a_prev, qraw_c)
         update = qraw_c > POSTERIOR_MASS_MIN * q_c
-        g_new, delta_change = _medoid_step(Kmat, b_prev, mu, D, g, qraw, update, opts)
+        lend = Kmat.nbytes >= KERNEL_LEND_BYTES
+        g_new, delta_change = _medoid_step(
+            Kmat, b_prev, mu, D, g, qraw, update, opts, scratch=Kold, cost_buffer=Kmat if lend else None
+        )
+        if lend:  # the kernel lent its buffer to the cost: form it again, the same numbers
+            _make_kernel(use_gather, E, D, beta, g, Kmat, shift)
         obj = obj_pre + beta * delta_change
         objective.append(obj)
         n_changed = int(np.count_nonzero(g_new != g)) if groups is None else groups.record(g, g_new, update)
@@ -499,15 +530,17 @@ def _objective_before_medoid(mu, b_prev, beta, shift, qraw, a_prev, qraw_c):
     )
 
 
-def _medoid_step(Kmat, b_prev, mu, D, g, qraw, update, opts):
+def _medoid_step(Kmat, b_prev, mu, D, g, qraw, update, opts, scratch=None, cost_buffer=None):
     """Step 3 of docs/method.md#ba-loop: ``g(z) <- argmin_y sum_x w_z(x) D[x, y]`` (docs/method.md#medoid-ties).
 
-    ``update`` (K,) bool: the codes whose posterior mass exceeds :data:`POSTERIOR_MASS_MIN`.
+    ``update`` (K,) bool: the codes whose posterior mass exceeds :data:`POSTERIOR_MASS_MIN`;
+    ``scratch`` an unused float64 buffer of at least ``Kmat.size`` entries for the posteriors;
+    ``cost_buffer`` one for the cost matrix (``Kmat`` may be lent: it is only read before the cost).
     Returns ``(g_new (K,), delta_change)``, the change of ``sum_z q(z) cost`` the new decoder makes."""
     g_new = g.copy()
     delta_change = 0.0
     if update.any():
-        classes, inverse, cost = _medoid_costs(Kmat, b_prev, mu, D, g, update)
+        classes, inverse, cost = _medoid_costs(Kmat, b_prev, mu, D, g, update, scratch, cost_buffer)
         best = _medoid_tie_break(cost, opts.tie_rtol, opts.tie_break, classes)
         codes = np.flatnonzero(update)
         g_new[codes] = best[inverse]
@@ -522,10 +555,9 @@ def _medoid_step(Kmat, b_prev, mu, D, g, qraw, update, opts):
 
 def _flat_result(state, D, beta, objective_initial, prune_threshold, log, t0):
     """The explicit unpruned encoder, pruned (docs/method.md#pruning), as a :class:`FlatFit`."""
-    n, K = state.Kprev.shape[0], state.g.shape[0]
-    # explicit unpruned encoder nu = a_prev * Kprev * b_prev (the kernel of the last inner loop)
-    nu_full = np.empty((n, K))
-    kernels.form_encoder(state.Kprev, state.a_prev, state.b_prev, nu_full)
+    # explicit unpruned encoder nu = a_prev * Kprev * b_prev, formed in place in the buffer of the
+    # last inner loop's kernel (no longer needed)
+    nu_full = kernels.form_encoder(state.Kprev, state.a_prev, state.b_prev, state.Kprev)
     if not np.isfinite(nu_full).all():  # cannot happen for validated input; guard anyway
         raise FloatingPointError("fit_flat produced a non-finite encoder")
     g = state.g
@@ -826,7 +858,7 @@ def _prune(nu_full, g_full, threshold, D):
         enc[rows] = 0.0
         enc[rows, j] = 1.0
         rs = enc.sum(axis=1)
-    enc = enc / rs[:, None]
+    enc /= rs[:, None]  # enc is a copy (fancy indexing)
     decoder = g_full[kept].copy()
     marginal = enc.sum(axis=0) / n
     return enc, decoder, marginal, kept.astype(np.int64)

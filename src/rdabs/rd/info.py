@@ -100,8 +100,11 @@ def raw_rate_bits(encoder) -> float:
 def _raw_rate_bits(nu) -> float:
     n = nu.shape[0]
     q = nu.sum(axis=0) / n
-    lr = np.log2(np.maximum(nu, LOG_FLOOR)) - np.log2(np.maximum(q, LOG_FLOOR))[None, :]
-    return max(0.0, float(np.sum(nu * lr)) / n)
+    lr = np.maximum(nu, LOG_FLOOR)  # one (n, K) temporary, transformed in place
+    np.log2(lr, out=lr)
+    lr -= np.log2(np.maximum(q, LOG_FLOOR))[None, :]
+    lr *= nu
+    return max(0.0, float(np.sum(lr)) / n)
 
 
 def joint_split_bits(encoder, row_groups) -> tuple[float, float]:
@@ -162,16 +165,23 @@ def projected_split_bits(encoder, decoder, row_groups) -> tuple[float, float]:
 
 def _projected_split_bits(nu, g, rg):
     n = nu.shape[0]
-    merged, reps = _merge_duplicate_codes(nu, g)
-    p = merged / n  # p(x, r) over distinct representatives r = (ubar, abar)
+    if np.unique(g).size == g.size:  # no duplicates: the merged law is nu itself (no copy)
+        p, reps = nu / n, g
+    else:
+        p, reps = _merge_duplicate_codes(nu, g)
+        p /= n  # p(x, r) over distinct representatives r = (ubar, abar), in the merged law's buffer
     ubar = cv.choice_state(rg)[reps]
     order = np.argsort(ubar, kind="stable")
     us = ubar[order]
     starts = np.flatnonzero(np.r_[True, us[1:] != us[:-1]])
-    p_xu = np.add.reduceat(p[:, order], starts, axis=1)  # p(x, ubar)
-    p_u = p_xu.sum(axis=0)
     p_r = p.sum(axis=0)
-    h_xr, h_xu, h_u, h_r = (plogp_bits(a) for a in (p, p_xu, p_u, p_r))
+    h_xr = plogp_bits(p)
+    if not (order == np.arange(order.size)).all():
+        p = p[:, order]  # the law p(x, r) is no longer needed in code order
+    p_xu = np.add.reduceat(p, starts, axis=1)  # p(x, ubar) (sums in column order, whatever the layout)
+    del p
+    p_u = p_xu.sum(axis=0)
+    h_xu, h_u, h_r = (plogp_bits(a) for a in (p_xu, p_u, p_r))
     i_state = h_xu - h_u + np.log2(n)
     i_action = h_xr - h_xu + h_u - h_r
     return max(0.0, i_state), max(0.0, i_action)
@@ -187,7 +197,10 @@ def mean_distortion(encoder, decoder, D) -> float:
 
 
 def _mean_distortion(nu, g, D) -> float:
-    return float(np.sum(nu * D[:, g]) / nu.shape[0])
+    c = np.empty(nu.shape)  # one (n, K) temporary, in C order like the product nu * D[:, g]
+    np.take(D, g, axis=1, out=c, mode="clip")  # g is validated; no second temporary
+    c *= nu
+    return float(np.sum(c) / nu.shape[0])
 
 
 def information_diagnostics(encoder, decoder, D, row_groups, *, choice_class=None) -> dict:

@@ -64,8 +64,11 @@ def max_abs_change(K, q, b, Kold, a_old, b_old, stop_at):
 
 
 def gather_columns(E, g, out):
-    """``out[x, z] = E[x, g[z]]`` (the kernel of decoder ``g`` from the full exp(-beta D))."""
-    np.take(E, g, axis=1, out=out)
+    """``out[x, z] = E[x, g[z]]`` (the kernel of decoder ``g`` from the full exp(-beta D)).
+
+    ``g`` holds valid column indices (checked by the caller); ``mode="clip"`` writes straight into
+    ``out`` (the default mode first gathers into a temporary of ``out``'s size)."""
+    np.take(E, g, axis=1, out=out, mode="clip")
     return out
 
 
@@ -75,7 +78,7 @@ def shifted_kernel(D, g, beta, out, shift):
     Used when ``beta * max D`` is so large that exp(-beta D) could underflow; the per-row shift is
     the log-sum-exp stabilisation (every row has a largest entry equal to 1).
     """
-    np.take(D, g, axis=1, out=out)
+    np.take(D, g, axis=1, out=out, mode="clip")  # valid indices; no temporary (gather_columns)
     shift[:] = out.min(axis=1)
     out -= shift[:, None]
     out *= -beta

@@ -3,6 +3,8 @@ information diagnostics of docs/method.md#information as attributes."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from rdabs.provenance import source_hash
@@ -145,7 +147,17 @@ def _fit_full(D, beta, params, previous, log, title):
         log(f"warm start from beta={prev.attrs['beta']}")
     log(title)
     fit = fit_flat(D, beta, init=init, **_fit_options(params, log))
-    return fit, {"encoder_full": fit.encoder_full}
+    full = {"encoder_full": fit.encoder_full} if params.get("store_full_encoder") else {}
+    return compact_fit(fit, keep_full=bool(full)), full
+
+
+def compact_fit(fit, *, keep_full: bool):
+    """``fit`` with its pruned encoder in C order (the order the diagnostics and the store use, so
+    neither copies it) and, unless ``keep_full``, without the unpruned ``n x K`` encoder (an empty
+    ``(n, 0)``): the values are unchanged."""
+    n = fit.encoder.shape[0]
+    encoder = np.ascontiguousarray(fit.encoder)
+    return dataclasses.replace(fit, encoder=encoder, encoder_full=fit.encoder_full if keep_full else np.zeros((n, 0)))
 
 
 def _fit_quotient(D_q, choice_class, beta, params, previous, log, title):
