@@ -2,13 +2,14 @@
 # both variants, so Figure 2, the scaling table and Table 2 cover N = 2..9.
 #   snakemake --cores 2 --configfile config.yaml config.n9.yaml
 # Its N = 2..8 artifacts are those of the default run and of config.n8.yaml (same recipes). At the
-# default limit of 16000 MB the size guard refuses N = 9 before any job starts: its estimates are
-# 28 GB for the metric (every pair of up to n next-state laws, before the ring's symmetry reduces
-# them) and 22 GB for the adaptive trace (101 rungs of n x n encoders); the partial measurement in
-# docs/performance.md#n9 (basis store 2.55 GB) suggests the metric needs far less. Run it on a node
-# with at least 32 GB and raise the limit (uncomment the `limits` line below); give the metric the node's cores with
+# default limit of 16000 MB the size guard refuses N = 9 before any job starts: from the sizes alone
+# (an upper bound) it estimates 84 GB for the metric (every pair of up to n next-state laws, no
+# symmetry) and 44 GB for the adaptive trace (101 rungs of two n x n encoders). The metric job counts
+# its transport problems (438,799 orbit pairs under the ring's symmetry): 4.7 GB
+# (docs/performance.md#n9). Run it on a node with at least 32 GB and raise the limit past the
+# pre-run bound (uncomment the `limits` line below); give the metric the node's cores with
 # metric_threads (the artifact is the same for any thread count).
 variants: [paper, exact]
 domains: [sysadmin]
 sysadmin_n: [2, 3, 4, 5, 6, 7, 8, 9]
-# limits: {max_job_memory_mb: 32000}
+# limits: {max_job_memory_mb: 90000}

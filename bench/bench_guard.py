@@ -39,7 +39,9 @@ MIB = 2**20
 CHILD = r"""
 import json, sys
 stage, root, spec = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
-from rdabs.stages import baselines, metric, mdp, plan, rd
+import importlib
+module = "plan" if stage.startswith("plan") else stage
+globals()[module] = importlib.import_module(f"rdabs.stages.{module}")  # only the stage's own imports, as in its job
 log = lambda m: None
 base = f"{root}/v/d"
 inp = {"mdp": f"{base}/mdp.h5", "metric": f"{base}/metric.h5"}
@@ -84,11 +86,23 @@ def machine() -> dict:
     return {"nproc": os.cpu_count(), "lscpu": [" ".join(line.split()) for line in lscpu]}
 
 
+CODE = {"src": None}  # --code: the package source the children import (default: the installed one)
+
+
+def child_env(limit_env: str) -> dict:
+    """A child's environment: one BLAS thread, the size guard's limit raised out of the way, and
+    ``PYTHONPATH`` at ``--code`` when given (a checkout of another commit's ``src``)."""
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", **{limit_env: str(10**7)})
+    if CODE["src"]:
+        env["PYTHONPATH"] = str(CODE["src"])
+    return env
+
+
 def run_child(stage: str, root: Path, spec: dict) -> dict:
     """Run one stage in a fresh process; its peak (MB) and wall time."""
     from rdabs import sizing
 
-    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", **{sizing.LIMIT_ENV: str(10**7)})
+    env = child_env(sizing.LIMIT_ENV)
     load = os.getloadavg()[0]
     t0 = time.perf_counter()
     out = subprocess.run(
@@ -133,7 +147,14 @@ def row_estimate_mb(row: dict) -> float:
     if stage == "metric" and row.get("ot_laws"):
         ot = sizing.Transport(row["ot_laws"], row["ot_support_sum"], row.get("ot_orbit_pairs"))
     return sizing.estimate_mb(
-        stage, row["S"], row["n"], row["m"], ot_laws=ot, rungs=row.get("rungs", 0), counts=row.get("counts")
+        stage,
+        row["S"],
+        row["n"],
+        row["m"],
+        ot_laws=ot,
+        rungs=row.get("rungs", 0),
+        codes=row.get("codes", 0),
+        counts=row.get("counts"),
     )
 
 
@@ -145,12 +166,12 @@ def estimates(root: Path, stage: str, spec: dict) -> dict:
     if stage == "metric":
         row.update(transport_of(root / "v" / "d" / "mdp.h5", spec["metric"]["wasserstein"]))
     row["rungs"] = len(spec.get("betas", [0.5, 1.0, 2.0])) if stage == "plan_adaptive" else 0
-    params = {
-        "max_iter": spec["metric"]["max_iter"],
-        "max_outer": spec.get("max_outer", 5),
-        "budget": spec.get("budget", 2),
-    }
-    row["counts"] = job_counts(stage, params, sz["n"])
+    base = root / "v" / "d"
+    fits = [str(base / "rd" / "fixed" / f"beta={b}.h5") for b in spec.get("betas", [0.5, 1.0, 2.0])]
+    kind = {"plan_fixed": "fixed", "plan_adaptive": "adaptive"}.get(stage)
+    params = {"max_iter": spec["metric"]["max_iter"], "max_outer": spec.get("max_outer", 5),
+              "budget": spec.get("budget", 2), "kind": kind}  # fmt: skip
+    row.update(job_counts(stage, params, sz["n"], {"fit": fits[1], "fits": fits}))
     row["estimate_mb"] = round(row_estimate_mb(row), 1)
     del row["stage"]
     return row
@@ -246,17 +267,19 @@ DEFAULT_JOBS = (
 )
 
 
-def job_counts(stage: str, params: dict, n: int) -> dict:
-    """The counts of :data:`rdabs.sizing.COUNT_BYTES` the job's own guard passes."""
-    from rdabs import sizing
-
+def job_counts(stage: str, params: dict, n: int, inputs: dict | None = None) -> dict:
+    """The counts of :data:`rdabs.sizing.COUNT_BYTES` the job's own guard passes and, for a plan, the
+    codes of its ladder (``rdabs.stages.plan.job_counts``)."""
     if stage == "metric":
-        return {"metric_iterations": int(params["max_iter"])}
+        return {"counts": {"metric_iterations": int(params["max_iter"])}}
     if stage == "rd":
-        return {"fit_iterations": int(params["max_outer"])}
+        return {"counts": {"fit_iterations": int(params["max_outer"])}}
     if stage.startswith("plan"):
-        return {"trace_rows": sizing.trace_rows_bound(params["budget"], n)}
-    return {}
+        from rdabs.stages.plan import job_counts as plan_counts
+
+        codes, rows = plan_counts(inputs, params, n)
+        return {"codes": codes, "counts": {"trace_rows": rows}}
+    return {"counts": {}}
 
 
 def default_part(tree: Path, work: Path, variant: str = "paper") -> list[dict]:
@@ -294,7 +317,7 @@ def default_part(tree: Path, work: Path, variant: str = "paper") -> list[dict]:
                 S, n, m = (int(f.attrs[k]) for k in ("n_states", "n_choices", "n_transitions"))
             row = {"model": f"{variant}/{dom.name}", "job": str(art.relative_to(dom)), "stage": name,
                    "S": S, "n": n, "m": m, "rungs": len(params.get("betas", [])) if name == "plan_adaptive" else 0,
-                   "counts": job_counts(name, params, n)}  # fmt: skip
+                   **job_counts(name, params, n, inputs)}  # fmt: skip
             if name == "metric":
                 row.update(transport_of(dom / "mdp.h5", params["wasserstein"]))
             est = row_estimate_mb(row)
@@ -307,7 +330,7 @@ def default_part(tree: Path, work: Path, variant: str = "paper") -> list[dict]:
 def run_job(module: str, spec: dict) -> dict:
     from rdabs import sizing
 
-    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", **{sizing.LIMIT_ENV: str(10**7)})
+    env = child_env(sizing.LIMIT_ENV)
     load = os.getloadavg()[0]
     t0 = time.perf_counter()
     out = subprocess.run(
@@ -370,7 +393,9 @@ def main():
     ap.add_argument("--tree", type=Path, default=None, help="a finished default run (results/ and benchmarks/)")
     ap.add_argument("--label", default="this code", help="the name of the plan part's rows (the code measured)")
     ap.add_argument("--plan-work", type=Path, default=Path(tempfile.gettempdir()) / "rdabs-guard-plan")
+    ap.add_argument("--code", type=Path, default=None, help="the src directory the stage runs import")
     args = ap.parse_args()
+    CODE["src"] = args.code
     res = json.loads(OUT.read_text()) if OUT.exists() else {}
     res.update({"date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"), "machine": machine()})
     res["load_before"] = round(os.getloadavg()[0], 2)

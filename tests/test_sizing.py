@@ -21,7 +21,8 @@ ROOT = Path(__file__).resolve().parents[1]
 CHILD = r"""
 import json, resource, sys
 stage, root = sys.argv[1], sys.argv[2]
-from rdabs.stages import baselines, metric, plan, rd
+import importlib
+globals()[stage] = importlib.import_module(f"rdabs.stages.{stage}")  # only the stage's own imports, as in its job
 log = lambda m: None
 base = f"{root}/v/d"
 inp = {"mdp": f"{base}/mdp.h5", "metric": f"{base}/metric.h5"}
@@ -56,11 +57,18 @@ def _write_mdp(root, S, A, k):
 
 
 @pytest.mark.slow
-def test_estimates_bound_the_measured_peaks(tmp_path):
-    """Peak RSS of each stage on a random deterministic MDP with n = 2400 pairs: never above the
-    estimate, and the estimate at most 2.5 times the peak (it is a guard, not a wild bound)."""
-    S, A = 600, 4
-    _write_mdp(tmp_path, S, A, 1)
+@pytest.mark.parametrize("S, k", [(600, 1), (150, 3)])
+def test_estimates_bound_the_measured_peaks(tmp_path, S, k):
+    """Peak RSS of each stage in a fresh process, on a random MDP with n = 4 S pairs and ``k``
+    successors per pair (one: the metric's deterministic path; three: exact transport): never above
+    the estimate its job's guard makes (its transport problems counted, the plan's fits' codes and
+    trace rows), and the estimate at most 2.5 times the peak."""
+    from rdabs.stages.plan import job_counts
+    from rdabs.store import load_mdp
+
+    A = 4
+    _write_mdp(tmp_path, S, A, k)
+    mdp = load_mdp(tmp_path / "v" / "d" / "mdp.h5")
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
     for stage in ("metric", "rd", "plan", "baselines"):
         out = subprocess.run(
@@ -68,8 +76,53 @@ def test_estimates_bound_the_measured_peaks(tmp_path):
         )
         assert out.returncode == 0, out.stderr[-2000:]
         peak_mb = json.loads(out.stdout.strip().splitlines()[-1]) * 1024 / sizing.MB
-        est = sizing.estimate_mb(stage, S, S * A, S * A, rungs=1 if stage == "plan" else 0)
+        kw = {}
+        if stage == "metric":
+            kw["ot_laws"] = sizing.transport_counts(mdp.P, mdp.R, mdp.row_groups, mdp.choice_action, "auto") or 0
+            assert (kw["ot_laws"] != 0) == (k > 1)
+        if stage == "plan":
+            fits = [str(tmp_path / "v" / "d" / "rd" / "fixed" / "beta=1.h5")]
+            codes, rows = job_counts({"fits": fits}, {"kind": "adaptive", "budget": 10}, S * A)
+            kw.update(rungs=1, codes=codes, counts={"trace_rows": rows})
+        est = sizing.estimate_mb(stage, S, S * A, mdp.n_transitions, **kw)
         assert peak_mb <= est <= 2.5 * peak_mb, (stage, peak_mb, est)
+
+
+GUARD_TABLE = ROOT / "bench" / "results" / "guard.json"
+GUARDED = ("metric", "rd", "plan_fixed", "plan_adaptive", "baselines")
+
+
+def _table_rows():
+    res = json.loads(GUARD_TABLE.read_text())
+    rows = list(res["default"]["rows"]) + list(res["random"]) + list(res["sysadmin_n8"])
+    rows += [r for label, part in res.get("plan", {}).items() if label != "before" for r in part]
+    return [r for r in rows if r["stage"] in GUARDED]
+
+
+def _row_estimate_mb(row):
+    stage = "plan" if row["stage"].startswith("plan") else row["stage"]
+    ot = 0
+    if stage == "metric" and row.get("ot_laws"):
+        ot = sizing.Transport(row["ot_laws"], row["ot_support_sum"], row.get("ot_orbit_pairs"))
+    return sizing.estimate_mb(
+        stage, row["S"], row["n"], row["m"], ot_laws=ot, rungs=row.get("rungs", 0), codes=row.get("codes", 0),
+        counts=row.get("counts"),
+    )  # fmt: skip
+
+
+def test_the_committed_table_is_within_twice_the_peaks():
+    """bench/results/guard.json (bench/bench_guard.py): on every measured job of the default domains,
+    the random sparse MDPs and SysAdmin N = 8, today's estimate from the row's recorded sizes and
+    counts is at least the peak and at most twice it."""
+    rows = _table_rows()
+    assert len(rows) >= 60 and {r["stage"] for r in rows} == set(GUARDED)
+    assert any(r.get("ot_orbit_pairs") for r in rows)  # the symmetry-reduced exact transport is among them
+    bad = []
+    for r in rows:
+        est = _row_estimate_mb(r)
+        if not r["peak_mb"] <= est <= 2 * r["peak_mb"]:
+            bad.append((r["model"], r.get("job", r["stage"]), r["peak_mb"], round(est, 1)))
+    assert not bad, bad
 
 
 def test_the_model_counts_the_quadratic_arrays():
@@ -78,10 +131,24 @@ def test_the_model_counts_the_quadratic_arrays():
     sparse = sizing.TRANSITION_BYTES * m + sizing.CHOICE_BYTES * n + sizing.STATE_BYTES * S
     assert sizing.estimate_bytes("rd", S, n, m) == base + 8 * 8 * n * n
     assert sizing.estimate_bytes("mdp", S, n, m) == base + sparse  # grows with the transitions only
-    assert sizing.estimate_bytes("metric", S, n, m, ot_laws=10) == base + 8 * (4 * n * n + n * S) + sparse + 45 * 2048
-    assert sizing.estimate_bytes("plan", S, n, m, rungs=4) == base + 8 * (3 * n * n + n * S) + sparse + 8 * 4 * n * n
+    # 10 laws: 45 pairs; supports bounded by min(m, 10 S) = 1000, so a pair's by min(S, 2 * 1000 / 10) = 100 states
+    compile_ = sizing.COMPILE_MB["metric"] * sizing.MB
+    ot = 40 * 45 + 45 * (72 + 12 * 100)
+    assert (
+        sizing.estimate_bytes("metric", S, n, m, ot_laws=10) == base + compile_ + 8 * (4 * n * n + n * S) + sparse + ot
+    )
+    # with 5 orbit pairs of laws of 3 states each: the construction of the orbits (64 bytes per law pair) dominates
+    t = sizing.Transport(10, 30, 5)
+    assert sizing.transport_bytes(t, S) == max(64 * 45, 40 * 45 + 5 * (72 + 12 * 6)) == 2880
+    assert sizing.transport_bytes(sizing.Transport(1, 3), S) == 0
+    # a plan of up to 1024 pairs does not load numba; each rung's encoder twice (as read and compiled)
+    plan = base + 8 * (3 * n * n + n * S) + sparse
+    assert sizing.estimate_bytes("plan", S, n, m, rungs=4) == plan + 2 * 8 * 4 * n * n
+    assert sizing.estimate_bytes("plan", S, n, m, rungs=4, codes=700) == plan + 2 * 8 * 700 * n  # the fits' K
+    big = sizing.PLAN_COMPILED_PAIRS + 1
+    assert sizing.estimate_bytes("plan", S, big, m) - sizing.estimate_bytes("plan", S, big - 1, m) > 150 * sizing.MB
     assert sizing.estimate_bytes("baselines", S, n, m) == base + 8 * 3 * n * n + sparse
-    assert sizing.estimate_bytes("rd", S, n, m, ot_laws=10, rungs=4) == sizing.estimate_bytes("rd", S, n, m)
+    assert sizing.estimate_bytes("rd", S, n, m, ot_laws=10, rungs=4, codes=9) == sizing.estimate_bytes("rd", S, n, m)
     # unknown transitions are bounded by n S
     assert sizing.estimate_bytes("mdp", S, n) == sizing.estimate_bytes("mdp", S, n, n * S)
     with pytest.raises(ValueError, match="unknown stage 'fit'"):
@@ -166,3 +233,73 @@ def test_a_job_refuses_before_writing(tmp_path, monkeypatch):
         sizing.limit_mb()
     monkeypatch.delenv(sizing.LIMIT_ENV)
     assert sizing.limit_mb() == sizing.DEFAULT_LIMIT_MB
+
+
+@pytest.mark.parametrize("N", [3, 4, 5])
+def test_transport_counts_are_the_metrics_own(N):
+    """The guard's count of laws and orbit pairs (Burnside's lemma on the verified group) equals what
+    the metric's transport builds (its orbit codes and their unique values), and its bookkeeping
+    bound covers the pair solver's storage."""
+    from rdabs.domains import sysadmin
+    from rdabs.metric.fixed_point import OTBackend
+    from rdabs.metric.wasserstein import dedupe_distributions
+
+    m = sysadmin.build(N)
+    t = sizing.transport_counts(m.P, m.R, m.row_groups, m.choice_action, "exact_ot")
+    rows, idx = dedupe_distributions(m.P)
+    backend = OTBackend(m.P, m.R, rows, idx, "same_action", "auto", m.row_groups, m.choice_action)
+    assert backend.group_size == 2 * N
+    assert t.laws == backend.info["distinct_distributions"] and t.orbit_pairs == backend.info["orbit_pairs"]
+    assert t.support_sum == int(np.count_nonzero(rows))
+    solver = backend.solver
+    per_pair = solver.nbytes + 8 * solver.m  # the stored supports and bases with the pairs' values
+    assert per_pair <= t.orbit_pairs * (sizing.OT_ORBIT_PAIR_BYTES + 12 * min(m.n_states, 2 * t.support_sum / t.laws))
+    # without the symmetry every law pair is its own orbit
+    t1 = sizing.transport_counts(m.P, m.R, m.row_groups, m.choice_action, "exact_ot", symmetry="none")
+    assert t1 == sizing.Transport(t.laws, t.support_sum, None)
+    assert sizing.transport_counts(m.P, m.R, m.row_groups, m.choice_action, "deterministic") is None
+
+
+def test_burnside_counts_the_orbits_of_pairs():
+    """Against a brute-force enumeration of the orbits of unordered pairs under a cyclic group."""
+    import itertools
+
+    L = 7
+    rot = np.roll(np.arange(L), 1)
+    flip = np.array([0, 2, 1, 3, 4, 6, 5])  # an involution
+    for gens in ([rot], [flip]):
+        group = {tuple(range(L))}
+        while True:  # the closure of the generators
+            new = {tuple(np.asarray(g)[np.asarray(h)]) for g in group for h in gens} | group
+            if new == group:
+                break
+            group = new
+        maps = np.array(sorted(group))
+        orbits = {min(tuple(sorted((g[i], g[j]))) for g in maps) for i, j in itertools.combinations(range(L), 2)}
+        assert sizing.burnside_orbit_pairs(maps, L) == len(orbits)
+
+
+def test_the_quotient_guard_names_both_sizes():
+    q = sizing.QuotientSize(
+        n_states=300, n_choices=2400, n_transitions=9000, n_original_states=4096, n_original_choices=53248
+    )
+    msg = sizing.quotient_problem("sysadmin_n12", "rd", q, 300)
+    assert msg.startswith(
+        "domain 'sysadmin_n12' is too large: its bisimulation quotient has |S_q| = 300 of |S| = 4096 states and "
+        "n_q = 2400 of n = 53248 choices (state-action pairs), 9000 transitions; its rd stage on the quotient needs "
+        "an estimated 489 MB"
+    )
+    assert "n_q x n_q pair metric d alone is 46 MB" in msg and "limits.max_job_memory_mb = 300 MB" in msg
+    # the estimate is that of the quotient's sizes, not the original's
+    est = sizing.estimate_mb("rd", 300, 2400, 9000)
+    assert sizing.quotient_problem("x", "rd", q, est) is None
+    assert sizing.quotient_problem("x", "rd", q, est - 1) is not None
+    assert sizing.problem("x", 4096, 53248, None, est) is not None  # the pre-run bound on the full sizes refuses
+    with pytest.raises(SizeError, match="its metric stage on the quotient"):
+        sizing.check_quotient("x", "metric", q, 300, ot_laws=sizing.Transport(2000, 6000, None))
+    with pytest.raises(ValueError, match="quotient of 'x' is larger than its model"):
+        sizing.quotient_problem("x", "rd", q._replace(n_original_choices=100), 300)
+    size = sizing.quotient_size({"n_states": 3, "n_choices": 5, "n_original_states": 4, "n_original_choices": 8}, 7)
+    assert size == sizing.QuotientSize(3, 5, 7, 4, 8)
+    with pytest.raises(ValueError, match=r"lacks the attributes \['n_original_choices'\]"):
+        sizing.quotient_size({"n_states": 3, "n_choices": 5, "n_original_states": 4}, 7)

@@ -71,7 +71,8 @@ def test_schema_maxima_of_the_counts_that_size_a_job(cfg, edit, pattern):
 
 def test_the_maxima_come_from_the_size_guard_at_the_largest_limit():
     m = sizing.count_maxima()
-    room = sizing.MAX_LIMIT_MB * sizing.MB - sizing.BASE_MB * sizing.MB
+    # the metric's one-pair job holds numba's compiled kernels
+    room = sizing.MAX_LIMIT_MB * sizing.MB - (sizing.BASE_MB + sizing.COMPILE_MB["metric"]) * sizing.MB
     # one pair: a budget one larger than the maximum would hold more trace rows than the largest limit allows
     assert sizing.estimate_mb("plan", 1, 1, counts={"trace_rows": m["budget"] + 2}) <= sizing.MAX_LIMIT_MB
     assert sizing.estimate_mb("plan", 1, 1, counts={"trace_rows": m["budget"] + 3}) > sizing.MAX_LIMIT_MB

@@ -2,20 +2,22 @@
 
 A job's peak memory is estimated from the domain's size: ``S`` states, ``n`` choices (the enabled
 state-action pairs, docs/method.md#conventions) and ``m`` transitions (the stored entries of the
-sparse ``(n, S)`` matrix ``P``), by a model of the arrays it holds at once. The coefficients were
-measured on this package (peak RSS of each stage runner in a fresh process on random MDPs with
-n = 2000, 2400 and 4000; the growth with n gives the coefficients) and rounded up: on those MDPs the
-estimate is 1.2 to 1.6 times the measured peak (``tests/test_sizing.py`` checks that it stays within
-1 to 2.5 times):
+sparse ``(n, S)`` matrix ``P``), by a model of the arrays its code allocates at once, rounded up.
+``bench/bench_guard.py`` (``bench/results/guard.json``) sets each stage's estimate beside its peak
+(``VmHWM`` of the stage runner in a fresh process) on the jobs of the default domains, on random
+sparse MDPs and on SysAdmin N = 8: every estimate of the metric, rd, plan and baselines stages there
+is at least the peak and at most twice it (``tests/test_sizing.py`` checks the committed table, and
+the peaks of small models measured afresh):
 
-* every job: the interpreter with numpy, numba (and the memory of its compilation), h5py and the
-  package, :data:`BASE_MB`;
+* every job: the interpreter with numpy, scipy, h5py and the package, :data:`BASE_MB`, and in a job
+  that loads numba, numba with its compiled kernels (:data:`COMPILE_MB`);
 * ``n x n`` float64 arrays (8 n^2 bytes each): the metric ``d`` and its working copies (metric
   stage 4, the homomorphism components 3), the Blahut-Arimoto kernel ``exp(-beta d)`` with the
   distortion matrix, the posterior and their temporaries (rd stage 8), ``d`` with the certificate's
-  distances and the abstract operators (plan stage 3), and for the adaptive trace one ``(n, K)``
-  encoder per rung with ``K <= n`` (measured on SysAdmin N = 7 with 101 rungs: 788 MB, about 0.6 of
-  an ``n x n`` array per rung; counted as a whole one);
+  distances and the abstract operators (plan stage 3: ``d``, the fixed rung's encoder and its merged
+  copy; docs/pipeline.md#plan-memory), and for the adaptive trace every rung's ``(n, K)`` encoder
+  twice (:data:`ENCODER_COPIES`: as read, and merged once the controller compiles it): ``K <= n``
+  before the fits exist, their own ``K`` in the job (``codes``);
 * dense ``(n, S)`` float64 blocks of ``P`` (8 n S bytes), for the stages that ask for one: the metric
   (its distinct next-state laws and their transport supports are dense rows) and the plan stage
   (value iteration, the policy evaluator and the certificate use the dense products that define the
@@ -27,17 +29,26 @@ estimate is 1.2 to 1.6 times the measured peak (``tests/test_sizing.py`` checks 
   array), and the sparse refinement of the bisimulation baseline. Measured on the ``mdp`` stage up
   to 1.25 x 10^5 states and 3.2 x 10^6 transitions (``bench/bench_mdp_memory.py``,
   ``bench/results/mdp_memory.json``);
-* for a metric on the exact optimal-transport path (paper App. C; docs/method.md#exact-ot), every
-  pair of distinct next-state laws is a transport problem whose plan and bookkeeping cost up to
-  :data:`OT_BYTES_PER_PAIR` (measured: 1.4 kB per pair on random laws with 3 successors, n = 1200;
-  1.8 kB on SysAdmin N = 8, 1792 laws with supports of about 126 states, peak 3.3 GB). With ``L``
-  distinct laws there are ``L (L - 1) / 2`` pairs; before the MDP is built ``L`` is bounded by
-  ``n``, from the MDP it is counted exactly (:func:`ot_laws`).
+* for a metric on the exact optimal-transport path (paper App. C; docs/method.md#exact-ot), the
+  transport's bookkeeping (:func:`transport_bytes`, from :class:`Transport`): with ``L`` distinct
+  next-state laws there are ``P = L (L - 1) / 2`` law pairs, of which the symmetry reduction keeps
+  ``M`` orbit pairs (``M = P`` without symmetry). Per law pair the metric holds the pair indices and
+  their orbit (:data:`OT_LAW_PAIR_BYTES`, with the ``(L, L)`` table of the values) and, while the
+  orbits are formed, their codes and sort (:data:`OT_BUILD_BYTES`); per orbit pair its counts,
+  offsets, value and flags (:data:`OT_ORBIT_PAIR_BYTES`) and, per state of its reduced support
+  (at most ``min(S, |supp a| + |supp b|)``, so on average at most ``min(S, 2 s)`` for the laws'
+  mean support ``s``), the support index and one tree arc (:data:`OT_SUPPORT_BYTES`). Before the MDP
+  is built ``L`` is bounded by ``n``, the supports' sum by ``m`` and there is no symmetry: an upper
+  bound. In the metric job the laws, their supports and the orbit pairs of the verified symmetry
+  group are counted exactly (:func:`transport_counts`; Burnside's lemma on the group's action on the
+  laws). The metric job also holds numba's compiled kernels (:data:`COMPILE_MB`).
 
 * counts that make a job hold more (:data:`COUNT_BYTES`): a planning trace keeps one row of its
   columns per checkpoint (:data:`TRACE_ROW_BYTES`; measured 620 to 700 bytes per row of 32 columns,
-  the rows as Python lists and then as arrays), and a trace has at most ``B n + 2`` rows for the budget
-  ``B`` (a fixed trace of one code runs ``B n`` sweeps; :func:`trace_rows_bound`); the metric records
+  the rows as Python lists and then as arrays), and a trace has at most ``ceil(B n / K) + 2`` rows for
+  the budget ``B`` and the fewest codes ``K`` of its fits (a fixed trace of ``K`` codes runs
+  ``ceil(B n / K)`` sweeps; :func:`trace_rows_bound`: ``K = 1`` before the fits exist, ``K = n`` for
+  the base trace); the metric records
   one change per iteration and a fit one objective per outer iteration (:data:`HISTORY_BYTES`);
 * reading a source file: :data:`PROGRAM_READ_BYTES` per byte of a model program (stormpy's PRISM
   parser: measured 108 bytes per byte of text), :data:`ARRAY_READ_BYTES` per byte of an array file
@@ -56,7 +67,11 @@ no limit allows.
 
 A size whose transition count is not known before building (``n_transitions=None``) is bounded
 by ``n S``. The estimate guards against the quadratic growth (SysAdmin N = 12: ``d`` alone needs
-22.7 GB); it is not an exact prediction. :func:`check_domain` refuses a domain whose largest stage
+22.7 GB); it is not an exact prediction. Before any job runs it is an upper bound from the sizes
+alone (``L <= n`` laws, supports summing to at most ``m``, no symmetry, ``K <= n`` codes per rung);
+a job counts what it will hold (the metric its transport problems, :func:`transport_counts`; a plan
+its fits' codes), and a job on a bisimulation quotient checks the quotient's sizes
+(:func:`quotient_problem`). :func:`check_domain` refuses a domain whose largest stage
 estimate exceeds the configured limit (``limits.max_job_memory_mb``), naming the domain, ``n``, the
 stage and the estimate; it runs at config validation (from the registry's cheap :class:`Size`), in
 the ``mdp`` job of a PRISM model before the model is converted (from stormpy's state, choice and
@@ -73,8 +88,9 @@ from typing import NamedTuple
 MB = 10**6
 """Bytes in a megabyte (Snakemake's ``mem_mb`` and ``limits.max_job_memory_mb`` count 10^6 bytes)."""
 
-BASE_MB = 300
-"""Memory of a job before it allocates anything domain-sized (interpreter and imports), in MB."""
+BASE_MB = 120
+"""Memory of a job before it allocates anything domain-sized (the interpreter with numpy, scipy, h5py
+and the package), in MB (measured: 77 to 90 MB in the jobs of the smallest domains)."""
 
 N2_ARRAYS = {"mdp": 0, "metric": 4, "rd": 8, "plan": 3, "baselines": 3, "ladder": 2, "report": 2}
 """Stage -> number of (n, n) float64 arrays held at the peak (measured, rounded up)."""
@@ -100,10 +116,66 @@ STATE_BYTES = 2048
 stormpy's state valuations and the conversion's per-state bookkeeping (fits: 1.3 to 1.4 kB per
 state with its choices for a PRISM model, 0.6 kB for a file's state with four choices)."""
 
-OT_BYTES_PER_PAIR = 2048
-"""Memory of one transport problem of the exact-OT metric path (plan and bookkeeping), in bytes."""
+OT_LAW_PAIR_BYTES = 40
+"""Bytes held per pair of distinct laws on the exact-OT path: its two law indices and its orbit
+(int64 each) and its two entries of the ``(L, L)`` table of the values (float64)."""
+OT_BUILD_BYTES = 64
+"""Bytes per pair of distinct laws while the orbits are formed: the pair indices, the orbit codes
+and their sort (the sorted copy, the permutation, the inverse; 57 bytes, rounded up)."""
+OT_ORBIT_PAIR_BYTES = 72
+"""Bytes per orbit pair (one transport problem): source and sink counts, support and arc offsets,
+the value, the basis and simplex flags, the support sizes (66 bytes, rounded up)."""
+OT_SUPPORT_BYTES = 12
+"""Bytes per state of an orbit pair's reduced support: its index (int16) and one tree arc (an int16
+parent and a float64 flow); :data:`OT_SUPPORT_BYTES_WIDE` when the indices need int32."""
+OT_SUPPORT_BYTES_WIDE = 16
+""":data:`OT_SUPPORT_BYTES` for more than 16383 states (int32 indices)."""
+COMPILE_MB = {"metric": 150, "plan": 150}
+"""Stage -> memory of numba and its compiled kernels (LLVM) in a job that loads them, in MB, beyond
+:data:`BASE_MB` (measured: a metric job of SysAdmin N = 2 peaks at 203 MB, a plan job of 1165
+pairs at 216 MB). The metric always loads them; a plan job only above :data:`PLAN_COMPILED_PAIRS`."""
+PLAN_COMPILED_PAIRS = 1024
+"""Above this many pairs the plan's all-pairs hypothesis test is compiled
+(``rdabs.plan.certificate.NUMPY_MAX_PAIRS``); at or below it the plan job does not load numba."""
+
+
+class Transport(NamedTuple):
+    """The transport problems of an exact-OT metric: ``laws`` ``L`` distinct next-state laws whose
+    supports sum to ``support_sum``; ``orbit_pairs`` ``M``, the pairs the symmetry reduction keeps
+    (``None``: every one of the ``L (L - 1) / 2`` law pairs)."""
+
+    laws: int
+    support_sum: int
+    orbit_pairs: int | None = None
+
+    @property
+    def law_pairs(self) -> int:
+        return self.laws * (self.laws - 1) // 2
+
+
+def transport_bytes(t: Transport, n_states: int) -> int:
+    """Bytes of the exact-OT path's bookkeeping for the transport problems ``t`` on ``n_states``
+    states (module docstring): the larger of the orbit construction, ``OT_BUILD_BYTES P``, and what
+    the solves hold, ``OT_LAW_PAIR_BYTES P + M (OT_ORBIT_PAIR_BYTES + w OT_SUPPORT_BYTES)`` with
+    ``w = min(S, 2 support_sum / L)`` the mean bound of a pair's reduced support."""
+    L = int(t.laws)
+    if L < 2:
+        return 0
+    P = t.law_pairs
+    M = P if t.orbit_pairs is None else min(int(t.orbit_pairs), P)
+    S = _pos(n_states, "n_states")
+    w = min(float(S), 2.0 * int(t.support_sum) / L)
+    per_state = OT_SUPPORT_BYTES if S <= 16383 else OT_SUPPORT_BYTES_WIDE
+    solves = OT_LAW_PAIR_BYTES * P + M * (OT_ORBIT_PAIR_BYTES + math.ceil(w * per_state))
+    return int(max(OT_BUILD_BYTES * P, solves))
+
 
 STAGES = tuple(N2_ARRAYS)
+
+ENCODER_COPIES = 2
+"""Copies of each rung's ``(n, K)`` encoder an adaptive plan job may hold: the rung as read from its fit
+and, once the controller has compiled it, its merged pair encoder ``nu_U`` (measured on SysAdmin N = 7,
+101 rungs with 80,531 codes in all: 671 MB held before the trace, 785 MB at its peak)."""
 
 TRACE_ROW_BYTES = 1024
 """Memory of one row (checkpoint) of a planning trace while it is recorded and stored, in bytes."""
@@ -183,34 +255,50 @@ def _size(n_states, n_choices, n_transitions) -> tuple[int, int, int]:
     return S, n, m
 
 
+def as_transport(ot_laws, n_states: int, n_transitions: int) -> Transport:
+    """``ot_laws`` as a :class:`Transport`: a :class:`Transport` as it is, a number ``L`` of laws with
+    their supports bounded by the transitions (``min(m, L S)``) and no symmetry."""
+    if isinstance(ot_laws, Transport):
+        return ot_laws
+    L = int(ot_laws)
+    return Transport(L, min(int(n_transitions), L * int(n_states)))
+
+
 def estimate_bytes(
     stage: str,
     n_states: int,
     n_choices: int,
     n_transitions: int | None = None,
     *,
-    ot_laws: int = 0,
+    ot_laws: int | Transport = 0,
     rungs: int = 0,
+    codes: int = 0,
     counts=None,
 ) -> int:
     """Estimated peak memory of a job of ``stage`` on a domain of ``n_states`` states,
     ``n_choices`` choices and ``n_transitions`` transitions (``None``: bounded by ``n S``; model:
-    module docstring). ``ot_laws``: number of distinct next-state laws on the exact-OT path of the
-    metric (0 when the metric does not solve transport problems); it enters the metric stage only.
+    module docstring). ``ot_laws``: the exact-OT path's transport problems, a :class:`Transport`
+    (:func:`transport_counts`) or a number of distinct next-state laws (:func:`as_transport`; 0 when
+    the metric does not solve transport problems); it enters the metric stage only.
     ``rungs``: the adaptive ladder's length; it enters the plan stage only (0 for the base and fixed
-    traces). ``counts``: the counts of :data:`COUNT_BYTES` that size the job (trace rows, recorded
+    traces), as :data:`ENCODER_COPIES` ``(n, n)`` encoders per rung, unless ``codes``, the codes of the
+    ladder's encoders (the sum of their ``K``, known once the fits exist), gives their size:
+    ``ENCODER_COPIES 8 n codes`` bytes. ``counts``: the counts of :data:`COUNT_BYTES` that size the job (trace rows, recorded
     iterations); each enters the stage it sizes."""
     if stage not in N2_ARRAYS:
         raise ValueError(f"unknown stage {stage!r}; known stages: {list(STAGES)}")
     S, n, m = _size(n_states, n_choices, n_transitions)
-    total = BASE_MB * MB + 8 * (N2_ARRAYS[stage] * n * n + DENSE_BLOCKS[stage] * n * S)
+    compiled = stage != "plan" or n > PLAN_COMPILED_PAIRS
+    total = (BASE_MB + (COMPILE_MB.get(stage, 0) if compiled else 0)) * MB
+    total += 8 * (N2_ARRAYS[stage] * n * n + DENSE_BLOCKS[stage] * n * S)
     if SPARSE_COPIES[stage]:
         total += TRANSITION_BYTES * m + CHOICE_BYTES * n + STATE_BYTES * S
     if stage == "metric" and ot_laws:
-        L = int(ot_laws)
-        total += OT_BYTES_PER_PAIR * L * (L - 1) // 2
-    if stage == "plan" and rungs:
-        total += 8 * int(rungs) * n * n
+        total += transport_bytes(as_transport(ot_laws, S, m), S)
+    if stage == "plan" and (
+        codes or rungs
+    ):  # the ladder's encoders, (n, K) each with K <= n, and their compiled copies
+        total += ENCODER_COPIES * 8 * n * (int(codes) if codes else int(rungs) * n)
     for k, v in _counts(counts).items():
         if COUNT_BYTES[k][0] == stage:
             total += COUNT_BYTES[k][1] * v
@@ -223,12 +311,18 @@ def estimate_mb(
     n_choices: int,
     n_transitions: int | None = None,
     *,
-    ot_laws: int = 0,
+    ot_laws: int | Transport = 0,
     rungs: int = 0,
+    codes: int = 0,
     counts=None,
 ) -> float:
     """:func:`estimate_bytes` in MB (10^6 bytes, Snakemake's unit of ``mem_mb``)."""
-    return estimate_bytes(stage, n_states, n_choices, n_transitions, ot_laws=ot_laws, rungs=rungs, counts=counts) / MB
+    return (
+        estimate_bytes(
+            stage, n_states, n_choices, n_transitions, ot_laws=ot_laws, rungs=rungs, codes=codes, counts=counts
+        )
+        / MB
+    )
 
 
 def largest(
@@ -236,33 +330,36 @@ def largest(
     n_choices: int,
     n_transitions: int | None = None,
     *,
-    ot_laws: int = 0,
+    ot_laws: int | Transport = 0,
     rungs: int = 0,
+    codes: int = 0,
     stages=STAGES,
     counts=None,
 ) -> tuple[str, float]:
     """``(stage, MB)`` of the stage with the largest estimate."""
     est = {
-        s: estimate_mb(s, n_states, n_choices, n_transitions, ot_laws=ot_laws, rungs=rungs, counts=counts)
+        s: estimate_mb(s, n_states, n_choices, n_transitions, ot_laws=ot_laws, rungs=rungs, codes=codes, counts=counts)
         for s in stages
     }
     stage = max(est, key=lambda s: (est[s], -list(stages).index(s)))
     return stage, est[stage]
 
 
-def trace_rows_bound(budget, n_pairs: int) -> int:
-    """Most rows a planning trace of budget ``B`` full sweeps can have on ``n`` pairs: ``ceil(B n) + 2``
-    (a fixed trace of one code runs ``B n`` sweeps, one row each, after its row 0; the adaptive trace
-    has one more initial row)."""
-    return int(math.ceil(float(budget) * _pos(n_pairs, "n_pairs"))) + 2
+def trace_rows_bound(budget, n_pairs: int, n_codes: int = 1) -> int:
+    """Most rows a planning trace of budget ``B`` full sweeps can have on ``n`` pairs when its smallest
+    code has ``n_codes`` codes ``K``: ``ceil(B n / K) + 2`` (a fixed trace of ``K`` codes runs
+    ``ceil(B n / K)`` sweeps, one row each, after its row 0, docs/method.md#fixed-traces; the adaptive
+    trace has one more initial row). Before the fits exist ``K = 1``, the most sweeps any code can run;
+    the base trace is ``K = n``."""
+    n, K = _pos(n_pairs, "n_pairs"), _pos(n_codes, "n_codes")
+    return int(math.ceil(float(budget) * n / K)) + 2
 
 
 def count_maxima() -> dict[str, int]:
     """The largest value of each count of :data:`COUNT_BYTES` for which a domain of one pair fits
     :data:`MAX_LIMIT_MB`: the config schema's maxima (``budget`` is the trace rows' maximum in full
-    sweeps of one pair)."""
-    room = MAX_LIMIT_MB * MB - max(estimate_bytes(s, 1, 1, 1) for s in STAGES)
-    out = {k: room // per for k, (_, per) in COUNT_BYTES.items()}
+    sweeps of one pair). Each count's room is the limit less the one-pair estimate of the stage it sizes."""
+    out = {k: (MAX_LIMIT_MB * MB - estimate_bytes(st, 1, 1, 1)) // per for k, (st, per) in COUNT_BYTES.items()}
     out["budget"] = out["trace_rows"] - 2
     return out
 
@@ -369,11 +466,20 @@ WATCHDOG_MIN_MB = 100.0
 
 
 def job_mem_mb(
-    stage: str, n_states: int, n_choices: int, n_transitions: int | None = None, *, ot_laws: int = 0, rungs: int = 0
+    stage: str,
+    n_states: int,
+    n_choices: int,
+    n_transitions: int | None = None,
+    *,
+    ot_laws: int | Transport = 0,
+    rungs: int = 0,
+    codes: int = 0,
 ) -> int:
     """The ``mem_mb`` resource of a ``stage`` job: :data:`MEM_MB_FACTOR` times the estimate,
     rounded up to a multiple of 100 MB."""
-    mb = MEM_MB_FACTOR * estimate_mb(stage, n_states, n_choices, n_transitions, ot_laws=ot_laws, rungs=rungs)
+    mb = MEM_MB_FACTOR * estimate_mb(
+        stage, n_states, n_choices, n_transitions, ot_laws=ot_laws, rungs=rungs, codes=codes
+    )
     return int(100 * math.ceil(mb / 100))
 
 
@@ -390,19 +496,24 @@ def problem(
     n_transitions: int | None,
     limit_mb: float,
     *,
-    ot_laws: int = 0,
+    ot_laws: int | Transport = 0,
     rungs: int = 0,
+    codes: int = 0,
     stages=STAGES,
     where: str = "",
     counts=None,
 ) -> str | None:
     """The message refusing ``domain`` if some stage's estimate exceeds ``limit_mb``, else None."""
-    stage, mb = largest(n_states, n_choices, n_transitions, ot_laws=ot_laws, rungs=rungs, stages=stages, counts=counts)
+    stage, mb = largest(
+        n_states, n_choices, n_transitions, ot_laws=ot_laws, rungs=rungs, codes=codes, stages=stages, counts=counts
+    )
     if mb <= limit_mb:
         return None
     S, n, m = _size(n_states, n_choices, n_transitions)
     d_mb = 8 * n * n / MB
-    ot = f", counting {ot_laws} next-state laws for exact transport" if ot_laws and stage == "metric" else ""
+    ot = (
+        f", {_transport_text(as_transport(ot_laws, S, m))} for exact transport" if ot_laws and stage == "metric" else ""
+    )
     ot += f", {rungs} adaptive rungs" if rungs and stage == "plan" else ""
     trans = f"{m} transitions" if n_transitions is not None else f"at most {m} transitions"
     names = {"trace_rows": "trace rows", "metric_iterations": "metric iterations", "fit_iterations": "fit iterations"}
@@ -423,8 +534,9 @@ def check_domain(
     n_transitions,
     limit_mb,
     *,
-    ot_laws: int = 0,
+    ot_laws: int | Transport = 0,
     rungs: int = 0,
+    codes: int = 0,
     stages=STAGES,
     where: str = "",
     counts=None,
@@ -438,12 +550,87 @@ def check_domain(
         limit_mb,
         ot_laws=ot_laws,
         rungs=rungs,
+        codes=codes,
         stages=stages,
         where=where,
         counts=counts,
     )
     if msg:
         raise SizeError(msg)
+
+
+class QuotientSize(NamedTuple):
+    """The sizes of a domain before and after its bisimulation quotient (docs/method.md#quotient):
+    ``n_states`` ``S_q``, ``n_choices`` ``n_q`` and ``n_transitions`` ``m_q`` of the quotient model
+    (the stored entries of its ``P``), and ``n_original_states`` ``S``, ``n_original_choices`` ``n``
+    of the model it was made from."""
+
+    n_states: int
+    n_choices: int
+    n_transitions: int
+    n_original_states: int
+    n_original_choices: int
+
+
+def quotient_problem(
+    domain: str,
+    stage: str,
+    size: QuotientSize,
+    limit_mb: float,
+    *,
+    ot_laws: int | Transport = 0,
+    rungs: int = 0,
+    codes: int = 0,
+    counts=None,
+    where: str = "",
+) -> str | None:
+    """The message refusing the job of ``stage`` on the quotient of ``domain`` when its estimate on the
+    quotient's sizes (``S_q``, ``n_q``, ``m_q``; ``ot_laws``, ``rungs`` and ``counts`` as
+    :func:`estimate_bytes` takes them, of the quotient model) exceeds ``limit_mb``, else None. The
+    message names the domain, ``n`` before and after the quotient, the stage and the estimate. Before
+    any job runs only the original sizes are known, and :func:`problem` on them is the upper bound;
+    this is the check of a job that has read the quotient."""
+    q = QuotientSize(*(_pos(v, f) for v, f in zip(size, QuotientSize._fields)))
+    if q.n_states > q.n_original_states or q.n_choices > q.n_original_choices:
+        raise ValueError(
+            f"quotient of {domain!r} is larger than its model: |S_q| = {q.n_states} of |S| = "
+            f"{q.n_original_states}, n_q = {q.n_choices} of n = {q.n_original_choices}"
+        )
+    mb = estimate_mb(
+        stage, q.n_states, q.n_choices, q.n_transitions, ot_laws=ot_laws, rungs=rungs, codes=codes, counts=counts
+    )
+    if mb <= limit_mb:
+        return None
+    d_mb = 8 * q.n_choices * q.n_choices / MB
+    return (
+        f"domain {domain!r} is too large{where}: its bisimulation quotient has |S_q| = {q.n_states} of "
+        f"|S| = {q.n_original_states} states and n_q = {q.n_choices} of n = {q.n_original_choices} choices "
+        f"(state-action pairs), {q.n_transitions} transitions; its {stage} stage on the quotient needs an "
+        f"estimated {_fmt(mb)} (the n_q x n_q pair metric d alone is {_fmt(d_mb)}), above "
+        f"limits.max_job_memory_mb = {limit_mb:g} MB (raise the limit or choose a smaller domain)"
+    )
+
+
+def check_quotient(domain: str, stage: str, size: QuotientSize, limit_mb: float, **kw) -> None:
+    """Raise :class:`SizeError` with :func:`quotient_problem`'s message when the job is too large."""
+    msg = quotient_problem(domain, stage, size, limit_mb, **kw)
+    if msg:
+        raise SizeError(msg)
+
+
+def quotient_size(attrs, n_transitions: int) -> QuotientSize:
+    """The :class:`QuotientSize` of a ``quotient`` artifact from its attributes ``n_states``,
+    ``n_choices``, ``n_original_states``, ``n_original_choices`` and its ``P``'s stored entries."""
+    missing = [k for k in ("n_states", "n_choices", "n_original_states", "n_original_choices") if k not in attrs]
+    if missing:
+        raise ValueError(f"quotient artifact lacks the attributes {missing}")
+    return QuotientSize(
+        int(attrs["n_states"]),
+        int(attrs["n_choices"]),
+        int(n_transitions),
+        int(attrs["n_original_states"]),
+        int(attrs["n_original_choices"]),
+    )
 
 
 def ot_laws(P, wasserstein: str) -> int:
@@ -470,6 +657,72 @@ def ot_laws(P, wasserstein: str) -> int:
         for a, b in zip(M.indptr[:-1], M.indptr[1:])
     }
     return len(keys)
+
+
+def _transport_text(t: Transport) -> str:
+    orbits = "" if t.orbit_pairs is None else f", {int(t.orbit_pairs):,} orbit pairs"
+    return f"counting {t.laws} next-state laws ({t.law_pairs:,} pairs{orbits})"
+
+
+def _law_ids(P):
+    """``(idx (n,), supports (L,))``: the id of every row's next-state law, grouped as :func:`ot_laws`
+    groups them, in order of first appearance, and the support size of each law."""
+    import numpy as np
+    import scipy.sparse as sp
+
+    M = sp.csr_array(P)
+    M.sort_indices()
+    data = np.round(M.data, 12) + 0.0
+    ids: dict = {}
+    idx = np.empty(M.shape[0], np.int64)
+    supports = []
+    for x, (a, b) in enumerate(zip(M.indptr[:-1], M.indptr[1:])):
+        keep = data[a:b] != 0
+        key = (M.indices[a:b][keep].tobytes(), data[a:b][keep].tobytes())
+        if key not in ids:
+            ids[key] = len(ids)
+            supports.append(int(keep.sum()))
+        idx[x] = ids[key]
+    return idx, np.asarray(supports, np.int64)
+
+
+def burnside_orbit_pairs(maps, n_laws: int) -> int:
+    """The number of orbits of unordered pairs of distinct laws under a group acting on the laws by the
+    permutations ``maps`` ``(G, L)`` (identity included; Burnside's lemma: the mean over the group of
+    the pairs each element fixes, ``C(f, 2) + t`` for ``f`` fixed laws and ``t`` 2-cycles)."""
+    import numpy as np
+
+    maps = np.asarray(maps, np.int64)
+    ar = np.arange(int(n_laws))
+    fixed = 0
+    for m in maps:
+        f = int(np.sum(m == ar))
+        t = int(np.sum((m != ar) & (m[m] == ar))) // 2
+        fixed += f * (f - 1) // 2 + t
+    return -(-fixed // len(maps))
+
+
+def transport_counts(P, R, row_groups, choice_action, wasserstein: str, *, symmetry="auto") -> Transport | None:
+    """The exact-OT metric's transport problems on the MDP (``P`` the ``(n, S)`` matrix, sparse or
+    dense; ``R`` ``(n,)``; the layout), or None when the metric solves none (:func:`ot_laws`): the
+    distinct laws, the sum of their supports and the orbit pairs of the symmetry group the metric
+    verifies (``symmetry`` as :func:`rdabs.metric.symmetry.find_symmetries` takes it; the metric's
+    reduction, docs/method.md#exact-ot)."""
+    import numpy as np
+    import scipy.sparse as sp
+
+    from rdabs.metric.symmetry import distribution_maps, find_symmetries
+
+    L = ot_laws(P, wasserstein)
+    if not L:
+        return None
+    idx, supports = _law_ids(P)
+    dense = P.toarray() if sp.issparse(P) else np.asarray(P, dtype=np.float64)
+    group = find_symmetries(dense, np.asarray(R, dtype=np.float64), row_groups, choice_action, symmetry)
+    del dense
+    maps = distribution_maps(group, idx, L, row_groups, choice_action) if len(group) > 1 else None
+    orbits = None if maps is None else burnside_orbit_pairs(maps, L)
+    return Transport(int(L), int(supports.sum()), orbits)
 
 
 def ot_laws_bound(n_choices: int, wasserstein: str) -> int:
@@ -507,7 +760,19 @@ __all__ = [
     "N2_ARRAYS",
     "CHOICE_BYTES",
     "DENSE_BLOCKS",
-    "OT_BYTES_PER_PAIR",
+    "OT_BUILD_BYTES",
+    "OT_LAW_PAIR_BYTES",
+    "OT_ORBIT_PAIR_BYTES",
+    "OT_SUPPORT_BYTES",
+    "OT_SUPPORT_BYTES_WIDE",
+    "COMPILE_MB",
+    "ENCODER_COPIES",
+    "PLAN_COMPILED_PAIRS",
+    "Transport",
+    "as_transport",
+    "transport_bytes",
+    "transport_counts",
+    "burnside_orbit_pairs",
     "SPARSE_COPIES",
     "STATE_BYTES",
     "Size",
@@ -526,5 +791,9 @@ __all__ = [
     "ot_laws",
     "ot_laws_bound",
     "problem",
+    "QuotientSize",
+    "check_quotient",
+    "quotient_problem",
+    "quotient_size",
     "trace_rows_bound",
 ]

@@ -83,6 +83,7 @@ def guard_size(
     stage: str | None = None,
     ot_laws: int = 0,
     rungs: int = 0,
+    codes: int = 0,
     counts=None,
     log=None,
 ):
@@ -90,13 +91,14 @@ def guard_size(
     before allocating when the domain's estimate exceeds the limit handed to the job
     (:data:`rdabs.sizing.LIMIT_ENV`, default :data:`rdabs.sizing.DEFAULT_LIMIT_MB`). ``stage``:
     check that stage only (default: every stage, as the ``mdp`` job does for the whole pipeline).
-    ``counts``: the job's counts of :data:`rdabs.sizing.COUNT_BYTES` (trace rows, iterations)."""
+    ``counts``: the job's counts of :data:`rdabs.sizing.COUNT_BYTES` (trace rows, iterations); ``codes``:
+    the codes of the encoders a plan job holds (:func:`rdabs.sizing.estimate_bytes`)."""
     from rdabs import sizing
 
     limit = sizing.limit_mb()
     stages = sizing.STAGES if stage is None else (stage,)
     name, mb = sizing.largest(
-        n_states, n_choices, n_transitions, ot_laws=ot_laws, rungs=rungs, stages=stages, counts=counts
+        n_states, n_choices, n_transitions, ot_laws=ot_laws, rungs=rungs, codes=codes, stages=stages, counts=counts
     )
     if log is not None:
         log(f"size guard: largest estimate {name} {mb:.0f} MB (limit {limit:g} MB)")
@@ -108,13 +110,14 @@ def guard_size(
         limit,
         ot_laws=ot_laws,
         rungs=rungs,
+        codes=codes,
         stages=stages,
         where=" for this job",
         counts=counts,
     )
 
 
-def guard_mdp(domain: str, mdp, *, stage: str, ot_laws: int = 0, rungs: int = 0, counts=None, log=None):
+def guard_mdp(domain: str, mdp, *, stage: str, ot_laws: int = 0, rungs: int = 0, codes: int = 0, counts=None, log=None):
     """:func:`guard_size` for a loaded :class:`rdabs.model.MDP` (its states, choices, transitions)."""
     guard_size(
         domain,
@@ -124,6 +127,7 @@ def guard_mdp(domain: str, mdp, *, stage: str, ot_laws: int = 0, rungs: int = 0,
         stage=stage,
         ot_laws=ot_laws,
         rungs=rungs,
+        codes=codes,
         counts=counts,
         log=log,
     )

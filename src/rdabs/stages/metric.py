@@ -7,7 +7,7 @@ import numpy as np
 
 from rdabs.metric import compute_metric, hausdorff_state_distance
 from rdabs.provenance import source_hash
-from rdabs.sizing import ot_laws
+from rdabs.sizing import transport_counts
 from rdabs.stages.common import deterministic, guard_mdp, warn_degenerate
 from rdabs.store import load_mdp, write_artifact
 
@@ -20,7 +20,8 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
         f"{domain}: |S|={mdp.n_states} |A|={mdp.n_actions} n={mdp.n_choices} choices, {mdp.n_transitions} "
         f"transitions; metric {params}; threads {threads}"
     )
-    laws = ot_laws(mdp.P, params["wasserstein"])
+    # the transport problems counted exactly: laws, their supports, the orbit pairs of the verified symmetry
+    laws = transport_counts(mdp.P, mdp.R, mdp.row_groups, mdp.choice_action, params["wasserstein"]) or 0
     guard_mdp(domain, mdp, stage="metric", ot_laws=laws, counts={"metric_iterations": int(params["max_iter"])}, log=log)
     res = compute_metric(
         mdp.P,

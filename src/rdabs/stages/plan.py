@@ -23,11 +23,36 @@ def load_rung(path, *, merge_duplicates: bool = False) -> Rung:
     return Rung(beta=float(fit.attrs["beta"]), encoder=enc, decoder=dec, error=float(fit.attrs["distortion"]))
 
 
+def fit_codes(path, *, merge_duplicates: bool = False) -> tuple[int, int]:
+    """``(K, K_plan)`` of an ``rd`` artifact, read from its shapes and attributes only: the codes ``K``
+    of its stored encoder ``(n, K)`` and the codes the plan runs, ``K_plan <= K`` (those with distinct
+    representatives when ``merge_duplicates``)."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        K = int(f["encoder"].shape[1])
+        distinct = int(f.attrs.get("n_distinct_representatives", K))
+    return K, (min(K, distinct) if merge_duplicates else K)
+
+
+def job_counts(inputs, params, n: int) -> tuple[int, int]:
+    """``(codes, trace_rows)`` of a plan job (docs/pipeline.md#plan-memory): the codes of the adaptive
+    ladder's encoders (0 for the base and fixed traces, whose one encoder is one of the stage's
+    ``n x n`` arrays) and the most rows its trace can have (:func:`rdabs.sizing.trace_rows_bound` with
+    the fewest codes of its fits; the base trace runs ``B`` sweeps)."""
+    kind, merge = params["kind"], bool(params.get("merge_duplicates", False))
+    fits = {"fixed": [inputs.get("fit")], "adaptive": list(inputs.get("fits") or [])}.get(kind, [])
+    shapes = [fit_codes(p, merge_duplicates=merge) for p in fits if p is not None]
+    fewest = min((k for _, k in shapes), default=n)
+    codes = sum(K for K, _ in shapes) if kind == "adaptive" else 0
+    return codes, trace_rows_bound(params["budget"], n, fewest)
+
+
 def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None, recipe=""):
     mdp = load_mdp(inputs["mdp"])
     rungs = len(inputs["fits"]) if params["kind"] == "adaptive" else 0
-    rows = trace_rows_bound(params["budget"], mdp.n_choices)
-    guard_mdp(domain, mdp, stage="plan", rungs=rungs, counts={"trace_rows": rows}, log=log)
+    codes, rows = job_counts(inputs, params, mdp.n_choices)
+    guard_mdp(domain, mdp, stage="plan", rungs=rungs, codes=codes, counts={"trace_rows": rows}, log=log)
     met = read_artifact(inputs["metric"], "metric")
     P, R, gamma, rg = mdp.P, mdp.R, mdp.gamma, mdp.row_groups
     V_star, Q_star = value_iteration(
