@@ -148,7 +148,8 @@ def _content_hash(datasets: Mapping[str, np.ndarray], attrs: Mapping[str, Any]) 
     for name in sorted(datasets):
         arr = datasets[name]
         h.update(f"D:{name}:{arr.dtype.str}:{arr.shape};".encode())
-        h.update(arr.tobytes())
+        # the array's bytes in C order, without a copy where it is C-contiguous (a d of 8 n^2 bytes)
+        h.update(arr.data if arr.flags.c_contiguous and arr.dtype.kind != "O" else arr.tobytes())
     for key in sorted(attrs):
         if key == "content_sha256":
             continue

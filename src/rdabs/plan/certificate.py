@@ -149,12 +149,22 @@ class CertificateInputs:
 
     @property
     def d_symmetric(self) -> bool:
-        """Whether ``d`` is exactly symmetric (checked once; then one triangle of it is read)."""
+        """Whether ``d`` is exactly symmetric (checked once, by blocks of rows; then one triangle of it is read)."""
         cached = self.__dict__.get("_d_symmetric")
         if cached is None:
-            cached = bool(np.array_equal(self.d, self.d.T))
+            cached = is_symmetric(self.d)
             object.__setattr__(self, "_d_symmetric", cached)
         return cached
+
+
+def is_symmetric(d) -> bool:
+    """``d == d.T`` entry by entry for a square ``d`` ``(n, n)``, compared by blocks of
+    :data:`_BLOCK_ROWS` rows against the same columns (no ``n x n`` temporary)."""
+    n = d.shape[0]
+    for i0 in range(0, n, _BLOCK_ROWS):
+        if not np.array_equal(d[i0 : i0 + _BLOCK_ROWS], d[:, i0 : i0 + _BLOCK_ROWS].T):
+            return False
+    return True
 
 
 def as_certificate_inputs(obj, n_states: int, n_pairs: int | None = None) -> CertificateInputs | None:
@@ -241,8 +251,12 @@ def _pair_abstraction_error(nu_U, reps, d) -> float:
         M = sp.csr_matrix(nu_U)
         rows = np.repeat(np.arange(M.shape[0]), np.diff(M.indptr))
         per_row = np.bincount(rows, weights=M.data * d[rows, reps[M.indices]], minlength=M.shape[0])
-    else:
-        per_row = np.sum(np.asarray(nu_U, dtype=np.float64) * d[:, reps], axis=1)
+    else:  # by blocks of rows: each row's sum is the same sum of the same products
+        nu_U = np.asarray(nu_U, dtype=np.float64)
+        per_row = np.empty(nu_U.shape[0])
+        for i0 in range(0, nu_U.shape[0], _BLOCK_ROWS):
+            i1 = i0 + _BLOCK_ROWS
+            per_row[i0:i1] = np.sum(nu_U[i0:i1] * d[i0:i1][:, reps], axis=1)
     return float(np.max(per_row)) if per_row.size else 0.0
 
 
@@ -316,20 +330,23 @@ def _bellman_excess(b, d, symmetric=None) -> float:
     if b.size <= NUMPY_MAX_PAIRS:
         return _blocked_excess(b, d)
     if symmetric is None:
-        symmetric = bool(np.array_equal(d, d.T))
+        symmetric = is_symmetric(d)
     return float(_compiled_all_pairs()(b, d, bool(symmetric)))
 
 
 def _support_of(nu_U, reps, d):
     """The support of the pair round-trip kernel ``kappa(.|x)`` of ``nu_U`` ``(n, U)`` (dense or CSR):
-    the pairs ``(x, reps[u])`` with ``nu_U(u|x) > 0`` and their distortions. Returns ``("dense", reps,
-    d[:, reps] (n, U))`` when every entry of ``nu_U`` is positive (soft Blahut-Arimoto encoders), else
+    the pairs ``(x, reps[u])`` with ``nu_U(u|x) > 0`` and their distortions. Returns ``("dense", reps)``
+    when every entry of ``nu_U`` is positive (soft Blahut-Arimoto encoders: the support is every
+    ``(x, reps[u])``, whose distortions are read from ``d`` by blocks of rows at each test), else
     ``("sparse", rows (nnz,), targets (nnz,), d_support (nnz,))``."""
     reps = np.asarray(reps, dtype=np.int64)
+    if not sp.issparse(nu_U) and np.all(np.asarray(nu_U) > 0):
+        return ("dense", reps)
     M = sp.csr_matrix(nu_U if sp.issparse(nu_U) else np.asarray(nu_U, dtype=np.float64))
     M.eliminate_zeros()
     if M.nnz == M.shape[0] * M.shape[1]:
-        return ("dense", reps, np.ascontiguousarray(d[:, reps]))
+        return ("dense", reps)
     rows = np.repeat(np.arange(M.shape[0]), np.diff(M.indptr))
     targets = reps[M.indices]
     return ("sparse", rows, targets, np.ascontiguousarray(d[rows, targets]))
@@ -391,12 +408,12 @@ class RungCertifier:
         if self.support is None:
             return 0.0
         if self.support[0] == "dense":
-            _, reps, d_rep = self.support
+            _, reps = self.support
             b_rep = b[reps]
             best = -np.inf
             for i0 in range(0, b.size, _BLOCK_ROWS):
                 blk = np.abs(b[i0 : i0 + _BLOCK_ROWS, None] - b_rep[None, :])
-                blk -= d_rep[i0 : i0 + _BLOCK_ROWS]
+                blk -= self.d[i0 : i0 + _BLOCK_ROWS][:, reps]
                 best = max(best, float(blk.max()))
             return best
         _, rows, targets, d_support = self.support
