@@ -1,22 +1,32 @@
 """The size guard against measured peaks: each stage's estimate (``rdabs.sizing``) beside its peak RSS.
 
-    python bench/bench_guard.py                      # every part
-    python bench/bench_guard.py --parts random --tree /tmp/run/  # one part; a finished default tree
+    python bench/bench_guard.py --tree DIR           # tree, default, random, sysadmin_n8 (DIR: a default run)
+    python bench/bench_guard.py --parts plan --label before --code /tmp/old/src
+    python bench/bench_guard.py --parts recompute    # after a change of the estimates
 
 Parts:
 
 * ``tree``: a finished default run (``--tree DIR``, the directory holding ``results/`` and
   ``benchmarks/``): every job's ``max_rss`` from its Snakemake benchmark file (MiB, converted to
-  MB) beside the estimate of its stage from the artifacts' sizes (``mdp.h5``: S, n, m; the metric's
-  distinct laws; an adaptive plan's rungs);
+  MB) beside the estimate of its stage from the artifacts' sizes (without the job's counts). Snakemake
+  samples the memory every 0.5 s and then every 30 s, so a short job's ``max_rss`` misses its peak:
+  these rows are shown, not checked;
+* ``default``: the same jobs run again, one of each kind per domain of the ``paper`` variant, by their
+  stage runners in fresh processes from a copy of the tree's inputs (:func:`default_part`);
 * ``random``: seeded random sparse MDPs (``from_file.random_sparse_mdp``, 4 actions, 3 successors)
   with S = 250, 500, 1000 states; each stage runner (metric on the exact-OT path, one fit, a fixed and
   an adaptive plan of three rungs, the baselines) in a fresh process, peak ``VmHWM``;
+* ``plan``: fixed-beta and adaptive plans at n = 2000, 4000, 8000 (:func:`plan_part`), under a
+  ``--label`` (``--code`` runs another commit's ``src``, e.g. ``before``);
+* ``recompute``: today's estimates of the stored rows, without measuring again;
 * ``sysadmin_n8``: the ``paper`` metric of SysAdmin N = 8 (the default parameters, 3 iterations:
   the transport store is allocated before the first one) in a fresh process.
 
-Each row: stage, model, S, n, m, the estimate of today's guard (``estimate_mb``), the peak and their
-ratio. Written to ``bench/results/guard.json`` with the date, the machine and the load.
+Each row: stage, model, S, n, m, the counts the job's guard uses, the estimate (``estimate_mb``), the
+peak and their ratio; ``tests/test_sizing.py`` recomputes every estimate from the row and checks it
+lies between the peak and twice it (the ``default``, ``random``, ``sysadmin_n8`` and ``plan`` rows).
+Written to ``bench/results/guard.json`` (each part's rows replaced, the others kept) with the date,
+the machine and the load.
 """
 
 from __future__ import annotations
@@ -387,6 +397,12 @@ def tree_part(tree: Path) -> list[dict]:
     return rows
 
 
+def table_parts(res: dict) -> list[list[dict]]:
+    """The row lists of a results file whose rows carry the job's sizes and counts (not the tree's)."""
+    parts = [res.get("default", {}).get("rows", []), res.get("random", []), res.get("sysadmin_n8", [])]
+    return [p for p in parts + list(res.get("plan", {}).values()) if p]
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--parts", nargs="+", default=["tree", "default", "random", "sysadmin_n8"])
@@ -416,6 +432,12 @@ def main():
             res.setdefault("plan", {})[args.label] = plan_part(args.plan_work, args.label)
         if "sysadmin_n8" in args.parts:
             res["sysadmin_n8"] = sysadmin_part(work)
+        if "recompute" in args.parts:  # today's estimates of the stored rows (the peaks are not measured again)
+            for rows in table_parts(res):
+                for row in rows:
+                    row["estimate_mb"] = round(row_estimate_mb(row), 1)
+                    row["ratio"] = round(row["estimate_mb"] / row["peak_mb"], 2)
+            res["estimates_recomputed"] = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
     res["load_after"] = round(os.getloadavg()[0], 2)
     OUT.write_text(json.dumps(res, indent=1) + "\n")
     print("wrote", OUT)

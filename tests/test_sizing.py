@@ -135,19 +135,21 @@ def test_the_model_counts_the_quadratic_arrays():
     compile_ = sizing.COMPILE_MB["metric"] * sizing.MB
     ot = 40 * 45 + 45 * (72 + 12 * 100)
     assert (
-        sizing.estimate_bytes("metric", S, n, m, ot_laws=10) == base + compile_ + 8 * (4 * n * n + n * S) + sparse + ot
+        sizing.estimate_bytes("metric", S, n, m, ot_laws=10) == base + compile_ + 8 * (3 * n * n + n * S) + sparse + ot
     )
     # with 5 orbit pairs of laws of 3 states each: the construction of the orbits (64 bytes per law pair) dominates
     t = sizing.Transport(10, 30, 5)
     assert sizing.transport_bytes(t, S) == max(64 * 45, 40 * 45 + 5 * (72 + 12 * 6)) == 2880
     assert sizing.transport_bytes(sizing.Transport(1, 3), S) == 0
     # a plan of up to 1024 pairs does not load numba; each rung's encoder twice (as read and compiled)
-    plan = base + 8 * (3 * n * n + n * S) + sparse
+    plan = base + 8 * (n * n + n * S) + sparse
     assert sizing.estimate_bytes("plan", S, n, m, rungs=4) == plan + 2 * 8 * 4 * n * n
     assert sizing.estimate_bytes("plan", S, n, m, rungs=4, codes=700) == plan + 2 * 8 * 700 * n  # the fits' K
+    assert sizing.estimate_bytes("plan", S, n, m) == plan + 2 * 8 * n * n  # a fixed-beta trace before its fit
+    assert sizing.estimate_bytes("plan", S, n, m, codes=0) == plan  # the base trace
     big = sizing.PLAN_COMPILED_PAIRS + 1
     assert sizing.estimate_bytes("plan", S, big, m) - sizing.estimate_bytes("plan", S, big - 1, m) > 150 * sizing.MB
-    assert sizing.estimate_bytes("baselines", S, n, m) == base + 8 * 3 * n * n + sparse
+    assert sizing.estimate_bytes("baselines", S, n, m) == base + 8 * 2 * n * n + sparse
     assert sizing.estimate_bytes("rd", S, n, m, ot_laws=10, rungs=4, codes=9) == sizing.estimate_bytes("rd", S, n, m)
     # unknown transitions are bounded by n S
     assert sizing.estimate_bytes("mdp", S, n) == sizing.estimate_bytes("mdp", S, n, n * S)
@@ -287,7 +289,7 @@ def test_the_quotient_guard_names_both_sizes():
     assert msg.startswith(
         "domain 'sysadmin_n12' is too large: its bisimulation quotient has |S_q| = 300 of |S| = 4096 states and "
         "n_q = 2400 of n = 53248 choices (state-action pairs), 9000 transitions; its rd stage on the quotient needs "
-        "an estimated 489 MB"
+        "an estimated 519 MB"
     )
     assert "n_q x n_q pair metric d alone is 46 MB" in msg and "limits.max_job_memory_mb = 300 MB" in msg
     # the estimate is that of the quotient's sizes, not the original's

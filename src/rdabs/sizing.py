@@ -12,12 +12,13 @@ the peaks of small models measured afresh):
 * every job: the interpreter with numpy, scipy, h5py and the package, :data:`BASE_MB`, and in a job
   that loads numba, numba with its compiled kernels (:data:`COMPILE_MB`);
 * ``n x n`` float64 arrays (8 n^2 bytes each): the metric ``d`` and its working copies (metric
-  stage 4, the homomorphism components 3), the Blahut-Arimoto kernel ``exp(-beta d)`` with the
-  distortion matrix, the posterior and their temporaries (rd stage 8), ``d`` with the certificate's
-  distances and the abstract operators (plan stage 3: ``d``, the fixed rung's encoder and its merged
-  copy; docs/pipeline.md#plan-memory), and for the adaptive trace every rung's ``(n, K)`` encoder
-  twice (:data:`ENCODER_COPIES`: as read, and merged once the controller compiles it): ``K <= n``
-  before the fits exist, their own ``K`` in the job (``codes``);
+  stage 3; measured 1 to 2.6 beyond the transport's bookkeeping), ``d`` with the homomorphism's
+  edge mask and components (baselines 2; measured 1.1 to 1.7), the Blahut-Arimoto kernel ``exp(-beta d)`` with the
+  distortion matrix, the posterior and their temporaries (rd stage 8), ``d`` in the plan stage (1),
+  and there each ``(n, K)`` encoder twice (:data:`ENCODER_COPIES`: as read from its fit, and merged
+  once the trace compiles it; docs/pipeline.md#plan-memory): before the fits exist one ``K = n``
+  encoder per rung of an adaptive ladder, or the one of a fixed-beta trace; in the job their own
+  ``K`` (``codes``; none for the base trace);
 * dense ``(n, S)`` float64 blocks of ``P`` (8 n S bytes), for the stages that ask for one: the metric
   (its distinct next-state laws and their transport supports are dense rows) and the plan stage
   (value iteration, the policy evaluator and the certificate use the dense products that define the
@@ -88,11 +89,12 @@ from typing import NamedTuple
 MB = 10**6
 """Bytes in a megabyte (Snakemake's ``mem_mb`` and ``limits.max_job_memory_mb`` count 10^6 bytes)."""
 
-BASE_MB = 120
+BASE_MB = 150
 """Memory of a job before it allocates anything domain-sized (the interpreter with numpy, scipy, h5py
-and the package), in MB (measured: 77 to 90 MB in the jobs of the smallest domains)."""
+and the package, and Snakemake's script machinery), in MB (measured: 77 to 90 MB for a stage runner
+alone on the smallest domains, up to 126 MB in Snakemake's benchmark files of their jobs)."""
 
-N2_ARRAYS = {"mdp": 0, "metric": 4, "rd": 8, "plan": 3, "baselines": 3, "ladder": 2, "report": 2}
+N2_ARRAYS = {"mdp": 0, "metric": 3, "rd": 8, "plan": 1, "baselines": 2, "ladder": 2, "report": 2}
 """Stage -> number of (n, n) float64 arrays held at the peak (measured, rounded up)."""
 
 DENSE_BLOCKS = {"mdp": 0, "metric": 1, "rd": 0, "plan": 1, "baselines": 0, "ladder": 0, "report": 0}
@@ -272,7 +274,7 @@ def estimate_bytes(
     *,
     ot_laws: int | Transport = 0,
     rungs: int = 0,
-    codes: int = 0,
+    codes: int | None = None,
     counts=None,
 ) -> int:
     """Estimated peak memory of a job of ``stage`` on a domain of ``n_states`` states,
@@ -280,10 +282,10 @@ def estimate_bytes(
     module docstring). ``ot_laws``: the exact-OT path's transport problems, a :class:`Transport`
     (:func:`transport_counts`) or a number of distinct next-state laws (:func:`as_transport`; 0 when
     the metric does not solve transport problems); it enters the metric stage only.
-    ``rungs``: the adaptive ladder's length; it enters the plan stage only (0 for the base and fixed
-    traces), as :data:`ENCODER_COPIES` ``(n, n)`` encoders per rung, unless ``codes``, the codes of the
-    ladder's encoders (the sum of their ``K``, known once the fits exist), gives their size:
-    ``ENCODER_COPIES 8 n codes`` bytes. ``counts``: the counts of :data:`COUNT_BYTES` that size the job (trace rows, recorded
+    ``rungs``: the adaptive ladder's length (0 for the base and fixed traces) and ``codes``: the codes of
+    the plan's encoders (the sum of their ``K``, known once the fits exist; 0 for the base trace); they
+    enter the plan stage only, as ``ENCODER_COPIES 8 n codes`` bytes (:data:`ENCODER_COPIES`), with
+    ``codes = max(rungs, 1) n`` when ``codes`` is None (before the fits exist). ``counts``: the counts of :data:`COUNT_BYTES` that size the job (trace rows, recorded
     iterations); each enters the stage it sizes."""
     if stage not in N2_ARRAYS:
         raise ValueError(f"unknown stage {stage!r}; known stages: {list(STAGES)}")
@@ -295,10 +297,10 @@ def estimate_bytes(
         total += TRANSITION_BYTES * m + CHOICE_BYTES * n + STATE_BYTES * S
     if stage == "metric" and ot_laws:
         total += transport_bytes(as_transport(ot_laws, S, m), S)
-    if stage == "plan" and (
-        codes or rungs
-    ):  # the ladder's encoders, (n, K) each with K <= n, and their compiled copies
-        total += ENCODER_COPIES * 8 * n * (int(codes) if codes else int(rungs) * n)
+    if stage == "plan":  # the encoders (n, K) with K <= n, each as read and merged (docs/pipeline.md#plan-memory)
+        if codes is None:  # before the fits exist: one per rung, or the one of a fixed-beta trace
+            codes = max(int(rungs), 1) * n
+        total += ENCODER_COPIES * 8 * n * int(codes)
     for k, v in _counts(counts).items():
         if COUNT_BYTES[k][0] == stage:
             total += COUNT_BYTES[k][1] * v
@@ -313,7 +315,7 @@ def estimate_mb(
     *,
     ot_laws: int | Transport = 0,
     rungs: int = 0,
-    codes: int = 0,
+    codes: int | None = None,
     counts=None,
 ) -> float:
     """:func:`estimate_bytes` in MB (10^6 bytes, Snakemake's unit of ``mem_mb``)."""
@@ -332,7 +334,7 @@ def largest(
     *,
     ot_laws: int | Transport = 0,
     rungs: int = 0,
-    codes: int = 0,
+    codes: int | None = None,
     stages=STAGES,
     counts=None,
 ) -> tuple[str, float]:
@@ -473,7 +475,7 @@ def job_mem_mb(
     *,
     ot_laws: int | Transport = 0,
     rungs: int = 0,
-    codes: int = 0,
+    codes: int | None = None,
 ) -> int:
     """The ``mem_mb`` resource of a ``stage`` job: :data:`MEM_MB_FACTOR` times the estimate,
     rounded up to a multiple of 100 MB."""
@@ -498,7 +500,7 @@ def problem(
     *,
     ot_laws: int | Transport = 0,
     rungs: int = 0,
-    codes: int = 0,
+    codes: int | None = None,
     stages=STAGES,
     where: str = "",
     counts=None,
@@ -536,7 +538,7 @@ def check_domain(
     *,
     ot_laws: int | Transport = 0,
     rungs: int = 0,
-    codes: int = 0,
+    codes: int | None = None,
     stages=STAGES,
     where: str = "",
     counts=None,
@@ -580,7 +582,7 @@ def quotient_problem(
     *,
     ot_laws: int | Transport = 0,
     rungs: int = 0,
-    codes: int = 0,
+    codes: int | None = None,
     counts=None,
     where: str = "",
 ) -> str | None:

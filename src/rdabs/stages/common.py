@@ -83,7 +83,7 @@ def guard_size(
     stage: str | None = None,
     ot_laws: int = 0,
     rungs: int = 0,
-    codes: int = 0,
+    codes: int | None = None,
     counts=None,
     log=None,
 ):
@@ -117,7 +117,9 @@ def guard_size(
     )
 
 
-def guard_mdp(domain: str, mdp, *, stage: str, ot_laws: int = 0, rungs: int = 0, codes: int = 0, counts=None, log=None):
+def guard_mdp(
+    domain: str, mdp, *, stage: str, ot_laws: int = 0, rungs: int = 0, codes: int | None = None, counts=None, log=None
+):
     """:func:`guard_size` for a loaded :class:`rdabs.model.MDP` (its states, choices, transitions)."""
     guard_size(
         domain,

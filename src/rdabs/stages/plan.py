@@ -36,15 +36,15 @@ def fit_codes(path, *, merge_duplicates: bool = False) -> tuple[int, int]:
 
 
 def job_counts(inputs, params, n: int) -> tuple[int, int]:
-    """``(codes, trace_rows)`` of a plan job (docs/pipeline.md#plan-memory): the codes of the adaptive
-    ladder's encoders (0 for the base and fixed traces, whose one encoder is one of the stage's
-    ``n x n`` arrays) and the most rows its trace can have (:func:`rdabs.sizing.trace_rows_bound` with
-    the fewest codes of its fits; the base trace runs ``B`` sweeps)."""
+    """``(codes, trace_rows)`` of a plan job (docs/pipeline.md#plan-memory): the codes of the encoders it
+    reads (the sum of their ``K``; 0 for the base trace) and the most rows its trace can have
+    (:func:`rdabs.sizing.trace_rows_bound` with the fewest codes of its fits; the base trace runs ``B``
+    sweeps)."""
     kind, merge = params["kind"], bool(params.get("merge_duplicates", False))
     fits = {"fixed": [inputs.get("fit")], "adaptive": list(inputs.get("fits") or [])}.get(kind, [])
     shapes = [fit_codes(p, merge_duplicates=merge) for p in fits if p is not None]
     fewest = min((k for _, k in shapes), default=n)
-    codes = sum(K for K, _ in shapes) if kind == "adaptive" else 0
+    codes = sum(K for K, _ in shapes)
     return codes, trace_rows_bound(params["budget"], n, fewest)
 
 
