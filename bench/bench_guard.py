@@ -163,7 +163,7 @@ def row_estimate_mb(row: dict) -> float:
         row["m"],
         ot_laws=ot,
         rungs=row.get("rungs", 0),
-        codes=row.get("codes", 0),
+        codes=row.get("codes"),
         counts=row.get("counts"),
     )
 

@@ -105,7 +105,7 @@ def _row_estimate_mb(row):
     if stage == "metric" and row.get("ot_laws"):
         ot = sizing.Transport(row["ot_laws"], row["ot_support_sum"], row.get("ot_orbit_pairs"))
     return sizing.estimate_mb(
-        stage, row["S"], row["n"], row["m"], ot_laws=ot, rungs=row.get("rungs", 0), codes=row.get("codes", 0),
+        stage, row["S"], row["n"], row["m"], ot_laws=ot, rungs=row.get("rungs", 0), codes=row.get("codes"),
         counts=row.get("counts"),
     )  # fmt: skip
 
