@@ -172,3 +172,24 @@ def test_run_from_snakemake_passes_the_job_threads(tmp_path, monkeypatch):
     assert seen["threads"] == 3 and "threads" not in seen["params"]
     run_from_snakemake(smk, plain.run)  # runners without `threads` still work
     assert seen["plain"]
+
+
+def test_orbit_pairs_without_symmetry_are_the_row_major_pairs():
+    from rdabs.metric.fixed_point import _orbit_pairs, _pair_positions
+
+    D = 9
+    pi, pj, inv = _orbit_pairs(D, None)
+    I, J = np.triu_indices(D, 1)
+    assert inv is None and pi.dtype == np.int32
+    np.testing.assert_array_equal(pi, I)
+    np.testing.assert_array_equal(pj, J)
+    codes = np.sort(np.random.default_rng(0).choice(I * D + J, size=12, replace=False))
+
+    class _S:  # the solver's pair list
+        pass
+
+    s = _S()
+    s.pi, s.pj = I, J
+    pos = _pair_positions(codes, D, None, s)
+    np.testing.assert_array_equal(pos, np.searchsorted(I * D + J, codes))
+    np.testing.assert_array_equal(pos, _pair_positions(codes, D, [np.arange(D)], s))

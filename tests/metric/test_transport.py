@@ -346,3 +346,70 @@ def test_pair_solver_bad_input():
         ps.solve(rho[:3, :3])
     with pytest.raises(ValueError, match="solved once"):
         ps.plan_values(rho)
+
+
+# ----------------------------------------------------------------------------------------------
+# supports from the laws' nonzero entries, blocked solves
+# ----------------------------------------------------------------------------------------------
+
+
+def _supports_by_scan(rows, pi, pj, reduce, eps):
+    """Reference: every state scanned, sources then sinks in increasing order."""
+    nsrc, parts = [], []
+    for i, j in zip(pi, pj):
+        p, r = rows[i], rows[j]
+        if reduce:
+            src, snk = np.flatnonzero(p - r > eps), np.flatnonzero(p - r < -eps)
+        else:
+            src, snk = np.flatnonzero(p > eps), np.flatnonzero(r > eps)
+        nsrc.append(len(src))
+        parts.append(np.concatenate([src, snk]))
+    off = np.concatenate([[0], np.cumsum([len(x) for x in parts])])
+    return np.array(nsrc), off, np.concatenate(parts)
+
+
+@pytest.mark.parametrize("reduce", [True, False])
+@pytest.mark.parametrize("seed", range(4))
+def test_pair_supports_equal_a_scan_of_all_states(reduce, seed):
+    from rdabs.metric.transport import pair_supports
+
+    rng = np.random.default_rng(seed)
+    D, S = 12, 17
+    rows = np.where(rng.random((D, S)) < 0.3, rng.random((D, S)), 0.0)
+    rows[:, 0] += 1e-3
+    rows[rng.random((D, S)) < 0.05] = 1e-16  # below the mass threshold
+    rows /= rows.sum(1, keepdims=True)
+    rows[1] = rows[0]  # equal laws: empty reduced supports
+    rows[2, 3] += 1e-16  # a difference at the threshold
+    pi, pj = np.triu_indices(D, 1)
+    for ix in (np.int64, np.int32):
+        nsrc, off, idx = pair_supports(rows, pi.astype(ix), pj.astype(ix), reduce=reduce, mass_eps=1e-15)
+        ref = _supports_by_scan(rows, pi, pj, reduce, 1e-15)
+        np.testing.assert_array_equal(nsrc, ref[0])
+        np.testing.assert_array_equal(off, ref[1])
+        np.testing.assert_array_equal(idx, ref[2])
+
+
+def test_pair_solver_blocks_give_identical_values(monkeypatch):
+    import rdabs.metric.wasserstein as wmod
+
+    rows, rho, rng = _rows_and_metric(2, D=30, S=14, sparsity=0.2)
+    pi, pj = np.triu_indices(len(rows), 1)
+    X = rng.random((rows.shape[1], 2))
+    rho2 = np.abs(X[:, None, :] - X[None, :, :]).sum(-1)
+    sub = np.arange(0, len(pi), 3)
+
+    def run():
+        ps = PairSolver(rows, pi, pj)
+        seen = []
+        a = ps.solve(rho, progress=lambda done, total: seen.append((done, total)))
+        b, before = ps.solve(rho2, subset=sub, return_before=True)
+        c, cb = ps.solve(rho2, warm=False, return_before=True)
+        return [x.tobytes() for x in (a, b, before, c, cb, ps.par, ps.flow)], ps.last, seen
+
+    whole, last_whole, seen_whole = run()
+    monkeypatch.setattr(wmod, "SOLVE_BLOCK", 7)
+    blocks, last_blocks, seen_blocks = run()
+    assert whole == blocks and last_whole == last_blocks
+    assert seen_whole == [(len(pi), len(pi))]
+    assert seen_blocks[-1] == (len(pi), len(pi)) and len(seen_blocks) == -(-len(pi) // 7)

@@ -116,11 +116,12 @@ def _max_abs_diff_sub(T1, T2, used):
 @njit(cache=True, nogil=True)
 def _fill_table_rows(vals, inv, D, i_lo, i_hi, T):
     """Rows ``i_lo <= i < i_hi`` of :func:`_fill_table` (each pair i < j written by the chunk owning i)."""
+    ident = 1 if len(inv) == 0 else 0
     for i in range(i_lo, i_hi):
         T[i, i] = 0.0
         k = i * D - (i * (i + 1)) // 2  # pairs (i', j) with i' < i come first
         for j in range(i + 1, D):
-            v = vals[inv[k]]
+            v = vals[inv[k]] if ident == 0 else vals[k]
             T[i, j] = v
             T[j, i] = v
             k += 1
@@ -128,10 +129,50 @@ def _fill_table_rows(vals, inv, D, i_lo, i_hi, T):
 
 @njit(cache=True, nogil=True)
 def _fill_table(vals, inv, D):
-    """(D, D) symmetric table from orbit values; ``inv`` enumerates the pairs i < j row by row."""
+    """(D, D) symmetric table from orbit values; ``inv`` enumerates the pairs i < j row by row (its
+    orbit), an empty ``inv`` the identity (every pair its own orbit)."""
     T = np.empty((D, D))
     _fill_table_rows(vals, inv, D, 0, D, T)
     return T
+
+
+@njit(cache=True)
+def _triu_pairs(D, I, J):
+    """``I, J`` the pairs ``i < j`` of ``0..D-1`` in row-major order (as ``numpy.triu_indices(D, 1)``)."""
+    k = 0
+    for i in range(D):
+        for j in range(i + 1, D):
+            I[k] = i
+            J[k] = j
+            k += 1
+
+
+def _orbit_pairs(D, maps):
+    """The orbit representatives of the law pairs ``i < j`` of ``D`` laws: ``(pi, pj, inv)``, with
+    ``inv`` (D (D-1)/2,) the orbit of each pair in row-major order (docs/method.md#symmetry).
+
+    Without symmetry maps every pair is its own orbit: the pairs in row-major order (int32 where the
+    laws fit) and ``inv = None`` (the identity), with no code, sort or inverse array at all."""
+    if maps is None:
+        dt = np.int32 if D <= np.iinfo(np.int32).max else np.int64
+        I = np.empty(D * (D - 1) // 2, dt)
+        J = np.empty(D * (D - 1) // 2, dt)
+        _triu_pairs(D, I, J)
+        return I, J, None
+    I, J = np.triu_indices(D, 1)
+    codes = orbit_codes(I, J, maps, D)
+    del I, J
+    reps, inv = np.unique(codes, return_inverse=True)
+    return reps // D, reps % D, inv.ravel()
+
+
+def _pair_positions(codes, D, maps, solver):
+    """Positions in the solver's pair list of the orbit codes ``codes`` (sorted, unique)."""
+    if maps is None:  # pair (i, j), i < j, is number i D - i (i + 1) / 2 + (j - i - 1) in row-major order
+        i, j = codes // D, codes % D
+        return i * D - i * (i + 1) // 2 + (j - i - 1)
+    reps = solver.pi.astype(np.int64) * D + solver.pj
+    return np.searchsorted(reps, codes)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -187,6 +228,7 @@ class OTBackend:
         threads=1,
     ):
         rg = np.asarray(row_groups, dtype=np.int64)
+        self.lg = _Logger(log) if log is not None else None  # progress lines of long solves (~10 s apart)
         D = len(rows)
         self.D = D
         self.idx = idx
@@ -202,12 +244,10 @@ class OTBackend:
         if maps is None and len(group) > 1:
             group = group[:1]  # distribution ids not consistent under the group: do not reduce
         self.group_size = len(group)
-        I, J = np.triu_indices(D, 1)
-        codes = orbit_codes(I, J, maps, D)
-        reps, inv = np.unique(codes, return_inverse=True)
-        self.I, self.J, self.inv = I, J, inv
-        self.n_reps = len(reps)
-        self.solver = PairSolver(rows, reps // D, reps % D, reduce=reduce, threads=threads)
+        pi, pj, self.inv = _orbit_pairs(D, maps)
+        self.n_reps = len(pi)
+        self.solver = PairSolver(rows, pi, pj, reduce=reduce, threads=threads)
+        del pi, pj
         self.history = []  # per solve call: phase and the solver's deterministic counts
         if ground_cost == "same_action":  # only the laws of same-label choices of states with equal label sets
             lab = label_set_ids(rg, choice_action)
@@ -225,16 +265,16 @@ class OTBackend:
             ib = idx[np.concatenate(ib_parts)] if ib_parts else np.zeros(0, np.int64)
             keep = ia != ib
             sc = np.unique(orbit_codes(ia[keep], ib[keep], maps, D))
-            self.iter_subset = np.searchsorted(reps, sc)
+            self.iter_subset = _pair_positions(sc, D, maps, self.solver)
         else:
             self.iter_subset = np.arange(self.n_reps)
-        self.vals = np.full(self.n_reps, np.nan)
+        self.vals = None  # (n_reps,) the last values of table(), allocated at its first call
         self.vals_rho = None  # the rho at which self.vals were solved (identity check)
         self.info = {
             "w_path": "exact_ot",
             "distinct_distributions": int(D),
             "symmetry_group_size": self.group_size,
-            "distribution_pairs": int(len(I)),
+            "distribution_pairs": int(D * (D - 1) // 2),
             "orbit_pairs": int(self.n_reps),
             "orbit_pairs_iteration": int(len(self.iter_subset)),
         }
@@ -247,13 +287,15 @@ class OTBackend:
             )
 
     def fill(self, vals_all):
+        """The (D, D) table of the orbit values ``vals_all`` (n_reps,)."""
         pool = self.solver.pool
+        inv = self.inv if self.inv is not None else np.zeros(0, np.int64)  # empty: pair k is orbit k
         if pool.threads == 1:
-            return _fill_table(vals_all, self.inv, self.D)
+            return _fill_table(vals_all, inv, self.D)
         D = self.D
         T = np.empty((D, D))
         bounds = pool.bounds(D, weights=np.arange(D - 1, -1, -1))
-        pool.run(_fill_table_rows, bounds, lambda lo, hi: (vals_all, self.inv, D, lo, hi, T))
+        pool.run(_fill_table_rows, bounds, lambda lo, hi: (vals_all, inv, D, lo, hi, T))
         return T
 
     def solve(self, rho, sub, phase, return_before=False):
@@ -263,13 +305,23 @@ class OTBackend:
             vals, before = np.zeros(len(sub)), np.full(len(sub), np.nan)
             stats = {"pairs": int(len(sub)), "simplex": 0, "cold": 0, "pivoted": 0, "pivots": 0}
         else:
-            vals, before = self.solver.solve(rho, subset=sub, return_before=True)
+            vals, before = self.solver.solve(rho, subset=sub, return_before=True, progress=self._progress(phase))
             stats = dict(self.solver.last)
         self.history.append({"phase": phase, **stats})
         return (vals, before) if return_before else vals
 
+    def _progress(self, phase):
+        """``progress(done, total)`` for :meth:`PairSolver.solve`: a log line at most every ~10 s."""
+        lg = self.lg
+        if lg is None:
+            return None
+        t0 = lg.elapsed()
+        return lambda done, total: lg(f"metric: {phase}: transports solved {done}/{total} ({lg.elapsed() - t0:.1f}s)")
+
     def table(self, rho, which="iter", phase=""):
         full = which == "all" or len(self.iter_subset) == self.n_reps
+        if self.vals is None:
+            self.vals = np.full(self.n_reps, np.nan)
         if full and self.vals_rho is rho:
             return self.fill(self.vals)  # already solved at this very rho
         sub = np.arange(self.n_reps) if full else self.iter_subset

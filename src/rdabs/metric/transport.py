@@ -917,54 +917,73 @@ def solve_dense(a, b, C, *, basis=None, rc_rtol: float = RC_RTOL) -> TransportSo
 # ----------------------------------------------------------------------------------------------
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _support_entry(rows, p, r, s, reduce, mass_eps):
+    """Where state ``s`` goes in the pair problem of rows ``p, r``: 1 a source, 2 a sink, 3 both
+    (unreduced only), 0 neither (thresholds of :func:`pair_supports`)."""
+    if reduce:
+        d = rows[p, s] - rows[r, s]
+        if d > mass_eps:
+            return 1
+        if d < -mass_eps:
+            return 2
+        return 0
+    return (1 if rows[p, s] > mass_eps else 0) + (2 if rows[r, s] > mass_eps else 0)
+
+
 @njit(cache=True, nogil=True)
-def _count_supports(rows, pi, pj, reduce, mass_eps, nsrc, nsnk):
-    S = rows.shape[1]
+def _supports_pass(rows, nz_off, nz_idx, pi, pj, reduce, mass_eps, nsrc, nsnk, sup_off, sup_idx, fill):
+    """One pass over the pairs: count (``fill`` False) or write (``fill`` True) their supports.
+
+    The states of a pair are those of the union of the two laws' nonzero entries (``nz_idx`` at
+    ``nz_off[i]:nz_off[i+1]``, increasing), merged in increasing order: ``O(|supp p| + |supp r|)``
+    per pair instead of ``O(S)``, the same states in the same order as a scan of all states
+    (a state outside both supports has ``p_s = r_s = 0`` and is in neither side)."""
     for q in range(len(pi)):
-        p = rows[pi[q]]
-        r = rows[pj[q]]
+        p = pi[q]
+        r = pj[q]
+        a = nz_off[p]
+        a_end = nz_off[p + 1]
+        b = nz_off[r]
+        b_end = nz_off[r + 1]
         ns = 0
         nt = 0
-        for s in range(S):
-            if reduce:
-                d = p[s] - r[s]
-                if d > mass_eps:
-                    ns += 1
-                elif d < -mass_eps:
-                    nt += 1
+        o = sup_off[q] if fill else 0
+        t = o + nsrc[q] if fill else 0
+        while a < a_end or b < b_end:
+            if b >= b_end or (a < a_end and nz_idx[a] < nz_idx[b]):
+                s = nz_idx[a]
+                a += 1
+            elif a >= a_end or nz_idx[b] < nz_idx[a]:
+                s = nz_idx[b]
+                b += 1
             else:
-                if p[s] > mass_eps:
-                    ns += 1
-                if r[s] > mass_eps:
-                    nt += 1
-        nsrc[q] = ns
-        nsnk[q] = nt
-
-
-@njit(cache=True, nogil=True)
-def _fill_supports(rows, pi, pj, reduce, mass_eps, sup_off, nsrc, sup_idx):
-    S = rows.shape[1]
-    for q in range(len(pi)):
-        p = rows[pi[q]]
-        r = rows[pj[q]]
-        o = sup_off[q]
-        t = o + nsrc[q]
-        for s in range(S):
-            if reduce:
-                d = p[s] - r[s]
-                if d > mass_eps:
+                s = nz_idx[a]
+                a += 1
+                b += 1
+            w = _support_entry(rows, p, r, s, reduce, mass_eps)
+            if w & 1:
+                if fill:
                     sup_idx[o] = s
                     o += 1
-                elif d < -mass_eps:
+                ns += 1
+            if w & 2:
+                if fill:
                     sup_idx[t] = s
                     t += 1
-            else:
-                if p[s] > mass_eps:
-                    sup_idx[o] = s
-                    o += 1
-                if r[s] > mass_eps:
-                    sup_idx[t] = s
-                    t += 1
+                nt += 1
+        if not fill:
+            nsrc[q] = ns
+            nsnk[q] = nt
+
+
+def law_nonzeros(rows):
+    """The nonzero entries of each law, CSR: ``(nz_off (D+1,), nz_idx)`` with increasing states."""
+    rows = np.ascontiguousarray(rows, dtype=np.float64)
+    r, c = np.nonzero(rows)
+    nz_off = np.zeros(rows.shape[0] + 1, np.int64)
+    np.cumsum(np.bincount(r, minlength=rows.shape[0]), out=nz_off[1:])
+    return nz_off, np.ascontiguousarray(c, dtype=np.int64)
 
 
 def pair_supports(rows, pi, pj, *, reduce: bool, mass_eps: float):
@@ -973,20 +992,25 @@ def pair_supports(rows, pi, pj, *, reduce: bool, mass_eps: float):
     ``reduce``: sources ``{s: p_s - r_s > mass_eps}`` and sinks ``{s: r_s - p_s > mass_eps}`` (the
     Kantorovich-Rubinstein reduction); otherwise ``supp(p)`` and ``supp(r)``. Returns ``nsrc`` (M,),
     ``sup_off`` (M+1,) and ``sup_idx`` (sources then sinks of pair q at ``sup_off[q]:sup_off[q+1]``,
-    increasing; int16 state indices when the states fit, else int32).
+    increasing; int16 state indices when the states fit, else int32). The work per pair is the
+    size of the two laws' supports (merged), not ``S``.
     """
     rows = np.ascontiguousarray(rows, dtype=np.float64)
-    pi = np.ascontiguousarray(pi, dtype=np.int64)
-    pj = np.ascontiguousarray(pj, dtype=np.int64)
+    pi, pj = np.ascontiguousarray(pi), np.ascontiguousarray(pj)
+    if pi.dtype not in (np.int32, np.int64) or pj.dtype != pi.dtype:
+        pi, pj = pi.astype(np.int64), pj.astype(np.int64)
+    nz_off, nz_idx = law_nonzeros(rows)
     M = len(pi)
     nsrc = np.zeros(M, np.int64)
     nsnk = np.zeros(M, np.int64)
-    _count_supports(rows, pi, pj, bool(reduce), float(mass_eps), nsrc, nsnk)
     sup_off = np.zeros(M + 1, np.int64)
-    np.cumsum(nsrc + nsnk, out=sup_off[1:])
     dt = np.int16 if rows.shape[1] <= np.iinfo(np.int16).max else np.int32
+    _supports_pass(
+        rows, nz_off, nz_idx, pi, pj, bool(reduce), float(mass_eps), nsrc, nsnk, sup_off, np.empty(0, dt), False
+    )
+    np.cumsum(nsrc + nsnk, out=sup_off[1:])
     sup_idx = np.empty(int(sup_off[-1]), dtype=dt)
-    _fill_supports(rows, pi, pj, bool(reduce), float(mass_eps), sup_off, nsrc, sup_idx)
+    _supports_pass(rows, nz_off, nz_idx, pi, pj, bool(reduce), float(mass_eps), nsrc, nsnk, sup_off, sup_idx, True)
     return nsrc, sup_off, sup_idx
 
 

@@ -38,6 +38,7 @@ from rdabs.metric.transport import (
 
 MASS_EPS = 1e-15  # |p_i - q_i| <= MASS_EPS is treated as equal mass (docs/method.md#exact-ot)
 MERGE_ATOL = 1e-14  # distributions are merged only if they agree entrywise to this
+SOLVE_BLOCK = 1 << 20  # pairs per block of PairSolver.solve (progress and scratch memory; no effect on values)
 
 
 def dedupe_distributions(P, decimals: int = 12):
@@ -189,37 +190,44 @@ class PairSolver:
 
     def __init__(self, rows, pi, pj, *, reduce: bool = True, threads: int = 1):
         self.rows = np.ascontiguousarray(rows, dtype=np.float64)
-        self.pi = np.ascontiguousarray(pi, dtype=np.int64)
-        self.pj = np.ascontiguousarray(pj, dtype=np.int64)
-        if self.rows.ndim != 2 or self.pi.shape != self.pj.shape or self.pi.ndim != 1:
+        pi, pj = np.asarray(pi), np.asarray(pj)
+        if self.rows.ndim != 2 or pi.shape != pj.shape or pi.ndim != 1:
             raise ValueError("PairSolver needs rows (D, S) and index arrays pi, pj of equal shape (M,)")
-        if len(self.pi) and (
-            min(self.pi.min(), self.pj.min()) < 0 or max(self.pi.max(), self.pj.max()) >= len(self.rows)
-        ):
+        if len(pi) and (min(pi.min(), pj.min()) < 0 or max(pi.max(), pj.max()) >= len(self.rows)):
             raise ValueError(f"pair indices must lie in 0..{len(self.rows) - 1}")
+        ix = np.int32 if len(self.rows) <= np.iinfo(np.int32).max else np.int64  # row indices
+        self.pi = np.ascontiguousarray(pi, dtype=ix)
+        self.pj = np.ascontiguousarray(pj, dtype=ix)
         self.pool = ThreadChunks(threads)
         self.threads = self.pool.threads
         self.reduce = bool(reduce)
         self.m = len(self.pi)
-        self.nsrc, self.sup_off, self.sup_idx = pair_supports(
+        nsrc, self.sup_off, self.sup_idx = pair_supports(
             self.rows, self.pi, self.pj, reduce=self.reduce, mass_eps=MASS_EPS
         )
-        nsnk = np.diff(self.sup_off) - self.nsrc
-        self.sizes = np.stack([self.nsrc, nsnk], axis=1).reshape(-1, 2)
-        narc = np.where((self.nsrc > 0) & (nsnk > 0), self.nsrc + nsnk - 1, 0)
+        nsnk = np.diff(self.sup_off) - nsrc
+        self.nsrc = nsrc.astype(np.int32)  # at most S sources
+        narc = np.where((nsrc > 0) & (nsnk > 0), nsrc + nsnk - 1, 0)
         self.arc_off = np.zeros(self.m + 1, np.int64)
         np.cumsum(narc, out=self.arc_off[1:])
-        big = int(self.sizes.max(initial=0))
+        del narc
+        big = max(int(nsrc.max(initial=0)), int(nsnk.max(initial=0)))
         dt = np.int16 if big <= np.iinfo(np.int16).max // 2 else np.int32
         n_arcs = int(self.arc_off[-1])
         self.par = np.zeros(n_arcs, dtype=dt)
         self.flow = np.zeros(n_arcs)
         self.has_basis = np.zeros(self.m, dtype=np.bool_)
-        self.mmax = int(self.nsrc.max(initial=0))
+        self.mmax = int(nsrc.max(initial=0))
         self.kmax = int(nsnk.max(initial=0))
-        self._lp = (self.nsrc >= 2) & (nsnk >= 2)  # pairs that need the simplex (no closed form)
+        self._lp = (nsrc >= 2) & (nsnk >= 2)  # pairs that need the simplex (no closed form)
+        del nsrc, nsnk
         self.n_lp = 0  # simplex solves performed (cold or warm; closed forms not counted)
         self.last: dict = {}
+
+    @property
+    def sizes(self) -> np.ndarray:
+        """``(M, 2)`` sources and sinks of each pair's problem (computed on demand)."""
+        return np.stack([self.nsrc.astype(np.int64), np.diff(self.sup_off) - self.nsrc], axis=1).reshape(-1, 2)
 
     # -- storage ------------------------------------------------------------------------------
     @property
@@ -244,7 +252,7 @@ class PairSolver:
             raise ValueError(f"subset must be a 1-d array of pair indices in 0..{self.m - 1}")
         return ks
 
-    def solve(self, rho, subset=None, *, warm: bool = True, return_before: bool = False):
+    def solve(self, rho, subset=None, *, warm: bool = True, return_before: bool = False, progress=None):
         """Exact values (len(subset),) at ``rho`` (S, S), warm from each pair's stored basis.
 
         ``warm=False`` discards the stored bases of the subset first and solves from scratch (the
@@ -253,14 +261,41 @@ class PairSolver:
         the call (NaN for a pair without one). ``self.last`` records the call's deterministic
         counts: ``pairs``, ``simplex`` (pairs with at least two atoms on each side), ``cold`` (solves
         without a stored basis), ``pivoted`` (pairs that needed at least one pivot) and ``pivots``.
+        The pairs are solved in blocks of ``SOLVE_BLOCK`` (each pair's solve is independent of the
+        others, so the values do not depend on the blocks); ``progress(done, total)`` is called after
+        each block.
         """
         rho = np.ascontiguousarray(rho, dtype=np.float64)
         S = self.rows.shape[1]
         if rho.shape != (S, S):
             raise ValueError(f"rho must have shape {(S, S)}, got {rho.shape}")
-        ks = self._subset(subset)
-        n = len(ks)
+        ks_all = None if subset is None else self._subset(subset)
+        n = self.m if ks_all is None else len(ks_all)
         vals = np.empty(n)
+        before = np.empty(n) if return_before else None
+        counts = np.zeros(4, np.int64)  # simplex, cold, pivoted, pivots
+        for lo in range(0, n, SOLVE_BLOCK):
+            hi = min(n, lo + SOLVE_BLOCK)
+            ks = np.arange(lo, hi, dtype=np.int64) if ks_all is None else ks_all[lo:hi]
+            bb = self._solve_block(rho, ks, warm, return_before, vals[lo:hi], counts)
+            if return_before:
+                before[lo:hi] = bb
+            if progress is not None:
+                progress(hi, n)
+        self.n_lp += int(counts[0])
+        self.last = {
+            "pairs": int(n),
+            "simplex": int(counts[0]),
+            "cold": int(counts[1]),
+            "pivoted": int(counts[2]),
+            "pivots": int(counts[3]),
+        }
+        return (vals, before) if return_before else vals
+
+    def _solve_block(self, rho, ks, warm, return_before, vals, counts):
+        """Solve the pairs ``ks`` into ``vals``; add their counts to ``counts``; return the values
+        before (see :meth:`solve`)."""
+        n = len(ks)
         before = np.empty(n)
         if not warm:
             if return_before:
@@ -271,7 +306,8 @@ class PairSolver:
             self.has_basis[ks] = False
         piv = np.zeros(n, np.int64)
         status = np.zeros(n, np.int64)
-        cold = int(np.count_nonzero(~self.has_basis[ks] & self._lp[ks]))
+        lp = self._lp[ks]
+        counts[1] += int(np.count_nonzero(~self.has_basis[ks] & lp))
 
         def args(lo, hi):
             return (
@@ -301,22 +337,15 @@ class PairSolver:
         bad = np.flatnonzero(status)
         if len(bad):
             q = int(ks[bad[0]])
+            m_q, k_q = int(self.nsrc[q]), int(self.sup_off[q + 1] - self.sup_off[q] - self.nsrc[q])
             raise TransportError(
                 f"network simplex failed on pair {q} (rows {int(self.pi[q])}, {int(self.pj[q])}; "
-                f"{int(self.sizes[q, 0])}x{int(self.sizes[q, 1])} reduced problem): {status_text(status[bad[0]])}"
+                f"{m_q}x{k_q} reduced problem): {status_text(status[bad[0]])}"
             )
-        if not warm and return_before:
-            before = prev
-        n_lp = int(np.count_nonzero(self._lp[ks]))
-        self.n_lp += n_lp
-        self.last = {
-            "pairs": int(n),
-            "simplex": n_lp,
-            "cold": cold,
-            "pivoted": int(np.count_nonzero(piv)),
-            "pivots": int(piv.sum()),
-        }
-        return (vals, before) if return_before else vals
+        counts[0] += int(np.count_nonzero(lp))
+        counts[2] += int(np.count_nonzero(piv))
+        counts[3] += int(piv.sum())
+        return prev if (not warm and return_before) else before
 
     def plan_values(self, rho, subset=None):
         """``<zeta_q, rho>`` (len(subset),) for the stored plan ``zeta_q`` of each pair (no solve)."""
