@@ -413,3 +413,60 @@ def test_pair_solver_blocks_give_identical_values(monkeypatch):
     assert whole == blocks and last_whole == last_blocks
     assert seen_whole == [(len(pi), len(pi))]
     assert seen_blocks[-1] == (len(pi), len(pi)) and len(seen_blocks) == -(-len(pi) // 7)
+
+
+def test_plan_table_equals_the_plan_values_filled_in():
+    rows, rho, rng = _rows_and_metric(3, D=25, S=12, sparsity=0.25)
+    D = len(rows)
+    pi, pj = np.triu_indices(D, 1)
+    for threads in (1, 2):
+        ps = PairSolver(rows, pi, pj, threads=threads)
+        with pytest.raises(ValueError, match="solved once"):
+            ps.plan_table(rho, D)
+        ps.solve(rho)
+        X = rng.random((rows.shape[1], 2))
+        rho2 = np.abs(X[:, None, :] - X[None, :, :]).sum(-1)
+        T = ps.plan_table(rho2, D)
+        ref = np.zeros((D, D))
+        ref[pi, pj] = ref[pj, pi] = ps.plan_values(rho2)
+        np.testing.assert_array_equal(T, ref)
+        with pytest.raises(ValueError, match="row-major pairs"):
+            ps.plan_table(rho2, D + 1)
+        ps.close()
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_trivial_pairs_are_decided_without_the_simplex_and_equal_the_lp(seed):
+    """docs/method.md#trivial-pairs: equal laws (W = 0) and pairs with one atom on either side of the
+    (reduced) problem (W = sum_j b_j rho(s, t_j)) take no simplex solve and equal the LP on the
+    unreduced laws."""
+    rng = np.random.default_rng(seed)
+    S = 10
+    X = rng.random((S, 2))
+    rho = np.abs(X[:, None, :] - X[None, :, :]).sum(-1)
+    laws = []
+    for _ in range(6):  # point masses
+        p = np.zeros(S)
+        p[rng.integers(S)] = 1.0
+        laws.append(p)
+    for _ in range(6):  # a law and the same law with mass moved onto one of its states (one sink after reduction)
+        p = rng.dirichlet(np.ones(S)) * (rng.random(S) < 0.6)
+        p[rng.integers(S)] += 0.1
+        p /= p.sum()
+        q = 0.5 * p
+        q[rng.integers(S)] += 0.5
+        laws += [p, q]
+    laws.append(laws[-1].copy())  # an equal pair
+    rows = np.array(laws)
+    pi, pj = np.triu_indices(len(rows), 1)
+    for reduce in (True, False):
+        ps = PairSolver(rows, pi, pj, reduce=reduce)
+        sizes = ps.sizes
+        one = (sizes.min(1) <= 1) if reduce else (sizes.min(1) == 1)
+        assert one.sum() >= 20 and not np.any(ps._lp[one])
+        vals = ps.solve(rho, subset=np.flatnonzero(one))
+        assert ps.last["simplex"] == 0 and ps.last["pivots"] == 0
+        for t, q in enumerate(np.flatnonzero(one)):
+            assert vals[t] == pytest.approx(_linprog_w(rows[pi[q]], rows[pj[q]], rho), rel=1e-12, abs=1e-14)
+        if reduce:  # the equal pair (the last one) has no mass left to move
+            assert one[-1] and tuple(sizes[-1]) == (0, 0) and vals[-1] == 0.0

@@ -736,6 +736,7 @@ def _policy_iteration(backend, R, lay, gamma, code, tol, max_rounds, lg, max_swe
     changes, sweeps_per_round, improved_per_round = [], [], []
     eval_tol = max(1e-15, min(tol, 1e-6) * (1.0 - gamma) * 1e-3)
     vals_all = np.full(backend.n_reps, np.nan)
+    direct = backend.inv is None and len(sub) == backend.n_reps
     residual = float("inf")
     rounds = 0
     for rnd in range(max_rounds):
@@ -758,11 +759,18 @@ def _policy_iteration(backend, R, lay, gamma, code, tol, max_rounds, lg, max_swe
         if (rnd > 0 and n_imp == 0) or residual == 0.0:
             break
         # evaluate the fixed plans: rho <- fixed point of T_zeta (monotone gamma-contraction)
+        del vals_opt, before
         for sw in range(max_sweeps):
-            vals_all[sub] = solver.plan_values(rho, sub)
-            rho_new = update(backend.fill(vals_all))
+            if direct:  # every pair its own orbit and in the iteration: the plan values straight into the table
+                T = solver.plan_table(rho, backend.D)
+            else:
+                vals_all[sub] = solver.plan_values(rho, sub)
+                T = backend.fill(vals_all)
+            rho_new = update(T)
+            del T
             ch = float(np.max(np.abs(rho_new - rho))) if S > 1 else 0.0
             rho = rho_new
+            lg(f"metric: round {rnd} evaluation sweep {sw + 1} change {ch:.3e}")
             # stop at eval_tol, or at the floating-point floor of the current scale
             if ch <= max(eval_tol, 1e-14 * max(1.0, float(rho.max(initial=0.0)))):
                 break

@@ -1285,6 +1285,23 @@ def solve_pairs(
             has_basis[q] = True
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _plan_value(q, sup_off, sup_idx, nsrc, arc_off, par, flow, rf, S):
+    """``<zeta_q, rho>`` of pair ``q``'s stored plan (``rf`` the raveled ``rho``, ``S`` its side as uint64)."""
+    o = np.uint64(sup_off[q])
+    m = np.uint64(nsrc[q])
+    ao = np.uint64(arc_off[q])
+    na = np.uint64(arc_off[q + np.uint64(1)]) - ao
+    val = 0.0
+    for v in range(min(m, na)):  # arcs above sources: source v -> sink parent
+        e = ao + np.uint64(v)
+        val += flow[e] * rf[np.uint64(sup_idx[o + np.uint64(v)]) * S + np.uint64(sup_idx[o + np.uint64(par[e])])]
+    for v in range(m, na):  # arcs above sinks: source parent -> sink v
+        e = ao + np.uint64(v)
+        val += flow[e] * rf[np.uint64(sup_idx[o + np.uint64(par[e])]) * S + np.uint64(sup_idx[o + np.uint64(v)])]
+    return val
+
+
 @njit(cache=True, nogil=True)
 def plan_values_pairs(ks, sup_off, sup_idx, nsrc, arc_off, par, flow, rho, out):
     """``<zeta_q, rho> = sum_v flow[v] rho[arc(v)]`` of the stored plan of each pair in ``ks`` (summed
@@ -1295,16 +1312,22 @@ def plan_values_pairs(ks, sup_off, sup_idx, nsrc, arc_off, par, flow, rho, out):
     S = np.uint64(rho.shape[1])
     rf = rho.ravel()
     for t in range(len(ks)):
-        q = np.uint64(ks[t])
-        o = np.uint64(sup_off[q])
-        m = np.uint64(nsrc[q])
-        ao = np.uint64(arc_off[q])
-        na = np.uint64(arc_off[q + np.uint64(1)]) - ao
-        val = 0.0
-        for v in range(min(m, na)):  # arcs above sources: source v -> sink parent
-            e = ao + np.uint64(v)
-            val += flow[e] * rf[np.uint64(sup_idx[o + np.uint64(v)]) * S + np.uint64(sup_idx[o + np.uint64(par[e])])]
-        for v in range(m, na):  # arcs above sinks: source parent -> sink v
-            e = ao + np.uint64(v)
-            val += flow[e] * rf[np.uint64(sup_idx[o + np.uint64(par[e])]) * S + np.uint64(sup_idx[o + np.uint64(v)])]
-        out[t] = val
+        out[t] = _plan_value(np.uint64(ks[t]), sup_off, sup_idx, nsrc, arc_off, par, flow, rf, S)
+
+
+@njit(cache=True, nogil=True)
+def plan_table_rows(D, i_lo, i_hi, sup_off, sup_idx, nsrc, arc_off, par, flow, rho, T):
+    """Rows ``i_lo <= i < i_hi`` of the ``(D, D)`` symmetric table of the stored plans' values when
+    the pairs are all ``i < j`` in row-major order (pair ``i D - i (i + 1) / 2 + j - i - 1``), zero
+    diagonal: :func:`plan_values_pairs` written straight into the table (the same bits). Entry
+    ``(i, j)`` and ``(j, i)`` are written by the chunk owning row ``i`` only."""
+    S = np.uint64(rho.shape[1])
+    rf = rho.ravel()
+    for i in range(i_lo, i_hi):
+        T[i, i] = 0.0
+        k = np.uint64(i * D - (i * (i + 1)) // 2)
+        for j in range(i + 1, D):
+            v = _plan_value(k, sup_off, sup_idx, nsrc, arc_off, par, flow, rf, S)
+            T[i, j] = v
+            T[j, i] = v
+            k += np.uint64(1)

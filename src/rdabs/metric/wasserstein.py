@@ -31,6 +31,7 @@ from rdabs.metric.transport import (
     RC_RTOL,
     TransportError,
     pair_supports,
+    plan_table_rows,
     plan_values_pairs,
     solve_pairs,
     status_text,
@@ -370,6 +371,19 @@ class PairSolver:
             ),
         )
         return out
+
+    def plan_table(self, rho, D):
+        """The ``(D, D)`` symmetric table of the stored plans' values at ``rho`` (zero diagonal) when
+        the pairs are all ``i < j`` of ``D`` laws in row-major order: :meth:`plan_values` written
+        straight into the table, with no per-pair array."""
+        rho = np.ascontiguousarray(rho, dtype=np.float64)
+        if self.m != D * (D - 1) // 2 or not bool(np.all(self.has_basis)):
+            raise ValueError("plan_table needs the row-major pairs of D laws, every one solved once")
+        T = np.empty((D, D))
+        bounds = self.pool.bounds(D, weights=np.arange(D - 1, -1, -1))
+        arrs = (self.sup_off, self.sup_idx, self.nsrc, self.arc_off, self.par, self.flow, rho, T)
+        self.pool.run(plan_table_rows, bounds, lambda lo, hi: (D, lo, hi, *arrs))
+        return T
 
 
 def check_threads(threads) -> int:
