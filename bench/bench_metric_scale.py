@@ -27,6 +27,8 @@ Usage::
 
     OPENBLAS_NUM_THREADS=1 python bench/bench_metric_scale.py --sizes 500,1000 --runs 3 [--label main]
     OPENBLAS_NUM_THREADS=1 python bench/bench_metric_scale.py --sizes 500 --runs 1 --label old --src /path/to/src
+    # side by side: alternating runs of two codes at one size, under the same load
+    OPENBLAS_NUM_THREADS=1 python bench/bench_metric_scale.py --sizes 250 --runs 2 --threads 1 --against /old/src
 """
 
 from __future__ import annotations
@@ -148,6 +150,38 @@ def exponents(cases):
     return out
 
 
+def side_by_side(args):
+    """``--runs`` alternating runs of ``--against`` and ``--src`` at the first size; medians and ratios."""
+    S = int(args.sizes.split(",")[0])
+    metric = exact_metric_settings()
+    res = {"against": [], "src": []}
+    load0 = os.getloadavg()
+    for r in range(args.runs):
+        for key, src in (("against", args.against), ("src", args.src)):
+            print(f"[side by side] S={S} {key} run {r + 1}/{args.runs} load {os.getloadavg()[0]:.2f}", flush=True)
+            res[key].append(run_one(S, args.seed, args.threads, metric, src, args.timeout))
+    block = {
+        "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "load_before": load0,
+        "load_after": os.getloadavg(),
+        "threads": args.threads,
+        "S": S,
+        "against": summary(res["against"]),
+        "src": summary(res["src"]),
+    }
+    a, b = block["against"], block["src"]
+    if "median_wall_s" in a and "median_wall_s" in b:
+        block["wall_ratio_src_over_against"] = b["median_wall_s"] / a["median_wall_s"]
+        block["cpu_ratio_src_over_against"] = b["median_cpu_s"] / a["median_cpu_s"]
+        block["peak_rss_ratio_src_over_against"] = b["peak_rss_mib"] / a["peak_rss_mib"]
+        block["same_d"] = a["d_sha256"] == b["d_sha256"] and a["rho_sha256"] == b["rho_sha256"]
+    out = Path(args.out)
+    data = json.loads(out.read_text()) if out.exists() else {}
+    data[f"{args.label}_side_by_side"] = block
+    out.write_text(json.dumps(data, indent=1, default=float) + "\n")
+    print({k: v for k, v in block.items() if "ratio" in k or k == "same_d"})
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="500,1000,2000,4000", help="numbers of states S (n = 4 S pairs)")
@@ -159,7 +193,15 @@ def main(argv=None):
     ap.add_argument("--label", default="current", help="name of the code measured (key in the results)")
     ap.add_argument("--src", default=str(ROOT / "src"), help="the package source directory to measure")
     ap.add_argument("--out", default=str(HERE / "results" / "metric_scale.json"))
+    ap.add_argument(
+        "--against",
+        default=None,
+        help="another package source directory: runs of it and of --src alternate at the first size "
+        "(side by side under the same load), stored under '<label>_side_by_side'",
+    )
     args = ap.parse_args(argv)
+    if args.against:
+        return side_by_side(args)
     sizes = [int(s) for s in args.sizes.split(",")]
     metric = exact_metric_settings()
     commit = subprocess.run(

@@ -184,7 +184,9 @@ class PairSolver:
     couplings of policy iteration (:meth:`plan_values`).
 
     Memory (:attr:`nbytes`): 2 bytes per support state and 10 bytes per tree arc (int16 parent,
-    float64 flow) when the indices fit in int16 (4 and 12 bytes otherwise), plus 26 bytes per pair.
+    float64 flow) when the indices fit in int16 (4 and 12 bytes otherwise), plus 21 bytes per pair
+    (two offsets, the int32 source count, the basis flag), and 8 bytes of int32 row indices
+    (docs/performance.md#metric-scale).
     SysAdmin N = 8: 101,333 orbit pairs with supports of about 127 + 125 states, 294 MiB; N = 9:
     438,799 pairs with supports of about 255 + 252 states (222 million tree arcs), about 2.5 GiB.
     """
