@@ -280,7 +280,7 @@ class PairSolver:
         for lo in range(0, n, SOLVE_BLOCK):
             hi = min(n, lo + SOLVE_BLOCK)
             ks = np.arange(lo, hi, dtype=np.int64) if ks_all is None else ks_all[lo:hi]
-            bb = self._solve_block(rho, ks, warm, return_before, vals[lo:hi], counts)
+            bb = _solve_block(self, rho, ks, warm, return_before, vals[lo:hi], counts)
             if return_before:
                 before[lo:hi] = bb
             if progress is not None:
@@ -294,61 +294,6 @@ class PairSolver:
             "pivots": int(counts[3]),
         }
         return (vals, before) if return_before else vals
-
-    def _solve_block(self, rho, ks, warm, return_before, vals, counts):
-        """Solve the pairs ``ks`` into ``vals``; add their counts to ``counts``; return the values
-        before (see :meth:`solve`)."""
-        n = len(ks)
-        before = np.empty(n)
-        if not warm:
-            if return_before:
-                had = self.has_basis[ks]
-                prev = np.full(n, np.nan)
-                if np.any(had):
-                    prev[had] = self.plan_values(rho, ks[had])
-            self.has_basis[ks] = False
-        piv = np.zeros(n, np.int64)
-        status = np.zeros(n, np.int64)
-        lp = self._lp[ks]
-        counts[1] += int(np.count_nonzero(~self.has_basis[ks] & lp))
-
-        def args(lo, hi):
-            return (
-                ks[lo:hi],
-                self.rows,
-                self.pi,
-                self.pj,
-                self.reduce,
-                self.sup_off,
-                self.sup_idx,
-                self.nsrc,
-                self.arc_off,
-                self.par,
-                self.flow,
-                self.has_basis,
-                rho,
-                RC_RTOL,
-                self.mmax,
-                self.kmax,
-                vals[lo:hi],
-                before[lo:hi],
-                piv[lo:hi],
-                status[lo:hi],
-            )
-
-        self._run(solve_pairs, n, args)
-        bad = np.flatnonzero(status)
-        if len(bad):
-            q = int(ks[bad[0]])
-            m_q, k_q = int(self.nsrc[q]), int(self.sup_off[q + 1] - self.sup_off[q] - self.nsrc[q])
-            raise TransportError(
-                f"network simplex failed on pair {q} (rows {int(self.pi[q])}, {int(self.pj[q])}; "
-                f"{m_q}x{k_q} reduced problem): {status_text(status[bad[0]])}"
-            )
-        counts[0] += int(np.count_nonzero(lp))
-        counts[2] += int(np.count_nonzero(piv))
-        counts[3] += int(piv.sum())
-        return prev if (not warm and return_before) else before
 
     def plan_values(self, rho, subset=None):
         """``<zeta_q, rho>`` (len(subset),) for the stored plan ``zeta_q`` of each pair (no solve)."""
@@ -386,6 +331,62 @@ class PairSolver:
         arrs = (self.sup_off, self.sup_idx, self.nsrc, self.arc_off, self.par, self.flow, rho, T)
         self.pool.run(plan_table_rows, bounds, lambda lo, hi: (D, lo, hi, *arrs))
         return T
+
+
+def _solve_block(ps, rho, ks, warm, return_before, vals, counts):
+    """:meth:`PairSolver.solve` of the pairs ``ks`` of ``ps`` (a :class:`PairSolver`) into ``vals``;
+    adds their counts to ``counts``; returns the values before."""
+    n = len(ks)
+    before = np.empty(n)
+    if not warm:
+        if return_before:
+            had = ps.has_basis[ks]
+            prev = np.full(n, np.nan)
+            if np.any(had):
+                prev[had] = ps.plan_values(rho, ks[had])
+        ps.has_basis[ks] = False
+    piv = np.zeros(n, np.int64)
+    status = np.zeros(n, np.int64)
+    lp = ps._lp[ks]
+    counts[1] += int(np.count_nonzero(~ps.has_basis[ks] & lp))
+
+    def args(lo, hi):
+        return (
+            ks[lo:hi],
+            ps.rows,
+            ps.pi,
+            ps.pj,
+            ps.reduce,
+            ps.sup_off,
+            ps.sup_idx,
+            ps.nsrc,
+            ps.arc_off,
+            ps.par,
+            ps.flow,
+            ps.has_basis,
+            rho,
+            RC_RTOL,
+            ps.mmax,
+            ps.kmax,
+            vals[lo:hi],
+            before[lo:hi],
+            piv[lo:hi],
+            status[lo:hi],
+        )
+
+    ps._run(solve_pairs, n, args)
+    bad = np.flatnonzero(status)
+    if len(bad):
+        q = int(ks[bad[0]])
+        m_q, k_q = int(ps.nsrc[q]), int(ps.sup_off[q + 1] - ps.sup_off[q] - ps.nsrc[q])
+        raise TransportError(
+            f"network simplex failed on pair {q} (rows {int(ps.pi[q])}, {int(ps.pj[q])}; "
+            f"{m_q}x{k_q} reduced problem): {status_text(status[bad[0]])}"
+        )
+    counts[0] += int(np.count_nonzero(lp))
+    counts[2] += int(np.count_nonzero(piv))
+    counts[3] += int(piv.sum())
+    return prev if (not warm and return_before) else before
 
 
 def check_threads(threads) -> int:
