@@ -12,6 +12,7 @@ report: "workflow/report/workflow.rst"
 
 include: "workflow/rules/common.smk"
 include: "workflow/rules/mdp.smk"
+include: "workflow/rules/quotient.smk"
 include: "workflow/rules/metric.smk"
 include: "workflow/rules/rd.smk"
 include: "workflow/rules/plan.smk"
@@ -29,6 +30,7 @@ include: "workflow/rules/investigations.smk"  # not in `all`: snakemake investig
 localrules:
     all,
     mdp,
+    quotient,
     baselines,
     table1,
     sysadmin_scaling,

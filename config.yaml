@@ -73,6 +73,9 @@ defaults:
     tie_rtol: 1.0e-9           # greedy ties: lowest action within 1e-9 * max(1, ||Q||_inf) of the max; 0 = plain argmax (docs/method.md#greedy-ties)
     value_iteration_tol: 1.0e-12
     value_iteration_max_iter: 20000
+  quotient:
+    enabled: true              # the metric runs on the exact quotient by state bisimulation and is lifted (docs/method.md#quotient-stage)
+    atol: 1.0e-12              # rdabs.quotient.DEFAULT_ATOL: rewards and class masses within atol count as equal (docs/method.md#quotient-equality)
   baselines:
     bisimulation_decimals: 9       # docs/method.md#state-bisimulation: rewards and block masses compared after rounding
     homomorphism_rel_tol: 1.0e-8   # docs/method.md#homomorphism: edge where d <= tol * max(1, max d)

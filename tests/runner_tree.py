@@ -1,6 +1,6 @@
 """Artifacts written by the stage runners exactly as the workflow writes them, from the quick
 config's plan: :func:`make` writes one, :func:`make_tree` a small results tree (SysAdmin N = 2:
-MDP, metric, every fit and every plan of one variant). Used by the tests of check, the export and
+MDP, quotient, metric, every fit and every plan of one variant). Used by the tests of check, the export and
 the Python API."""
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ def make_tree(folder, variant: str = "paper", domain: str = DOMAIN) -> Plan:
     under ``folder/results`` (each owner's file once, the other variants' paths linked to it as the
     workflow links them); the returned plan's artifacts have absolute paths."""
     plan = Plan(quick_config(), root=str(Path(folder) / "results"))
-    stages = ("mdp", "metric", "rd", "plan")
+    stages = ("mdp", "quotient", "metric", "rd", "plan")
     for a in plan.artifacts(variant, domain).values():
         if a.stage not in stages:
             continue

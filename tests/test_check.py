@@ -22,14 +22,16 @@ def tree(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     plan = Plan(quick_config())
     arts = plan.artifacts("paper", DOMAIN)
-    made = [arts[("mdp", ())], arts[("metric", ())], plan.artifact("paper", "rd", DOMAIN, family="fixed", beta=0)]
+    made = [arts[("mdp", ())], arts[("quotient", ())], arts[("metric", ())]]
+    made.append(plan.artifact("paper", "rd", DOMAIN, family="fixed", beta=0))
     for a in made:
         make(plan, a)
     exact_metric = plan.artifact("exact", "metric", DOMAIN)
     make(plan, exact_metric)
-    link = Path(plan.artifact("exact", "mdp", DOMAIN).path)  # exact's MDP is paper's
-    link.parent.mkdir(parents=True, exist_ok=True)
-    os.symlink("../../paper/sysadmin_n2/mdp.h5", link)
+    for name in ("mdp", "quotient"):  # exact's MDP and quotient are paper's
+        link = Path(plan.artifact("exact", name, DOMAIN).path)
+        link.parent.mkdir(parents=True, exist_ok=True)
+        os.symlink(f"../../paper/sysadmin_n2/{name}.h5", link)
     return plan
 
 
@@ -78,7 +80,12 @@ def test_each_fault_is_reported_once_and_fix_removes_exactly_those(tree):
     findings = scan("results", tree)
     assert fix(findings) == 5
     left = sorted(p.relative_to(r).as_posix() for p in r.rglob("*") if p.is_file() or p.is_symlink())
-    assert left == ["exact/sysadmin_n2/metric.h5", "paper/sysadmin_n2/mdp.h5"]
+    assert left == [
+        "exact/sysadmin_n2/metric.h5",
+        "exact/sysadmin_n2/quotient.h5",
+        "paper/sysadmin_n2/mdp.h5",
+        "paper/sysadmin_n2/quotient.h5",
+    ]
 
 
 def _rewrite(path: Path, **datasets):
@@ -119,6 +126,7 @@ def test_modified_and_outdated(tree):
     found = _kinds(tree)
     assert found == {
         ("modified", "results/paper/sysadmin_n2/mdp.h5"),
+        ("stale", "results/paper/sysadmin_n2/quotient.h5"),
         ("stale", "results/paper/sysadmin_n2/metric.h5"),
         ("stale", "results/paper/sysadmin_n2/rd/fixed/beta=0.h5"),
         ("stale", "results/exact/sysadmin_n2/metric.h5"),

@@ -69,7 +69,7 @@ def expected_ids(cfg, variant, domain) -> set[str]:
     fixed, adaptive = expand_ladder(rd["fixed_betas"]), expand_ladder(rd["adaptive_betas"])
     reuse = set(fixed) == set(adaptive)
     base = f"{variant}/{domain}"
-    out = {f"{base}/{n}.h5" for n in ("mdp", "metric", "baselines", "plan/base", "plan/adaptive")}
+    out = {f"{base}/{n}.h5" for n in ("mdp", "quotient", "metric", "baselines", "plan/base", "plan/adaptive")}
     out |= {f"{base}/plan/fixed/beta={format_beta(b)}.h5" for b in fixed}
     out |= {f"{base}/rd/fixed/beta={format_beta(b)}.h5" for b in fixed}
     for b in adaptive:
@@ -83,15 +83,16 @@ def test_every_artifact_of_every_variant_is_planned(seven_plan):
     for v in SEVEN:
         for d in seven_plan.domains:
             assert {a.id for a in seven_plan.artifacts(v, d).values()} == expected_ids(cfg, v, d), (v, d)
-    # the default run: 748 artifacts per variant (the 1510 jobs of a run without sharing or batches)
-    assert sum(len(seven_plan.artifacts("paper", d)) for d in seven_plan.domains) == 748
+    # the default run: 757 artifacts per variant (the 1528 jobs of a run without sharing or batches)
+    assert sum(len(seven_plan.artifacts("paper", d)) for d in seven_plan.domains) == 757
 
 
 def _reads(r, kind, art):
     """The parts of a resolved variant that artifact ``art`` and everything upstream of it read."""
     block = r["domains"][kind]
     mdp = [r["gamma"], block["mdp"]]
-    metric = mdp + [block["metric"]]
+    quotient = mdp + [r.get("quotient")]
+    metric = quotient + [block["metric"]]
     warm = r["rd"]["warm_start"]
     ladders = [block["rd"]["fixed_betas"], block["rd"]["adaptive_betas"]]
     # a warm fit reads the rungs below it, so its ladders; a cold one only its own beta (in the id)
@@ -99,6 +100,7 @@ def _reads(r, kind, art):
     plan = [r["plan"], block["plan"], r["rd"]["merge_duplicates"]]
     return {
         "mdp": mdp,
+        "quotient": quotient,
         "metric": metric,
         "baselines": metric + [r["baselines"]],
         "rd": fit,
@@ -130,29 +132,29 @@ def test_owners_are_the_first_variant_with_the_same_inputs(seven_plan):
 
 
 def test_sharing_in_the_shipped_variants(default_plan, seven_plan):
-    # default run: paper and exact share only the MDPs (exact changes every metric)
+    # default run: paper and exact share only the MDPs and their quotients (exact changes every metric)
     shared = Counter(
         a.name for d in default_plan.domains for a in default_plan.artifacts("exact", d).values() if not a.is_owner
     )
-    assert shared == {"mdp": 9}
+    assert shared == {"mdp": 9, "quotient": 9}
     # ablate_selection changes only the selection of the tables: every artifact is paper's
     for d in seven_plan.domains:
         assert all(a.owner == "paper" for a in seven_plan.artifacts("ablate_selection", d).values())
     # ablate_four_rooms_w: paper's everywhere but in Four Rooms after the MDP
     for d in seven_plan.domains:
         for a in seven_plan.artifacts("ablate_four_rooms_w", d).values():
-            assert (a.owner == "paper") == (d != "four_rooms" or a.name == "mdp"), a.id
+            assert (a.owner == "paper") == (d != "four_rooms" or a.name in ("mdp", "quotient")), a.id
 
 
 def test_seven_variants_compute_each_distinct_artifact_once(seven_plan):
     ids = {a.path for v in SEVEN for d in seven_plan.domains for a in seven_plan.artifacts(v, d).values()}
     distinct = distinct_artifacts(seven_plan)
-    assert len(ids) == 5306 and len(distinct) == 3761
+    assert len(ids) == 5369 and len(distinct) == 3770
     # every distinct artifact is the output of exactly one compute job; every other id of one alias job
     written = Counter()
     for v in seven_plan.defined:
         for d in seven_plan.domains:
-            for name in ("mdp", "metric", "baselines", "plan_base", "plan_adaptive"):
+            for name in ("mdp", "quotient", "metric", "baselines", "plan_base", "plan_adaptive"):
                 art = seven_plan.artifacts(v, d)[(name, ())]
                 if art.is_owner and art.owner_path in distinct:
                     written[art.owner_path] += 1
@@ -173,7 +175,7 @@ def test_recipes_follow_exactly_the_upstream_parameters():
     for d in ("taxi", "sysadmin_n3"):
         for key, a in p0.artifacts("paper", d).items():
             b = p1.artifacts("paper", d)[key]
-            moved = d.startswith("sysadmin") and a.name != "mdp"
+            moved = d.startswith("sysadmin") and a.name not in ("mdp", "quotient")
             assert (a.recipe != b.recipe) == moved, a.id
             assert a.params == b.params or a.name == "metric"
     # one beta more on the adaptive ladder: a new fit; only the adaptive plan's recipe moves
@@ -198,7 +200,7 @@ def test_recipe_is_the_hash_of_its_definition(default_plan):
             at = {"domain": d, **a.where}
             assert a.recipe == recipe_hash(a.name, at, a.stage, a.params, source_hash(a.stage, a.params), ins, {}), a.id
     recipes = [a.recipe for d in default_plan.domains for a in default_plan.artifacts("paper", d).values()]
-    assert len(set(recipes)) == len(recipes) == 748
+    assert len(set(recipes)) == len(recipes) == 757
 
 
 def _file_domain_config(path) -> dict:
@@ -287,9 +289,13 @@ def test_warm_chains_read_the_previous_rung(seven_plan):
 
 def test_inputs_are_the_owners_files_with_their_identities(default_plan):
     job = default_plan.job("metric", {"variant": "exact", "domain": "taxi"})
-    assert job.inputs == {"mdp": "results/paper/taxi/mdp.h5"}
+    assert job.inputs == {"mdp": "results/paper/taxi/mdp.h5", "quotient": "results/paper/taxi/quotient.h5"}
     mdp = default_plan.artifact("paper", "mdp", "taxi")
-    assert job.params["expect"] == {"mdp": {"id": "paper/taxi/mdp.h5", "stage": "mdp", "recipe": mdp.recipe}}
+    quot = default_plan.artifact("paper", "quotient", "taxi")
+    assert job.params["expect"] == {
+        "mdp": {"id": "paper/taxi/mdp.h5", "stage": "mdp", "recipe": mdp.recipe},
+        "quotient": {"id": "paper/taxi/quotient.h5", "stage": "quotient", "recipe": quot.recipe},
+    }
     alias = next(j for j in default_plan.generated_jobs() if j.kind == "alias" and j.domain == "taxi")
     assert alias.output_list == ["results/exact/taxi/mdp.h5"] and alias.params["links"] == ["../../paper/taxi/mdp.h5"]
     assert alias.overrides == "mdp"

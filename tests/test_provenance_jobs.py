@@ -121,8 +121,8 @@ def test_a_change_in_taxis_builder_plans_taxis_jobs_and_their_aggregates_only(de
     } | {"results/comparison.md"}
     assert jobs == taxi | aggregates
     # per variant: metric, baselines, base and adaptive plans, five fits and five fixed-beta plans;
-    # the MDP (shared) and exact's alias of it
-    assert len(taxi) == 2 * 14 + 2
+    # the MDP and its quotient (shared) and exact's aliases of them
+    assert len(taxi) == 2 * 14 + 4
 
 
 def test_a_change_in_the_prism_reader_plans_no_job(default_cfg):

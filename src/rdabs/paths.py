@@ -31,6 +31,7 @@ BENCHMARKS = "benchmarks"
 ARTIFACTS: dict[str, str] = {
     # per variant and domain (HDF5 artifacts, rdabs.store)
     "mdp": "{variant}/{domain}/mdp.h5",
+    "quotient": "{variant}/{domain}/quotient.h5",
     "metric": "{variant}/{domain}/metric.h5",
     "ladder": "{variant}/{domain}/ladder.h5",
     "rd": "{variant}/{domain}/rd/{family}/beta={beta}.h5",

@@ -76,13 +76,13 @@ MB = 10**6
 BASE_MB = 300
 """Memory of a job before it allocates anything domain-sized (interpreter and imports), in MB."""
 
-N2_ARRAYS = {"mdp": 0, "metric": 4, "rd": 8, "plan": 3, "baselines": 3, "ladder": 2, "report": 2}
+N2_ARRAYS = {"mdp": 0, "quotient": 0, "metric": 4, "rd": 8, "plan": 3, "baselines": 3, "ladder": 2, "report": 2}
 """Stage -> number of (n, n) float64 arrays held at the peak (measured, rounded up)."""
 
-DENSE_BLOCKS = {"mdp": 0, "metric": 1, "rd": 0, "plan": 1, "baselines": 0, "ladder": 0, "report": 0}
+DENSE_BLOCKS = {"mdp": 0, "quotient": 0, "metric": 1, "rd": 0, "plan": 1, "baselines": 0, "ladder": 0, "report": 0}
 """Stage -> number of dense (n, S) float64 blocks of ``P`` held at the peak."""
 
-SPARSE_COPIES = {"mdp": 1, "metric": 1, "rd": 0, "plan": 1, "baselines": 1, "ladder": 0, "report": 0}
+SPARSE_COPIES = {"mdp": 1, "quotient": 1, "metric": 1, "rd": 0, "plan": 1, "baselines": 1, "ladder": 0, "report": 0}
 """Stage -> whether it holds the sparse model (:data:`TRANSITION_BYTES` per transition, ...)."""
 
 TRANSITION_BYTES = 200

@@ -528,6 +528,61 @@ def load_mdp(path):
 
 
 # ----------------------------------------------------------------------------------------------
+# the quotient artifact and the metric on the quotient (docs/method.md#quotient-stage)
+# ----------------------------------------------------------------------------------------------
+
+
+def quotient_datasets(q) -> dict:
+    """The datasets of the ``quotient`` artifact of :class:`rdabs.quotient.Quotient` ``q``: the maps
+    ``state_class`` ``(S,)``, ``choice_class`` ``(n,)``, ``representative_state`` ``(S_q,)``,
+    ``representative_choice`` ``(n_q,)``, ``class_sizes`` ``(S_q,)``, ``choice_weights`` ``(n_q,)``,
+    the model's ``original_row_groups`` ``(S+1,)`` and the quotient model on the choice layout
+    (``row_groups`` ``(S_q+1,)``, ``choice_action`` ``(n_q,)``, ``P`` as CSR parts as in the ``mdp``
+    artifact, ``R`` ``(n_q,)``)."""
+    maps = ("state_class", "choice_class", "representative_state", "representative_choice", "class_sizes")
+    layout = ("choice_weights", "original_row_groups", "row_groups", "choice_action")
+    out = {k: np.asarray(getattr(q, k), dtype=np.int64) for k in maps + layout}
+    out["P_indptr"] = np.asarray(q.P.indptr, dtype=np.int64)
+    out["P_indices"] = np.asarray(q.P.indices, dtype=np.int64)
+    out["P_data"] = np.asarray(q.P.data, dtype=np.float64)
+    out["R"] = np.asarray(q.R, dtype=np.float64)
+    return out
+
+
+def load_quotient(path):
+    """Read a ``quotient`` artifact: ``(q, attrs)`` with ``q`` the :class:`rdabs.quotient.Quotient`
+    it stores (its class lists rebuilt from ``state_class``) and ``attrs`` the artifact's attributes
+    (``gamma``, ``trivial``, the sizes, defects and ``atol``)."""
+    from rdabs.conventions import csr_from_parts
+    from rdabs.quotient import Quotient
+
+    art = read_artifact(path, "quotient")
+    try:
+        cls = art["state_class"]
+        P = csr_from_parts(art["P_indptr"], art["P_indices"], art["P_data"], art["row_groups"].size - 1)
+        sizes = art["class_sizes"]
+        q = Quotient(
+            row_groups=art["row_groups"],
+            choice_action=art["choice_action"],
+            P=P,
+            R=art["R"],
+            state_class=cls,
+            choice_class=art["choice_class"],
+            representative_state=art["representative_state"],
+            representative_choice=art["representative_choice"],
+            class_sizes=sizes,
+            class_ptr=np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64),
+            class_members=np.argsort(cls, kind="stable").astype(np.int64),
+            original_row_groups=art["original_row_groups"],
+            defect_reward=float(art.attrs["defect_reward"]),
+            defect_mass=float(art.attrs["defect_mass"]),
+        )
+    except (ValueError, IndexError) as e:
+        raise ArtifactError(f"artifact {path}: malformed quotient: {e}") from None
+    return q, art.attrs
+
+
+# ----------------------------------------------------------------------------------------------
 # comparing artifacts by value (verify, and checks that a change moved no number)
 # ----------------------------------------------------------------------------------------------
 

@@ -46,6 +46,11 @@ def mdp_of(plan, rule: str) -> Callable:
     return plan_input(plan, rule, "mdp")
 
 
+def quotient_of(plan, rule: str) -> Callable:
+    """The quotient artifact (the map to the exact bisimulation quotient and its model) the job reads."""
+    return plan_input(plan, rule, "quotient")
+
+
 def metric_of(plan, rule: str) -> Callable:
     """The bisimulation metric artifact(s) the job reads."""
     return plan_input(plan, rule, "metric")

@@ -53,6 +53,7 @@ from rdabs.workflow_inputs import (
     outside_files_of,
     plans_of,
     previous_fit_of,
+    quotient_of,
     read_ladder,
     report_row_of,
     scaling_table_of,

@@ -5,6 +5,7 @@ rule metric:
     input:
         unpack(link_owner_of(PLAN, "metric")),  # a link job: the owner's file (an alias rule precedes it)
         mdp=mdp_of(PLAN, "metric"),
+        quotient=quotient_of(PLAN, "metric"),
     output:
         h5=paths.pattern("metric"),
     log:

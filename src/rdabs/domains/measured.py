@@ -13,6 +13,7 @@ from __future__ import annotations
 
 MEASURED = {  # rule: (default mem_mb, default runtime, {domain id: (mem_mb, runtime)})
     "mdp": (500, 2, {}),
+    "quotient": (500, 2, {}),
     "metric": (
         1000,
         3,

@@ -1,7 +1,7 @@
 """The artifacts of one variant and domain: their nodes, recipes and owners (docs/pipeline.md#recipes,
 docs/pipeline.md#owners).
 
-* **Artifacts.** Per variant and domain, the HDF5 artifacts are the MDP, the metric, one RD fit per
+* **Artifacts.** Per variant and domain, the HDF5 artifacts are the MDP, its quotient, the metric, one RD fit per
   rung of the fixed and the adaptive ladder (an adaptive rung reuses the fixed fit where the
   ladders coincide, and with cold fits wherever the fixed ladder has the same beta;
   docs/method.md#ladders), the base / fixed-beta / adaptive plans and the baselines.
@@ -39,6 +39,7 @@ from rdabs.store import canonical_json, file_sha256
 
 ARTIFACT_STAGE = {
     "mdp": "mdp",
+    "quotient": "quotient",
     "metric": "metric",
     "ladder": "ladder",
     "rd": "rd",
@@ -49,7 +50,7 @@ ARTIFACT_STAGE = {
 }
 """HDF5 artifact name (:data:`rdabs.paths.ARTIFACTS`) -> the stage whose runner writes it."""
 
-SINGLE_RULES = ("mdp", "metric", "ladder", "baselines", "plan_base", "plan_adaptive")
+SINGLE_RULES = ("mdp", "quotient", "metric", "ladder", "baselines", "plan_base", "plan_adaptive")
 """Artifacts made by one pattern rule each (one job per artifact)."""
 BATCHED = ("rd", "plan_fixed")
 """Artifacts made in batches (docs/pipeline.md#batching): a batch of one artifact is a job of the pattern
@@ -184,6 +185,16 @@ def plan_params(r: dict, block: dict, kind: str, **extra) -> dict:
     }
 
 
+def quotient_params(r: dict) -> dict:
+    """What the ``quotient`` stage receives under resolved variant ``r``: the variant's ``quotient``
+    block (``enabled``, ``atol``) with its defaults (on, :data:`rdabs.quotient.DEFAULT_ATOL`;
+    docs/method.md#quotient-stage)."""
+    from rdabs.quotient import DEFAULT_ATOL
+
+    q = r.get("quotient") or {}
+    return {"enabled": bool(q.get("enabled", True)), "atol": float(q.get("atol", DEFAULT_ATOL))}
+
+
 def rd_params(r: dict, block: dict, family: str, beta: str) -> dict:
     """What the ``rd`` stage receives for the fit at ``beta`` (formatted, :func:`rdabs.paths.format_beta`)
     of ``family`` under resolved variant ``r`` and its domain block ``block`` (docs/method.md#flat-ba)."""
@@ -225,7 +236,8 @@ class ArtifactPlan:
         out: dict[Key, Node] = {}
         mdp_p = registry.mdp_params(block, dom, domain_gamma(r, domain))
         mdp = add_node(out, domain, "mdp", mdp_p, files=self.mdp_files(variant, domain))
-        metric = add_node(out, domain, "metric", dict(block["metric"]), {"mdp": mdp})
+        quot = add_node(out, domain, "quotient", quotient_params(r), {"mdp": mdp})
+        metric = add_node(out, domain, "metric", dict(block["metric"]), {"mdp": mdp, "quotient": quot})
         common = {"mdp": mdp, "metric": metric}
         add_node(out, domain, "baselines", dict(r["baselines"]), dict(common))
         add_node(out, domain, "plan_base", plan_params(r, block, "base"), dict(common))

@@ -389,6 +389,31 @@ $defs:
             type: integer
             minimum: 1
             description: "Value iteration cap. Largest number of Bellman updates for V* and Q*. Published: 20000."
+      quotient:
+        type: object
+        additionalProperties: false
+        description: >-
+          The exact quotient by state bisimulation (docs/method.md#quotient-stage): the `quotient` stage
+          computes it for every domain, and the metric is computed on the quotient model and lifted to the
+          original choices whenever it has fewer states than the model. Optional; both keys have defaults.
+        properties:
+          enabled:
+            type: boolean
+            default: true
+            description: >-
+              Quotient enabled. false: the quotient stage stores the identity partition (every state its own
+              class), so every stage computes on the full model (to compare a quotient run with a full one).
+              Default true.
+          atol:
+            type: number
+            minimum: 0
+            maximum: 1.0e-3
+            default: 1.0e-12
+            description: >-
+              Quotient tolerance. Rewards and class masses within atol of each other (gap grouping) count as
+              equal in the partition refinement (docs/method.md#quotient-equality); a wider atol gives an
+              approximate bisimulation, whose measured defects are stored. Default 1e-12
+              (rdabs.quotient.DEFAULT_ATOL).
       baselines:
         type: object
         additionalProperties: false
