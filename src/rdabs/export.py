@@ -431,7 +431,7 @@ def export_path(
 
     ``fmt`` ``csv`` or ``npz``; ``threshold`` as in :func:`abstraction_tables`. Returns the paths written.
     """
-    from rdabs.store import read_artifact
+    from rdabs.store import lift_metric, read_artifact
 
     if fmt not in FORMATS:
         raise ValueError(f"export: --format must be one of {FORMATS}, got {fmt!r}")
@@ -454,7 +454,7 @@ def export_path(
     if stage == "mdp":
         return _export_quotient(path, where, fmt, say)
     if stage == "metric":
-        d = np.asarray(art["d"], dtype=np.float64)
+        d = np.asarray(lift_metric(art)["d"], dtype=np.float64)  # in original pairs (docs/method.md#quotient-stage)
         say(f"{path}: metric d ({d.shape[0]} x {d.shape[1]})")
         return _write_metric(d, where, metric_csv=metric_csv)
     if stage != "rd":

@@ -582,6 +582,43 @@ def load_quotient(path):
     return q, art.attrs
 
 
+METRIC_PAIR_DATASETS = ("d",)
+"""Datasets of a ``metric`` artifact indexed by pairs of choices ``(n, n)`` (``(n_q, n_q)`` on the quotient)."""
+METRIC_STATE_DATASETS = ("rho", "rho_ground", "state_hausdorff")
+"""Datasets of a ``metric`` artifact indexed by pairs of states ``(S, S)`` (``(S_q, S_q)`` on the quotient)."""
+
+
+def read_metric_quotient(path, *, check_content: bool = True) -> Artifact:
+    """A ``metric`` artifact as stored: on a non-trivial quotient (attribute ``on_quotient``) ``d`` is
+    ``(n_q, n_q)`` and ``rho``, ``rho_ground``, ``state_hausdorff`` are ``(S_q, S_q)``, with the maps
+    ``choice_class`` ``(n,)`` and ``state_class`` ``(S,)``; otherwise every array is on the model
+    (docs/method.md#quotient-stage)."""
+    return read_artifact(path, "metric", check_content=check_content)
+
+
+def lift_metric(art: Artifact) -> Artifact:
+    """The metric artifact ``art`` (:func:`read_metric_quotient`) in original pairs: ``d[x, y] =
+    d_q[choice_class[x], choice_class[y]]`` ``(n, n)`` and every state matrix ``M[s, u] =
+    M_q[state_class[s], state_class[u]]`` ``(S, S)`` (docs/method.md#quotient-lifting); ``art``
+    itself when it is not on a quotient. The quotient-level maps are dropped from the result."""
+    if not art.attrs.get("on_quotient", False):
+        return art
+    cc, sc = art["choice_class"], art["state_class"]
+    out = {k: v for k, v in art.datasets.items() if k not in ("choice_class", "state_class")}
+    for k in METRIC_PAIR_DATASETS:
+        out[k] = art[k][np.ix_(cc, cc)]
+    for k in METRIC_STATE_DATASETS:
+        out[k] = art[k][np.ix_(sc, sc)]
+    return Artifact(art.path, out, dict(art.attrs))
+
+
+def read_metric(path, *, check_content: bool = True) -> Artifact:
+    """A ``metric`` artifact in original pairs, lifted from the quotient where it was computed there
+    (:func:`lift_metric`): ``d`` ``(n, n)``, ``rho``, ``rho_ground``, ``state_hausdorff`` ``(S, S)``,
+    ``changes`` and the attributes as stored. Every consumer of the metric reads it this way."""
+    return lift_metric(read_metric_quotient(path, check_content=check_content))
+
+
 # ----------------------------------------------------------------------------------------------
 # comparing artifacts by value (verify, and checks that a change moved no number)
 # ----------------------------------------------------------------------------------------------

@@ -10,13 +10,13 @@ from rdabs.analysis.baselines import (
 )
 from rdabs.provenance import source_hash
 from rdabs.stages.common import guard_mdp
-from rdabs.store import load_mdp, read_artifact, write_artifact
+from rdabs.store import load_mdp, read_metric, write_artifact
 
 
 def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None, recipe=""):
     mdp = load_mdp(inputs["mdp"])
     guard_mdp(domain, mdp, stage="baselines", log=log)
-    D = read_artifact(inputs["metric"], "metric")["d"]
+    D = read_metric(inputs["metric"])["d"]
     labels = state_bisimulation(
         mdp.P,
         mdp.R,

@@ -13,7 +13,7 @@ import numpy as np
 from rdabs.provenance import source_hash
 from rdabs.rd.ladder import auto_beta_max, auto_ladder, dense_ladder
 from rdabs.stages.common import guard_size
-from rdabs.store import read_artifact, write_artifact
+from rdabs.store import read_artifact, read_metric, write_artifact
 
 FAMILIES = ("fixed", "adaptive")
 
@@ -32,7 +32,7 @@ def expand(spec, beta_max: float, points: int) -> list[float]:
 def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None, recipe=""):
     """params: ``{"fixed": <spec>, "adaptive": <spec>, "fixed_points", "adaptive_points",
     "distortion_fraction"}`` (the domain's two ladder specs and ``rd.auto_ladder``)."""
-    met = read_artifact(inputs["metric"], "metric")
+    met = read_metric(inputs["metric"])
     d = met["d"]
     n = d.shape[0]
     mdp = read_artifact(inputs["mdp"], "mdp").attrs

@@ -10,7 +10,7 @@ from rdabs.provenance import source_hash
 from rdabs.rd import merge_duplicate_codes
 from rdabs.sizing import trace_rows_bound
 from rdabs.stages.common import deterministic, guard_mdp
-from rdabs.store import load_mdp, read_artifact, write_artifact
+from rdabs.store import load_mdp, read_artifact, read_metric, write_artifact
 
 
 def load_rung(path, *, merge_duplicates: bool = False) -> Rung:
@@ -28,7 +28,7 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
     rungs = len(inputs["fits"]) if params["kind"] == "adaptive" else 0
     rows = trace_rows_bound(params["budget"], mdp.n_choices)
     guard_mdp(domain, mdp, stage="plan", rungs=rungs, counts={"trace_rows": rows}, log=log)
-    met = read_artifact(inputs["metric"], "metric")
+    met = read_metric(inputs["metric"])
     P, R, gamma, rg = mdp.P, mdp.R, mdp.gamma, mdp.row_groups
     V_star, Q_star = value_iteration(
         P, R, gamma, tol=params["value_iteration_tol"], max_iter=params["value_iteration_max_iter"], row_groups=rg

@@ -8,7 +8,7 @@ import numpy as np
 from rdabs.provenance import source_hash
 from rdabs.rd import fit_flat, information_diagnostics, warm_start_init
 from rdabs.stages.common import guard_size
-from rdabs.store import read_artifact, write_artifact
+from rdabs.store import read_artifact, read_metric, write_artifact
 
 DIAGNOSTIC_ATTRS = (
     "distortion",
@@ -33,7 +33,7 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
     n, m = int(mdp_art.attrs["n_choices"]), int(mdp_art.attrs["n_transitions"])
     row_groups = mdp_art["row_groups"]
     guard_size(domain, S, n, m, stage="rd", counts={"fit_iterations": int(params["max_outer"])}, log=log)
-    D = read_artifact(inputs["metric"], "metric")["d"]
+    D = read_metric(inputs["metric"])["d"]
     init = None
     if "previous" in inputs:
         prev = read_artifact(inputs["previous"], "rd")

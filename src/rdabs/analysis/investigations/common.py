@@ -17,7 +17,7 @@ import pandas as pd
 from rdabs.config import format_beta
 from rdabs.outputs import to_markdown, write_text
 from rdabs.plan import trace_to_dataframe
-from rdabs.store import read_artifact
+from rdabs.store import read_artifact, read_metric
 
 __all__ = ["RunArtifacts", "identical_column_classes", "relabel", "Report", "RELABEL_RULES"]
 
@@ -41,7 +41,7 @@ class RunArtifacts:
         return read_artifact(self.path(variant, domain, "mdp.h5"), "mdp")
 
     def metric(self, variant: str, domain: str):
-        return read_artifact(self.path(variant, domain, "metric.h5"), "metric")
+        return read_metric(self.path(variant, domain, "metric.h5"))
 
     def rd(self, variant: str, domain: str, beta, family: str = "fixed"):
         """The rd artifact of ``beta`` in ``family``; an adaptive rung that reuses the fixed fit is
