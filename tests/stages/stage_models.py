@@ -90,7 +90,11 @@ def run_stages(mdp: MDP, folder, metric_params: dict, *, enabled: bool = True, a
     with the stage runners; returns their paths (``mdp``, ``quotient``, ``metric``)."""
     root = Path(folder) / "results"
     base = root / "v" / "d"
-    out = {"mdp": write_mdp(mdp, base / "mdp.h5"), "quotient": str(base / "quotient.h5"), "metric": str(base / "metric.h5")}
+    out = {
+        "mdp": write_mdp(mdp, base / "mdp.h5"),
+        "quotient": str(base / "quotient.h5"),
+        "metric": str(base / "metric.h5"),
+    }
     kw = dict(variant="v", domain="d", log=lambda m: None, results_root=str(root))
     quotient_stage.run({"mdp": out["mdp"]}, {"h5": out["quotient"]}, {"enabled": enabled, "atol": atol}, **kw)
     metric_stage.run({"mdp": out["mdp"], "quotient": out["quotient"]}, {"h5": out["metric"]}, metric_params, **kw)

@@ -4,6 +4,8 @@ quotient level, and that the lifted reader gives the full model's metric, checke
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from stage_models import GAMMA, planted_mdp, run_stages
@@ -41,7 +43,12 @@ def full_metric(mdp, params):
 
 def params_of(ground_cost, wasserstein="exact_ot", iteration="rho", tol=1e-12, max_iter=100_000, certify=False):
     return dict(
-        ground_cost=ground_cost, wasserstein=wasserstein, iteration=iteration, tol=tol, max_iter=max_iter, certify=certify
+        ground_cost=ground_cost,
+        wasserstein=wasserstein,
+        iteration=iteration,
+        tol=tol,
+        max_iter=max_iter,
+        certify=certify,
     )
 
 
@@ -73,7 +80,7 @@ def test_policy_iteration_lift_equals_the_full_metric(tmp_path, ground_cost, see
     full model's to 1e-12, under every ground cost, also where states enable different labels."""
     mdp, base = planted_mdp(seed, S0=4, A=2, max_copies=3, p_enable=p_enable)
     stored, full = check_lift(tmp_path, mdp, base, params_of(ground_cost), atol=1e-12)
-    info = __import__("json").loads(stored.attrs["info_json"])
+    info = json.loads(stored.attrs["info_json"])
     assert info["solver"] == "policy_iteration" and full.info["solver"] == "policy_iteration"
 
 

@@ -35,11 +35,15 @@ def metric_model(mdp, quotient, quotient_attrs, wasserstein: str, *, log=None):
         return mdp.P, mdp.R, mdp.row_groups, mdp.choice_action, None
     if wasserstein in FULL_MODEL_WASSERSTEIN:
         if log is not None:
-            log(f"quotient has {quotient.n_states} classes, but wasserstein={wasserstein!r} needs the model: metric on the model")
+            log(
+                f"quotient has {quotient.n_states} classes, but wasserstein={wasserstein!r} needs the model: metric on the model"
+            )
         return mdp.P, mdp.R, mdp.row_groups, mdp.choice_action, None
     q = quotient
     if log is not None:
-        log(f"metric on the quotient: {q.n_states} classes of {mdp.n_states} states, {q.n_choices} of {mdp.n_choices} choices")
+        log(
+            f"metric on the quotient: {q.n_states} classes of {mdp.n_states} states, {q.n_choices} of {mdp.n_choices} choices"
+        )
     return q.P, q.R, q.row_groups, q.choice_action, q
 
 
