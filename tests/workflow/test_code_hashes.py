@@ -101,8 +101,9 @@ def test_a_change_in_a_builder_plans_its_domains_jobs_and_their_aggregates_only(
         ("comparison", f"results/{QUICK_SUB}comparison.md"),
     }
     assert jobs == doorkey | aggregates
-    # the MDP, exact's alias of it, and per variant the metric, baselines, three fits, four plans
-    assert len(doorkey) == 2 + 2 * 9
+    # the MDP and its quotient, exact's aliases of them, and per variant the metric, baselines, three
+    # fits, four plans
+    assert len(doorkey) == 4 + 2 * 9
 
 
 def test_a_change_in_exact_transport_plans_the_sysadmin_metrics_and_what_follows_only(quick):
@@ -137,7 +138,16 @@ def test_a_change_in_taxis_builder_plans_taxis_jobs_and_their_aggregates_only(qu
     with edited(repo, {"domains/taxi.py": change("build")}):
         jobs = planned_jobs(repo, *args)
     taxi = {(r, o) for r, o in jobs if domain_of(o) == "taxi"}
-    assert {r for r, _ in taxi} == {"mdp", "metric", "baselines", "rd", "plan_base", "plan_fixed", "plan_adaptive"}
+    assert {r for r, _ in taxi} == {
+        "mdp",
+        "quotient",
+        "metric",
+        "baselines",
+        "rd",
+        "plan_base",
+        "plan_fixed",
+        "plan_adaptive",
+    }
     assert jobs - taxi == {
         ("table1", "results/paper/tables/subsets/domains=taxi+doorkey/table1.csv"),
         ("figure1", "results/paper/figures/subsets/domains=taxi+doorkey/figure1.pdf"),

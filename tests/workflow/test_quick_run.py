@@ -76,6 +76,7 @@ def test_quick_run_writes_every_artifact(quick):
         for d in ("doorkey", "sysadmin_n2", "sysadmin_n3"):
             for stage, rel in (
                 ("mdp", "mdp.h5"),
+                ("quotient", "quotient.h5"),
                 ("metric", "metric.h5"),
                 ("baselines", "baselines.h5"),
                 ("plan", "plan/base.h5"),
@@ -98,10 +99,11 @@ def test_quick_run_writes_every_artifact(quick):
         ):
             assert (res / v / "figures" / sub / f).stat().st_size > 1000
     assert "Table 1" in (res / QUICK_SUB / "comparison.md").read_text()
-    # exact shares paper's MDPs: one file, and a relative symlink at exact's id
+    # exact shares paper's MDPs and their quotients: one file, and a relative symlink at exact's id
     for d in ("doorkey", "sysadmin_n2", "sysadmin_n3"):
-        link = res / "exact" / d / "mdp.h5"
-        assert link.is_symlink() and os.readlink(link) == f"../../paper/{d}/mdp.h5"
+        for name in ("mdp.h5", "quotient.h5"):
+            link = res / "exact" / d / name
+            assert link.is_symlink() and os.readlink(link) == f"../../paper/{d}/{name}"
         assert not (res / "exact" / d / "metric.h5").is_symlink()
     doorkey = read_artifact(res / "paper" / "doorkey" / "plan" / "base.h5", "plan")
     assert round(float(doorkey.attrs["optimal_return"]), 6) == 0.773640
@@ -177,6 +179,7 @@ def test_asking_for_one_artifact_builds_it_and_its_inputs_only(quick, tmp_path):
     # the fit is made by its ladder's batch job (first output beta=0)
     assert jobs == {
         ("mdp", "results/paper/sysadmin_n2/mdp.h5"),
+        ("quotient", "results/paper/sysadmin_n2/quotient.h5"),
         ("metric", "results/paper/sysadmin_n2/metric.h5"),
         ("rd", "results/paper/sysadmin_n2/rd/fixed/beta=0.h5"),
     }
@@ -414,9 +417,9 @@ def test_changing_a_parameter_of_one_variant_reruns_only_its_jobs(quick):
 
 
 def test_seven_variant_run_schedules_each_distinct_artifact_once(workdir, snakemake_run):
-    """The default config with every defined variant (dry run): 5306 artifact ids, 3761 distinct
+    """The default config with every defined variant (dry run): 5369 artifact ids, 3770 distinct
     artifacts (tests/test_pipeline.py derives them from the config by brute force), each the output
-    of exactly one compute job; the other 1545 ids are aliases."""
+    of exactly one compute job; the other 1599 ids are aliases."""
     seven = (
         "variants=[paper,exact,ablate_ground_cost,ablate_convergence,ablate_four_rooms_w,ablate_selection,ablate_warm]"
     )
@@ -424,10 +427,10 @@ def test_seven_variant_run_schedules_each_distinct_artifact_once(workdir, snakem
     jobs = dry_run_jobs(text)
     computed = [o for r, os_ in jobs if not r.startswith("alias__") for o in os_ if o.endswith(".h5")]
     aliased = [o for r, os_ in jobs if r.startswith("alias__") for o in os_]
-    assert len(computed) == len(set(computed)) == 3761
-    assert len(aliased) == len(set(aliased)) == 1545 and not set(aliased) & set(computed)
-    # 748 ids per variant; ablate_warm's warm adaptive rungs never reuse fixed fits: 66 + 4 more
-    assert len(set(computed) | set(aliased)) == 5306 == 6 * 748 + 748 + 70
+    assert len(computed) == len(set(computed)) == 3770
+    assert len(aliased) == len(set(aliased)) == 1599 and not set(aliased) & set(computed)
+    # 757 ids per variant; ablate_warm's warm adaptive rungs never reuse fixed fits: 66 + 4 more
+    assert len(set(computed) | set(aliased)) == 5369 == 6 * 757 + 757 + 70
 
 
 def test_subset_run_never_overwrites_aggregates_built_from_more(quick):
