@@ -23,7 +23,7 @@ from rdabs.formats import read_drn, read_explicit, write_drn, write_explicit
 from rdabs.model import MDP
 from rdabs.plan import deformed_operator, deterministic_abstraction, soft_abstract_mdp
 from rdabs.quotient import canonical_labels, quotient
-from rdabs.store import load_mdp, read_artifact
+from rdabs.store import load_mdp, read_artifact, read_metric
 
 VARIANT = "exact"
 SETTINGS = settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -401,7 +401,7 @@ def test_storm_loads_the_explicit_files_of_an_abstract_mdp_and_finds_its_values(
 
 
 def test_the_metric_files_hold_d(tree, tmp_path, monkeypatch):
-    d = read_artifact(tree / "metric.h5")["d"]
+    d = read_metric(tree / "metric.h5")["d"]
     written = ex.export_path(tree / "metric.h5", tmp_path, fmt="csv", metric_csv=True)
     assert [p.rsplit("/", 1)[1] for p in written] == ["metric.npz", "metric.csv"]
     with np.load(written[0]) as z:

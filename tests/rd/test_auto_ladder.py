@@ -143,9 +143,9 @@ def test_ladder_stage_writes_the_rule_s_ladders(tmp_path):
     out = ladder.run(
         inputs, {"h5": str(base / "ladder.h5")}, params, variant="v", domain="lake", log=log, results_root=str(root)
     )
-    from rdabs.store import read_artifact
+    from rdabs.store import read_artifact, read_metric
 
-    beta_max, _ = auto_beta_max(read_artifact(base / "metric.h5", "metric")["d"], 0.01)
+    beta_max, _ = auto_beta_max(read_metric(base / "metric.h5")["d"], 0.01)
     assert ladder.read_ladders(out) == {"fixed": auto_ladder(beta_max, 5), "adaptive": [0.0, 7.5]}
     assert read_artifact(out, "ladder").attrs["beta_max"] == beta_max == 95.0
     with pytest.raises(ValueError, match="unknown ladder rule 'automatic'"):

@@ -13,7 +13,7 @@ import pytest
 import yaml
 
 from rdabs.rd.ladder import auto_beta_max, auto_ladder
-from rdabs.store import load_mdp, read_artifact
+from rdabs.store import load_mdp, read_artifact, read_metric
 
 ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.workflow
@@ -69,7 +69,7 @@ def test_every_stage_runs_on_the_ladders_learnt_from_the_metric(frozen):
         for p in (w / "results/paper/frozenlake4", dom)
         if (p / "metric.h5").is_file() and not (p / "metric.h5").is_symlink()
     )
-    d = read_artifact(owner / "metric.h5", "metric")["d"]
+    d = read_metric(owner / "metric.h5")["d"]  # in original pairs
     lad = read_artifact(owner / "ladder.h5", "ladder")
     beta_max, _ = auto_beta_max(d, POINTS["distortion_fraction"])
     assert float(lad.attrs["beta_max"]) == beta_max > 0

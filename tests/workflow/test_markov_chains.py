@@ -15,7 +15,7 @@ import pytest
 import yaml
 
 from rdabs.analysis.degenerate import DEGENERATE
-from rdabs.store import load_mdp, read_artifact
+from rdabs.store import load_mdp, read_artifact, read_metric
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tests"))
@@ -70,7 +70,7 @@ def test_a_dtmc_runs_through_every_stage(chains):
     assert mdp.meta["model_type"] == "dtmc"
     for name in ("metric", "ladder", "baselines", "plan/base", "plan/adaptive"):
         assert (dom / f"{name}.h5").exists(), name
-    d = read_artifact(_owner(w, "die_chain", "metric.h5"), "metric")["d"]
+    d = read_metric(_owner(w, "die_chain", "metric.h5"))["d"]  # in original pairs
     assert d.shape == (13, 13) and d.max() > 0
     assert any((dom / "plan/fixed").iterdir())
     fits = [p for fam in ("fixed", "adaptive") if (dom / "rd" / fam).is_dir() for p in (dom / "rd" / fam).iterdir()]

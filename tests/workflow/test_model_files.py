@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 import yaml
 
-from rdabs.store import load_mdp, read_artifact
+from rdabs.store import load_mdp, read_metric
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tests"))
@@ -104,7 +104,7 @@ def test_a_drn_markov_chain_runs_through_every_stage(model_files_run):
     assert mdp.state_labels[0] == "s=0,d=0"  # stormpy's valuation comments
     for name in ("metric", "ladder", "baselines", "plan/base", "plan/adaptive"):
         assert (dom / f"{name}.h5").exists(), name
-    d = read_artifact(_owner(w, "die_drn", "metric.h5"), "metric")["d"]
+    d = read_metric(_owner(w, "die_drn", "metric.h5"))["d"]  # in original pairs
     assert d.shape == (13, 13) and d.max() > 0
     row = pd.read_csv(dom / "report/row.csv").iloc[0]
     assert row["n_pairs"] == 13 and row["n_actions"] == 1
