@@ -214,8 +214,8 @@ def test_a_bad_replacement_of_a_source_file_stops_at_validation_and_keeps_the_go
 
 def test_a_failed_owner_job_leaves_no_dangling_alias(workdir, snakemake_run):
     """`ablate_selection` shares every artifact with `paper`: its metric is an alias of paper's. When the
-    job of paper's metric fails (its MDP was damaged), Snakemake has removed the metric; the alias is
-    removed too, and `check --fix` with one run restores both."""
+    job of paper's metric fails (its input quotient was damaged), Snakemake has removed the metric; the
+    alias is removed too, and `check --fix` with one run restores both."""
     import os
     import subprocess
     import sys
@@ -227,9 +227,9 @@ def test_a_failed_owner_job_leaves_no_dangling_alias(workdir, snakemake_run):
     alias = workdir / "results/ablate_selection/mine/metric.h5"
     run(workdir, snakemake_run, str(alias.relative_to(workdir)), extra=extra)
     assert alias.is_symlink() and alias.exists()
-    mdp = workdir / "results/paper/mine/mdp.h5"
-    data = mdp.read_bytes()
-    mdp.write_bytes(data[: len(data) // 2])  # truncated: unreadable
+    quot = workdir / "results/paper/mine/quotient.h5"  # read by the metric job only
+    data = quot.read_bytes()
+    quot.write_bytes(data[: len(data) // 2])  # truncated: unreadable
     proc = run(
         workdir,
         snakemake_run,
