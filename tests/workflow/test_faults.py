@@ -232,7 +232,7 @@ def test_a_tampered_metric_is_what_check_reports_and_the_rebuild_restores_every_
         params=art.params,
         datasets={**art.datasets, "d": art["d"] * 3},
         attrs={k: a[k] for k in a if k not in PROVENANCE_ATTRS},
-        inputs={"mdp": str(res / "paper/sysadmin_n2/mdp.h5")},
+        inputs={"mdp": str(res / "paper/sysadmin_n2/mdp.h5"), "quotient": str(res / "paper/sysadmin_n2/quotient.h5")},
         source_hash=a["source_hash"],
         results_root=res,
         recipe=a["recipe"],
