@@ -94,13 +94,13 @@ BASE_MB = 150
 and the package, and Snakemake's script machinery), in MB (measured: 77 to 90 MB for a stage runner
 alone on the smallest domains, up to 126 MB in Snakemake's benchmark files of their jobs)."""
 
-N2_ARRAYS = {"mdp": 0, "metric": 3, "rd": 8, "plan": 1, "baselines": 2, "ladder": 2, "report": 2}
+N2_ARRAYS = {"mdp": 0, "quotient": 0, "metric": 3, "rd": 8, "plan": 1, "baselines": 2, "ladder": 2, "report": 2}
 """Stage -> number of (n, n) float64 arrays held at the peak (measured, rounded up)."""
 
-DENSE_BLOCKS = {"mdp": 0, "metric": 1, "rd": 0, "plan": 1, "baselines": 0, "ladder": 0, "report": 0}
+DENSE_BLOCKS = {"mdp": 0, "quotient": 0, "metric": 1, "rd": 0, "plan": 1, "baselines": 0, "ladder": 0, "report": 0}
 """Stage -> number of dense (n, S) float64 blocks of ``P`` held at the peak."""
 
-SPARSE_COPIES = {"mdp": 1, "metric": 1, "rd": 0, "plan": 1, "baselines": 1, "ladder": 0, "report": 0}
+SPARSE_COPIES = {"mdp": 1, "quotient": 1, "metric": 1, "rd": 0, "plan": 1, "baselines": 1, "ladder": 0, "report": 0}
 """Stage -> whether it holds the sparse model (:data:`TRANSITION_BYTES` per transition, ...)."""
 
 TRANSITION_BYTES = 200

@@ -18,7 +18,7 @@ from rdabs.rd import (
     warm_start_init,
 )
 from rdabs.stages.common import guard_size
-from rdabs.store import read_artifact, write_artifact
+from rdabs.store import read_artifact, read_metric_quotient, write_artifact
 
 DIAGNOSTIC_ATTRS = (
     "distortion",
@@ -101,7 +101,7 @@ def read_distortion(path, n: int):
     """``(D, choice_class)`` of a metric artifact: the full ``d`` (n, n) and None, or, when the artifact
     has ``on_quotient = True``, the quotient's ``d`` (n_q, n_q) and ``choice_class`` (n,)
     (docs/method.md#flat-ba-quotient). ``ValueError`` naming the file if the shapes disagree."""
-    art = read_artifact(path, "metric")
+    art = read_metric_quotient(path)
     D = art["d"]
     if not bool(art.attrs.get("on_quotient", False)):
         if D.shape != (n, n):
