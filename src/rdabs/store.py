@@ -210,6 +210,19 @@ def read_identity(path) -> dict:
         raise ArtifactError(f"artifact {path}: not a readable HDF5 file (truncated or corrupt): {e}") from None
 
 
+def read_attrs(path, names) -> dict:
+    """The attributes ``names`` (those present) of an artifact, without reading its datasets or
+    checking its content hash (as :func:`read_identity`)."""
+    path = Path(path)
+    if not path.exists():
+        raise ArtifactError(f"artifact {path}: file does not exist")
+    try:
+        with h5py.File(path, "r") as f:
+            return {k: _decode_attr(f.attrs[k]) for k in names if k in f.attrs}
+    except (OSError, RuntimeError, KeyError, ValueError) as e:
+        raise ArtifactError(f"artifact {path}: not a readable HDF5 file (truncated or corrupt): {e}") from None
+
+
 def check_identity(path, expected: Mapping[str, str]) -> None:
     """Raise :class:`ArtifactError` unless the artifact at ``path`` is the one ``expected`` names:
     ``{"id": artifact id, "stage": stage, "recipe": recipe}`` (as :meth:`rdabs.pipeline.Artifact.expect`

@@ -135,6 +135,35 @@ def guard_mdp(
     )
 
 
+def guard_quotient(domain: str, q, *, stage: str, ot_laws: int = 0, counts=None, log=None):
+    """The size guard inside a job that computes on the bisimulation quotient ``q`` (a
+    :class:`rdabs.quotient.Quotient`; docs/method.md#quotient-stage): :func:`guard_quotient_size` on
+    the quotient's sizes (``S_q``, ``n_q``, the stored entries of its ``P``)."""
+    from rdabs import sizing
+
+    size = sizing.QuotientSize(q.n_states, q.n_choices, int(q.P.nnz), q.n_original_states, q.n_original_choices)
+    guard_quotient_size(domain, size, stage=stage, ot_laws=ot_laws, counts=counts, log=log)
+
+
+def guard_quotient_size(domain: str, size, *, stage: str, ot_laws: int = 0, counts=None, log=None):
+    """The estimate of ``stage`` on the sizes of a bisimulation quotient (a
+    :class:`rdabs.sizing.QuotientSize`), refused with :func:`rdabs.sizing.check_quotient`'s message
+    (the model, ``n`` before and after the quotient, the stage, the estimate). Before any job runs only
+    the model's sizes are known, and the pre-run check on them is the upper bound."""
+    from rdabs import sizing
+
+    limit = sizing.limit_mb()
+    if log is not None:
+        mb = sizing.estimate_mb(
+            stage, size.n_states, size.n_choices, size.n_transitions, ot_laws=ot_laws, counts=counts
+        )
+        log(
+            f"size guard on the quotient (n_q = {size.n_choices} of n = {size.n_original_choices}): "
+            f"{stage} {mb:.0f} MB (limit {limit:g} MB)"
+        )
+    sizing.check_quotient(domain, stage, size, limit, ot_laws=ot_laws, counts=counts, where=" for this job")
+
+
 def warn_degenerate(domain: str, R=None, *, max_d=None, log=None) -> list[str]:
     """Log (and warn, :class:`rdabs.analysis.degenerate.DegenerateAbstractionWarning`) the reasons
     why ``domain`` is a degenerate abstraction problem (constant rewards ``R``, an identically zero

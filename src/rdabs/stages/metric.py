@@ -18,7 +18,7 @@ import numpy as np
 from rdabs.metric import compute_metric, hausdorff_state_distance
 from rdabs.provenance import source_hash
 from rdabs.sizing import transport_counts
-from rdabs.stages.common import deterministic, guard_mdp, warn_degenerate
+from rdabs.stages.common import deterministic, guard_mdp, guard_quotient, warn_degenerate
 from rdabs.store import load_mdp, load_quotient, write_artifact
 
 FULL_MODEL_WASSERSTEIN = ("four_rooms_exact", "four_rooms_published")
@@ -58,10 +58,15 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
         f"{domain}: |S|={mdp.n_states} |A|={mdp.n_actions} n={mdp.n_choices} choices, {mdp.n_transitions} "
         f"transitions; metric {params}; threads {threads}"
     )
-    # the transport problems counted exactly: laws, their supports, the orbit pairs of the verified symmetry
-    laws = transport_counts(mdp.P, mdp.R, mdp.row_groups, mdp.choice_action, params["wasserstein"]) or 0
-    guard_mdp(domain, mdp, stage="metric", ot_laws=laws, counts={"metric_iterations": int(params["max_iter"])}, log=log)
     P, R, rg, ca, q = metric_model(mdp, quotient, q_attrs, params["wasserstein"], log=log)
+    # the transport problems counted exactly on the model the metric is computed on: laws, their
+    # supports, the orbit pairs of the verified symmetry
+    laws = transport_counts(P, R, rg, ca, params["wasserstein"]) or 0
+    counts = {"metric_iterations": int(params["max_iter"])}
+    if q is None:
+        guard_mdp(domain, mdp, stage="metric", ot_laws=laws, counts=counts, log=log)
+    else:
+        guard_quotient(domain, q, stage="metric", ot_laws=laws, counts=counts, log=log)
     res = compute_metric(
         P,
         R,

@@ -17,8 +17,9 @@ from rdabs.rd import (
     quotient_warm_start,
     warm_start_init,
 )
-from rdabs.stages.common import guard_size
-from rdabs.store import read_artifact, read_metric_quotient, write_artifact
+from rdabs.sizing import QuotientSize
+from rdabs.stages.common import guard_quotient_size, guard_size
+from rdabs.store import read_artifact, read_attrs, read_metric_quotient, write_artifact
 
 DIAGNOSTIC_ATTRS = (
     "distortion",
@@ -42,7 +43,13 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
     S, A = int(mdp_art.attrs["n_states"]), int(mdp_art.attrs["n_actions"])
     n, m = int(mdp_art.attrs["n_choices"]), int(mdp_art.attrs["n_transitions"])
     row_groups = mdp_art["row_groups"]
-    guard_size(domain, S, n, m, stage="rd", counts={"fit_iterations": int(params["max_outer"])}, log=log)
+    counts = {"fit_iterations": int(params["max_outer"])}
+    q_attrs = read_attrs(inputs["metric"], ("on_quotient", "n_quotient_states", "n_quotient_choices"))
+    if q_attrs.get("on_quotient"):  # the fit's n x n arrays are n_q x n_q; the model's m bounds the quotient's
+        size = QuotientSize(int(q_attrs["n_quotient_states"]), int(q_attrs["n_quotient_choices"]), m, S, n)
+        guard_quotient_size(domain, size, stage="rd", counts=counts, log=log)
+    else:
+        guard_size(domain, S, n, m, stage="rd", counts=counts, log=log)
     D, choice_class = read_distortion(inputs["metric"], n)
     beta = float(params["beta"])
     title = f"{domain}: fitting beta={beta} n={n} ({params['family']})"
