@@ -16,10 +16,21 @@ from rdabs.stages import metric as metric_stage
 from rdabs.stages import rd as rd_stage
 from rdabs.store import read_artifact
 
-METRIC = dict(ground_cost="hausdorff", wasserstein="exact_ot", iteration="rho", tol=1e-9, max_iter=100_000, certify=False)
+METRIC = dict(
+    ground_cost="hausdorff", wasserstein="exact_ot", iteration="rho", tol=1e-9, max_iter=100_000, certify=False
+)
 RD = dict(
-    family="fixed", max_outer=5, max_inner=20, tol=1e-6, outer_stop="decoder", objective_eps=1e-6,
-    prune_threshold=1e-4, q_floor=1e-15, tie_rtol=1e-9, store_full_encoder=False, beta=2.0,
+    family="fixed",
+    max_outer=5,
+    max_inner=20,
+    tol=1e-6,
+    outer_stop="decoder",
+    objective_eps=1e-6,
+    prune_threshold=1e-4,
+    q_floor=1e-15,
+    tie_rtol=1e-9,
+    store_full_encoder=False,
+    beta=2.0,
 )
 
 
@@ -44,14 +55,21 @@ def test_the_metric_job_is_guarded_on_the_quotient(tmp_path, model, monkeypatch)
     paths = run_stages(model, tmp_path / "ok", METRIC)  # passes on the quotient's sizes
     assert read_artifact(paths["metric"], "metric").attrs["on_quotient"]
     with pytest.raises(sizing.SizeError, match="too large"):
-        sizing.check_domain("d", model.n_states, model.n_choices, model.n_transitions, limit, stages=("metric",), counts=counts)
+        sizing.check_domain(
+            "d", model.n_states, model.n_choices, model.n_transitions, limit, stages=("metric",), counts=counts
+        )
     monkeypatch.setenv(sizing.LIMIT_ENV, f"{quo / 2:.0f}")
     kw = dict(variant="v", domain="d", log=lambda m: None, results_root=str(tmp_path / "ok" / "results"))
     inputs = {"mdp": paths["mdp"], "quotient": paths["quotient"]}
     with pytest.raises(sizing.SizeError) as e:
         metric_stage.run(inputs, {"h5": str(tmp_path / "refused.h5")}, METRIC, **kw)
     msg = str(e.value)
-    for part in ("'d'", f"|S| = {model.n_states} states", f"n_q = 6 of n = {model.n_choices}", "metric stage on the quotient"):
+    for part in (
+        "'d'",
+        f"|S| = {model.n_states} states",
+        f"n_q = 6 of n = {model.n_choices}",
+        "metric stage on the quotient",
+    ):
         assert part in msg, (part, msg)
 
 
