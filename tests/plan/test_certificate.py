@@ -388,3 +388,29 @@ def test_bound_holds_allows_rounding_at_a_tight_bound():
         certificate_inputs=inputs,
     )
     assert far["bound_holds"] == 0.0
+
+
+@pytest.mark.parametrize("case", ["sysadmin3", "random"])
+def test_pair_support_read_by_blocks_equals_the_kept_copy(case, monkeypatch):
+    """Above rdabs.plan.certificate.SUPPORT_COPY_MAX_BYTES a rung keeps no d[:, reps] copy and the
+    test reads d by blocks of rows at each checkpoint: the same values, so the same trace, bit for bit
+    (the kept copy is the path test_trace_certificate_matches_loop_reference checks against a loop)."""
+    cm = importlib.import_module("rdabs.plan.certificate")
+    P, R, gamma, d, rho, D_H = metric_case(case)
+    V, Q = value_iteration(*flat(P, R), gamma, row_groups=rg(P))
+    ci = CertificateInputs(D_H=D_H, rho=rho, d=d)
+    enc, dec, eps = soft_rung_arrays(d, 7, 2.0, duplicate=2)
+    assert np.all(enc > 0)  # the dense support
+
+    def trace():
+        return fixed_trace(
+            *flat(P, R), gamma, Rung(2.0, enc, dec, eps), 3, V_star=V, Q_star=Q, certificate_inputs=ci, row_groups=rg(P)
+        )
+
+    kept = trace()
+    monkeypatch.setattr(cm, "SUPPORT_COPY_MAX_BYTES", 0)
+    blocks = trace()
+    assert set(kept) == set(blocks)
+    for key in kept:
+        assert np.array_equal(np.asarray(kept[key]), np.asarray(blocks[key]), equal_nan=True), key
+    assert np.any(np.asarray(kept["pair_hypothesis_holds"]) >= 0)

@@ -277,6 +277,11 @@ def _lipschitz_excess(W, rho) -> float:
 #: that certifies small MDPs); above it, one compiled pass (numba, loaded on first use).
 NUMPY_MAX_PAIRS = 1024
 _BLOCK_ROWS = 256
+SUPPORT_COPY_MAX_BYTES = 2**27
+"""A compiled rung keeps the distortions of its dense pair support, ``d[:, reps]`` ``(n, U)``, when they
+take at most this many bytes (128 MiB: every default domain), so each checkpoint's test reads them
+once; above, the test gathers them from ``d`` by blocks of rows at every checkpoint (the same values,
+so the same numbers, without an ``(n, U)`` copy per rung)."""
 
 
 def _all_pairs_excess_loop(b, d, symmetric):  # pragma: no cover - compiled by _compiled_all_pairs
@@ -334,19 +339,27 @@ def _bellman_excess(b, d, symmetric=None) -> float:
     return float(_compiled_all_pairs()(b, d, bool(symmetric)))
 
 
+def _dense_support(reps, d):
+    """``("dense", reps, d[:, reps] (n, U) or None)``: the copy only up to :data:`SUPPORT_COPY_MAX_BYTES`."""
+    if d.shape[0] * reps.size * 8 <= SUPPORT_COPY_MAX_BYTES:
+        return ("dense", reps, np.ascontiguousarray(d[:, reps]))
+    return ("dense", reps, None)
+
+
 def _support_of(nu_U, reps, d):
     """The support of the pair round-trip kernel ``kappa(.|x)`` of ``nu_U`` ``(n, U)`` (dense or CSR):
-    the pairs ``(x, reps[u])`` with ``nu_U(u|x) > 0`` and their distortions. Returns ``("dense", reps)``
-    when every entry of ``nu_U`` is positive (soft Blahut-Arimoto encoders: the support is every
-    ``(x, reps[u])``, whose distortions are read from ``d`` by blocks of rows at each test), else
+    the pairs ``(x, reps[u])`` with ``nu_U(u|x) > 0`` and their distortions. Returns ``("dense", reps,
+    d_rep)`` when every entry of ``nu_U`` is positive (soft Blahut-Arimoto encoders: the support is every
+    ``(x, reps[u])``; ``d_rep`` is ``d[:, reps]`` or, above :data:`SUPPORT_COPY_MAX_BYTES`, None and the
+    distortions are read from ``d`` by blocks of rows at each test), else
     ``("sparse", rows (nnz,), targets (nnz,), d_support (nnz,))``."""
     reps = np.asarray(reps, dtype=np.int64)
     if not sp.issparse(nu_U) and np.all(np.asarray(nu_U) > 0):
-        return ("dense", reps)
+        return _dense_support(reps, d)
     M = sp.csr_matrix(nu_U if sp.issparse(nu_U) else np.asarray(nu_U, dtype=np.float64))
     M.eliminate_zeros()
     if M.nnz == M.shape[0] * M.shape[1]:
-        return ("dense", reps)
+        return _dense_support(reps, d)
     rows = np.repeat(np.arange(M.shape[0]), np.diff(M.indptr))
     targets = reps[M.indices]
     return ("sparse", rows, targets, np.ascontiguousarray(d[rows, targets]))
@@ -408,12 +421,12 @@ class RungCertifier:
         if self.support is None:
             return 0.0
         if self.support[0] == "dense":
-            _, reps = self.support
+            _, reps, d_rep = self.support
             b_rep = b[reps]
             best = -np.inf
             for i0 in range(0, b.size, _BLOCK_ROWS):
                 blk = np.abs(b[i0 : i0 + _BLOCK_ROWS, None] - b_rep[None, :])
-                blk -= self.d[i0 : i0 + _BLOCK_ROWS][:, reps]
+                blk -= self.d[i0 : i0 + _BLOCK_ROWS][:, reps] if d_rep is None else d_rep[i0 : i0 + _BLOCK_ROWS]
                 best = max(best, float(blk.max()))
             return best
         _, rows, targets, d_support = self.support
