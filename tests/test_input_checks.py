@@ -220,6 +220,13 @@ def _rung(beta=1.0, encoder=ENC0, decoder=DEC0, error=0.2):
 # THE TABLE: every public numeric function, once
 
 MDP_ARGS = (Arg("P", "stochastic"), Arg("R", "finite"), Arg("gamma", "unit"))
+# a quotient of the instance's pairs: 3 quotient pairs (representatives 0 < 2 < 3 increase), its distortion
+CC0 = np.array([0, 0, 1, 2, 1, 2])
+DQ0 = D0[np.ix_([0, 2, 3], [0, 2, 3])]
+FIT_Q0 = rd.fit_flat_weighted(DQ0, 1.0, choice_class=CC0, max_outer=3, max_inner=5)
+CCQ = Arg("choice_class", "index", CC0, upper=3)
+DQ = Arg("D_q", "nonneg", DQ0)
+
 ENC = Arg("encoder", "stochastic")
 DEC = Arg("decoder", "index", upper=N_PAIRS)
 DIST = Arg("D", "nonneg")
@@ -316,6 +323,44 @@ TABLE = [
         DIST,
         ENC,
         DEC,
+    ),
+    E(
+        "rdabs.rd.fit_flat_weighted",
+        lambda D_q, choice_class, beta, tol, prune_threshold, q_floor: rd.fit_flat_weighted(
+            D_q,
+            beta,
+            choice_class=choice_class,
+            max_outer=3,
+            max_inner=10,
+            tol=tol,
+            prune_threshold=prune_threshold,
+            q_floor=q_floor,
+        ),
+        DQ,
+        CCQ,
+        Arg("beta", "nonneg_s"),
+        Arg("tol", "pos"),
+        Arg("prune_threshold", "nonneg_s", 1e-4),
+        Arg("q_floor", "unit_open", 1e-15),
+    ),
+    E("rdabs.rd.lift_weighted_fit", lambda D_q: rd.lift_weighted_fit(FIT_Q0, D_q), DQ),
+    E(
+        "rdabs.rd.quotient_warm_start",
+        rd.quotient_warm_start,
+        Arg("encoder_q", "nonneg", FIT_Q0.encoder_q),
+        Arg("decoder_full", "index", FIT_Q0.decoder_full, upper=N_PAIRS),
+        Arg("code_class", "index", FIT_Q0.code_class, upper=FIT_Q0.encoder_q.shape[1]),
+        CCQ,
+        DQ,
+        Arg("eps", "unit_closed", 1e-3),
+    ),
+    E(
+        "rdabs.rd.lifted_distortion",
+        rd.lifted_distortion,
+        Arg("encoder", "nonneg", ENC0),
+        Arg("decoder", "index", DEC0, upper=N_PAIRS),
+        DQ,
+        CCQ,
     ),
     E(
         "rdabs.rd.fit_structured",
@@ -752,6 +797,9 @@ EXEMPT = {
     "rdabs.metric.MetricResult": "result container",
     "rdabs.rd.FlatFit": "result container",
     "rdabs.rd.StructuredFit": "result container",
+    "rdabs.rd.WeightedFit": "result container (lift_weighted_fit, in the table, reads it)",
+    "rdabs.rd.check_choice_class": "is itself a check",
+    "rdabs.rd.representative_pairs": "the lowest member of each class of an integer map (callers check it with check_choice_class)",
     "rdabs.plan.Rung": "container; its fields are checked where a rung is used (fixed_trace, adaptive_trace)",
     "rdabs.plan.Trace": "result container",
     "rdabs.plan.SoftAbstractMDP": "result container",

@@ -64,7 +64,8 @@ def write_inputs(root, P, R):
         ("quotient", res.d, res.rho, {"choice_class": cc, "state_class": sc}),
     ):
         datasets = {"d": d, "rho": rho, "rho_ground": rho, "state_hausdorff": rho, "changes": np.zeros(1), **extra}
-        attrs = {**common, "max_d": float(d.max()), **({"on_quotient": True} if extra else {})}
+        on_q = {"on_quotient": True, "n_quotient_states": q.n_states, "n_quotient_choices": q.n_choices}
+        attrs = {**common, "max_d": float(d.max()), **(on_q if extra else {})}
         write_artifact(root / f"v/d/metric_{name}.h5", stage="metric", variant="v", domain="d", params={},
                        datasets=datasets, attrs=attrs, source_hash="hand-written", results_root=root)  # fmt: skip
     return cc

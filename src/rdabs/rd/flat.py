@@ -349,10 +349,21 @@ class _FlatOptions:
 
 
 def _check_flat_options(
-    D, beta, max_outer, max_inner, tol, outer_stop, objective_eps, q_floor, prune_threshold, tie_rtol, tie_break
+    D,
+    beta,
+    max_outer,
+    max_inner,
+    tol,
+    outer_stop,
+    objective_eps,
+    q_floor,
+    prune_threshold,
+    tie_rtol,
+    tie_break,
+    name="D",
 ):
     """Validated ``(D (n, n), beta, options)`` of :func:`fit_flat` (docs/method.md#ba-objective), checked in order."""
-    D = check_distortion(D)
+    D = check_distortion(D, name)
     beta = check_beta(beta)
     max_outer = check_positive_int("max_outer", max_outer)
     max_inner = check_positive_int("max_inner", max_inner)
@@ -767,7 +778,18 @@ def fit_flat_weighted(
     """
     t0 = time.perf_counter()
     D_q, beta, opts = _check_flat_options(
-        D_q, beta, max_outer, max_inner, tol, outer_stop, objective_eps, q_floor, prune_threshold, tie_rtol, "lowest"
+        D_q,
+        beta,
+        max_outer,
+        max_inner,
+        tol,
+        outer_stop,
+        objective_eps,
+        q_floor,
+        prune_threshold,
+        tie_rtol,
+        "lowest",
+        "D_q",
     )
     n_q = D_q.shape[0]
     cc = check_choice_class(choice_class, n_q)

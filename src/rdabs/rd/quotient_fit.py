@@ -40,7 +40,7 @@ def lift_weighted_fit(fit: WeightedFit, D_q, *, full_encoder: bool = True) -> Fl
     :func:`rdabs.rd.prune`. ``full_encoder=False`` leaves ``encoder_full`` empty ``(n, 0)`` (it is
     ``n x K``; ``fit.encoder_q`` is the same information on the quotient).
     """
-    D_q = check_distortion(D_q)
+    D_q = check_distortion(D_q, "D_q")
     cc = fit.choice_class
     n, n_q = cc.shape[0], D_q.shape[0]
     if fit.encoder_q.shape[0] != n_q:
@@ -89,7 +89,7 @@ def quotient_warm_start(encoder_q, decoder_full, code_class, choice_class, D_q, 
     occurrence. Returns ``(code_class (K,), code_pairs (K,), init_encoder (n_q, K_q'))`` for
     :func:`rdabs.rd.fit_flat_weighted`.
     """
-    D_q = check_distortion(D_q)
+    D_q = check_distortion(D_q, "D_q")
     n_q = D_q.shape[0]
     cc = check_choice_class(choice_class, n_q)
     nu = checks.array("encoder_q", encoder_q, ndim=2, nonnegative=True)
@@ -128,7 +128,7 @@ def lifted_distortion(encoder, decoder, D_q, choice_class) -> float:
     """``epsilon = sum_x mu(x) sum_z nu(z|x) D[x, g(z)]`` (mu uniform) with ``D = D_q`` lifted by
     ``choice_class`` (docs/method.md#information): the same numbers as
     :func:`rdabs.rd.mean_distortion` on the full ``D``, without forming it."""
-    D_q = check_distortion(D_q)
+    D_q = check_distortion(D_q, "D_q")
     cc = check_choice_class(choice_class, D_q.shape[0])
     nu = checks.array("encoder", encoder, shape=(cc.shape[0], None), nonnegative=True)
     g = checks.index_array("decoder", decoder, cc.shape[0], shape=(nu.shape[1],), kind="choice index")

@@ -9,20 +9,21 @@ import numpy as np
 __all__ = ["check_distortion", "check_beta", "check_positive_int"]
 
 
-def check_distortion(D) -> np.ndarray:
-    """A square ``(n, n)`` distortion matrix, finite and non-negative, as C-contiguous float64."""
+def check_distortion(D, name: str = "D") -> np.ndarray:
+    """A square ``(n, n)`` distortion matrix, finite and non-negative, as C-contiguous float64
+    (``name``: the argument's name in the messages)."""
     D = np.asarray(D)
     if D.ndim != 2 or D.shape[0] != D.shape[1] or D.shape[0] < 1:
-        raise ValueError(f"D must be a square (n, n) distortion matrix, got shape {D.shape}")
+        raise ValueError(f"{name} must be a square (n, n) distortion matrix, got shape {D.shape}")
     if not np.issubdtype(D.dtype, np.floating) and not np.issubdtype(D.dtype, np.integer):
-        raise ValueError(f"D must be numeric, got dtype {D.dtype}")
+        raise ValueError(f"{name} must be numeric, got dtype {D.dtype}")
     D = np.ascontiguousarray(D, dtype=np.float64)
     if not np.isfinite(D).all():
         idx = tuple(int(i) for i in np.argwhere(~np.isfinite(D))[0])
-        raise ValueError(f"D{list(idx)} is not finite: {D[idx]!r}")
+        raise ValueError(f"{name}{list(idx)} is not finite: {D[idx]!r}")
     if (D < 0).any():
         idx = tuple(int(i) for i in np.argwhere(D < 0)[0])
-        raise ValueError(f"D must be non-negative, D{list(idx)} = {D[idx]!r}")
+        raise ValueError(f"{name} must be non-negative, {name}{list(idx)} = {D[idx]!r}")
     return D
 
 

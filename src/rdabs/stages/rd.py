@@ -46,6 +46,10 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
     counts = {"fit_iterations": int(params["max_outer"])}
     q_attrs = read_attrs(inputs["metric"], ("on_quotient", "n_quotient_states", "n_quotient_choices"))
     if q_attrs.get("on_quotient"):  # the fit's n x n arrays are n_q x n_q; the model's m bounds the quotient's
+        if "n_quotient_states" not in q_attrs or "n_quotient_choices" not in q_attrs:
+            raise ValueError(
+                f"{inputs['metric']}: a metric on the quotient needs attrs n_quotient_states, n_quotient_choices"
+            )
         size = QuotientSize(int(q_attrs["n_quotient_states"]), int(q_attrs["n_quotient_choices"]), m, S, n)
         guard_quotient_size(domain, size, stage="rd", counts=counts, log=log)
     else:
