@@ -200,19 +200,12 @@ IDENTITY_ATTRS = ("stage", "variant", "domain", "artifact_id", "recipe", "params
 def read_identity(path) -> dict:
     """The identity attributes (:data:`IDENTITY_ATTRS`, those present) of an artifact, without reading
     its datasets or checking its content hash (cheap: one open and a few attributes)."""
-    path = Path(path)
-    if not path.exists():
-        raise ArtifactError(f"artifact {path}: file does not exist")
-    try:
-        with h5py.File(path, "r") as f:
-            return {k: _decode_attr(f.attrs[k]) for k in IDENTITY_ATTRS if k in f.attrs}
-    except (OSError, RuntimeError, KeyError, ValueError) as e:
-        raise ArtifactError(f"artifact {path}: not a readable HDF5 file (truncated or corrupt): {e}") from None
+    return read_attrs(path, IDENTITY_ATTRS)
 
 
 def read_attrs(path, names) -> dict:
     """The attributes ``names`` (those present) of an artifact, without reading its datasets or
-    checking its content hash (as :func:`read_identity`)."""
+    checking its content hash."""
     path = Path(path)
     if not path.exists():
         raise ArtifactError(f"artifact {path}: file does not exist")

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from planted_models import planted_dense
 
 from rdabs.conventions import full_layout
 from rdabs.quotient import from_dense, quotient
@@ -36,18 +37,9 @@ def planted_mdp_metric(seed, S0=5, A=2, max_copies=3, gamma=0.9):
     quotient (``rdabs.metric.compute_metric``). Returns ``(D_q, choice_class, n_states)``."""
     from rdabs.metric import compute_metric
 
-    rng = np.random.default_rng(seed)
-    P0 = rng.dirichlet(np.full(S0, 0.7), size=(S0, A))
-    R0 = rng.random((S0, A))
-    base = np.repeat(np.arange(S0), rng.integers(1, max_copies + 1, size=S0))
-    base = base[rng.permutation(base.size)]
-    S = base.size
-    P = np.zeros((S, A, S))
-    for j in range(S0):
-        members = np.flatnonzero(base == j)
-        split = rng.dirichlet(np.ones(members.size), size=(S, A))  # class mass split among the copies
-        P[:, :, members] = P0[base][:, :, j][:, :, None] * split
-    q = quotient(*from_dense(P, R0[base]))
+    P, R = planted_dense(seed, S0, A, max_copies)
+    S = P.shape[0]
+    q = quotient(*from_dense(P, R))
     lay = q.layout
     res = compute_metric(
         lay.P, lay.R, gamma, row_groups=lay.row_groups, choice_action=lay.choice_action, tol=1e-12, max_iter=100000

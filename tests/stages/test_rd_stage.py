@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from planted_models import planted_dense
 
 from rdabs.domains import from_file
 from rdabs.metric import compute_metric
@@ -32,17 +33,7 @@ PARAMS = {
 
 def planted_model(seed=3, S0=4, A=2, max_copies=3):
     """A random MDP with bisimilar copies of its states (dense, every action enabled)."""
-    rng = np.random.default_rng(seed)
-    P0 = rng.dirichlet(np.full(S0, 0.7), size=(S0, A))
-    R0 = rng.random((S0, A))
-    base = np.repeat(np.arange(S0), rng.integers(1, max_copies + 1, size=S0))
-    base = base[rng.permutation(base.size)]
-    S = base.size
-    P = np.zeros((S, A, S))
-    for j in range(S0):
-        members = np.flatnonzero(base == j)
-        P[:, :, members] = P0[base][:, :, j][:, :, None] * rng.dirichlet(np.ones(members.size), size=(S, A))
-    return P, R0[base]
+    return planted_dense(seed, S0, A, max_copies)
 
 
 def write_inputs(root, P, R):
