@@ -335,15 +335,38 @@ PREFLIGHT = {
         r"domain 'mine' \(prism source, .*undefined constant\(s\) \['K'\] must be given under 'constants'",
     ),
     "too large": (
-        lambda c: {**c, "domains": ["sysadmin"], "sysadmin_n": [3, 12]},
+        lambda c: _without_quotient({**c, "domains": ["sysadmin"], "sysadmin_n": [3, 12]}),
         r"domain 'sysadmin_n12' is too large \(variant paper\): \|S\| = 4096, n = 53248 choices \(state-action pairs\).*"
         r"the n x n pair metric d alone is 22\.7 GB\), above limits\.max_job_memory_mb = 16000 MB",
     ),
     "too large for a lower limit": (
-        lambda c: {**c, "domains": ["taxi"], "limits": {"max_job_memory_mb": 500}},
+        lambda c: _without_quotient({**c, "domains": ["taxi"], "limits": {"max_job_memory_mb": 500}}),
         r"domain 'taxi' is too large .*n = 3006 choices.*; its \w+ stage needs an estimated [\d.]+ [MG]B .* above limits\.max_job_memory_mb = 500 MB",
     ),
+    "too large on the model itself": (  # quotient enabled: the mdp stage is still sized before any job
+        lambda c: {**c, "domains": ["sysadmin"], "sysadmin_n": [3, 12]},
+        r"domain 'sysadmin_n12' is too large \(variant paper\): \|S\| = 4096, n = 53248 choices .*its mdp stage "
+        r"needs an estimated 43\.8 GB",
+    ),
 }
+
+
+def _without_quotient(c):
+    """``c`` with the quotient disabled: every stage runs on the model and is sized before any job."""
+    c = copy.deepcopy(c)
+    c["defaults"]["quotient"] = {**c["defaults"].get("quotient", {}), "enabled": False}
+    return c
+
+
+def test_preflight_with_the_quotient_sizes_only_the_stages_on_the_model(cfg, schema):
+    """With the quotient enabled, a domain that would not fit the limit on the model's sizes only
+    through its n x n metric passes the check before any job (its quotient may be small; the jobs check
+    the quotient's sizes, tests/stages/test_quotient_guard.py); with it disabled it is refused. Taxi's
+    plan job: 1417 MB with the n x n d, 1345 MB with a one-class metric (its encoders and trace rows)."""
+    c = {**copy.deepcopy(cfg), "domains": ["taxi"], "limits": {"max_job_memory_mb": 1400}}
+    preflight(validate_config(copy.deepcopy(c), schema))
+    with pytest.raises(ConfigError, match=r"domain 'taxi' is too large .*its plan stage .*n x n pair metric"):
+        preflight(validate_config(_without_quotient(c), schema))
 
 
 @pytest.mark.parametrize("case", sorted(PREFLIGHT))

@@ -209,10 +209,11 @@ def test_ot_laws_counts_distinct_rows():
 
 
 def test_a_job_refuses_before_writing(tmp_path, monkeypatch):
-    """The in-job guard reads the limit the workflow hands over and stops before the artifact exists."""
+    """The in-job guard reads the limit the workflow hands over and stops before the artifact exists
+    (the mdp job sizes the stages on the model, rdabs.sizing.MODEL_STAGES: about 152 MB for both models)."""
     from rdabs.stages.mdp import run
 
-    monkeypatch.setenv(sizing.LIMIT_ENV, "300")
+    monkeypatch.setenv(sizing.LIMIT_ENV, "151")
     out = tmp_path / "v" / "d" / "mdp.h5"
     params = {"kind": "gymnasium", "spec": {"id": "Taxi-v4"}, "gamma": 0.95}
     with pytest.raises(

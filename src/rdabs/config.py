@@ -605,14 +605,18 @@ def preflight(config: dict, variants=None) -> None:
       choices, transitions) against ``limits.max_job_memory_mb`` (the exact-OT term bounded with ``n``
       laws when the metric may solve transport problems), with the counts that size its jobs: the
       planning trace's rows for the budget, the metric's iteration cap and the fits' outer iteration cap
-      (:data:`rdabs.sizing.COUNT_BYTES`). Domains whose size is known only after building (a PRISM
-      model) are checked by their jobs.
+      (:data:`rdabs.sizing.COUNT_BYTES`). With the variant's quotient enabled (the default) the
+      stages the quotient can shrink are checked at the least they can take
+      (:func:`rdabs.sizing.quotient_first_problem`), since the quotient's size is known once its job
+      has run and those jobs check themselves on it; with ``quotient: {enabled: false}`` every stage
+      is checked on the model. Domains whose size is known only after building
+      (a PRISM model) are checked by their jobs.
 
     ``variants``: the variants to check (default: the config's ``variants``). Raises
     :class:`ConfigError` listing every problem, each naming the domain and the config key.
     Validating a source file in full (:func:`preflight_sources`) needs the plan and is separate.
     """
-    from rdabs.sizing import file_problem, ot_laws_bound, problem, trace_rows_bound
+    from rdabs.sizing import file_problem, ot_laws_bound, problem, quotient_first_problem, trace_rows_bound
 
     limit = memory_limit_mb(config)
     problems: list[str] = []
@@ -641,22 +645,17 @@ def preflight(config: dict, variants=None) -> None:
             wass = block["metric"]["wasserstein"]
             spec = block["rd"]["adaptive_betas"]
             rungs = resolved["rd"]["auto_ladder"]["adaptive_points"] if is_auto(spec) else len(expand_ladder(spec))
+            ladder_auto = is_auto(spec) or is_auto(block["rd"]["fixed_betas"])
             counts = {
                 "trace_rows": trace_rows_bound(block["plan"]["budget"], n),
                 "metric_iterations": block["metric"]["max_iter"],
                 "fit_iterations": block["rd"]["max_outer"],
             }
-            msg = problem(
-                d.id,
-                S,
-                n,
-                m,
-                limit,
-                ot_laws=ot_laws_bound(n, wass),
-                rungs=rungs,
-                where=f" (variant {v})",
-                counts=counts,
-            )
+            kw = dict(ot_laws=ot_laws_bound(n, wass), rungs=rungs, where=f" (variant {v})", counts=counts)
+            if (resolved.get("quotient") or {}).get("enabled", True):
+                msg = quotient_first_problem(d.id, (S, n, m), limit, auto_ladder=ladder_auto, **kw)
+            else:
+                msg = problem(d.id, S, n, m, limit, **kw)
             if msg and d.id not in too_large:
                 too_large.add(d.id)
                 problems.append(msg)

@@ -136,6 +136,9 @@ COMPILE_MB = {"metric": 150, "plan": 150}
 """Stage -> memory of numba and its compiled kernels (LLVM) in a job that loads them, in MB, beyond
 :data:`BASE_MB` (measured: a metric job of SysAdmin N = 2 peaks at 203 MB, a plan job of 1165
 pairs at 216 MB). The metric always loads them; a plan job only above :data:`PLAN_COMPILED_PAIRS`."""
+PLAN_DENSE_SOLVE_STATES = 2048
+"""Up to this many states the plan's policy evaluator solves a policy's system dense
+(``rdabs.plan.evaluation.DENSE_SOLVE_MAX_STATES`` is this number), above by sparse LU."""
 PLAN_COMPILED_PAIRS = 1024
 """Above this many pairs the plan's all-pairs hypothesis test is compiled
 (``rdabs.plan.certificate.NUMPY_MAX_PAIRS``); at or below it the plan job does not load numba."""
@@ -173,6 +176,14 @@ def transport_bytes(t: Transport, n_states: int) -> int:
 
 
 STAGES = tuple(N2_ARRAYS)
+
+MODEL_STAGES = ("mdp", "quotient")
+"""The stages that hold the model itself, whatever its bisimulation quotient. Before the quotient job
+has run only these can be sized exactly; the later stages compute on (or read at) the quotient's
+sizes and are checked by their own jobs (docs/pipeline.md#size-guard-quotient). The ``mdp`` job
+checks these; the check before any job adds the least the later stages can take
+(:func:`quotient_first_problem`) when the variant's quotient is enabled, every stage on the model
+when it is disabled."""
 
 ENCODER_COPIES = 2
 """Copies of each rung's ``(n, K)`` encoder an adaptive plan job may hold: the rung as read from its fit
@@ -266,6 +277,18 @@ def as_transport(ot_laws, n_states: int, n_transitions: int) -> Transport:
     return Transport(L, min(int(n_transitions), L * int(n_states)))
 
 
+def _dense_side(stage: str, S: int, n: int, m: int) -> int:
+    """The second side of a stage's dense ``(n, .)`` block (:data:`DENSE_BLOCKS`): ``S`` (a dense
+    ``(n, S)`` block of ``P``, or the policy evaluator's ``(S, S)`` system), except for a plan job on
+    more than :data:`rdabs.plan.evaluation.DENSE_SOLVE_MAX_STATES` states whose ``P`` is stored sparse
+    (``m < 0.2 n S``, :data:`rdabs.plan.certificate.SPARSE_DENSITY`): there every product is sparse and
+    the evaluator factors the sparse system (0 here: its factors are counted in the job's
+    :data:`TRANSITION_BYTES` per transition, measured in bench/results/large_model.json)."""
+    if stage == "plan" and S > PLAN_DENSE_SOLVE_STATES and m < 0.2 * n * S:
+        return 0
+    return S
+
+
 def estimate_bytes(
     stage: str,
     n_states: int,
@@ -276,6 +299,7 @@ def estimate_bytes(
     rungs: int = 0,
     codes: int | None = None,
     counts=None,
+    metric_size: tuple[int, int] | None = None,
 ) -> int:
     """Estimated peak memory of a job of ``stage`` on a domain of ``n_states`` states,
     ``n_choices`` choices and ``n_transitions`` transitions (``None``: bounded by ``n S``; model:
@@ -286,13 +310,21 @@ def estimate_bytes(
     the plan's encoders (the sum of their ``K``, known once the fits exist; 0 for the base trace); they
     enter the plan stage only, as ``ENCODER_COPIES 8 n codes`` bytes (:data:`ENCODER_COPIES`), with
     ``codes = max(rungs, 1) n`` when ``codes`` is None (before the fits exist). ``counts``: the counts of :data:`COUNT_BYTES` that size the job (trace rows, recorded
-    iterations); each enters the stage it sizes."""
+    iterations); each enters the stage it sizes. ``metric_size``: ``(S_q, n_q)`` of a metric stored on a
+    bisimulation quotient that the job reads as :class:`rdabs.quotient.lifted.LiftedMatrix` (plan,
+    baselines; docs/method.md#class-level-readers): its ``n x n`` arrays are then ``n_q x n_q`` and its
+    two state matrices ``S_q x S_q``, with the class maps; the rest is sized on the model."""
     if stage not in N2_ARRAYS:
         raise ValueError(f"unknown stage {stage!r}; known stages: {list(STAGES)}")
     S, n, m = _size(n_states, n_choices, n_transitions)
     compiled = stage != "plan" or n > PLAN_COMPILED_PAIRS
     total = (BASE_MB + (COMPILE_MB.get(stage, 0) if compiled else 0)) * MB
-    total += 8 * (N2_ARRAYS[stage] * n * n + DENSE_BLOCKS[stage] * n * S)
+    if metric_size is None:
+        total += 8 * N2_ARRAYS[stage] * n * n
+    else:
+        S_q, n_q = (_pos(v, f) for v, f in zip(metric_size, ("S_q", "n_q")))
+        total += 8 * (N2_ARRAYS[stage] * n_q * n_q + 2 * S_q * S_q + n + S)
+    total += 8 * DENSE_BLOCKS[stage] * n * _dense_side(stage, S, n, m)
     if SPARSE_COPIES[stage]:
         total += TRANSITION_BYTES * m + CHOICE_BYTES * n + STATE_BYTES * S
     if stage == "metric" and ot_laws:
@@ -317,14 +349,11 @@ def estimate_mb(
     rungs: int = 0,
     codes: int | None = None,
     counts=None,
+    metric_size: tuple[int, int] | None = None,
 ) -> float:
     """:func:`estimate_bytes` in MB (10^6 bytes, Snakemake's unit of ``mem_mb``)."""
-    return (
-        estimate_bytes(
-            stage, n_states, n_choices, n_transitions, ot_laws=ot_laws, rungs=rungs, codes=codes, counts=counts
-        )
-        / MB
-    )
+    kw = dict(ot_laws=ot_laws, rungs=rungs, codes=codes, counts=counts, metric_size=metric_size)
+    return estimate_bytes(stage, n_states, n_choices, n_transitions, **kw) / MB
 
 
 def largest(
@@ -337,12 +366,11 @@ def largest(
     codes: int | None = None,
     stages=STAGES,
     counts=None,
+    metric_size: tuple[int, int] | None = None,
 ) -> tuple[str, float]:
     """``(stage, MB)`` of the stage with the largest estimate."""
-    est = {
-        s: estimate_mb(s, n_states, n_choices, n_transitions, ot_laws=ot_laws, rungs=rungs, codes=codes, counts=counts)
-        for s in stages
-    }
+    kw = dict(ot_laws=ot_laws, rungs=rungs, codes=codes, counts=counts, metric_size=metric_size)
+    est = {s: estimate_mb(s, n_states, n_choices, n_transitions, **kw) for s in stages}
     stage = max(est, key=lambda s: (est[s], -list(stages).index(s)))
     return stage, est[stage]
 
@@ -504,15 +532,17 @@ def problem(
     stages=STAGES,
     where: str = "",
     counts=None,
+    metric_size: tuple[int, int] | None = None,
 ) -> str | None:
     """The message refusing ``domain`` if some stage's estimate exceeds ``limit_mb``, else None."""
-    stage, mb = largest(
-        n_states, n_choices, n_transitions, ot_laws=ot_laws, rungs=rungs, codes=codes, stages=stages, counts=counts
-    )
+    kw = dict(ot_laws=ot_laws, rungs=rungs, codes=codes, counts=counts, metric_size=metric_size)
+    stage, mb = largest(n_states, n_choices, n_transitions, stages=stages, **kw)
     if mb <= limit_mb:
         return None
     S, n, m = _size(n_states, n_choices, n_transitions)
     d_mb = 8 * n * n / MB
+    if metric_size is not None:
+        d_mb = 8 * int(metric_size[1]) ** 2 / MB
     ot = (
         f", {_transport_text(as_transport(ot_laws, S, m))} for exact transport" if ot_laws and stage == "metric" else ""
     )
@@ -524,8 +554,30 @@ def problem(
             ot += f", {v:,} {names[k]} ({_fmt(COUNT_BYTES[k][1] * v / MB)})"
     return (
         f"domain {domain!r} is too large{where}: |S| = {S}, n = {n} choices (state-action pairs), {trans}{ot}; "
-        f"its {stage} stage needs an estimated {_fmt(mb)} (the n x n pair metric d alone is {_fmt(d_mb)}), "
+        f"its {stage} stage needs an estimated {_fmt(mb)} (the {'n_q x n_q' if metric_size else 'n x n'} pair metric "
+        f"d alone is {_fmt(d_mb)}), "
         f"above limits.max_job_memory_mb = {limit_mb:g} MB (raise the limit or choose a smaller domain)"
+    )
+
+
+def quotient_first_problem(
+    domain: str, size, limit_mb: float, *, auto_ladder: bool = True, where: str = "", **kw
+) -> str | None:
+    """:func:`problem` before any job for a variant whose quotient is enabled: the quotient's size is
+    not known yet, so each stage is checked at the least its job can hold (docs/pipeline.md#size-guard-quotient):
+
+    * :data:`MODEL_STAGES` (``mdp``, ``quotient``) and the ``ladder`` job of an ``auto`` ladder (it
+      reads the lifted ``d``) on the model's sizes ``size = (S, n, m)``;
+    * ``plan`` and ``baselines`` with a metric of one class (``metric_size = (1, 1)``): they run on the
+      model and read the metric at quotient level, so their model-sized parts (the sparse model, the
+      encoders, the trace rows) are known;
+    * ``metric``, ``rd`` and the reports run on the quotient only and are checked by their jobs.
+
+    ``kw``: :func:`problem`'s ``ot_laws``, ``rungs``, ``codes``, ``counts``."""
+    S, n, m = size
+    model = MODEL_STAGES + (("ladder",) if auto_ladder else ())
+    return problem(domain, S, n, m, limit_mb, stages=model, where=where, **kw) or problem(
+        domain, S, n, m, limit_mb, stages=("plan", "baselines"), where=where, metric_size=(1, 1), **kw
     )
 
 
@@ -542,6 +594,7 @@ def check_domain(
     stages=STAGES,
     where: str = "",
     counts=None,
+    metric_size: tuple[int, int] | None = None,
 ):
     """Raise :class:`SizeError` with :func:`problem`'s message when ``domain`` is too large."""
     msg = problem(
@@ -556,6 +609,7 @@ def check_domain(
         stages=stages,
         where=where,
         counts=counts,
+        metric_size=metric_size,
     )
     if msg:
         raise SizeError(msg)

@@ -43,6 +43,7 @@ from scipy.sparse.csgraph import connected_components
 
 from rdabs import checks
 from rdabs import conventions as cv
+from rdabs.quotient.lifted import LiftedMatrix
 
 __all__ = [
     "canonical_labels",
@@ -383,7 +384,10 @@ def is_bisimulation(P, R, labels, *, row_groups, choice_action, atol: float = 1e
 # ----------------------------------------------------------------------------------------------
 
 
-def _check_D(D) -> np.ndarray:
+def _check_D(D):
+    if isinstance(D, LiftedMatrix):
+        checks.array("D (on the quotient)", D.quotient, ndim=2)
+        return D
     D = checks.array("D", D, ndim=2)
     if D.shape[0] != D.shape[1]:
         raise ValueError(f"D must be a square (n, n) pair metric, got shape {D.shape}")
@@ -394,7 +398,7 @@ def homomorphism_threshold(D, rel_tol: float = 1e-8) -> float:
     """The zero-distance threshold ``rel_tol * max(1, max D)`` of docs/method.md#homomorphism."""
     D = _check_D(D)
     rel_tol = checks.real("rel_tol", rel_tol, minimum=0.0)
-    dmax = float(D.max()) if D.size else 0.0
+    dmax = float(D.max()) if D.shape[0] else 0.0
     return float(rel_tol) * max(1.0, dmax)
 
 
@@ -407,7 +411,10 @@ def homomorphism_components(D, rel_tol: float = 1e-8) -> tuple[np.ndarray, int]:
 
     Parameters
     ----------
-    D : (n, n) float64 pair metric ``d(x, y)`` on the choices.
+    D : (n, n) float64 pair metric ``d(x, y)`` on the choices, or a
+        :class:`rdabs.quotient.lifted.LiftedMatrix` (a metric stored on a bisimulation quotient): then
+        the components are found on the quotient's classes and lifted, the same labels
+        (:func:`lifted_components`).
     rel_tol : relative tolerance (paper: 1e-8).
 
     Returns
@@ -420,9 +427,36 @@ def homomorphism_components(D, rel_tol: float = 1e-8) -> tuple[np.ndarray, int]:
     n = D.shape[0]
     if n == 0:
         return np.zeros(0, dtype=np.int64), 0
+    if isinstance(D, LiftedMatrix):
+        return lifted_components(D, thr)
     G = sp.csr_matrix(D <= thr)
     count, labels = connected_components(G, directed=False)
     return canonical_labels(labels), int(count)
+
+
+def lifted_components(D: LiftedMatrix, thr: float) -> tuple[np.ndarray, int]:
+    """The components of the graph ``{x, y}: D[x, y] <= thr`` on the ``n`` pairs of a lifted matrix
+    ``D[x, y] = D_q[c(x), c(y)]``, found on the ``m`` classes (docs/method.md#class-level-readers).
+
+    The members of a class have the same neighbours. Classes ``I != J`` with ``D_q[I, J] <= thr``
+    (either orientation) join all their members; a class whose own entry ``D_q[I, I] <= thr`` (0 for a
+    pseudometric) or that has a neighbour is connected inside; a class of several members with neither
+    falls apart into singletons. Returns the canonical labels ``(n,)`` and the count, equal to those
+    of the graph on the formed lift."""
+    Dq, c = D.quotient, D.labels
+    E = (Dq <= thr) | (Dq <= thr).T
+    self_linked = np.diag(E).copy()
+    np.fill_diagonal(E, False)
+    has_neighbour = E.any(axis=1)
+    count, comp_q = connected_components(sp.csr_matrix(E), directed=False)
+    comp = comp_q[c].astype(np.int64)
+    apart = (~self_linked) & (~has_neighbour) & (D.counts > 1)
+    split = apart[c]
+    if split.any():  # isolated classes without a self link: one component per member
+        idx = np.flatnonzero(split)
+        comp[idx] = count + np.arange(idx.size)
+        count += idx.size - int(apart.sum())
+    return canonical_labels(comp), int(count)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -64,6 +64,7 @@ from rdabs import checks
 from rdabs import conventions as cv
 from rdabs.plan.operators import check_mdp_arrays
 from rdabs.plan.soft_mdp import flat_state_projection
+from rdabs.quotient.lifted import LiftedMatrix
 
 __all__ = [
     "CertificateInputs",
@@ -72,6 +73,7 @@ __all__ = [
     "pair_abstraction_error",
     "lipschitz_excess",
     "bellman_excess",
+    "class_excess",
     "certificate",
     "CERTIFICATE_COLUMNS",
     "FLAG_COLUMNS",
@@ -140,6 +142,10 @@ class CertificateInputs:
     * ``d`` ``(n, n)``: the pair distortion itself; the hypothesis (Bellman compatibility,
       eq. (10)) and the pair-level abstraction term are evaluated on it.
     * ``tol``: relative tolerance of the hypothesis tests and of ``bound_holds`` (module docstring).
+
+    Each matrix is an array or a :class:`rdabs.quotient.lifted.LiftedMatrix` (a metric stored on a
+    bisimulation quotient, never formed at ``(n, n)``); every number of the certificate is then the
+    one the formed lift gives, bit for bit (docs/method.md#class-level-readers).
     """
 
     D_H: np.ndarray
@@ -152,7 +158,7 @@ class CertificateInputs:
         """Whether ``d`` is exactly symmetric (checked once, by blocks of rows; then one triangle of it is read)."""
         cached = self.__dict__.get("_d_symmetric")
         if cached is None:
-            cached = is_symmetric(self.d)
+            cached = self.d.is_symmetric() if isinstance(self.d, LiftedMatrix) else is_symmetric(self.d)
             object.__setattr__(self, "_d_symmetric", cached)
         return cached
 
@@ -185,50 +191,89 @@ def as_certificate_inputs(obj, n_states: int, n_pairs: int | None = None) -> Cer
             ) from None
         tol = obj.get("tol", 1e-9) if hasattr(obj, "get") else 1e-9
     S = int(n_states)
-    d_arr = np.asarray(d, dtype=np.float64)
+    d_arr = d if isinstance(d, LiftedMatrix) else np.asarray(d, dtype=np.float64)
     n = int(n_pairs) if n_pairs is not None else (d_arr.shape[0] if d_arr.ndim == 2 else -1)
     if n_pairs is None and n < S:
         raise ValueError(f"certificate_inputs.d must have shape (n, n) with n >= S = {S} choices, got {d_arr.shape}")
-    out = []
-    for name, M, shape in (("D_H", D_H, (S, S)), ("rho", rho, (S, S)), ("d", d_arr, (n, n))):
-        M = np.ascontiguousarray(M, dtype=np.float64)
-        if M.shape != shape:
-            raise ValueError(f"certificate_inputs.{name} must have shape {shape}, got {M.shape}")
-        if not np.isfinite(M).all():
-            raise ValueError(f"certificate_inputs.{name} contains non-finite entries")
-        if (M < 0).any():
-            idx = tuple(int(i) for i in np.argwhere(M < 0)[0])
-            raise ValueError(f"certificate_inputs.{name}{list(idx)} is negative: {M[idx]!r}")
-        out.append(M)
+    out = [
+        _checked_matrix(f"certificate_inputs.{name}", M, shape)
+        for name, M, shape in (("D_H", D_H, (S, S)), ("rho", rho, (S, S)), ("d", d_arr, (n, n)))
+    ]
     tol = checks.real("certificate_inputs.tol", tol, minimum=0.0)
     return CertificateInputs(D_H=out[0], rho=out[1], d=out[2], tol=tol)
+
+
+def _checked_matrix(name, M, shape):
+    """``M`` as a C-contiguous float64 array (or a :class:`LiftedMatrix` as it is) of ``shape``,
+    finite and non-negative (a lifted matrix: its quotient matrix is)."""
+    lifted = isinstance(M, LiftedMatrix)
+    if not lifted:
+        M = np.ascontiguousarray(M, dtype=np.float64)
+    if M.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {M.shape}")
+    A = M.quotient if lifted else M
+    where = " (on the quotient)" if lifted else ""
+    if not np.isfinite(A).all():
+        raise ValueError(f"{name} contains non-finite entries{where}")
+    if (A < 0).any():
+        idx = tuple(int(i) for i in np.argwhere(A < 0)[0])
+        raise ValueError(f"{name}{list(idx)}{where} is negative: {A[idx]!r}")
+    return M
+
+
+def _columns(M, cols):
+    """``M[:, cols]`` of an array or a :class:`LiftedMatrix`."""
+    return M.columns(cols) if isinstance(M, LiftedMatrix) else M[:, cols]
+
+
+def _row_block(M, i0, i1, cols):
+    """``M[i0:i1][:, cols]`` of an array or a :class:`LiftedMatrix`."""
+    return M.rows(i0, i1, cols) if isinstance(M, LiftedMatrix) else M[i0:i1][:, cols]
+
+
+def _entries(M, rows, cols):
+    """``M[rows, cols]`` (elementwise) of an array or a :class:`LiftedMatrix`."""
+    return M.pairs(rows, cols) if isinstance(M, LiftedMatrix) else M[rows, cols]
 
 
 def hausdorff_abstraction_error(kappa_S, rep_states, D_H) -> float:
     """Abstraction error bound (Def. 4): ``Delta_H = max_s sum_j kappa_S(rep_states[j]|s) D_H(s, rep_states[j])``.
 
     ``kappa_S`` ``(S, m)`` (rows sum to 1 within :data:`rdabs.checks.ROW_SUM_ATOL`), ``rep_states``
-    ``(m,)`` state indices, ``D_H`` ``(S, S)`` finite and non-negative.
+    ``(m,)`` state indices, ``D_H`` ``(S, S)`` finite and non-negative (an array or a
+    :class:`rdabs.quotient.lifted.LiftedMatrix`).
     """
-    D_H = checks.array("D_H", D_H, ndim=2, nonnegative=True, allow_empty=False)
+    if isinstance(D_H, LiftedMatrix):
+        D_H = _checked_matrix("D_H", D_H, D_H.shape)
+    else:
+        D_H = checks.array("D_H", D_H, ndim=2, nonnegative=True, allow_empty=False)
     S = D_H.shape[0]
-    if D_H.shape != (S, S):
-        raise ValueError(f"D_H must be square (S, S), got {D_H.shape}")
+    if D_H.shape != (S, S) or S == 0:
+        raise ValueError(f"D_H must be square (S, S) with S >= 1, got {D_H.shape}")
     rep_states = checks.index_array("rep_states", rep_states, S, shape=(None,), kind="state index")
     kappa_S = checks.stochastic_rows("kappa_S", kappa_S, shape=(S, rep_states.size))
     return _hausdorff_abstraction_error(kappa_S, rep_states, D_H)
 
 
 def _hausdorff_abstraction_error(kappa_S, rep_states, D_H) -> float:
-    return float(np.max(np.sum(kappa_S * D_H[:, rep_states], axis=1)))
+    if sp.issparse(kappa_S):  # the identity of the base trace: the row sums of its stored entries
+        M = sp.csr_matrix(kappa_S)
+        rows = np.repeat(np.arange(M.shape[0]), np.diff(M.indptr))
+        per_row = np.bincount(rows, weights=M.data * _entries(D_H, rows, rep_states[M.indices]), minlength=M.shape[0])
+        return float(np.max(per_row))
+    return float(np.max(np.sum(kappa_S * _columns(D_H, rep_states), axis=1)))
 
 
 def pair_abstraction_error(nu_U, reps, d) -> float:
     """Pair-level abstraction term ``Delta_pair = max_x sum_u nu_U(u|x) d(x, reps[u])``
     (docs/method.md#pair-certificate): the worst-case expected round-trip distortion of the pair
     kernel (paper eq. (8), (9)). ``nu_U`` ``(n, U)`` dense or CSR (rows sum to 1), ``reps`` ``(U,)``
-    choice indices, ``d`` ``(n, n)`` finite and non-negative."""
-    d = checks.array("d", d, ndim=2, nonnegative=True, allow_empty=False)
+    choice indices, ``d`` ``(n, n)`` finite and non-negative (an array or a
+    :class:`rdabs.quotient.lifted.LiftedMatrix`)."""
+    if isinstance(d, LiftedMatrix):
+        d = _checked_matrix("d", d, d.shape)
+    else:
+        d = checks.array("d", d, ndim=2, nonnegative=True, allow_empty=False)
     if d.shape[0] != d.shape[1]:
         raise ValueError(f"d must be square (n, n), got {d.shape}")
     reps = checks.index_array("reps", reps, d.shape[0], shape=(None,), kind="choice index")
@@ -250,26 +295,32 @@ def _pair_abstraction_error(nu_U, reps, d) -> float:
     if sp.issparse(nu_U):
         M = sp.csr_matrix(nu_U)
         rows = np.repeat(np.arange(M.shape[0]), np.diff(M.indptr))
-        per_row = np.bincount(rows, weights=M.data * d[rows, reps[M.indices]], minlength=M.shape[0])
+        per_row = np.bincount(rows, weights=M.data * _entries(d, rows, reps[M.indices]), minlength=M.shape[0])
     else:  # by blocks of rows: each row's sum is the same sum of the same products
         nu_U = np.asarray(nu_U, dtype=np.float64)
         per_row = np.empty(nu_U.shape[0])
         for i0 in range(0, nu_U.shape[0], _BLOCK_ROWS):
             i1 = i0 + _BLOCK_ROWS
-            per_row[i0:i1] = np.sum(nu_U[i0:i1] * d[i0:i1][:, reps], axis=1)
+            per_row[i0:i1] = np.sum(nu_U[i0:i1] * _row_block(d, i0, i1, reps), axis=1)
     return float(np.max(per_row)) if per_row.size else 0.0
 
 
 def lipschitz_excess(W, rho) -> float:
     """``max_{s,s'} ( |W(s) - W(s')| - rho(s, s') )``; ``W`` is 1-Lipschitz w.r.t. ``rho`` iff this is <= 0.
 
-    ``W`` ``(S,)`` finite (S >= 1), ``rho`` ``(S, S)`` finite and non-negative."""
+    ``W`` ``(S,)`` finite (S >= 1), ``rho`` ``(S, S)`` finite and non-negative (an array or a
+    :class:`rdabs.quotient.lifted.LiftedMatrix`: then by class pairs, the same number)."""
     W = checks.array("W", W, ndim=1, allow_empty=False)
-    rho = checks.array("rho", rho, shape=(W.size, W.size), nonnegative=True)
+    if isinstance(rho, LiftedMatrix):
+        rho = _checked_matrix("rho", rho, (W.size, W.size))
+    else:
+        rho = checks.array("rho", rho, shape=(W.size, W.size), nonnegative=True)
     return _lipschitz_excess(W, rho)
 
 
 def _lipschitz_excess(W, rho) -> float:
+    if isinstance(rho, LiftedMatrix):
+        return class_excess(W, rho, rho.is_symmetric())
     return float(np.max(np.abs(W[:, None] - W[None, :]) - rho))
 
 
@@ -317,6 +368,51 @@ def _blocked_excess(b, d):
     return best
 
 
+def _class_excess_loop(bmax, bmin, M, symmetric):  # pragma: no cover - compiled by _compiled_class_pairs
+    m = bmax.shape[0]
+    best = -M[0, 0]
+    for i in range(m):
+        row = M[i]
+        for j in range(i if symmetric else 0, m):
+            best = max(best, max(bmax[i] - bmin[j], bmax[j] - bmin[i]) - row[j])
+    return best
+
+
+def _compiled_class_pairs():
+    """:func:`_class_excess_loop` compiled with numba (cached on disk), on first use."""
+    if "class_pairs" not in _COMPILED:
+        from numba import njit
+
+        _COMPILED["class_pairs"] = njit(cache=True)(_class_excess_loop)
+    return _COMPILED["class_pairs"]
+
+
+def class_excess(b, M: LiftedMatrix, symmetric=None) -> float:
+    """``max_{x,y} ( |b(x) - b(y)| - M(x, y) )`` over all ``n^2`` pairs of a lifted matrix
+    ``M[x, y] = M_q[c(x), c(y)]``, by the ``m^2`` class pairs (docs/method.md#class-level-readers):
+
+        max_{I,J} ( max(bmax_I - bmin_J, bmax_J - bmin_I) - M_q(I, J) ),
+
+    with ``bmax_I``, ``bmin_I`` the largest and smallest ``b`` on class ``I``. Floating-point
+    subtraction is monotone in each argument, so this is the all-pairs maximum bit for bit. Blocks of
+    rows in numpy up to :data:`NUMPY_MAX_PAIRS` classes, one compiled pass above (the upper triangle
+    when ``M_q`` is symmetric; ``symmetric=None`` checks it)."""
+    bmax, bmin = M.class_extrema(b)
+    Mq = M.quotient
+    m = Mq.shape[0]
+    if m <= NUMPY_MAX_PAIRS:
+        best = -np.inf
+        for i0 in range(0, m, _BLOCK_ROWS):
+            i1 = min(m, i0 + _BLOCK_ROWS)
+            blk = np.maximum(bmax[i0:i1, None] - bmin[None, :], bmax[None, :] - bmin[i0:i1, None])
+            blk -= Mq[i0:i1]
+            best = max(best, float(blk.max()))
+        return best
+    if symmetric is None:
+        symmetric = M.is_symmetric()
+    return float(_compiled_class_pairs()(bmax, bmin, Mq, bool(symmetric)))
+
+
 def bellman_excess(b, d, *, symmetric=None) -> float:
     """``max_{x,y} ( |b(x) - b(y)| - d(x, y) )`` over **all** ``n^2`` pairs, for ``b = B W`` ``(n,)`` and
     ``d`` ``(n, n)``: ``d`` is Bellman-compatible for ``W`` (paper eq. (10)) iff this is <= 0.
@@ -325,13 +421,21 @@ def bellman_excess(b, d, *, symmetric=None) -> float:
     pass above; for an exactly symmetric ``d`` (``symmetric=None`` checks it) the compiled pass reads
     only the upper triangle with the diagonal, which gives the same maximum because ``|b(x) - b(y)|``
     is symmetric. Every entry is the same IEEE expression on either path, so the result does not
-    depend on the path. ``b`` finite (n >= 1), ``d`` finite and non-negative."""
+    depend on the path. ``b`` finite (n >= 1), ``d`` finite and non-negative; a
+    :class:`rdabs.quotient.lifted.LiftedMatrix` ``d`` is read by class pairs (:func:`class_excess`,
+    the same number)."""
     b = checks.array("bellman_excess: b", b, ndim=1, allow_empty=False)
+    if isinstance(d, LiftedMatrix):
+        return _bellman_excess(
+            np.ascontiguousarray(b), _checked_matrix("bellman_excess: d", d, (b.size, b.size)), symmetric
+        )
     d = checks.array("bellman_excess: d", d, shape=(b.size, b.size), nonnegative=True)
     return _bellman_excess(np.ascontiguousarray(b), np.ascontiguousarray(d), symmetric)
 
 
 def _bellman_excess(b, d, symmetric=None) -> float:
+    if isinstance(d, LiftedMatrix):
+        return class_excess(b, d, symmetric)
     if b.size <= NUMPY_MAX_PAIRS:
         return _blocked_excess(b, d)
     if symmetric is None:
@@ -342,7 +446,7 @@ def _bellman_excess(b, d, symmetric=None) -> float:
 def _dense_support(reps, d):
     """``("dense", reps, d[:, reps] (n, U) or None)``: the copy only up to :data:`SUPPORT_COPY_MAX_BYTES`."""
     if d.shape[0] * reps.size * 8 <= SUPPORT_COPY_MAX_BYTES:
-        return ("dense", reps, np.ascontiguousarray(d[:, reps]))
+        return ("dense", reps, np.ascontiguousarray(_columns(d, reps)))
     return ("dense", reps, None)
 
 
@@ -362,7 +466,7 @@ def _support_of(nu_U, reps, d):
         return _dense_support(reps, d)
     rows = np.repeat(np.arange(M.shape[0]), np.diff(M.indptr))
     targets = reps[M.indices]
-    return ("sparse", rows, targets, np.ascontiguousarray(d[rows, targets]))
+    return ("sparse", rows, targets, np.ascontiguousarray(_entries(d, rows, targets)))
 
 
 class RungCertifier:
@@ -386,7 +490,9 @@ class RungCertifier:
         m = self.rep_states.size
         self.m = m
         self.nu_S, _ = as_operator(nu_S)
-        self.abstraction_term = _hausdorff_abstraction_error(np.asarray(nu_S), self.rep_states, inputs.D_H)
+        self.abstraction_term = _hausdorff_abstraction_error(
+            nu_S if sp.issparse(nu_S) else np.asarray(nu_S), self.rep_states, inputs.D_H
+        )
         self.P_all, _ = as_operator(P)
         self.r = np.ascontiguousarray(R, dtype=np.float64)
         # the choices of the representative states, and their row groups
@@ -426,7 +532,7 @@ class RungCertifier:
             best = -np.inf
             for i0 in range(0, b.size, _BLOCK_ROWS):
                 blk = np.abs(b[i0 : i0 + _BLOCK_ROWS, None] - b_rep[None, :])
-                blk -= self.d[i0 : i0 + _BLOCK_ROWS][:, reps] if d_rep is None else d_rep[i0 : i0 + _BLOCK_ROWS]
+                blk -= _row_block(self.d, i0, i0 + _BLOCK_ROWS, reps) if d_rep is None else d_rep[i0 : i0 + _BLOCK_ROWS]
                 best = max(best, float(blk.max()))
             return best
         _, rows, targets, d_support = self.support

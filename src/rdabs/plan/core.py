@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 
 from rdabs import checks
 from rdabs import conventions as cv
@@ -207,7 +208,7 @@ class CompiledRung:
             self.reps = np.arange(n, dtype=np.int64)
             self.W, self.W_nnz = None, 0
             rep_states = np.arange(S, dtype=np.int64)
-            nu_S = np.eye(S)
+            nu_S = sp.identity(S, format="csr")  # the identity kernel, stored (S,) entries (not (S, S))
         else:
             self.beta = checks.real(f"{name}: beta", rung.beta, minimum=0.0, finite=False)
             self.error = checks.real(f"{name}: error (mu-average distortion)", rung.error, minimum=0.0)

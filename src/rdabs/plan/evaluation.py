@@ -1,8 +1,11 @@
 """Exact policy evaluation (paper App. G "Evaluation"; docs/method.md#evaluation).
 
 For a deterministic policy ``pi`` ``(S,)`` (the chosen choice of every state, one of its own
-choices): solve ``(I - gamma P^pi) v = r^pi`` by a dense linear solve, with ``r^pi(s) = r(pi(s))``
-and ``P^pi(s, s') = P(s'|pi(s))`` (the ``(S, S)`` block of the chosen rows). The reported return is
+choices): solve ``(I - gamma P^pi) v = r^pi`` by a direct linear solve, with ``r^pi(s) = r(pi(s))``
+and ``P^pi(s, s') = P(s'|pi(s))`` (the ``(S, S)`` block of the chosen rows): dense LU (LAPACK) up to
+:data:`DENSE_SOLVE_MAX_STATES` states, sparse LU (SuperLU, COLAMD ordering) of the stored entries
+above, so that memory follows the transitions, not ``S^2`` (both exact up to rounding; tested to agree
+to 1e-12 relative). The reported return is
 the uniform state average ``(1/|S|) sum_s v(s)`` over **all** states (absorbing, terminal and
 unreachable states included). Results are cached per policy, so one evaluator never solves the
 same policy twice.
@@ -13,8 +16,27 @@ from __future__ import annotations
 import numpy as np
 
 from rdabs.plan.operators import check_mdp_arrays
+from rdabs.sizing import PLAN_DENSE_SOLVE_STATES
 
-__all__ = ["PolicyEvaluator"]
+__all__ = ["PolicyEvaluator", "DENSE_SOLVE_MAX_STATES", "solve_policy"]
+
+DENSE_SOLVE_MAX_STATES = PLAN_DENSE_SOLVE_STATES
+"""Up to this many states a policy's system is solved dense (every default domain: the published
+numbers); above, by sparse LU (:data:`rdabs.sizing.PLAN_DENSE_SOLVE_STATES`, which sizes the job)."""
+
+
+def solve_policy(P_pi, r_pi, gamma: float) -> np.ndarray:
+    """``v = (I - gamma P_pi)^{-1} r_pi`` ``(S,)`` for the chosen rows ``P_pi`` ``(S, S)`` (sparse) and
+    rewards ``r_pi`` ``(S,)``: dense up to :data:`DENSE_SOLVE_MAX_STATES` states, sparse LU above."""
+    S = P_pi.shape[0]
+    if S <= DENSE_SOLVE_MAX_STATES:
+        return np.linalg.solve(np.eye(S) - gamma * P_pi.toarray(), r_pi)
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import splu
+
+    A = (sp.identity(S, format="csc") - gamma * sp.csc_matrix(P_pi)).tocsc()
+    A.sort_indices()
+    return splu(A, permc_spec="COLAMD").solve(np.ascontiguousarray(r_pi, dtype=np.float64))
 
 
 class PolicyEvaluator:
@@ -54,9 +76,7 @@ class PolicyEvaluator:
         hit = self._cache.get(key)
         self.n_calls += 1
         if hit is None:
-            P_pi = self.P[pi].toarray()
-            r_pi = self.R[pi]
-            v = np.linalg.solve(np.eye(self.S) - self.gamma * P_pi, r_pi)
+            v = solve_policy(self.P[pi], self.R[pi], self.gamma)
             v.setflags(write=False)
             hit = (v, float(np.mean(v)))
             self._cache[key] = hit

@@ -9,14 +9,15 @@ from rdabs.analysis.baselines import (
     state_bisimulation_rate,
 )
 from rdabs.provenance import source_hash
-from rdabs.stages.common import guard_mdp
+from rdabs.stages.common import guard_mdp, stored_metric_size
 from rdabs.store import load_mdp, read_metric, write_artifact
 
 
 def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact_id=None, recipe=""):
     mdp = load_mdp(inputs["mdp"])
-    guard_mdp(domain, mdp, stage="baselines", log=log)
-    D = read_metric(inputs["metric"])["d"]
+    guard_mdp(domain, mdp, stage="baselines", metric_size=stored_metric_size(inputs["metric"]), log=log)
+    # on a quotient: the components by class pairs, lifted (docs/method.md#class-level-readers)
+    D = read_metric(inputs["metric"], lazy=True)["d"]
     labels = state_bisimulation(
         mdp.P,
         mdp.R,

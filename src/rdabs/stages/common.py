@@ -85,21 +85,25 @@ def guard_size(
     rungs: int = 0,
     codes: int | None = None,
     counts=None,
+    metric_size=None,
+    stages=None,
     log=None,
 ):
     """The size guard inside a job (:mod:`rdabs.sizing`): raise :class:`rdabs.sizing.SizeError`
     before allocating when the domain's estimate exceeds the limit handed to the job
     (:data:`rdabs.sizing.LIMIT_ENV`, default :data:`rdabs.sizing.DEFAULT_LIMIT_MB`). ``stage``:
-    check that stage only (default: every stage, as the ``mdp`` job does for the whole pipeline).
+    check that stage only; ``stages``: these stages (the ``mdp`` job checks
+    :data:`rdabs.sizing.MODEL_STAGES`); neither: every stage.
     ``counts``: the job's counts of :data:`rdabs.sizing.COUNT_BYTES` (trace rows, iterations); ``codes``:
-    the codes of the encoders a plan job holds (:func:`rdabs.sizing.estimate_bytes`)."""
+    the codes of the encoders a plan job holds; ``metric_size``: ``(S_q, n_q)`` of a metric read at
+    quotient level (:func:`rdabs.sizing.estimate_bytes`)."""
     from rdabs import sizing
 
     limit = sizing.limit_mb()
-    stages = sizing.STAGES if stage is None else (stage,)
-    name, mb = sizing.largest(
-        n_states, n_choices, n_transitions, ot_laws=ot_laws, rungs=rungs, codes=codes, stages=stages, counts=counts
-    )
+    if stages is None:
+        stages = sizing.STAGES if stage is None else (stage,)
+    kw = dict(ot_laws=ot_laws, rungs=rungs, codes=codes, counts=counts, metric_size=metric_size)
+    name, mb = sizing.largest(n_states, n_choices, n_transitions, stages=stages, **kw)
     if log is not None:
         log(f"size guard: largest estimate {name} {mb:.0f} MB (limit {limit:g} MB)")
     sizing.check_domain(
@@ -108,31 +112,39 @@ def guard_size(
         n_choices,
         n_transitions,
         limit,
-        ot_laws=ot_laws,
-        rungs=rungs,
-        codes=codes,
         stages=stages,
         where=" for this job",
-        counts=counts,
+        **kw,
     )
 
 
 def guard_mdp(
-    domain: str, mdp, *, stage: str, ot_laws: int = 0, rungs: int = 0, codes: int | None = None, counts=None, log=None
+    domain: str,
+    mdp,
+    *,
+    stage: str,
+    ot_laws: int = 0,
+    rungs: int = 0,
+    codes: int | None = None,
+    counts=None,
+    metric_size=None,
+    log=None,
 ):
     """:func:`guard_size` for a loaded :class:`rdabs.model.MDP` (its states, choices, transitions)."""
-    guard_size(
-        domain,
-        mdp.n_states,
-        mdp.n_choices,
-        mdp.n_transitions,
-        stage=stage,
-        ot_laws=ot_laws,
-        rungs=rungs,
-        codes=codes,
-        counts=counts,
-        log=log,
-    )
+    kw = dict(ot_laws=ot_laws, rungs=rungs, codes=codes, counts=counts, metric_size=metric_size)
+    guard_size(domain, mdp.n_states, mdp.n_choices, mdp.n_transitions, stage=stage, log=log, **kw)
+
+
+def stored_metric_size(path):
+    """``(S_q, n_q)`` of a ``metric`` artifact stored on a bisimulation quotient (its attributes
+    ``n_quotient_states``, ``n_quotient_choices``), or None when it is stored on the model; read from
+    the attributes only, before the job reads the metric."""
+    from rdabs.store import read_attrs
+
+    attrs = read_attrs(path, ("on_quotient", "n_quotient_states", "n_quotient_choices"))
+    if not attrs.get("on_quotient", False):
+        return None
+    return int(attrs["n_quotient_states"]), int(attrs["n_quotient_choices"])
 
 
 def guard_quotient(domain: str, q, *, stage: str, ot_laws: int = 0, counts=None, log=None):

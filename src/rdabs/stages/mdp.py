@@ -41,16 +41,17 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
     log(f"building {params['kind']} with {params.get('build', params.get('spec'))}")
     guard_source_files(params, domain, log=log)
 
+    # the stages on the model itself; the later ones are checked by their jobs on the quotient's sizes
     def guard(S, n, m):  # a PRISM model: stormpy's counts; a model file: its header counts; before conversion
         log(f"{params['kind']} source: |S| = {S}, {n} choices, {m} transitions (before conversion)")
-        guard_size(domain, S, n, m, log=log)
+        guard_size(domain, S, n, m, stages=sizing.MODEL_STAGES, log=log)
 
     mdp = build_from_params(params, name=domain, guard=guard)
     log(
         f"|S| = {mdp.n_states}, |A| = {mdp.n_actions} action labels, n = {mdp.n_choices} choices, "
         f"{mdp.n_transitions} transitions"
     )
-    guard_size(domain, mdp.n_states, mdp.n_choices, mdp.n_transitions, log=log)
+    guard_size(domain, mdp.n_states, mdp.n_choices, mdp.n_transitions, stages=sizing.MODEL_STAGES, log=log)
     warn_degenerate(domain, mdp.R, log=log)
     return write_artifact(
         outputs["h5"],

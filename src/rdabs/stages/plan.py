@@ -9,7 +9,7 @@ from rdabs.plan import TRACE_COLUMNS, CertificateInputs, Rung, adaptive_trace, b
 from rdabs.provenance import source_hash
 from rdabs.rd import merge_duplicate_codes
 from rdabs.sizing import trace_rows_bound
-from rdabs.stages.common import deterministic, guard_mdp
+from rdabs.stages.common import deterministic, guard_mdp, stored_metric_size
 from rdabs.store import load_mdp, read_artifact, read_metric, write_artifact
 
 
@@ -52,8 +52,19 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
     mdp = load_mdp(inputs["mdp"])
     rungs = len(inputs["fits"]) if params["kind"] == "adaptive" else 0
     codes, rows = job_counts(inputs, params, mdp.n_choices)
-    guard_mdp(domain, mdp, stage="plan", rungs=rungs, codes=codes, counts={"trace_rows": rows}, log=log)
-    met = read_metric(inputs["metric"])
+    metric_size = stored_metric_size(inputs["metric"])
+    guard_mdp(
+        domain,
+        mdp,
+        stage="plan",
+        rungs=rungs,
+        codes=codes,
+        counts={"trace_rows": rows},
+        metric_size=metric_size,
+        log=log,
+    )
+    # a metric stored on the quotient is read by class pairs, never formed at (n, n) (docs/method.md#class-level-readers)
+    met = read_metric(inputs["metric"], lazy=True)
     P, R, gamma, rg = mdp.P, mdp.R, mdp.gamma, mdp.row_groups
     V_star, Q_star = value_iteration(
         P, R, gamma, tol=params["value_iteration_tol"], max_iter=params["value_iteration_max_iter"], row_groups=rg

@@ -20,7 +20,7 @@ from rdabs.outputs import write_csv, write_text
 from rdabs.plan import trace_to_dataframe
 from rdabs.stages.common import as_path_list, warn_degenerate
 from rdabs.stages.tables import family_frame, fixed_frame, rd_rows, rung_fit_paths
-from rdabs.store import load_mdp, read_artifact, read_metric
+from rdabs.store import load_mdp, read_artifact, read_metric_quotient
 
 
 def domain_report(inputs, outputs, params, *, variant, domain, log, results_root):
@@ -29,7 +29,7 @@ def domain_report(inputs, outputs, params, *, variant, domain, log, results_root
     variant's block), ``figures`` (the variant's block). outputs: ``row_csv``, ``row_md``,
     ``frontier``, ``traces_pdf``, ``traces_png``."""
     mdp = load_mdp(inputs["mdp"])
-    met = read_metric(inputs["metric"]).attrs
+    met = read_metric_quotient(inputs["metric"]).attrs  # the attributes only: nothing lifted
     base_art = read_artifact(inputs["baselines"], "baselines").attrs
     adaptive = read_artifact(inputs["adaptive"], "plan")
     base = read_artifact(inputs["base"], "plan")
