@@ -15,20 +15,28 @@ Metric settings: those of the default ``exact`` variant for a stochastic domain,
 
 Every run is a fresh child process (``OPENBLAS_NUM_THREADS=1``, ``--threads`` metric threads);
 recorded: wall and CPU seconds of ``compute_metric``, the child's peak RSS
-(``resource.getrusage(RUSAGE_SELF).ru_maxrss`` at its end), rounds, residual, ``max d``, the
+(``resource.getrusage(RUSAGE_SELF).ru_maxrss`` at its end), the whole child's CPU seconds and peak RSS
+from its rusage (``os.wait4``: imports, model and numba compilation included), the load average, rounds, residual, ``max d``, the
 transport counts and a SHA-256 of ``d`` (to compare codes). A size whose run exceeds ``--timeout``
-seconds is recorded as timed out (with the peak RSS it had reached, ``RUSAGE_CHILDREN`` after the
+seconds is recorded as timed out (with the peak RSS it had reached, the child's rusage after the
 kill) and no larger size is tried. Growth exponents
 ``log(t2 / t1) / log(n2 / n1)`` between consecutive sizes are computed for wall time and peak RSS.
 Results go to ``bench/results/metric_scale.json`` (merged by label, so a second code's runs can be
 added with ``--label`` and ``--src``).
 
+Side by side (``--against``): at each size the two codes' runs alternate (against, src, against, ...),
+both with the Python running this script; the first run of each saves ``d`` and the two are compared
+(``max |d_against - d_src|``, equal bytes). The worker uses only what both codes have: it passes the
+choice layout (``row_groups``, ``choice_action``) when the model carries one and a dense ``(S, A, S)``
+``P`` otherwise (the earlier full layout, the same pair order ``s * A + a`` when every action is enabled).
+
 Usage::
 
     OPENBLAS_NUM_THREADS=1 python bench/bench_metric_scale.py --sizes 500,1000 --runs 3 [--label main]
     OPENBLAS_NUM_THREADS=1 python bench/bench_metric_scale.py --sizes 500 --runs 1 --label old --src /path/to/src
-    # side by side: alternating runs of two codes at one size, under the same load
-    OPENBLAS_NUM_THREADS=1 python bench/bench_metric_scale.py --sizes 250 --runs 2 --threads 1 --against /old/src
+    # side by side: alternating runs of two codes at each size, under the same load
+    OPENBLAS_NUM_THREADS=1 python bench/bench_metric_scale.py --sizes 500,250 --runs 3 --threads 1 \
+        --against /old/clone/src --src /new/clone/src --label old_vs_new
 """
 
 from __future__ import annotations
@@ -39,10 +47,11 @@ import json
 import math
 import os
 import platform
-import resource
 import statistics
 import subprocess
 import sys
+import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -60,14 +69,17 @@ from rdabs.metric import compute_metric
 m = random_sparse_mdp(spec["S"], 4, 3, spec["seed"])
 def log(msg):
     print(msg, file=sys.stderr, flush=True)
+# the choice layout (row_groups, choice_action) where the code has one; a dense (S, A, S) P before it
+layout = {k: getattr(m, k) for k in ("row_groups", "choice_action") if hasattr(m, k)}
 t = time.perf_counter(); c = time.process_time()
-res = compute_metric(m.P, m.R, m.gamma, row_groups=m.row_groups, choice_action=m.choice_action,
-                     threads=spec["threads"], log=log, **spec["metric"])
+res = compute_metric(m.P, m.R, m.gamma, threads=spec["threads"], log=log, **layout, **spec["metric"])
 wall = time.perf_counter() - t; cpu = time.process_time() - c
+if spec.get("save_d"):
+    np.save(spec["save_d"], np.ascontiguousarray(res.d))
 info = {k: v for k, v in res.info.items() if k not in ("transport", "seconds")}
 out = {"wall_s": wall, "cpu_s": cpu, "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-       "n": int(len(m.R)), "iterations": res.iterations, "final_change": res.final_change,
-       "converged": res.converged, "max_d": res.max_d,
+       "n": int(res.d.shape[0]), "iterations": res.iterations,
+       "final_change": res.final_change, "converged": res.converged, "max_d": res.max_d,
        "d_sha256": hashlib.sha256(np.ascontiguousarray(res.d).tobytes()).hexdigest(),
        "rho_sha256": hashlib.sha256(np.ascontiguousarray(res.rho).tobytes()).hexdigest(),
        "info": info, "transport": res.info.get("transport")}
@@ -84,29 +96,41 @@ def exact_metric_settings():
     return base
 
 
-def run_one(S, seed, threads, metric, src, timeout):
+def run_one(S, seed, threads, metric, src, timeout, save_d=None):
+    """One fresh child process; its own CPU time and peak RSS from ``os.wait4`` (the child's rusage)."""
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     env["PYTHONPATH"] = str(src)
-    spec = {"S": S, "seed": seed, "threads": threads, "metric": metric}
+    spec = {"S": S, "seed": seed, "threads": threads, "metric": metric, "save_d": save_d}
+    load = os.getloadavg()
     t = time.perf_counter()
-    try:
-        p = subprocess.run(
-            [sys.executable, "-c", _WORKER, json.dumps(spec)],
-            capture_output=True,
-            text=True,
-            env=env,
-            timeout=timeout,
-        )
-    except subprocess.TimeoutExpired as e:
-        err = e.stderr.decode() if isinstance(e.stderr, bytes) else (e.stderr or "")
-        # the killed child has been waited for: the children's peak RSS includes it (sizes grow)
-        peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-        return {"timed_out_after_s": timeout, "peak_rss_mib_until_stopped": peak, "log_tail": err.splitlines()[-20:]}
+    with tempfile.TemporaryFile("w+") as fo, tempfile.TemporaryFile("w+") as fe:
+        p = subprocess.Popen([sys.executable, "-c", _WORKER, json.dumps(spec)], stdout=fo, stderr=fe, env=env)
+        timer = threading.Timer(timeout, p.kill)
+        timer.start()
+        _, status, ru = os.wait4(p.pid, 0)
+        timer.cancel()
+        p.returncode = os.waitstatus_to_exitcode(status)
+        fo.seek(0)
+        fe.seek(0)
+        stdout, stderr = fo.read(), fe.read()
+    child = {
+        "process_wall_s": time.perf_counter() - t,
+        "child_cpu_s": ru.ru_utime + ru.ru_stime,
+        "child_peak_rss_mib": ru.ru_maxrss / 1024,
+        "load_at_start": load,
+    }
+    if p.returncode != 0 and child["process_wall_s"] >= timeout:
+        return {
+            "timed_out_after_s": timeout,
+            "peak_rss_mib_until_stopped": ru.ru_maxrss / 1024,
+            "log_tail": stderr.splitlines()[-20:],
+            **child,
+        }
     if p.returncode != 0:
-        return {"failed": p.returncode, "log_tail": p.stderr.splitlines()[-20:]}
-    out = json.loads([ln for ln in p.stdout.splitlines() if ln.startswith("RESULT ")][-1][len("RESULT ") :])
-    out["process_wall_s"] = time.perf_counter() - t
-    out["log"] = p.stderr.splitlines()[-40:]
+        return {"failed": p.returncode, "log_tail": stderr.splitlines()[-20:], **child}
+    out = json.loads([ln for ln in stdout.splitlines() if ln.startswith("RESULT ")][-1][len("RESULT ") :])
+    out.update(child)
+    out["log"] = stderr.splitlines()[-40:]
     return out
 
 
@@ -121,7 +145,16 @@ def summary(runs):
         "median_wall_s": statistics.median(r["wall_s"] for r in ok),
         "median_cpu_s": statistics.median(r["cpu_s"] for r in ok),
         "wall_s": [round(r["wall_s"], 2) for r in ok],
+        "cpu_s": [round(r["cpu_s"], 2) for r in ok],
         "peak_rss_mib": max(r["peak_rss_mib"] for r in ok),
+        "peak_rss_mib_runs": [round(r["peak_rss_mib"], 1) for r in ok],
+        "median_child_cpu_s": statistics.median(r["child_cpu_s"] for r in ok),
+        "median_process_wall_s": statistics.median(r["process_wall_s"] for r in ok),
+        "median_child_peak_rss_mib": statistics.median(r["child_peak_rss_mib"] for r in ok),
+        "child_cpu_s": [round(r["child_cpu_s"], 2) for r in ok],
+        "process_wall_s": [round(r["process_wall_s"], 2) for r in ok],
+        "child_peak_rss_mib": [round(r["child_peak_rss_mib"], 1) for r in ok],
+        "load_at_start": [r["load_at_start"] for r in ok],
         "iterations": first["iterations"],
         "final_change": first["final_change"],
         "max_d": first["max_d"],
@@ -150,36 +183,68 @@ def exponents(cases):
     return out
 
 
-def side_by_side(args):
-    """``--runs`` alternating runs of ``--against`` and ``--src`` at the first size; medians and ratios."""
-    S = int(args.sizes.split(",")[0])
-    metric = exact_metric_settings()
+def commit_of(src) -> str:
+    return subprocess.run(
+        ["git", "-C", str(Path(src).parent), "rev-parse", "HEAD"], capture_output=True, text=True
+    ).stdout.strip()
+
+
+def compare_d(path_a, path_b):
+    """``max |d_a - d_b|`` and whether the two arrays are equal byte for byte."""
+    import numpy as np
+
+    da, db = np.load(path_a), np.load(path_b)
+    if da.shape != db.shape:
+        return {"shapes": [list(da.shape), list(db.shape)]}
+    return {"max_abs_difference": float(np.max(np.abs(da - db))), "bytes_equal": da.tobytes() == db.tobytes()}
+
+
+def side_by_side_case(S, args, metric, tmp):
+    """``--runs`` alternating runs (against, src, against, src, ...) at one size."""
     res = {"against": [], "src": []}
-    load0 = os.getloadavg()
     for r in range(args.runs):
         for key, src in (("against", args.against), ("src", args.src)):
             print(f"[side by side] S={S} {key} run {r + 1}/{args.runs} load {os.getloadavg()[0]:.2f}", flush=True)
-            res[key].append(run_one(S, args.seed, args.threads, metric, src, args.timeout))
+            save = str(Path(tmp) / f"d_{key}_S{S}.npy") if r == 0 else None
+            res[key].append(run_one(S, args.seed, args.threads, metric, src, args.timeout, save))
+            print(f"  cpu {res[key][-1].get('cpu_s')} s wall {res[key][-1].get('wall_s')} s", flush=True)
+    case = {"S": S, "against": summary(res["against"]), "src": summary(res["src"])}
+    a, b = case["against"], case["src"]
+    if "median_wall_s" in a and "median_wall_s" in b:
+        for k in ("wall_s", "cpu_s", "child_cpu_s", "process_wall_s", "child_peak_rss_mib"):
+            case[f"ratio_against_over_src_{k}"] = a[f"median_{k}"] / b[f"median_{k}"]
+        case["wall_ratio_src_over_against"] = b["median_wall_s"] / a["median_wall_s"]
+        case["cpu_ratio_src_over_against"] = b["median_cpu_s"] / a["median_cpu_s"]
+        case["peak_rss_ratio_src_over_against"] = b["peak_rss_mib"] / a["peak_rss_mib"]
+        case["same_d"] = a["d_sha256"] == b["d_sha256"] and a["rho_sha256"] == b["rho_sha256"]
+        case["d_against_vs_src"] = compare_d(Path(tmp) / f"d_against_S{S}.npy", Path(tmp) / f"d_src_S{S}.npy")
+    return case
+
+
+def side_by_side(args):
+    """``--runs`` alternating runs of ``--against`` and ``--src`` at each size; medians, ratios, d compared."""
+    sizes = [int(x) for x in args.sizes.split(",")]
+    metric = exact_metric_settings()
     block = {
         "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
-        "load_before": load0,
-        "load_after": os.getloadavg(),
+        "machine": {"nproc": os.cpu_count(), "cpu": platform.processor() or platform.machine()},
+        "python": sys.executable,
+        "commits": {"against": commit_of(args.against), "src": commit_of(args.src)},
+        "load_before": os.getloadavg(),
         "threads": args.threads,
-        "S": S,
-        "against": summary(res["against"]),
-        "src": summary(res["src"]),
+        "metric": metric,
+        "order": "per size: against, src, against, src, ... (each run a fresh child process)",
+        "cases": {},
     }
-    a, b = block["against"], block["src"]
-    if "median_wall_s" in a and "median_wall_s" in b:
-        block["wall_ratio_src_over_against"] = b["median_wall_s"] / a["median_wall_s"]
-        block["cpu_ratio_src_over_against"] = b["median_cpu_s"] / a["median_cpu_s"]
-        block["peak_rss_ratio_src_over_against"] = b["peak_rss_mib"] / a["peak_rss_mib"]
-        block["same_d"] = a["d_sha256"] == b["d_sha256"] and a["rho_sha256"] == b["rho_sha256"]
     out = Path(args.out)
-    data = json.loads(out.read_text()) if out.exists() else {}
-    data[f"{args.label}_side_by_side"] = block
-    out.write_text(json.dumps(data, indent=1, default=float) + "\n")
-    print({k: v for k, v in block.items() if "ratio" in k or k == "same_d"})
+    with tempfile.TemporaryDirectory() as tmp:
+        for S in sizes:
+            block["cases"][f"S{S}"] = case = side_by_side_case(S, args, metric, tmp)
+            block["load_after"] = os.getloadavg()
+            data = json.loads(out.read_text()) if out.exists() else {}
+            data[f"{args.label}_side_by_side"] = block  # written after every size: nothing measured is lost
+            out.write_text(json.dumps(data, indent=1, default=float) + "\n")
+            print({k: v for k, v in case.items() if "ratio" in k or k in ("same_d", "d_against_vs_src")}, flush=True)
 
 
 def main(argv=None):
@@ -196,7 +261,7 @@ def main(argv=None):
     ap.add_argument(
         "--against",
         default=None,
-        help="another package source directory: runs of it and of --src alternate at the first size "
+        help="another package source directory: runs of it and of --src alternate at each size "
         "(side by side under the same load), stored under '<label>_side_by_side'",
     )
     args = ap.parse_args(argv)

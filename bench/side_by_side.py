@@ -3,6 +3,13 @@
     python bench/side_by_side.py --baseline a4fa0a3                       # default config, both variants
     python bench/side_by_side.py --baseline a4fa0a3 --configfile config.n8.yaml --key n8
     python bench/side_by_side.py --baseline a4fa0a3 --variants paper,exact,ablate_ground_cost,... --key seven
+    python bench/side_by_side.py --baseline 6eeddac --new main --repo /work/main --concurrent --cores 1 --keep --key k
+
+With ``--concurrent`` the two runs of a repeat are started at the same time (each with ``--cores``, so
+with ``--cores 1`` on 2 cores they share the machine equally) and each one's CPU time is its own process
+tree's (``os.wait4``); the summary then also holds the jobs' CPU seconds (``cpu_time`` of the benchmark
+files) summed per stage, the stage being the benchmark file's path below ``benchmarks/<variant>/<domain>/``
+without the file name of a fixed-beta or adaptive job (``rd/fixed``, ``plan/base``, ``metric``, ...).
 
 Each repeat clones the repository twice (``git clone``, then ``git checkout`` of the baseline and of the new
 commit, HEAD by default), so that neither run profits from a warm cache (numba's compiled kernels live in the
@@ -41,8 +48,8 @@ def git(*args, cwd=ROOT) -> str:
     return subprocess.run(["git", *args], cwd=cwd, check=True, capture_output=True, text=True).stdout.strip()
 
 
-def clone_at(commit: str, dest: Path) -> Path:
-    subprocess.run(["git", "clone", "--quiet", "--no-local", str(ROOT), str(dest)], check=True)
+def clone_at(commit: str, dest: Path, repo: Path = ROOT) -> Path:
+    subprocess.run(["git", "clone", "--quiet", "--no-local", str(repo), str(dest)], check=True)
     git("checkout", "--quiet", commit, cwd=dest)
     return dest
 
@@ -57,14 +64,76 @@ def job_stats(work: Path) -> tuple[int, float]:
     return n, total
 
 
-def run_once(work: Path, args) -> dict:
-    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONPATH=str(work / "src"))
-    env.pop("SNAKEMAKE_PROFILE", None)
+def stage_of(rel: Path) -> str:
+    """The stage of a benchmark file ``benchmarks/<rel>``: ``<variant>/<domain>/<stage...>/<job>.tsv`` -> stage."""
+    parts = list(rel.with_suffix("").parts)
+    if len(parts) <= 1:
+        return parts[0]
+    rest = parts[2:] if len(parts) > 2 else parts[1:]
+    if len(rest) > 1 and rest[-2] in ("fixed", "adaptive"):
+        rest = rest[:-1]
+    return "/".join(rest)
+
+
+def stage_cpu(work: Path) -> dict:
+    """Jobs and their summed ``cpu_time`` and ``s`` (benchmark files) per stage, and in total."""
+    out: dict[str, dict] = {}
+    for f in sorted((work / "benchmarks").rglob("*.tsv")):
+        rows = list(csv.DictReader(open(f), delimiter="\t"))
+        if not rows:
+            continue
+        st = out.setdefault(stage_of(f.relative_to(work / "benchmarks")), {"jobs": 0, "cpu_s": 0.0, "s": 0.0})
+        st["jobs"] += 1
+        st["cpu_s"] += float(rows[0]["cpu_time"])
+        st["s"] += float(rows[0]["s"])
+    out["total"] = {k: sum(v[k] for v in list(out.values())) for k in ("jobs", "cpu_s", "s")}
+    return {k: {kk: round(vv, 2) for kk, vv in v.items()} for k, v in out.items()}
+
+
+def snakemake_cmd(args) -> list[str]:
     cmd = ["snakemake", "--cores", str(args.cores)]
     if args.variants:
         cmd += ["--config", f"variants=[{args.variants}]"]
     if args.configfile:
         cmd += ["--configfile", "config.yaml", *args.configfile]
+    return cmd
+
+
+def run_concurrent(works: dict[str, Path], args) -> dict:
+    """Start one ``snakemake`` per clone at the same time; wall, own CPU (``os.wait4``), peak RSS, stages."""
+    procs, t0, res = {}, time.perf_counter(), {}
+    for which, work in works.items():
+        env = dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONPATH=str(work / "src"))
+        env.pop("SNAKEMAKE_PROFILE", None)
+        log = open(work / "snakemake.out", "w")
+        procs[which] = (subprocess.Popen(snakemake_cmd(args), cwd=work, env=env, stdout=log, stderr=log), log)
+    load = [os.getloadavg()]
+    pending = {p.pid: which for which, (p, _) in procs.items()}
+    while pending:
+        pid, status, ru = os.wait4(-1, 0)
+        if pid not in pending:
+            continue
+        which = pending.pop(pid)
+        procs[which][1].close()
+        load.append(os.getloadavg())
+        res[which] = {
+            "returncode": os.waitstatus_to_exitcode(status),
+            "wall_s": round(time.perf_counter() - t0, 1),
+            "cpu_s": round(ru.ru_utime + ru.ru_stime, 1),
+            "peak_rss_mib_any_process": round(ru.ru_maxrss / 1024, 1),
+            "stages": stage_cpu(works[which]),
+        }
+    for which, r in res.items():
+        if r["returncode"] != 0:
+            raise SystemExit(f"snakemake failed in {works[which]} (see its snakemake.out)")
+        r["load_at_start_and_each_end"] = [list(x) for x in load]
+    return res
+
+
+def run_once(work: Path, args) -> dict:
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONPATH=str(work / "src"))
+    env.pop("SNAKEMAKE_PROFILE", None)
+    cmd = snakemake_cmd(args)
     t0, ru0 = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
     proc = subprocess.run(cmd, cwd=work, env=env, capture_output=True, text=True)
     wall = time.perf_counter() - t0
@@ -95,7 +164,11 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--key", default="default", help="name of this measurement in the results file")
     ap.add_argument("--keep", action="store_true", help="keep the clones (printed) instead of deleting them")
+    ap.add_argument("--repo", type=Path, default=ROOT, help="repository to clone (default this one)")
+    ap.add_argument("--concurrent", action="store_true", help="run the two commits at the same time")
     args = ap.parse_args()
+    if args.concurrent:
+        return main_concurrent(args)
     commits = {"baseline": git("rev-parse", args.baseline), "new": git("rev-parse", args.new)}
     runs = {"baseline": [], "new": []}
     for rep in range(args.repeats):
@@ -131,6 +204,62 @@ def main() -> None:
     data[args.key] = summary
     OUT.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
     print(json.dumps({k: summary[k] for k in ("median", "ratio_new_over_baseline")}, indent=1))
+
+
+def main_concurrent(args) -> None:
+    """``--repeats`` repeats of both commits at the same time, each in a fresh clone of ``--repo``."""
+    commits = {w: git("rev-parse", c, cwd=args.repo) for w, c in (("baseline", args.baseline), ("new", args.new))}
+    runs = {"baseline": [], "new": []}
+    for rep in range(args.repeats):
+        tmp = Path(tempfile.mkdtemp(prefix="rdabs-concurrent-"))
+        works = {w: clone_at(commits[w], tmp / w, args.repo) for w in commits}
+        for w in works:  # the jobs import the clone's package: its code is the commit's
+            print(f"{w} {commits[w][:8]} -> {works[w]}", flush=True)
+        try:
+            res = run_concurrent(works, args)
+        finally:
+            if args.keep:
+                print(f"kept {tmp}")
+            else:
+                shutil.rmtree(tmp, ignore_errors=True)
+        for w in runs:
+            runs[w].append(res[w])
+            print(f"repeat {rep} {w}: wall {res[w]['wall_s']} cpu {res[w]['cpu_s']}", flush=True)
+    stages = sorted(set().union(*(r["stages"] for rs in runs.values() for r in rs)))
+    med = {
+        w: {
+            "wall_s": statistics.median(r["wall_s"] for r in runs[w]),
+            "cpu_s": statistics.median(r["cpu_s"] for r in runs[w]),
+            "stage_cpu_s": {
+                st: statistics.median(r["stages"].get(st, {}).get("cpu_s", 0.0) for r in runs[w]) for st in stages
+            },
+        }
+        for w in runs
+    }
+    ratio = {
+        "wall_s": round(med["baseline"]["wall_s"] / med["new"]["wall_s"], 3),
+        "cpu_s": round(med["baseline"]["cpu_s"] / med["new"]["cpu_s"], 3),
+        "stage_cpu_s": {
+            st: round(med["baseline"]["stage_cpu_s"][st] / med["new"]["stage_cpu_s"][st], 3)
+            for st in stages
+            if med["new"]["stage_cpu_s"][st] and med["baseline"]["stage_cpu_s"][st]
+        },
+    }
+    summary = {
+        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+        "machine": f"{platform.machine()}, {os.cpu_count()} cpus, {platform.processor() or platform.node()}",
+        "commits": commits,
+        "command": {"configfile": args.configfile, "variants": args.variants or "config", "cores": args.cores},
+        "mode": "concurrent: both commits started at the same time",
+        "repeats": args.repeats,
+        "runs": runs,
+        "median": med,
+        "ratio_baseline_over_new": ratio,
+    }
+    data = json.loads(OUT.read_text()) if OUT.exists() else {}
+    data[args.key] = summary
+    OUT.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    print(json.dumps({k: summary[k] for k in ("median", "ratio_baseline_over_new")}, indent=1))
 
 
 if __name__ == "__main__":
