@@ -228,7 +228,7 @@ def side_by_side(args):
     block = {
         "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
         "machine": {"nproc": os.cpu_count(), "cpu": platform.processor() or platform.machine()},
-        "python": sys.executable,
+        "python": f"{platform.python_version()}, the interpreter running this script, for both",
         "commits": {"against": commit_of(args.against), "src": commit_of(args.src)},
         "load_before": os.getloadavg(),
         "threads": args.threads,

@@ -3,7 +3,7 @@
     python bench/side_by_side.py --baseline a4fa0a3                       # default config, both variants
     python bench/side_by_side.py --baseline a4fa0a3 --configfile config.n8.yaml --key n8
     python bench/side_by_side.py --baseline a4fa0a3 --variants paper,exact,ablate_ground_cost,... --key seven
-    python bench/side_by_side.py --baseline 6eeddac --new main --repo /work/main --concurrent --cores 1 --keep --key k
+    python bench/side_by_side.py --baseline 6eeddac --new main --repo <repository> --concurrent --cores 1 --keep --key k
 
 With ``--concurrent`` the two runs of a repeat are started at the same time (each with ``--cores``, so
 with ``--cores 1`` on 2 cores they share the machine equally) and each one's CPU time is its own process
