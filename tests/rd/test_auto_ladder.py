@@ -150,3 +150,42 @@ def test_ladder_stage_writes_the_rule_s_ladders(tmp_path):
     assert read_artifact(out, "ladder").attrs["beta_max"] == beta_max == 95.0
     with pytest.raises(ValueError, match="unknown ladder rule 'automatic'"):
         ladder.expand("automatic", 1.0, 3)
+
+
+def lifted(seed, n_q, max_size):
+    """A quotient metric ``(n_q, n_q)``, class sizes ``w`` and the ``(n, n)`` lift ``d[x, z] =
+    d_q[c(x), c(z)]`` with the pairs of the classes shuffled."""
+    rng = np.random.default_rng(seed)
+    d_q = random_metric(n_q, seed)
+    w = rng.integers(1, max_size + 1, size=n_q)
+    cc = rng.permutation(np.repeat(np.arange(n_q), w))
+    return d_q, w, d_q[np.ix_(cc, cc)]
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(1, 12), st.integers(1, 5), st.integers(0, 10**6), st.floats(0, 40), st.integers(1, 7))
+def test_weighted_soft_distortion_is_the_soft_distortion_of_the_lift(n_q, max_size, seed, beta, chunk):
+    d_q, w, d = lifted(seed, n_q, max_size)
+    want = soft_distortion(d, beta)
+    assert soft_distortion(d_q, beta, weights=w, chunk=chunk) == pytest.approx(want, rel=1e-12, abs=1e-300)
+    assert soft_distortion(d_q, beta, weights=np.ones(n_q)) == pytest.approx(soft_distortion(d_q, beta), rel=1e-12)
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(2, 10), st.integers(2, 5), st.integers(0, 10**6), st.sampled_from([0.003, 0.01, 0.05]))
+def test_auto_beta_max_on_a_quotient_is_the_rule_on_its_lift(n_q, max_size, seed, f):
+    d_q, w, d = lifted(seed, n_q, max_size)
+    beta_max, info = auto_beta_max(d, f)
+    beta_max_q, info_q = auto_beta_max(d_q, f, weights=w)
+    assert beta_max_q == beta_max
+    assert info_q["beta_star"] == pytest.approx(info["beta_star"], rel=1e-6)
+    assert info_q["mean_d"] == pytest.approx(d.mean(), rel=1e-12)
+    assert info_q["max_d"] == info["max_d"]
+
+
+def test_weights_are_checked():
+    d = random_metric(4, 0)
+    with pytest.raises(ValueError, match="one entry per row"):
+        soft_distortion(d, 1.0, weights=np.ones(3))
+    with pytest.raises(ValueError, match="class sizes >= 1"):
+        auto_beta_max(d, weights=[1.0, 0.0, 2.0, 1.0])

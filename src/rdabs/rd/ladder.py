@@ -53,7 +53,7 @@ def dense_ladder(beta_min: float, beta_max: float, step: float) -> list[float]:
     return sorted(set(out))
 
 
-def soft_distortion(d, beta: float, *, chunk: int = 1024) -> float:
+def soft_distortion(d, beta: float, *, chunk: int = 1024, weights=None) -> float:
     """The mu-average distortion of the soft assignment with every pair as a code under a uniform
     marginal (docs/method.md#auto-ladder):
 
@@ -63,12 +63,21 @@ def soft_distortion(d, beta: float, *, chunk: int = 1024) -> float:
     uniform marginal over all pairs. ``D_soft(0)`` is the mean of ``d``; ``D_soft`` decreases in
     ``beta`` (its derivative is minus the mean conditional variance of ``d``) and tends to 0.
     ``d`` is ``(n, n)``, non-negative with zero diagonal; rows are processed ``chunk`` at a time.
+
+    ``weights``: the same quantity for the lift of a metric on a bisimulation quotient
+    (docs/method.md#auto-ladder-quotient): ``d`` is then the quotient's ``(n_q, n_q)`` and
+    ``weights`` ``(n_q,)`` the number of original pairs of each class (all >= 1), and
+    ``D_soft(beta) = (1/n) sum_i w_i sum_j w_j e_ij d_ij / sum_j w_j e_ij`` with
+    ``e_ij = exp(-beta d_ij)`` and ``n = sum_i w_i``, equal in exact arithmetic to the formula on
+    the ``(n, n)`` lift, which is never formed.
     """
     import numpy as np
 
     d = _distance_matrix("soft_distortion: d", d)
     beta = checks.real("soft_distortion: beta", beta, minimum=0.0)
     chunk = checks.count("soft_distortion: chunk", chunk)
+    if weights is not None:
+        return _weighted_soft_distortion(d, beta, chunk, _class_weights("soft_distortion: weights", weights, d))
     n = d.shape[0]
     total = 0.0
     for i in range(0, n, chunk):
@@ -77,6 +86,31 @@ def soft_distortion(d, beta: float, *, chunk: int = 1024) -> float:
         w = np.exp(-beta * (x - shift))
         total += float(((w * x).sum(axis=1) / w.sum(axis=1)).sum())
     return total / n
+
+
+def _weighted_soft_distortion(d, beta: float, chunk: int, w) -> float:
+    """:func:`soft_distortion` of the lift of the quotient metric ``d`` with class sizes ``w``."""
+    import numpy as np
+
+    total = 0.0
+    for i in range(0, d.shape[0], chunk):
+        x = d[i : i + chunk]
+        shift = x.min(axis=1, keepdims=True)
+        e = w * np.exp(-beta * (x - shift))
+        total += float((w[i : i + chunk] * ((e * x).sum(axis=1) / e.sum(axis=1))).sum())
+    return total / float(w.sum())
+
+
+def _class_weights(name: str, weights, d):
+    """``weights`` as a float64 ``(n_q,)`` array of class sizes (finite, >= 1) matching ``d``."""
+    import numpy as np
+
+    w = checks.array(name, weights, ndim=1, allow_empty=False)
+    if w.shape[0] != d.shape[0]:
+        raise ValueError(f"{name} must have one entry per row of d ({d.shape[0]}), got shape {w.shape}")
+    if not np.all(w >= 1.0):
+        raise ValueError(f"{name} must be class sizes >= 1, got minimum {w.min()!r}")
+    return w
 
 
 def _distance_matrix(name: str, d):
@@ -102,7 +136,7 @@ def _ceil_two_digits(x: float) -> float:
     return float(f"{m}e{e}")
 
 
-def auto_beta_max(d, distortion_fraction: float = 0.01) -> tuple[float, dict]:
+def auto_beta_max(d, distortion_fraction: float = 0.01, *, weights=None) -> tuple[float, dict]:
     """beta_max of the auto ladder rule (docs/method.md#auto-ladder) and what it was derived from.
 
     ``beta* = min {beta : D_soft(beta) <= f D_soft(0)}`` (``f = distortion_fraction``; unique
@@ -111,6 +145,8 @@ def auto_beta_max(d, distortion_fraction: float = 0.01) -> tuple[float, dict]:
     of the final bracket rounded up to two significant digits (:func:`_ceil_two_digits`). It scales
     as ``1 / scale`` of ``d`` (up to that rounding). Returns ``(beta_max, info)``; ``beta_max = 0``
     when ``d`` is identically 0 (every pair at distance 0: one code suffices at any beta).
+    ``weights``: ``d`` is a bisimulation quotient's metric and ``weights`` its class sizes
+    (:func:`soft_distortion`; docs/method.md#auto-ladder-quotient): the rule on the lift, without it.
     """
     distortion_fraction = checks.real(
         "auto_beta_max: distortion_fraction",
@@ -121,23 +157,29 @@ def auto_beta_max(d, distortion_fraction: float = 0.01) -> tuple[float, dict]:
         exclusive_maximum=True,
     )
     d = _distance_matrix("auto_beta_max: d", d)
-    d0 = soft_distortion(d, 0.0)
+    if weights is not None:
+        weights = _class_weights("auto_beta_max: weights", weights, d)
+
+    def soft(beta):
+        return soft_distortion(d, beta, weights=weights)
+
+    d0 = soft(0.0)
     info = {"mean_d": d0, "max_d": float(d.max()), "distortion_fraction": float(distortion_fraction)}
     if d0 <= 0.0:
         return 0.0, {**info, "beta_star": 0.0, "soft_distortion_at_beta_max": 0.0}
     target = distortion_fraction * d0
     hi = 1.0 / d0
-    while soft_distortion(d, hi) > target:
+    while soft(hi) > target:
         hi *= 2.0
     lo = hi / 2.0 if hi > 1.0 / d0 else 0.0
     while hi - lo > AUTO_BISECTION_RTOL * hi:
         mid = 0.5 * (lo + hi)
-        if soft_distortion(d, mid) > target:
+        if soft(mid) > target:
             lo = mid
         else:
             hi = mid
     beta_max = _ceil_two_digits(hi)
-    return beta_max, {**info, "beta_star": hi, "soft_distortion_at_beta_max": soft_distortion(d, beta_max)}
+    return beta_max, {**info, "beta_star": hi, "soft_distortion_at_beta_max": soft(beta_max)}
 
 
 def auto_ladder(beta_max: float, points: int) -> list[float]:
