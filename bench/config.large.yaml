@@ -11,13 +11,11 @@
 # holds, 0 elsewhere (the discounted time the sender's identity has been exposed).
 #
 # crowds: explicit ladders of a few betas and a small planning budget; crowds_auto: the same model with
-# `auto` ladders (the ladder checkpoint of docs/pipeline.md#auto-ladders). The pre-run bound of the
-# size guard counts n = 111,294 choices (a 99 GB n x n pair metric before the quotient is known),
-# hence the raised limit: each job still checks its own estimate (the metric and rd jobs on the
-# quotient's sizes, docs/usage.md#size-guard).
+# `auto` ladders (the ladder checkpoint of docs/pipeline.md#auto-ladders). The default memory limit
+# (16000 MB per job) holds: the stages after the quotient size themselves on its sizes
+# (docs/pipeline.md#size-guard-quotient).
 variants: [exact]
 domains: [crowds, crowds_auto]
-limits: {max_job_memory_mb: 10000000}
 defaults:
   domains:
     crowds:

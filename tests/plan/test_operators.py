@@ -31,13 +31,23 @@ from rdabs.plan import (
 # ------------------------------------------------------------------ value iteration / evaluation
 
 
+@pytest.mark.parametrize("sparse", [False, True])
 @pytest.mark.parametrize("case", ["random_a", "random_b", "sysadmin3"])
-def test_value_iteration_reaches_optimal_linear_system(case):
+def test_value_iteration_reaches_optimal_linear_system(case, sparse, monkeypatch):
+    """Both product paths: the dense (n, S) block (the default domains) and, above
+    DENSE_VALUE_ITERATION_MAX_ENTRIES (forced here by a limit of 0), the CSR matrix."""
     if case == "sysadmin3":
         P, R, gamma = sysadmin3()
     else:
         P, R, gamma = random_mdp(7, 3, seed={"random_a": 1, "random_b": 2}[case], gamma=0.95)
-    V, Q = value_iteration(*flat(P, R), gamma, row_groups=rg(P))
+    args = flat(P, R)
+    if sparse:
+        from rdabs.plan import operators
+
+        monkeypatch.setattr(operators, "DENSE_VALUE_ITERATION_MAX_ENTRIES", 0)
+        monkeypatch.setattr(operators.cv, "dense_transitions", lambda P: pytest.fail("formed the dense (n, S) block"))
+    V, Q = value_iteration(*args, gamma, row_groups=rg(P))
+    monkeypatch.undo()
     S, A, _ = P.shape
     pi = greedy_policy(Q, rg(P)) - rg(P)[:-1]  # the chosen choice's action (full layout)
     # direct solve of the optimal policy's linear system (independent of the iteration)

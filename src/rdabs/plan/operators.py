@@ -25,7 +25,9 @@ Greedy policies take, in every state, its lowest choice (in label order) among t
 docs/method.md#greedy-ties); a policy is the ``(S,)`` array of the chosen choice indices.
 
 The products with ``P`` of the value iteration are dense (``P``'s dense ``(n, S)`` block, whose BLAS
-products define the optimal references of the published numbers); the other operators here use
+products define the optimal references of the published numbers) up to
+:data:`DENSE_VALUE_ITERATION_MAX_ENTRIES` entries of that block (every default domain), and sparse
+(CSR) above, so that a model of 10^5 states holds no ``(n, S)`` array; the other operators here use
 the sparse matrix.
 """
 
@@ -114,12 +116,18 @@ def concrete_update(P, R, gamma, Q, *, row_groups):
     return R + gamma * (P @ cv.state_max(Q, rg))
 
 
+DENSE_VALUE_ITERATION_MAX_ENTRIES = 2**24
+"""Largest ``n * S`` for which value iteration multiplies by the dense ``(n, S)`` block of ``P``
+(128 MiB; the published numbers' products); above, by the CSR matrix (the same sums up to rounding)."""
+
+
 def value_iteration(P, R, gamma, tol=1e-12, max_iter=20000, *, row_groups, log=None):
     """Optimal references by value iteration from ``V_0 = 0`` (docs/method.md#operators).
 
     ``V_{k+1} = T V_k``; stops at the first ``k`` with ``||V_{k+1} - V_k||_inf < tol`` (strict) and
     returns that last iterate ``V* = V_{k+1}`` and ``Q* = r + gamma P V*`` (``(n,)``, one value per
-    choice). The products use the dense ``(n, S)`` block of ``P`` (module docstring). Warns if
+    choice). The products use the dense ``(n, S)`` block of ``P`` up to
+    :data:`DENSE_VALUE_ITERATION_MAX_ENTRIES` entries, the sparse matrix above (module docstring). Warns if
     ``max_iter`` sweeps do not reach the tolerance (the last iterate is returned).
 
     Returns ``(V_star (S,), Q_star (n,))``.
@@ -128,7 +136,7 @@ def value_iteration(P, R, gamma, tol=1e-12, max_iter=20000, *, row_groups, log=N
     tol = checks.real("tol", tol, minimum=0.0, exclusive_minimum=True)
     max_iter = checks.count("max_iter", max_iter)
     S = rg.size - 1
-    P2 = cv.dense_transitions(P)
+    P2 = cv.dense_transitions(P) if P.shape[0] * S <= DENSE_VALUE_ITERATION_MAX_ENTRIES else P
     V = np.zeros(S)
     t0 = time.perf_counter()
     converged = False
