@@ -190,10 +190,11 @@ print("above finished", flush=True)
 
 
 def test_stormpy_counts_are_checked_before_the_dense_arrays(tmp_path, monkeypatch):
-    """2001 states explore cheaply, but the pipeline's arrays of n = 4001 choices exceed a 1000 MB
-    limit: refused after stormpy's exploration, from its counts, before any dense array is made."""
+    """400,001 states explore cheaply, but the mdp stage's arrays of n = 800,001 choices exceed a 1000 MB
+    limit (about 1.26 GB: the stages that hold the model, rdabs.sizing.MODEL_STAGES): refused after
+    stormpy's exploration, from its counts, before any dense array is made."""
     model = tmp_path / "counter.nm"
-    model.write_text(PRISM_COUNTER.format(n=2000))
+    model.write_text(PRISM_COUNTER.format(n=400000))
     monkeypatch.setenv(sizing.LIMIT_ENV, "1000")
     import numpy as np
 
@@ -202,12 +203,11 @@ def test_stormpy_counts_are_checked_before_the_dense_arrays(tmp_path, monkeypatc
     monkeypatch.setattr(np, "zeros", lambda shape, *a, **k: shapes.append(shape) or real_zeros(shape, *a, **k))
     with pytest.raises(
         ValueError,
-        match=r"domain 'counter' is too large: \|S\| = 2001, n = 4001 choices \(state-action pairs\), 6001 transitions",
+        match=r"domain 'counter' is too large: \|S\| = 400001, n = 800001 choices \(state-action pairs\), "
+        r"1200001 transitions; its mdp stage needs an estimated 1\.3 GB",
     ):
         from_prism.build({"path": str(model)}, name="counter", gamma=0.95)
-    assert not [s for s in shapes if np.size(s) >= 2 and np.prod(s) >= 2001 * 2001]  # no dense block
-    monkeypatch.setenv(sizing.LIMIT_ENV, "16000")
-    assert from_prism.build({"path": str(model)}, name="counter", gamma=0.95).n_states == 2001
+    assert not [s for s in shapes if np.size(s) >= 2 and np.prod(s) >= 400001]  # no dense block
 
 
 @pytest.mark.parametrize("suffix, source", [(".nm", "prism"), (".npz", "file")])

@@ -446,7 +446,8 @@ def build(spec: dict, *, name: str, gamma: float | None, guard=None):
     counts = int(model.nr_states), int(model.nr_choices), int(model.nr_transitions)
     if guard is not None:
         guard(*counts)
-    elif too_large := sizing.problem(name, *counts, limit):  # stormpy's counts, before conversion
+    # stormpy's counts, before conversion; the stages that hold the model (the later ones check themselves)
+    elif too_large := sizing.problem(name, *counts, limit, stages=sizing.MODEL_STAGES):
         raise fail(name, too_large, file=file)
 
     labels, label_meta = _valuation_labels(model, grid_variables(prog))

@@ -156,10 +156,11 @@ def size_of(counts: dict, spec: dict):
 
 def guard_counts(name: str, size, guard, file) -> None:
     """The size guard on a file's counts before it is read: ``guard(S, n, m)`` (the ``mdp`` job's),
-    else :func:`rdabs.sizing.problem` against the configured limit."""
+    else :func:`rdabs.sizing.problem` for the stages that hold the model (:data:`rdabs.sizing.MODEL_STAGES`;
+    the later ones are checked where they run, on the quotient's sizes) against the configured limit."""
     from rdabs import sizing
 
     if guard is not None:
         guard(*size)
-    elif too_large := sizing.problem(name, *size, sizing.limit_mb()):
+    elif too_large := sizing.problem(name, *size, sizing.limit_mb(), stages=sizing.MODEL_STAGES):
         raise fail(name, too_large, file=file)
