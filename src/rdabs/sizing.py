@@ -311,7 +311,7 @@ def estimate_bytes(
     enter the plan stage only, as ``ENCODER_COPIES 8 n codes`` bytes (:data:`ENCODER_COPIES`), with
     ``codes = max(rungs, 1) n`` when ``codes`` is None (before the fits exist). ``counts``: the counts of :data:`COUNT_BYTES` that size the job (trace rows, recorded
     iterations); each enters the stage it sizes. ``metric_size``: ``(S_q, n_q)`` of a metric stored on a
-    bisimulation quotient that the job reads as :class:`rdabs.quotient.lifted.LiftedMatrix` (plan,
+    bisimulation quotient that the job reads as :class:`rdabs.lifted.LiftedMatrix` (plan,
     baselines; docs/method.md#class-level-readers): its ``n x n`` arrays are then ``n_q x n_q`` and its
     two state matrices ``S_q x S_q``, with the class maps; the rest is sized on the model."""
     if stage not in N2_ARRAYS:
@@ -541,8 +541,9 @@ def problem(
         return None
     S, n, m = _size(n_states, n_choices, n_transitions)
     d_mb = 8 * n * n / MB
+    metric_text = f"the n x n pair metric d alone is {_fmt(d_mb)}"
     if metric_size is not None:
-        d_mb = 8 * int(metric_size[1]) ** 2 / MB
+        metric_text = f"with the pair metric read at quotient level, n_q = {int(metric_size[1])}"
     ot = (
         f", {_transport_text(as_transport(ot_laws, S, m))} for exact transport" if ot_laws and stage == "metric" else ""
     )
@@ -554,8 +555,7 @@ def problem(
             ot += f", {v:,} {names[k]} ({_fmt(COUNT_BYTES[k][1] * v / MB)})"
     return (
         f"domain {domain!r} is too large{where}: |S| = {S}, n = {n} choices (state-action pairs), {trans}{ot}; "
-        f"its {stage} stage needs an estimated {_fmt(mb)} (the {'n_q x n_q' if metric_size else 'n x n'} pair metric "
-        f"d alone is {_fmt(d_mb)}), "
+        f"its {stage} stage needs an estimated {_fmt(mb)} ({metric_text}), "
         f"above limits.max_job_memory_mb = {limit_mb:g} MB (raise the limit or choose a smaller domain)"
     )
 
@@ -576,8 +576,9 @@ def quotient_first_problem(
     ``kw``: :func:`problem`'s ``ot_laws``, ``rungs``, ``codes``, ``counts``."""
     S, n, m = size
     model = MODEL_STAGES + (("ladder",) if auto_ladder else ())
+    least = f"{where} even with a quotient of one class"
     return problem(domain, S, n, m, limit_mb, stages=model, where=where, **kw) or problem(
-        domain, S, n, m, limit_mb, stages=("plan", "baselines"), where=where, metric_size=(1, 1), **kw
+        domain, S, n, m, limit_mb, stages=("plan", "baselines"), where=least, metric_size=(1, 1), **kw
     )
 
 

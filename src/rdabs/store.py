@@ -608,11 +608,11 @@ def lift_metric(art: Artifact, *, lazy: bool = False) -> Artifact:
     d_q[choice_class[x], choice_class[y]]`` ``(n, n)`` and every state matrix ``M[s, u] =
     M_q[state_class[s], state_class[u]]`` ``(S, S)`` (docs/method.md#quotient-lifting); ``art``
     itself when it is not on a quotient. The quotient-level maps are dropped from the result.
-    ``lazy``: each lifted matrix is a :class:`rdabs.quotient.lifted.LiftedMatrix` (the quotient
+    ``lazy``: each lifted matrix is a :class:`rdabs.lifted.LiftedMatrix` (the quotient
     matrix and its map, read as the lift without forming it; docs/method.md#class-level-readers)."""
     if not art.attrs.get("on_quotient", False):
         return art
-    from rdabs.quotient.lifted import LiftedMatrix
+    from rdabs.lifted import LiftedMatrix
 
     cc, sc = art["choice_class"], art["state_class"]
     out = {k: v for k, v in art.datasets.items() if k not in ("choice_class", "state_class")}
@@ -627,7 +627,7 @@ def read_metric(path, *, check_content: bool = True, lazy: bool = False) -> Arti
     (:func:`lift_metric`): ``d`` ``(n, n)``, ``rho``, ``rho_ground``, ``state_hausdorff`` ``(S, S)``,
     ``changes`` and the attributes as stored. Every consumer of the metric reads it this way;
     ``lazy=True`` (planning, the baselines) gives the lifted matrices as
-    :class:`rdabs.quotient.lifted.LiftedMatrix` (arrays when the metric is not on a quotient)."""
+    :class:`rdabs.lifted.LiftedMatrix` (arrays when the metric is not on a quotient)."""
     return lift_metric(read_metric_quotient(path, check_content=check_content), lazy=lazy)
 
 

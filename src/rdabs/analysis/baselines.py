@@ -43,7 +43,7 @@ from scipy.sparse.csgraph import connected_components
 
 from rdabs import checks
 from rdabs import conventions as cv
-from rdabs.quotient.lifted import LiftedMatrix
+from rdabs.lifted import LiftedMatrix
 
 __all__ = [
     "canonical_labels",
@@ -412,7 +412,7 @@ def homomorphism_components(D, rel_tol: float = 1e-8) -> tuple[np.ndarray, int]:
     Parameters
     ----------
     D : (n, n) float64 pair metric ``d(x, y)`` on the choices, or a
-        :class:`rdabs.quotient.lifted.LiftedMatrix` (a metric stored on a bisimulation quotient): then
+        :class:`rdabs.lifted.LiftedMatrix` (a metric stored on a bisimulation quotient): then
         the components are found on the quotient's classes and lifted, the same labels
         (:func:`lifted_components`).
     rel_tol : relative tolerance (paper: 1e-8).

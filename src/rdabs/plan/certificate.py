@@ -62,9 +62,9 @@ import scipy.sparse as sp
 
 from rdabs import checks
 from rdabs import conventions as cv
+from rdabs.lifted import LiftedMatrix
 from rdabs.plan.operators import check_mdp_arrays
 from rdabs.plan.soft_mdp import flat_state_projection
-from rdabs.quotient.lifted import LiftedMatrix
 
 __all__ = [
     "CertificateInputs",
@@ -143,7 +143,7 @@ class CertificateInputs:
       eq. (10)) and the pair-level abstraction term are evaluated on it.
     * ``tol``: relative tolerance of the hypothesis tests and of ``bound_holds`` (module docstring).
 
-    Each matrix is an array or a :class:`rdabs.quotient.lifted.LiftedMatrix` (a metric stored on a
+    Each matrix is an array or a :class:`rdabs.lifted.LiftedMatrix` (a metric stored on a
     bisimulation quotient, never formed at ``(n, n)``); every number of the certificate is then the
     one the formed lift gives, bit for bit (docs/method.md#class-level-readers).
     """
@@ -241,7 +241,7 @@ def hausdorff_abstraction_error(kappa_S, rep_states, D_H) -> float:
 
     ``kappa_S`` ``(S, m)`` (rows sum to 1 within :data:`rdabs.checks.ROW_SUM_ATOL`), ``rep_states``
     ``(m,)`` state indices, ``D_H`` ``(S, S)`` finite and non-negative (an array or a
-    :class:`rdabs.quotient.lifted.LiftedMatrix`).
+    :class:`rdabs.lifted.LiftedMatrix`).
     """
     if isinstance(D_H, LiftedMatrix):
         D_H = _checked_matrix("D_H", D_H, D_H.shape)
@@ -269,7 +269,7 @@ def pair_abstraction_error(nu_U, reps, d) -> float:
     (docs/method.md#pair-certificate): the worst-case expected round-trip distortion of the pair
     kernel (paper eq. (8), (9)). ``nu_U`` ``(n, U)`` dense or CSR (rows sum to 1), ``reps`` ``(U,)``
     choice indices, ``d`` ``(n, n)`` finite and non-negative (an array or a
-    :class:`rdabs.quotient.lifted.LiftedMatrix`)."""
+    :class:`rdabs.lifted.LiftedMatrix`)."""
     if isinstance(d, LiftedMatrix):
         d = _checked_matrix("d", d, d.shape)
     else:
@@ -309,7 +309,7 @@ def lipschitz_excess(W, rho) -> float:
     """``max_{s,s'} ( |W(s) - W(s')| - rho(s, s') )``; ``W`` is 1-Lipschitz w.r.t. ``rho`` iff this is <= 0.
 
     ``W`` ``(S,)`` finite (S >= 1), ``rho`` ``(S, S)`` finite and non-negative (an array or a
-    :class:`rdabs.quotient.lifted.LiftedMatrix`: then by class pairs, the same number)."""
+    :class:`rdabs.lifted.LiftedMatrix`: then by class pairs, the same number)."""
     W = checks.array("W", W, ndim=1, allow_empty=False)
     if isinstance(rho, LiftedMatrix):
         rho = _checked_matrix("rho", rho, (W.size, W.size))
@@ -422,7 +422,7 @@ def bellman_excess(b, d, *, symmetric=None) -> float:
     only the upper triangle with the diagonal, which gives the same maximum because ``|b(x) - b(y)|``
     is symmetric. Every entry is the same IEEE expression on either path, so the result does not
     depend on the path. ``b`` finite (n >= 1), ``d`` finite and non-negative; a
-    :class:`rdabs.quotient.lifted.LiftedMatrix` ``d`` is read by class pairs (:func:`class_excess`,
+    :class:`rdabs.lifted.LiftedMatrix` ``d`` is read by class pairs (:func:`class_excess`,
     the same number)."""
     b = checks.array("bellman_excess: b", b, ndim=1, allow_empty=False)
     if isinstance(d, LiftedMatrix):

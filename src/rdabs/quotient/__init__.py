@@ -7,12 +7,12 @@
 * :func:`quotient` / :func:`quotient_model` -- the quotient MDP with the maps between quotient and
   original states and choices, and the lifting functions (:mod:`rdabs.quotient.model`);
 * :class:`LiftedMatrix` -- a quotient matrix read as its lift without forming it
-  (:mod:`rdabs.quotient.lifted`);
+  (:mod:`rdabs.lifted`);
 * :func:`check_layout`, :func:`from_dense` -- the choice layout (:mod:`rdabs.quotient.layout`).
 """
 
+from rdabs.lifted import LiftedMatrix
 from rdabs.quotient.layout import Layout, check_layout, choice_state, from_dense
-from rdabs.quotient.lifted import LiftedMatrix
 from rdabs.quotient.model import (
     Quotient,
     iter_lifted_pair_blocks,

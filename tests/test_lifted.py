@@ -1,4 +1,4 @@
-"""A quotient matrix read as its lift (rdabs.quotient.lifted.LiftedMatrix) gives every number the
+"""A quotient matrix read as its lift (rdabs.lifted.LiftedMatrix) gives every number the
 formed lift gives: the certificate's excesses and abstraction terms, the homomorphism components, the
 planning traces (docs/method.md#class-level-readers). The formed lift ``M_q[np.ix_(c, c)]`` and the
 all-pairs computations on it are the independent reference; the comparisons are exact (``==``)."""
@@ -14,8 +14,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rdabs.analysis.baselines import homomorphism_components
+from rdabs.lifted import LiftedMatrix
 from rdabs.plan import CertificateInputs, Rung, adaptive_trace, base_trace, fixed_trace, value_iteration
-from rdabs.quotient import LiftedMatrix, quotient
+from rdabs.quotient import quotient
 from tests.planted_models import planted_dense
 
 cert = importlib.import_module(

@@ -1,4 +1,4 @@
-"""A matrix lifted from a quotient and never formed (docs/method.md#class-level-readers).
+"""A matrix lifted from a bisimulation quotient and never formed (docs/method.md#class-level-readers).
 
 A pair matrix of a bisimulation quotient (the metric ``d_q`` ``(n_q, n_q)``) lifts to the model as
 ``d[x, y] = d_q[c(x), c(y)]`` with ``c = choice_class`` ``(n,)``, and a state matrix (``rho``,
