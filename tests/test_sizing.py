@@ -290,11 +290,13 @@ def test_the_quotient_guard_names_both_sizes():
     assert msg.startswith(
         "domain 'sysadmin_n12' is too large: its bisimulation quotient has |S_q| = 300 of |S| = 4096 states and "
         "n_q = 2400 of n = 53248 choices (state-action pairs), 9000 transitions; its rd stage on the quotient needs "
-        "an estimated 519 MB"
+        "an estimated 521 MB"
     )
     assert "n_q x n_q pair metric d alone is 46 MB" in msg and "limits.max_job_memory_mb = 300 MB" in msg
-    # the estimate is that of the quotient's sizes, not the original's
+    # the estimate is that of the quotient's sizes, not the original's (plus the loaded model's allowance)
     est = sizing.estimate_mb("rd", 300, 2400, 9000)
+    per_m, per_n, per_S = sizing.LOADED_MODEL_BYTES
+    est += (per_m * 53248 + per_n * 53248 + per_S * 4096) / sizing.MB
     assert sizing.quotient_problem("x", "rd", q, est) is None
     assert sizing.quotient_problem("x", "rd", q, est - 1) is not None
     assert sizing.problem("x", 4096, 53248, None, est) is not None  # the pre-run bound on the full sizes refuses
@@ -306,3 +308,28 @@ def test_the_quotient_guard_names_both_sizes():
     assert size == sizing.QuotientSize(3, 5, 7, 4, 8)
     with pytest.raises(ValueError, match=r"lacks the attributes \['n_original_choices'\]"):
         sizing.quotient_size({"n_states": 3, "n_choices": 5, "n_original_states": 4}, 7)
+
+
+def test_the_large_model_jobs_stay_below_their_estimates():
+    """bench/results/large_model.json (bench/bench_large_model.py): the 111,294-state chain with a
+    quotient of 109 classes (155 transitions). Each job's estimate on the sizes it checks (the mdp and
+    quotient jobs the model's, the metric job the quotient's, the plan and baselines jobs the model's
+    with the metric at quotient level; the fixed-beta plans of one code and budget 5: 556,472 trace
+    rows) is at least its measured peak, and at most 2.5 times it. The trace rows (1 kB each, an upper
+    bound) are most of a plan job's estimate."""
+    res = json.loads((ROOT / "bench" / "results" / "large_model.json").read_text())
+    S = n = 111_294
+    m, S_q, m_q = 261_444, 109, 155
+    peaks = {k: v["peak_rss_mb"] for k, v in res["median"]["stages"].items()}
+    rows = sizing.trace_rows_bound(5, n, 1)
+    est = {
+        "mdp": sizing.estimate_mb("mdp", S, n, m),
+        "quotient": sizing.estimate_mb("quotient", S, n, m),
+        "metric": sizing.quotient_estimate_mb("metric", sizing.QuotientSize(S_q, S_q, m_q, S, n), ot_laws=S_q),
+        "plan_fixed": sizing.estimate_mb("plan", S, n, m, codes=1, counts={"trace_rows": rows}, metric_size=(S_q, S_q)),
+        "baselines": sizing.estimate_mb("baselines", S, n, m, metric_size=(S_q, S_q)),
+    }
+    for stage, mb in est.items():
+        assert peaks[stage] <= mb <= 2.5 * peaks[stage], (stage, peaks[stage], mb)
+    # the model's own n x n terms would be 99 GB: the plan job is sized on the quotient's metric
+    assert sizing.estimate_mb("plan", S, n, m, codes=1, counts={"trace_rows": rows}) > 90_000

@@ -136,6 +136,9 @@ COMPILE_MB = {"metric": 150, "plan": 150}
 """Stage -> memory of numba and its compiled kernels (LLVM) in a job that loads them, in MB, beyond
 :data:`BASE_MB` (measured: a metric job of SysAdmin N = 2 peaks at 203 MB, a plan job of 1165
 pairs at 216 MB). The metric always loads them; a plan job only above :data:`PLAN_COMPILED_PAIRS`."""
+PLAN_DENSE_BLOCK_ENTRIES = 2**24
+"""Up to this many entries ``n S`` the plan's value iteration multiplies by the dense ``(n, S)`` block
+of ``P`` (``rdabs.plan.operators.DENSE_VALUE_ITERATION_MAX_ENTRIES`` is this number), above by CSR."""
 PLAN_DENSE_SOLVE_STATES = 2048
 """Up to this many states the plan's policy evaluator solves a policy's system dense
 (``rdabs.plan.evaluation.DENSE_SOLVE_MAX_STATES`` is this number), above by sparse LU."""
@@ -279,12 +282,14 @@ def as_transport(ot_laws, n_states: int, n_transitions: int) -> Transport:
 
 def _dense_side(stage: str, S: int, n: int, m: int) -> int:
     """The second side of a stage's dense ``(n, .)`` block (:data:`DENSE_BLOCKS`): ``S`` (a dense
-    ``(n, S)`` block of ``P``, or the policy evaluator's ``(S, S)`` system), except for a plan job on
-    more than :data:`rdabs.plan.evaluation.DENSE_SOLVE_MAX_STATES` states whose ``P`` is stored sparse
-    (``m < 0.2 n S``, :data:`rdabs.plan.certificate.SPARSE_DENSITY`): there every product is sparse and
-    the evaluator factors the sparse system (0 here: its factors are counted in the job's
-    :data:`TRANSITION_BYTES` per transition, measured in bench/results/large_model.json)."""
-    if stage == "plan" and S > PLAN_DENSE_SOLVE_STATES and m < 0.2 * n * S:
+    ``(n, S)`` block of ``P``, or the policy evaluator's ``(S, S)`` system), except for a plan job
+    that forms neither: more than :data:`PLAN_DENSE_SOLVE_STATES` states (the evaluator factors the
+    sparse system), more than :data:`PLAN_DENSE_BLOCK_ENTRIES` entries ``n S`` (value iteration
+    multiplies by the CSR matrix) and ``P`` stored sparse (``m < 0.2 n S``,
+    :data:`rdabs.plan.certificate.SPARSE_DENSITY`: the certificate's products are sparse). The sparse
+    LU's factors are then counted in the job's :data:`TRANSITION_BYTES` per transition (measured in
+    bench/results/large_model.json)."""
+    if stage == "plan" and S > PLAN_DENSE_SOLVE_STATES and n * S > PLAN_DENSE_BLOCK_ENTRIES and m < 0.2 * n * S:
         return 0
     return S
 
@@ -629,6 +634,24 @@ class QuotientSize(NamedTuple):
     n_original_choices: int
 
 
+LOADED_MODEL_BYTES = (16, 24, 64)
+"""Allowance in bytes per transition, choice and state for the model a job on the quotient loads from
+``mdp.h5`` next to the quotient (the CSR parts; rewards, row groups and action labels; the state
+labels). Measured: the metric job of the 111,294-state chain of bench/results/large_model.json peaks
+3 MB above the interpreter and numba, against an allowance of 7.7 MB."""
+
+
+def quotient_estimate_mb(stage: str, size: QuotientSize, **kw) -> float:
+    """:func:`estimate_mb` of ``stage`` on the quotient's sizes plus the model the job loads with it
+    (:data:`LOADED_MODEL_BYTES` of the original states and choices, and of at least one transition per
+    original choice or the quotient's ``n_transitions`` where more)."""
+    per_m, per_n, per_S = LOADED_MODEL_BYTES
+    q = size
+    loaded = per_n * q.n_original_choices + per_S * q.n_original_states
+    loaded += per_m * max(q.n_transitions, q.n_original_choices)
+    return estimate_mb(stage, q.n_states, q.n_choices, q.n_transitions, **kw) + loaded / MB
+
+
 def quotient_problem(
     domain: str,
     stage: str,
@@ -653,9 +676,7 @@ def quotient_problem(
             f"quotient of {domain!r} is larger than its model: |S_q| = {q.n_states} of |S| = "
             f"{q.n_original_states}, n_q = {q.n_choices} of n = {q.n_original_choices}"
         )
-    mb = estimate_mb(
-        stage, q.n_states, q.n_choices, q.n_transitions, ot_laws=ot_laws, rungs=rungs, codes=codes, counts=counts
-    )
+    mb = quotient_estimate_mb(stage, q, ot_laws=ot_laws, rungs=rungs, codes=codes, counts=counts)
     if mb <= limit_mb:
         return None
     d_mb = 8 * q.n_choices * q.n_choices / MB

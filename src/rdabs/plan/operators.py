@@ -40,6 +40,7 @@ import numpy as np
 
 from rdabs import checks
 from rdabs import conventions as cv
+from rdabs.sizing import PLAN_DENSE_BLOCK_ENTRIES
 
 __all__ = [
     "check_mdp_arrays",
@@ -116,9 +117,10 @@ def concrete_update(P, R, gamma, Q, *, row_groups):
     return R + gamma * (P @ cv.state_max(Q, rg))
 
 
-DENSE_VALUE_ITERATION_MAX_ENTRIES = 2**24
+DENSE_VALUE_ITERATION_MAX_ENTRIES = PLAN_DENSE_BLOCK_ENTRIES
 """Largest ``n * S`` for which value iteration multiplies by the dense ``(n, S)`` block of ``P``
-(128 MiB; the published numbers' products); above, by the CSR matrix (the same sums up to rounding)."""
+(2^24 entries, 128 MiB; the published numbers' products); above, by the CSR matrix (the same sums up
+to rounding). :data:`rdabs.sizing.PLAN_DENSE_BLOCK_ENTRIES`, which sizes the job."""
 
 
 def value_iteration(P, R, gamma, tol=1e-12, max_iter=20000, *, row_groups, log=None):

@@ -166,9 +166,7 @@ def guard_quotient_size(domain: str, size, *, stage: str, ot_laws: int = 0, coun
 
     limit = sizing.limit_mb()
     if log is not None:
-        mb = sizing.estimate_mb(
-            stage, size.n_states, size.n_choices, size.n_transitions, ot_laws=ot_laws, counts=counts
-        )
+        mb = sizing.quotient_estimate_mb(stage, size, ot_laws=ot_laws, counts=counts)
         log(
             f"size guard on the quotient (n_q = {size.n_choices} of n = {size.n_original_choices}): "
             f"{stage} {mb:.0f} MB (limit {limit:g} MB)"
