@@ -645,7 +645,6 @@ def preflight(config: dict, variants=None) -> None:
             wass = block["metric"]["wasserstein"]
             spec = block["rd"]["adaptive_betas"]
             rungs = resolved["rd"]["auto_ladder"]["adaptive_points"] if is_auto(spec) else len(expand_ladder(spec))
-            ladder_auto = is_auto(spec) or is_auto(block["rd"]["fixed_betas"])
             counts = {
                 "trace_rows": trace_rows_bound(block["plan"]["budget"], n),
                 "metric_iterations": block["metric"]["max_iter"],
@@ -653,7 +652,7 @@ def preflight(config: dict, variants=None) -> None:
             }
             kw = dict(ot_laws=ot_laws_bound(n, wass), rungs=rungs, where=f" (variant {v})", counts=counts)
             if (resolved.get("quotient") or {}).get("enabled", True):
-                msg = quotient_first_problem(d.id, (S, n, m), limit, auto_ladder=ladder_auto, **kw)
+                msg = quotient_first_problem(d.id, (S, n, m), limit, **kw)
             else:
                 msg = problem(d.id, S, n, m, limit, **kw)
             if msg and d.id not in too_large:

@@ -565,24 +565,21 @@ def problem(
     )
 
 
-def quotient_first_problem(
-    domain: str, size, limit_mb: float, *, auto_ladder: bool = True, where: str = "", **kw
-) -> str | None:
+def quotient_first_problem(domain: str, size, limit_mb: float, *, where: str = "", **kw) -> str | None:
     """:func:`problem` before any job for a variant whose quotient is enabled: the quotient's size is
     not known yet, so each stage is checked at the least its job can hold (docs/pipeline.md#size-guard-quotient):
 
-    * :data:`MODEL_STAGES` (``mdp``, ``quotient``) and the ``ladder`` job of an ``auto`` ladder (it
-      reads the lifted ``d``) on the model's sizes ``size = (S, n, m)``;
+    * :data:`MODEL_STAGES` (``mdp``, ``quotient``) on the model's sizes ``size = (S, n, m)``;
     * ``plan`` and ``baselines`` with a metric of one class (``metric_size = (1, 1)``): they run on the
       model and read the metric at quotient level, so their model-sized parts (the sparse model, the
       encoders, the trace rows) are known;
-    * ``metric``, ``rd`` and the reports run on the quotient only and are checked by their jobs.
+    * ``metric``, ``rd``, ``ladder`` (the auto rule on the quotient's metric) and the reports run on
+      the quotient and are checked by their jobs.
 
     ``kw``: :func:`problem`'s ``ot_laws``, ``rungs``, ``codes``, ``counts``."""
     S, n, m = size
-    model = MODEL_STAGES + (("ladder",) if auto_ladder else ())
     least = f"{where} even with a quotient of one class"
-    return problem(domain, S, n, m, limit_mb, stages=model, where=where, **kw) or problem(
+    return problem(domain, S, n, m, limit_mb, stages=MODEL_STAGES, where=where, **kw) or problem(
         domain, S, n, m, limit_mb, stages=("plan", "baselines"), where=least, metric_size=(1, 1), **kw
     )
 
