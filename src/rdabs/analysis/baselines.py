@@ -444,7 +444,8 @@ def lifted_components(D: LiftedMatrix, thr: float) -> tuple[np.ndarray, int]:
     falls apart into singletons. Returns the canonical labels ``(n,)`` and the count, equal to those
     of the graph on the formed lift."""
     Dq, c = D.quotient, D.labels
-    E = (Dq <= thr) | (Dq <= thr).T
+    near = Dq <= thr
+    E = near | near.T
     self_linked = np.diag(E).copy()
     np.fill_diagonal(E, False)
     has_neighbour = E.any(axis=1)

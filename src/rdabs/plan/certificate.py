@@ -256,11 +256,8 @@ def hausdorff_abstraction_error(kappa_S, rep_states, D_H) -> float:
 
 
 def _hausdorff_abstraction_error(kappa_S, rep_states, D_H) -> float:
-    if sp.issparse(kappa_S):  # the identity of the base trace: the row sums of its stored entries
-        M = sp.csr_matrix(kappa_S)
-        rows = np.repeat(np.arange(M.shape[0]), np.diff(M.indptr))
-        per_row = np.bincount(rows, weights=M.data * _entries(D_H, rows, rep_states[M.indices]), minlength=M.shape[0])
-        return float(np.max(per_row))
+    if sp.issparse(kappa_S):  # the identity of the base trace: the same sum over its stored entries
+        return _pair_abstraction_error(kappa_S, rep_states, D_H)
     return float(np.max(np.sum(kappa_S * _columns(D_H, rep_states), axis=1)))
 
 
