@@ -360,3 +360,100 @@ def test_unknown_stage_and_root_are_named():
         code_hash(["rdabs.stages.mdp:nope"])
     with pytest.raises(ModuleNotFoundError, match="numpy"):
         CodeIndex().module("numpy")
+
+
+# ----------------------------------------------------------------------------------------------
+# stored hashes (docs/pipeline.md#code-hash-store)
+# ----------------------------------------------------------------------------------------------
+
+
+@pytest.fixture
+def store(tmp_path, monkeypatch):
+    """A fresh process's view of the stored hashes: empty caches and the store folder in the environment."""
+    import rdabs.provenance as prov
+
+    folder = tmp_path / "code-hashes"
+    monkeypatch.setenv(prov.CACHE_ENV, str(folder))
+    for name, value in (("_HASHES", {}), ("_LOADED", {}), ("_STORABLE", set())):
+        monkeypatch.setattr(prov, name, value)
+    return folder
+
+
+def _fresh_process(prov, monkeypatch):
+    """Forget what this process computed and read (as a job started after the Snakemake process)."""
+    monkeypatch.setattr(prov, "_HASHES", {})
+    monkeypatch.setattr(prov, "_LOADED", {})
+    monkeypatch.setattr(prov, "_STORABLE", set())
+
+
+def test_a_job_looks_up_the_hash_the_snakemake_process_stored(store, monkeypatch):
+    import rdabs.provenance as prov
+
+    params = {"kind": "taxi"}
+    computed = {st: source_hash(st, params) for st in ("mdp", "rd", "plan")}
+    path = prov.save_code_hashes()
+    assert path == store / f"{prov.package_digest()}.json" and path.is_file()
+    _fresh_process(prov, monkeypatch)
+
+    def no_parsing(*a, **k):
+        raise AssertionError("a stored hash was computed again")
+
+    monkeypatch.setattr(prov.CodeIndex, "closure", no_parsing)
+    assert {st: source_hash(st, params) for st in ("mdp", "rd", "plan")} == computed
+    with pytest.raises(AssertionError, match="computed again"):  # a key nobody stored is computed
+        source_hash("mdp", {"kind": "doorkey"})
+
+
+def test_a_store_for_other_package_files_or_a_damaged_one_is_not_used(store, monkeypatch):
+    import rdabs.provenance as prov
+
+    want = source_hash("rd")
+    prov.save_code_hashes()
+    path = next(store.glob("*.json"))
+    _fresh_process(prov, monkeypatch)
+    table = path.read_text().replace(want, "0" * 16)
+    path.write_text(table)  # a wrong hash under the current digest is returned: the digest is what guards
+    assert source_hash("rd") == "0" * 16
+    for damaged in ("{not json", '{"package": "other", "hashes": {}}', "[]"):
+        _fresh_process(prov, monkeypatch)
+        path.write_text(damaged)
+        assert source_hash("rd") == want
+    _fresh_process(prov, monkeypatch)
+    path.write_text(table)
+    monkeypatch.setattr(prov, "package_digest", lambda package=prov.RDABS: "f" * 64)  # other package files
+    assert source_hash("rd") == want
+
+
+def test_the_package_digest_follows_every_byte_of_every_module(toy):
+    from rdabs.provenance import package_digest
+
+    before = package_digest(toy)
+    assert package_digest(toy) == before
+    f = toy.root / "e.py"
+    text = f.read_text()
+    f.write_text(text + "# a comment\n")  # no code hash changes, but the store is not trusted across it
+    assert package_digest(toy) != before
+    f.write_text(text)
+    assert package_digest(toy) == before
+    (toy.root / "new.py").write_text("X = 1\n")
+    assert package_digest(toy) != before
+
+
+def test_a_closure_whose_table_entry_names_outside_code_is_never_stored(toy, store, monkeypatch):
+    import math
+
+    import rdabs.provenance as prov
+
+    assert not closure(toy, "lookup", {"k": ["one"]}).external
+    import toypkg.c
+
+    monkeypatch.setitem(toypkg.c.KEYED, "one", math.sqrt)
+    assert closure(toy, "lookup", {"k": ["one"]}).external
+    monkeypatch.setitem(toypkg.c.KEYED, "one", Path)
+    assert closure(toy, "lookup", {"k": ["one"]}).external
+    assert prov._refers_outside(["dict", [[["str", "code"], ["str", "builtin"]]]], toy) is False
+    # the package's own jobs: their tables hold package code only, so every stage's hash is stored
+    for st in ("mdp", "metric", "rd", "plan", "baselines"):
+        source_hash(st, {"kind": "taxi", "wasserstein": "exact_ot"})
+    assert prov._STORABLE and all(k in prov._HASHES for k in prov._STORABLE)
+    assert len(prov._STORABLE) == 5

@@ -43,6 +43,9 @@ import ast
 import hashlib
 import importlib
 import json
+import os
+import sys
+import sysconfig
 import types
 from collections.abc import Callable, Iterable, Mapping
 from contextlib import contextmanager
@@ -432,6 +435,9 @@ class Closure:
     whole: frozenset
     executed: frozenset
     digest: str
+    external: bool = False
+    """Whether a described table entry refers to code outside the package (its description, and so
+    the digest, can then change with an installed library: such a hash is never stored)."""
 
 
 class CodeIndex:
@@ -780,8 +786,9 @@ class _ClosureWalk:
         for m, n, k in sorted(self.described):
             h.update(f"{m}:{n}[{k!r}]\0".encode() + self.described[(m, n, k)].encode() + b"\0")
         tables = {tab: tuple(sorted(keys)) for tab, keys in self.narrowed.items()}
+        external = any(_refers_outside(json.loads(t), index.pkg) for t in self.described.values())
         return Closure(
-            frozenset(self.units), tables, frozenset(self.whole), frozenset(self.executed), h.hexdigest()[:16]
+            frozenset(self.units), tables, frozenset(self.whole), frozenset(self.executed), h.hexdigest()[:16], external
         )
 
 
@@ -851,6 +858,19 @@ def _describe(obj, refs: list, pkg: Package, depth: int = 0):
     raise _Undescribable(obj)
 
 
+def _refers_outside(desc, pkg: Package) -> bool:
+    """Whether a parsed :func:`_describe` result names code outside ``pkg`` (a builtin, or a
+    function, class, dataclass or object of another module); errs towards True."""
+    if not isinstance(desc, list):
+        return False
+    if len(desc) == 3 and desc[0] == "builtin":
+        return True
+    if len(desc) >= 2 and desc[0] in ("code", "dataclass", "object") and isinstance(desc[1], str):
+        if pkg.file(desc[1].partition(":")[0]) is None:
+            return True
+    return any(_refers_outside(x, pkg) for x in desc)
+
+
 def _code_ref(obj, refs: list, pkg: Package) -> str:
     mod, qual = getattr(obj, "__module__", None), obj.__qualname__
     if mod is not None and pkg.file(mod) is not None:
@@ -892,11 +912,105 @@ def _frozen(context: Mapping | None) -> tuple:
 
 
 def code_hash(roots: Iterable[str], context: Mapping | None = None) -> str:
-    """The code hash of ``roots`` under ``context`` (:meth:`CodeIndex.closure`), cached."""
+    """The code hash of ``roots`` under ``context`` (:meth:`CodeIndex.closure`), cached in the
+    process and, for the installed package's own reading, looked up in the stored hashes of
+    :data:`CACHE_ENV` first (:func:`save_code_hashes`; docs/pipeline.md#code-hash-store)."""
     key = (tuple(sorted(set(roots))), _frozen(context))
     if key not in _HASHES:
-        _HASHES[key] = _INDEX.closure(key[0], dict(key[1])).digest
+        stored = _stored().get(_key_text(key)) if _INDEX is _PACKAGE_INDEX else None
+        if stored is not None:
+            _HASHES[key] = stored
+        else:
+            closure = _INDEX.closure(key[0], dict(key[1]))
+            _HASHES[key] = closure.digest
+            if _INDEX is _PACKAGE_INDEX and not closure.external:
+                _STORABLE.add(key)
     return _HASHES[key]
+
+
+# ----------------------------------------------------------------------------------------------
+# stored hashes: a job looks up the hash its Snakemake process computed for the same code
+# ----------------------------------------------------------------------------------------------
+
+CACHE_ENV = "RDABS_CODE_HASH_CACHE"
+"""Environment variable naming a folder of stored code hashes (docs/pipeline.md#code-hash-store):
+the workflow sets it to ``.snakemake/rdabs/code-hashes`` of its working directory, so that every job
+it starts looks up the hash that the Snakemake process computed for the job's params instead of
+parsing the package again. Unset (a Python session, ``python -m rdabs``): every hash is computed."""
+
+_PACKAGE_INDEX = _INDEX
+_STORABLE: set = set()  # keys of _HASHES computed here on the package's files, with no outside reference
+_LOADED: dict = {}  # folder -> (package digest, stored table) read by this process
+
+
+def package_digest(package: Package = RDABS) -> str:
+    """What every stored hash of ``package`` is valid for (docs/pipeline.md#code-hash-store): the
+    SHA-256 of :data:`SCHEME`, the Python version (the syntax trees' text depends on it), the
+    interpreter and the modification times of its site-packages folders (any install or removal
+    changes them), and the path and bytes of every ``.py`` file of the package, in sorted order."""
+    h = hashlib.sha256(f"{SCHEME}\0{sys.version}\0{os.path.realpath(sys.executable)}\0".encode())
+    for key in ("purelib", "platlib"):
+        folder = sysconfig.get_paths().get(key)
+        try:
+            h.update(f"{folder}:{os.stat(folder).st_mtime_ns}\0".encode())
+        except (OSError, TypeError):
+            h.update(f"{folder}:-\0".encode())
+    for f in sorted(package.root.rglob("*.py")):
+        h.update(f.relative_to(package.root).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def _key_text(key) -> str:
+    return json.dumps([list(key[0]), [[k, list(v)] for k, v in key[1]]], separators=(",", ":"))
+
+
+def _cache_folder() -> Path | None:
+    folder = os.environ.get(CACHE_ENV)
+    return Path(folder) if folder else None
+
+
+def _stored() -> dict:
+    """The stored table for the package's current files (empty if none, unreadable or not enabled)."""
+    folder = _cache_folder()
+    if folder is None:
+        return {}
+    if folder not in _LOADED:
+        digest = package_digest()
+        try:
+            table = json.loads((folder / f"{digest}.json").read_text())
+            if not isinstance(table, dict) or table.get("package") != digest:
+                table = {}
+        except (OSError, ValueError):
+            table = {}
+        hashes = table.get("hashes")
+        _LOADED[folder] = (digest, hashes if isinstance(hashes, dict) else {})
+    return _LOADED[folder][1]
+
+
+def save_code_hashes(folder=None) -> Path | None:
+    """Store every hash this process computed on the installed package's files whose closure refers
+    to nothing outside the package (:attr:`Closure.external`), merged with those already stored for
+    the same :func:`package_digest`, in ``<folder>/<digest>.json`` (written to a temporary file and
+    renamed; stored tables of other digests are removed). ``folder`` defaults to :data:`CACHE_ENV`;
+    returns the file written, or None (no folder, nothing to store)."""
+    folder = Path(folder) if folder is not None else _cache_folder()
+    if folder is None or not _STORABLE or _INDEX is not _PACKAGE_INDEX:
+        return None
+    digest = package_digest()
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{digest}.json"
+    try:
+        old = json.loads(path.read_text()).get("hashes", {})
+    except (OSError, ValueError, AttributeError):
+        old = {}
+    hashes = {**(old if isinstance(old, dict) else {}), **{_key_text(k): _HASHES[k] for k in _STORABLE if k in _HASHES}}
+    tmp = folder / f".{digest}.{os.getpid()}.tmp"
+    tmp.write_text(json.dumps({"package": digest, "scheme": SCHEME, "hashes": hashes}, sort_keys=True, indent=0))
+    os.replace(tmp, path)
+    for other in folder.glob("*.json"):
+        if other != path:
+            other.unlink(missing_ok=True)
+    return path
 
 
 def _stage(stage: str):
@@ -941,6 +1055,7 @@ def source_hash(stage: str, params: Mapping | None = None, *, function: str = "r
 
 
 __all__ = [
+    "CACHE_ENV",
     "ENTRY_POINTS",
     "EFFECTS",
     "PACKAGE",
@@ -956,7 +1071,9 @@ __all__ = [
     "keyed_by",
     "module_file",
     "module_name",
+    "package_digest",
     "runner_function",
+    "save_code_hashes",
     "source_hash",
     "stage_context",
     "stage_roots",

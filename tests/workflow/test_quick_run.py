@@ -115,6 +115,29 @@ def test_noop_run_does_nothing(quick):
     assert "Nothing to be done" in p.stdout + p.stderr
 
 
+def test_the_jobs_record_the_hashes_the_snakemake_process_stored(quick):
+    """docs/pipeline.md#code-hash-store: one stored table, named by the package digest of the files
+    the jobs ran; every artifact's recorded hash is one of the hashes stored for the jobs' params."""
+    import json
+
+    sys.path.insert(0, str(quick / "src"))
+    from rdabs.store import read_attrs
+
+    tables = list((quick / ".snakemake" / "rdabs" / "code-hashes").glob("*.json"))
+    assert len(tables) == 1, tables
+    digest = subprocess.run(
+        [sys.executable, "-c", "from rdabs.provenance import package_digest; print(package_digest())"],
+        env=env_for(quick),
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.strip()
+    assert tables[0].name == f"{digest}.json"
+    stored = json.loads(tables[0].read_text())["hashes"]
+    recorded = {read_attrs(p)["source_hash"] for p in (quick / "results").rglob("*.h5") if not p.is_symlink()}
+    assert len(recorded) >= 5 and recorded <= set(stored.values()), recorded - set(stored.values())
+
+
 VERIFY_TARGETS = [
     "results/paper/sysadmin_n2/mdp.h5",
     "results/exact/sysadmin_n3/metric.h5",

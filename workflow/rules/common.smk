@@ -17,7 +17,7 @@ apply_thread_defaults()
 # Jobs inherit it (the SLURM executor submits with --export=ALL). docs/cluster.md#shared-fs
 os.environ.setdefault("HDF5_USE_FILE_LOCKING", "FALSE")
 
-from rdabs import paths, sizing
+from rdabs import paths, provenance, sizing
 from rdabs.config import (
     DEFAULT_SCHEMA,
     ConfigError,
@@ -82,6 +82,15 @@ try:
 except ConfigError as _e:
     sys.stderr.write(f"\n{_e}\n\n")
     raise SystemExit(1)
+
+# The code hashes of the jobs' params, computed here, are stored once the DAG is built (onstart) in the
+# folder the environment names, where each job started from here looks up its own instead of parsing
+# the package again; valid only for the same package files and environment (docs/pipeline.md#code-hash-store).
+os.environ.setdefault(provenance.CACHE_ENV, str(Path(".snakemake", "rdabs", "code-hashes").resolve()))
+
+
+onstart:
+    provenance.save_code_hashes()
 
 
 RESULTS = paths.RESULTS

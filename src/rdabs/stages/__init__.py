@@ -182,13 +182,14 @@ HTML_SUFFIX = "_html"
 
 def write_html_pages(outputs: dict, log=None) -> list[str]:
     """Write the HTML page of every output ``<name>`` that has an output ``<name>_html`` (a job's
-    Markdown and CSV tables, as the report shows them); the paths written."""
-    from rdabs.outputs import write_html_page
-
+    Markdown and CSV tables, as the report shows them); the paths written. The page writer (and
+    pandas) is imported only by a job that has such an output."""
     written = []
     for key, path in outputs.items():
         source = key[: -len(HTML_SUFFIX)] if key.endswith(HTML_SUFFIX) else None
         if source in outputs:
+            from rdabs.outputs import write_html_page
+
             write_html_page(outputs[source], path)
             written.append(str(path))
     if written and log is not None:
