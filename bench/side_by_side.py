@@ -10,6 +10,9 @@ with ``--cores 1`` on 2 cores they share the machine equally) and each one's CPU
 tree's (``os.wait4``); the summary then also holds the jobs' CPU seconds (``cpu_time`` of the benchmark
 files) summed per stage, the stage being the benchmark file's path below ``benchmarks/<variant>/<domain>/``
 without the file name of a fixed-beta or adaptive job (``rd/fixed``, ``plan/base``, ``metric``, ...).
+``--warm`` then runs both clones again at the same time, with ``results/``, ``logs/``, ``benchmarks/``
+and ``.snakemake/`` emptied but the compiled numba kernels of the first run kept (the cost of a rerun
+from scratch once the kernels are compiled; summary under ``warm``).
 
 Each repeat clones the repository twice (``git clone``, then ``git checkout`` of the baseline and of the new
 commit, HEAD by default), so that neither run profits from a warm cache (numba's compiled kernels live in the
@@ -166,6 +169,12 @@ def main() -> None:
     ap.add_argument("--keep", action="store_true", help="keep the clones (printed) instead of deleting them")
     ap.add_argument("--repo", type=Path, default=ROOT, help="repository to clone (default this one)")
     ap.add_argument("--concurrent", action="store_true", help="run the two commits at the same time")
+    ap.add_argument(
+        "--warm",
+        action="store_true",
+        help="with --concurrent: after each fresh-clone pair, empty results/, logs/, benchmarks/ and .snakemake/ "
+        "of both clones (their compiled numba kernels stay) and run the pair again",
+    )
     args = ap.parse_args()
     if args.concurrent:
         return main_concurrent(args)
@@ -210,6 +219,7 @@ def main_concurrent(args) -> None:
     """``--repeats`` repeats of both commits at the same time, each in a fresh clone of ``--repo``."""
     commits = {w: git("rev-parse", c, cwd=args.repo) for w, c in (("baseline", args.baseline), ("new", args.new))}
     runs = {"baseline": [], "new": []}
+    warm_runs = {"baseline": [], "new": []}
     for rep in range(args.repeats):
         tmp = Path(tempfile.mkdtemp(prefix="rdabs-concurrent-"))
         works = {w: clone_at(commits[w], tmp / w, args.repo) for w in commits}
@@ -217,6 +227,11 @@ def main_concurrent(args) -> None:
             print(f"{w} {commits[w][:8]} -> {works[w]}", flush=True)
         try:
             res = run_concurrent(works, args)
+            if args.warm:
+                for work in works.values():
+                    for sub in ("results", "logs", "benchmarks", ".snakemake"):
+                        shutil.rmtree(work / sub, ignore_errors=True)
+                warm = run_concurrent(works, args)
         finally:
             if args.keep:
                 print(f"kept {tmp}")
@@ -225,6 +240,35 @@ def main_concurrent(args) -> None:
         for w in runs:
             runs[w].append(res[w])
             print(f"repeat {rep} {w}: wall {res[w]['wall_s']} cpu {res[w]['cpu_s']}", flush=True)
+            if args.warm:
+                warm_runs[w].append(warm[w])
+                print(f"repeat {rep} {w} warm: wall {warm[w]['wall_s']} cpu {warm[w]['cpu_s']}", flush=True)
+    summary = {
+        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+        "machine": f"{platform.machine()}, {os.cpu_count()} cpus, {platform.processor() or platform.node()}",
+        "commits": commits,
+        "command": {"configfile": args.configfile, "variants": args.variants or "config", "cores": args.cores},
+        "mode": "concurrent: both commits started at the same time",
+        "repeats": args.repeats,
+        **concurrent_summary(runs),
+    }
+    if args.warm:
+        summary["warm"] = {
+            "mode": "the same clones again, with results/, logs/, benchmarks/ and .snakemake/ emptied and the "
+            "compiled numba kernels of the first run kept",
+            **concurrent_summary(warm_runs),
+        }
+    data = json.loads(OUT.read_text()) if OUT.exists() else {}
+    data[args.key] = summary
+    OUT.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    show = {k: summary[k] for k in ("median", "ratio_baseline_over_new")}
+    if args.warm:
+        show["warm"] = {k: summary["warm"][k] for k in ("median", "ratio_baseline_over_new")}
+    print(json.dumps(show, indent=1))
+
+
+def concurrent_summary(runs: dict) -> dict:
+    """``runs``, their medians (wall, CPU, jobs' CPU per stage) and the ratios baseline / new."""
     stages = sorted(set().union(*(r["stages"] for rs in runs.values() for r in rs)))
     med = {
         w: {
@@ -245,21 +289,7 @@ def main_concurrent(args) -> None:
             if med["new"]["stage_cpu_s"][st] and med["baseline"]["stage_cpu_s"][st]
         },
     }
-    summary = {
-        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
-        "machine": f"{platform.machine()}, {os.cpu_count()} cpus, {platform.processor() or platform.node()}",
-        "commits": commits,
-        "command": {"configfile": args.configfile, "variants": args.variants or "config", "cores": args.cores},
-        "mode": "concurrent: both commits started at the same time",
-        "repeats": args.repeats,
-        "runs": runs,
-        "median": med,
-        "ratio_baseline_over_new": ratio,
-    }
-    data = json.loads(OUT.read_text()) if OUT.exists() else {}
-    data[args.key] = summary
-    OUT.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
-    print(json.dumps({k: summary[k] for k in ("median", "ratio_baseline_over_new")}, indent=1))
+    return {"runs": runs, "median": med, "ratio_baseline_over_new": ratio}
 
 
 if __name__ == "__main__":

@@ -134,7 +134,9 @@ def test_the_jobs_record_the_hashes_the_snakemake_process_stored(quick):
     ).stdout.strip()
     assert tables[0].name == f"{digest}.json"
     stored = json.loads(tables[0].read_text())["hashes"]
-    recorded = {read_attrs(p)["source_hash"] for p in (quick / "results").rglob("*.h5") if not p.is_symlink()}
+    recorded = {
+        read_attrs(p, ["source_hash"])["source_hash"] for p in (quick / "results").rglob("*.h5") if not p.is_symlink()
+    }
     assert len(recorded) >= 5 and recorded <= set(stored.values()), recorded - set(stored.values())
 
 
