@@ -457,3 +457,14 @@ def test_a_closure_whose_table_entry_names_outside_code_is_never_stored(toy, sto
         source_hash(st, {"kind": "taxi", "wasserstein": "exact_ot"})
     assert prov._STORABLE and all(k in prov._HASHES for k in prov._STORABLE)
     assert len(prov._STORABLE) == 5
+
+
+def test_a_folder_that_cannot_be_written_stores_nothing_and_fails_nothing(store, capsys):
+    import rdabs.provenance as prov
+
+    store.parent.mkdir(parents=True, exist_ok=True)
+    store.write_text("a file where the folder should be")
+    want = source_hash("rd")
+    assert prov.save_code_hashes() is None
+    assert "could not be stored" in capsys.readouterr().err
+    assert source_hash("rd") == want and store.read_text() == "a file where the folder should be"

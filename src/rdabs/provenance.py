@@ -48,7 +48,7 @@ import sys
 import sysconfig
 import types
 from collections.abc import Callable, Iterable, Mapping
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass, fields, is_dataclass
 from functools import cache, partial
 from pathlib import Path
@@ -992,12 +992,12 @@ def save_code_hashes(folder=None) -> Path | None:
     to nothing outside the package (:attr:`Closure.external`), merged with those already stored for
     the same :func:`package_digest`, in ``<folder>/<digest>.json`` (written to a temporary file and
     renamed; stored tables of other digests are removed). ``folder`` defaults to :data:`CACHE_ENV`;
-    returns the file written, or None (no folder, nothing to store)."""
+    returns the file written, or None (no folder, nothing to store, or a folder that cannot be
+    written: then a note goes to stderr and nothing else changes)."""
     folder = Path(folder) if folder is not None else _cache_folder()
     if folder is None or not _STORABLE or _INDEX is not _PACKAGE_INDEX:
         return None
     digest = package_digest()
-    folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"{digest}.json"
     try:
         old = json.loads(path.read_text()).get("hashes", {})
@@ -1005,11 +1005,18 @@ def save_code_hashes(folder=None) -> Path | None:
         old = {}
     hashes = {**(old if isinstance(old, dict) else {}), **{_key_text(k): _HASHES[k] for k in _STORABLE if k in _HASHES}}
     tmp = folder / f".{digest}.{os.getpid()}.tmp"
-    tmp.write_text(json.dumps({"package": digest, "scheme": SCHEME, "hashes": hashes}, sort_keys=True, indent=0))
-    os.replace(tmp, path)
-    for other in folder.glob("*.json"):
-        if other != path:
-            other.unlink(missing_ok=True)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        tmp.write_text(json.dumps({"package": digest, "scheme": SCHEME, "hashes": hashes}, sort_keys=True, indent=0))
+        os.replace(tmp, path)
+        for other in folder.glob("*.json"):
+            if other != path:
+                other.unlink(missing_ok=True)
+    except OSError as e:  # a folder that cannot be written: every job computes its hash, as without one
+        with suppress(OSError):
+            tmp.unlink(missing_ok=True)
+        sys.stderr.write(f"note: the code hashes could not be stored in {folder} ({e}); every job computes its own\n")
+        return None
     return path
 
 
