@@ -165,6 +165,11 @@ def test_the_informative_share_counts_a_bound_at_the_cap_as_not_informative():
         rows = certificate_rows([Art([1.0 * factor, 0.5, 3.0], [1.0, 1.0, 1.0])])
         shares.add(float(rows.iloc[0]["informative_share"]))
     assert shares == {1 / 3}  # the tied checkpoint is not informative, whichever way it rounded
+    # the certificate summary job hands the artifacts over one at a time (a generator): the same rows
+    arts = [Art([1.0, 0.5, 3.0], [1.0, 1.0, 1.0]), Art([2.0, 0.25], [1.0, 3.0])]
+    arts[1].attrs = {"domain": "d", "kind": "adaptive"}
+    pd.testing.assert_frame_equal(certificate_rows(a for a in arts), certificate_rows(arts))
+    assert certificate_rows(iter(arts)).shape[0] == 3  # two traces and the domain's aggregate row
 
 
 def test_tied_gains_name_the_first_ablation_in_order():

@@ -272,7 +272,8 @@ def certificate_rows(plan_arts) -> pd.DataFrame:
     each flag of :data:`CERTIFICATE_FLAGS` the count and share of checkpoints where it is 1:
     ``hypothesis`` (Bellman compatibility of d for Gamma Vbar on all pairs), ``lipschitz`` (the
     Lipschitz proxy), ``informative`` (bound below the trivial cap ||Gamma Vbar|| + ||V*||) and the
-    pair-level ``pair_hypothesis`` and ``pair_informative``."""
+    pair-level ``pair_hypothesis`` and ``pair_informative``. ``plan_arts`` is any iterable of plan
+    artifacts, gone through once (a generator reading one file at a time keeps one in memory)."""
     rows = []
     for a in plan_arts:
         t = a.group("trace")
@@ -327,10 +328,10 @@ def certificate_rows(plan_arts) -> pd.DataFrame:
 
 
 def certificate_summary(inputs, outputs, params, *, variant, domain, log, results_root):
-    arts = [read_artifact(p, "plan") for p in as_path_list(inputs.get("plans", []))]
-    if not arts:
+    paths = as_path_list(inputs.get("plans", []))
+    if not paths:
         raise ValueError(f"certificate summary of {variant}: no plan artifacts given (an empty domain selection?)")
-    df = certificate_rows(arts)
+    df = certificate_rows(read_artifact(p, "plan") for p in paths)  # one plan artifact in memory at a time
     for _, r in df[df["kind"] == "all_abstract"].iterrows():
         log(
             f"{r['domain']}: {r['checkpoints']} checkpoints, max true/bound {r['max_ratio']:.4g}, "
