@@ -189,3 +189,42 @@ def test_trace_xy_averages_rows_sharing_x(rows):
         for xi, yi in zip(x, y):
             sel = df["policy_return"][df["sweep"] == xi]
             assert yi == pytest.approx(sel.mean(), abs=1e-12)
+
+
+@pytest.mark.parametrize("axis", ["updates", "equivalent_sweeps"])
+def test_the_plotted_columns_of_a_trace_draw_the_same_figure(panels, axis):
+    """A stage hands Figure 1 only :data:`PLOTTED_TRACE_COLUMNS` of each trace (``plotted_trace``):
+    every line of every axes is the same as with the whole traces (with a column it does not read)."""
+    import copy
+
+    from rdabs.figures.figure1 import PLOTTED_TRACE_COLUMNS, plotted_trace
+
+    full = copy.deepcopy(panels)
+    for p in full:
+        for kind, tr in p["traces"].items():
+            for df in tr.values() if kind == "fixed" else [tr]:
+                df["bound"] = np.linspace(0.0, 1.0, len(df))  # a column the figure never reads
+    reduced = copy.deepcopy(full)
+    for p in reduced:
+        tr = p["traces"]
+        for kind in list(tr):
+            if kind == "fixed":
+                tr[kind] = {b: plotted_trace(df) for b, df in tr[kind].items()}
+            else:
+                tr[kind] = plotted_trace(tr[kind])
+            for df in tr[kind].values() if kind == "fixed" else [tr[kind]]:
+                assert tuple(df.columns) == PLOTTED_TRACE_COLUMNS
+
+    def lines(fig):
+        return [
+            (a.get_label(), ln.get_gid(), np.asarray(ln.get_xdata(), float), np.asarray(ln.get_ydata(), float))
+            for a in fig.axes
+            for ln in a.lines
+        ]
+
+    a, b = lines(figure1(full, compute_axis=axis)), lines(figure1(reduced, compute_axis=axis))
+    assert len(a) == len(b) > 6
+    for (la, ga, xa, ya), (lb, gb, xb, yb) in zip(a, b):
+        assert (la, ga) == (lb, gb)
+        np.testing.assert_array_equal(xa, xb)
+        np.testing.assert_array_equal(ya, yb)

@@ -46,11 +46,19 @@ from .common import (
 )
 from .schematics import DRAWERS, draw_schematic
 
-__all__ = ["figure1", "frontier_xy", "trace_xy"]
+__all__ = ["PLOTTED_TRACE_COLUMNS", "figure1", "frontier_xy", "plotted_trace", "trace_xy"]
 COMPUTE_AXES = ("updates", "equivalent_sweeps")
 FRONTIER_RATES = ("raw", "projected")
 _FRONTIER_COLS = {"raw": "rate_bits", "projected": "projected_bits"}
-_TRACE_COLS = ("sweep", "beta", "cost", "policy_return")
+PLOTTED_TRACE_COLUMNS = ("sweep", "beta", "cost", "policy_return")
+"""The trace columns Figure 1 reads: every trace it is given must have them, and it reads no other."""
+
+
+def plotted_trace(trace: Mapping) -> pd.DataFrame:
+    """The columns :data:`PLOTTED_TRACE_COLUMNS` of ``trace`` (a plan artifact's ``trace`` group)
+    as a DataFrame: what a figure of a trace needs to hold, not the whole trace (a fixed-beta trace
+    of a large model has a row per ``K`` updates)."""
+    return pd.DataFrame({c: np.asarray(trace[c]) for c in PLOTTED_TRACE_COLUMNS if c in trace})
 
 
 def frontier_xy(frontier: pd.DataFrame, frontier_rate: str = "raw"):
@@ -142,13 +150,13 @@ def _validate_panel(i, panel, schematic: bool):
         raise ValueError(f"panels[{i}]['traces'] must be a dict, got {type(traces).__name__}")
     for key in ("base", "adaptive"):
         if not is_empty(traces.get(key)):
-            check_df(traces[key], _TRACE_COLS, f"panels[{i}]['traces'][{key!r}]")
+            check_df(traces[key], PLOTTED_TRACE_COLUMNS, f"panels[{i}]['traces'][{key!r}]")
     fixed = traces.get("fixed") or {}
     if not isinstance(fixed, Mapping):
         raise ValueError(f"panels[{i}]['traces']['fixed'] must be a dict beta -> DataFrame, got {type(fixed).__name__}")
     for b, df in fixed.items():
         if not is_empty(df):
-            check_df(df, _TRACE_COLS, f"panels[{i}]['traces']['fixed'][{b!r}]")
+            check_df(df, PLOTTED_TRACE_COLUMNS, f"panels[{i}]['traces']['fixed'][{b!r}]")
     if not is_empty(panel.get("frontier")):
         check_df(panel["frontier"], ["beta", "distortion", "n_pairs"], f"panels[{i}]['frontier']")
 

@@ -11,7 +11,7 @@ from rdabs.domains.registry import default_title, kind_of, order_domains
 from rdabs.figures import figure1 as make_figure1
 from rdabs.figures import figure2 as make_figure2
 from rdabs.figures import save_figure
-from rdabs.plan import trace_to_dataframe
+from rdabs.figures.figure1 import plotted_trace
 from rdabs.stages.common import as_path_list
 from rdabs.stages.tables import rd_rows
 from rdabs.store import load_mdp, read_artifact
@@ -32,7 +32,7 @@ def figure1(inputs, outputs, params, *, variant, domain, log, results_root):
     for p in as_path_list(inputs["plans"]):
         a = read_artifact(p, "plan")
         dom, kind = a.attrs["domain"], a.attrs["kind"]
-        df = trace_to_dataframe(a.group("trace"))
+        df = plotted_trace(a.group("trace"))  # the figure's columns only
         optimal[dom] = float(a.attrs["optimal_return"])
         if kind == "fixed":
             traces[dom]["fixed"][float(a.params["beta"])] = df

@@ -15,6 +15,7 @@ from pathlib import Path
 from rdabs.analysis.domain_report import frontier_frame, report_row, row_frame, row_markdown, selected_fit
 from rdabs.figures import figure1 as make_figure1
 from rdabs.figures import save_figure
+from rdabs.figures.figure1 import plotted_trace
 from rdabs.figures.grid_map import abstract_states, grid_map_figure
 from rdabs.outputs import write_csv, write_text
 from rdabs.plan import trace_to_dataframe
@@ -73,7 +74,7 @@ def domain_report(inputs, outputs, params, *, variant, domain, log, results_root
     fixed_traces = {}
     for p in as_path_list(inputs["fixed_plans"]):
         a = read_artifact(p, "plan")
-        fixed_traces[float(a.params["beta"])] = trace_to_dataframe(a.group("trace"))
+        fixed_traces[float(a.params["beta"])] = plotted_trace(a.group("trace"))  # the figure's columns only
     fr = fixed_rd.copy()
     fr["projected_bits"] = fr["state_bits_projected"] + fr["action_bits_projected"]
     fr["n_pairs"] = mdp.n_pairs
@@ -82,7 +83,7 @@ def domain_report(inputs, outputs, params, *, variant, domain, log, results_root
         "title": params["title"],
         "mdp": mdp,
         "frontier": fr,
-        "traces": {"base": trace_to_dataframe(base.group("trace")), "fixed": fixed_traces, "adaptive": trace},
+        "traces": {"base": plotted_trace(base.group("trace")), "fixed": fixed_traces, "adaptive": trace},
         "optimal_return": float(adaptive.attrs["optimal_return"]),
     }
     fig = params["figures"]
