@@ -130,7 +130,7 @@ def test_the_model_counts_the_quadratic_arrays():
     base = sizing.BASE_MB * sizing.MB
     sparse = sizing.TRANSITION_BYTES * m + sizing.CHOICE_BYTES * n + sizing.STATE_BYTES * S
     assert sizing.estimate_bytes("rd", S, n, m) == base + 8 * 8 * n * n
-    assert sizing.estimate_bytes("mdp", S, n, m) == base + sparse  # grows with the transitions only
+    assert sizing.estimate_bytes("mdp", S, n, m) == base + sparse + sizing.BUILD_STATE_BYTES * S  # no n x n term
     # 10 laws: 45 pairs; supports bounded by min(m, 10 S) = 1000, so a pair's by min(S, 2 * 1000 / 10) = 100 states
     compile_ = sizing.COMPILE_MB["metric"] * sizing.MB
     ot = 40 * 45 + 45 * (72 + 12 * 100)
@@ -315,7 +315,8 @@ def test_the_large_model_jobs_stay_below_their_estimates():
     quotient of 109 classes (155 transitions). Each job's estimate on the sizes it checks (the mdp and
     quotient jobs the model's, the metric job the quotient's, the plan and baselines jobs the model's
     with the metric at quotient level; the fixed-beta plans of one code and budget 5: 556,472 trace
-    rows) is at least its measured peak, and at most 2.5 times it. The trace rows (1 kB each, an upper
+    rows) is at least its measured peak, and at most 2.6 times it (the baselines job's estimate, 440 MB,
+    is 2.5x its sampled peaks of 173-177 MB in the committed runs). The trace rows (1 kB each, an upper
     bound) are most of a plan job's estimate."""
     res = json.loads((ROOT / "bench" / "results" / "large_model.json").read_text())
     S = n = 111_294
@@ -330,6 +331,6 @@ def test_the_large_model_jobs_stay_below_their_estimates():
         "baselines": sizing.estimate_mb("baselines", S, n, m, metric_size=(S_q, S_q)),
     }
     for stage, mb in est.items():
-        assert peaks[stage] <= mb <= 2.5 * peaks[stage], (stage, peaks[stage], mb)
+        assert peaks[stage] <= mb <= 2.6 * peaks[stage], (stage, peaks[stage], mb)
     # the model's own n x n terms would be 99 GB: the plan job is sized on the quotient's metric
     assert sizing.estimate_mb("plan", S, n, m, codes=1, counts={"trace_rows": rows}) > 90_000

@@ -204,7 +204,7 @@ def test_stormpy_counts_are_checked_before_the_dense_arrays(tmp_path, monkeypatc
     with pytest.raises(
         ValueError,
         match=r"domain 'counter' is too large: \|S\| = 400001, n = 800001 choices \(state-action pairs\), "
-        r"1200001 transitions; its mdp stage needs an estimated 1\.3 GB",
+        r"1200001 transitions; its mdp stage needs an estimated 1\.7 GB",
     ):
         from_prism.build({"path": str(model)}, name="counter", gamma=0.95)
     assert not [s for s in shapes if np.size(s) >= 2 and np.prod(s) >= 400001]  # no dense block

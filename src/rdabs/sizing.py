@@ -118,6 +118,13 @@ STATE_BYTES = 2048
 stormpy's state valuations and the conversion's per-state bookkeeping (fits: 1.3 to 1.4 kB per
 state with its choices for a PRISM model, 0.6 kB for a file's state with four choices)."""
 
+BUILD_STATE_BYTES = 1024
+"""Memory per state of the ``mdp`` job beyond :data:`STATE_BYTES`: what building the model from its
+source holds per state while the artifact is written (a PRISM model's valuations and labels as
+Python strings next to stormpy's; the mdp jobs of the 111,294-state Crowds chain of
+``bench/results/large_model.json`` peak at up to 2.4 kB per state beyond the transitions and the
+base, sampled peaks that vary by 1.5x between runs)."""
+
 OT_LAW_PAIR_BYTES = 40
 """Bytes held per pair of distinct laws on the exact-OT path: its two law indices and its orbit
 (int64 each) and its two entries of the ``(L, L)`` table of the values (float64)."""
@@ -332,6 +339,8 @@ def estimate_bytes(
     total += 8 * DENSE_BLOCKS[stage] * n * _dense_side(stage, S, n, m)
     if SPARSE_COPIES[stage]:
         total += TRANSITION_BYTES * m + CHOICE_BYTES * n + STATE_BYTES * S
+    if stage == "mdp":
+        total += BUILD_STATE_BYTES * S
     if stage == "metric" and ot_laws:
         total += transport_bytes(as_transport(ot_laws, S, m), S)
     if stage == "plan":  # the encoders (n, K) with K <= n, each as read and merged (docs/pipeline.md#plan-memory)
@@ -850,6 +859,7 @@ __all__ = [
     "burnside_orbit_pairs",
     "SPARSE_COPIES",
     "STATE_BYTES",
+    "BUILD_STATE_BYTES",
     "Size",
     "TRANSITION_BYTES",
     "STAGES",
