@@ -35,6 +35,11 @@ a registered stage (:data:`rdabs.stage_table.STAGES`; its context from the job's
 ``PipelineStage.context``). ``tests/workflow/test_code_hashes.py`` checks the closures against the
 calls the quick run's jobs make (traced), and that a one-statement change to each traced function
 changes the hash of every job that called it.
+
+**Stored hashes.** A job the workflow starts takes its hash from those the Snakemake process
+computed and stored for the same package files and environment (:func:`save_code_hashes`, keyed by
+:func:`package_digest`; :data:`CACHE_ENV`) instead of parsing the package again, and computes it
+where none is stored (docs/pipeline.md#code-hash-store).
 """
 
 from __future__ import annotations
