@@ -374,8 +374,7 @@ def store(tmp_path, monkeypatch):
 
     folder = tmp_path / "code-hashes"
     monkeypatch.setenv(prov.CACHE_ENV, str(folder))
-    for name, value in (("_HASHES", {}), ("_LOADED", {}), ("_STORABLE", set())):
-        monkeypatch.setattr(prov, name, value)
+    _fresh_process(prov, monkeypatch)
     return folder
 
 
@@ -468,3 +467,17 @@ def test_a_folder_that_cannot_be_written_stores_nothing_and_fails_nothing(store,
     assert prov.save_code_hashes() is None
     assert "could not be stored" in capsys.readouterr().err
     assert source_hash("rd") == want and store.read_text() == "a file where the folder should be"
+
+
+def test_the_hashes_are_stored_under_the_digest_taken_before_parsing(store, monkeypatch):
+    """A package file edited while the Snakemake process runs (after its first look, before onstart):
+    the hashes go under the digest of the files as they were first seen, so a job that sees the
+    edited files finds none and computes its own."""
+    import rdabs.provenance as prov
+
+    first = prov.package_digest()
+    source_hash("rd")
+    monkeypatch.setattr(prov, "package_digest", lambda package=prov.RDABS: "e" * 64)  # the edit
+    assert prov.save_code_hashes() == store / f"{first}.json"
+    _fresh_process(prov, monkeypatch)
+    assert prov._stored() == {}  # the edited files' digest has no table

@@ -945,7 +945,7 @@ parsing the package again. Unset (a Python session, ``python -m rdabs``): every 
 
 _PACKAGE_INDEX = _INDEX
 _STORABLE: set = set()  # keys of _HASHES computed here on the package's files, with no outside reference
-_LOADED: dict = {}  # folder -> (package digest, stored table) read by this process
+_LOADED: dict = {}  # folder -> (package digest when this process first looked, the table stored for it)
 
 
 def package_digest(package: Package = RDABS) -> str:
@@ -974,41 +974,46 @@ def _cache_folder() -> Path | None:
     return Path(folder) if folder else None
 
 
-def _stored() -> dict:
-    """The stored table for the package's current files (empty if none, unreadable or not enabled)."""
-    folder = _cache_folder()
-    if folder is None:
+def _read_table(folder: Path, digest: str) -> dict:
+    """The hashes stored in ``<folder>/<digest>.json`` (empty if none, unreadable or of another digest)."""
+    try:
+        table = json.loads((folder / f"{digest}.json").read_text())
+    except (OSError, ValueError):
         return {}
+    hashes = table.get("hashes") if isinstance(table, dict) and table.get("package") == digest else None
+    return hashes if isinstance(hashes, dict) else {}
+
+
+def _loaded(folder: Path) -> tuple[str, dict]:
+    """``(digest, table)`` of ``folder`` for this process: the package digest taken the first time it
+    looks (before the hashes it computes are parsed) and the table then stored for it."""
     if folder not in _LOADED:
         digest = package_digest()
-        try:
-            table = json.loads((folder / f"{digest}.json").read_text())
-            if not isinstance(table, dict) or table.get("package") != digest:
-                table = {}
-        except (OSError, ValueError):
-            table = {}
-        hashes = table.get("hashes")
-        _LOADED[folder] = (digest, hashes if isinstance(hashes, dict) else {})
-    return _LOADED[folder][1]
+        _LOADED[folder] = (digest, _read_table(folder, digest))
+    return _LOADED[folder]
+
+
+def _stored() -> dict:
+    """The stored table for the package's files (empty if none, unreadable or not enabled)."""
+    folder = _cache_folder()
+    return {} if folder is None else _loaded(folder)[1]
 
 
 def save_code_hashes(folder=None) -> Path | None:
     """Store every hash this process computed on the installed package's files whose closure refers
     to nothing outside the package (:attr:`Closure.external`), merged with those already stored for
     the same :func:`package_digest`, in ``<folder>/<digest>.json`` (written to a temporary file and
-    renamed; stored tables of other digests are removed). ``folder`` defaults to :data:`CACHE_ENV`;
+    renamed; stored tables of other digests are removed). The digest is the one this process took
+    when it first looked in ``folder``, before it parsed a module, so a package file edited while it
+    ran leaves the jobs computing their own hashes. ``folder`` defaults to :data:`CACHE_ENV`;
     returns the file written, or None (no folder, nothing to store, or a folder that cannot be
     written: then a note goes to stderr and nothing else changes)."""
     folder = Path(folder) if folder is not None else _cache_folder()
     if folder is None or not _STORABLE or _INDEX is not _PACKAGE_INDEX:
         return None
-    digest = package_digest()
+    digest = _loaded(folder)[0]
     path = folder / f"{digest}.json"
-    try:
-        old = json.loads(path.read_text()).get("hashes", {})
-    except (OSError, ValueError, AttributeError):
-        old = {}
-    hashes = {**(old if isinstance(old, dict) else {}), **{_key_text(k): _HASHES[k] for k in _STORABLE if k in _HASHES}}
+    hashes = {**_read_table(folder, digest), **{_key_text(k): _HASHES[k] for k in _STORABLE if k in _HASHES}}
     tmp = folder / f".{digest}.{os.getpid()}.tmp"
     try:
         folder.mkdir(parents=True, exist_ok=True)

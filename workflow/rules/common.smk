@@ -18,6 +18,11 @@ apply_thread_defaults()
 os.environ.setdefault("HDF5_USE_FILE_LOCKING", "FALSE")
 
 from rdabs import paths, provenance, sizing
+
+# Where this process stores the code hashes it computes and its jobs look them up: set before the plan
+# computes any, so that the hashes are stored under the package files read before they were parsed; valid
+# only for the same package files and environment (docs/pipeline.md#code-hash-store).
+os.environ.setdefault(provenance.CACHE_ENV, str(Path(".snakemake", "rdabs", "code-hashes").resolve()))
 from rdabs.config import (
     DEFAULT_SCHEMA,
     ConfigError,
@@ -83,12 +88,9 @@ except ConfigError as _e:
     sys.stderr.write(f"\n{_e}\n\n")
     raise SystemExit(1)
 
-# The code hashes of the jobs' params, computed here, are stored once the DAG is built (onstart) in the
-# folder the environment names, where each job started from here looks up its own instead of parsing
-# the package again; valid only for the same package files and environment (docs/pipeline.md#code-hash-store).
-os.environ.setdefault(provenance.CACHE_ENV, str(Path(".snakemake", "rdabs", "code-hashes").resolve()))
-
-
+# The code hashes of the jobs' params, computed here (from the plan below on), are stored once the DAG is
+# built in the folder named above, where each job started from here looks up its own instead of parsing
+# the package again (docs/pipeline.md#code-hash-store).
 onstart:
     provenance.save_code_hashes()
 
