@@ -257,3 +257,40 @@ def test_rho_ground_is_the_metric_inside_d(iteration):
         assert res.rho_ground is res.rho
     else:
         assert np.max(np.abs(res.rho_ground - res.rho)) > 1e-6  # truncated: the last update still moved rho
+
+
+@pytest.mark.parametrize(
+    "case",
+    [("sysadmin", 4, 0), ("stochastic", 12, 0), ("stochastic", 12, 1), ("stochastic", 20, 2)],
+    ids=lambda c: f"{c[0]}-{c[1]}-{c[2]}",
+)
+@pytest.mark.parametrize("ground_cost", ["matching", "hausdorff"])
+def test_modified_evaluation_reaches_the_fixed_point_of_exact_evaluation(case, ground_cost, monkeypatch):
+    """Rounds whose plans changed evaluate only to EVAL_RELATIVE * residual; the certifying round to
+    eval_tol. The result is the fixed point that evaluating every round to eval_tol (classic policy
+    iteration, EVAL_RELATIVE = 0) reaches: both within residual / (1 - gamma) of it."""
+    import rdabs.metric.fixed_point as fp
+
+    name, size, seed = case
+    if name == "sysadmin":
+        P, R, g = sysadmin(size)
+    else:
+        P, R = random_stochastic(size, 3, seed, sparsity=0.5)
+        g = 0.95
+    kw = dict(ground_cost=ground_cost, tol=1e-9, max_iter=100_000, wasserstein="exact_ot", solver="policy_iteration")
+    modified = compute_metric_dense(P, R, g, **kw)
+    monkeypatch.setattr(fp, "EVAL_RELATIVE", 0.0)
+    classic = compute_metric_dense(P, R, g, **kw)
+    for res in (modified, classic):
+        assert res.info["certified"] and res.final_change < 1e-12
+        tols = res.info["evaluation_tols"]
+        assert len(tols) == len(res.info["evaluation_sweeps"]) == res.iterations - 1
+        assert tols[-1] == res.info["evaluation_tol"]  # the certificate follows a tight evaluation
+    assert set(classic.info["evaluation_tols"]) == {classic.info["evaluation_tol"]}
+    assert max(modified.info["evaluation_tols"]) > 1e3 * modified.info["evaluation_tol"]  # loose rounds happened
+    assert sum(modified.info["evaluation_sweeps"]) < sum(classic.info["evaluation_sweeps"])
+    bound = (modified.final_change + classic.final_change) / (1 - g)
+    np.testing.assert_allclose(modified.rho, classic.rho, atol=bound, rtol=0)
+    np.testing.assert_allclose(modified.d, classic.d, atol=bound, rtol=0)
+    picard = compute_metric_dense(P, R, g, **{**kw, "tol": 1e-12, "solver": "picard"})
+    np.testing.assert_allclose(modified.d, picard.d, atol=bound + 2 * g / (1 - g) * 1e-12, rtol=0)

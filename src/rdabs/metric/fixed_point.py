@@ -22,10 +22,12 @@ Solvers for ``iteration="rho"``:
   one optimal transport plan ``zeta_xy`` fixed per distribution pair, ``T_zeta(rho) =
   G(|r(x)-r(y)| + gamma <zeta_xy, rho>)`` is a monotone ``gamma``-contraction and
   ``T = min_zeta T_zeta``. The plans are the optimal transport bases the pair solver keeps.
-  Evaluate the fixed point of ``T_zeta`` (compiled sweeps, no LP), re-solve all transports at the
-  new ``rho`` warm from their plans (a plan still optimal costs one pricing pass), count the plans
-  that strictly improve, repeat; when none improves, ``rho = T_zeta(rho) = T(rho)`` is the fixed
-  point of ``T`` (an exactness certificate up to floating point). ``final_change`` is then the
+  Evaluate the plans (compiled sweeps of ``T_zeta``, no LP; to a hundredth of the round's residual
+  while plans still change, to ``eval_tol`` once none did: modified policy iteration), re-solve all
+  transports at the new ``rho`` warm from their plans (a plan still optimal costs one pricing pass),
+  count the plans that strictly improve, repeat; when none improves after a tight evaluation,
+  ``rho = T_zeta(rho) = T(rho)`` is the fixed point of ``T`` (an exactness certificate up to
+  floating point). ``final_change`` is then the
   measured residual ``||T(rho) - rho||_inf``, evaluated with the freshly solved exact transports.
 * ``"auto"``: policy iteration when the exact-OT path is used and the cap cannot bind (``max_iter``
   is at least the number of Picard updates the contraction bound needs to reach ``tol``); otherwise
@@ -69,6 +71,8 @@ from rdabs.provenance import keyed_by
 
 ITERATIONS = ("rho", "joint")
 SOLVERS = ("auto", "picard", "policy_iteration")
+# a round whose plans changed evaluates them to EVAL_RELATIVE * its residual (docs/method.md#policy-iteration)
+EVAL_RELATIVE = 1e-2
 
 
 @dataclass
@@ -723,22 +727,26 @@ def _policy_iteration(backend, R, lay, gamma, code, tol, max_rounds, lg, max_swe
 
     Each round re-solves every pair warm from its plan at the current ``rho`` (a plan that is still
     optimal costs one pricing pass and no pivot), counts the plans that strictly improve (value
-    below the old plan's value at ``rho`` by more than ``1e-12 * max(1, max value)``), and, unless
-    none does, evaluates the new plans: ``rho`` <- the fixed point of ``T_zeta``.
+    below the old plan's value at ``rho`` by more than ``1e-12 * max(1, max value)``) and evaluates
+    the plans by sweeps ``rho <- T_zeta(rho)``: to ``eval_tol`` (tight) when none improved, else to
+    ``max(eval_tol, EVAL_RELATIVE * residual)``. It stops when no plan improves after a tight
+    evaluation (docs/method.md#policy-iteration).
     """
     rg, lab, mismatch = lay
     S = rg.size - 1
     sub = backend.iter_subset
     solver = backend.solver
-    # rho_1 = G(|r(x) - r(y)|): the first Picard iterate (W_0 = 0 needs no transport)
     update = _make_update(backend.idx, R, rg, lab, gamma, code, mismatch, pool=_pool(backend))
-    rho = update(np.zeros((backend.D, backend.D)))
-    changes, sweeps_per_round, improved_per_round = [], [], []
+    # rho_0 = M off the diagonal, the metric's upper bound: T(rho_0) <= rho_0, kept by every round
+    rho = np.full((S, S), mismatch)
+    np.fill_diagonal(rho, 0.0)
+    changes, sweeps_per_round, improved_per_round, tol_per_round = [], [], [], []
     eval_tol = max(1e-15, min(tol, 1e-6) * (1.0 - gamma) * 1e-3)
     vals_all = np.full(backend.n_reps, np.nan)
     direct = backend.inv is None and len(sub) == backend.n_reps
     residual = float("inf")
     rounds = 0
+    tight = certified = False  # tight: the last evaluation went to eval_tol
     for rnd in range(max_rounds):
         rounds = rnd + 1
         vals_opt, before = backend.solve(rho, sub, f"round {rnd}", return_before=True)
@@ -756,9 +764,14 @@ def _policy_iteration(backend, R, lay, gamma, code, tol, max_rounds, lg, max_swe
             f"metric: policy-iteration round {rnd} residual {residual:.3e} improved plans {n_imp} {backend.progress()}",
             force=True,
         )
-        if (rnd > 0 and n_imp == 0) or residual == 0.0:
+        if (rnd > 0 and n_imp == 0 and tight) or residual == 0.0:
+            certified = True
             break
-        # evaluate the fixed plans: rho <- fixed point of T_zeta (monotone gamma-contraction)
+        # evaluate the fixed plans: rho <- fixed point of T_zeta (monotone gamma-contraction), to
+        # eval_tol when no plan improved (the certifying evaluation), else to EVAL_RELATIVE * residual
+        tight = rnd > 0 and n_imp == 0
+        round_tol = eval_tol if tight else max(eval_tol, EVAL_RELATIVE * residual)
+        tight = tight or round_tol == eval_tol
         del vals_opt, before
         for sw in range(max_sweeps):
             if direct:  # every pair its own orbit and in the iteration: the plan values straight into the table
@@ -772,10 +785,11 @@ def _policy_iteration(backend, R, lay, gamma, code, tol, max_rounds, lg, max_swe
             rho = rho_new
             lg(f"metric: round {rnd} evaluation sweep {sw + 1} change {ch:.3e}")
             # stop at eval_tol, or at the floating-point floor of the current scale
-            if ch <= max(eval_tol, 1e-14 * max(1.0, float(rho.max(initial=0.0)))):
+            if ch <= max(round_tol, 1e-14 * max(1.0, float(rho.max(initial=0.0)))):
                 break
         sweeps_per_round.append(sw + 1)
-        lg(f"metric: evaluation {sw + 1} sweeps, last change {ch:.3e}")
+        tol_per_round.append(round_tol)
+        lg(f"metric: evaluation {sw + 1} sweeps to {round_tol:.1e}, last change {ch:.3e}")
     # pair metric at the final rho (exact transports at rho: vals_all[sub] hold them)
     if len(sub) == backend.n_reps:
         vals_fin = vals_all
@@ -784,10 +798,10 @@ def _policy_iteration(backend, R, lay, gamma, code, tol, max_rounds, lg, max_swe
         vals_fin[:] = backend.solve(rho, np.arange(backend.n_reps), "final")
         lg(f"metric: final transports at the fixed point, {backend.progress()}", force=True)
     d = pair_metric_from_table(backend.fill(vals_fin), backend.idx, R, gamma)
-    certified = bool(rounds > 1 and improved_per_round[-1] == 0) or residual == 0.0
     extra = {
         "rounds": rounds,
         "evaluation_sweeps": sweeps_per_round,
+        "evaluation_tols": tol_per_round,
         "improved_plans": improved_per_round,
         "certified": certified,
         "evaluation_tol": eval_tol,
