@@ -264,7 +264,7 @@ def test_rho_ground_is_the_metric_inside_d(iteration):
     [("sysadmin", 4, 0), ("stochastic", 12, 0), ("stochastic", 12, 1), ("stochastic", 20, 2)],
     ids=lambda c: f"{c[0]}-{c[1]}-{c[2]}",
 )
-@pytest.mark.parametrize("ground_cost", ["matching", "hausdorff"])
+@pytest.mark.parametrize("ground_cost", GROUND)
 def test_modified_evaluation_reaches_the_fixed_point_of_exact_evaluation(case, ground_cost, monkeypatch):
     """Rounds whose plans changed evaluate only to EVAL_RELATIVE * residual; the certifying round to
     eval_tol. The result is the fixed point that evaluating every round to eval_tol (classic policy
