@@ -14,6 +14,7 @@ from metric_reference import (
 
 from rdabs.conventions import full_layout
 from rdabs.metric.fixed_point import _select_backend
+from rdabs.metric.ground import mismatch_distance
 from rdabs.metric.symmetry import find_symmetries, is_automorphism, ring_dihedral_candidates
 
 GROUND = ["same_action", "matching", "hausdorff"]
@@ -294,3 +295,31 @@ def test_modified_evaluation_reaches_the_fixed_point_of_exact_evaluation(case, g
     np.testing.assert_allclose(modified.d, classic.d, atol=bound, rtol=0)
     picard = compute_metric_dense(P, R, g, **{**kw, "tol": 1e-12, "solver": "picard"})
     np.testing.assert_allclose(modified.d, picard.d, atol=bound + 2 * g / (1 - g) * 1e-12, rtol=0)
+
+
+@pytest.mark.parametrize("case", [("sysadmin", 4, 0), ("stochastic", 12, 0), ("stochastic", 12, 1)])
+@pytest.mark.parametrize("ground_cost", GROUND)
+def test_policy_iteration_rounds_decrease_to_the_fixed_point_and_contract(case, ground_cost):
+    """From the upper bound every round keeps rho* <= rho, decreases rho, and contracts at least like
+    a Picard update: ||rho_k - rho*|| <= gamma^k ||rho_0 - rho*|| (docs/method.md#policy-iteration).
+    ``max_iter = k`` stops after the evaluation of round k - 1, so it returns rho_k."""
+    name, size, seed = case
+    if name == "sysadmin":
+        P, R, g = sysadmin(size)
+    else:
+        P, R = random_stochastic(size, 3, seed, sparsity=0.5)
+        g = 0.95
+    kw = dict(ground_cost=ground_cost, tol=1e-9, wasserstein="exact_ot", solver="policy_iteration")
+    final = compute_metric_dense(P, R, g, max_iter=100_000, **kw)
+    assert final.info["certified"]
+    star = final.rho
+    slack = 1e-11 + final.final_change / (1 - g)  # rho* is known to within the residual bound
+    prev = np.full_like(star, mismatch_distance(R, g))
+    np.fill_diagonal(prev, 0.0)
+    err0 = float(np.max(np.abs(prev - star)))
+    for k in range(1, final.iterations):
+        rho_k = compute_metric_dense(P, R, g, max_iter=k, **kw).rho
+        assert np.all(rho_k >= star - slack)
+        assert np.all(rho_k <= prev + 1e-12)
+        assert np.max(np.abs(rho_k - star)) <= g**k * err0 + slack
+        prev = rho_k
