@@ -722,6 +722,30 @@ def _picard_joint(backend, R, lay, gamma, code, tol, max_iter, lg):
     return rho, d, len(changes), changes[-1], changes, {"stop_iteration": len(changes) - 1, "rho_ground": rho_ground}
 
 
+def _evaluate_plans(backend, update, rho, vals_all, round_tol, phase, lg, max_sweeps):
+    """Sweeps ``rho <- T_zeta(rho)`` with the stored plans until the change is at most
+    ``max(round_tol, 1e-14 * max(1, max rho))`` (the floating-point floor of the current scale) or
+    ``max_sweeps`` were made; ``vals_all`` (n_reps,) is the orbit-value buffer it may overwrite.
+    Returns ``(rho, sweeps, last change)``."""
+    solver, sub = backend.solver, backend.iter_subset
+    S = rho.shape[0]
+    direct = backend.inv is None and len(sub) == backend.n_reps
+    for sw in range(max_sweeps):
+        if direct:  # every pair its own orbit and in the iteration: the plan values straight into the table
+            T = solver.plan_table(rho, backend.D)
+        else:
+            vals_all[sub] = solver.plan_values(rho, sub)
+            T = backend.fill(vals_all)
+        rho_new = update(T)
+        del T
+        ch = float(np.max(np.abs(rho_new - rho))) if S > 1 else 0.0
+        rho = rho_new
+        lg(f"metric: {phase} evaluation sweep {sw + 1} change {ch:.3e}")
+        if ch <= max(round_tol, 1e-14 * max(1.0, float(rho.max(initial=0.0)))):
+            break
+    return rho, sw + 1, ch
+
+
 def _policy_iteration(backend, R, lay, gamma, code, tol, max_rounds, lg, max_sweeps=100_000):
     """Policy iteration over couplings; the plans are the transport bases the solver keeps per pair.
 
@@ -735,7 +759,6 @@ def _policy_iteration(backend, R, lay, gamma, code, tol, max_rounds, lg, max_swe
     rg, lab, mismatch = lay
     S = rg.size - 1
     sub = backend.iter_subset
-    solver = backend.solver
     update = _make_update(backend.idx, R, rg, lab, gamma, code, mismatch, pool=_pool(backend))
     # rho_0 = M off the diagonal, the metric's upper bound: T(rho_0) <= rho_0, kept by every round
     rho = np.full((S, S), mismatch)
@@ -743,7 +766,6 @@ def _policy_iteration(backend, R, lay, gamma, code, tol, max_rounds, lg, max_swe
     changes, sweeps_per_round, improved_per_round, tol_per_round = [], [], [], []
     eval_tol = max(1e-15, min(tol, 1e-6) * (1.0 - gamma) * 1e-3)
     vals_all = np.full(backend.n_reps, np.nan)
-    direct = backend.inv is None and len(sub) == backend.n_reps
     residual = float("inf")
     rounds = 0
     tight = certified = False  # tight: the last evaluation went to eval_tol
@@ -773,23 +795,10 @@ def _policy_iteration(backend, R, lay, gamma, code, tol, max_rounds, lg, max_swe
         round_tol = eval_tol if tight else max(eval_tol, EVAL_RELATIVE * residual)
         tight = tight or round_tol == eval_tol
         del vals_opt, before
-        for sw in range(max_sweeps):
-            if direct:  # every pair its own orbit and in the iteration: the plan values straight into the table
-                T = solver.plan_table(rho, backend.D)
-            else:
-                vals_all[sub] = solver.plan_values(rho, sub)
-                T = backend.fill(vals_all)
-            rho_new = update(T)
-            del T
-            ch = float(np.max(np.abs(rho_new - rho))) if S > 1 else 0.0
-            rho = rho_new
-            lg(f"metric: round {rnd} evaluation sweep {sw + 1} change {ch:.3e}")
-            # stop at eval_tol, or at the floating-point floor of the current scale
-            if ch <= max(round_tol, 1e-14 * max(1.0, float(rho.max(initial=0.0)))):
-                break
-        sweeps_per_round.append(sw + 1)
+        rho, sweeps, ch = _evaluate_plans(backend, update, rho, vals_all, round_tol, f"round {rnd}", lg, max_sweeps)
+        sweeps_per_round.append(sweeps)
         tol_per_round.append(round_tol)
-        lg(f"metric: evaluation {sw + 1} sweeps to {round_tol:.1e}, last change {ch:.3e}")
+        lg(f"metric: evaluation {sweeps} sweeps to {round_tol:.1e}, last change {ch:.3e}")
     # pair metric at the final rho (exact transports at rho: vals_all[sub] hold them)
     if len(sub) == backend.n_reps:
         vals_fin = vals_all
