@@ -260,6 +260,15 @@ def test_rho_ground_is_the_metric_inside_d(iteration):
         assert np.max(np.abs(res.rho_ground - res.rho)) > 1e-6  # truncated: the last update still moved rho
 
 
+def _policy_iteration_model(name, size, seed):
+    """``(P, R, gamma)``: SysAdmin with ``size`` machines, or a random stochastic MDP of ``size``
+    states, 3 actions and half its entries zero (``gamma`` 0.95)."""
+    if name == "sysadmin":
+        return sysadmin(size)
+    P, R = random_stochastic(size, 3, seed, sparsity=0.5)
+    return P, R, 0.95
+
+
 @pytest.mark.parametrize(
     "case",
     [("sysadmin", 4, 0), ("stochastic", 12, 0), ("stochastic", 12, 1), ("stochastic", 20, 2)],
@@ -272,12 +281,7 @@ def test_modified_evaluation_reaches_the_fixed_point_of_exact_evaluation(case, g
     iteration, EVAL_RELATIVE = 0) reaches: both within residual / (1 - gamma) of it."""
     import rdabs.metric.fixed_point as fp
 
-    name, size, seed = case
-    if name == "sysadmin":
-        P, R, g = sysadmin(size)
-    else:
-        P, R = random_stochastic(size, 3, seed, sparsity=0.5)
-        g = 0.95
+    P, R, g = _policy_iteration_model(*case)
     kw = dict(ground_cost=ground_cost, tol=1e-9, max_iter=100_000, wasserstein="exact_ot", solver="policy_iteration")
     modified = compute_metric_dense(P, R, g, **kw)
     monkeypatch.setattr(fp, "EVAL_RELATIVE", 0.0)
@@ -303,12 +307,7 @@ def test_policy_iteration_rounds_decrease_to_the_fixed_point_and_contract(case, 
     """From the upper bound every round keeps rho* <= rho, decreases rho, and contracts at least like
     a Picard update: ||rho_k - rho*|| <= gamma^k ||rho_0 - rho*|| (docs/method.md#policy-iteration).
     ``max_iter = k`` stops after the evaluation of round k - 1, so it returns rho_k."""
-    name, size, seed = case
-    if name == "sysadmin":
-        P, R, g = sysadmin(size)
-    else:
-        P, R = random_stochastic(size, 3, seed, sparsity=0.5)
-        g = 0.95
+    P, R, g = _policy_iteration_model(*case)
     kw = dict(ground_cost=ground_cost, tol=1e-9, wasserstein="exact_ot", solver="policy_iteration")
     final = compute_metric_dense(P, R, g, max_iter=100_000, **kw)
     assert final.info["certified"]

@@ -791,9 +791,8 @@ def _policy_iteration(backend, R, lay, gamma, code, tol, max_rounds, lg, max_swe
             break
         # evaluate the fixed plans: rho <- fixed point of T_zeta (monotone gamma-contraction), to
         # eval_tol when no plan improved (the certifying evaluation), else to EVAL_RELATIVE * residual
-        tight = rnd > 0 and n_imp == 0
-        round_tol = eval_tol if tight else max(eval_tol, EVAL_RELATIVE * residual)
-        tight = tight or round_tol == eval_tol
+        round_tol = eval_tol if rnd > 0 and n_imp == 0 else max(eval_tol, EVAL_RELATIVE * residual)
+        tight = round_tol == eval_tol
         del vals_opt, before
         rho, sweeps, ch = _evaluate_plans(backend, update, rho, vals_all, round_tol, f"round {rnd}", lg, max_sweeps)
         sweeps_per_round.append(sweeps)
