@@ -133,7 +133,8 @@ OT_BUILD_BYTES = 64
 and their sort (the sorted copy, the permutation, the inverse; 57 bytes, rounded up)."""
 OT_ORBIT_PAIR_BYTES = 72
 """Bytes per orbit pair (one transport problem): source and sink counts, support and arc offsets,
-the value, the basis and simplex flags, the support sizes (66 bytes, rounded up)."""
+the value, the basis and simplex flags, the support sizes, the float32 pricing-skip key (70 bytes,
+rounded up)."""
 OT_SUPPORT_BYTES = 12
 """Bytes per state of an orbit pair's reduced support: its index (int16) and one tree arc (an int16
 parent and a float64 flow); :data:`OT_SUPPORT_BYTES_WIDE` when the indices need int32."""

@@ -11,7 +11,14 @@ from metric_reference import ground_ref, ground_ref_choices
 
 from rdabs.conventions import full_layout, layout_from_mask
 from rdabs.metric import bottleneck_assignment, hausdorff_state_distance, state_update
-from rdabs.metric.ground import compact_actions, state_update_table, update_hausdorff_compact
+from rdabs.metric.ground import (
+    compact_actions,
+    hausdorff_selection_rows,
+    mirror_upper,
+    state_update_table,
+    update_hausdorff_compact,
+    update_selected_rows,
+)
 
 
 def _state_update(d, S, A, gc, **kw):
@@ -127,6 +134,83 @@ def test_table_update_and_compact_hausdorff(seed):
         update_hausdorff_compact(T, cnt, oidx, orew, 0.9), _state_update(d, S, A, "hausdorff"), atol=1e-15
     )
     assert n == d.shape[0]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_hausdorff_selection_attains_the_update_and_the_frozen_update_repeats_it(seed):
+    """The option pair :func:`hausdorff_selection_rows` selects is an option pair of the two states
+    and gives the value of :func:`update_hausdorff_compact` bit for bit (integer tables: many ties),
+    for any split of the rows; :func:`update_selected_rows` with the selected plans' CSR rows
+    reproduces the update at the rho the table was formed from, bit for bit, and is linear in rho."""
+    rng = np.random.default_rng(seed)
+    S, A, D, g = 7, 3, 6, 0.9
+    idx = rng.integers(0, D, size=(S, A))
+    R = rng.integers(0, 3, size=(S, A)).astype(float)
+    rg, _ = full_layout(S, A)
+    cnt, oidx, orew = compact_actions(idx.ravel(), R.ravel(), rg)
+    # a random plan per law pair i < j: sparse nonnegative weights over the raveled (S, S) rho
+    plans = {}
+    for i, j in zip(*np.triu_indices(D, 1)):
+        e = rng.choice(S * S, size=4, replace=False)
+        plans[i, j] = (e, rng.dirichlet(np.ones(4)))
+    X = rng.integers(0, 4, size=(S, 2)).astype(float)
+    rho = np.abs(X[:, None] - X[None]).sum(-1)
+
+    def table(r):
+        T = np.zeros((D, D))
+        for (i, j), (e, w) in plans.items():
+            acc = 0.0
+            for c, v in zip(e, w):
+                acc += v * r.ravel()[c]
+            T[i, j] = T[j, i] = acc
+        return T
+
+    T = table(rho)
+    ref = update_hausdorff_compact(T, cnt, oidx, orew, g)
+    n = S * (S - 1) // 2
+    sel = [np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n)]
+    for lo, hi in ((0, S), (0, 2), (2, 5), (5, S)):  # the whole range, then a split
+        hausdorff_selection_rows(T, cnt, oidx, orew, g, lo, hi, *sel)
+    si, sj, sc = sel
+    s_of, u_of = np.triu_indices(S, 1)
+    for p in range(n):
+        s, u = s_of[p], u_of[p]
+        assert si[p] in oidx[s, : cnt[s]] and sj[p] in oidx[u, : cnt[u]]
+        assert sc[p] + g * T[si[p], sj[p]] == ref[s, u]
+    ptr, col, val = [0], [], []
+    for p in range(n):
+        i, j = min(si[p], sj[p]), max(si[p], sj[p])
+        if i != j:
+            e = plans[i, j][0]
+            col += list(np.minimum(e // S, e % S) * S + np.maximum(e // S, e % S))  # into the upper triangle
+            val += list(plans[i, j][1])
+        ptr.append(len(col))
+    csr = (np.array(ptr), np.array(col, np.int32), np.array(val))
+    out, change = np.full((S, S), np.nan), np.full(S, np.nan)
+    update_selected_rows(rho, sc, *csr, g, 0, 3, out, change)
+    update_selected_rows(rho, sc, *csr, g, 3, S, out, change)
+    iu = np.triu_indices(S)
+    np.testing.assert_array_equal(out[iu], ref[iu])  # upper triangle and diagonal, bit for bit
+    assert np.all(np.isnan(out[np.tril_indices(S, -1)]))  # the lower triangle is never written
+    np.testing.assert_array_equal(change, np.max(np.triu(np.abs(ref - rho), 1), axis=1))
+    mirror_upper(out)
+    np.testing.assert_array_equal(out, ref)
+    rho2 = rng.random((S, S))
+    rho2 = rho2 + rho2.T
+    a, b, c = (np.zeros((S, S)) for _ in range(3))
+    for r, o in ((rho, a), (rho2, b), (rho + 2.0 * rho2, c)):
+        update_selected_rows(r, sc, *csr, g, 0, S, o, change)
+        mirror_upper(o)
+    off = ~np.eye(S, dtype=bool)
+    K = _constant_part(sc, S)
+    np.testing.assert_allclose((c - K)[off], ((a - K) + 2.0 * (b - K))[off], atol=1e-12)
+
+
+def _constant_part(sc, S):
+    """The constant part of the frozen update as an (S, S) symmetric matrix, zero diagonal."""
+    M = np.zeros((S, S))
+    M[np.triu_indices(S, 1)] = sc
+    return M + M.T
 
 
 def test_ground_errors():

@@ -301,6 +301,90 @@ def test_modified_evaluation_reaches_the_fixed_point_of_exact_evaluation(case, g
     np.testing.assert_allclose(modified.d, picard.d, atol=bound + 2 * g / (1 - g) * 1e-12, rtol=0)
 
 
+@pytest.mark.parametrize(
+    "case,params",
+    [
+        (("stochastic", 20, 2), dict(ground_cost="hausdorff", tol=1e-9, max_iter=100_000)),
+        (("stochastic", 12, 1), dict(ground_cost="same_action", tol=1e-6, max_iter=40)),
+        (("sysadmin", 3, 0), dict(ground_cost="hausdorff", tol=1e-9, max_iter=100_000)),
+    ],
+    ids=["stochastic-exact", "stochastic-picard", "sysadmin3-exact"],
+)
+def test_pricing_skip_changes_no_byte_of_the_metric(case, params, monkeypatch):
+    """Skipping the pricing of provably optimal trees (docs/method.md#pricing-skip) gives the metric
+    of pricing every warm pair, bit for bit, through policy iteration and through Picard updates."""
+    import rdabs.metric.wasserstein as wmod
+
+    P, R, g = _policy_iteration_model(*case)
+    kw = dict(wasserstein="exact_ot", **params)
+    monkeypatch.setattr(wmod, "SKIP_PRICING", False)
+    plain = compute_metric_dense(P, R, g, **kw)
+    monkeypatch.setattr(wmod, "SKIP_PRICING", True)
+    keyed = compute_metric_dense(P, R, g, **kw)
+    for key in ("d", "rho", "changes"):
+        assert getattr(plain, key).tobytes() == getattr(keyed, key).tobytes(), key
+    assert sum(h["skipped"] for h in plain.info["transport"]) == 0
+    if case[0] == "stochastic":
+        assert sum(h["skipped"] for h in keyed.info["transport"]) > 0
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_laws_in_choice_order_renumbers_the_laws_and_keeps_the_metric(seed):
+    """The renumbering keeps every choice's law (``rows'[idx'] == rows[idx]``) and numbers the laws by
+    their first choice; the metric of the MDP with its states relabelled (so that the laws come out
+    of the dedupe, and are renumbered, in another order) is the relabelled metric, to 1e-12."""
+    from rdabs.metric.fixed_point import laws_in_choice_order
+
+    rng = np.random.default_rng(seed)
+    D, S, n = 9, 5, 20
+    rows = rng.dirichlet(np.ones(S), size=D)
+    idx = rng.integers(0, D, size=n)
+    rows2, idx2 = laws_in_choice_order(rows, idx)
+    np.testing.assert_array_equal(rows2[idx2], rows[idx])
+    used = np.unique(idx).size
+    firsts = [int(np.flatnonzero(idx2 == k)[0]) for k in range(used)]
+    assert firsts == sorted(firsts) and set(idx2.tolist()) == set(range(used))
+    P, R = random_stochastic(6, 3, seed, sparsity=0.5)
+    kw = dict(ground_cost="hausdorff", tol=1e-12, max_iter=100_000, wasserstein="exact_ot")
+    a = compute_metric_dense(P, R, 0.9, **kw)
+    perm = rng.permutation(6)  # relabel the states: the laws come out of the dedupe in another order
+    Pp = P[perm][:, :, perm]
+    b = compute_metric_dense(Pp, R[perm], 0.9, **kw)
+    order = (perm[:, None] * 3 + np.arange(3)[None, :]).ravel()
+    np.testing.assert_allclose(b.d, a.d[np.ix_(order, order)], atol=1e-12, rtol=0)
+
+
+def test_frozen_selection_sweeps_reach_the_fixed_point_of_full_sweeps(monkeypatch):
+    """Frozen-selection sweeps (docs/method.md#frozen-selections) change the path, not the result:
+    on random MDPs (hausdorff, every law pair its own orbit) the metric with them equals the one
+    without (FROZEN_SWEEPS = 0) to within the two residual bounds, with fewer full sweeps; they ran,
+    and some of their batches were restarted (the safeguard was exercised); two threads give the
+    same bytes."""
+    import rdabs.metric.fixed_point as fp
+
+    kw = dict(ground_cost="hausdorff", tol=1e-9, max_iter=100_000, wasserstein="exact_ot", solver="policy_iteration")
+    restarts = 0
+    for seed, size in ((0, 12), (1, 12), (2, 20), (3, 30)):
+        P, R, g = _policy_iteration_model("stochastic", size, seed)
+        monkeypatch.setattr(fp, "FROZEN_SWEEPS", 50)
+        frozen = compute_metric_dense(P, R, g, **kw)
+        monkeypatch.setattr(fp, "FROZEN_SWEEPS", 0)
+        full = compute_metric_dense(P, R, g, **kw)
+        for res in (frozen, full):
+            assert res.info["certified"] and res.final_change < 1e-12
+        assert sum(full.info["frozen_sweeps"]) == 0 and sum(frozen.info["frozen_sweeps"]) > 0
+        assert sum(frozen.info["evaluation_sweeps"]) < sum(full.info["evaluation_sweeps"])
+        restarts += sum(frozen.info["frozen_restarts"])
+        bound = (frozen.final_change + full.final_change) / (1 - g)
+        np.testing.assert_allclose(frozen.rho, full.rho, atol=bound, rtol=0)
+        np.testing.assert_allclose(frozen.d, full.d, atol=bound, rtol=0)
+    assert restarts > 0
+    monkeypatch.setattr(fp, "FROZEN_SWEEPS", 50)
+    two = compute_metric_dense(P, R, g, threads=2, **kw)  # the frozen path on two threads: the same bytes
+    assert two.d.tobytes() == frozen.d.tobytes() and two.rho.tobytes() == frozen.rho.tobytes()
+    assert two.info["frozen_sweeps"] == frozen.info["frozen_sweeps"]
+
+
 @pytest.mark.parametrize("case", [("sysadmin", 4, 0), ("stochastic", 12, 0), ("stochastic", 12, 1)])
 @pytest.mark.parametrize("ground_cost", GROUND)
 def test_policy_iteration_rounds_decrease_to_the_fixed_point_and_contract(case, ground_cost):

@@ -5,6 +5,7 @@ PairSolver (warm == cold, plan values, thread count)."""
 import numpy as np
 import ot
 import pytest
+import scipy.sparse as sp
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linprog
@@ -433,6 +434,77 @@ def test_plan_table_equals_the_plan_values_filled_in():
         with pytest.raises(ValueError, match="row-major pairs"):
             ps.plan_table(rho2, D + 1)
         ps.close()
+
+
+def test_plan_rows_are_the_stored_plans_as_a_sparse_matrix():
+    """``Z rho.ravel()`` over the CSR rows of :meth:`PairSolver.plan_rows` equals
+    :meth:`PairSolver.plan_values` on any rho; -1 is an empty row; the rows are plans
+    (nonnegative flows with the mass of the pair's reduced problem, all on support pairs)."""
+    rows, rho, rng = _rows_and_metric(4, D=20, S=10, sparsity=0.3)
+    D, S = len(rows), rows.shape[1]
+    pi, pj = np.triu_indices(D, 1)
+    ps = PairSolver(rows, pi, pj)
+    ks = np.concatenate([rng.permutation(len(pi))[:60], [-1, 0, -1]])
+    with pytest.raises(ValueError, match="solved once"):
+        ps.plan_rows(ks)
+    ps.solve(rho)
+    ptr, col, val = ps.plan_rows(ks)
+    assert ptr.shape == (len(ks) + 1,) and ptr[0] == 0 and np.all(np.diff(ptr) >= 0)
+    assert col.dtype == np.int32 and np.all(val >= 0)
+    assert ptr[-2] == ptr[-1] and ptr[-4] == ptr[-3]  # the -1 rows are empty
+    Z = sp.csr_matrix((val, col.astype(np.int64), ptr), shape=(len(ks), S * S))
+    for _ in range(3):
+        X = rng.random((S, 3))
+        rho2 = np.abs(X[:, None, :] - X[None, :, :]).sum(-1)
+        rf = rho2.ravel()
+        ref = np.zeros(len(ks))
+        ref[ks >= 0] = ps.plan_values(rho2, ks[ks >= 0])
+        np.testing.assert_allclose(Z @ rf, ref, rtol=1e-14, atol=1e-15)
+        np.testing.assert_array_equal((Z @ rf)[ks < 0], 0.0)
+    lhs = rows[pi[ks[ks >= 0]]] - np.minimum(rows[pi[ks[ks >= 0]]], rows[pj[ks[ks >= 0]]])
+    src_mass = np.asarray(Z[np.flatnonzero(ks >= 0)].sum(1)).ravel()
+    np.testing.assert_allclose(src_mass, lhs.sum(1), atol=1e-12)  # the reduced problem's mass
+    up_ptr, up_col, up_val = ps.plan_rows(ks, upper=True)
+    np.testing.assert_array_equal(up_ptr, ptr)
+    np.testing.assert_array_equal(up_val, val)
+    assert np.all(up_col // S <= up_col % S)  # every arc in the upper triangle or on the diagonal
+    np.testing.assert_array_equal(np.sort(np.stack([col // S, col % S]), axis=0), np.stack([up_col // S, up_col % S]))
+    for bad in ([len(pi)], [-2], [[0]]):
+        with pytest.raises(ValueError, match="plan_rows"):
+            ps.plan_rows(np.array(bad))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_pricing_skip_gives_the_values_and_trees_of_pricing_every_pair(seed, monkeypatch):
+    """A pair whose pricing is skipped (docs/method.md#pricing-skip) returns what pricing it would: the
+    same value and value-before bits and the same stored tree as a solver without keys, over a
+    sequence of small and large changes of rho; skips happen after small changes, none right after
+    a cold solve, and every returned value is the LP optimum (POT)."""
+    import rdabs.metric.wasserstein as wmod
+
+    rows, rho, rng = _rows_and_metric(seed, D=30, S=10, sparsity=0.5)
+    pi, pj = np.triu_indices(len(rows), 1)
+    monkeypatch.setattr(wmod, "SKIP_PRICING", False)
+    plain = PairSolver(rows, pi, pj)
+    monkeypatch.setattr(wmod, "SKIP_PRICING", True)
+    keyed = PairSolver(rows, pi, pj)
+    assert plain.key.size == 0 and keyed.key.shape == (len(pi),)
+    skipped = []
+    for step in range(8):
+        v0, b0 = plain.solve(rho, return_before=True)
+        v1, b1 = keyed.solve(rho, return_before=True)
+        assert v0.tobytes() == v1.tobytes() and np.array_equal(b0, b1, equal_nan=True)
+        assert plain.par.tobytes() == keyed.par.tobytes() and plain.flow.tobytes() == keyed.flow.tobytes()
+        assert plain.last["skipped"] == 0 and keyed.last["pivots"] == plain.last["pivots"]
+        skipped.append(keyed.last["skipped"])
+        if step % 3 == 0:
+            for q in rng.choice(len(pi), size=5, replace=False):
+                ref = ot.emd2(rows[pi[q]], rows[pj[q]], rho)
+                assert v1[q] == pytest.approx(ref, abs=1e-12)
+        X = rng.random((rows.shape[1], 2))
+        size = 0.5 if step % 4 == 3 else 1e-4  # mostly small moves, now and then a large one
+        rho = rho + size * np.abs(X[:, None, :] - X[None, :, :]).sum(-1)
+    assert skipped[0] == 0 and max(skipped) > 0
 
 
 @pytest.mark.parametrize("seed", range(3))

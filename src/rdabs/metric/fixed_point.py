@@ -57,13 +57,16 @@ from rdabs.metric.ground import (
     compact_actions,
     ground_cost_code,
     has_mismatch,
+    hausdorff_selection_rows,
     label_set_ids,
+    mirror_upper,
     mismatch_distance,
     pair_metric_from_table,
     update_from_table,
     update_from_table_rows,
     update_hausdorff_compact,
     update_hausdorff_compact_rows,
+    update_selected_rows,
 )
 from rdabs.metric.symmetry import distribution_maps, find_symmetries, orbit_codes
 from rdabs.metric.wasserstein import PairSolver, check_threads, dedupe_distributions
@@ -73,6 +76,8 @@ ITERATIONS = ("rho", "joint")
 SOLVERS = ("auto", "picard", "policy_iteration")
 # a round whose plans changed evaluates them to EVAL_RELATIVE * its residual (docs/method.md#policy-iteration)
 EVAL_RELATIVE = 1e-2
+# frozen-selection sweeps after each full evaluation sweep, at most (docs/method.md#frozen-selections)
+FROZEN_SWEEPS = 50
 
 
 @dataclass
@@ -213,6 +218,19 @@ class _StructuredBackend:
         return self.sw.table(rho)
 
 
+def laws_in_choice_order(rows, idx):
+    """``(rows', idx')``: the same laws renumbered in the order of the first choice that uses each
+    (``rows'[idx'[x]] = rows[idx[x]]``), so that a state's options, and neighbouring states' ones,
+    have neighbouring law ids and the sweeps read the law table and the plan store in order."""
+    D = len(rows)
+    first = np.full(D, len(idx), np.int64)
+    np.minimum.at(first, idx, np.arange(len(idx), dtype=np.int64))
+    order = np.argsort(first, kind="stable")
+    new_id = np.empty(D, np.int64)
+    new_id[order] = np.arange(D, dtype=np.int64)
+    return np.ascontiguousarray(rows[order]), new_id[idx]
+
+
 class OTBackend:
     kind = "exact_ot"
 
@@ -248,6 +266,9 @@ class OTBackend:
         if maps is None and len(group) > 1:
             group = group[:1]  # distribution ids not consistent under the group: do not reduce
         self.group_size = len(group)
+        if maps is None:  # no symmetry reduction: the laws numbered by their first choice (locality)
+            rows, idx = laws_in_choice_order(rows, idx)
+            self.idx = idx
         pi, pj, self.inv = _orbit_pairs(D, maps)
         self.n_reps = len(pi)
         self.solver = PairSolver(rows, pi, pj, reduce=reduce, threads=threads)
@@ -304,10 +325,11 @@ class OTBackend:
 
     def solve(self, rho, sub, phase, return_before=False):
         """Exact W at ``rho`` for the orbit pairs ``sub``, warm from their stored bases; the call's
-        counts (pairs, simplex solves, cold solves, pairs that pivoted, pivots) go to ``history``."""
+        counts (pairs, simplex solves, cold solves, pairs that pivoted, pivots, pricing skipped) go to
+        ``history``."""
         if not np.any(rho):  # W_0 = 0 for every pair: nothing to solve, no basis worth keeping
             vals, before = np.zeros(len(sub)), np.full(len(sub), np.nan)
-            stats = {"pairs": int(len(sub)), "simplex": 0, "cold": 0, "pivoted": 0, "pivots": 0}
+            stats = {"pairs": int(len(sub)), "simplex": 0, "cold": 0, "pivoted": 0, "pivots": 0, "skipped": 0}
         else:
             vals, before = self.solver.solve(rho, subset=sub, return_before=True, progress=self._progress(phase))
             stats = dict(self.solver.last)
@@ -336,7 +358,7 @@ class OTBackend:
     def progress(self):
         """``re-solved x/y pairs, z pivots`` for the last solve call (log lines)."""
         h = self.history[-1]
-        return f"pairs re-solved {h['pivoted']}/{h['pairs']} pivots {h['pivots']}"
+        return f"pairs re-solved {h['pivoted']}/{h['pairs']} pivots {h['pivots']} pricing skipped {h['skipped']}"
 
 
 # ----------------------------------------------------------------------------------------------
@@ -722,14 +744,81 @@ def _picard_joint(backend, R, lay, gamma, code, tol, max_iter, lg):
     return rho, d, len(changes), changes[-1], changes, {"stop_iteration": len(changes) - 1, "rho_ground": rho_ground}
 
 
-def _evaluate_plans(backend, update, rho, vals_all, round_tol, phase, lg, max_sweeps):
+class FrozenSweeps:
+    """Sweeps ``rho <- T_{zeta,sigma}(rho)`` with the stored plans ``zeta`` and the Hausdorff
+    selections ``sigma`` of a table ``T`` both fixed (docs/method.md#frozen-selections): each state
+    pair reads the one stored plan its selected option pair uses, a CSR row of about ``m + k - 1``
+    arcs, instead of every law pair's plan. Applies to the exact-OT back end when every law pair is
+    its own orbit and in the iteration, with the ``hausdorff`` ground cost."""
+
+    def __init__(self, backend, R, rg, gamma):
+        self.cnt, self.oidx, self.orew = compact_actions(backend.idx, R, rg)
+        self.solver, self.D, self.gamma = backend.solver, backend.D, float(gamma)
+        self.S = rg.size - 1
+        self.bounds = self.solver.pool.bounds(self.S, weights=np.arange(self.S - 1, -1, -1))
+
+    @staticmethod
+    def applies(backend, code):
+        """Whether the frozen sweeps apply: exact OT, ``hausdorff`` (code 2), no orbit reduction."""
+        return (
+            backend.kind == "exact_ot"
+            and code == 2
+            and backend.inv is None
+            and len(backend.iter_subset) == backend.n_reps
+        )
+
+    def selection(self, T):
+        """``(ks, sel_c)``: per state pair ``s < u`` (flat, row-major) the pair index of the law pair
+        its selected options use at ``T`` (-1 for equal laws) and the reward term ``|r(x) - r(y)|``."""
+        S, D = self.S, self.D
+        npairs = S * (S - 1) // 2
+        sel_i, sel_j, sel_c = np.empty(npairs, np.int64), np.empty(npairs, np.int64), np.empty(npairs)
+        args = (T, self.cnt, self.oidx, self.orew, self.gamma)
+        self.solver.pool.run(hausdorff_selection_rows, self.bounds, lambda lo, hi: (*args, lo, hi, sel_i, sel_j, sel_c))
+        i, j = np.minimum(sel_i, sel_j), np.maximum(sel_i, sel_j)
+        return np.where(i == j, -1, i * D - (i * (i + 1)) // 2 + j - i - 1), sel_c  # row-major law pair
+
+    def __call__(self, T, rho, stop, max_sweeps):
+        """``max_sweeps`` sweeps (fewer if a change is at most ``stop``) from ``rho`` with the
+        selections of ``T``, on the upper triangle (mirrored at the end); returns ``(rho', sweeps)``."""
+        g, pool = self.gamma, self.solver.pool
+        ks, sel_c = self.selection(T)
+        ptr, col, val = self.solver.plan_rows(ks, upper=True)
+        del ks
+        a, b = rho, np.empty_like(rho)
+        change = np.zeros(self.S)
+        for sweep in range(max_sweeps):
+            pool.run(
+                update_selected_rows,
+                self.bounds,
+                lambda lo, hi, a=a, b=b: (a, sel_c, ptr, col, val, g, lo, hi, b, change),
+            )
+            a, b = b, (np.empty_like(rho) if a is rho else a)  # never overwrite the caller's rho
+            if float(change.max(initial=0.0)) <= stop:
+                break
+        mirror_upper(a)
+        return a, sweep + 1
+
+
+def _evaluate_plans(backend, update, rho, vals_all, round_tol, phase, lg, max_sweeps, frozen=None):
     """Sweeps ``rho <- T_zeta(rho)`` with the stored plans until the change is at most
     ``max(round_tol, 1e-14 * max(1, max rho))`` (the floating-point floor of the current scale) or
     ``max_sweeps`` were made; ``vals_all`` (n_reps,) is the orbit-value buffer it may overwrite.
-    Returns ``(rho, sweeps, last change)``."""
+
+    With ``frozen`` (a :class:`FrozenSweeps`), a batch of frozen-selection sweeps follows each sweep
+    (``FROZEN_SWEEPS`` at first; halved, to at least 1, after a restart, doubled after a kept batch),
+    and the sweep after them, ``T_zeta(y)``, is kept only if it raised no entry of ``y`` by more than
+    the floor; otherwise ``rho`` restarts from ``min(z, T_zeta(y) + gamma up / (1 - gamma))`` (``z`` the
+    sweep before the batch, ``up`` the largest rise), which again satisfies ``T_zeta(rho) <= rho``
+    (docs/method.md#frozen-selections). Returns ``(rho, sweeps, last change, frozen sweeps, restarts)``."""
     solver, sub = backend.solver, backend.iter_subset
     S = rho.shape[0]
     direct = backend.inv is None and len(sub) == backend.n_reps
+    n_frozen = restarts = 0
+    depth = (
+        FROZEN_SWEEPS if frozen is not None else 0
+    )  # frozen sweeps per batch: halved on a restart (at least 1), doubled when kept
+    top = None  # the sweep before the last frozen sweeps (T_zeta(top) <= top), or None
     for sw in range(max_sweeps):
         if direct:  # every pair its own orbit and in the iteration: the plan values straight into the table
             T = solver.plan_table(rho, backend.D)
@@ -737,13 +826,29 @@ def _evaluate_plans(backend, update, rho, vals_all, round_tol, phase, lg, max_sw
             vals_all[sub] = solver.plan_values(rho, sub)
             T = backend.fill(vals_all)
         rho_new = update(T)
-        del T
         ch = float(np.max(np.abs(rho_new - rho))) if S > 1 else 0.0
+        if top is not None:
+            up = float(np.max(rho_new - rho))
+            if up > 1e-14 * max(1.0, float(rho.max(initial=0.0))):  # the frozen sweeps went below T_zeta's fixed point
+                rho = np.minimum(top, rho_new + frozen.gamma * up / (1.0 - frozen.gamma))
+                np.fill_diagonal(rho, 0.0)
+                top, restarts, depth = None, restarts + 1, max(1, depth // 2)
+                lg(f"metric: {phase} evaluation sweep {sw + 1} rise {up:.3e}: restart")
+                continue
+        if top is not None:
+            depth = min(FROZEN_SWEEPS, 2 * depth)
         rho = rho_new
         lg(f"metric: {phase} evaluation sweep {sw + 1} change {ch:.3e}")
-        if ch <= max(round_tol, 1e-14 * max(1.0, float(rho.max(initial=0.0)))):
+        stop = max(round_tol, 1e-14 * max(1.0, float(rho.max(initial=0.0))))
+        if ch <= stop:
             break
-    return rho, sw + 1, ch
+        top = None
+        if depth > 0:
+            top = rho
+            rho, k = frozen(T, rho, 0.5 * stop, depth)
+            n_frozen += k
+        del T
+    return rho, sw + 1, ch, n_frozen, restarts
 
 
 def _policy_iteration(backend, R, lay, gamma, code, tol, max_rounds, lg, max_sweeps=100_000):
@@ -760,10 +865,11 @@ def _policy_iteration(backend, R, lay, gamma, code, tol, max_rounds, lg, max_swe
     S = rg.size - 1
     sub = backend.iter_subset
     update = _make_update(backend.idx, R, rg, lab, gamma, code, mismatch, pool=_pool(backend))
+    frozen = FrozenSweeps(backend, R, rg, gamma) if FROZEN_SWEEPS > 0 and FrozenSweeps.applies(backend, code) else None
     # rho_0 = M off the diagonal, the metric's upper bound: T(rho_0) <= rho_0, kept by every round
     rho = np.full((S, S), mismatch)
     np.fill_diagonal(rho, 0.0)
-    changes, sweeps_per_round, improved_per_round, tol_per_round = [], [], [], []
+    changes, sweeps_per_round, improved_per_round, tol_per_round, frozen_per_round = [], [], [], [], []
     eval_tol = max(1e-15, min(tol, 1e-6) * (1.0 - gamma) * 1e-3)
     vals_all = np.full(backend.n_reps, np.nan)
     residual = float("inf")
@@ -794,10 +900,15 @@ def _policy_iteration(backend, R, lay, gamma, code, tol, max_rounds, lg, max_swe
         round_tol = eval_tol if rnd > 0 and n_imp == 0 else max(eval_tol, EVAL_RELATIVE * residual)
         tight = round_tol == eval_tol
         del vals_opt, before
-        rho, sweeps, ch = _evaluate_plans(backend, update, rho, vals_all, round_tol, f"round {rnd}", lg, max_sweeps)
+        rho, sweeps, ch, n_frz, n_rst = _evaluate_plans(
+            backend, update, rho, vals_all, round_tol, f"round {rnd}", lg, max_sweeps, frozen
+        )
         sweeps_per_round.append(sweeps)
         tol_per_round.append(round_tol)
-        lg(f"metric: evaluation {sweeps} sweeps to {round_tol:.1e}, last change {ch:.3e}")
+        frozen_per_round.append([n_frz, n_rst])
+        lg(
+            f"metric: evaluation {sweeps} sweeps ({n_frz} frozen, {n_rst} restarts) to {round_tol:.1e}, last change {ch:.3e}"
+        )
     # pair metric at the final rho (exact transports at rho: vals_all[sub] hold them)
     if len(sub) == backend.n_reps:
         vals_fin = vals_all
@@ -810,6 +921,8 @@ def _policy_iteration(backend, R, lay, gamma, code, tol, max_rounds, lg, max_swe
         "rounds": rounds,
         "evaluation_sweeps": sweeps_per_round,
         "evaluation_tols": tol_per_round,
+        "frozen_sweeps": [f for f, _ in frozen_per_round],
+        "frozen_restarts": [r for _, r in frozen_per_round],
         "improved_plans": improved_per_round,
         "certified": certified,
         "evaluation_tol": eval_tol,

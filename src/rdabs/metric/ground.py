@@ -298,6 +298,83 @@ def update_hausdorff_compact(T, cnt, oidx, orew, gamma):
     return out
 
 
+@njit(cache=True, nogil=True)
+def hausdorff_selection_rows(T, cnt, oidx, orew, gamma, s_lo, s_hi, sel_i, sel_j, sel_c):
+    """For the state pairs ``s < u`` with ``s_lo <= s < s_hi``: the option pair that attains the value of
+    :func:`update_hausdorff_compact` at ``T`` (docs/method.md#frozen-selections). At the flat position
+    ``p = s S - s (s + 1) / 2 + u - s - 1`` it writes the two options' laws ``sel_i[p] = oidx[s, a]``,
+    ``sel_j[p] = oidx[u, b]`` and ``sel_c[p] = |orew[s, a] - orew[u, b]|``, so that
+    ``sel_c[p] + gamma * T[sel_i[p], sel_j[p]]`` is the update's entry, bit for bit.
+
+    Tie rule (exact comparisons, first wins): the rows ``a`` in order, each with its first smallest
+    entry, then the columns ``b`` in order, each with its first smallest entry; a candidate replaces
+    the selection only if it is strictly larger. A tie changes which entry is selected, never the value."""
+    S = len(cnt)
+    K = oidx.shape[1]
+    B = np.empty((K, K))
+    for s in range(s_lo, s_hi):
+        ns = cnt[s]
+        p = s * S - (s * (s + 1)) // 2 - s - 1
+        for u in range(s + 1, S):
+            nu = cnt[u]
+            for a in range(ns):
+                for b in range(nu):
+                    B[a, b] = abs(orew[s, a] - orew[u, b]) + gamma * T[oidx[s, a], oidx[u, b]]
+            v = -np.inf
+            ba = 0
+            bb = 0
+            for a in range(ns):
+                m, mb = B[a, 0], 0
+                for b in range(1, nu):
+                    if B[a, b] < m:
+                        m, mb = B[a, b], b
+                if m > v:
+                    v, ba, bb = m, a, mb
+            for b in range(nu):
+                m, ma = B[0, b], 0
+                for a in range(1, ns):
+                    if B[a, b] < m:
+                        m, ma = B[a, b], a
+                if m > v:
+                    v, ba, bb = m, ma, b
+            sel_i[p + u] = oidx[s, ba]
+            sel_j[p + u] = oidx[u, bb]
+            sel_c[p + u] = abs(orew[s, ba] - orew[u, bb])
+
+
+@njit(cache=True, nogil=True)
+def update_selected_rows(rho, sel_c, ptr, col, val, gamma, s_lo, s_hi, out, change):
+    """Rows ``s_lo <= s < s_hi`` of the update with every selection and plan fixed, upper triangle and
+    diagonal only: ``out[s, u] = sel_c[p] + gamma * sum_e val[e] rho.ravel()[col[e]]`` over row ``p``
+    of the CSR arrays ``(ptr, col, val)`` (``p`` the flat position of ``s < u`` as in
+    :func:`hausdorff_selection_rows`; ``col`` indexes the upper triangle or the diagonal, so the
+    lower triangle of ``rho`` is never read and that of ``out`` never written), ``out[s, s] = 0``, and
+    ``change[s] = max_u |out[s, u] - rho[s, u]|``. A linear, monotone ``gamma``-contraction in ``rho``."""
+    S = rho.shape[0]
+    rf = rho.ravel()
+    for s in range(s_lo, s_hi):
+        out[s, s] = 0.0
+        p = s * S - (s * (s + 1)) // 2 - s - 1
+        ch = 0.0
+        for u in range(s + 1, S):
+            acc = 0.0
+            for e in range(ptr[p + u], ptr[p + u + 1]):
+                acc += val[e] * rf[col[e]]
+            v = sel_c[p + u] + gamma * acc
+            out[s, u] = v
+            ch = max(ch, abs(v - rho[s, u]))
+        change[s] = ch
+
+
+@njit(cache=True, nogil=True)
+def mirror_upper(a):
+    """``a[u, s] = a[s, u]`` for ``s < u``: the symmetric matrix of an upper triangle, in place."""
+    S = a.shape[0]
+    for s in range(S):
+        for u in range(s + 1, S):
+            a[u, s] = a[s, u]
+
+
 def compact_actions(ix, r, row_groups):
     """Per-state distinct options ``(ix[x], r[x])`` over the choices of each state: ``cnt`` (S,),
     ``oidx`` (S, K), ``orew`` (S, K) with ``K`` the largest number of choices of a state."""

@@ -103,7 +103,7 @@ def one_step_metric(
                 be = OTBackend(
                     P, R, rows, idx, "hausdorff", symmetry, row_groups, choice_action, reduce=metric, state_metric=rho
                 )
-                T = be.table(rho, "all")
+                T, idx = be.table(rho, "all"), be.idx  # the back end's law numbering
     else:
         raise ValueError(f"kind must be 'tv' or 'lipschitz', got {kind!r}")
     return pair_metric_from_table(T, idx, R, float(gamma) * C)

@@ -49,7 +49,7 @@ value is ``sum_j b[j] C[0, j]`` (or ``sum_i a[i] C[i, 0]``); an empty side means
 Public: :func:`solve_dense` (one problem, cold or warm), :class:`TransportSolution`,
 :class:`TransportError`, :data:`RC_RTOL`; the batch kernels behind
 :class:`rdabs.metric.wasserstein.PairSolver`: :func:`pair_supports`, :func:`solve_pairs`,
-:func:`plan_values_pairs`.
+:func:`plan_values_pairs`, :func:`plan_rows_fill`.
 """
 
 from __future__ import annotations
@@ -62,6 +62,7 @@ from numba import njit
 
 RC_RTOL = 1e-13  # entering threshold on reduced costs, relative to max|C| (module docstring)
 PIVOT_CAP = 50  # at most PIVOT_CAP * (m + k)**2 pivots per solve (a safeguard; never reached in practice)
+SKIP_MAX_ARCS = 64  # pairs with at most this many arcs m k keep a pricing-skip key (docs/method.md#pricing-skip)
 
 OK = 0
 ERR_PIVOTS = 1  # pivot cap reached
@@ -1193,6 +1194,38 @@ def _cold_solve(Cq, m, k, rows, row_p, row_r, reduce, src, snk, rho, rc_rtol, a,
 
 
 @njit(cache=True, nogil=True, inline="always")
+def _nonbasic_slack(Cq, m, k, tpar, pot, mark):
+    """The smallest reduced cost ``C[i, j] - u[i] - v[j]`` over the arcs not in the tree ``tpar``
+    (``pot``: ``u`` then ``v``), ``inf`` if every arc is in the tree; ``mark`` (>= m k,) is scratch."""
+    for e in range(m * k):
+        mark[e] = False
+    for v in range(m + k - 1):
+        p = tpar[v]
+        if v < m:
+            mark[v * k + p - m] = True
+        else:
+            mark[p * k + v - m] = True
+    mn = np.inf
+    for i in range(m):
+        for j in range(k):
+            if not mark[i * k + j]:
+                x = Cq[i * k + j] - pot[i] - pot[m + j]
+                mn = x if x < mn else mn
+    return mn
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _skip_key(slack, N, drift):
+    """The pricing-skip key of a tree whose smallest non-tree reduced cost is ``slack`` at the
+    cumulative drift ``drift``: ``drift + slack / (2 N)``, stored as float32 rounded below it, or
+    ``-inf`` (never skip) unless ``slack > 0`` (docs/method.md#pricing-skip)."""
+    if not slack > 0.0:
+        return np.float32(-np.inf)
+    kv = drift + slack / (2.0 * N)
+    return np.float32(kv - abs(kv) * 1e-6)
+
+
+@njit(cache=True, nogil=True, inline="always")
 def _store_tree(qpar, qflow, ws_i, ws_f, N):
     """Store the optimal tree of the work arrays (parent ``ws_i[0:N]``, flows ``ws_f[N:2N]``) as the pair's basis (docs/method.md#exact-ot)."""
     wpar = ws_i[0:N]
@@ -1200,6 +1233,22 @@ def _store_tree(qpar, qflow, ws_i, ws_f, N):
     for v in range(N - 1):
         qpar[v] = wpar[v]
         qflow[v] = wflow[v]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _workspace(mmax, kmax):
+    """Scratch arrays of :func:`solve_pairs` for problems of up to ``mmax x kmax``: costs, masses,
+    simplex work arrays, a tree copy and the arc marks of :func:`_nonbasic_slack`."""
+    nmax = mmax + kmax
+    C = np.empty(max(mmax * kmax, 1))
+    a = np.empty(max(mmax, 1))
+    b = np.empty(max(kmax, 1))
+    ws_i = np.empty(WS_INTS * nmax + 1, dtype=np.int64)
+    ws_f = np.empty(WS_FLOATS * max(nmax, 1))
+    tpar = np.empty(max(nmax, 1), dtype=np.int64)
+    tflow = np.empty(max(nmax, 1))
+    mark = np.empty(max(mmax * kmax, 1), dtype=np.bool_)
+    return C, a, b, ws_i, ws_f, tpar, tflow, mark
 
 
 @njit(cache=True, nogil=True)
@@ -1220,6 +1269,8 @@ def solve_pairs(
     rc_rtol,
     mmax,
     kmax,
+    key,
+    drift,
     out_val,
     out_before,
     out_piv,
@@ -1228,25 +1279,22 @@ def solve_pairs(
     """Exact ``W_rho`` of the pairs ``ks``: cold where ``has_basis`` is False, otherwise warm from the
     stored tree (``par``, ``flow`` at ``arc_off[q]:arc_off[q+1]``, one entry per non-root node),
     which is replaced by the optimal one. Per position t: value, the stored basis' value before
-    pivoting (NaN if cold), pivots, status."""
-    nmax = mmax + kmax
-    C = np.empty(max(mmax * kmax, 1))
-    a = np.empty(max(mmax, 1))
-    b = np.empty(max(kmax, 1))
-    ws_i = np.empty(WS_INTS * nmax + 1, dtype=np.int64)
-    ws_f = np.empty(WS_FLOATS * max(nmax, 1))
-    tpar = np.empty(max(nmax, 1), dtype=np.int64)
-    tflow = np.empty(max(nmax, 1))
+    pivoting (NaN if cold), pivots (-1: the pricing was skipped), status.
+
+    ``key`` (M,) float32, ``drift``: a warm pair with ``key[q] > drift`` gets its plan's value, the bits
+    pricing would give (docs/method.md#pricing-skip); an empty ``key``: no skip."""
+    use_key = len(key) > 0
+    rf = rho.ravel()
+    Su = np.uint64(rho.shape[1])
+    C, a, b, ws_i, ws_f, tpar, tflow, mark = _workspace(mmax, kmax)
     for t in range(len(ks)):
         q = ks[t]
         o = sup_off[q]
         m = nsrc[q]
         k = sup_off[q + 1] - o - m
-        out_piv[t] = 0
-        out_status[t] = OK
+        out_piv[t], out_status[t] = 0, OK
         if m == 0 or k == 0:
-            out_val[t] = 0.0
-            out_before[t] = 0.0 if has_basis[q] else np.nan
+            out_val[t], out_before[t] = 0.0, (0.0 if has_basis[q] else np.nan)
             has_basis[q] = True
             continue
         src = sup_idx[o : o + m]
@@ -1259,27 +1307,28 @@ def solve_pairs(
         if m == 1 or k == 1:  # a single feasible plan: the star (parent array as the crash makes it)
             val = _star_value(rows, pi[q], pj[q], reduce, src, snk, m, k, qpar, qflow, warm, rho, a, b)
             has_basis[q] = True
-            out_val[t] = val
-            out_before[t] = val if warm else np.nan
+            out_val[t], out_before[t] = val, (val if warm else np.nan)
             continue
         Cq = C[: m * k]
+        if warm and use_key and key[q] > drift:  # provably still optimal: no pricing
+            out_val[t] = out_before[t] = _plan_value(np.uint64(q), sup_off, sup_idx, nsrc, arc_off, par, flow, rf, Su)
+            out_piv[t] = -1
+            continue
         if warm:
-            outcome, val, before, piv, status = _warm_solve(
-                Cq, m, k, qpar, qflow, src, snk, rho, rc_rtol, tpar, tflow, ws_i, ws_f
-            )
+            sol = _warm_solve(Cq, m, k, qpar, qflow, src, snk, rho, rc_rtol, tpar, tflow, ws_i, ws_f)
         else:
-            outcome, val, before, piv, status = _cold_solve(
-                Cq, m, k, rows, pi[q], pj[q], reduce, src, snk, rho, rc_rtol, a, b, ws_i, ws_f
-            )
+            sol = _cold_solve(Cq, m, k, rows, pi[q], pj[q], reduce, src, snk, rho, rc_rtol, a, b, ws_i, ws_f)
+        outcome, val, before, piv, status = sol
         if outcome == _TREE_FAILED:
             out_status[t] = ERR_TREE
             continue
-        out_val[t] = val
-        out_before[t] = before
+        out_val[t], out_before[t] = val, before
+        if use_key:  # a still-optimal tree gets a key from its slack; a new tree is priced next time
+            slack = _nonbasic_slack(Cq, m, k, tpar, ws_f[0:N], mark) if outcome == _STILL_OPTIMAL else -np.inf
+            key[q] = _skip_key(slack if m * k <= SKIP_MAX_ARCS else -np.inf, N, drift)
         if outcome == _STILL_OPTIMAL:
             continue
-        out_piv[t] = piv
-        out_status[t] = status
+        out_piv[t], out_status[t] = piv, status
         if status == OK:
             _store_tree(qpar, qflow, ws_i, ws_f, N)
             has_basis[q] = True
@@ -1331,3 +1380,32 @@ def plan_table_rows(D, i_lo, i_hi, sup_off, sup_idx, nsrc, arc_off, par, flow, r
             T[i, j] = v
             T[j, i] = v
             k += np.uint64(1)
+
+
+@njit(cache=True, nogil=True)
+def plan_rows_fill(ks, sup_off, sup_idx, nsrc, arc_off, par, flow, S, upper, ptr, col, val):
+    """The stored plans of the pairs ``ks`` as the rows of a sparse matrix over the raveled ``rho``:
+    row ``t`` holds, at ``ptr[t]:ptr[t+1]``, the flat index ``i S + j`` (``col``) and the flow
+    (``val``) of every arc ``(i, j)`` of pair ``ks[t]``'s tree, in the order of :func:`_plan_value`
+    (so ``sum(val * rho.ravel()[col])`` over a row has the bits of ``<zeta_q, rho>`` for a symmetric
+    ``rho``). ``upper``: the index of ``(min(i, j), max(i, j))`` instead, so that only the upper
+    triangle and the diagonal of ``rho`` are read. ``ks[t] < 0`` is an empty row (a pair of identical
+    laws, value 0). ``ptr`` (len(ks) + 1,) holds the row offsets."""
+    for t in range(len(ks)):
+        q = ks[t]
+        if q < 0:
+            continue
+        o = sup_off[q]
+        m = nsrc[q]
+        ao = arc_off[q]
+        e0 = ptr[t]
+        for v in range(arc_off[q + 1] - ao):
+            e = ao + v
+            if v < m:  # arc above a source: source v -> sink parent
+                i, j = sup_idx[o + v], sup_idx[o + par[e]]
+            else:  # arc above a sink: source parent -> sink v
+                i, j = sup_idx[o + par[e]], sup_idx[o + v]
+            if upper and i > j:
+                i, j = j, i
+            col[e0 + v] = i * S + j
+            val[e0 + v] = flow[e]

@@ -31,6 +31,7 @@ from rdabs.metric.transport import (
     RC_RTOL,
     TransportError,
     pair_supports,
+    plan_rows_fill,
     plan_table_rows,
     plan_values_pairs,
     solve_pairs,
@@ -39,6 +40,8 @@ from rdabs.metric.transport import (
 
 MASS_EPS = 1e-15  # |p_i - q_i| <= MASS_EPS is treated as equal mass (docs/method.md#exact-ot)
 MERGE_ATOL = 1e-14  # distributions are merged only if they agree entrywise to this
+# keep pricing-skip keys in new PairSolvers (docs/method.md#pricing-skip); False: price every warm pair
+SKIP_PRICING = True
 SOLVE_BLOCK = 1 << 20  # pairs per block of PairSolver.solve (progress and scratch memory; no effect on values)
 
 
@@ -184,9 +187,9 @@ class PairSolver:
     couplings of policy iteration (:meth:`plan_values`).
 
     Memory (:attr:`nbytes`): 2 bytes per support state and 10 bytes per tree arc (int16 parent,
-    float64 flow) when the indices fit in int16 (4 and 12 bytes otherwise), plus 21 bytes per pair
-    (two offsets, the int32 source count, the basis flag), and 8 bytes of int32 row indices
-    (docs/performance.md#metric-scale).
+    float64 flow) when the indices fit in int16 (4 and 12 bytes otherwise), plus 25 bytes per pair
+    (two offsets, the int32 source count, the basis flag, the float32 pricing-skip key), and 8 bytes
+    of int32 row indices (docs/performance.md#metric-scale).
     SysAdmin N = 8: 101,333 orbit pairs with supports of about 127 + 125 states, 294 MiB; N = 9:
     438,799 pairs with supports of about 255 + 252 states (222 million tree arcs), about 2.5 GiB.
     """
@@ -220,6 +223,10 @@ class PairSolver:
         self.par = np.zeros(n_arcs, dtype=dt)
         self.flow = np.zeros(n_arcs)
         self.has_basis = np.zeros(self.m, dtype=np.bool_)
+        # pricing skip (docs/method.md#pricing-skip): a key per pair and the drift of rho so far
+        self.key = np.full(self.m if SKIP_PRICING else 0, -np.inf, dtype=np.float32)
+        self.drift = 0.0
+        self._rho_last = None  # a copy of the rho of the last solve (the drift is measured from it)
         self.mmax = int(nsrc.max(initial=0))
         self.kmax = int(nsnk.max(initial=0))
         self._lp = (nsrc >= 2) & (nsnk >= 2)  # pairs that need the simplex (no closed form)
@@ -236,7 +243,7 @@ class PairSolver:
     @property
     def nbytes(self) -> int:
         """Bytes held for the supports and the stored bases."""
-        arrs = (self.sup_off, self.sup_idx, self.nsrc, self.arc_off, self.par, self.flow, self.has_basis)
+        arrs = (self.sup_off, self.sup_idx, self.nsrc, self.arc_off, self.par, self.flow, self.has_basis, self.key)
         return int(sum(a.nbytes for a in arrs))
 
     # -- threads ------------------------------------------------------------------------------
@@ -263,7 +270,8 @@ class PairSolver:
         ``return_before=True`` also returns the value at ``rho`` of each pair's stored basis before
         the call (NaN for a pair without one). ``self.last`` records the call's deterministic
         counts: ``pairs``, ``simplex`` (pairs with at least two atoms on each side), ``cold`` (solves
-        without a stored basis), ``pivoted`` (pairs that needed at least one pivot) and ``pivots``.
+        without a stored basis), ``pivoted`` (pairs that needed at least one pivot), ``pivots`` and
+        ``skipped`` (warm pairs whose pricing was skipped, docs/method.md#pricing-skip).
         The pairs are solved in blocks of ``SOLVE_BLOCK`` (each pair's solve is independent of the
         others, so the values do not depend on the blocks); ``progress(done, total)`` is called after
         each block.
@@ -273,10 +281,13 @@ class PairSolver:
         if rho.shape != (S, S):
             raise ValueError(f"rho must have shape {(S, S)}, got {rho.shape}")
         ks_all = None if subset is None else self._subset(subset)
+        if self._rho_last is not None:
+            self.drift += float(np.max(np.abs(rho - self._rho_last), initial=0.0))
+        self._rho_last = rho.copy()
         n = self.m if ks_all is None else len(ks_all)
         vals = np.empty(n)
         before = np.empty(n) if return_before else None
-        counts = np.zeros(4, np.int64)  # simplex, cold, pivoted, pivots
+        counts = np.zeros(5, np.int64)  # simplex, cold, pivoted, pivots, skipped
         for lo in range(0, n, SOLVE_BLOCK):
             hi = min(n, lo + SOLVE_BLOCK)
             ks = np.arange(lo, hi, dtype=np.int64) if ks_all is None else ks_all[lo:hi]
@@ -292,6 +303,7 @@ class PairSolver:
             "cold": int(counts[1]),
             "pivoted": int(counts[2]),
             "pivots": int(counts[3]),
+            "skipped": int(counts[4]),
         }
         return (vals, before) if return_before else vals
 
@@ -318,6 +330,29 @@ class PairSolver:
             ),
         )
         return out
+
+    def plan_rows(self, ks, upper=False):
+        """The stored plans of the pairs ``ks`` (``-1``: no pair, an empty row) as a sparse
+        ``(len(ks), S * S)`` matrix ``Z`` in CSR arrays ``(ptr, col, val)``: ``(Z rho.ravel())[t] =
+        <zeta_{ks[t]}, rho>`` for a symmetric ``rho``, summed in the order of :meth:`plan_values` (the
+        same bits). ``upper=True`` points every arc into the upper triangle (``i <= j``), so that ``Z``
+        reads only that half of ``rho``. ``col`` is int32 when ``S * S`` fits, else int64; 12 or 16
+        bytes per tree arc."""
+        ks = np.ascontiguousarray(ks, dtype=np.int64)
+        if ks.ndim != 1 or (len(ks) and (ks.min() < -1 or ks.max() >= self.m)):
+            raise ValueError(f"plan_rows needs a 1-d array of pair indices in -1..{self.m - 1}")
+        if not bool(np.all(self.has_basis[ks[ks >= 0]])):
+            raise ValueError("plan_rows needs every pair it reads to have been solved once")
+        S = self.rows.shape[1]
+        lens = np.where(ks >= 0, self.arc_off[ks + 1] - self.arc_off[np.maximum(ks, 0)], 0)
+        ptr = np.zeros(len(ks) + 1, np.int64)
+        np.cumsum(lens, out=ptr[1:])
+        del lens
+        col = np.empty(int(ptr[-1]), np.int32 if S * S <= np.iinfo(np.int32).max else np.int64)
+        val = np.empty(int(ptr[-1]))
+        arrs = (self.sup_off, self.sup_idx, self.nsrc, self.arc_off, self.par, self.flow)
+        plan_rows_fill(ks, *arrs, S, bool(upper), ptr, col, val)
+        return ptr, col, val
 
     def plan_table(self, rho, D):
         """The ``(D, D)`` symmetric table of the stored plans' values at ``rho`` (zero diagonal) when
@@ -368,6 +403,8 @@ def _solve_block(ps, rho, ks, warm, return_before, vals, counts):
             RC_RTOL,
             ps.mmax,
             ps.kmax,
+            ps.key,
+            ps.drift,
             vals[lo:hi],
             before[lo:hi],
             piv[lo:hi],
@@ -384,8 +421,9 @@ def _solve_block(ps, rho, ks, warm, return_before, vals, counts):
             f"{m_q}x{k_q} reduced problem): {status_text(status[bad[0]])}"
         )
     counts[0] += int(np.count_nonzero(lp))
-    counts[2] += int(np.count_nonzero(piv))
-    counts[3] += int(piv.sum())
+    counts[2] += int(np.count_nonzero(piv > 0))
+    counts[3] += int(piv[piv > 0].sum())
+    counts[4] += int(np.count_nonzero(piv < 0))  # -1: the pricing was skipped
     return prev if (not warm and return_before) else before
 
 
