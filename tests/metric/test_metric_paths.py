@@ -385,6 +385,36 @@ def test_frozen_selection_sweeps_reach_the_fixed_point_of_full_sweeps(monkeypatc
     assert two.info["frozen_sweeps"] == frozen.info["frozen_sweeps"]
 
 
+def test_full_sweeps_from_the_plan_store_change_no_byte_of_the_metric(monkeypatch):
+    """When no law is an option of two states, the full sweeps of the frozen path read the plan store
+    directly instead of a (D, D) table (docs/method.md#frozen-selections): the metric, its ground
+    metric and every count are the bytes of the table path, on one and on two threads."""
+    import rdabs.metric.fixed_point as fp
+
+    kw = dict(ground_cost="hausdorff", tol=1e-9, max_iter=100_000, wasserstein="exact_ot", solver="policy_iteration")
+    made = []
+    init = fp.FrozenSweeps.__init__
+
+    def record(self, *args, table=False):
+        init(self, *args)
+        made.append(self.fused)
+        self.fused = self.fused and not table
+
+    for seed, size in ((0, 12), (2, 20)):
+        P, R, g = _policy_iteration_model("stochastic", size, seed)
+        out = {}
+        for table, threads in ((False, 1), (True, 1), (False, 2)):
+            monkeypatch.setattr(fp.FrozenSweeps, "__init__", lambda self, *a, t=table: record(self, *a, table=t))
+            out[table, threads] = compute_metric_dense(P, R, g, threads=threads, **kw)
+        ref = out[True, 1]
+        assert sum(ref.info["frozen_sweeps"]) > 0
+        for res in (out[False, 1], out[False, 2]):
+            assert res.d.tobytes() == ref.d.tobytes() and res.rho.tobytes() == ref.rho.tobytes()
+            for key in ("evaluation_sweeps", "frozen_sweeps", "frozen_restarts", "improved_plans"):
+                assert res.info[key] == ref.info[key]
+    assert made and all(made)  # every law of these models belongs to one state: the store path ran
+
+
 @pytest.mark.parametrize("case", [("sysadmin", 4, 0), ("stochastic", 12, 0), ("stochastic", 12, 1)])
 @pytest.mark.parametrize("ground_cost", GROUND)
 def test_policy_iteration_rounds_decrease_to_the_fixed_point_and_contract(case, ground_cost):

@@ -472,6 +472,15 @@ def test_plan_rows_are_the_stored_plans_as_a_sparse_matrix():
     for bad in ([len(pi)], [-2], [[0]]):
         with pytest.raises(ValueError, match="plan_rows"):
             ps.plan_rows(np.array(bad))
+    # rows copied from an earlier call for the same plans: the arrays of a call without it
+    ks2 = ks.copy()
+    ks2[::3] = rng.permutation(len(pi))[: len(ks2[::3])]
+    ks2[5] = -1
+    fresh = ps.plan_rows(ks2, upper=True)
+    for prev in ((ks, up_ptr, up_col, up_val), (ks[:-1], up_ptr[:-1], up_col, up_val)):  # reused; wrong length: ignored
+        again = ps.plan_rows(ks2, upper=True, previous=prev)
+        for x, y in zip(again, fresh):
+            assert x.dtype == y.dtype and x.tobytes() == y.tobytes()
 
 
 @pytest.mark.parametrize("seed", range(3))
@@ -542,3 +551,56 @@ def test_trivial_pairs_are_decided_without_the_simplex_and_equal_the_lp(seed):
             assert vals[t] == pytest.approx(_linprog_w(rows[pi[q]], rows[pj[q]], rho), rel=1e-12, abs=1e-14)
         if reduce:  # the equal pair (the last one) has no mass left to move
             assert one[-1] and tuple(sizes[-1]) == (0, 0) and vals[-1] == 0.0
+
+
+@pytest.mark.parametrize("mass_kind", MASS_KINDS)
+def test_staircase_is_the_crash_when_every_cost_is_equal(mass_kind):
+    """docs/method.md#constant-cost-crash: with a constant cost matrix the staircase builds the tree
+    the least-cost crash builds (parents and flows bit for bit), on the
+    quantized masses the pair solver uses, ties between partial sums included ("equal")."""
+    from rdabs.metric.transport import WS_FLOATS, WS_INTS, _crash_tree, _quantize, _staircase_tree
+
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        m, k = int(rng.integers(2, 13)), int(rng.integers(2, 13))
+        a, b = _masses(rng, m, mass_kind), _masses(rng, k, mass_kind)
+        _quantize(a, b, m, k)
+        N = m + k
+        C = np.full(m * k, float(rng.choice([0.0, 1.0, 20.0, 1.0 / 3.0])))
+        out = []
+        for staircase in (False, True):
+            ws_i = np.full(WS_INTS * N + 1, -7, np.int64)
+            ws_f = np.full(WS_FLOATS * N, np.nan)
+            if staircase:
+                _staircase_tree(m, k, a, b, ws_i[:N], ws_f[N : 2 * N])
+            else:
+                assert _crash_tree(C, m, k, a, b, ws_i, ws_f)
+            out.append((ws_i[:N].copy(), ws_f[N : 2 * N].copy()))  # parents, flows (root: -1, 0)
+        np.testing.assert_array_equal(out[1][0], out[0][0])
+        assert out[1][1].tobytes() == out[0][1].tobytes()
+
+
+def test_cold_solve_at_a_constant_cost_is_optimal_with_no_pivot():
+    """A cold solve where every cost of a reduced problem is the same (the metric's first round, at
+    the upper bound off the diagonal) moves all the reduced mass at that cost: ``W = M * TV(p, q)``,
+    equal to POT, with no pivot; later warm solves from those trees equal cold ones at the new costs."""
+    rng = np.random.default_rng(3)
+    S, M = 12, 20.0
+    rows = rng.dirichlet(np.ones(S), size=9) * (rng.random((9, S)) < 0.7)
+    rows[:, 0] += 0.05
+    rows /= rows.sum(1, keepdims=True)
+    pi, pj = np.triu_indices(len(rows), 1)
+    rho0 = np.full((S, S), M)
+    np.fill_diagonal(rho0, 0.0)
+    ps = PairSolver(rows, pi, pj, reduce=True)
+    v0 = ps.solve(rho0)
+    assert ps.last["pivots"] == 0 and ps.last["cold"] > 0
+    tv = 0.5 * np.abs(rows[pi] - rows[pj]).sum(1)
+    np.testing.assert_allclose(v0, M * tv, rtol=1e-13, atol=1e-14)
+    X = rng.random((S, 2))
+    rho = np.abs(X[:, None, :] - X[None, :, :]).sum(-1)
+    warm = ps.solve(rho)
+    cold = PairSolver(rows, pi, pj, reduce=True).solve(rho)
+    np.testing.assert_allclose(warm, cold, rtol=1e-12, atol=1e-14)
+    for q in range(0, len(pi), 7):
+        assert warm[q] == pytest.approx(ot.emd2(rows[pi[q]], rows[pj[q]], rho), abs=1e-12)

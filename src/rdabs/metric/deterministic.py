@@ -13,6 +13,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from rdabs.metric.ground import hausdorff_select
+
 DET_ATOL = 1e-12
 
 
@@ -83,21 +85,8 @@ def _selections(rho, succ, r, rg, lab, gamma, code, mismatch):
                     if B[a, a] > v:
                         v = B[a, a]
                         best_a, best_b = a, a
-            else:
-                for a in range(ks):
-                    m, mb = B[a, 0], 0
-                    for b in range(1, ku):
-                        if B[a, b] < m:
-                            m, mb = B[a, b], b
-                    if m > v:
-                        v, best_a, best_b = m, a, mb
-                for b in range(ku):
-                    m, ma = B[0, b], 0
-                    for a in range(1, ks):
-                        if B[a, b] < m:
-                            m, ma = B[a, b], a
-                    if m > v:
-                        v, best_a, best_b = m, ma, b
+            else:  # the Hausdorff selection (entries >= 0 > v: the start is below every one)
+                v, best_a, best_b = hausdorff_select(B, ks, ku, v)
             i = succ[a0 + best_a]
             j = succ[b0 + best_b]
             cost[s * S + u] = abs(r[a0 + best_a] - r[b0 + best_b])

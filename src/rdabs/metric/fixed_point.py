@@ -57,6 +57,7 @@ from rdabs.metric.ground import (
     compact_actions,
     ground_cost_code,
     has_mismatch,
+    hausdorff_plans_rows,
     hausdorff_selection_rows,
     label_set_ids,
     mirror_upper,
@@ -746,16 +747,27 @@ def _picard_joint(backend, R, lay, gamma, code, tol, max_iter, lg):
 
 class FrozenSweeps:
     """Sweeps ``rho <- T_{zeta,sigma}(rho)`` with the stored plans ``zeta`` and the Hausdorff
-    selections ``sigma`` of a table ``T`` both fixed (docs/method.md#frozen-selections): each state
+    selections ``sigma`` of a full sweep both fixed (docs/method.md#frozen-selections): each state
     pair reads the one stored plan its selected option pair uses, a CSR row of about ``m + k - 1``
     arcs, instead of every law pair's plan. Applies to the exact-OT back end when every law pair is
-    its own orbit and in the iteration, with the ``hausdorff`` ground cost."""
+    its own orbit and in the iteration, with the ``hausdorff`` ground cost.
+
+    When no law belongs to the options of two states (:attr:`fused`), the full sweeps are made here
+    too, without the ``(D, D)`` table of plan values (:meth:`full_sweep`)."""
 
     def __init__(self, backend, R, rg, gamma):
         self.cnt, self.oidx, self.orew = compact_actions(backend.idx, R, rg)
         self.solver, self.D, self.gamma = backend.solver, backend.D, float(gamma)
         self.S = rg.size - 1
         self.bounds = self.solver.pool.bounds(self.S, weights=np.arange(self.S - 1, -1, -1))
+        opts = np.arange(self.oidx.shape[1])[None, :] < self.cnt[:, None]
+        laws, owners = self.oidx[opts], np.repeat(np.arange(self.S), self.cnt)
+        self.fused = len(np.unique(laws)) == len(np.unique(owners * self.D + laws))
+        self._rows = None  # the last batch's plan rows, while the plans are those it read
+
+    def new_plans(self):
+        """The stored plans have changed (a new round): forget the last batch's plan rows."""
+        self._rows = None
 
     @staticmethod
     def applies(backend, code):
@@ -766,6 +778,16 @@ class FrozenSweeps:
             and backend.inv is None
             and len(backend.iter_subset) == backend.n_reps
         )
+
+    def full_sweep(self, rho):
+        """``(T_zeta(rho), (ks, sel_c))``: the update at the stored plans, the bits of the table
+        path, and its selections as :meth:`selection` gives them, from the plan store directly."""
+        S, sv = self.S, self.solver
+        out = np.empty((S, S))
+        ks, sel_c = np.empty(S * (S - 1) // 2, np.int64), np.empty(S * (S - 1) // 2)
+        args = (rho, self.cnt, self.oidx, self.orew, self.gamma, self.D, sv.store)
+        sv.pool.run(hausdorff_plans_rows, self.bounds, lambda lo, hi: (*args, lo, hi, out, ks, sel_c))
+        return out, (ks, sel_c)
 
     def selection(self, T):
         """``(ks, sel_c)``: per state pair ``s < u`` (flat, row-major) the pair index of the law pair
@@ -778,13 +800,14 @@ class FrozenSweeps:
         i, j = np.minimum(sel_i, sel_j), np.maximum(sel_i, sel_j)
         return np.where(i == j, -1, i * D - (i * (i + 1)) // 2 + j - i - 1), sel_c  # row-major law pair
 
-    def __call__(self, T, rho, stop, max_sweeps):
+    def __call__(self, sel, rho, stop, max_sweeps):
         """``max_sweeps`` sweeps (fewer if a change is at most ``stop``) from ``rho`` with the
-        selections of ``T``, on the upper triangle (mirrored at the end); returns ``(rho', sweeps)``."""
+        selections ``sel = (ks, sel_c)``, on the upper triangle (mirrored at the end); returns
+        ``(rho', sweeps)``."""
         g, pool = self.gamma, self.solver.pool
-        ks, sel_c = self.selection(T)
-        ptr, col, val = self.solver.plan_rows(ks, upper=True)
-        del ks
+        ks, sel_c = sel
+        ptr, col, val = self.solver.plan_rows(ks, upper=True, previous=self._rows)
+        self._rows = (ks, ptr, col, val)  # the next batch with these plans copies its unchanged rows
         a, b = rho, np.empty_like(rho)
         change = np.zeros(self.S)
         for sweep in range(max_sweeps):
@@ -819,13 +842,19 @@ def _evaluate_plans(backend, update, rho, vals_all, round_tol, phase, lg, max_sw
         FROZEN_SWEEPS if frozen is not None else 0
     )  # frozen sweeps per batch: halved on a restart (at least 1), doubled when kept
     top = None  # the sweep before the last frozen sweeps (T_zeta(top) <= top), or None
+    if frozen is not None:
+        frozen.new_plans()
     for sw in range(max_sweeps):
-        if direct:  # every pair its own orbit and in the iteration: the plan values straight into the table
-            T = solver.plan_table(rho, backend.D)
+        T = sel = None
+        if frozen is not None and frozen.fused:  # the update and its selections with no (D, D) table
+            rho_new, sel = frozen.full_sweep(rho)
         else:
-            vals_all[sub] = solver.plan_values(rho, sub)
-            T = backend.fill(vals_all)
-        rho_new = update(T)
+            if direct:  # every pair its own orbit and in the iteration: the plan values straight into the table
+                T = solver.plan_table(rho, backend.D)
+            else:
+                vals_all[sub] = solver.plan_values(rho, sub)
+                T = backend.fill(vals_all)
+            rho_new = update(T)
         ch = float(np.max(np.abs(rho_new - rho))) if S > 1 else 0.0
         if top is not None:
             up = float(np.max(rho_new - rho))
@@ -845,9 +874,11 @@ def _evaluate_plans(backend, update, rho, vals_all, round_tol, phase, lg, max_sw
         top = None
         if depth > 0:
             top = rho
-            rho, k = frozen(T, rho, 0.5 * stop, depth)
+            rho, k = frozen(sel if sel is not None else frozen.selection(T), rho, 0.5 * stop, depth)
             n_frozen += k
-        del T
+        del T, sel
+    if frozen is not None:
+        frozen.new_plans()  # not held through the next round's solves
     return rho, sw + 1, ch, n_frozen, restarts
 
 

@@ -41,6 +41,7 @@ import numpy as np
 from numba import njit
 
 from rdabs import checks
+from rdabs.metric.transport import plan_value
 
 GROUND_COSTS = ("same_action", "matching", "hausdorff")
 _CODES = {"same_action": 0, "matching": 1, "hausdorff": 2}
@@ -298,17 +299,41 @@ def update_hausdorff_compact(T, cnt, oidx, orew, gamma):
     return out
 
 
-@njit(cache=True, nogil=True)
-def hausdorff_selection_rows(T, cnt, oidx, orew, gamma, s_lo, s_hi, sel_i, sel_j, sel_c):
-    """For the state pairs ``s < u`` with ``s_lo <= s < s_hi``: the option pair that attains the value of
-    :func:`update_hausdorff_compact` at ``T`` (docs/method.md#frozen-selections). At the flat position
-    ``p = s S - s (s + 1) / 2 + u - s - 1`` it writes the two options' laws ``sel_i[p] = oidx[s, a]``,
-    ``sel_j[p] = oidx[u, b]`` and ``sel_c[p] = |orew[s, a] - orew[u, b]|``, so that
-    ``sel_c[p] + gamma * T[sel_i[p], sel_j[p]]`` is the update's entry, bit for bit.
+@njit(cache=True, nogil=True, inline="always")
+def hausdorff_select(B, ns, nu, v):
+    """``(value, a, b)``: the Hausdorff value ``max{max_a min_b B[a, b], max_b min_a B[a, b]}`` of the
+    ``ns x nu`` block ``B`` and an entry ``B[a, b]`` that attains it (docs/method.md#frozen-selections).
 
     Tie rule (exact comparisons, first wins): the rows ``a`` in order, each with its first smallest
     entry, then the columns ``b`` in order, each with its first smallest entry; a candidate replaces
-    the selection only if it is strictly larger. A tie changes which entry is selected, never the value."""
+    the selection only if it is strictly larger than the current value, which starts at ``v`` (below
+    every entry). A tie changes which entry is selected, never the value."""
+    ba = 0
+    bb = 0
+    for a in range(ns):
+        m, mb = B[a, 0], 0
+        for b in range(1, nu):
+            if B[a, b] < m:
+                m, mb = B[a, b], b
+        if m > v:
+            v, ba, bb = m, a, mb
+    for b in range(nu):
+        m, ma = B[0, b], 0
+        for a in range(1, ns):
+            if B[a, b] < m:
+                m, ma = B[a, b], a
+        if m > v:
+            v, ba, bb = m, ma, b
+    return v, ba, bb
+
+
+@njit(cache=True, nogil=True)
+def hausdorff_selection_rows(T, cnt, oidx, orew, gamma, s_lo, s_hi, sel_i, sel_j, sel_c):
+    """For the state pairs ``s < u`` with ``s_lo <= s < s_hi``: the option pair that attains the value of
+    :func:`update_hausdorff_compact` at ``T`` (docs/method.md#frozen-selections), by the tie rule of
+    :func:`hausdorff_select`. At the flat position ``p = s S - s (s + 1) / 2 + u - s - 1`` it writes the
+    two options' laws ``sel_i[p] = oidx[s, a]``, ``sel_j[p] = oidx[u, b]`` and ``sel_c[p] = |orew[s, a] -
+    orew[u, b]|``, so that ``sel_c[p] + gamma * T[sel_i[p], sel_j[p]]`` is the update's entry, bit for bit."""
     S = len(cnt)
     K = oidx.shape[1]
     B = np.empty((K, K))
@@ -320,25 +345,56 @@ def hausdorff_selection_rows(T, cnt, oidx, orew, gamma, s_lo, s_hi, sel_i, sel_j
             for a in range(ns):
                 for b in range(nu):
                     B[a, b] = abs(orew[s, a] - orew[u, b]) + gamma * T[oidx[s, a], oidx[u, b]]
-            v = -np.inf
-            ba = 0
-            bb = 0
-            for a in range(ns):
-                m, mb = B[a, 0], 0
-                for b in range(1, nu):
-                    if B[a, b] < m:
-                        m, mb = B[a, b], b
-                if m > v:
-                    v, ba, bb = m, a, mb
-            for b in range(nu):
-                m, ma = B[0, b], 0
-                for a in range(1, ns):
-                    if B[a, b] < m:
-                        m, ma = B[a, b], a
-                if m > v:
-                    v, ba, bb = m, ma, b
+            _, ba, bb = hausdorff_select(B, ns, nu, -np.inf)
             sel_i[p + u] = oidx[s, ba]
             sel_j[p + u] = oidx[u, bb]
+            sel_c[p + u] = abs(orew[s, ba] - orew[u, bb])
+
+
+@njit(cache=True, nogil=True)
+def hausdorff_plans_rows(rho, cnt, oidx, orew, gamma, D, store, s_lo, s_hi, out, sel_k, sel_c):
+    """Rows ``s_lo <= s < s_hi`` of the Hausdorff update at the stored plans, ``T_zeta(rho)``, without
+    the ``(D, D)`` table of plan values (docs/method.md#frozen-selections): each option pair's plan
+    value ``<zeta_{ij}, rho>`` is evaluated where the update needs it (``store`` the plan store of
+    :class:`rdabs.metric.wasserstein.PairSolver`, pairs ``i < j`` of ``D`` laws in row-major order).
+    Writes ``out[s, u] = out[u, s]`` (the bits of :func:`update_hausdorff_compact` on the table) and,
+    at the flat position ``p`` of :func:`hausdorff_selection_rows`, the selected option pair's law pair
+    ``sel_k[p]`` (row-major index, -1 for equal laws) and reward term ``sel_c[p]``.
+
+    Evaluates each law pair once per option pair that uses it: as many evaluations as the table when
+    every law belongs to the options of one state only (the case it is used for)."""
+    S = len(cnt)
+    K = oidx.shape[1]
+    B = np.empty((K, K))
+    W = np.empty((K, S * K))  # row s's plan values: W[a, u K + b] for option a of s and b of u
+    sup_off, sup_idx, nsrc, arc_off, par, flow = store
+    rf = rho.ravel()
+    Su = np.uint64(rho.shape[1])
+    for s in range(s_lo, s_hi):
+        out[s, s] = 0.0
+        ns = cnt[s]
+        p = s * S - (s * (s + 1)) // 2 - s - 1
+        for a in range(ns):  # one law's plans at a time: the store read in order of its pairs
+            ia = oidx[s, a]
+            for u in range(s + 1, S):
+                for b in range(cnt[u]):
+                    ib = oidx[u, b]
+                    w = 0.0
+                    if ia != ib:
+                        i, j = min(ia, ib), max(ia, ib)
+                        q = np.uint64(i * D - (i * (i + 1)) // 2 + j - i - 1)
+                        w = plan_value(q, sup_off, sup_idx, nsrc, arc_off, par, flow, rf, Su)
+                    W[a, u * K + b] = w
+        for u in range(s + 1, S):
+            nu = cnt[u]
+            for a in range(ns):
+                for b in range(nu):
+                    B[a, b] = abs(orew[s, a] - orew[u, b]) + gamma * W[a, u * K + b]
+            v, ba, bb = hausdorff_select(B, ns, nu, -np.inf)
+            out[s, u] = v
+            out[u, s] = v
+            i, j = min(oidx[s, ba], oidx[u, bb]), max(oidx[s, ba], oidx[u, bb])
+            sel_k[p + u] = -1 if i == j else i * D - (i * (i + 1)) // 2 + j - i - 1
             sel_c[p + u] = abs(orew[s, ba] - orew[u, bb])
 
 

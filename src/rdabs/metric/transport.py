@@ -49,7 +49,7 @@ value is ``sum_j b[j] C[0, j]`` (or ``sum_i a[i] C[i, 0]``); an empty side means
 Public: :func:`solve_dense` (one problem, cold or warm), :class:`TransportSolution`,
 :class:`TransportError`, :data:`RC_RTOL`; the batch kernels behind
 :class:`rdabs.metric.wasserstein.PairSolver`: :func:`pair_supports`, :func:`solve_pairs`,
-:func:`plan_values_pairs`, :func:`plan_rows_fill`.
+:func:`plan_value`, :func:`plan_values_pairs`, :func:`plan_rows_fill`.
 """
 
 from __future__ import annotations
@@ -372,6 +372,56 @@ def _crash(C, m, k, a, b, arc_s, arc_t, arc_f, hc, rs, rd, hi, bj, rsc, ra, rdc,
             nra -= 1
         ne += 1
     return ne
+
+
+@njit(cache=True, nogil=True)
+def _staircase_tree(m, k, a, b, parent, flow):
+    """The tree of :func:`_crash_tree` when every cost is the same number, bit for bit, written
+    straight into ``parent`` and ``flow`` (N,) (docs/method.md#constant-cost-crash).
+
+    With equal costs the least-cost crash always takes the lowest open row and, in it, the lowest
+    open column: it walks the north-west corner staircase, closing at each step the row or the
+    column that the lexicographic comparison of ``x + c eps`` closes first (the same comparisons,
+    guards and flow updates as :func:`_crash`). Rooted at the last sink, each arc's child is the node
+    that the arc closed (it meets no later arc), so no arc list or search is needed, and only the
+    current row's and column's remaining amounts."""
+    N = m + k
+    i = 0
+    j = 0
+    rs, rsc = a[0], 1  # remaining supply of row i: rs + rsc eps
+    rd, rdc = b[0], (N - 1 if k == 1 else -1)  # remaining demand of column j (the root absorbs every eps)
+    nra = m
+    nca = k
+    while not (nra == 1 and nca == 1):  # the last arc closes both
+        sink_first = rd < rs or (rd == rs and rdc < rsc)
+        if nca == 1:
+            sink_first = False  # rounding guards: the last open node of a side closes last
+        if nra == 1:
+            sink_first = True
+        if sink_first:  # column j closes: its parent is row i
+            parent[m + j] = i
+            flow[m + j] = rd
+            rs -= rd
+            if rs < 0.0:
+                rs = 0.0
+            rsc -= rdc
+            nca -= 1
+            j += 1
+            rd, rdc = b[j], (N - 1 if j == k - 1 else -1)
+        else:  # row i closes: its parent is column j
+            parent[i] = m + j
+            flow[i] = rs
+            rd -= rs
+            if rd < 0.0:
+                rd = 0.0
+            rdc -= rsc
+            nra -= 1
+            i += 1
+            rs, rsc = a[i], 1
+    parent[i] = m + j  # row m - 1 below the root, column k - 1
+    flow[i] = rs if rs > 0.0 else 0.0
+    parent[N - 1] = -1
+    flow[N - 1] = 0.0
 
 
 @njit(cache=True, nogil=True)
@@ -1175,8 +1225,20 @@ def _warm_solve(Cq, m, k, qpar, qflow, src, snk, rho, rc_rtol, tpar, tflow, ws_i
 
 
 @njit(cache=True, nogil=True, inline="always")
+def _all_equal(C, n):
+    """Whether ``C[0:n]`` are all the same number (exact comparison)."""
+    c0 = C[0]
+    for e in range(1, n):
+        if C[e] != c0:
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True, inline="always")
 def _cold_solve(Cq, m, k, rows, row_p, row_r, reduce, src, snk, rho, rc_rtol, a, b, ws_i, ws_f):
-    """Cold solve (docs/method.md#exact-ot): costs gathered from ``rho``, masses, crash basis, simplex.
+    """Cold solve (docs/method.md#exact-ot): costs gathered from ``rho``, masses, crash basis, simplex;
+    when every cost is the same, the staircase crash's tree without the simplex (it could not pivot:
+    every reduced cost is exactly zero).
 
     Returns ``(outcome, value, value_before, pivots, status)`` as :func:`_warm_solve`."""
     N = m + k
@@ -1185,6 +1247,9 @@ def _cold_solve(Cq, m, k, rows, row_p, row_r, reduce, src, snk, rho, rc_rtol, a,
     wflow = ws_f[N : 2 * N]
     scale = _gather(rho, src, snk, Cq, m, k)
     _masses(rows, row_p, row_r, src, snk, m, k, reduce, a, b)
+    if _all_equal(Cq, m * k):  # every feasible plan is optimal (docs/method.md#constant-cost-crash)
+        _staircase_tree(m, k, a, b, wpar, wflow)
+        return _SOLVED, _tree_value(Cq, m, k, wpar, wflow), np.nan, 0, OK
     if not _crash_tree(Cq, m, k, a, b, ws_i, ws_f):
         return _TREE_FAILED, np.nan, np.nan, 0, ERR_TREE
     val, before, piv, status = _solve_tree(
@@ -1311,7 +1376,7 @@ def solve_pairs(
             continue
         Cq = C[: m * k]
         if warm and use_key and key[q] > drift:  # provably still optimal: no pricing
-            out_val[t] = out_before[t] = _plan_value(np.uint64(q), sup_off, sup_idx, nsrc, arc_off, par, flow, rf, Su)
+            out_val[t] = out_before[t] = plan_value(np.uint64(q), sup_off, sup_idx, nsrc, arc_off, par, flow, rf, Su)
             out_piv[t] = -1
             continue
         if warm:
@@ -1335,7 +1400,7 @@ def solve_pairs(
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _plan_value(q, sup_off, sup_idx, nsrc, arc_off, par, flow, rf, S):
+def plan_value(q, sup_off, sup_idx, nsrc, arc_off, par, flow, rf, S):
     """``<zeta_q, rho>`` of pair ``q``'s stored plan (``rf`` the raveled ``rho``, ``S`` its side as uint64)."""
     o = np.uint64(sup_off[q])
     m = np.uint64(nsrc[q])
@@ -1361,7 +1426,7 @@ def plan_values_pairs(ks, sup_off, sup_idx, nsrc, arc_off, par, flow, rho, out):
     S = np.uint64(rho.shape[1])
     rf = rho.ravel()
     for t in range(len(ks)):
-        out[t] = _plan_value(np.uint64(ks[t]), sup_off, sup_idx, nsrc, arc_off, par, flow, rf, S)
+        out[t] = plan_value(np.uint64(ks[t]), sup_off, sup_idx, nsrc, arc_off, par, flow, rf, S)
 
 
 @njit(cache=True, nogil=True)
@@ -1376,24 +1441,36 @@ def plan_table_rows(D, i_lo, i_hi, sup_off, sup_idx, nsrc, arc_off, par, flow, r
         T[i, i] = 0.0
         k = np.uint64(i * D - (i * (i + 1)) // 2)
         for j in range(i + 1, D):
-            v = _plan_value(k, sup_off, sup_idx, nsrc, arc_off, par, flow, rf, S)
+            v = plan_value(k, sup_off, sup_idx, nsrc, arc_off, par, flow, rf, S)
             T[i, j] = v
             T[j, i] = v
             k += np.uint64(1)
 
 
 @njit(cache=True, nogil=True)
-def plan_rows_fill(ks, sup_off, sup_idx, nsrc, arc_off, par, flow, S, upper, ptr, col, val):
+def plan_rows_fill(ks, sup_off, sup_idx, nsrc, arc_off, par, flow, S, upper, ptr, col, val, prev):
     """The stored plans of the pairs ``ks`` as the rows of a sparse matrix over the raveled ``rho``:
     row ``t`` holds, at ``ptr[t]:ptr[t+1]``, the flat index ``i S + j`` (``col``) and the flow
-    (``val``) of every arc ``(i, j)`` of pair ``ks[t]``'s tree, in the order of :func:`_plan_value`
+    (``val``) of every arc ``(i, j)`` of pair ``ks[t]``'s tree, in the order of :func:`plan_value`
     (so ``sum(val * rho.ravel()[col])`` over a row has the bits of ``<zeta_q, rho>`` for a symmetric
     ``rho``). ``upper``: the index of ``(min(i, j), max(i, j))`` instead, so that only the upper
     triangle and the diagonal of ``rho`` are read. ``ks[t] < 0`` is an empty row (a pair of identical
-    laws, value 0). ``ptr`` (len(ks) + 1,) holds the row offsets."""
+    laws, value 0). ``ptr`` (len(ks) + 1,) holds the row offsets.
+
+    ``prev = (ks0, ptr0, col0, val0)``, the rows of an earlier call with the same plans and ``upper``
+    (``ks0`` empty: none): a row whose pair is that row's pair is copied from it (the same numbers,
+    read in order instead of from the store)."""
+    ks0, ptr0, col0, val0 = prev
+    reuse = len(ks0) == len(ks)
     for t in range(len(ks)):
         q = ks[t]
         if q < 0:
+            continue
+        if reuse and ks0[t] == q:
+            e0, f0 = ptr[t], ptr0[t]
+            for v in range(ptr[t + 1] - e0):
+                col[e0 + v] = col0[f0 + v]
+                val[e0 + v] = val0[f0 + v]
             continue
         o = sup_off[q]
         m = nsrc[q]

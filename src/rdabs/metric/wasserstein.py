@@ -241,9 +241,14 @@ class PairSolver:
 
     # -- storage ------------------------------------------------------------------------------
     @property
+    def store(self) -> tuple:
+        """The supports and the stored trees, ``(sup_off, sup_idx, nsrc, arc_off, par, flow)``."""
+        return self.sup_off, self.sup_idx, self.nsrc, self.arc_off, self.par, self.flow
+
+    @property
     def nbytes(self) -> int:
         """Bytes held for the supports and the stored bases."""
-        arrs = (self.sup_off, self.sup_idx, self.nsrc, self.arc_off, self.par, self.flow, self.has_basis, self.key)
+        arrs = (*self.store, self.has_basis, self.key)
         return int(sum(a.nbytes for a in arrs))
 
     # -- threads ------------------------------------------------------------------------------
@@ -314,44 +319,30 @@ class PairSolver:
         if len(ks) and not bool(np.all(self.has_basis[ks])):
             raise ValueError("plan_values needs every pair of the subset to have been solved once")
         out = np.empty(len(ks))
-        self._run(
-            plan_values_pairs,
-            len(ks),
-            lambda lo, hi: (
-                ks[lo:hi],
-                self.sup_off,
-                self.sup_idx,
-                self.nsrc,
-                self.arc_off,
-                self.par,
-                self.flow,
-                rho,
-                out[lo:hi],
-            ),
-        )
+        self._run(plan_values_pairs, len(ks), lambda lo, hi: (ks[lo:hi], *self.store, rho, out[lo:hi]))
         return out
 
-    def plan_rows(self, ks, upper=False):
+    def plan_rows(self, ks, upper=False, previous=None):
         """The stored plans of the pairs ``ks`` (``-1``: no pair, an empty row) as a sparse
         ``(len(ks), S * S)`` matrix ``Z`` in CSR arrays ``(ptr, col, val)``: ``(Z rho.ravel())[t] =
         <zeta_{ks[t]}, rho>`` for a symmetric ``rho``, summed in the order of :meth:`plan_values` (the
         same bits). ``upper=True`` points every arc into the upper triangle (``i <= j``), so that ``Z``
         reads only that half of ``rho``. ``col`` is int32 when ``S * S`` fits, else int64; 12 or 16
-        bytes per tree arc."""
+        bytes per tree arc. ``previous = (ks0, ptr, col, val)``, what an earlier call returned with the
+        same ``upper`` and plans (no solve since): rows whose pair is unchanged are copied from it."""
         ks = np.ascontiguousarray(ks, dtype=np.int64)
         if ks.ndim != 1 or (len(ks) and (ks.min() < -1 or ks.max() >= self.m)):
             raise ValueError(f"plan_rows needs a 1-d array of pair indices in -1..{self.m - 1}")
         if not bool(np.all(self.has_basis[ks[ks >= 0]])):
             raise ValueError("plan_rows needs every pair it reads to have been solved once")
         S = self.rows.shape[1]
-        lens = np.where(ks >= 0, self.arc_off[ks + 1] - self.arc_off[np.maximum(ks, 0)], 0)
+        cdt = np.int32 if S * S <= np.iinfo(np.int32).max else np.int64
+        if previous is None or len(previous[0]) != len(ks):
+            previous = (np.empty(0, np.int64), np.zeros(1, np.int64), np.empty(0, cdt), np.empty(0))
         ptr = np.zeros(len(ks) + 1, np.int64)
-        np.cumsum(lens, out=ptr[1:])
-        del lens
-        col = np.empty(int(ptr[-1]), np.int32 if S * S <= np.iinfo(np.int32).max else np.int64)
-        val = np.empty(int(ptr[-1]))
-        arrs = (self.sup_off, self.sup_idx, self.nsrc, self.arc_off, self.par, self.flow)
-        plan_rows_fill(ks, *arrs, S, bool(upper), ptr, col, val)
+        np.cumsum(np.where(ks >= 0, self.arc_off[ks + 1] - self.arc_off[np.maximum(ks, 0)], 0), out=ptr[1:])
+        col, val = np.empty(int(ptr[-1]), cdt), np.empty(int(ptr[-1]))
+        plan_rows_fill(ks, *self.store, S, bool(upper), ptr, col, val, tuple(previous))
         return ptr, col, val
 
     def plan_table(self, rho, D):
@@ -363,7 +354,7 @@ class PairSolver:
             raise ValueError("plan_table needs the row-major pairs of D laws, every one solved once")
         T = np.empty((D, D))
         bounds = self.pool.bounds(D, weights=np.arange(D - 1, -1, -1))
-        arrs = (self.sup_off, self.sup_idx, self.nsrc, self.arc_off, self.par, self.flow, rho, T)
+        arrs = (*self.store, rho, T)
         self.pool.run(plan_table_rows, bounds, lambda lo, hi: (D, lo, hi, *arrs))
         return T
 
