@@ -1362,23 +1362,23 @@ def solve_pairs(
             out_val[t], out_before[t] = 0.0, (0.0 if has_basis[q] else np.nan)
             has_basis[q] = True
             continue
+        warm = has_basis[q]
+        if warm and use_key and m > 1 and k > 1 and key[q] > drift:  # provably still optimal: no pricing
+            out_val[t] = out_before[t] = plan_value(np.uint64(q), sup_off, sup_idx, nsrc, arc_off, par, flow, rf, Su)
+            out_piv[t] = -1
+            continue  # before any array view of the pair is made: they cost more than the skip
         src = sup_idx[o : o + m]
         snk = sup_idx[o + m : o + m + k]
         ao = arc_off[q]
         N = m + k
         qpar = par[ao : ao + N - 1]
         qflow = flow[ao : ao + N - 1]
-        warm = has_basis[q]
         if m == 1 or k == 1:  # a single feasible plan: the star (parent array as the crash makes it)
             val = _star_value(rows, pi[q], pj[q], reduce, src, snk, m, k, qpar, qflow, warm, rho, a, b)
             has_basis[q] = True
             out_val[t], out_before[t] = val, (val if warm else np.nan)
             continue
         Cq = C[: m * k]
-        if warm and use_key and key[q] > drift:  # provably still optimal: no pricing
-            out_val[t] = out_before[t] = plan_value(np.uint64(q), sup_off, sup_idx, nsrc, arc_off, par, flow, rf, Su)
-            out_piv[t] = -1
-            continue
         if warm:
             sol = _warm_solve(Cq, m, k, qpar, qflow, src, snk, rho, rc_rtol, tpar, tflow, ws_i, ws_f)
         else:
