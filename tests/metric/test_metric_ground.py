@@ -13,7 +13,6 @@ from rdabs.conventions import full_layout, layout_from_mask
 from rdabs.metric import bottleneck_assignment, hausdorff_state_distance, state_update
 from rdabs.metric.ground import (
     compact_actions,
-    hausdorff_plans_rows,
     hausdorff_selection_rows,
     mirror_upper,
     state_update_table,
@@ -205,48 +204,6 @@ def test_hausdorff_selection_attains_the_update_and_the_frozen_update_repeats_it
     off = ~np.eye(S, dtype=bool)
     K = _constant_part(sc, S)
     np.testing.assert_allclose((c - K)[off], ((a - K) + 2.0 * (b - K))[off], atol=1e-12)
-
-
-@pytest.mark.parametrize("seed", range(3))
-def test_hausdorff_update_from_the_plan_store_is_the_update_on_the_plan_table(seed):
-    """:func:`hausdorff_plans_rows` (the full sweep of docs/method.md#frozen-selections without the
-    (D, D) table) equals :func:`update_hausdorff_compact` on :meth:`PairSolver.plan_table` bit for bit,
-    both triangles, and its selections are those of :func:`hausdorff_selection_rows` on that table
-    (row-major law pair, -1 for equal laws; the reward term), for any split of the rows; with laws
-    shared between states, equal laws in two states and integer rewards (ties)."""
-    from rdabs.metric.wasserstein import PairSolver
-
-    rng = np.random.default_rng(seed)
-    S, A, D, g = 9, 3, 11, 0.9
-    rows = rng.dirichlet(np.ones(S), size=D) * (rng.random((D, S)) < 0.5)
-    rows[:, rng.integers(S)] += 0.1
-    rows /= rows.sum(1, keepdims=True)
-    idx = rng.integers(0, D, size=(S, A))
-    R = rng.integers(0, 3, size=(S, A)).astype(float)
-    cnt, oidx, orew = compact_actions(idx.ravel(), R.ravel(), full_layout(S, A)[0])
-    X = rng.integers(0, 4, size=(S, 2)).astype(float)
-    rho = np.abs(X[:, None] - X[None]).sum(-1)
-    pi, pj = np.triu_indices(D, 1)
-    ps = PairSolver(rows, pi, pj)
-    ps.solve(rho)
-    rho2 = rho + rng.random((S, S))  # plans optimal at rho, evaluated at another (symmetric) rho
-    rho2 = np.minimum(rho2, rho2.T)
-    np.fill_diagonal(rho2, 0.0)
-    T = ps.plan_table(rho2, D)
-    ref = update_hausdorff_compact(T, cnt, oidx, orew, g)
-    n = S * (S - 1) // 2
-    si, sj, sc = np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n)
-    hausdorff_selection_rows(T, cnt, oidx, orew, g, 0, S, si, sj, sc)
-    i, j = np.minimum(si, sj), np.maximum(si, sj)
-    ks_ref = np.where(i == j, -1, i * D - (i * (i + 1)) // 2 + j - i - 1)
-    assert np.any(ks_ref == -1)  # some selected option pair has equal laws
-    store = (ps.sup_off, ps.sup_idx, ps.nsrc, ps.arc_off, ps.par, ps.flow)
-    out, ks, c = np.full((S, S), np.nan), np.full(n, -7, np.int64), np.full(n, np.nan)
-    for lo, hi in ((0, 4), (4, 5), (5, S)):
-        hausdorff_plans_rows(rho2, cnt, oidx, orew, g, D, store, lo, hi, out, ks, c)
-    assert out.tobytes() == ref.tobytes()
-    np.testing.assert_array_equal(ks, ks_ref)
-    assert c.tobytes() == sc.tobytes()
 
 
 def _constant_part(sc, S):

@@ -57,7 +57,6 @@ from rdabs.metric.ground import (
     compact_actions,
     ground_cost_code,
     has_mismatch,
-    hausdorff_plans_rows,
     hausdorff_selection_rows,
     label_set_ids,
     mirror_upper,
@@ -70,6 +69,7 @@ from rdabs.metric.ground import (
     update_selected_rows,
 )
 from rdabs.metric.symmetry import distribution_maps, find_symmetries, orbit_codes
+from rdabs.metric.transport import hausdorff_plans_rows
 from rdabs.metric.wasserstein import PairSolver, check_threads, dedupe_distributions
 from rdabs.provenance import keyed_by
 
@@ -360,6 +360,16 @@ class OTBackend:
         """``re-solved x/y pairs, z pivots`` for the last solve call (log lines)."""
         h = self.history[-1]
         return f"pairs re-solved {h['pivoted']}/{h['pairs']} pivots {h['pivots']} pricing skipped {h['skipped']}"
+
+    def hausdorff_sweep(self, rho, cnt, oidx, orew, gamma, bounds):
+        """``T_zeta(rho)`` for ``hausdorff`` read straight from the plan store, with its selections
+        ``(ks, sel_c)`` (:func:`rdabs.metric.transport.hausdorff_plans_rows` over the state rows
+        ``bounds``; every law pair its own orbit, row-major)."""
+        S, sv = rho.shape[0], self.solver
+        out, ks, sel_c = np.empty((S, S)), np.empty(S * (S - 1) // 2, np.int64), np.empty(S * (S - 1) // 2)
+        args = (rho, cnt, oidx, orew, gamma, self.D, sv.store)
+        sv.pool.run(hausdorff_plans_rows, bounds, lambda lo, hi: (*args, lo, hi, out, ks, sel_c))
+        return out, (ks, sel_c)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -757,7 +767,7 @@ class FrozenSweeps:
 
     def __init__(self, backend, R, rg, gamma):
         self.cnt, self.oidx, self.orew = compact_actions(backend.idx, R, rg)
-        self.solver, self.D, self.gamma = backend.solver, backend.D, float(gamma)
+        self.backend, self.solver, self.D, self.gamma = backend, backend.solver, backend.D, float(gamma)
         self.S = rg.size - 1
         self.bounds = self.solver.pool.bounds(self.S, weights=np.arange(self.S - 1, -1, -1))
         opts = np.arange(self.oidx.shape[1])[None, :] < self.cnt[:, None]
@@ -782,12 +792,7 @@ class FrozenSweeps:
     def full_sweep(self, rho):
         """``(T_zeta(rho), (ks, sel_c))``: the update at the stored plans, the bits of the table
         path, and its selections as :meth:`selection` gives them, from the plan store directly."""
-        S, sv = self.S, self.solver
-        out = np.empty((S, S))
-        ks, sel_c = np.empty(S * (S - 1) // 2, np.int64), np.empty(S * (S - 1) // 2)
-        args = (rho, self.cnt, self.oidx, self.orew, self.gamma, self.D, sv.store)
-        sv.pool.run(hausdorff_plans_rows, self.bounds, lambda lo, hi: (*args, lo, hi, out, ks, sel_c))
-        return out, (ks, sel_c)
+        return self.backend.hausdorff_sweep(rho, self.cnt, self.oidx, self.orew, self.gamma, self.bounds)
 
     def selection(self, T):
         """``(ks, sel_c)``: per state pair ``s < u`` (flat, row-major) the pair index of the law pair

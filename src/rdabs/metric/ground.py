@@ -41,7 +41,6 @@ import numpy as np
 from numba import njit
 
 from rdabs import checks
-from rdabs.metric.transport import plan_value
 
 GROUND_COSTS = ("same_action", "matching", "hausdorff")
 _CODES = {"same_action": 0, "matching": 1, "hausdorff": 2}
@@ -348,53 +347,6 @@ def hausdorff_selection_rows(T, cnt, oidx, orew, gamma, s_lo, s_hi, sel_i, sel_j
             _, ba, bb = hausdorff_select(B, ns, nu, -np.inf)
             sel_i[p + u] = oidx[s, ba]
             sel_j[p + u] = oidx[u, bb]
-            sel_c[p + u] = abs(orew[s, ba] - orew[u, bb])
-
-
-@njit(cache=True, nogil=True)
-def hausdorff_plans_rows(rho, cnt, oidx, orew, gamma, D, store, s_lo, s_hi, out, sel_k, sel_c):
-    """Rows ``s_lo <= s < s_hi`` of the Hausdorff update at the stored plans, ``T_zeta(rho)``, without
-    the ``(D, D)`` table of plan values (docs/method.md#frozen-selections): each option pair's plan
-    value ``<zeta_{ij}, rho>`` is evaluated where the update needs it (``store`` the plan store of
-    :class:`rdabs.metric.wasserstein.PairSolver`, pairs ``i < j`` of ``D`` laws in row-major order).
-    Writes ``out[s, u] = out[u, s]`` (the bits of :func:`update_hausdorff_compact` on the table) and,
-    at the flat position ``p`` of :func:`hausdorff_selection_rows`, the selected option pair's law pair
-    ``sel_k[p]`` (row-major index, -1 for equal laws) and reward term ``sel_c[p]``.
-
-    Evaluates each law pair once per option pair that uses it: as many evaluations as the table when
-    every law belongs to the options of one state only (the case it is used for)."""
-    S = len(cnt)
-    K = oidx.shape[1]
-    B = np.empty((K, K))
-    W = np.empty((K, S * K))  # row s's plan values: W[a, u K + b] for option a of s and b of u
-    sup_off, sup_idx, nsrc, arc_off, par, flow = store
-    rf = rho.ravel()
-    Su = np.uint64(rho.shape[1])
-    for s in range(s_lo, s_hi):
-        out[s, s] = 0.0
-        ns = cnt[s]
-        p = s * S - (s * (s + 1)) // 2 - s - 1
-        for a in range(ns):  # one law's plans at a time: the store read in order of its pairs
-            ia = oidx[s, a]
-            for u in range(s + 1, S):
-                for b in range(cnt[u]):
-                    ib = oidx[u, b]
-                    w = 0.0
-                    if ia != ib:
-                        i, j = min(ia, ib), max(ia, ib)
-                        q = np.uint64(i * D - (i * (i + 1)) // 2 + j - i - 1)
-                        w = plan_value(q, sup_off, sup_idx, nsrc, arc_off, par, flow, rf, Su)
-                    W[a, u * K + b] = w
-        for u in range(s + 1, S):
-            nu = cnt[u]
-            for a in range(ns):
-                for b in range(nu):
-                    B[a, b] = abs(orew[s, a] - orew[u, b]) + gamma * W[a, u * K + b]
-            v, ba, bb = hausdorff_select(B, ns, nu, -np.inf)
-            out[s, u] = v
-            out[u, s] = v
-            i, j = min(oidx[s, ba], oidx[u, bb]), max(oidx[s, ba], oidx[u, bb])
-            sel_k[p + u] = -1 if i == j else i * D - (i * (i + 1)) // 2 + j - i - 1
             sel_c[p + u] = abs(orew[s, ba] - orew[u, bb])
 
 

@@ -49,7 +49,7 @@ value is ``sum_j b[j] C[0, j]`` (or ``sum_i a[i] C[i, 0]``); an empty side means
 Public: :func:`solve_dense` (one problem, cold or warm), :class:`TransportSolution`,
 :class:`TransportError`, :data:`RC_RTOL`; the batch kernels behind
 :class:`rdabs.metric.wasserstein.PairSolver`: :func:`pair_supports`, :func:`solve_pairs`,
-:func:`plan_value`, :func:`plan_values_pairs`, :func:`plan_rows_fill`.
+:func:`plan_values_pairs`, :func:`hausdorff_plans_rows`, :func:`plan_rows_fill`.
 """
 
 from __future__ import annotations
@@ -59,6 +59,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
+
+from rdabs.metric.ground import hausdorff_select
 
 RC_RTOL = 1e-13  # entering threshold on reduced costs, relative to max|C| (module docstring)
 PIVOT_CAP = 50  # at most PIVOT_CAP * (m + k)**2 pivots per solve (a safeguard; never reached in practice)
@@ -1364,7 +1366,7 @@ def solve_pairs(
             continue
         warm = has_basis[q]
         if warm and use_key and m > 1 and k > 1 and key[q] > drift:  # provably still optimal: no pricing
-            out_val[t] = out_before[t] = plan_value(np.uint64(q), sup_off, sup_idx, nsrc, arc_off, par, flow, rf, Su)
+            out_val[t] = out_before[t] = _plan_value(np.uint64(q), sup_off, sup_idx, nsrc, arc_off, par, flow, rf, Su)
             out_piv[t] = -1
             continue  # before any array view of the pair is made: they cost more than the skip
         src = sup_idx[o : o + m]
@@ -1400,7 +1402,7 @@ def solve_pairs(
 
 
 @njit(cache=True, nogil=True, inline="always")
-def plan_value(q, sup_off, sup_idx, nsrc, arc_off, par, flow, rf, S):
+def _plan_value(q, sup_off, sup_idx, nsrc, arc_off, par, flow, rf, S):
     """``<zeta_q, rho>`` of pair ``q``'s stored plan (``rf`` the raveled ``rho``, ``S`` its side as uint64)."""
     o = np.uint64(sup_off[q])
     m = np.uint64(nsrc[q])
@@ -1426,7 +1428,7 @@ def plan_values_pairs(ks, sup_off, sup_idx, nsrc, arc_off, par, flow, rho, out):
     S = np.uint64(rho.shape[1])
     rf = rho.ravel()
     for t in range(len(ks)):
-        out[t] = plan_value(np.uint64(ks[t]), sup_off, sup_idx, nsrc, arc_off, par, flow, rf, S)
+        out[t] = _plan_value(np.uint64(ks[t]), sup_off, sup_idx, nsrc, arc_off, par, flow, rf, S)
 
 
 @njit(cache=True, nogil=True)
@@ -1441,17 +1443,64 @@ def plan_table_rows(D, i_lo, i_hi, sup_off, sup_idx, nsrc, arc_off, par, flow, r
         T[i, i] = 0.0
         k = np.uint64(i * D - (i * (i + 1)) // 2)
         for j in range(i + 1, D):
-            v = plan_value(k, sup_off, sup_idx, nsrc, arc_off, par, flow, rf, S)
+            v = _plan_value(k, sup_off, sup_idx, nsrc, arc_off, par, flow, rf, S)
             T[i, j] = v
             T[j, i] = v
             k += np.uint64(1)
 
 
 @njit(cache=True, nogil=True)
+def hausdorff_plans_rows(rho, cnt, oidx, orew, gamma, D, store, s_lo, s_hi, out, sel_k, sel_c):
+    """Rows ``s_lo <= s < s_hi`` of the Hausdorff update at the stored plans, ``T_zeta(rho)``, without
+    the ``(D, D)`` table of plan values (docs/method.md#frozen-selections): each option pair's plan
+    value ``<zeta_{ij}, rho>`` is evaluated where the update needs it (``store`` the plan store of
+    :class:`rdabs.metric.wasserstein.PairSolver`, pairs ``i < j`` of ``D`` laws in row-major order).
+    Writes ``out[s, u] = out[u, s]`` (the bits of :func:`rdabs.metric.ground.update_hausdorff_compact`
+    on the table) and, at the flat position ``p`` of :func:`rdabs.metric.ground.hausdorff_selection_rows`, the selected option pair's law pair
+    ``sel_k[p]`` (row-major index, -1 for equal laws) and reward term ``sel_c[p]``.
+
+    Evaluates each law pair once per option pair that uses it: as many evaluations as the table when
+    every law belongs to the options of one state only (the case it is used for)."""
+    S = len(cnt)
+    K = oidx.shape[1]
+    B = np.empty((K, K))
+    W = np.empty((K, S * K))  # row s's plan values: W[a, u K + b] for option a of s and b of u
+    sup_off, sup_idx, nsrc, arc_off, par, flow = store
+    rf = rho.ravel()
+    Su = np.uint64(rho.shape[1])
+    for s in range(s_lo, s_hi):
+        out[s, s] = 0.0
+        ns = cnt[s]
+        p = s * S - (s * (s + 1)) // 2 - s - 1
+        for a in range(ns):  # one law's plans at a time: the store read in order of its pairs
+            ia = oidx[s, a]
+            for u in range(s + 1, S):
+                for b in range(cnt[u]):
+                    ib = oidx[u, b]
+                    w = 0.0
+                    if ia != ib:
+                        i, j = min(ia, ib), max(ia, ib)
+                        q = np.uint64(i * D - (i * (i + 1)) // 2 + j - i - 1)
+                        w = _plan_value(q, sup_off, sup_idx, nsrc, arc_off, par, flow, rf, Su)
+                    W[a, u * K + b] = w
+        for u in range(s + 1, S):
+            nu = cnt[u]
+            for a in range(ns):
+                for b in range(nu):
+                    B[a, b] = abs(orew[s, a] - orew[u, b]) + gamma * W[a, u * K + b]
+            v, ba, bb = hausdorff_select(B, ns, nu, -np.inf)
+            out[s, u] = v
+            out[u, s] = v
+            i, j = min(oidx[s, ba], oidx[u, bb]), max(oidx[s, ba], oidx[u, bb])
+            sel_k[p + u] = -1 if i == j else i * D - (i * (i + 1)) // 2 + j - i - 1
+            sel_c[p + u] = abs(orew[s, ba] - orew[u, bb])
+
+
+@njit(cache=True, nogil=True)
 def plan_rows_fill(ks, sup_off, sup_idx, nsrc, arc_off, par, flow, S, upper, ptr, col, val, prev):
     """The stored plans of the pairs ``ks`` as the rows of a sparse matrix over the raveled ``rho``:
     row ``t`` holds, at ``ptr[t]:ptr[t+1]``, the flat index ``i S + j`` (``col``) and the flow
-    (``val``) of every arc ``(i, j)`` of pair ``ks[t]``'s tree, in the order of :func:`plan_value`
+    (``val``) of every arc ``(i, j)`` of pair ``ks[t]``'s tree, in the order of :func:`_plan_value`
     (so ``sum(val * rho.ravel()[col])`` over a row has the bits of ``<zeta_q, rho>`` for a symmetric
     ``rho``). ``upper``: the index of ``(min(i, j), max(i, j))`` instead, so that only the upper
     triangle and the diagonal of ``rho`` are read. ``ks[t] < 0`` is an empty row (a pair of identical
