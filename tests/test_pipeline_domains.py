@@ -145,11 +145,11 @@ def test_mem_mb_is_at_least_the_size_guard_estimate():
         rd_jobs = [j for j in plan.batch_and_alias_jobs() if j.kind == "rd" and j.domain == d]
         assert rd_jobs and all(j.mem_mb >= sizing.job_mem_mb("rd", *size) for j in rd_jobs)
     size = plan.shape("paper", "cab")
-    # up to n = 3006 laws of one successor each (m = n bounds their supports): 614 MB of transport bookkeeping
+    # up to n = 3006 laws of one successor each (m = n bounds their supports): 434 MB of transport bookkeeping
     ot_mb = sizing.transport_bytes(
         sizing.as_transport(size.n_choices, size.n_states, size.n_transitions), size.n_states
     )
-    assert ot_mb / sizing.MB > 600
-    assert plan.job("metric", {"variant": "paper", "domain": "cab"}).mem_mb > sizing.job_mem_mb("metric", *size) + 800
+    assert ot_mb / sizing.MB > 430
+    assert plan.job("metric", {"variant": "paper", "domain": "cab"}).mem_mb > sizing.job_mem_mb("metric", *size) + 600
     cab_rd = [j.mem_mb for j in plan.batch_and_alias_jobs() if j.kind == "rd" and j.domain == "cab"]
     assert min(cab_rd) > 500  # above the measured default of an rd job

@@ -133,13 +133,13 @@ def test_the_model_counts_the_quadratic_arrays():
     assert sizing.estimate_bytes("mdp", S, n, m) == base + sparse + sizing.BUILD_STATE_BYTES * S  # no n x n term
     # 10 laws: 45 pairs; supports bounded by min(m, 10 S) = 1000, so a pair's by min(S, 2 * 1000 / 10) = 100 states
     compile_ = sizing.COMPILE_MB["metric"] * sizing.MB
-    ot = 40 * 45 + 45 * (72 + 12 * 100)
+    ot = (16 + 8) * 45 + 45 * (40 + 8 + 12 * 100)  # table and orbit per law pair; offsets, indices, supports per pair
     assert (
         sizing.estimate_bytes("metric", S, n, m, ot_laws=10) == base + compile_ + 8 * (3 * n * n + n * S) + sparse + ot
     )
     # with 5 orbit pairs of laws of 3 states each: the construction of the orbits (64 bytes per law pair) dominates
     t = sizing.Transport(10, 30, 5)
-    assert sizing.transport_bytes(t, S) == max(64 * 45, 40 * 45 + 5 * (72 + 12 * 6)) == 2880
+    assert sizing.transport_bytes(t, S) == max(64 * 45, 24 * 45 + 5 * (48 + 12 * 6)) == 2880
     assert sizing.transport_bytes(sizing.Transport(1, 3), S) == 0
     # a plan of up to 1024 pairs does not load numba; each rung's encoder twice (as read and compiled)
     plan = base + 8 * (n * n + n * S) + sparse

@@ -33,10 +33,11 @@ the peaks of small models measured afresh):
 * for a metric on the exact optimal-transport path (paper App. C; docs/method.md#exact-ot), the
   transport's bookkeeping (:func:`transport_bytes`, from :class:`Transport`): with ``L`` distinct
   next-state laws there are ``P = L (L - 1) / 2`` law pairs, of which the symmetry reduction keeps
-  ``M`` orbit pairs (``M = P`` without symmetry). Per law pair the metric holds the pair indices and
-  their orbit (:data:`OT_LAW_PAIR_BYTES`, with the ``(L, L)`` table of the values) and, while the
+  ``M`` orbit pairs (``M = P`` without symmetry). Per law pair the metric holds the ``(L, L)`` table
+  of the values (:data:`OT_LAW_PAIR_BYTES`) and its orbit (:data:`OT_ORBIT_MAP_BYTES`) and, while the
   orbits are formed, their codes and sort (:data:`OT_BUILD_BYTES`); per orbit pair its counts,
-  offsets, value and flags (:data:`OT_ORBIT_PAIR_BYTES`) and, per state of its reduced support
+  offsets, value and flags (:data:`OT_ORBIT_PAIR_BYTES`), its two law indices
+  (:data:`OT_PAIR_INDEX_BYTES`) and, per state of its reduced support
   (at most ``min(S, |supp a| + |supp b|)``, so on average at most ``min(S, 2 s)`` for the laws'
   mean support ``s``), the support index and one tree arc (:data:`OT_SUPPORT_BYTES`). Before the MDP
   is built ``L`` is bounded by ``n``, the supports' sum by ``m`` and there is no symmetry: an upper
@@ -125,16 +126,25 @@ Python strings next to stormpy's; the mdp jobs of the 111,294-state Crowds chain
 ``bench/results/large_model.json`` peak at up to 2.4 kB per state beyond the transitions and the
 base, sampled peaks that vary by 1.5x between runs)."""
 
-OT_LAW_PAIR_BYTES = 40
-"""Bytes held per pair of distinct laws on the exact-OT path: its two law indices and its orbit
-(int64 each) and its two entries of the ``(L, L)`` table of the values (float64)."""
+OT_LAW_PAIR_BYTES = 16
+"""Bytes held per pair of distinct laws on the exact-OT path: its two entries of the ``(L, L)`` table
+of the values (float64). Every path but one forms the table; the Hausdorff ground cost without a
+symmetry reduction reads the values without it (docs/performance.md#metric-memory), and is counted
+with it all the same (an upper bound)."""
+OT_ORBIT_MAP_BYTES = 8
+"""Bytes per pair of distinct laws for its orbit (int64), held with a symmetry reduction; counted
+whether or not one is found, so that the estimate before the symmetry is known bounds both."""
 OT_BUILD_BYTES = 64
 """Bytes per pair of distinct laws while the orbits are formed: the pair indices, the orbit codes
 and their sort (the sorted copy, the permutation, the inverse; 57 bytes, rounded up)."""
-OT_ORBIT_PAIR_BYTES = 72
-"""Bytes per orbit pair (one transport problem): source and sink counts, support and arc offsets,
-the value, the basis and simplex flags, the support sizes, the float32 pricing-skip key (70 bytes,
-rounded up)."""
+OT_ORBIT_PAIR_BYTES = 40
+"""Bytes per orbit pair (one transport problem): support and arc offsets (int64), the source count
+(int32), its value (float64), the float32 pricing-skip key and the basis and simplex flags (34
+bytes, rounded up)."""
+OT_PAIR_INDEX_BYTES = 8
+"""Bytes per orbit pair for its two law indices (int32), held with a symmetry reduction (without
+one the pairs are all ``i < j`` in row-major order and no list is held); counted always, as
+:data:`OT_ORBIT_MAP_BYTES`."""
 OT_SUPPORT_BYTES = 12
 """Bytes per state of an orbit pair's reduced support: its index (int16) and one tree arc (an int16
 parent and a float64 flow); :data:`OT_SUPPORT_BYTES_WIDE` when the indices need int32."""
@@ -172,8 +182,9 @@ class Transport(NamedTuple):
 def transport_bytes(t: Transport, n_states: int) -> int:
     """Bytes of the exact-OT path's bookkeeping for the transport problems ``t`` on ``n_states``
     states (module docstring): the larger of the orbit construction, ``OT_BUILD_BYTES P``, and what
-    the solves hold, ``OT_LAW_PAIR_BYTES P + M (OT_ORBIT_PAIR_BYTES + w OT_SUPPORT_BYTES)`` with
-    ``w = min(S, 2 support_sum / L)`` the mean bound of a pair's reduced support."""
+    the solves hold, ``(OT_LAW_PAIR_BYTES + OT_ORBIT_MAP_BYTES) P + M (OT_ORBIT_PAIR_BYTES +
+    OT_PAIR_INDEX_BYTES + w OT_SUPPORT_BYTES)`` with ``w = min(S, 2 support_sum / L)`` the mean bound
+    of a pair's reduced support."""
     L = int(t.laws)
     if L < 2:
         return 0
@@ -182,7 +193,8 @@ def transport_bytes(t: Transport, n_states: int) -> int:
     S = _pos(n_states, "n_states")
     w = min(float(S), 2.0 * int(t.support_sum) / L)
     per_state = OT_SUPPORT_BYTES if S <= 16383 else OT_SUPPORT_BYTES_WIDE
-    solves = OT_LAW_PAIR_BYTES * P + M * (OT_ORBIT_PAIR_BYTES + math.ceil(w * per_state))
+    per_orbit = OT_ORBIT_PAIR_BYTES + OT_PAIR_INDEX_BYTES + math.ceil(w * per_state)
+    solves = (OT_LAW_PAIR_BYTES + OT_ORBIT_MAP_BYTES) * P + M * per_orbit
     return int(max(OT_BUILD_BYTES * P, solves))
 
 
@@ -847,6 +859,8 @@ __all__ = [
     "DENSE_BLOCKS",
     "OT_BUILD_BYTES",
     "OT_LAW_PAIR_BYTES",
+    "OT_ORBIT_MAP_BYTES",
+    "OT_PAIR_INDEX_BYTES",
     "OT_ORBIT_PAIR_BYTES",
     "OT_SUPPORT_BYTES",
     "OT_SUPPORT_BYTES_WIDE",

@@ -14,7 +14,12 @@ from rdabs.metric import bottleneck_assignment, hausdorff_state_distance, state_
 from rdabs.metric.ground import (
     compact_actions,
     hausdorff_selection_rows,
+    hausdorff_values_rows,
     mirror_upper,
+    pair_metric_from_table,
+    pair_metric_from_values,
+    row_major_pair,
+    row_major_rows,
     state_update_table,
     update_hausdorff_compact,
     update_selected_rows,
@@ -223,3 +228,58 @@ def test_ground_errors():
     bad[0, 1] = np.nan
     with pytest.raises(ValueError, match=r"d\[0, 1\] is not finite: nan"):
         hausdorff_state_distance(bad, full_layout(3, 2)[0])
+
+
+@pytest.mark.parametrize("D", [2, 3, 17, 4001, 16001, 200_003])
+def test_row_major_rows_inverts_row_major_pair(D):
+    """:func:`row_major_rows` (kernel) and the position :func:`row_major_pair` are inverse on the
+    first and last pair, the first and last pair of rows spread over the range and of random rows,
+    and random pairs, up to 2 * 10^10 pairs."""
+    rng = np.random.default_rng(D)
+    i = np.concatenate([[0, D - 2], np.arange(0, D - 1, max(1, (D - 1) // 50)), rng.integers(0, D - 1, 200)])
+    i = np.minimum(i, D - 2)
+    first, last = i + 1, np.full_like(i, D - 1)  # a row's first and last pair
+    mid = np.minimum(i + 1 + rng.integers(0, D, len(i)) % (D - 1 - i), D - 1)
+    for j in (first, last, mid):
+        q = row_major_pair(i, j, D)
+        assert q.min() >= 0 and q.max() < D * (D - 1) // 2
+        for a, b, p in zip(i, j, q):
+            assert row_major_rows(int(p), D) == (a, b)
+    if D <= 17:  # every pair: the order of numpy.triu_indices
+        I, J = np.triu_indices(D, 1)
+        np.testing.assert_array_equal(row_major_pair(I, J, D), np.arange(len(I)))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_updates_from_pair_values_equal_the_updates_on_their_table(seed):
+    """:func:`hausdorff_values_rows` and :func:`pair_metric_from_values` read the law-pair values in
+    row-major order without the (D, D) table and give the bits of the updates on the table
+    (:func:`update_hausdorff_compact`, the general table update of the ``hausdorff`` cost, and
+    :func:`pair_metric_from_table`), for any split of the rows; with duplicated options, equal
+    laws in two states and integer values (ties)."""
+    rng = np.random.default_rng(seed)
+    S, A, D, g = 8, 3, 7, 0.9
+    idx = rng.integers(0, D, size=(S, A))
+    R = rng.integers(0, 3, size=(S, A)).astype(float)
+    if seed % 2:  # a duplicated option per state: the compact update differs from the general one in form
+        idx[:, 1], R[:, 1] = idx[:, 0], R[:, 0]
+    vals = rng.integers(0, 5, size=D * (D - 1) // 2).astype(float) * 0.3
+    T = np.zeros((D, D))
+    T[np.triu_indices(D, 1)] = vals
+    T = T + T.T
+    rg, ca = full_layout(S, A)
+    cnt, oidx, orew = compact_actions(idx.ravel(), R.ravel(), rg)
+    ref = update_hausdorff_compact(T, cnt, oidx, orew, g)
+    assert ref.tobytes() == state_update_table(T, idx.ravel(), R.ravel(), rg, ca, g, "hausdorff").tobytes()
+    out = np.full((S, S), np.nan)
+    for lo, hi in ((0, 3), (3, 4), (4, S)):
+        hausdorff_values_rows(vals, D, cnt, oidx, orew, g, lo, hi, out)
+    assert out.tobytes() == ref.tobytes()
+    d = pair_metric_from_values(vals, D, idx.ravel(), R.ravel(), g)
+    assert d.tobytes() == pair_metric_from_table(T, idx.ravel(), R.ravel(), g).tobytes()
+    with pytest.raises(ValueError, match="D \\(D - 1\\) / 2 = 21"):
+        pair_metric_from_values(vals[:-1], D, idx.ravel(), R.ravel(), g)
+    bad = idx.ravel().copy()
+    bad[0] = D
+    with pytest.raises(ValueError, match="idx"):
+        pair_metric_from_values(vals, D, bad, R.ravel(), g)

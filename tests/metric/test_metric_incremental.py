@@ -178,18 +178,21 @@ def test_orbit_pairs_without_symmetry_are_the_row_major_pairs():
     from rdabs.metric.fixed_point import _orbit_pairs, _pair_positions
 
     D = 9
-    pi, pj, inv = _orbit_pairs(D, None)
     I, J = np.triu_indices(D, 1)
-    assert inv is None and pi.dtype == np.int32
+    rows = np.random.default_rng(1).dirichlet(np.ones(4), size=D)
+    ps = PairSolver.all_pairs(rows)
+    assert ps.m == len(I) and ps.row_major and ps.pi.size == 0  # no pair list is held
+    pi, pj = ps.pair_rows(np.arange(ps.m))
     np.testing.assert_array_equal(pi, I)
     np.testing.assert_array_equal(pj, J)
     codes = np.sort(np.random.default_rng(0).choice(I * D + J, size=12, replace=False))
-
-    class _S:  # the solver's pair list
-        pass
-
-    s = _S()
-    s.pi, s.pj = I, J
-    pos = _pair_positions(codes, D, None, s)
+    pos = _pair_positions(codes, D, None, ps)
     np.testing.assert_array_equal(pos, np.searchsorted(I * D + J, codes))
-    np.testing.assert_array_equal(pos, _pair_positions(codes, D, [np.arange(D)], s))
+    # the identity map as a symmetry group: the same pairs, now as an explicit list
+    rp, rq, inv = _orbit_pairs(D, [np.arange(D)])
+    np.testing.assert_array_equal(inv, np.arange(len(I)))
+    listed = PairSolver(rows, rp, rq)
+    np.testing.assert_array_equal(pos, _pair_positions(codes, D, [np.arange(D)], listed))
+    # the two solvers hold the same supports (the row-major walk against the list)
+    for a, b in zip(ps.store, listed.store):
+        np.testing.assert_array_equal(a, b)

@@ -436,3 +436,40 @@ def test_policy_iteration_rounds_decrease_to_the_fixed_point_and_contract(case, 
         assert np.all(rho_k <= prev + 1e-12)
         assert np.max(np.abs(rho_k - star)) <= g**k * err0 + slack
         prev = rho_k
+
+
+def test_policy_iteration_holds_no_array_per_law_pair_beyond_the_plan_store_and_the_values(monkeypatch):
+    """Bounded transport bookkeeping (docs/performance.md#metric-memory): without a symmetry
+    reduction the exact metric's peak of traced (NumPy) memory is at most the solver's store
+    (:attr:`PairSolver.nbytes`, supports and plans) plus one float64 value per law pair, ``d`` and
+    arrays of the state pairs' size; no pair list, no values-before array, no (D, D) table and no
+    per-pair transient of the construction. With 8 actions the law pairs (about 115,000) outnumber
+    the state pairs 32 to 1, so any such array (8 bytes per law pair and up) breaks the bound."""
+    import tracemalloc
+
+    import rdabs.metric.wasserstein as wmod
+    from rdabs.domains.from_file import random_sparse_mdp
+    from rdabs.metric import compute_metric
+
+    monkeypatch.setattr(wmod, "SOLVE_BLOCK", 4096)  # the blocks' scratch far below the pairs' arrays
+    m = random_sparse_mdp(60, 8, n_successors=3, seed=3)
+    kw = dict(ground_cost="hausdorff", wasserstein="exact_ot", iteration="rho", tol=1e-9, max_iter=100_000)
+    store = {}
+    real_init = wmod.PairSolver.__init__
+
+    def init(self, *a, **k):
+        real_init(self, *a, **k)
+        store["bytes"], store["pairs"], store["listed"] = self.nbytes, self.m, self.pi.size
+
+    monkeypatch.setattr(wmod.PairSolver, "__init__", init)
+    compute_metric(m.P, m.R, m.gamma, row_groups=m.row_groups, choice_action=m.choice_action, **kw)  # compile
+    tracemalloc.start()
+    try:
+        res = compute_metric(m.P, m.R, m.gamma, row_groups=m.row_groups, choice_action=m.choice_action, **kw)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    S, M = 60, store["pairs"]
+    assert res.info["certified"] and store["listed"] == 0 and M > 30 * S * S
+    bound = store["bytes"] + 8 * M + res.d.nbytes + 256 * S * S + 2**20
+    assert peak <= bound, (peak, bound, M)

@@ -13,7 +13,7 @@ from scipy.optimize import linprog
 from rdabs.conventions import full_layout
 from rdabs.metric.ground import compact_actions, hausdorff_selection_rows, update_hausdorff_compact
 from rdabs.metric.transport import RC_RTOL, TransportSolution, hausdorff_plans_rows, solve_dense
-from rdabs.metric.wasserstein import PairSolver, w1
+from rdabs.metric.wasserstein import PairSolver, max_plan_value, w1
 
 # ----------------------------------------------------------------------------------------------
 # problem generators
@@ -416,6 +416,50 @@ def test_pair_solver_blocks_give_identical_values(monkeypatch):
     assert whole == blocks and last_whole == last_blocks
     assert seen_whole == [(len(pi), len(pi))]
     assert seen_blocks[-1] == (len(pi), len(pi)) and len(seen_blocks) == -(-len(pi) // 7)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_all_pairs_solver_and_counted_improvements_equal_the_listed_solver(seed, monkeypatch):
+    """:meth:`PairSolver.all_pairs` (no pair list; the kernels find a pair's laws from its
+    row-major position) gives the bytes of a solver given ``numpy.triu_indices``: supports, values,
+    trees, one-atom sides included, cold and warm, with blocks smaller than the pairs; ``solve(out=,
+    improved_thr=)`` counts ``value < before - thr`` as the values before would, writes into
+    ``out``, and :func:`max_plan_value` is the bits of the largest value before; after
+    :meth:`PairSolver.release` a solve is refused."""
+    import rdabs.metric.wasserstein as wmod
+
+    monkeypatch.setattr(wmod, "SOLVE_BLOCK", 13)
+    rows, rho, rng = _rows_and_metric(seed, D=23, S=11, sparsity=0.2)
+    rows[0] = 0.0
+    rows[0, 3] = 1.0  # a point mass: one-atom sides
+    pi, pj = np.triu_indices(len(rows), 1)
+    listed, implicit = PairSolver(rows, pi, pj), PairSolver.all_pairs(rows)
+    assert implicit.pi.size == 0 and implicit.nbytes < listed.nbytes
+    for a, b in zip(listed.store, implicit.store):
+        assert a.tobytes() == b.tobytes()
+    assert listed.solve(rho).tobytes() == implicit.solve(rho).tobytes()
+    assert np.any(listed.nsrc == 1)
+    for warm in (True, False):  # each at a new rho, where the plans stored so far are not optimal
+        X = rng.random((rows.shape[1], 2))
+        rho2 = np.abs(X[:, None, :] - X[None, :, :]).sum(-1)
+        ref, before = listed.solve(rho2, warm=warm, return_before=True)
+        top = max_plan_value(implicit, rho2)
+        assert top == np.max(before)
+        gap = before - ref
+        thr = float(np.median(gap[gap > 0]))  # some pairs improve by more, some by less
+        out = np.full(implicit.m, np.nan)
+        got = implicit.solve(rho2, warm=warm, out=out, improved_thr=thr)
+        assert got is out and out.tobytes() == ref.tobytes()
+        n_imp = int(np.count_nonzero(ref < before - thr))
+        assert implicit.last["improved"] == n_imp and 0 < n_imp < int(np.count_nonzero(ref < before))
+        assert listed.par.tobytes() == implicit.par.tobytes() and listed.flow.tobytes() == implicit.flow.tobytes()
+    sub = np.arange(1, implicit.m, 4)
+    assert max_plan_value(implicit, rho, sub) == np.max(implicit.plan_values(rho, sub))
+    with pytest.raises(ValueError, match="out must be"):
+        implicit.solve(rho, out=np.empty(3))
+    implicit.release()
+    with pytest.raises(ValueError, match="released"):
+        implicit.solve(rho)
 
 
 def test_plan_table_equals_the_plan_values_filled_in():

@@ -58,10 +58,14 @@ from rdabs.metric.ground import (
     ground_cost_code,
     has_mismatch,
     hausdorff_selection_rows,
+    hausdorff_values_rows,
     label_set_ids,
     mirror_upper,
     mismatch_distance,
     pair_metric_from_table,
+    pair_metric_from_values,
+    row_major_pair,
+    row_major_pair_jit,
     update_from_table,
     update_from_table_rows,
     update_hausdorff_compact,
@@ -70,7 +74,7 @@ from rdabs.metric.ground import (
 )
 from rdabs.metric.symmetry import distribution_maps, find_symmetries, orbit_codes
 from rdabs.metric.transport import hausdorff_plans_rows
-from rdabs.metric.wasserstein import PairSolver, check_threads, dedupe_distributions
+from rdabs.metric.wasserstein import PairSolver, check_threads, dedupe_distributions, max_plan_value
 from rdabs.provenance import keyed_by
 
 ITERATIONS = ("rho", "joint")
@@ -129,7 +133,7 @@ def _fill_table_rows(vals, inv, D, i_lo, i_hi, T):
     ident = 1 if len(inv) == 0 else 0
     for i in range(i_lo, i_hi):
         T[i, i] = 0.0
-        k = i * D - (i * (i + 1)) // 2  # pairs (i', j) with i' < i come first
+        k = row_major_pair_jit(i, i + 1, D)  # pairs (i', j) with i' < i come first
         for j in range(i + 1, D):
             v = vals[inv[k]] if ident == 0 else vals[k]
             T[i, j] = v
@@ -146,29 +150,11 @@ def _fill_table(vals, inv, D):
     return T
 
 
-@njit(cache=True)
-def _triu_pairs(D, I, J):
-    """``I, J`` the pairs ``i < j`` of ``0..D-1`` in row-major order (as ``numpy.triu_indices(D, 1)``)."""
-    k = 0
-    for i in range(D):
-        for j in range(i + 1, D):
-            I[k] = i
-            J[k] = j
-            k += 1
-
-
 def _orbit_pairs(D, maps):
-    """The orbit representatives of the law pairs ``i < j`` of ``D`` laws: ``(pi, pj, inv)``, with
-    ``inv`` (D (D-1)/2,) the orbit of each pair in row-major order (docs/method.md#symmetry).
-
-    Without symmetry maps every pair is its own orbit: the pairs in row-major order (int32 where the
-    laws fit) and ``inv = None`` (the identity), with no code, sort or inverse array at all."""
-    if maps is None:
-        dt = np.int32 if D <= np.iinfo(np.int32).max else np.int64
-        I = np.empty(D * (D - 1) // 2, dt)
-        J = np.empty(D * (D - 1) // 2, dt)
-        _triu_pairs(D, I, J)
-        return I, J, None
+    """The orbit representatives of the law pairs ``i < j`` of ``D`` laws under the symmetry maps
+    ``maps``: ``(pi, pj, inv)``, with ``inv`` (D (D-1)/2,) the orbit of each pair in row-major order
+    (docs/method.md#symmetry). Without maps every pair is its own orbit and the solver holds no pair
+    list (:meth:`rdabs.metric.wasserstein.PairSolver.all_pairs`)."""
     I, J = np.triu_indices(D, 1)
     codes = orbit_codes(I, J, maps, D)
     del I, J
@@ -176,11 +162,30 @@ def _orbit_pairs(D, maps):
     return reps // D, reps % D, inv.ravel()
 
 
+def _same_action_codes(idx, rg, choice_action, maps, D):
+    """The orbit codes (sorted, unique) of the law pairs ``same_action`` compares: the laws of
+    same-label choices of two states with equal label sets (``idx`` the law of each choice)."""
+    lab = label_set_ids(rg, choice_action)
+    k = np.diff(rg)
+    ia_parts, ib_parts = [], []
+    for g in np.unique(lab):
+        members = np.flatnonzero(lab == g)
+        if members.size < 2:
+            continue
+        s, u = members[np.triu_indices(members.size, 1)[0]], members[np.triu_indices(members.size, 1)[1]]
+        off = np.arange(int(k[members[0]]))
+        ia_parts.append((rg[s][:, None] + off[None, :]).ravel())
+        ib_parts.append((rg[u][:, None] + off[None, :]).ravel())
+    ia = idx[np.concatenate(ia_parts)] if ia_parts else np.zeros(0, np.int64)
+    ib = idx[np.concatenate(ib_parts)] if ib_parts else np.zeros(0, np.int64)
+    keep = ia != ib
+    return np.unique(orbit_codes(ia[keep], ib[keep], maps, D))
+
+
 def _pair_positions(codes, D, maps, solver):
     """Positions in the solver's pair list of the orbit codes ``codes`` (sorted, unique)."""
-    if maps is None:  # pair (i, j), i < j, is number i D - i (i + 1) / 2 + (j - i - 1) in row-major order
-        i, j = codes // D, codes % D
-        return i * D - i * (i + 1) // 2 + (j - i - 1)
+    if maps is None:  # every pair its own orbit, in row-major order
+        return row_major_pair(codes // D, codes % D, D)
     reps = solver.pi.astype(np.int64) * D + solver.pj
     return np.searchsorted(reps, codes)
 
@@ -270,30 +275,21 @@ class OTBackend:
         if maps is None:  # no symmetry reduction: the laws numbered by their first choice (locality)
             rows, idx = laws_in_choice_order(rows, idx)
             self.idx = idx
-        pi, pj, self.inv = _orbit_pairs(D, maps)
-        self.n_reps = len(pi)
-        self.solver = PairSolver(rows, pi, pj, reduce=reduce, threads=threads)
-        del pi, pj
-        self.history = []  # per solve call: phase and the solver's deterministic counts
-        if ground_cost == "same_action":  # only the laws of same-label choices of states with equal label sets
-            lab = label_set_ids(rg, choice_action)
-            k = np.diff(rg)
-            ia_parts, ib_parts = [], []
-            for g in np.unique(lab):
-                members = np.flatnonzero(lab == g)
-                if members.size < 2:
-                    continue
-                s, u = members[np.triu_indices(members.size, 1)[0]], members[np.triu_indices(members.size, 1)[1]]
-                off = np.arange(int(k[members[0]]))
-                ia_parts.append((rg[s][:, None] + off[None, :]).ravel())
-                ib_parts.append((rg[u][:, None] + off[None, :]).ravel())
-            ia = idx[np.concatenate(ia_parts)] if ia_parts else np.zeros(0, np.int64)
-            ib = idx[np.concatenate(ib_parts)] if ib_parts else np.zeros(0, np.int64)
-            keep = ia != ib
-            sc = np.unique(orbit_codes(ia[keep], ib[keep], maps, D))
-            self.iter_subset = _pair_positions(sc, D, maps, self.solver)
+        if maps is None:  # every law pair its own orbit: no pair list, no orbit map
+            self.inv = None
+            self.solver = PairSolver.all_pairs(rows, reduce=reduce, threads=threads)
         else:
-            self.iter_subset = np.arange(self.n_reps)
+            pi, pj, self.inv = _orbit_pairs(D, maps)
+            self.solver = PairSolver(rows, pi, pj, reduce=reduce, threads=threads)
+            del pi, pj
+        self.n_reps = self.solver.m
+        self.history = []  # per solve call: phase and the solver's deterministic counts
+        # the orbit pairs of the iteration (None: every one); same_action compares only some laws
+        self.iter_subset = None
+        if ground_cost == "same_action":
+            sub = _pair_positions(_same_action_codes(idx, rg, choice_action, maps, D), D, maps, self.solver)
+            self.iter_subset = None if len(sub) == self.n_reps else sub
+        self.n_iter = self.n_reps if self.iter_subset is None else len(self.iter_subset)
         self.vals = None  # (n_reps,) the last values of table(), allocated at its first call
         self.vals_rho = None  # the rho at which self.vals were solved (identity check)
         self.info = {
@@ -302,13 +298,13 @@ class OTBackend:
             "symmetry_group_size": self.group_size,
             "distribution_pairs": int(D * (D - 1) // 2),
             "orbit_pairs": int(self.n_reps),
-            "orbit_pairs_iteration": int(len(self.iter_subset)),
+            "orbit_pairs_iteration": int(self.n_iter),
         }
         if log is not None:
             log(
                 f"metric: exact OT, {D} distinct distributions, symmetry group of order {self.group_size}, "
-                f"{self.n_reps} orbit pairs ({len(self.iter_subset)} per iteration), mean reduced support "
-                f"{self.solver.sizes.mean(0).round(1).tolist() if self.n_reps else [0, 0]}, basis store "
+                f"{self.n_reps} orbit pairs ({self.n_iter} per iteration), mean reduced support "
+                f"{[round(x, 1) for x in self.solver.mean_sizes()]}, basis store "
                 f"{self.solver.nbytes / 2**20:.1f} MiB, {self.solver.threads} thread(s)"
             )
 
@@ -324,18 +320,32 @@ class OTBackend:
         pool.run(_fill_table_rows, bounds, lambda lo, hi: (vals_all, inv, D, lo, hi, T))
         return T
 
-    def solve(self, rho, sub, phase, return_before=False):
-        """Exact W at ``rho`` for the orbit pairs ``sub``, warm from their stored bases; the call's
-        counts (pairs, simplex solves, cold solves, pairs that pivoted, pivots, pricing skipped) go to
-        ``history``."""
+    def solve(self, rho, sub, phase, out=None, improved_thr=None):
+        """Exact W at ``rho`` for the orbit pairs ``sub`` (None: every one), warm from their stored
+        bases, into ``out`` if given; the call's counts (pairs, simplex solves, cold solves, pairs
+        that pivoted, pivots, pricing skipped) go to ``history``. With ``improved_thr`` it returns
+        ``(values, improved)``, ``improved`` the number of pairs whose value is below the stored
+        plan's by more than ``improved_thr`` (:meth:`rdabs.metric.wasserstein.PairSolver.solve`)."""
+        n = self.n_reps if sub is None else len(sub)
+        vals = np.empty(n) if out is None else out
         if not np.any(rho):  # W_0 = 0 for every pair: nothing to solve, no basis worth keeping
-            vals, before = np.zeros(len(sub)), np.full(len(sub), np.nan)
-            stats = {"pairs": int(len(sub)), "simplex": 0, "cold": 0, "pivoted": 0, "pivots": 0, "skipped": 0}
+            vals[:] = 0.0
+            stats = {"pairs": int(n), "simplex": 0, "cold": 0, "pivoted": 0, "pivots": 0, "skipped": 0}
         else:
-            vals, before = self.solver.solve(rho, subset=sub, return_before=True, progress=self._progress(phase))
+            self.solver.solve(rho, subset=sub, progress=self._progress(phase), out=vals, improved_thr=improved_thr)
             stats = dict(self.solver.last)
+        improved = stats.pop("improved", 0)
         self.history.append({"phase": phase, **stats})
-        return (vals, before) if return_before else vals
+        return vals if improved_thr is None else (vals, improved)
+
+    def improvement_threshold(self, rho):
+        """``1e-12 * max(1, max value)`` over the stored plans of the iteration's pairs at ``rho``,
+        the value the plans had before the round's solve (docs/method.md#policy-iteration)."""
+        return 1e-12 * max(1.0, max_plan_value(self.solver, rho, self.iter_subset) if np.any(rho) else 0.0)
+
+    def release(self):
+        """The solves are over: drop the solver's supports and plans before ``d`` is formed."""
+        self.solver.release()
 
     def _progress(self, phase):
         """``progress(done, total)`` for :meth:`PairSolver.solve`: a log line at most every ~10 s."""
@@ -346,13 +356,15 @@ class OTBackend:
         return lambda done, total: lg(f"metric: {phase}: transports solved {done}/{total} ({lg.elapsed() - t0:.1f}s)")
 
     def table(self, rho, which="iter", phase=""):
-        full = which == "all" or len(self.iter_subset) == self.n_reps
+        full = which == "all" or self.iter_subset is None
         if self.vals is None:
             self.vals = np.full(self.n_reps, np.nan)
         if full and self.vals_rho is rho:
             return self.fill(self.vals)  # already solved at this very rho
-        sub = np.arange(self.n_reps) if full else self.iter_subset
-        self.vals[sub] = self.solve(rho, sub, phase)
+        if full:
+            self.solve(rho, None, phase, out=self.vals)
+        else:
+            self.vals[self.iter_subset] = self.solve(rho, self.iter_subset, phase)
         self.vals_rho = rho if full else None
         return self.fill(self.vals)
 
@@ -782,12 +794,7 @@ class FrozenSweeps:
     @staticmethod
     def applies(backend, code):
         """Whether the frozen sweeps apply: exact OT, ``hausdorff`` (code 2), no orbit reduction."""
-        return (
-            backend.kind == "exact_ot"
-            and code == 2
-            and backend.inv is None
-            and len(backend.iter_subset) == backend.n_reps
-        )
+        return backend.kind == "exact_ot" and code == 2 and backend.inv is None and backend.iter_subset is None
 
     def full_sweep(self, rho):
         """``(T_zeta(rho), (ks, sel_c))``: the update at the stored plans, the bits of the table
@@ -803,7 +810,15 @@ class FrozenSweeps:
         args = (T, self.cnt, self.oidx, self.orew, self.gamma)
         self.solver.pool.run(hausdorff_selection_rows, self.bounds, lambda lo, hi: (*args, lo, hi, sel_i, sel_j, sel_c))
         i, j = np.minimum(sel_i, sel_j), np.maximum(sel_i, sel_j)
-        return np.where(i == j, -1, i * D - (i * (i + 1)) // 2 + j - i - 1), sel_c  # row-major law pair
+        return np.where(i == j, -1, row_major_pair(i, j, D)), sel_c
+
+    def values_update(self, vals):
+        """The update at the table of the law-pair values ``vals`` (n_reps,), the bits of the table
+        path, without the ``(D, D)`` table (:func:`rdabs.metric.ground.hausdorff_values_rows`)."""
+        out = np.empty((self.S, self.S))
+        args = (vals, self.D, self.cnt, self.oidx, self.orew, self.gamma)
+        self.solver.pool.run(hausdorff_values_rows, self.bounds, lambda lo, hi: (*args, lo, hi, out))
+        return out
 
     def __call__(self, sel, rho, stop, max_sweeps):
         """``max_sweeps`` sweeps (fewer if a change is at most ``stop``) from ``rho`` with the
@@ -841,14 +856,12 @@ def _evaluate_plans(backend, update, rho, vals_all, round_tol, phase, lg, max_sw
     (docs/method.md#frozen-selections). Returns ``(rho, sweeps, last change, frozen sweeps, restarts)``."""
     solver, sub = backend.solver, backend.iter_subset
     S = rho.shape[0]
-    direct = backend.inv is None and len(sub) == backend.n_reps
+    direct = backend.inv is None and sub is None
     n_frozen = restarts = 0
     depth = (
         FROZEN_SWEEPS if frozen is not None else 0
     )  # frozen sweeps per batch: halved on a restart (at least 1), doubled when kept
     top = None  # the sweep before the last frozen sweeps (T_zeta(top) <= top), or None
-    if frozen is not None:
-        frozen.new_plans()
     for sw in range(max_sweeps):
         T = sel = None
         if frozen is not None and frozen.fused:  # the update and its selections with no (D, D) table
@@ -857,7 +870,7 @@ def _evaluate_plans(backend, update, rho, vals_all, round_tol, phase, lg, max_sw
             if direct:  # every pair its own orbit and in the iteration: the plan values straight into the table
                 T = solver.plan_table(rho, backend.D)
             else:
-                vals_all[sub] = solver.plan_values(rho, sub)
+                vals_all[slice(None) if sub is None else sub] = solver.plan_values(rho, sub)
                 T = backend.fill(vals_all)
             rho_new = update(T)
         ch = float(np.max(np.abs(rho_new - rho))) if S > 1 else 0.0
@@ -883,7 +896,7 @@ def _evaluate_plans(backend, update, rho, vals_all, round_tol, phase, lg, max_sw
             n_frozen += k
         del T, sel
     if frozen is not None:
-        frozen.new_plans()  # not held through the next round's solves
+        frozen.new_plans()  # not held through the next round's solves (nor read by the next evaluation)
     return rho, sw + 1, ch, n_frozen, restarts
 
 
@@ -899,7 +912,7 @@ def _policy_iteration(backend, R, lay, gamma, code, tol, max_rounds, lg, max_swe
     """
     rg, lab, mismatch = lay
     S = rg.size - 1
-    sub = backend.iter_subset
+    sub = backend.iter_subset  # None: every orbit pair
     update = _make_update(backend.idx, R, rg, lab, gamma, code, mismatch, pool=_pool(backend))
     frozen = FrozenSweeps(backend, R, rg, gamma) if FROZEN_SWEEPS > 0 and FrozenSweeps.applies(backend, code) else None
     # rho_0 = M off the diagonal, the metric's upper bound: T(rho_0) <= rho_0, kept by every round
@@ -913,15 +926,18 @@ def _policy_iteration(backend, R, lay, gamma, code, tol, max_rounds, lg, max_swe
     tight = certified = False  # tight: the last evaluation went to eval_tol
     for rnd in range(max_rounds):
         rounds = rnd + 1
-        vals_opt, before = backend.solve(rho, sub, f"round {rnd}", return_before=True)
-        vals_all[sub] = vals_opt
-        rho_T = update(backend.fill(vals_all))
+        # a plan improves if its new value is below its value before by more than thr (round 0: all new)
+        thr = backend.improvement_threshold(rho) if rnd > 0 else 0.0
+        vals_opt, n_imp = backend.solve(
+            rho, sub, f"round {rnd}", out=vals_all if sub is None else None, improved_thr=thr
+        )
+        if sub is not None:
+            vals_all[sub] = vals_opt
+        del vals_opt
+        n_imp = backend.n_iter if rnd == 0 else n_imp
+        rho_T = frozen.values_update(vals_all) if frozen is not None else update(backend.fill(vals_all))
         residual = float(np.max(np.abs(rho_T - rho))) if S > 1 else 0.0
-        if rnd == 0:
-            n_imp = int(len(sub))
-        else:
-            thr = 1e-12 * max(1.0, float(np.max(np.abs(before), initial=0.0)))
-            n_imp = int(np.count_nonzero(vals_opt < before - thr))
+        del rho_T
         changes.append(residual)
         improved_per_round.append(n_imp)
         lg(
@@ -935,7 +951,6 @@ def _policy_iteration(backend, R, lay, gamma, code, tol, max_rounds, lg, max_swe
         # eval_tol when no plan improved (the certifying evaluation), else to EVAL_RELATIVE * residual
         round_tol = eval_tol if rnd > 0 and n_imp == 0 else max(eval_tol, EVAL_RELATIVE * residual)
         tight = round_tol == eval_tol
-        del vals_opt, before
         rho, sweeps, ch, n_frz, n_rst = _evaluate_plans(
             backend, update, rho, vals_all, round_tol, f"round {rnd}", lg, max_sweeps, frozen
         )
@@ -946,13 +961,14 @@ def _policy_iteration(backend, R, lay, gamma, code, tol, max_rounds, lg, max_swe
             f"metric: evaluation {sweeps} sweeps ({n_frz} frozen, {n_rst} restarts) to {round_tol:.1e}, last change {ch:.3e}"
         )
     # pair metric at the final rho (exact transports at rho: vals_all[sub] hold them)
-    if len(sub) == backend.n_reps:
-        vals_fin = vals_all
-    else:
-        vals_fin = np.empty(backend.n_reps)
-        vals_fin[:] = backend.solve(rho, np.arange(backend.n_reps), "final")
+    if sub is not None:
+        vals_all[:] = backend.solve(rho, None, "final")
         lg(f"metric: final transports at the fixed point, {backend.progress()}", force=True)
-    d = pair_metric_from_table(backend.fill(vals_fin), backend.idx, R, gamma)
+    backend.release()
+    if backend.inv is None:  # every law pair its own orbit: d read from the pair values, no (D, D) table
+        d = pair_metric_from_values(vals_all, backend.D, backend.idx, R, gamma)
+    else:
+        d = pair_metric_from_table(backend.fill(vals_all), backend.idx, R, gamma)
     extra = {
         "rounds": rounds,
         "evaluation_sweeps": sweeps_per_round,

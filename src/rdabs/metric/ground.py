@@ -37,6 +37,8 @@ Two entry points share the block kernels:
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -44,6 +46,43 @@ from rdabs import checks
 
 GROUND_COSTS = ("same_action", "matching", "hausdorff")
 _CODES = {"same_action": 0, "matching": 1, "hausdorff": 2}
+
+
+def row_major_pair(i, j, D):
+    """The position ``i D - i (i + 1) / 2 + j - i - 1`` of the pair ``i < j`` of ``D`` items in
+    row-major order (the order of ``numpy.triu_indices(D, 1)``), for integers or integer arrays;
+    :func:`row_major_pair_jit` is the same function for numba kernels. With ``j = 0`` it is the
+    offset ``p`` such that pair ``(i, j)`` is at ``p + j``."""
+    return i * D - (i * (i + 1)) // 2 + j - i - 1
+
+
+row_major_pair_jit = njit(cache=True, nogil=True, inline="always")(row_major_pair)
+
+
+def row_major_rows_array(q, D):
+    """:func:`row_major_rows` for an integer array ``q``: ``(i, j)`` arrays (int64)."""
+    q = np.asarray(q, dtype=np.int64)
+    i = np.floor(((2 * D - 1) - np.sqrt(np.maximum(0.0, (2.0 * D - 1) ** 2 - 8.0 * q))) / 2).astype(np.int64)
+    i = np.clip(i, 0, max(D - 2, 0))
+    for _ in range(2):  # exact integers: at most one step either way from the rounded root
+        i = np.where((i > 0) & (row_major_pair(i, i + 1, D) > q), i - 1, i)
+        i = np.where((i < D - 2) & (row_major_pair(i + 1, i + 2, D) <= q), i + 1, i)
+    return i, q - row_major_pair(i, i + 1, D) + i + 1
+
+
+@njit(cache=True, nogil=True, inline="always")
+def row_major_rows(q, D):
+    """The pair ``(i, j)``, ``i < j``, at row-major position ``q`` of the pairs of ``D`` items (the
+    inverse of :func:`row_major_pair`): the root of ``i D - i (i + 1) / 2 <= q``, corrected to exact
+    integers."""
+    c = 2 * D - 1
+    i = int((c - math.sqrt(max(0.0, float(c) * c - 8.0 * q))) / 2.0)
+    i = min(max(i, 0), D - 2)
+    while i > 0 and row_major_pair_jit(i, i + 1, D) > q:
+        i -= 1
+    while i < D - 2 and row_major_pair_jit(i + 1, i + 2, D) <= q:
+        i += 1
+    return i, q - row_major_pair_jit(i, i + 1, D) + i + 1
 
 
 def ground_cost_code(ground_cost: str) -> int:
@@ -338,7 +377,7 @@ def hausdorff_selection_rows(T, cnt, oidx, orew, gamma, s_lo, s_hi, sel_i, sel_j
     B = np.empty((K, K))
     for s in range(s_lo, s_hi):
         ns = cnt[s]
-        p = s * S - (s * (s + 1)) // 2 - s - 1
+        p = row_major_pair_jit(s, 0, S)
         for u in range(s + 1, S):
             nu = cnt[u]
             for a in range(ns):
@@ -362,7 +401,7 @@ def update_selected_rows(rho, sel_c, ptr, col, val, gamma, s_lo, s_hi, out, chan
     rf = rho.ravel()
     for s in range(s_lo, s_hi):
         out[s, s] = 0.0
-        p = s * S - (s * (s + 1)) // 2 - s - 1
+        p = row_major_pair_jit(s, 0, S)
         ch = 0.0
         for u in range(s + 1, S):
             acc = 0.0
@@ -372,6 +411,65 @@ def update_selected_rows(rho, sel_c, ptr, col, val, gamma, s_lo, s_hi, out, chan
             out[s, u] = v
             ch = max(ch, abs(v - rho[s, u]))
         change[s] = ch
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _pair_value(vals, i, j, D):
+    """``T[i, j]`` of the ``(D, D)`` table whose pairs ``i < j`` hold ``vals`` in row-major order
+    (zero diagonal), read from ``vals`` (no table)."""
+    if i == j:
+        return 0.0
+    if i > j:
+        i, j = j, i
+    return vals[row_major_pair_jit(i, j, D)]
+
+
+@njit(cache=True, nogil=True)
+def hausdorff_values_rows(vals, D, cnt, oidx, orew, gamma, s_lo, s_hi, out):
+    """Rows ``s_lo <= s < s_hi`` of :func:`update_hausdorff_compact` at the table of the pair values
+    ``vals`` (every pair ``i < j`` of ``D`` laws, row-major) without the ``(D, D)`` table: the same
+    bits (docs/performance.md#metric-memory)."""
+    S = len(cnt)
+    K = oidx.shape[1]
+    B = np.empty((K, K))
+    for s in range(s_lo, s_hi):
+        out[s, s] = 0.0
+        ns = cnt[s]
+        for u in range(s + 1, S):
+            nu = cnt[u]
+            for a in range(ns):
+                for b in range(nu):
+                    w = _pair_value(vals, oidx[s, a], oidx[u, b], D)
+                    B[a, b] = abs(orew[s, a] - orew[u, b]) + gamma * w
+            v, _, _ = hausdorff_select(B, ns, nu, -np.inf)
+            out[s, u] = v
+            out[u, s] = v
+
+
+@njit(cache=True)
+def _pair_metric_from_values(vals, D, ix, r, gamma):
+    n = r.size
+    d = np.zeros((n, n))
+    for x in range(n):
+        for y in range(x + 1, n):
+            v = abs(r[x] - r[y]) + gamma * _pair_value(vals, ix[x], ix[y], D)
+            d[x, y] = v
+            d[y, x] = v
+    return d
+
+
+def pair_metric_from_values(vals, D, idx, R, gamma: float) -> np.ndarray:
+    """:func:`pair_metric_from_table` at the table of the pair values ``vals`` (``D (D - 1) / 2``,
+    every pair ``i < j`` of ``D`` laws in row-major order) without forming the table: the same bits."""
+    vals = checks.array("vals", vals, ndim=1)
+    D = int(D)
+    if len(vals) != D * (D - 1) // 2:
+        raise ValueError(
+            f"vals must hold the D (D - 1) / 2 = {D * (D - 1) // 2} pair values of D = {D} laws, got {len(vals)}"
+        )
+    R = checks.array("R", R, ndim=1, allow_empty=False)
+    idx = checks.index_array("idx", idx, D, shape=R.shape, kind="law")
+    return _pair_metric_from_values(vals, D, idx, R, checks.real("gamma", gamma, minimum=0.0))
 
 
 @njit(cache=True, nogil=True)

@@ -60,7 +60,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from rdabs.metric.ground import hausdorff_select
+from rdabs.metric.ground import hausdorff_select, row_major_pair_jit, row_major_rows
 
 RC_RTOL = 1e-13  # entering threshold on reduced costs, relative to max|C| (module docstring)
 PIVOT_CAP = 50  # at most PIVOT_CAP * (m + k)**2 pivots per solve (a safeguard; never reached in practice)
@@ -984,17 +984,33 @@ def _support_entry(rows, p, r, s, reduce, mass_eps):
     return (1 if rows[p, s] > mass_eps else 0) + (2 if rows[r, s] > mass_eps else 0)
 
 
+@njit(cache=True, nogil=True, inline="always")
+def pair_rows(q, pi, pj, D):
+    """The two laws ``(pi[q], pj[q])`` of pair ``q``; empty ``pi``, ``pj``: pair ``q`` of all the pairs
+    ``i < j`` of the ``D`` laws in row-major order (:func:`rdabs.metric.ground.row_major_rows`)."""
+    if len(pi) == 0:
+        return row_major_rows(q, D)
+    return np.int64(pi[q]), np.int64(pj[q])
+
+
 @njit(cache=True, nogil=True)
-def _supports_pass(rows, nz_off, nz_idx, pi, pj, reduce, mass_eps, nsrc, nsnk, sup_off, sup_idx, fill):
-    """One pass over the pairs: count (``fill`` False) or write (``fill`` True) their supports.
+def _supports_pass(rows, nz_off, nz_idx, pi, pj, M, reduce, mass_eps, nsrc, sup_off, sup_idx, fill):
+    """One pass over the ``M`` pairs (:func:`pair_rows`): count (``fill`` False: ``nsrc`` and the
+    offsets ``sup_off``) or write (``fill`` True: ``sup_idx``) their supports.
 
     The states of a pair are those of the union of the two laws' nonzero entries (``nz_idx`` at
     ``nz_off[i]:nz_off[i+1]``, increasing), merged in increasing order: ``O(|supp p| + |supp r|)``
     per pair instead of ``O(S)``, the same states in the same order as a scan of all states
     (a state outside both supports has ``p_s = r_s = 0`` and is in neither side)."""
-    for q in range(len(pi)):
-        p = pi[q]
-        r = pj[q]
+    D = rows.shape[0]
+    p, r = 0, 0  # the row-major walk over the pairs (empty pi, pj)
+    for q in range(M):
+        if len(pi):
+            p, r = pi[q], pj[q]
+        else:
+            r += 1
+            if q == 0 or r == D:
+                p, r = (0, 1) if q == 0 else (p + 1, p + 2)
         a = nz_off[p]
         a_end = nz_off[p + 1]
         b = nz_off[r]
@@ -1027,7 +1043,7 @@ def _supports_pass(rows, nz_off, nz_idx, pi, pj, reduce, mass_eps, nsrc, nsnk, s
                 nt += 1
         if not fill:
             nsrc[q] = ns
-            nsnk[q] = nt
+            sup_off[q + 1] = sup_off[q] + ns + nt
 
 
 def law_nonzeros(rows):
@@ -1040,31 +1056,52 @@ def law_nonzeros(rows):
 
 
 def pair_supports(rows, pi, pj, *, reduce: bool, mass_eps: float):
-    """Supports of the pair problems ``(rows[pi[q]], rows[pj[q]])``, as CSR over pairs.
+    """Supports of the pair problems ``(rows[pi[q]], rows[pj[q]])``, as CSR over pairs; ``pi = pj =
+    None``: every pair ``i < j`` of the rows in row-major order, with no index arrays.
 
     ``reduce``: sources ``{s: p_s - r_s > mass_eps}`` and sinks ``{s: r_s - p_s > mass_eps}`` (the
-    Kantorovich-Rubinstein reduction); otherwise ``supp(p)`` and ``supp(r)``. Returns ``nsrc`` (M,),
-    ``sup_off`` (M+1,) and ``sup_idx`` (sources then sinks of pair q at ``sup_off[q]:sup_off[q+1]``,
-    increasing; int16 state indices when the states fit, else int32). The work per pair is the
-    size of the two laws' supports (merged), not ``S``.
+    Kantorovich-Rubinstein reduction); otherwise ``supp(p)`` and ``supp(r)``. Returns ``nsrc`` (M,)
+    int32, ``sup_off`` (M+1,) and ``sup_idx`` (sources then sinks of pair q at
+    ``sup_off[q]:sup_off[q+1]``, increasing; int16 state indices when the states fit, else int32).
+    The work per pair is the size of the two laws' supports (merged), not ``S``; no array of the
+    pairs' length is made besides these three.
     """
     rows = np.ascontiguousarray(rows, dtype=np.float64)
-    pi, pj = np.ascontiguousarray(pi), np.ascontiguousarray(pj)
-    if pi.dtype not in (np.int32, np.int64) or pj.dtype != pi.dtype:
-        pi, pj = pi.astype(np.int64), pj.astype(np.int64)
+    if pi is None:
+        D = rows.shape[0]
+        M = D * (D - 1) // 2
+        pi = pj = np.empty(0, np.int64)
+    else:
+        pi, pj = np.ascontiguousarray(pi), np.ascontiguousarray(pj)
+        if pi.dtype not in (np.int32, np.int64) or pj.dtype != pi.dtype:
+            pi, pj = pi.astype(np.int64), pj.astype(np.int64)
+        M = len(pi)
     nz_off, nz_idx = law_nonzeros(rows)
-    M = len(pi)
-    nsrc = np.zeros(M, np.int64)
-    nsnk = np.zeros(M, np.int64)
+    nsrc = np.zeros(M, np.int32)  # at most S sources
     sup_off = np.zeros(M + 1, np.int64)
     dt = np.int16 if rows.shape[1] <= np.iinfo(np.int16).max else np.int32
-    _supports_pass(
-        rows, nz_off, nz_idx, pi, pj, bool(reduce), float(mass_eps), nsrc, nsnk, sup_off, np.empty(0, dt), False
-    )
-    np.cumsum(nsrc + nsnk, out=sup_off[1:])
+    args = (rows, nz_off, nz_idx, pi, pj, M, bool(reduce), float(mass_eps), nsrc, sup_off)
+    _supports_pass(*args, np.empty(0, dt), False)
     sup_idx = np.empty(int(sup_off[-1]), dtype=dt)
-    _supports_pass(rows, nz_off, nz_idx, pi, pj, bool(reduce), float(mass_eps), nsrc, nsnk, sup_off, sup_idx, True)
+    _supports_pass(*args, sup_idx, True)
     return nsrc, sup_off, sup_idx
+
+
+@njit(cache=True)
+def tree_layout(sup_off, nsrc, arc_off, lp):
+    """The stored trees' offsets of the pairs with supports ``sup_off``, ``nsrc``: ``arc_off`` (M+1,)
+    (``m + k - 1`` arcs when both sides are non-empty, else none) and ``lp`` (M,) whether the pair
+    needs the simplex (``m, k >= 2``); returns the largest ``m`` and ``k``."""
+    mmax = kmax = 0
+    arc_off[0] = 0
+    for q in range(len(nsrc)):
+        m = nsrc[q]
+        k = sup_off[q + 1] - sup_off[q] - m
+        arc_off[q + 1] = arc_off[q] + (m + k - 1 if m > 0 and k > 0 else 0)
+        lp[q] = m >= 2 and k >= 2
+        mmax = max(mmax, m)
+        kmax = max(kmax, k)
+    return mmax, kmax
 
 
 @njit(cache=True, nogil=True)
@@ -1343,13 +1380,12 @@ def solve_pairs(
     out_piv,
     out_status,
 ):
-    """Exact ``W_rho`` of the pairs ``ks``: cold where ``has_basis`` is False, otherwise warm from the
-    stored tree (``par``, ``flow`` at ``arc_off[q]:arc_off[q+1]``, one entry per non-root node),
-    which is replaced by the optimal one. Per position t: value, the stored basis' value before
-    pivoting (NaN if cold), pivots (-1: the pricing was skipped), status.
-
-    ``key`` (M,) float32, ``drift``: a warm pair with ``key[q] > drift`` gets its plan's value, the bits
-    pricing would give (docs/method.md#pricing-skip); an empty ``key``: no skip."""
+    """Exact ``W_rho`` of the pairs ``ks`` (:func:`pair_rows`), cold where ``has_basis`` is False, else
+    warm from the stored tree (``par``, ``flow`` at ``arc_off[q]:arc_off[q+1]``, one entry per non-root
+    node), then replaced by the optimal one. Per position t: value, the stored basis' value before
+    (NaN if cold), pivots (-1: the pricing was skipped), status. ``key`` (M,) float32, ``drift``: a
+    warm pair with ``key[q] > drift`` gets its plan's value, the bits pricing would give
+    (docs/method.md#pricing-skip); an empty ``key``: no skip."""
     use_key = len(key) > 0
     rf = rho.ravel()
     Su = np.uint64(rho.shape[1])
@@ -1369,6 +1405,7 @@ def solve_pairs(
             out_val[t] = out_before[t] = _plan_value(np.uint64(q), sup_off, sup_idx, nsrc, arc_off, par, flow, rf, Su)
             out_piv[t] = -1
             continue  # before any array view of the pair is made: they cost more than the skip
+        p, r = pair_rows(q, pi, pj, rows.shape[0]) if not warm else (0, 0)  # the laws: read when cold only
         src = sup_idx[o : o + m]
         snk = sup_idx[o + m : o + m + k]
         ao = arc_off[q]
@@ -1376,7 +1413,7 @@ def solve_pairs(
         qpar = par[ao : ao + N - 1]
         qflow = flow[ao : ao + N - 1]
         if m == 1 or k == 1:  # a single feasible plan: the star (parent array as the crash makes it)
-            val = _star_value(rows, pi[q], pj[q], reduce, src, snk, m, k, qpar, qflow, warm, rho, a, b)
+            val = _star_value(rows, p, r, reduce, src, snk, m, k, qpar, qflow, warm, rho, a, b)
             has_basis[q] = True
             out_val[t], out_before[t] = val, (val if warm else np.nan)
             continue
@@ -1384,7 +1421,7 @@ def solve_pairs(
         if warm:
             sol = _warm_solve(Cq, m, k, qpar, qflow, src, snk, rho, rc_rtol, tpar, tflow, ws_i, ws_f)
         else:
-            sol = _cold_solve(Cq, m, k, rows, pi[q], pj[q], reduce, src, snk, rho, rc_rtol, a, b, ws_i, ws_f)
+            sol = _cold_solve(Cq, m, k, rows, p, r, reduce, src, snk, rho, rc_rtol, a, b, ws_i, ws_f)
         outcome, val, before, piv, status = sol
         if outcome == _TREE_FAILED:
             out_status[t] = ERR_TREE
@@ -1441,7 +1478,7 @@ def plan_table_rows(D, i_lo, i_hi, sup_off, sup_idx, nsrc, arc_off, par, flow, r
     rf = rho.ravel()
     for i in range(i_lo, i_hi):
         T[i, i] = 0.0
-        k = np.uint64(i * D - (i * (i + 1)) // 2)
+        k = np.uint64(row_major_pair_jit(i, i + 1, D))
         for j in range(i + 1, D):
             v = _plan_value(k, sup_off, sup_idx, nsrc, arc_off, par, flow, rf, S)
             T[i, j] = v
@@ -1471,7 +1508,7 @@ def hausdorff_plans_rows(rho, cnt, oidx, orew, gamma, D, store, s_lo, s_hi, out,
     for s in range(s_lo, s_hi):
         out[s, s] = 0.0
         ns = cnt[s]
-        p = s * S - (s * (s + 1)) // 2 - s - 1
+        p = row_major_pair_jit(s, 0, S)
         for a in range(ns):  # one law's plans at a time: the store read in order of its pairs
             ia = oidx[s, a]
             for u in range(s + 1, S):
@@ -1480,7 +1517,7 @@ def hausdorff_plans_rows(rho, cnt, oidx, orew, gamma, D, store, s_lo, s_hi, out,
                     w = 0.0
                     if ia != ib:
                         i, j = min(ia, ib), max(ia, ib)
-                        q = np.uint64(i * D - (i * (i + 1)) // 2 + j - i - 1)
+                        q = np.uint64(row_major_pair_jit(i, j, D))
                         w = _plan_value(q, sup_off, sup_idx, nsrc, arc_off, par, flow, rf, Su)
                     W[a, u * K + b] = w
         for u in range(s + 1, S):
@@ -1492,7 +1529,7 @@ def hausdorff_plans_rows(rho, cnt, oidx, orew, gamma, D, store, s_lo, s_hi, out,
             out[s, u] = v
             out[u, s] = v
             i, j = min(oidx[s, ba], oidx[u, bb]), max(oidx[s, ba], oidx[u, bb])
-            sel_k[p + u] = -1 if i == j else i * D - (i * (i + 1)) // 2 + j - i - 1
+            sel_k[p + u] = -1 if i == j else row_major_pair_jit(i, j, D)
             sel_c[p + u] = abs(orew[s, ba] - orew[u, bb])
 
 

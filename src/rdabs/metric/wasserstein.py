@@ -27,6 +27,7 @@ import numpy as np
 from numba import njit
 
 from rdabs import checks
+from rdabs.metric.ground import row_major_rows_array
 from rdabs.metric.transport import (
     RC_RTOL,
     TransportError,
@@ -36,6 +37,7 @@ from rdabs.metric.transport import (
     plan_values_pairs,
     solve_pairs,
     status_text,
+    tree_layout,
 )
 
 MASS_EPS = 1e-15  # |p_i - q_i| <= MASS_EPS is treated as equal mass (docs/method.md#exact-ot)
@@ -172,7 +174,8 @@ class PairSolver:
     """Batch exact ``W_rho(rows[pi[q]], rows[pj[q]])`` for a fixed list of distribution pairs, with
     each pair's optimal basis kept between calls (incremental metric iterations).
 
-    ``rows`` (D, S) distributions, ``pi``, ``pj`` (M,) row indices, ``reduce`` the
+    ``rows`` (D, S) distributions, ``pi``, ``pj`` (M,) row indices (``None``: every pair ``i < j`` in
+    row-major order, :meth:`all_pairs`, with no index arrays), ``reduce`` the
     Kantorovich-Rubinstein reduction (module docstring), ``threads`` the number of threads the
     independent per-pair solves of a call are spread over (the results do not depend on it: each
     pair is solved by the same deterministic sequence of operations whichever thread runs it).
@@ -187,38 +190,28 @@ class PairSolver:
     couplings of policy iteration (:meth:`plan_values`).
 
     Memory (:attr:`nbytes`): 2 bytes per support state and 10 bytes per tree arc (int16 parent,
-    float64 flow) when the indices fit in int16 (4 and 12 bytes otherwise), plus 25 bytes per pair
-    (two offsets, the int32 source count, the basis flag, the float32 pricing-skip key), and 8 bytes
-    of int32 row indices (docs/performance.md#metric-scale).
+    float64 flow) when the indices fit in int16 (4 and 12 bytes otherwise), plus 26 bytes per pair
+    (two offsets, the int32 source count, the basis and simplex flags, the float32 pricing-skip
+    key) and, for a list of pairs, 8 bytes of int32 row indices (docs/performance.md#metric-memory).
     SysAdmin N = 8: 101,333 orbit pairs with supports of about 127 + 125 states, 294 MiB; N = 9:
     438,799 pairs with supports of about 255 + 252 states (222 million tree arcs), about 2.5 GiB.
     """
 
     def __init__(self, rows, pi, pj, *, reduce: bool = True, threads: int = 1):
         self.rows = np.ascontiguousarray(rows, dtype=np.float64)
-        pi, pj = np.asarray(pi), np.asarray(pj)
-        if self.rows.ndim != 2 or pi.shape != pj.shape or pi.ndim != 1:
+        if self.rows.ndim != 2:
             raise ValueError("PairSolver needs rows (D, S) and index arrays pi, pj of equal shape (M,)")
-        if len(pi) and (min(pi.min(), pj.min()) < 0 or max(pi.max(), pj.max()) >= len(self.rows)):
-            raise ValueError(f"pair indices must lie in 0..{len(self.rows) - 1}")
-        ix = np.int32 if len(self.rows) <= np.iinfo(np.int32).max else np.int64  # row indices
-        self.pi = np.ascontiguousarray(pi, dtype=ix)
-        self.pj = np.ascontiguousarray(pj, dtype=ix)
+        self.pi, self.pj, self.m = _pair_list(len(self.rows), pi, pj)
+        self.row_major = len(self.pi) == 0  # the pairs are all i < j in row-major order
         self.pool = ThreadChunks(threads)
         self.threads = self.pool.threads
         self.reduce = bool(reduce)
-        self.m = len(self.pi)
-        nsrc, self.sup_off, self.sup_idx = pair_supports(
-            self.rows, self.pi, self.pj, reduce=self.reduce, mass_eps=MASS_EPS
-        )
-        nsnk = np.diff(self.sup_off) - nsrc
-        self.nsrc = nsrc.astype(np.int32)  # at most S sources
-        narc = np.where((nsrc > 0) & (nsnk > 0), nsrc + nsnk - 1, 0)
-        self.arc_off = np.zeros(self.m + 1, np.int64)
-        np.cumsum(narc, out=self.arc_off[1:])
-        del narc
-        big = max(int(nsrc.max(initial=0)), int(nsnk.max(initial=0)))
-        dt = np.int16 if big <= np.iinfo(np.int16).max // 2 else np.int32
+        pairs = (None, None) if self.row_major else (self.pi, self.pj)
+        self.nsrc, self.sup_off, self.sup_idx = pair_supports(self.rows, *pairs, reduce=self.reduce, mass_eps=MASS_EPS)
+        self.arc_off = np.empty(self.m + 1, np.int64)
+        self._lp = np.empty(self.m, np.bool_)  # pairs that need the simplex (no closed form)
+        self.mmax, self.kmax = (int(x) for x in tree_layout(self.sup_off, self.nsrc, self.arc_off, self._lp))
+        dt = np.int16 if max(self.mmax, self.kmax) <= np.iinfo(np.int16).max // 2 else np.int32
         n_arcs = int(self.arc_off[-1])
         self.par = np.zeros(n_arcs, dtype=dt)
         self.flow = np.zeros(n_arcs)
@@ -227,12 +220,28 @@ class PairSolver:
         self.key = np.full(self.m if SKIP_PRICING else 0, -np.inf, dtype=np.float32)
         self.drift = 0.0
         self._rho_last = None  # a copy of the rho of the last solve (the drift is measured from it)
-        self.mmax = int(nsrc.max(initial=0))
-        self.kmax = int(nsnk.max(initial=0))
-        self._lp = (nsrc >= 2) & (nsnk >= 2)  # pairs that need the simplex (no closed form)
-        del nsrc, nsnk
         self.n_lp = 0  # simplex solves performed (cold or warm; closed forms not counted)
         self.last: dict = {}
+
+    @classmethod
+    def all_pairs(cls, rows, *, reduce: bool = True, threads: int = 1):
+        """The solver of every pair ``i < j`` of ``rows`` in row-major order (pair ``q`` is
+        :func:`rdabs.metric.ground.row_major_rows` of ``q``), with no pair index arrays."""
+        return cls(rows, None, None, reduce=reduce, threads=threads)
+
+    def pair_rows(self, ks):
+        """``(pi[ks], pj[ks])``: the two rows of each pair of ``ks`` (computed for :meth:`all_pairs`)."""
+        ks = np.asarray(ks, dtype=np.int64)
+        if self.row_major:
+            return row_major_rows_array(ks, len(self.rows))
+        return self.pi[ks].astype(np.int64), self.pj[ks].astype(np.int64)
+
+    def mean_sizes(self) -> list:
+        """The mean numbers of sources and sinks of the pairs' problems (no per-pair array)."""
+        if self.m == 0:
+            return [0.0, 0.0]
+        src = int(np.sum(self.nsrc, dtype=np.int64))
+        return [src / self.m, (int(self.sup_off[-1]) - src) / self.m]
 
     @property
     def sizes(self) -> np.ndarray:
@@ -248,8 +257,8 @@ class PairSolver:
     @property
     def nbytes(self) -> int:
         """Bytes held for the supports and the stored bases."""
-        arrs = (*self.store, self.has_basis, self.key)
-        return int(sum(a.nbytes for a in arrs))
+        arrs = (*self.store, self.has_basis, self.key, self._lp, self.pi, self.pj)
+        return int(sum(a.nbytes for a in arrs if a is not None))
 
     # -- threads ------------------------------------------------------------------------------
     def _run(self, fn, n, make_args):
@@ -267,54 +276,75 @@ class PairSolver:
             raise ValueError(f"subset must be a 1-d array of pair indices in 0..{self.m - 1}")
         return ks
 
-    def solve(self, rho, subset=None, *, warm: bool = True, return_before: bool = False, progress=None):
+    def solve(
+        self,
+        rho,
+        subset=None,
+        *,
+        warm: bool = True,
+        return_before: bool = False,
+        progress=None,
+        out=None,
+        improved_thr=None,
+    ):
         """Exact values (len(subset),) at ``rho`` (S, S), warm from each pair's stored basis.
 
-        ``warm=False`` discards the stored bases of the subset first and solves from scratch (the
-        result equals the warm one up to rounding; used as the reference in tests).
-        ``return_before=True`` also returns the value at ``rho`` of each pair's stored basis before
-        the call (NaN for a pair without one). ``self.last`` records the call's deterministic
-        counts: ``pairs``, ``simplex`` (pairs with at least two atoms on each side), ``cold`` (solves
-        without a stored basis), ``pivoted`` (pairs that needed at least one pivot), ``pivots`` and
-        ``skipped`` (warm pairs whose pricing was skipped, docs/method.md#pricing-skip).
-        The pairs are solved in blocks of ``SOLVE_BLOCK`` (each pair's solve is independent of the
-        others, so the values do not depend on the blocks); ``progress(done, total)`` is called after
-        each block.
-        """
-        rho = np.ascontiguousarray(rho, dtype=np.float64)
-        S = self.rows.shape[1]
-        if rho.shape != (S, S):
-            raise ValueError(f"rho must have shape {(S, S)}, got {rho.shape}")
+        ``warm=False`` discards the subset's stored bases first and solves from scratch (equal to the
+        warm result up to rounding; the tests' reference). ``return_before=True`` also returns each
+        pair's stored basis' value at ``rho`` before the call (NaN for none). ``out`` (len(subset),)
+        receives the values. ``improved_thr``: ``self.last["improved"]`` counts the pairs with
+        ``value < before - improved_thr`` (policy iteration's improved plans), with no array of the
+        values before. ``self.last`` has the call's deterministic counts: ``pairs``, ``simplex``
+        (at least two atoms on each side), ``cold`` (no stored basis), ``pivoted`` (at least one
+        pivot), ``pivots``, ``skipped`` (pricing skipped, docs/method.md#pricing-skip). The pairs
+        are solved in blocks of ``SOLVE_BLOCK`` (independent solves: the values do not depend on the
+        blocks); ``progress(done, total)`` is called after each block."""
+        rho = self._check_rho(rho)
         ks_all = None if subset is None else self._subset(subset)
         if self._rho_last is not None:
             self.drift += float(np.max(np.abs(rho - self._rho_last), initial=0.0))
         self._rho_last = rho.copy()
         n = self.m if ks_all is None else len(ks_all)
-        vals = np.empty(n)
+        vals = np.empty(n) if out is None else out
+        if vals.shape != (n,) or vals.dtype != np.float64:
+            raise ValueError(f"out must be a float64 array of shape {(n,)}, got {vals.dtype} {vals.shape}")
         before = np.empty(n) if return_before else None
-        counts = np.zeros(5, np.int64)  # simplex, cold, pivoted, pivots, skipped
+        counts = np.zeros(6, np.int64)  # simplex, cold, pivoted, pivots, skipped, improved
         for lo in range(0, n, SOLVE_BLOCK):
             hi = min(n, lo + SOLVE_BLOCK)
             ks = np.arange(lo, hi, dtype=np.int64) if ks_all is None else ks_all[lo:hi]
-            bb = _solve_block(self, rho, ks, warm, return_before, vals[lo:hi], counts)
+            bb = _solve_block(self, rho, ks, warm, return_before or improved_thr is not None, vals[lo:hi], counts)
             if return_before:
                 before[lo:hi] = bb
+            if improved_thr is not None:
+                counts[5] += int(np.count_nonzero(vals[lo:hi] < bb - improved_thr))
             if progress is not None:
                 progress(hi, n)
         self.n_lp += int(counts[0])
-        self.last = {
-            "pairs": int(n),
-            "simplex": int(counts[0]),
-            "cold": int(counts[1]),
-            "pivoted": int(counts[2]),
-            "pivots": int(counts[3]),
-            "skipped": int(counts[4]),
-        }
+        names = ("simplex", "cold", "pivoted", "pivots", "skipped")
+        self.last = {"pairs": int(n), **{k: int(c) for k, c in zip(names, counts)}}
+        if improved_thr is not None:
+            self.last["improved"] = int(counts[5])
         return (vals, before) if return_before else vals
+
+    def _check_rho(self, rho):
+        rho = np.ascontiguousarray(rho, dtype=np.float64)
+        S = self.rows.shape[1]
+        if rho.shape != (S, S):
+            raise ValueError(f"rho must have shape {(S, S)}, got {rho.shape}")
+        if self.par is None:
+            raise ValueError("this PairSolver's plans were released (PairSolver.release)")
+        return rho
+
+    def release(self):
+        """Drop the supports and the stored plans (the solves' memory, :attr:`nbytes`) once no more
+        solves are needed; any later solve raises ``ValueError``."""
+        self.sup_off = self.sup_idx = self.nsrc = self.arc_off = self.par = self.flow = None
+        self.has_basis = self.key = self._lp = None
 
     def plan_values(self, rho, subset=None):
         """``<zeta_q, rho>`` (len(subset),) for the stored plan ``zeta_q`` of each pair (no solve)."""
-        rho = np.ascontiguousarray(rho, dtype=np.float64)
+        rho = self._check_rho(rho)
         ks = self._subset(subset)
         if len(ks) and not bool(np.all(self.has_basis[ks])):
             raise ValueError("plan_values needs every pair of the subset to have been solved once")
@@ -330,33 +360,13 @@ class PairSolver:
         reads only that half of ``rho``. ``col`` is int32 when ``S * S`` fits, else int64; 12 or 16
         bytes per tree arc. ``previous = (ks0, ptr, col, val)``, what an earlier call returned with the
         same ``upper`` and plans (no solve since): rows whose pair is unchanged are copied from it."""
-        ks = np.ascontiguousarray(ks, dtype=np.int64)
-        if ks.ndim != 1 or (len(ks) and (ks.min() < -1 or ks.max() >= self.m)):
-            raise ValueError(f"plan_rows needs a 1-d array of pair indices in -1..{self.m - 1}")
-        if not bool(np.all(self.has_basis[ks[ks >= 0]])):
-            raise ValueError("plan_rows needs every pair it reads to have been solved once")
-        S = self.rows.shape[1]
-        cdt = np.int32 if S * S <= np.iinfo(np.int32).max else np.int64
-        if previous is None or len(previous[0]) != len(ks):
-            previous = (np.empty(0, np.int64), np.zeros(1, np.int64), np.empty(0, cdt), np.empty(0))
-        ptr = np.zeros(len(ks) + 1, np.int64)
-        np.cumsum(np.where(ks >= 0, self.arc_off[ks + 1] - self.arc_off[np.maximum(ks, 0)], 0), out=ptr[1:])
-        col, val = np.empty(int(ptr[-1]), cdt), np.empty(int(ptr[-1]))
-        plan_rows_fill(ks, *self.store, S, bool(upper), ptr, col, val, tuple(previous))
-        return ptr, col, val
+        return stored_plan_rows(self, ks, upper, previous)
 
     def plan_table(self, rho, D):
         """The ``(D, D)`` symmetric table of the stored plans' values at ``rho`` (zero diagonal) when
         the pairs are all ``i < j`` of ``D`` laws in row-major order: :meth:`plan_values` written
         straight into the table, with no per-pair array."""
-        rho = np.ascontiguousarray(rho, dtype=np.float64)
-        if self.m != D * (D - 1) // 2 or not bool(np.all(self.has_basis)):
-            raise ValueError("plan_table needs the row-major pairs of D laws, every one solved once")
-        T = np.empty((D, D))
-        bounds = self.pool.bounds(D, weights=np.arange(D - 1, -1, -1))
-        arrs = (*self.store, rho, T)
-        self.pool.run(plan_table_rows, bounds, lambda lo, hi: (D, lo, hi, *arrs))
-        return T
+        return stored_plan_table(self, rho, D)
 
 
 def _solve_block(ps, rho, ks, warm, return_before, vals, counts):
@@ -407,8 +417,9 @@ def _solve_block(ps, rho, ks, warm, return_before, vals, counts):
     if len(bad):
         q = int(ks[bad[0]])
         m_q, k_q = int(ps.nsrc[q]), int(ps.sup_off[q + 1] - ps.sup_off[q] - ps.nsrc[q])
+        (p_q,), (r_q,) = ps.pair_rows([q])
         raise TransportError(
-            f"network simplex failed on pair {q} (rows {int(ps.pi[q])}, {int(ps.pj[q])}; "
+            f"network simplex failed on pair {q} (rows {int(p_q)}, {int(r_q)}; "
             f"{m_q}x{k_q} reduced problem): {status_text(status[bad[0]])}"
         )
     counts[0] += int(np.count_nonzero(lp))
@@ -416,6 +427,63 @@ def _solve_block(ps, rho, ks, warm, return_before, vals, counts):
     counts[3] += int(piv[piv > 0].sum())
     counts[4] += int(np.count_nonzero(piv < 0))  # -1: the pricing was skipped
     return prev if (not warm and return_before) else before
+
+
+def _pair_list(D, pi, pj):
+    """``(pi, pj, M)`` of :class:`PairSolver`: the checked row indices (int32 where the rows fit), or
+    empty arrays and ``M = D (D - 1) / 2`` for ``pi = pj = None`` (every pair ``i < j``, row-major)."""
+    ix = np.int32 if D <= np.iinfo(np.int32).max else np.int64
+    if pi is None and pj is None:
+        return np.empty(0, ix), np.empty(0, ix), D * (D - 1) // 2
+    pi, pj = np.asarray(pi), np.asarray(pj)
+    if pi.shape != pj.shape or pi.ndim != 1:
+        raise ValueError("PairSolver needs rows (D, S) and index arrays pi, pj of equal shape (M,)")
+    if len(pi) and (min(pi.min(), pj.min()) < 0 or max(pi.max(), pj.max()) >= D):
+        raise ValueError(f"pair indices must lie in 0..{D - 1}")
+    return np.ascontiguousarray(pi, dtype=ix), np.ascontiguousarray(pj, dtype=ix), len(pi)
+
+
+def stored_plan_rows(ps, ks, upper=False, previous=None):
+    """:meth:`PairSolver.plan_rows` of the solver ``ps``: the CSR arrays ``(ptr, col, val)``."""
+    ks = np.ascontiguousarray(ks, dtype=np.int64)
+    if ks.ndim != 1 or (len(ks) and (ks.min() < -1 or ks.max() >= ps.m)):
+        raise ValueError(f"plan_rows needs a 1-d array of pair indices in -1..{ps.m - 1}")
+    if not bool(np.all(ps.has_basis[ks[ks >= 0]])):
+        raise ValueError("plan_rows needs every pair it reads to have been solved once")
+    S = ps.rows.shape[1]
+    cdt = np.int32 if S * S <= np.iinfo(np.int32).max else np.int64
+    if previous is None or len(previous[0]) != len(ks):
+        previous = (np.empty(0, np.int64), np.zeros(1, np.int64), np.empty(0, cdt), np.empty(0))
+    ptr = np.zeros(len(ks) + 1, np.int64)
+    np.cumsum(np.where(ks >= 0, ps.arc_off[ks + 1] - ps.arc_off[np.maximum(ks, 0)], 0), out=ptr[1:])
+    col, val = np.empty(int(ptr[-1]), cdt), np.empty(int(ptr[-1]))
+    plan_rows_fill(ks, *ps.store, S, bool(upper), ptr, col, val, tuple(previous))
+    return ptr, col, val
+
+
+def stored_plan_table(ps, rho, D):
+    """:meth:`PairSolver.plan_table` of the solver ``ps``."""
+    rho = ps._check_rho(rho)
+    if ps.m != D * (D - 1) // 2 or not bool(np.all(ps.has_basis)):
+        raise ValueError("plan_table needs the row-major pairs of D laws, every one solved once")
+    T = np.empty((D, D))
+    bounds = ps.pool.bounds(D, weights=np.arange(D - 1, -1, -1))
+    arrs = (*ps.store, rho, T)
+    ps.pool.run(plan_table_rows, bounds, lambda lo, hi: (D, lo, hi, *arrs))
+    return T
+
+
+def max_plan_value(ps, rho, subset=None):
+    """``max_q <zeta_q, rho>`` over the stored plans of the pairs ``subset`` of the solver ``ps`` (all
+    by default; 0.0 for none): the bits of the largest value :meth:`PairSolver.solve` reports as a
+    pair's value before, evaluated in blocks of ``SOLVE_BLOCK`` (no array of the pairs' length)."""
+    n = ps.m if subset is None else len(subset)
+    best = 0.0
+    for lo in range(0, n, SOLVE_BLOCK):
+        hi = min(n, lo + SOLVE_BLOCK)
+        ks = np.arange(lo, hi, dtype=np.int64) if subset is None else np.asarray(subset)[lo:hi]
+        best = max(best, float(ps.plan_values(rho, ks).max(initial=0.0)))
+    return best
 
 
 def check_threads(threads) -> int:
