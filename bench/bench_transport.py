@@ -120,7 +120,7 @@ rho_a, rho_b = iterates[-2], iterates[-1]  # Picard iterates 29 and 30
 rng = np.random.default_rng(0)
 lp = np.flatnonzero(be.solver._lp)
 pick = np.sort(rng.choice(lp, size=min(spec["pairs"], len(lp)), replace=False))
-rows, pi, pj = be.solver.rows, be.solver.pi[pick], be.solver.pj[pick]
+rows, (pi, pj) = be.solver.rows, be.solver.pair_rows(pick)
 probs = []  # (a, b, cost at iterate 29, cost at iterate 30)
 for i, j in zip(pi, pj):
     d = rows[i] - rows[j]

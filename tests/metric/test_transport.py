@@ -460,6 +460,10 @@ def test_all_pairs_solver_and_counted_improvements_equal_the_listed_solver(seed,
     implicit.release()
     with pytest.raises(ValueError, match="released"):
         implicit.solve(rho)
+    # an empty list of pairs is no pairs, not every pair
+    empty = PairSolver(rows, np.zeros(0, int), np.zeros(0, int))
+    assert empty.m == 0 and not empty.row_major and len(empty.nsrc) == 0 and len(empty.arc_off) == 1
+    assert empty.solve(rho).shape == (0,)
 
 
 def test_plan_table_equals_the_plan_values_filled_in():

@@ -201,8 +201,8 @@ class PairSolver:
         self.rows = np.ascontiguousarray(rows, dtype=np.float64)
         if self.rows.ndim != 2:
             raise ValueError("PairSolver needs rows (D, S) and index arrays pi, pj of equal shape (M,)")
+        self.row_major = pi is None and pj is None  # the pairs are all i < j in row-major order
         self.pi, self.pj, self.m = _pair_list(len(self.rows), pi, pj)
-        self.row_major = len(self.pi) == 0  # the pairs are all i < j in row-major order
         self.pool = ThreadChunks(threads)
         self.threads = self.pool.threads
         self.reduce = bool(reduce)
