@@ -323,9 +323,9 @@ class OTBackend:
     def solve(self, rho, sub, phase, out=None, improved_thr=None):
         """Exact W at ``rho`` for the orbit pairs ``sub`` (None: every one), warm from their stored
         bases, into ``out`` if given; the call's counts (pairs, simplex solves, cold solves, pairs
-        that pivoted, pivots, pricing skipped) go to ``history``. With ``improved_thr`` it returns
-        ``(values, improved)``, ``improved`` the number of pairs whose value is below the stored
-        plan's by more than ``improved_thr`` (:meth:`rdabs.metric.wasserstein.PairSolver.solve`)."""
+        that pivoted, pivots, pricing skipped) go to ``history``. ``self.improved`` is then the number
+        of pairs whose value is below the stored plan's by more than ``improved_thr``
+        (:meth:`rdabs.metric.wasserstein.PairSolver.solve`; 0 when ``improved_thr`` is None)."""
         n = self.n_reps if sub is None else len(sub)
         vals = np.empty(n) if out is None else out
         if not np.any(rho):  # W_0 = 0 for every pair: nothing to solve, no basis worth keeping
@@ -334,9 +334,9 @@ class OTBackend:
         else:
             self.solver.solve(rho, subset=sub, progress=self._progress(phase), out=vals, improved_thr=improved_thr)
             stats = dict(self.solver.last)
-        improved = stats.pop("improved", 0)
+        self.improved = int(stats.pop("improved", 0))
         self.history.append({"phase": phase, **stats})
-        return vals if improved_thr is None else (vals, improved)
+        return vals
 
     def improvement_threshold(self, rho):
         """``1e-12 * max(1, max value)`` over the stored plans of the iteration's pairs at ``rho``,
@@ -927,14 +927,12 @@ def _policy_iteration(backend, R, lay, gamma, code, tol, max_rounds, lg, max_swe
     for rnd in range(max_rounds):
         rounds = rnd + 1
         # a plan improves if its new value is below its value before by more than thr (round 0: all new)
-        thr = backend.improvement_threshold(rho) if rnd > 0 else 0.0
-        vals_opt, n_imp = backend.solve(
-            rho, sub, f"round {rnd}", out=vals_all if sub is None else None, improved_thr=thr
-        )
+        thr = backend.improvement_threshold(rho) if rnd > 0 else None
+        vals_opt = backend.solve(rho, sub, f"round {rnd}", out=vals_all if sub is None else None, improved_thr=thr)
         if sub is not None:
             vals_all[sub] = vals_opt
         del vals_opt
-        n_imp = backend.n_iter if rnd == 0 else n_imp
+        n_imp = backend.n_iter if rnd == 0 else backend.improved
         rho_T = frozen.values_update(vals_all) if frozen is not None else update(backend.fill(vals_all))
         residual = float(np.max(np.abs(rho_T - rho))) if S > 1 else 0.0
         del rho_T
