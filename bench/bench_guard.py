@@ -3,6 +3,7 @@
     python bench/bench_guard.py --tree DIR           # tree, default, random, sysadmin_n8 (DIR: a default run)
     python bench/bench_guard.py --parts plan --label before --code /tmp/old/src
     python bench/bench_guard.py --parts recompute    # after a change of the estimates
+    python bench/bench_guard.py --parts default --kinds plan_adaptive --tree DIR   # one kind again
 
 Parts:
 
@@ -292,11 +293,11 @@ def job_counts(stage: str, params: dict, n: int, inputs: dict | None = None) -> 
     return {"counts": {}}
 
 
-def default_part(tree: Path, work: Path, variant: str = "paper") -> list[dict]:
+def default_part(tree: Path, work: Path, variant: str = "paper", kinds=None) -> list[dict]:
     """Each kind of job of every ``variant`` domain of a finished default tree, run again by its stage
     runner in a fresh process from a copy of the tree's inputs, with the params its artifact records;
     peak ``VmHWM`` (Snakemake's ``max_rss`` samples every 0.5 s and then every 30 s, so it misses the
-    peak of a short job)."""
+    peak of a short job). ``kinds``: only the jobs of these kinds (:data:`DEFAULT_JOBS` names)."""
     import shutil
 
     import h5py
@@ -309,6 +310,8 @@ def default_part(tree: Path, work: Path, variant: str = "paper") -> list[dict]:
         shutil.rmtree(root, ignore_errors=True)
         shutil.copytree(dom, root / variant / dom.name)
         for name, module, pattern in DEFAULT_JOBS:
+            if kinds is not None and name not in kinds:
+                continue
             found = sorted((dom).glob(pattern))
             if not found:
                 continue
@@ -410,6 +413,8 @@ def main():
     ap.add_argument("--label", default="this code", help="the name of the plan part's rows (the code measured)")
     ap.add_argument("--plan-work", type=Path, default=Path(tempfile.gettempdir()) / "rdabs-guard-plan")
     ap.add_argument("--code", type=Path, default=None, help="the src directory the stage runs import")
+    ap.add_argument("--kinds", nargs="+", default=None, choices=[k for k, _, _ in DEFAULT_JOBS],
+                    help="the default part: measure only these kinds of job again, keep the other rows")  # fmt: skip
     args = ap.parse_args()
     CODE["src"] = args.code
     res = json.loads(OUT.read_text()) if OUT.exists() else {}
@@ -424,7 +429,13 @@ def main():
         if "default" in args.parts:
             if args.tree is None:
                 raise SystemExit("--parts default needs --tree DIR (a finished default run)")
-            res["default"] = {"dir": str(args.tree), "rows": default_part(args.tree, work)}
+            if args.kinds is None:
+                res["default"] = {"dir": str(args.tree), "rows": default_part(args.tree, work)}
+            else:  # these kinds' rows measured again, the others kept
+                new = {(r["model"], r["job"]): r for r in default_part(args.tree, work, kinds=args.kinds)}
+                rows = [new.pop((r["model"], r["job"]), r) for r in res["default"]["rows"]]
+                res["default"]["rows"] = rows + list(new.values())
+                res["default"].setdefault("measured_again", {})[",".join(args.kinds)] = res["date"]
         if "random" in args.parts:
             res["random"] = random_part(work)
         if "plan" in args.parts:

@@ -141,9 +141,11 @@ def test_the_model_counts_the_quadratic_arrays():
     t = sizing.Transport(10, 30, 5)
     assert sizing.transport_bytes(t, S) == max(64 * 45, 24 * 45 + 5 * (48 + 12 * 6)) == 2880
     assert sizing.transport_bytes(sizing.Transport(1, 3), S) == 0
-    # a plan of up to 1024 pairs does not load numba; each rung's encoder twice (as read and compiled)
+    # a plan of up to 1024 pairs does not load numba; each encoder held twice (as read and compiled),
+    # of an adaptive ladder two rungs at once
     plan = base + 8 * (n * n + n * S) + sparse
-    assert sizing.estimate_bytes("plan", S, n, m, rungs=4) == plan + 2 * 8 * 4 * n * n
+    assert sizing.estimate_bytes("plan", S, n, m, rungs=4) == plan + 2 * 8 * 2 * n * n
+    assert sizing.estimate_bytes("plan", S, n, m, rungs=1) == plan + 2 * 8 * n * n
     assert sizing.estimate_bytes("plan", S, n, m, rungs=4, codes=700) == plan + 2 * 8 * 700 * n  # the fits' K
     assert sizing.estimate_bytes("plan", S, n, m) == plan + 2 * 8 * n * n  # a fixed-beta trace before its fit
     assert sizing.estimate_bytes("plan", S, n, m, codes=0) == plan  # the base trace

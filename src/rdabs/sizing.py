@@ -16,8 +16,9 @@ the peaks of small models measured afresh):
   edge mask and components (baselines 2; measured 1.1 to 1.7), the Blahut-Arimoto kernel ``exp(-beta d)`` with the
   distortion matrix, the posterior and their temporaries (rd stage 8), ``d`` in the plan stage (1),
   and there each ``(n, K)`` encoder twice (:data:`ENCODER_COPIES`: as read from its fit, and merged
-  once the trace compiles it; docs/pipeline.md#plan-memory): before the fits exist one ``K = n``
-  encoder per rung of an adaptive ladder, or the one of a fixed-beta trace; in the job their own
+  once the trace compiles it; docs/pipeline.md#plan-memory) for each encoder the job holds at once:
+  the one of a fixed-beta trace, two of an adaptive ladder (the compiled rung and the one it
+  probes; the others stay in their files); ``K = n`` before the fits exist, in the job their own
   ``K`` (``codes``; none for the base trace);
 * dense ``(n, S)`` float64 blocks of ``P`` (8 n S bytes), for the stages that ask for one: the metric
   (its distinct next-state laws and their transport supports are dense rows) and the plan stage
@@ -209,9 +210,13 @@ checks these; the check before any job adds the least the later stages can take
 when it is disabled."""
 
 ENCODER_COPIES = 2
-"""Copies of each rung's ``(n, K)`` encoder an adaptive plan job may hold: the rung as read from its fit
-and, once the controller has compiled it, its merged pair encoder ``nu_U`` (measured on SysAdmin N = 7,
-101 rungs with 80,531 codes in all: 671 MB held before the trace, 785 MB at its peak)."""
+"""Copies of each ``(n, K)`` encoder a plan job holds at once: the encoder as read from its fit and,
+once the trace has compiled the rung, its merged pair encoder ``nu_U``."""
+
+ADAPTIVE_RUNGS_HELD = 2
+"""Rungs of an adaptive ladder whose encoders a plan job holds at once: the compiled rung and the
+finer one it probes (the controller drops a probe it skips, and a rung it has left; the other rungs'
+encoders stay in their files, :class:`rdabs.stages.plan.StoredEncoder`)."""
 
 TRACE_ROW_BYTES = 1024
 """Memory of one row (checkpoint) of a planning trace while it is recorded and stored, in bytes."""
@@ -332,9 +337,10 @@ def estimate_bytes(
     (:func:`transport_counts`) or a number of distinct next-state laws (:func:`as_transport`; 0 when
     the metric does not solve transport problems); it enters the metric stage only.
     ``rungs``: the adaptive ladder's length (0 for the base and fixed traces) and ``codes``: the codes of
-    the plan's encoders (the sum of their ``K``, known once the fits exist; 0 for the base trace); they
-    enter the plan stage only, as ``ENCODER_COPIES 8 n codes`` bytes (:data:`ENCODER_COPIES`), with
-    ``codes = max(rungs, 1) n`` when ``codes`` is None (before the fits exist). ``counts``: the counts of :data:`COUNT_BYTES` that size the job (trace rows, recorded
+    the encoders the plan holds at once (their ``K``, known once the fits exist, the two largest of an
+    adaptive ladder, :func:`rdabs.stages.plan.job_counts`; 0 for the base trace); they enter the plan
+    stage only, as ``ENCODER_COPIES 8 n codes`` bytes (:data:`ENCODER_COPIES`), with
+    ``codes = min(max(rungs, 1), ADAPTIVE_RUNGS_HELD) n`` when ``codes`` is None (before the fits exist). ``counts``: the counts of :data:`COUNT_BYTES` that size the job (trace rows, recorded
     iterations); each enters the stage it sizes. ``metric_size``: ``(S_q, n_q)`` of a metric stored on a
     bisimulation quotient that the job reads as :class:`rdabs.lifted.LiftedMatrix` (plan,
     baselines; docs/method.md#class-level-readers): its ``n x n`` arrays are then ``n_q x n_q`` and its
@@ -357,8 +363,8 @@ def estimate_bytes(
     if stage == "metric" and ot_laws:
         total += transport_bytes(as_transport(ot_laws, S, m), S)
     if stage == "plan":  # the encoders (n, K) with K <= n, each as read and merged (docs/pipeline.md#plan-memory)
-        if codes is None:  # before the fits exist: one per rung, or the one of a fixed-beta trace
-            codes = max(int(rungs), 1) * n
+        if codes is None:  # before the fits exist: K = n for each encoder held at once
+            codes = min(max(int(rungs), 1), ADAPTIVE_RUNGS_HELD) * n
         total += ENCODER_COPIES * 8 * n * int(codes)
     for k, v in _counts(counts).items():
         if COUNT_BYTES[k][0] == stage:

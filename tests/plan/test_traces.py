@@ -351,3 +351,48 @@ def test_abstract_value_iteration_fixed_point():
     Vg = (enc @ qbar).reshape(6, 3).max(1)
     assert np.max(np.abs((R.reshape(-1) + gamma * P.reshape(18, 6) @ Vg)[dec] - qbar)) < 1e-11
     assert qbar[5] == qbar[0] and qbar[6] == qbar[1]  # duplicated representatives share their value
+
+
+@pytest.mark.parametrize("error", [1e9, None])
+def test_the_adaptive_controller_holds_at_most_two_compiled_rungs(monkeypatch, error):
+    """A probe the controller skips is dropped before the next is compiled (docs/pipeline.md#plan-memory):
+    with every probe skipped (thresholds of 1e9: the fallback to the last rung) and with the rungs'
+    own errors, at most the current rung and one probe are alive at once, and the trace is the one
+    made when skipped probes are kept (as before), which holds every rung at the fallback."""
+    import weakref
+
+    from rdabs.plan import adaptive
+
+    P, R, gamma, d, rho, D_H = metric_case("random")
+    V, Q = value_iteration(*flat(P, R), gamma, row_groups=rg(P))
+    n = d.shape[0]
+    rungs = []
+    for b in (0.5, 1.0, 2.0, 4.0, 8.0, 16.0):
+        enc, dec, eps = soft_rung_arrays(d, n // 2, b)
+        rungs.append(Rung(b, enc, dec, eps if error is None else error))
+    alive, most = weakref.WeakSet(), [0]
+
+    class Counted(adaptive.CompiledRung):
+        def __init__(self, *args, **kw):
+            super().__init__(*args, **kw)
+            alive.add(self)
+            most[0] = max(most[0], len(alive))
+
+    monkeypatch.setattr(adaptive, "CompiledRung", Counted)
+
+    def trace():
+        most[0] = 0
+        return adaptive_trace(*flat(P, R), gamma, rungs, 6, V_star=V, Q_star=Q, row_groups=rg(P))
+
+    tr = trace()
+    held = most[0]
+    assert tr.attrs["switch_updates"]
+    monkeypatch.setattr(adaptive._RungCache, "release", lambda self, j: None)
+    kept = trace()
+    assert held <= 2
+    if error is not None:  # every probe skipped: kept probes are all alive at the fallback
+        assert [e["to_rung"] for e in tr.events] == [len(rungs) - 1] and most[0] == len(rungs)
+    assert sorted(tr) == sorted(kept)
+    for col in tr:
+        assert np.array_equal(tr[col], kept[col], equal_nan=True), col
+    assert tr.events == kept.events

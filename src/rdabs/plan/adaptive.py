@@ -158,6 +158,10 @@ class _RungCache:
             compiled[j] = CompiledRung(self.ctx, rungs[j], name=f"rungs[{j}] (beta={rungs[j].beta})")
         return compiled[j]
 
+    def release(self, j):
+        """Drop the compiled rung ``j`` (a probe the controller skipped: it switches past it)."""
+        self.compiled.pop(j, None)
+
     def release_below(self, i):
         """Drop the compiled rungs below ``i`` (the controller never returns to them, docs/method.md#adaptive-controller)."""
         compiled = self.compiled
@@ -283,6 +287,9 @@ def _probe_finer(cache, i, Q_T, residual, switch_error, flops):
         if accepted:
             chosen = (j, cj, qj, Qj, Vj)
             break
+        if j < L - 1:  # skipped: the switch goes past it (the last rung is the fallback's), so it is
+            cache.release(j)  # dropped now and at most two rungs are compiled at once
+            cj = None
     fallback = chosen is None
     if fallback:  # go to the last rung with its lifted Q (the last probe)
         chosen = (L - 1, cj, qj, Qj, Vj)

@@ -13,14 +13,49 @@ from rdabs.stages.common import deterministic, guard_mdp, stored_metric_size
 from rdabs.store import load_mdp, read_artifact, read_metric, write_artifact
 
 
-def load_rung(path, *, merge_duplicates: bool = False) -> Rung:
+def load_rung(path, *, merge_duplicates: bool = False, stored: bool = False) -> Rung:
     """A ladder :class:`~rdabs.plan.Rung` from an ``rd`` artifact (pruned encoder, decoder,
-    mu-average error); ``merge_duplicates`` merges codes that share a representative first."""
+    mu-average error); ``merge_duplicates`` merges codes that share a representative first.
+
+    The artifact is read and checked whole (its content hash over every dataset). ``stored``: the
+    rung keeps a :class:`StoredEncoder` in place of the encoder's array, so that it holds no ``(n, K)``
+    array until the rung is compiled (an adaptive ladder, docs/pipeline.md#plan-memory)."""
     fit = read_artifact(path, "rd")
     enc, dec = fit["encoder"], fit["decoder"]
+    raw_decoder = dec
     if merge_duplicates:
         enc, dec = merge_duplicate_codes(enc, dec)
+    if stored:
+        enc = StoredEncoder(path, enc.shape, raw_decoder, merge_duplicates)
     return Rung(beta=float(fit.attrs["beta"]), encoder=enc, decoder=dec, error=float(fit.attrs["distortion"]))
+
+
+class StoredEncoder:
+    """The pruned encoder ``nu`` ``(n, K)`` of an ``rd`` artifact, read from its file each time it is
+    turned into an array (``numpy.asarray``) and never kept: :class:`rdabs.plan.CompiledRung` reads it
+    once, when the adaptive controller first uses the rung, and keeps only the merged pair encoder.
+
+    ``shape``: the shape of the (merged) encoder; ``decoder``: the fit's own decoder ``(K_fit,)``,
+    with which the columns are merged when ``merge_duplicates`` (as :func:`load_rung` merged them when
+    it checked the artifact). The file is an input of the running job, checked whole by
+    :func:`load_rung`; this read checks the shape again."""
+
+    def __init__(self, path, shape, decoder, merge_duplicates: bool):
+        self.path = str(path)
+        self.shape = tuple(int(v) for v in shape)
+        self.decoder = np.asarray(decoder)
+        self.merge_duplicates = bool(merge_duplicates)
+
+    def __array__(self, dtype=None, copy=None):
+        import h5py
+
+        with h5py.File(self.path, "r") as f:
+            enc = f["encoder"][()]
+        if self.merge_duplicates:
+            enc, _ = merge_duplicate_codes(enc, self.decoder)
+        if enc.shape != self.shape:
+            raise ValueError(f"{self.path}: encoder has shape {enc.shape}, {self.shape} when the job started")
+        return enc if dtype is None else enc.astype(dtype, copy=False)
 
 
 def fit_codes(path, *, merge_duplicates: bool = False) -> tuple[int, int]:
@@ -37,14 +72,16 @@ def fit_codes(path, *, merge_duplicates: bool = False) -> tuple[int, int]:
 
 def job_counts(inputs, params, n: int) -> tuple[int, int]:
     """``(codes, trace_rows)`` of a plan job (docs/pipeline.md#plan-memory): the codes of the encoders it
-    reads (the sum of their ``K``; 0 for the base trace) and the most rows its trace can have
+    holds at once (the ``K`` of its fit for a fixed-beta trace; for an adaptive ladder the two largest
+    ``K``, the compiled rung and the one it probes, since the rungs' encoders stay in their files until
+    compiled; 0 for the base trace) and the most rows its trace can have
     (:func:`rdabs.sizing.trace_rows_bound` with the fewest codes of its fits; the base trace runs ``B``
     sweeps)."""
     kind, merge = params["kind"], bool(params.get("merge_duplicates", False))
     fits = {"fixed": [inputs.get("fit")], "adaptive": list(inputs.get("fits") or [])}.get(kind, [])
     shapes = [fit_codes(p, merge_duplicates=merge) for p in fits if p is not None]
     fewest = min((k for _, k in shapes), default=n)
-    codes = sum(K for K, _ in shapes)
+    codes = sum(sorted((K for K, _ in shapes), reverse=True)[:2])
     return codes, trace_rows_bound(params["budget"], n, fewest)
 
 
@@ -83,7 +120,7 @@ def run(inputs, outputs, params, *, variant, domain, log, results_root, artifact
         log(f"fixed beta={rung.beta}: {rung.n_codes} codes, eps={rung.error:.6g}")
         trace = fixed_trace(P, R, gamma, rung, budget, residual=params["residual"], **common)
     elif kind == "adaptive":
-        rungs = [load_rung(p, merge_duplicates=params["merge_duplicates"]) for p in inputs["fits"]]
+        rungs = [load_rung(p, merge_duplicates=params["merge_duplicates"], stored=True) for p in inputs["fits"]]
         betas = [r.beta for r in rungs]
         if betas != sorted(betas) or [float(b) for b in params["betas"]] != betas:
             raise ValueError(f"adaptive ladder mismatch: fits have betas {betas}, params say {params['betas']}")
