@@ -160,6 +160,19 @@ def by_stage(jobs: list[dict]) -> dict:
 
 
 def one_run(text: str, keep: Path | None) -> dict:
+    """One run of the crowds overlay (the model file written from ``text``)."""
+
+    def write_model(work: Path) -> None:
+        (work / MODEL_AS).parent.mkdir(parents=True, exist_ok=True)
+        (work / MODEL_AS).write_text(text)
+
+    return run_overlay(CONFIG, write_model, keep, CMD)
+
+
+def run_overlay(config: Path, write_model, keep: Path | None, cmd: list[str]) -> dict:
+    """Run ``cmd`` in a fresh copy of the workflow holding the overlay ``config`` (under its own
+    name) and the model files ``write_model(work)`` writes; the per-job benchmark rows, per-stage
+    sums, failed jobs and RD fit sizes of the run. ``keep``: run in this folder (emptied first)."""
     tmp = None
     if keep is None:
         tmp = tempfile.TemporaryDirectory(prefix="rdabs-large-")
@@ -170,12 +183,11 @@ def one_run(text: str, keep: Path | None) -> dict:
             shutil.rmtree(work)
     try:
         env = copy_workflow(work)
-        shutil.copy(CONFIG, work / "config.large.yaml")
-        (work / MODEL_AS).parent.mkdir(parents=True, exist_ok=True)
-        (work / MODEL_AS).write_text(text)
+        shutil.copy(config, work / config.name)
+        write_model(work)
         load = os.getloadavg()
         t0 = time.perf_counter()
-        proc = subprocess.run(CMD, cwd=work, env=env, capture_output=True, text=True)
+        proc = subprocess.run(cmd, cwd=work, env=env, capture_output=True, text=True)
         wall = time.perf_counter() - t0
         (work / "snakemake.stderr").write_text(proc.stderr)
         jobs = jobs_of(work)
