@@ -20,6 +20,7 @@ from rdabs.metric.ground import (
     pair_metric_from_values,
     row_major_pair,
     row_major_rows,
+    row_major_rows_array,
     state_update_table,
     update_hausdorff_compact,
     update_selected_rows,
@@ -245,9 +246,15 @@ def test_row_major_rows_inverts_row_major_pair(D):
         assert q.min() >= 0 and q.max() < D * (D - 1) // 2
         for a, b, p in zip(i, j, q):
             assert row_major_rows(int(p), D) == (a, b)
+        got = row_major_rows_array(q.astype(np.int64), D)  # the array version, the same pairs
+        assert got[0].dtype == got[1].dtype == np.int64
+        np.testing.assert_array_equal(got[0], i)
+        np.testing.assert_array_equal(got[1], j)
     if D <= 17:  # every pair: the order of numpy.triu_indices
         I, J = np.triu_indices(D, 1)
         np.testing.assert_array_equal(row_major_pair(I, J, D), np.arange(len(I)))
+        for a, b in zip(row_major_rows_array(np.arange(len(I), dtype=np.int64), D), (I, J)):
+            np.testing.assert_array_equal(a, b)
 
 
 @pytest.mark.parametrize("seed", range(4))

@@ -59,17 +59,6 @@ def row_major_pair(i, j, D):
 row_major_pair_jit = njit(cache=True, nogil=True, inline="always")(row_major_pair)
 
 
-def row_major_rows_array(q, D):
-    """:func:`row_major_rows` for an integer array ``q``: ``(i, j)`` arrays (int64)."""
-    q = np.asarray(q, dtype=np.int64)
-    i = np.floor(((2 * D - 1) - np.sqrt(np.maximum(0.0, (2.0 * D - 1) ** 2 - 8.0 * q))) / 2).astype(np.int64)
-    i = np.clip(i, 0, max(D - 2, 0))
-    for _ in range(2):  # exact integers: at most one step either way from the rounded root
-        i = np.where((i > 0) & (row_major_pair(i, i + 1, D) > q), i - 1, i)
-        i = np.where((i < D - 2) & (row_major_pair(i + 1, i + 2, D) <= q), i + 1, i)
-    return i, q - row_major_pair(i, i + 1, D) + i + 1
-
-
 @njit(cache=True, nogil=True, inline="always")
 def row_major_rows(q, D):
     """The pair ``(i, j)``, ``i < j``, at row-major position ``q`` of the pairs of ``D`` items (the
@@ -83,6 +72,17 @@ def row_major_rows(q, D):
     while i < D - 2 and row_major_pair_jit(i + 1, i + 2, D) <= q:
         i += 1
     return i, q - row_major_pair_jit(i, i + 1, D) + i + 1
+
+
+@njit(cache=True, nogil=True)
+def row_major_rows_array(q, D):
+    """:func:`row_major_rows` of each entry of the int64 array ``q`` ``(k,)``: ``(i, j)``, two int64
+    arrays ``(k,)``."""
+    i = np.empty(q.shape[0], np.int64)
+    j = np.empty(q.shape[0], np.int64)
+    for t in range(q.shape[0]):
+        i[t], j[t] = row_major_rows(q[t], D)
+    return i, j
 
 
 def ground_cost_code(ground_cost: str) -> int:
