@@ -872,6 +872,7 @@ __all__ = [
     "OT_SUPPORT_BYTES_WIDE",
     "COMPILE_MB",
     "ENCODER_COPIES",
+    "ADAPTIVE_RUNGS_HELD",
     "PLAN_COMPILED_PAIRS",
     "Transport",
     "as_transport",

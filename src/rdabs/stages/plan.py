@@ -8,7 +8,7 @@ import numpy as np
 from rdabs.plan import TRACE_COLUMNS, CertificateInputs, Rung, adaptive_trace, base_trace, fixed_trace, value_iteration
 from rdabs.provenance import source_hash
 from rdabs.rd import merge_duplicate_codes
-from rdabs.sizing import trace_rows_bound
+from rdabs.sizing import ADAPTIVE_RUNGS_HELD, trace_rows_bound
 from rdabs.stages.common import deterministic, guard_mdp, stored_metric_size
 from rdabs.store import load_mdp, read_artifact, read_metric, write_artifact
 
@@ -72,16 +72,16 @@ def fit_codes(path, *, merge_duplicates: bool = False) -> tuple[int, int]:
 
 def job_counts(inputs, params, n: int) -> tuple[int, int]:
     """``(codes, trace_rows)`` of a plan job (docs/pipeline.md#plan-memory): the codes of the encoders it
-    holds at once (the ``K`` of its fit for a fixed-beta trace; for an adaptive ladder the two largest
-    ``K``, the compiled rung and the one it probes, since the rungs' encoders stay in their files until
-    compiled; 0 for the base trace) and the most rows its trace can have
+    holds at once (the ``K`` of its fit for a fixed-beta trace; for an adaptive ladder the
+    :data:`rdabs.sizing.ADAPTIVE_RUNGS_HELD` largest ``K``, the compiled rung and the one it probes,
+    since the rungs' encoders stay in their files until compiled; 0 for the base trace) and the most rows its trace can have
     (:func:`rdabs.sizing.trace_rows_bound` with the fewest codes of its fits; the base trace runs ``B``
     sweeps)."""
     kind, merge = params["kind"], bool(params.get("merge_duplicates", False))
     fits = {"fixed": [inputs.get("fit")], "adaptive": list(inputs.get("fits") or [])}.get(kind, [])
     shapes = [fit_codes(p, merge_duplicates=merge) for p in fits if p is not None]
     fewest = min((k for _, k in shapes), default=n)
-    codes = sum(sorted((K for K, _ in shapes), reverse=True)[:2])
+    codes = sum(sorted((K for K, _ in shapes), reverse=True)[:ADAPTIVE_RUNGS_HELD])
     return codes, trace_rows_bound(params["budget"], n, fewest)
 
 
