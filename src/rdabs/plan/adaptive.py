@@ -75,8 +75,10 @@ def adaptive_trace(
     metadata (``optimal_return``, ``switch_updates``, ``rung_sequence``, ...).
 
     Rungs are prepared lazily (on first use) and released once the controller has moved past
-    them, so a long ladder whose encoders are lazy array-likes (h5py datasets) is never fully
-    resident in memory.
+    them, a probe it skips before the next is prepared, so that at most two rungs are prepared at
+    once and a ladder whose encoders are lazy array-likes (h5py datasets,
+    :class:`rdabs.stages.plan.StoredEncoder`) is never resident in memory as a whole
+    (docs/pipeline.md#plan-memory).
     """
     rungs, betas = _check_ladder(rungs, residual, switch_error)
     ctx = PlanningContext(P, R, gamma, V_star, Q_star, certificate_inputs, evaluator, tie_rtol, row_groups=row_groups)
