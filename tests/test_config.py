@@ -362,8 +362,9 @@ def test_preflight_with_the_quotient_sizes_only_the_stages_on_the_model(cfg, sch
     """With the quotient enabled, a domain that would not fit the limit on the model's sizes only
     through its n x n metric passes the check before any job (its quotient may be small; the jobs check
     the quotient's sizes, tests/stages/test_quotient_guard.py); with it disabled it is refused. Taxi's
-    plan job: 1417 MB with the n x n d, 1345 MB with a one-class metric (its encoders and trace rows)."""
-    c = {**copy.deepcopy(cfg), "domains": ["taxi"], "limits": {"max_job_memory_mb": 1400}}
+    plan job: 983 MB with the n x n d, 911 MB with a one-class metric (the encoders of the two rungs an
+    adaptive trace holds at once, and its trace rows)."""
+    c = {**copy.deepcopy(cfg), "domains": ["taxi"], "limits": {"max_job_memory_mb": 950}}
     preflight(validate_config(copy.deepcopy(c), schema))
     with pytest.raises(ConfigError, match=r"domain 'taxi' is too large .*its plan stage .*n x n pair metric"):
         preflight(validate_config(_without_quotient(c), schema))
