@@ -2,10 +2,14 @@
 docs/method.md#pair-certificate) on SysAdmin rings up to N = 9 (n = 5120 pairs).
 
 For each N: the SysAdmin MDP, a synthetic symmetric pair distortion ``d`` ``(n, n)`` (so no metric
-has to be computed; the cost does not depend on its values) and a soft encoder over ``U`` distinct
+has to be computed: uniform entries plus ``|b(x) - b(y)|`` for the checkpoint's ``b = B W``, so the
+hypothesis holds there with slack, as at most checkpoints of the default run) and a soft encoder over ``U`` distinct
 representatives, dense rows as in a Blahut-Arimoto fit. One checkpoint's certificate is
-``RungCertifier.evaluate``; it is timed whole and split into the all-pairs Bellman-compatibility pass
-(``bellman_excess``), the pair-support pass and the rest (the Lipschitz proxy, backups, norms).
+``RungCertifier.evaluate``; it is timed whole at a settled checkpoint (the same vector as the call
+before, so the all-pairs test reads no row of ``d``: docs/method.md#certificate-pruning) and split into
+the one-pass all-pairs Bellman-compatibility test (``bellman_excess``, what a rung's first checkpoint
+pays), the pruned test at its first and at a settled call (``BellmanExcessTracker``), the pair-support
+pass and the rest (the Lipschitz proxy, backups, norms).
 
 Run:  OPENBLAS_NUM_THREADS=1 python bench/bench_certificate.py [--repeats 7] [--max-n 9]
 Writes bench/results/certificate.json (medians in milliseconds, machine, date).
@@ -28,7 +32,13 @@ import numpy as np  # noqa: E402
 
 from rdabs.domains import build  # noqa: E402
 from rdabs.plan import CertificateInputs, value_iteration  # noqa: E402
-from rdabs.plan.certificate import NUMPY_MAX_PAIRS, RungCertifier, bellman_excess  # noqa: E402
+from rdabs.plan.certificate import (  # noqa: E402
+    NUMPY_MAX_PAIRS,
+    BellmanExcessTracker,
+    RungCertifier,
+    bellman_excess,
+    same_law_groups,
+)
 from rdabs.plan.soft_mdp import flat_state_projection  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "results" / "certificate.json"
@@ -57,15 +67,21 @@ def case(N, U, repeats, seed=0):
     V, Q = value_iteration(m.P, m.R, m.gamma, row_groups=m.row_groups)
     rep_states, nu_S = flat_state_projection(enc, reps, m.row_groups)
     D_H = rng.random((S, S))
-    ci = CertificateInputs(D_H=D_H + D_H.T, rho=np.zeros((S, S)), d=d)
+    D_H = D_H + D_H.T
+    first = RungCertifier(m.P, m.R, m.gamma, m.row_groups, rep_states, nu_S, CertificateInputs(D_H, D_H, d), V, Q)
+    Q_gr = enc @ rng.random(U) * 10
+    V_gr = Q_gr.reshape(S, A).max(axis=1)
+    BW = first.backup(first.nu_S @ V_gr[rep_states])
+    d += np.abs(BW[:, None] - BW[None, :])  # Bellman-compatible for BW with slack d: the hypothesis holds
+    ci = CertificateInputs(D_H=D_H, rho=np.zeros((S, S)), d=d)
     t0 = time.perf_counter()
     cert = RungCertifier(m.P, m.R, m.gamma, m.row_groups, rep_states, nu_S, ci, V, Q, pair=(enc, reps))
     setup = time.perf_counter() - t0
-    Q_gr = enc @ rng.random(U) * 10
-    V_gr = Q_gr.reshape(S, A).max(axis=1)
     Q_next = enc @ cert.backup(V_gr)[reps]
-    BW = cert.backup(cert.nu_S @ V_gr[rep_states])
     FQ = cert.backup(V_gr)
+    groups = same_law_groups(cert.P_all)
+    settled = BellmanExcessTracker(d, True, groups)
+    settled(BW)
     return {
         "N": N,
         "n_pairs": n,
@@ -75,6 +91,8 @@ def case(N, U, repeats, seed=0):
         "setup_ms": 1e3 * setup,
         "evaluate_ms": median_ms(lambda: cert.evaluate(V_gr, Q_gr, Q_next), repeats),
         "bellman_excess_all_pairs_ms": median_ms(lambda: bellman_excess(BW, d, symmetric=True), repeats),
+        "tracker_first_call_ms": median_ms(lambda: BellmanExcessTracker(d, True, groups)(BW), repeats),
+        "tracker_settled_call_ms": median_ms(lambda: settled(BW), repeats),
         "pair_support_ms": median_ms(lambda: cert.support_excess(FQ), repeats),
     }
 
@@ -90,7 +108,8 @@ def main():
         r = case(N, min(args.reps, 2**N), args.repeats)
         print(
             f"N={N} n={r['n_pairs']}: evaluate {r['evaluate_ms']:.2f} ms (all-pairs test "
-            f"{r['bellman_excess_all_pairs_ms']:.2f} ms, pair support {r['pair_support_ms']:.2f} ms)",
+            f"{r['bellman_excess_all_pairs_ms']:.2f} ms one pass, {r['tracker_settled_call_ms']:.3f} ms settled, "
+            f"pair support {r['pair_support_ms']:.2f} ms)",
             flush=True,
         )
         rows.append(r)

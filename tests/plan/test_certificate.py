@@ -414,3 +414,98 @@ def test_pair_support_read_by_blocks_equals_the_kept_copy(case, monkeypatch):
     for key in kept:
         assert np.array_equal(np.asarray(kept[key]), np.asarray(blocks[key]), equal_nan=True), key
     assert np.any(np.asarray(kept["pair_hypothesis_holds"]) >= 0)
+
+
+# -- the pruned all-pairs test over a trace's checkpoints (docs/method.md#certificate-pruning) --------
+
+
+def _tracker_case(n, seed, symmetric):
+    """Random points in the plane: ``d`` their distances (scaled entry by entry when not symmetric),
+    law groups, and a vector ``0.8 x`` of their first coordinate (0.8-Lipschitz for ``d``)."""
+    rng = np.random.default_rng(seed)
+    groups = rng.integers(0, n // 3, size=n)
+    pts = rng.normal(size=(n, 2)) * 3.0
+    d = np.sqrt(((pts[:, None, :] - pts[None, :, :]) ** 2).sum(-1))
+    if not symmetric:
+        d = d * rng.uniform(0.9, 1.1, size=(n, n))
+    np.fill_diagonal(d, 0.0)
+    return rng, d, groups, 0.8 * pts[:, 0]
+
+
+@pytest.mark.parametrize("n, symmetric", [(40, True), (40, False), (1100, True), (1100, False)])
+def test_tracker_gives_the_all_pairs_maximum_bit_for_bit_and_skips_rows(n, symmetric):
+    """Against the one-pass test (itself tested against a brute force above) on a sequence that settles
+    towards a Lipschitz vector and jumps away from it every 20 calls, on both paths (numpy below
+    NUMPY_MAX_PAIRS, compiled above): the same float at every call, and most rows skipped."""
+    cm = importlib.import_module("rdabs.plan.certificate")
+    rng, d, groups, target = _tracker_case(n, 7, symmetric)
+    tracker = cm.BellmanExcessTracker(d, symmetric, groups)
+    b = target + rng.normal(size=n)
+    seen = []
+    for t in range(60):
+        if t % 20 == 10:
+            b = b + rng.normal(size=n)  # a jump: violations appear
+        b = target + 0.5 * (b - target)
+        got = tracker(b)
+        assert got == cm.bellman_excess(b, d, symmetric=symmetric), t
+        seen.append(got)
+    assert tracker.calls == 60
+    assert tracker.rows_evaluated < 0.5 * 60 * n  # pruning happened (every row at most once per call)
+    assert max(seen) > 0.0 and min(seen) == 0.0  # violated and satisfied calls (the test is not vacuous)
+
+
+def test_tracker_catches_a_violation_reached_by_small_drifts():
+    """A pair of different laws with slack 0.05 at the first call; 1e-3 steps move it past its distance
+    over many calls in which its row is skipped: the tracker must report the excess when it appears."""
+    cm = importlib.import_module("rdabs.plan.certificate")
+    n = 30
+    d = np.full((n, n), 10.0)
+    np.fill_diagonal(d, 0.0)
+    d[3, 17] = d[17, 3] = 1.0
+    groups = np.arange(n)
+    b = np.zeros(n)
+    b[17] = 0.95  # |b3 - b17| - d = -0.05
+    tracker = cm.BellmanExcessTracker(d, True, groups)
+    values = []
+    for _ in range(120):
+        b = b.copy()
+        b[17] += 1e-3
+        b[(_ % (n - 1)) + (_ % (n - 1) >= 17)] += 1e-4  # other rows drift too
+        got = tracker(b)
+        assert got == cm.bellman_excess(b, d, symmetric=True)
+        values.append(got)
+    assert values[0] == 0.0 and values[-1] > 0.06  # 0.95 + 0.12 - 1.0 at the end
+    assert tracker.rows_evaluated < 120 * n / 2
+
+
+def test_tracker_drops_groups_with_too_many_same_law_pairs_and_stays_exact():
+    cm = importlib.import_module("rdabs.plan.certificate")
+    rng, d, _, _ = _tracker_case(200, 2, True)
+    groups = np.zeros(200, dtype=np.int64)  # one law for 195 choices: 37,830 ordered pairs > 64 per row
+    groups[:5] = np.arange(1, 6)
+    tracker = cm.BellmanExcessTracker(d, True, groups)
+    assert tracker.pi.size == 0 and np.array_equal(tracker.groups, np.arange(200))
+    for _ in range(5):
+        b = rng.normal(size=200)
+        assert tracker(b) == cm.bellman_excess(b, d, symmetric=True)
+    kept = cm.BellmanExcessTracker(d, True, np.repeat(np.arange(50), 4))  # 12 pairs per group of 4: kept
+    assert kept.pi.size == 50 * 12
+    with pytest.raises(ValueError, match="groups must have shape"):
+        cm.BellmanExcessTracker(d, True, np.zeros(3))
+
+
+def test_same_law_groups_are_the_classes_of_identical_rows_dense_and_sparse():
+    import scipy.sparse as sp
+
+    cm = importlib.import_module("rdabs.plan.certificate")
+    rng = np.random.default_rng(5)
+    base = rng.dirichlet(np.ones(6), size=7) * (rng.random((7, 6)) < 0.5)
+    base[:, 0] += 1.0 - base.sum(axis=1)
+    P = base[rng.integers(0, 7, size=40)]
+    P[11, :] = P[12, :] + np.array([1e-17, 0, 0, 0, 0, -1e-17]) * 0  # still identical
+    P[13, 0] = np.nextafter(P[13, 0], 2.0)  # one ulp apart: a different law
+    brute = [[bool(np.array_equal(P[x], P[y])) for y in range(40)] for x in range(40)]
+    for M in (P, sp.csr_matrix(P)):
+        lab = cm.same_law_groups(M)
+        assert lab.shape == (40,) and lab.dtype == np.int64
+        assert [[bool(lab[x] == lab[y]) for y in range(40)] for x in range(40)] == brute

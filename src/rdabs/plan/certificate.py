@@ -26,8 +26,10 @@ hypothesis; ``hypothesis_holds`` is still reported).
 **The hypothesis, tested directly.** "``Gamma Vbar`` in ``V``" means that ``d`` is Bellman-compatible
 for ``W = Gamma Vbar`` (paper eq. (10)): ``|(B W)(x) - (B W)(y)| <= d(x, y)`` for all pairs ``x, y``,
 with ``(B W)(x) = r(x) + gamma sum_s' P(s'|x) W(s')`` an ``(n,)`` vector. This is what the proof of
-Prop. 1 (App. A) uses. ``bellman_excess = max_{x,y} |B W(x) - B W(y)| - d(x, y)`` is evaluated
-exactly on all ``n^2`` pairs at every checkpoint (one compiled pass over the stored ``d``), and
+Prop. 1 (App. A) uses. ``bellman_excess = max_{x,y} |B W(x) - B W(y)| - d(x, y)`` is the exact
+maximum over all ``n^2`` pairs at every checkpoint: the number of one pass over the stored ``d``,
+found from the rows that can still reach it (:class:`BellmanExcessTracker`,
+docs/method.md#certificate-pruning), and
 ``hypothesis_holds`` iff ``bellman_excess <= tol * max(1, ||B W||_inf)``. The Lipschitz test of the
 earlier implementation (``|W(s) - W(s')| <= rho(s, s')``, ``lipschitz_excess``, ``lipschitz_holds``)
 is kept as a second column: it implies the hypothesis only when ``d = |dr| + gamma W_{1,rho}``
@@ -73,6 +75,8 @@ __all__ = [
     "pair_abstraction_error",
     "lipschitz_excess",
     "bellman_excess",
+    "BellmanExcessTracker",
+    "same_law_groups",
     "class_excess",
     "certificate",
     "CERTIFICATE_COLUMNS",
@@ -440,6 +444,154 @@ def _bellman_excess(b, d, symmetric=None) -> float:
     return float(_compiled_all_pairs()(b, d, bool(symmetric)))
 
 
+#: Relative margin of the pruned all-pairs test (:class:`BellmanExcessTracker`): a row is skipped only
+#: if its bound is below the current lower bound by more than this times the scale of ``b`` and ``d``
+#: (ten million times the rounding error it covers; docs/method.md#certificate-pruning).
+PRUNE_RTOL = 1e-9
+
+#: At most this many same-law pairs per choice are kept for evaluation at every call
+#: (:class:`BellmanExcessTracker`); above it the groups are dropped, which only makes fewer rows skippable.
+SAME_LAW_PAIRS_PER_ROW = 64
+
+
+def same_law_groups(P) -> np.ndarray:
+    """``(n,)`` int64 labels of the rows of ``P`` ``(n, S)`` (dense or CSR, as :func:`as_operator` gives
+    it): two choices share a label iff their next-state laws are identical, entry for entry."""
+    if sp.issparse(P):
+        C = sp.csr_matrix(P)
+        keys: dict = {}
+        lab = np.empty(C.shape[0], dtype=np.int64)
+        ind, val, ptr = C.indices, C.data, C.indptr
+        for x in range(C.shape[0]):
+            lo, hi = ptr[x], ptr[x + 1]
+            lab[x] = keys.setdefault((ind[lo:hi].tobytes(), val[lo:hi].tobytes()), len(keys))
+        return lab
+    A = np.ascontiguousarray(P, dtype=np.float64)
+    return np.unique(A, axis=0, return_inverse=True)[1].reshape(-1).astype(np.int64)
+
+
+def _excess_rows_loop(b, d, symmetric, groups, rows, out):  # pragma: no cover - compiled by _compiled_rows
+    n = b.shape[0]
+    for k in range(rows.shape[0]):
+        i = rows[k]
+        bi = b[i]
+        gi = groups[i]
+        row = d[i]
+        best = -np.inf
+        for j in range(i + 1 if symmetric else 0, n):
+            if groups[j] != gi:
+                best = max(best, abs(bi - b[j]) - row[j])
+        out[k] = best
+
+
+def _compiled_rows():
+    """:func:`_excess_rows_loop` compiled with numba (cached on disk), on first use."""
+    if "rows" not in _COMPILED:
+        from numba import njit
+
+        _COMPILED["rows"] = njit(cache=True)(_excess_rows_loop)
+    return _COMPILED["rows"]
+
+
+class BellmanExcessTracker:
+    """:func:`bellman_excess` of a sequence of vectors ``b_1, b_2, ...`` ``(n,)`` against one ``d``
+    ``(n, n)``: each call returns the all-pairs maximum ``max_{x,y} |b(x) - b(y)| - d(x, y)`` bit for
+    bit, from the pairs that can still reach it (docs/method.md#certificate-pruning).
+
+    The pairs of choices with the same next-state law (``groups``, :func:`same_law_groups`) and the
+    diagonal are evaluated at every call: ``b(x) - b(y)`` is then a reward difference, so these
+    pairs sit at their own constant excess (often 0, tight) and no bound prunes them. For every other
+    pair the row ``x`` keeps ``e_x``, its largest excess at the call where it was last evaluated, with
+    that call's ``b(x)`` and the cumulative drift ``D = sum_t ||b_t - b_{t-1}||_inf`` then; at a later
+    call every such pair of row ``x`` has excess at most
+
+        e_x + |b(x) - b_ref(x)| + (D - D_ref(x)) + margin,
+
+    so a row whose bound is below the maximum already found (diagonal and same-law pairs) is skipped,
+    and every other row is evaluated again. ``margin = PRUNE_RTOL (4 max ||b||_inf + 2 max d + D) +
+    D calls 2^-52`` covers the rounding of both evaluations, of the drifts and of the bound itself.
+    ``rows_evaluated`` counts the rows read, ``calls`` the calls.
+    """
+
+    def __init__(self, d, symmetric: bool, groups):
+        self.d = d
+        n = d.shape[0]
+        self.n = n
+        self.compiled = n > NUMPY_MAX_PAIRS  # else blocks of whole rows in numpy (no compiled code to load)
+        self.symmetric = bool(symmetric) and self.compiled  # the upper triangle only on the compiled path
+        self.groups = np.ascontiguousarray(groups, dtype=np.int64)
+        if self.groups.shape != (n,):
+            raise ValueError(f"groups must have shape (n,) = ({n},), got {self.groups.shape}")
+        self.pi, self.pj = self._same_law_pairs()
+        self.d_pairs = np.ascontiguousarray(d[self.pi, self.pj])
+        self.diagonal = float(np.max(-np.diagonal(d))) if n else -np.inf
+        self.d_max = max([0.0] + [float(d[i0 : i0 + _BLOCK_ROWS].max()) for i0 in range(0, n, _BLOCK_ROWS)])
+        self.row_max = np.full(n, np.inf)  # e_x; +inf: never evaluated
+        self.b_ref = np.zeros(n)
+        self.drift_ref = np.zeros(n)
+        self.drift = 0.0
+        self.b_norm = 0.0
+        self.previous = None
+        self.calls = self.rows_evaluated = 0
+
+    def _same_law_pairs(self):
+        """The ordered pairs ``(x, y)``, ``x != y``, of one group (``x < y`` on the symmetric path); none
+        (every choice its own group) if they would be more than :data:`SAME_LAW_PAIRS_PER_ROW` per row."""
+        sizes = np.bincount(self.groups)
+        if float(np.sum(sizes * (sizes - 1.0))) > SAME_LAW_PAIRS_PER_ROW * self.n:
+            self.groups = np.arange(self.n, dtype=np.int64)
+        order = np.argsort(self.groups, kind="stable")
+        g = self.groups[order]
+        cut = np.flatnonzero(np.diff(g)) + 1
+        pi, pj = [], []
+        for members in np.split(order, cut):
+            if members.size < 2:
+                continue
+            a, c = np.meshgrid(members, members, indexing="ij")
+            keep = a < c if self.symmetric else a != c
+            pi.append(a[keep])
+            pj.append(c[keep])
+        if not pi:
+            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        return np.concatenate(pi).astype(np.int64), np.concatenate(pj).astype(np.int64)
+
+    def _rows(self, b, rows):
+        """The largest excess of each row of ``rows`` over its pairs with other laws (``-inf``: none)."""
+        out = np.empty(rows.size)
+        if rows.size == 0:
+            return out
+        if self.compiled:
+            _compiled_rows()(b, self.d, self.symmetric, self.groups, rows, out)
+            return out
+        for k0 in range(0, rows.size, _BLOCK_ROWS):
+            r = rows[k0 : k0 + _BLOCK_ROWS]
+            blk = np.abs(b[r, None] - b[None, :])
+            blk -= self.d[r]
+            blk[self.groups[r, None] == self.groups[None, :]] = -np.inf
+            out[k0 : k0 + r.size] = blk.max(axis=1)
+        return out
+
+    def __call__(self, b) -> float:
+        b = np.ascontiguousarray(b, dtype=np.float64)
+        if self.previous is not None:
+            self.drift += float(np.max(np.abs(b - self.previous)))
+        self.previous = b.copy()
+        self.calls += 1
+        self.b_norm = max(self.b_norm, float(np.max(np.abs(b))))
+        lower = self.diagonal
+        if self.pi.size:
+            lower = max(lower, float(np.max(np.abs(b[self.pi] - b[self.pj]) - self.d_pairs)))
+        margin = PRUNE_RTOL * (4.0 * self.b_norm + 2.0 * self.d_max + self.drift) + self.drift * self.calls * 2.0**-52
+        bound = self.row_max + np.abs(b - self.b_ref) + (self.drift - self.drift_ref) + margin
+        rows = np.flatnonzero(bound >= lower)
+        vals = self._rows(b, rows)
+        self.row_max[rows] = vals
+        self.b_ref[rows] = b[rows]
+        self.drift_ref[rows] = self.drift
+        self.rows_evaluated += int(rows.size)
+        return max(lower, float(vals.max(initial=-np.inf)))
+
+
 def _dense_support(reps, d):
     """``("dense", reps, d[:, reps] (n, U) or None)``: the copy only up to :data:`SUPPORT_COPY_MAX_BYTES`."""
     if d.shape[0] * reps.size * 8 <= SUPPORT_COPY_MAX_BYTES:
@@ -502,6 +654,7 @@ class RungCertifier:
         self.rho = inputs.rho
         self.d = inputs.d
         self.d_symmetric = inputs.d_symmetric
+        self._excess = None  # the all-pairs test over this rung's checkpoints, made at the first one
         self.tol = inputs.tol
         self.V_star = np.asarray(V_star, dtype=np.float64)
         self.Q_star = np.asarray(Q_star, dtype=np.float64).reshape(-1)
@@ -537,6 +690,15 @@ class RungCertifier:
             return 0.0
         return float(np.max(np.abs(b[rows] - b[targets]) - d_support))
 
+    def bellman_excess(self, b) -> float:
+        """:func:`bellman_excess` of ``b`` ``(n,)`` against ``d``: by class pairs for a lifted ``d``, else by
+        this rung's :class:`BellmanExcessTracker` (made at its first checkpoint), the same number."""
+        if isinstance(self.d, LiftedMatrix):
+            return _bellman_excess(b, self.d, self.d_symmetric)
+        if self._excess is None:
+            self._excess = BellmanExcessTracker(self.d, self.d_symmetric, same_law_groups(self.P_all))
+        return self._excess(b)
+
     def backup(self, W):
         """``(B W)(x) = r(x) + gamma sum_s' P(s'|x) W(s')`` ``(n,)`` (paper eq. (1))."""
         return self.r + self.gamma * (self.P_all @ W)
@@ -550,7 +712,7 @@ class RungCertifier:
         bound = (learning + self.abstraction_term) / (1.0 - self.gamma)
         true_error = float(np.max(np.abs(W - self.V_star)))
         W_norm = float(np.max(np.abs(W)))
-        b_excess = _bellman_excess(BW, self.d, self.d_symmetric)
+        b_excess = self.bellman_excess(BW)
         hyp = b_excess <= self.tol * max(1.0, float(np.max(np.abs(BW))))
         l_excess = _lipschitz_excess(W, self.rho)
         lip = l_excess <= self.tol * max(1.0, W_norm)
