@@ -416,6 +416,13 @@ def test_pair_solver_blocks_give_identical_values(monkeypatch):
     assert whole == blocks and last_whole == last_blocks
     assert seen_whole == [(len(pi), len(pi))]
     assert seen_blocks[-1] == (len(pi), len(pi)) and len(seen_blocks) == -(-len(pi) // 7)
+    # blocks bounded by cells: the mean problem's sources x sinks decide the pairs per block
+    monkeypatch.setattr(wmod, "SOLVE_BLOCK", 1 << 20)
+    src, snk = PairSolver(rows, pi, pj).mean_sizes()
+    monkeypatch.setattr(wmod, "SOLVE_BLOCK_CELLS", int(5.5 * src * snk))
+    cells, last_cells, seen_cells = run()
+    assert cells == whole and last_cells == last_whole
+    assert len(seen_cells) == -(-len(pi) // 5) and seen_cells[0] == (5, len(pi))
 
 
 @pytest.mark.parametrize("seed", range(3))

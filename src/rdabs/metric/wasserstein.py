@@ -45,6 +45,9 @@ MERGE_ATOL = 1e-14  # distributions are merged only if they agree entrywise to t
 # keep pricing-skip keys in new PairSolvers (docs/method.md#pricing-skip); False: price every warm pair
 SKIP_PRICING = True
 SOLVE_BLOCK = 1 << 20  # pairs per block of PairSolver.solve (progress and scratch memory; no effect on values)
+# and at most about this many transport cells (sources x sinks, at the pairs' mean sizes) per block, so a
+# model with large supports (SysAdmin N = 9: 255 x 252) still logs progress within a round
+SOLVE_BLOCK_CELLS = 1 << 24
 
 
 def dedupe_distributions(P, decimals: int = 12):
@@ -297,7 +300,8 @@ class PairSolver:
         values before. ``self.last`` has the call's deterministic counts: ``pairs``, ``simplex``
         (at least two atoms on each side), ``cold`` (no stored basis), ``pivoted`` (at least one
         pivot), ``pivots``, ``skipped`` (pricing skipped, docs/method.md#pricing-skip). The pairs
-        are solved in blocks of ``SOLVE_BLOCK`` (independent solves: the values do not depend on the
+        are solved in blocks of ``SOLVE_BLOCK`` pairs, fewer when the mean problem has more than
+        ``SOLVE_BLOCK_CELLS / SOLVE_BLOCK`` cells (independent solves: the values do not depend on the
         blocks); ``progress(done, total)`` is called after each block."""
         rho = self._check_rho(rho)
         ks_all = None if subset is None else self._subset(subset)
@@ -310,8 +314,10 @@ class PairSolver:
             raise ValueError(f"out must be a float64 array of shape {(n,)}, got {vals.dtype} {vals.shape}")
         before = np.empty(n) if return_before else None
         counts = np.zeros(6, np.int64)  # simplex, cold, pivoted, pivots, skipped, improved
-        for lo in range(0, n, SOLVE_BLOCK):
-            hi = min(n, lo + SOLVE_BLOCK)
+        src, snk = self.mean_sizes()
+        block = int(min(SOLVE_BLOCK, max(1, SOLVE_BLOCK_CELLS // max(1.0, src * snk))))
+        for lo in range(0, n, block):
+            hi = min(n, lo + block)
             ks = np.arange(lo, hi, dtype=np.int64) if ks_all is None else ks_all[lo:hi]
             bb = _solve_block(self, rho, ks, warm, return_before or improved_thr is not None, vals[lo:hi], counts)
             if return_before:
