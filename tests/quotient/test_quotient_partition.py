@@ -4,6 +4,8 @@ References: every set partition checked against the definition in exact rational
 S <= 7), plain signature rounds (a different algorithm), planted bisimilar copies, hand examples.
 """
 
+import importlib
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -18,6 +20,18 @@ from quotient_reference import (
 )
 
 from rdabs.quotient import DEFAULT_ATOL, bisimulation_partition, canonical_labels, check_layout
+
+
+@pytest.fixture(autouse=True, params=["numpy", "compiled"], scope="module")
+def refinement_path(request):
+    """Every test of this module on both refinements: numpy rounds (the small models' path) and the
+    compiled splitter refinement (larger models), forced through ``NUMPY_MAX_WORK``."""
+    mod = importlib.import_module("rdabs.quotient.refine")
+    saved = mod.NUMPY_MAX_WORK
+    mod.NUMPY_MAX_WORK = (1 << 62) if request.param == "numpy" else -1
+    yield request.param
+    mod.NUMPY_MAX_WORK = saved
+
 
 # ------------------------------------------------------------------------------------------------ helpers
 
@@ -207,29 +221,36 @@ def test_mode_arguments():
 # ------------------------------------------------------------------------------------------------ cost
 
 
-def test_work_grows_like_m_log_n_on_a_path():
+def test_work_grows_like_m_log_n_on_a_path(refinement_path):
     """On a path 0 -> 1 -> ... -> L-1 (reward at the end) plain signature rounds need L rounds of L
-    states (L^2 work); splitter refinement that never re-splits by the largest piece stays within
-    a small multiple of (m + n) log2 n."""
+    states (L^2 work: the numpy path, hence its size limit); splitter refinement that never re-splits
+    by the largest piece stays within a small multiple of (m + n) log2 n."""
     counts = {}
-    for L in (1024, 4096):
+    for L in (1024, 4096) if refinement_path == "compiled" else (64, 256):
         succ = [[(0, {min(s + 1, L - 1): 1.0})] for s in range(L)]
         reward = np.zeros(L)
         reward[-1] = 1.0
         part = bisimulation_partition(*chain(succ, reward))
         assert part.n_classes == L
         m = n = L
+        if refinement_path == "numpy":
+            assert part.rounds == L and part.state_splitters == 0  # one class more per round
+            continue
+        assert part.rounds == 0
         assert part.work <= 4 * (m + n) * np.log2(L), (L, part.work)
         counts[L] = part.work
-    assert counts[4096] < 5 * counts[1024]  # quadrupling L: about 4.8x for L log L, 16x for L^2
+    if counts:
+        assert counts[4096] < 5 * counts[1024]  # quadrupling L: about 4.8x for L log L, 16x for L^2
 
 
-def test_progress_lines():
+def test_progress_lines(refinement_path):
     lines = []
     lay, _ = planted_layout(0, S0=6, A=2, max_copies=3)
     part = bisimulation_partition(*lay, log=lines.append)
     assert len(lines) >= 2 and "classes" in lines[-1] and f"{part.n_classes} classes" in lines[-1]
-    assert "splitters" in lines[-1] and "s)" in lines[-1]
+    assert ("splitters" if refinement_path == "compiled" else f"{part.rounds} rounds") in lines[-1]
+    assert ("splitter refinement" if refinement_path == "compiled" else "signature refinement in numpy") in lines[0]
+    assert "s)" in lines[-1]
 
 
 # ------------------------------------------------------------------------------------------------ bad input
@@ -259,3 +280,67 @@ def test_bad_input_is_named():
         bisimulation_partition(*lay, initial=[0, 1])
     with pytest.raises(ValueError, match=r"choice_action must have shape \(n,\)"):
         bisimulation_partition(rg, ca[:2], P, R)
+
+
+# ------------------------------------------------------------------------------------------------ the two paths
+
+
+def test_the_path_follows_the_size_and_small_models_need_no_numba():
+    """Below NUMPY_MAX_WORK the refinement runs in numpy rounds and a fresh process refining a small
+    model never imports numba; above it the compiled splitter refinement runs. Both give the
+    partition of the domains' models (the default run's quotients) and of a planted model."""
+    import subprocess
+    import sys
+
+    mod = importlib.import_module("rdabs.quotient.refine")
+    saved = mod.NUMPY_MAX_WORK
+    try:
+        mod.NUMPY_MAX_WORK = 1 << 25
+        L = 6000  # S (m + n) = 7.2e7: compiled
+        succ = [[(0, {min(s + 1, L - 1): 1.0})] for s in range(L)]
+        reward = np.zeros(L)
+        reward[-1] = 1.0
+        big = bisimulation_partition(*chain(succ, reward))
+        assert big.rounds == 0 and big.state_splitters > 0 and big.n_classes == L
+        lay, _ = planted_layout(3, S0=8, A=3, max_copies=4)
+        small = bisimulation_partition(*lay)
+        assert small.rounds > 0 and small.state_splitters == 0
+        from rdabs.domains import build
+
+        for name, kw in (("taxi", {}), ("doorkey", {}), ("sysadmin", {"n": 5})):
+            m = build(name, **kw)
+            parts = []
+            for limit in (1 << 62, -1):
+                mod.NUMPY_MAX_WORK = limit
+                parts.append(bisimulation_partition(m.row_groups, m.choice_action, m.P, m.R))
+            a, b = parts
+            assert a.rounds > 0 and b.rounds == 0
+            assert np.array_equal(a.state_class, b.state_class) and np.array_equal(a.choice_class, b.choice_class)
+            assert a.n_choice_blocks == b.n_choice_blocks
+    finally:
+        mod.NUMPY_MAX_WORK = saved
+    code = (
+        "import sys, numpy as np\n"
+        "from rdabs.quotient import bisimulation_partition\n"
+        "import scipy.sparse as sp\n"
+        "P = sp.csr_matrix(np.array([[0.5, 0.5], [0.5, 0.5]]))\n"
+        "p = bisimulation_partition(np.array([0, 1, 2]), np.array([0, 0]), P, np.zeros(2))\n"
+        "print(p.n_classes, 'numba' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["1", "False"]
+
+
+def test_a_wide_tolerance_always_takes_the_compiled_path():
+    """Gap grouping wider than NUMPY_MAX_ATOL depends on the order of the splits: such a model is never
+    refined in numpy, whatever its size, so one model and one atol give one partition."""
+    mod = importlib.import_module("rdabs.quotient.refine")
+    saved = mod.NUMPY_MAX_WORK
+    try:
+        mod.NUMPY_MAX_WORK = 1 << 62
+        lay, _ = planted_layout(1, S0=5, A=3, max_copies=3)
+        assert bisimulation_partition(*lay, atol=0.3).rounds == 0
+        assert bisimulation_partition(*lay, atol=1e-9).rounds > 0
+        assert bisimulation_partition(*lay, decimals=2).rounds > 0
+    finally:
+        mod.NUMPY_MAX_WORK = saved

@@ -18,7 +18,11 @@ Tarjan 1987; Derisavi, Hermanns and Sanders 2003; Valmari and Franceschinis 2010
 block splits, all its pieces wait. Each state and each choice is therefore in a processed splitter
 at most ``log2`` of its count times, so the work is ``O((m + n) log n)`` edge visits, plus the sorts
 of the masses within each touched block (``O(t log t)`` for ``t`` touched choices). The loops are
-compiled with numba (``cache=True``, ``nogil=True``) and run in the calling thread.
+compiled with numba (``cache=True``, ``nogil=True``; :mod:`rdabs.quotient.kernels`) and run in the
+calling thread. Small models (``S (m + n) <=`` :data:`NUMPY_MAX_WORK`) are refined instead by rounds
+in numpy, the same two splits applied to every block at once until a round splits nothing (no
+compiled code to load in the job); both give the coarsest bisimulation, the same partition (tested
+against each other and against a brute force).
 
 Numerical equality (docs/method.md#quotient-equality): rewards and masses are floats, compared in
 one of two modes, those of :func:`rdabs.analysis.baselines.state_bisimulation`:
@@ -39,7 +43,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+import scipy.sparse as sp
 
 from rdabs.quotient.layout import check_layout, check_state_labels, choice_state
 
@@ -51,11 +55,17 @@ DEFAULT_ATOL = 1e-12
 MODE_GAP = 0
 MODE_ROUND = 1
 
-# counters of the refinement state (one int64 array shared with the kernel)
-_N_CBLOCKS, _N_SBLOCKS, _C_TOP, _S_TOP, _N_CSPLIT, _N_SSPLIT, _WORK = range(7)
-
 #: Work units (edge and choice visits) per kernel call between two progress lines.
 LOG_BUDGET = 20_000_000
+
+#: Models with ``S (m + n)`` at most this (``m`` transitions, ``n`` choices) are refined in numpy by
+#: rounds (:func:`bisimulation_partition`; at most ``S`` rounds of ``O(m + n)`` work each, no compiled
+#: code to load or compile in the job), larger ones by the compiled splitter refinement.
+NUMPY_MAX_WORK = 1 << 25
+#: ... and with rounding, or gap grouping at most this wide: a wider ``atol`` groups masses that are
+#: not equal, and which ones depends on the order of the splits, so such a model always takes the
+#: compiled splitter refinement (docs/method.md#quotient-algorithm).
+NUMPY_MAX_ATOL = 1e-9
 
 
 def canonical_labels(labels) -> np.ndarray:
@@ -105,268 +115,6 @@ def reward_classes(R: np.ndarray, mode: int, atol: float, decimals: int | None) 
 
 
 # ----------------------------------------------------------------------------------------------
-# compiled kernel
-# ----------------------------------------------------------------------------------------------
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _new_group(prev, cur, mode, atol):
-    """Whether sorted value ``cur`` starts a new group after ``prev`` (rounded keys differ / gap > atol)."""
-    if mode == MODE_ROUND:
-        return cur != prev
-    return cur - prev > atol
-
-
-# The refinement's arrays travel as tuples (numba passes them by reference, unpacked by index):
-#   cpart = (c_elems, c_pos, c_blk, c_start, c_end, c_pending, c_stack): the choice partition
-#   spart = (s_elems, s_pos, s_blk, s_start, s_end, s_pending, s_stack): the state partition
-#   T = (T_ptr, T_row, T_val): the transposed P (the predecessors of each state)
-#   cwork = (w, touched, order, cnt, boff, tb, vals, keys, scratch), swork = (s_cnt, s_bnd, s_tb): scratch
-
-
-@njit(cache=True, nogil=True)
-def _split_states(K, cs, cpart, spart, swork, ctr):
-    """Split every state block into the states owning a choice of choice block ``K`` and the rest."""
-    c_elems, c_start, c_end = cpart[0], cpart[3], cpart[4]
-    s_elems, s_pos, s_blk, s_start, s_end, s_pending, s_stack = spart
-    s_cnt, s_bnd, s_tb = swork
-    nb = 0
-    for i in range(c_start[K], c_end[K]):
-        s = cs[c_elems[i]]
-        B = s_blk[s]
-        if s_cnt[B] == 0:
-            s_tb[nb] = B
-            nb += 1
-            s_bnd[B] = s_end[B]
-        s_cnt[B] += 1
-        # move s to the marked tail of its block (a state owns at most one choice of K)
-        b = s_bnd[B] - 1
-        p = s_pos[s]
-        u = s_elems[b]
-        s_elems[b] = s
-        s_pos[s] = b
-        s_elems[p] = u
-        s_pos[u] = p
-        s_bnd[B] = b
-    ctr[_WORK] += c_end[K] - c_start[K]
-    for j in range(nb):
-        B = s_tb[j]
-        m = s_cnt[B]
-        s_cnt[B] = 0
-        size = s_end[B] - s_start[B]
-        if m == size:
-            continue
-        N = ctr[_N_SBLOCKS]
-        ctr[_N_SBLOCKS] += 1
-        s_start[N] = s_bnd[B]
-        s_end[N] = s_end[B]
-        s_end[B] = s_bnd[B]
-        for i in range(s_start[N], s_end[N]):
-            s_blk[s_elems[i]] = N
-        ctr[_WORK] += m
-        if s_pending[B] or m <= size - m:
-            push = N
-        else:
-            push = B
-        s_pending[push] = True
-        s_stack[ctr[_S_TOP]] = push
-        ctr[_S_TOP] += 1
-
-
-@njit(cache=True, nogil=True)
-def _gather_mass(C, T, spart, w, touched, ctr):
-    """``w[x] = P(C | x)`` for every choice ``x`` with a successor in state block ``C``, from the
-    predecessors of ``C``'s states; returns the number ``t`` of such choices (listed in ``touched``)."""
-    T_ptr, T_row, T_val = T
-    s_elems, s_start, s_end = spart[0], spart[3], spart[4]
-    t = 0
-    edges = 0
-    for i in range(s_start[C], s_end[C]):
-        sp = s_elems[i]
-        for e in range(T_ptr[sp], T_ptr[sp + 1]):
-            x = T_row[e]
-            if w[x] == 0.0:  # entries of P are > 0: a touched choice has w > 0
-                touched[t] = x
-                t += 1
-            w[x] += T_val[e]
-        edges += T_ptr[sp + 1] - T_ptr[sp]
-    ctr[_WORK] += edges + t
-    return t
-
-
-@njit(cache=True, nogil=True)
-def _group_touched(t, touched, c_blk, cnt, boff, tb, order):
-    """Group the ``t`` touched choices by choice block: block ``tb[j]``'s in ``order[boff[K] : boff[K] + cnt[K]]``;
-    returns the number of touched blocks."""
-    nb = 0
-    for k in range(t):
-        K = c_blk[touched[k]]
-        if cnt[K] == 0:
-            tb[nb] = K
-            nb += 1
-        cnt[K] += 1
-    off = 0
-    for j in range(nb):
-        K = tb[j]
-        boff[K] = off
-        off += cnt[K]
-        cnt[K] = 0
-    for k in range(t):
-        x = touched[k]
-        K = c_blk[x]
-        order[boff[K] + cnt[K]] = x
-        cnt[K] += 1
-    return nb
-
-
-@njit(cache=True, nogil=True)
-def _sorted_nonzero(a, m, order, w, vals, keys, scratch, mode, atol, scale):
-    """Compact the ``m`` touched members ``order[a : a + m]`` to those with a nonzero mass (rounded /
-    above ``atol``) and sort them by mass (values in ``vals[:nz]``); returns ``nz``."""
-    nz = 0
-    for k in range(m):
-        x = order[a + k]
-        v = w[x]
-        if mode == MODE_ROUND:
-            q = np.rint(v * scale)
-            if q != 0.0:
-                order[a + nz] = x
-                keys[a + nz] = q
-                nz += 1
-        elif v > atol:
-            order[a + nz] = x
-            keys[a + nz] = v
-            nz += 1
-    if nz == 0:
-        return 0
-    # sort the nonzero members by value: members in order[a : a + nz], values in vals[:nz]
-    if nz > 1:
-        idx = np.argsort(keys[a : a + nz], kind="mergesort")  # O(t log t) in the worst case
-        for k in range(nz):
-            vals[k] = keys[a + idx[k]]
-            scratch[k] = order[a + idx[k]]
-        for k in range(nz):
-            order[a + k] = scratch[k]
-    else:
-        vals[0] = keys[a]
-    return nz
-
-
-@njit(cache=True, nogil=True)
-def _split_block(K, a, nz, rem, order, vals, cpart, ctr, mode, atol):
-    """Split choice block ``K`` into its untouched remainder (``rem`` choices) and one piece per
-    group of equal mass of its ``nz`` sorted members; queue the new splitters."""
-    c_elems, c_pos, c_blk, c_start, c_end, c_pending, c_stack = cpart
-    # move the nonzero members to the tail of K's segment, then write them there in sorted order
-    bnd = c_end[K]
-    for k in range(nz):
-        x = order[a + k]
-        bnd -= 1
-        p = c_pos[x]
-        u = c_elems[bnd]
-        c_elems[bnd] = x
-        c_pos[x] = bnd
-        c_elems[p] = u
-        c_pos[u] = p
-    for k in range(nz):
-        x = order[a + k]
-        c_elems[bnd + k] = x
-        c_pos[x] = bnd + k
-    ctr[_WORK] += nz
-    # pieces: K keeps the untouched remainder, or the first group if nothing is untouched
-    was_pending = c_pending[K]
-    first_new = ctr[_N_CBLOCKS]
-    largest = K
-    largest_size = rem
-    if rem > 0:
-        c_end[K] = bnd
-    g0 = 0
-    for k in range(1, nz + 1):
-        if k < nz and not _new_group(vals[k - 1], vals[k], mode, atol):
-            continue
-        lo = bnd + g0
-        hi = bnd + k
-        if rem == 0 and g0 == 0:
-            Bid = K
-            c_start[K] = lo
-            c_end[K] = hi
-        else:
-            Bid = ctr[_N_CBLOCKS]
-            ctr[_N_CBLOCKS] += 1
-            c_start[Bid] = lo
-            c_end[Bid] = hi
-            for i in range(lo, hi):
-                c_blk[c_elems[i]] = Bid
-        if hi - lo > largest_size:
-            largest_size = hi - lo
-            largest = Bid
-        g0 = k
-    # splitters: all new pieces if K was waiting, else every piece but the largest
-    if not was_pending and largest != K:
-        c_pending[K] = True
-        c_stack[ctr[_C_TOP]] = K
-        ctr[_C_TOP] += 1
-    for Bid in range(first_new, ctr[_N_CBLOCKS]):
-        if was_pending or Bid != largest:
-            c_pending[Bid] = True
-            c_stack[ctr[_C_TOP]] = Bid
-            ctr[_C_TOP] += 1
-
-
-@njit(cache=True, nogil=True)
-def _split_choices(C, T, spart, cpart, cwork, ctr, mode, atol, scale):
-    """Split every choice block by the mass ``P(C | x)`` on state block ``C`` (docs/method.md#quotient-equality)."""
-    c_blk, c_start, c_end = cpart[2], cpart[3], cpart[4]
-    w, touched, order, cnt, boff, tb, vals, keys, scratch = cwork
-    t = _gather_mass(C, T, spart, w, touched, ctr)
-    nb = _group_touched(t, touched, c_blk, cnt, boff, tb, order)
-    for j in range(nb):
-        K = tb[j]
-        a = boff[K]
-        m = cnt[K]
-        cnt[K] = 0
-        nz = _sorted_nonzero(a, m, order, w, vals, keys, scratch, mode, atol, scale)
-        if nz == 0:
-            continue
-        size = c_end[K] - c_start[K]
-        rem = size - nz
-        ngroups = 1
-        for k in range(1, nz):
-            if _new_group(vals[k - 1], vals[k], mode, atol):
-                ngroups += 1
-        if ngroups == 1 and rem == 0:
-            continue
-        _split_block(K, a, nz, rem, order, vals, cpart, ctr, mode, atol)
-    for k in range(t):
-        w[touched[k]] = 0.0
-
-
-@njit(cache=True, nogil=True)
-def _refine(cs, T, cpart, spart, cwork, swork, ctr, mode, atol, scale, budget):
-    """Process waiting splitters (choice splitters first) until none is left (True) or ``budget``
-    work units have been spent in this call (False)."""
-    c_pending, c_stack = cpart[5], cpart[6]
-    s_pending, s_stack = spart[5], spart[6]
-    work0 = ctr[_WORK]
-    while ctr[_C_TOP] > 0 or ctr[_S_TOP] > 0:
-        if ctr[_WORK] - work0 >= budget:
-            return False
-        if ctr[_C_TOP] > 0:
-            ctr[_C_TOP] -= 1
-            K = c_stack[ctr[_C_TOP]]
-            c_pending[K] = False
-            ctr[_N_CSPLIT] += 1
-            _split_states(K, cs, cpart, spart, swork, ctr)
-        else:
-            ctr[_S_TOP] -= 1
-            C = s_stack[ctr[_S_TOP]]
-            s_pending[C] = False
-            ctr[_N_SSPLIT] += 1
-            _split_choices(C, T, spart, cpart, cwork, ctr, mode, atol, scale)
-    return True
-
-
-# ----------------------------------------------------------------------------------------------
 # public entry point
 # ----------------------------------------------------------------------------------------------
 
@@ -383,9 +131,10 @@ class Partition:
     * ``n_classes``; ``n_choice_blocks``: the number of classes of choices (same label, reward and
       class law; choices of different state classes may share one);
     * the equality rule (``atol`` or ``decimals``, the other ``None``);
-    * cost counters: ``state_splitters``, ``choice_splitters`` processed, ``work`` (edge and choice
-      visits), ``seconds`` (wall time of the compiled refinement; the first call in a process also
-      loads the compiled kernels from numba's cache, or compiles them, about 1 s and 7 s).
+    * cost counters: ``state_splitters``, ``choice_splitters`` processed (the compiled splitter
+      refinement; 0 in numpy), ``rounds`` (the numpy refinement's rounds; 0 when compiled), ``work``
+      (edge and choice visits), ``seconds`` (wall time of the refinement; the first compiled call in
+      a process also loads the kernels from numba's cache, or compiles them, about 0.3 s and 7 s).
     """
 
     state_class: np.ndarray
@@ -396,6 +145,7 @@ class Partition:
     decimals: int | None
     state_splitters: int
     choice_splitters: int
+    rounds: int
     work: int
     seconds: float
 
@@ -456,43 +206,147 @@ def bisimulation_partition(
         else check_state_labels(initial, S, where="bisimulation_partition")
     )
     cs = choice_state(lay.row_groups)
+    small = S * (lay.P.nnz + n) <= NUMPY_MAX_WORK and (mode == MODE_ROUND or atol_v <= NUMPY_MAX_ATOL)
+    refine = _signature_refinement if small else _splitter_refinement
+    labels, n_classes, counts = refine(lay, cs, init, mode, atol_v, decimals_v, log, t0)
+    state_class = canonical_labels(labels)
+    return Partition(
+        state_class=state_class,
+        choice_class=_quotient_choices(state_class, lay.row_groups, cs, n_classes),
+        n_classes=n_classes,
+        atol=atol_v if mode == MODE_GAP else None,
+        decimals=decimals_v,
+        **counts,
+    )
+
+
+def _splitter_refinement(lay, cs, init, mode, atol_v, decimals_v, log, t0):
+    """The splitter-based refinement of the module docstring (compiled: :mod:`rdabs.quotient.kernels`).
+    Returns ``(state labels, number of classes, counters)``."""
+    from rdabs.quotient import kernels as kn
+
+    S, n = lay.n_states, lay.n_choices
     cpart, n_cb = _initial_choice_blocks(lay, mode, atol_v, decimals_v)
     spart, n_sb, n_waiting = _initial_state_blocks(init)
     T = _predecessors(lay.P)
     cwork, swork = _scratch(n, S)
     ctr = np.zeros(7, dtype=np.int64)
-    ctr[_N_CBLOCKS], ctr[_N_SBLOCKS], ctr[_C_TOP], ctr[_S_TOP] = n_cb, n_sb, n_cb, n_waiting
+    ctr[kn.N_CBLOCKS], ctr[kn.N_SBLOCKS], ctr[kn.C_TOP], ctr[kn.S_TOP] = n_cb, n_sb, n_cb, n_waiting
     scale = 10.0**decimals_v if mode == MODE_ROUND else 1.0
     if log is not None:
         log(
             f"quotient: {S} states, {n} choices, {T[2].size} transitions; initial {n_sb} state blocks, "
-            f"{n_cb} choice blocks ({time.perf_counter() - t0:.2f}s)"
+            f"{n_cb} choice blocks; splitter refinement ({time.perf_counter() - t0:.2f}s)"
         )
     t_ref = time.perf_counter()
     done = False
     while not done:
-        done = _refine(cs, T, cpart, spart, cwork, swork, ctr, mode, atol_v, scale, LOG_BUDGET)
+        done = kn.refine_blocks(cs, T, cpart, spart, cwork, swork, ctr, mode, atol_v, scale, LOG_BUDGET)
         if log is not None:
             log(
-                f"quotient: {int(ctr[_N_SSPLIT])} state / {int(ctr[_N_CSPLIT])} choice splitters, "
-                f"{int(ctr[_N_SBLOCKS])} classes, {int(ctr[_N_CBLOCKS])} choice blocks, "
-                f"{int(ctr[_S_TOP] + ctr[_C_TOP])} waiting, work {int(ctr[_WORK]):.3g} ({time.perf_counter() - t0:.2f}s)"
+                f"quotient: {int(ctr[kn.N_SSPLIT])} state / {int(ctr[kn.N_CSPLIT])} choice splitters, "
+                f"{int(ctr[kn.N_SBLOCKS])} classes, {int(ctr[kn.N_CBLOCKS])} choice blocks, "
+                f"{int(ctr[kn.S_TOP] + ctr[kn.C_TOP])} waiting, work {int(ctr[kn.WORK]):.3g} "
+                f"({time.perf_counter() - t0:.2f}s)"
             )
-    seconds = time.perf_counter() - t_ref
-    state_class = canonical_labels(spart[2])
-    n_classes = int(ctr[_N_SBLOCKS])
-    return Partition(
-        state_class=state_class,
-        choice_class=_quotient_choices(state_class, lay.row_groups, cs, n_classes),
-        n_classes=n_classes,
-        n_choice_blocks=int(ctr[_N_CBLOCKS]),
-        atol=atol_v if mode == MODE_GAP else None,
-        decimals=decimals_v,
-        state_splitters=int(ctr[_N_SSPLIT]),
-        choice_splitters=int(ctr[_N_CSPLIT]),
-        work=int(ctr[_WORK]),
-        seconds=seconds,
-    )
+    counts = {
+        "n_choice_blocks": int(ctr[kn.N_CBLOCKS]),
+        "state_splitters": int(ctr[kn.N_SSPLIT]),
+        "choice_splitters": int(ctr[kn.N_CSPLIT]),
+        "rounds": 0,
+        "work": int(ctr[kn.WORK]),
+        "seconds": time.perf_counter() - t_ref,
+    }
+    return spart[2], int(ctr[kn.N_SBLOCKS]), counts
+
+
+def _signature_refinement(lay, cs, init, mode, atol_v, decimals_v, log, t0):
+    """Round-based refinement in numpy for small models (docs/method.md#quotient-algorithm): each
+    round splits the state classes by the choice blocks their choices lie in, then every choice block
+    by the masses ``P(C | x)`` on the new classes, grouped within the block and class as the compiled
+    refinement groups them (:data:`MODE_GAP` gaps above ``atol`` / :data:`MODE_ROUND` rounded keys;
+    masses that count as 0 are left out), until a round splits nothing. Returns ``(state labels,
+    number of classes, counters)``."""
+    S, n, P = lay.n_states, lay.n_choices, lay.P
+    rcls = reward_classes(lay.R, mode, atol_v, decimals_v)
+    cb = _renumber(np.column_stack([lay.choice_action, rcls]))
+    sc = _renumber(init[:, None])
+    if log is not None:
+        log(
+            f"quotient: {S} states, {n} choices, {P.nnz} transitions; initial {int(sc.max(initial=-1)) + 1} "
+            f"state blocks, {int(cb.max(initial=-1)) + 1} choice blocks; signature refinement in numpy "
+            f"({time.perf_counter() - t0:.2f}s)"
+        )
+    t_ref = time.perf_counter()
+    rounds = 0
+    while True:
+        rounds += 1
+        sc_new = _renumber(np.column_stack([sc, _padded_sets(cs, cb, S)]))
+        cb_new = _mass_split(P, cb, sc_new, mode, atol_v, decimals_v)
+        if sc_new.max(initial=-1) == sc.max(initial=-1) and cb_new.max(initial=-1) == cb.max(initial=-1):
+            break
+        sc, cb = sc_new, cb_new
+    n_classes, n_cb = int(sc.max(initial=-1)) + 1, int(cb.max(initial=-1)) + 1
+    if log is not None:
+        log(f"quotient: {rounds} rounds, {n_classes} classes, {n_cb} choice blocks ({time.perf_counter() - t0:.2f}s)")
+    counts = {
+        "n_choice_blocks": n_cb,
+        "state_splitters": 0,
+        "choice_splitters": 0,
+        "rounds": rounds,
+        "work": rounds * (int(P.nnz) + n + S),
+        "seconds": time.perf_counter() - t_ref,
+    }
+    return sc, n_classes, counts
+
+
+def _renumber(keys: np.ndarray) -> np.ndarray:
+    """``(m,)`` int64 ids ``0..k-1`` of the distinct rows of the integer array ``keys`` ``(m, w)``."""
+    m = keys.shape[0]
+    if m == 0:
+        return np.zeros(0, dtype=np.int64)
+    order = np.lexsort(keys.T[::-1])  # rows in lexicographic order (first column first)
+    srt = keys[order]
+    ids = np.empty(m, dtype=np.int64)
+    ids[order] = np.concatenate([[0], np.cumsum(np.any(srt[1:] != srt[:-1], axis=1))])
+    return ids
+
+
+def _padded_sets(owner: np.ndarray, ids: np.ndarray, m: int) -> np.ndarray:
+    """``(m, w)``: row ``i`` holds the sorted ``ids[k]`` of the items ``k`` with ``owner[k] = i``, padded
+    with -1 (``w`` the largest count; one column of -1 if there is no item)."""
+    counts = np.bincount(owner, minlength=m)
+    w = max(1, int(counts.max(initial=0)))
+    out = np.full((m, w), -1, dtype=np.int64)
+    if owner.size:
+        order = np.lexsort((ids, owner))
+        start = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        o = owner[order]
+        out[o, np.arange(owner.size) - start[o]] = ids[order]
+    return out
+
+
+def _mass_split(P, cb, sc, mode, atol_v, decimals_v):
+    """The choice blocks ``cb`` split by the masses ``P(C | x)`` on the state classes ``sc``: the masses
+    of one block and class sorted and grouped (gaps above ``atol`` / equal rounded keys), the masses
+    that count as 0 left out (``<= atol`` / rounded to 0); returns the new block ids."""
+    n, S = P.shape
+    k = int(sc.max(initial=-1)) + 1
+    E = sp.csr_matrix((np.ones(S), (np.arange(S), sc)), shape=(S, k))
+    M = sp.csr_matrix(P @ E)
+    M.sum_duplicates()
+    x = np.repeat(np.arange(n, dtype=np.int64), np.diff(M.indptr))
+    C = M.indices.astype(np.int64)
+    v = np.rint(M.data * 10.0**decimals_v) if mode == MODE_ROUND else M.data
+    keep = v != 0.0 if mode == MODE_ROUND else v > atol_v
+    x, C, v = x[keep], C[keep], v[keep]
+    order = np.lexsort((v, C, cb[x]))
+    x, C, v, b = x[order], C[order], v[order], cb[x[order]]
+    new = np.ones(x.size, dtype=bool)
+    step = (v[1:] != v[:-1]) if mode == MODE_ROUND else (v[1:] - v[:-1] > atol_v)
+    new[1:] = (b[1:] != b[:-1]) | (C[1:] != C[:-1]) | step
+    gid = np.cumsum(new) - 1
+    return _renumber(np.column_stack([cb, _padded_sets(x, gid, n)]))
 
 
 def _scratch(n: int, S: int) -> tuple:
