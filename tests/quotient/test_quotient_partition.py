@@ -286,8 +286,9 @@ def test_bad_input_is_named():
 
 
 def test_the_path_follows_the_size_and_small_models_need_no_numba():
-    """Below NUMPY_MAX_WORK the refinement runs in numpy rounds and a fresh process refining a small
-    model never imports numba; above it the compiled splitter refinement runs. Both give the
+    """Within NUMPY_MAX_WORK the refinement runs in numpy rounds and a fresh process refining a small
+    model never imports numba; a model whose rounds would take more (a long path: L rounds of L
+    states) stops them at the limit and takes the compiled splitter refinement. Both give the
     partition of the domains' models (the default run's quotients) and of a planted model."""
     import subprocess
     import sys
@@ -295,13 +296,15 @@ def test_the_path_follows_the_size_and_small_models_need_no_numba():
     mod = importlib.import_module("rdabs.quotient.refine")
     saved = mod.NUMPY_MAX_WORK
     try:
-        mod.NUMPY_MAX_WORK = 1 << 25
-        L = 6000  # S (m + n) = 7.2e7: compiled
+        mod.NUMPY_MAX_WORK = 1 << 22  # the default
+        L = 3000  # 3000 rounds of 9000: the rounds stop after 466
         succ = [[(0, {min(s + 1, L - 1): 1.0})] for s in range(L)]
         reward = np.zeros(L)
         reward[-1] = 1.0
-        big = bisimulation_partition(*chain(succ, reward))
+        lines = []
+        big = bisimulation_partition(*chain(succ, reward), log=lines.append)
         assert big.rounds == 0 and big.state_splitters > 0 and big.n_classes == L
+        assert any("466 numpy rounds reach the work limit" in ln for ln in lines)
         lay, _ = planted_layout(3, S0=8, A=3, max_copies=4)
         small = bisimulation_partition(*lay)
         assert small.rounds > 0 and small.state_splitters == 0

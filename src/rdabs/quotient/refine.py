@@ -19,8 +19,8 @@ block splits, all its pieces wait. Each state and each choice is therefore in a 
 at most ``log2`` of its count times, so the work is ``O((m + n) log n)`` edge visits, plus the sorts
 of the masses within each touched block (``O(t log t)`` for ``t`` touched choices). The loops are
 compiled with numba (``cache=True``, ``nogil=True``; :mod:`rdabs.quotient.kernels`) and run in the
-calling thread. Small models (``S (m + n) <=`` :data:`NUMPY_MAX_WORK`) are refined instead by rounds
-in numpy, the same two splits applied to every block at once until a round splits nothing (no
+calling thread. Small models (rounds of work at most :data:`NUMPY_MAX_WORK`) are refined instead by
+rounds in numpy, the same two splits applied to every block at once until a round splits nothing (no
 compiled code to load in the job); both give the coarsest bisimulation, the same partition (tested
 against each other and against a brute force).
 
@@ -58,10 +58,11 @@ MODE_ROUND = 1
 #: Work units (edge and choice visits) per kernel call between two progress lines.
 LOG_BUDGET = 20_000_000
 
-#: Models with ``S (m + n)`` at most this (``m`` transitions, ``n`` choices) are refined in numpy by
-#: rounds (:func:`bisimulation_partition`; at most ``S`` rounds of ``O(m + n)`` work each, no compiled
-#: code to load or compile in the job), larger ones by the compiled splitter refinement.
-NUMPY_MAX_WORK = 1 << 25
+#: Models whose rounds in numpy take at most this much work, ``rounds (m + n + S)`` (``m``
+#: transitions, ``n`` choices), are refined by them (:func:`bisimulation_partition`: no compiled code
+#: to load or compile in the job); the rounds stop when the next one would exceed it (about 0.5 s
+#: of work) and the compiled splitter refinement starts instead.
+NUMPY_MAX_WORK = 1 << 22
 #: ... and with rounding, or gap grouping at most this wide: a wider ``atol`` groups masses that are
 #: not equal, and which ones depends on the order of the splits, so such a model always takes the
 #: compiled splitter refinement (docs/method.md#quotient-algorithm).
@@ -199,16 +200,19 @@ def bisimulation_partition(
     t0 = time.perf_counter()
     lay = check_layout(row_groups, choice_action, P, R, where="bisimulation_partition")
     mode, atol_v, decimals_v = equality_mode(atol, decimals)
-    S, n = lay.n_states, lay.n_choices
+    S = lay.n_states
     init = (
         np.zeros(S, dtype=np.int64)
         if initial is None
         else check_state_labels(initial, S, where="bisimulation_partition")
     )
     cs = choice_state(lay.row_groups)
-    small = S * (lay.P.nnz + n) <= NUMPY_MAX_WORK and (mode == MODE_ROUND or atol_v <= NUMPY_MAX_ATOL)
-    refine = _signature_refinement if small else _splitter_refinement
-    labels, n_classes, counts = refine(lay, cs, init, mode, atol_v, decimals_v, log, t0)
+    found = None
+    if mode == MODE_ROUND or atol_v <= NUMPY_MAX_ATOL:
+        found = _signature_refinement(lay, cs, init, mode, atol_v, decimals_v, log, t0)
+    if found is None:
+        found = _splitter_refinement(lay, cs, init, mode, atol_v, decimals_v, log, t0)
+    labels, n_classes, counts = found
     state_class = canonical_labels(labels)
     return Partition(
         state_class=state_class,
@@ -266,8 +270,12 @@ def _signature_refinement(lay, cs, init, mode, atol_v, decimals_v, log, t0):
     by the masses ``P(C | x)`` on the new classes, grouped within the block and class as the compiled
     refinement groups them (:data:`MODE_GAP` gaps above ``atol`` / :data:`MODE_ROUND` rounded keys;
     masses that count as 0 are left out), until a round splits nothing. Returns ``(state labels,
-    number of classes, counters)``."""
+    number of classes, counters)``, or None when the next round would take the work past
+    :data:`NUMPY_MAX_WORK`."""
     S, n, P = lay.n_states, lay.n_choices, lay.P
+    per_round = int(P.nnz) + n + S
+    if per_round > NUMPY_MAX_WORK:
+        return None
     rcls = reward_classes(lay.R, mode, atol_v, decimals_v)
     cb = _renumber(np.column_stack([lay.choice_action, rcls]))
     sc = _renumber(init[:, None])
@@ -280,6 +288,10 @@ def _signature_refinement(lay, cs, init, mode, atol_v, decimals_v, log, t0):
     t_ref = time.perf_counter()
     rounds = 0
     while True:
+        if (rounds + 1) * per_round > NUMPY_MAX_WORK:
+            if log is not None:
+                log(f"quotient: {rounds} numpy rounds reach the work limit; splitter refinement instead")
+            return None
         rounds += 1
         sc_new = _renumber(np.column_stack([sc, _padded_sets(cs, cb, S)]))
         cb_new = _mass_split(P, cb, sc_new, mode, atol_v, decimals_v)
@@ -294,7 +306,7 @@ def _signature_refinement(lay, cs, init, mode, atol_v, decimals_v, log, t0):
         "state_splitters": 0,
         "choice_splitters": 0,
         "rounds": rounds,
-        "work": rounds * (int(P.nnz) + n + S),
+        "work": rounds * per_round,
         "seconds": time.perf_counter() - t_ref,
     }
     return sc, n_classes, counts
