@@ -28,6 +28,18 @@ def _new_group(prev, cur, mode, atol):
     return cur - prev > atol
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _swap_into(elems, pos, x, slot):
+    """Move element ``x`` of a refinable partition (``elems`` and its inverse ``pos``) to position
+    ``slot``, swapping the element found there into ``x``'s old position."""
+    p = pos[x]
+    u = elems[slot]
+    elems[slot] = x
+    pos[x] = slot
+    elems[p] = u
+    pos[u] = p
+
+
 # The refinement's arrays travel as tuples (numba passes them by reference, unpacked by index):
 #   cpart = (c_elems, c_pos, c_blk, c_start, c_end, c_pending, c_stack): the choice partition
 #   spart = (s_elems, s_pos, s_blk, s_start, s_end, s_pending, s_stack): the state partition
@@ -52,12 +64,7 @@ def _split_states(K, cs, cpart, spart, swork, ctr):
         s_cnt[B] += 1
         # move s to the marked tail of its block (a state owns at most one choice of K)
         b = s_bnd[B] - 1
-        p = s_pos[s]
-        u = s_elems[b]
-        s_elems[b] = s
-        s_pos[s] = b
-        s_elems[p] = u
-        s_pos[u] = p
+        _swap_into(s_elems, s_pos, s, b)
         s_bnd[B] = b
     ctr[WORK] += c_end[K] - c_start[K]
     for j in range(nb):
@@ -173,12 +180,7 @@ def _split_block(K, a, nz, rem, order, vals, cpart, ctr, mode, atol):
     for k in range(nz):
         x = order[a + k]
         bnd -= 1
-        p = c_pos[x]
-        u = c_elems[bnd]
-        c_elems[bnd] = x
-        c_pos[x] = bnd
-        c_elems[p] = u
-        c_pos[u] = p
+        _swap_into(c_elems, c_pos, x, bnd)
     for k in range(nz):
         x = order[a + k]
         c_elems[bnd + k] = x
